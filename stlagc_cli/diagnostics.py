@@ -1,0 +1,149 @@
+"""Diagnostics: source spans, stable error codes and the one root error class.
+
+Every user-facing problem is a :class:`Diagnostic` that points at a line and
+column of the scenario file, rendered mypy-style::
+
+    specs/bad.yaml:12:9: error: unknown state component 'q'  [unknown-state]
+        task: G[0,10] (norm(q[2]) <= 1)
+                            ^
+      hint: agent 'robot' has state components p, theta
+
+A stage collects all of its diagnostics and raises one :class:`StlagcError`
+carrying them, so a user sees every mistake of a stage at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Iterable, Sequence
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Span:
+    """A region of a source file. Lines and columns are 1-based; ``end_*`` is exclusive."""
+
+    file: str
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+
+    @staticmethod
+    def point(file: str, line: int, column: int) -> Span:
+        return Span(file, line, column, line, column + 1)
+
+
+UNKNOWN_SPAN = Span("<unknown>", 0, 0, 0, 0)
+
+
+class Severity(str, enum.Enum):
+    ERROR = "error"
+    WARNING = "warning"
+    NOTE = "note"
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Diagnostic:
+    """One finding. ``code`` is stable across releases; tests and users match on it."""
+
+    code: str
+    message: str
+    span: Span = UNKNOWN_SPAN
+    severity: Severity = Severity.ERROR
+    hint: str | None = None
+
+    def to_json(self) -> dict:
+        return {
+            "code": self.code,
+            "severity": self.severity.value,
+            "message": self.message,
+            "file": self.span.file,
+            "line": self.span.line,
+            "column": self.span.column,
+            "end_line": self.span.end_line,
+            "end_column": self.span.end_column,
+            "hint": self.hint,
+        }
+
+
+def error(code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None = None) -> Diagnostic:
+    return Diagnostic(code, message, span, Severity.ERROR, hint)
+
+
+def warning(code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None = None) -> Diagnostic:
+    return Diagnostic(code, message, span, Severity.WARNING, hint)
+
+
+class StlagcError(Exception):
+    """Root of every error stlagc raises for a user mistake; carries all diagnostics of a stage."""
+
+    def __init__(self, diagnostics: Diagnostic | Sequence[Diagnostic]):
+        if isinstance(diagnostics, Diagnostic):
+            diagnostics = [diagnostics]
+        self.diagnostics: tuple[Diagnostic, ...] = tuple(diagnostics)
+        first = self.diagnostics[0] if self.diagnostics else None
+        super().__init__(first.message if first else "stlagc error")
+
+    @property
+    def codes(self) -> list[str]:
+        return [d.code for d in self.diagnostics]
+
+
+class UsageError(StlagcError):
+    """A command-line mistake (exit code 2): unknown ``--set`` parameter, missing file, ..."""
+
+
+class Collector:
+    """Accumulates the diagnostics of one stage; ``raise_if_errors`` raises them together."""
+
+    def __init__(self) -> None:
+        self.items: list[Diagnostic] = []
+
+    def add(self, diagnostic: Diagnostic) -> None:
+        self.items.append(diagnostic)
+
+    def extend(self, diagnostics: Iterable[Diagnostic]) -> None:
+        self.items.extend(diagnostics)
+
+    def error(self, code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None = None) -> None:
+        self.add(error(code, message, span, hint))
+
+    def warning(self, code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None = None) -> None:
+        self.add(warning(code, message, span, hint))
+
+    @property
+    def errors(self) -> list[Diagnostic]:
+        return [d for d in self.items if d.severity is Severity.ERROR]
+
+    @property
+    def warnings(self) -> list[Diagnostic]:
+        return [d for d in self.items if d.severity is not Severity.ERROR]
+
+    def raise_if_errors(self, cls: type[StlagcError] = StlagcError) -> None:
+        if self.errors:
+            raise cls(self.items)
+
+
+def render(diagnostic: Diagnostic, sources: dict[str, str] | None = None) -> str:
+    """Render ``file:line:col: severity: message  [code]`` plus the source line, a caret and the hint."""
+    s = diagnostic.span
+    head = f"{s.file}:{s.line}:{s.column}: {diagnostic.severity.value}: {diagnostic.message}  [{diagnostic.code}]"
+    lines = [head]
+    text = (sources or {}).get(s.file)
+    if text is not None and s.line >= 1:
+        src_lines = text.splitlines()
+        if s.line <= len(src_lines):
+            src = src_lines[s.line - 1].rstrip("\n").expandtabs(1)
+            width = 1
+            if s.end_line == s.line and s.end_column > s.column:
+                width = min(s.end_column - s.column, max(1, len(src) - s.column + 1))
+            lines.append("    " + src)
+            lines.append("    " + " " * max(0, s.column - 1) + "^" + "~" * max(0, width - 1))
+    if diagnostic.hint:
+        lines.append(f"  hint: {diagnostic.hint}")
+    return "\n".join(lines)
+
+
+def render_all(diagnostics: Iterable[Diagnostic], sources: dict[str, str] | None = None) -> str:
+    return "\n".join(render(d, sources) for d in diagnostics)
