@@ -52,6 +52,14 @@ class TextOrigin:
         end_line, end_column = self.position(end)
         return Span(self.file, line, column, end_line, end_column)
 
+    def sub(self, start: int, end: int) -> TextOrigin:
+        """The origin of ``text[start:end]`` (for parsing a piece of a value on its own)."""
+        piece = self.text[start:end]
+        first = self.position(start)
+        rest = [self.lines[min(k, len(self.lines) - 1)]
+                for k in range(self.text.count("\n", 0, start) + 1, self.text.count("\n", 0, end) + 1)]
+        return TextOrigin(self.file, (first, *rest), piece)
+
     @property
     def whole(self) -> Span:
         return self.span(0, len(self.text))

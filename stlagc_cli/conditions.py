@@ -1,0 +1,214 @@
+"""The paper's conditions, each a :class:`Condition` row plus diagnostics with stable codes.
+
+=====================  ==========================  =====================================
+code                   paper                       what is checked
+=====================  ==========================  =====================================
+task-cycle             Assumption assmp:task       G^t is a DAG (the cycle is printed)
+missing-link           Assumption assump:comm.     G^t is covered by G^c
+coupling-in-cluster    Sec. III-A                  no coupling between agents of a cluster
+cluster-graph          Thms. thm:main_dag/thm:main acyclic -> weak satisfaction suffices,
+                                                   cyclic -> uniform strong satisfaction
+singular-input         Assumption assmp:lipschitz  g g^T positive definite (at x0)
+non-concave            Assumption assmprho1 (i)    every predicate concave
+ill-posed              Assumption assmprho1 (ii)   bounded super-level sets
+unsatisfiable          Assumption assmprho2 (i)    rho_opt > 0
+=====================  ==========================  =====================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .diagnostics import Collector
+from .exprs import AFFINE, CONCAVE, CONST
+from .graphs import Graphs
+from .plan import Plan
+from .predicates import GroupAnalysis
+
+MAX_LISTED = 10
+
+
+@dataclasses.dataclass(frozen=True)
+class Condition:
+    code: str
+    label: str
+    title: str
+    status: str  # ok | violated | relaxed | not-applicable | warning
+    details: str
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class Theorem:
+    label: str | None
+    satisfaction: str | None
+    text: str
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _ids(plan: Plan) -> np.ndarray:
+    return plan.layout.agent_ids()
+
+
+def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition], Theorem]:
+    ids = _ids(plan)
+    rows: list[Condition] = []
+    # Assumption assmp:task -------------------------------------------------------------
+    if g.task_cycle is None:
+        rows.append(Condition("task-cycle", "assmp:task", "Task dependency graph is acyclic", "ok",
+                              f"{len(g.task)} dependency edges, no directed cycle"))
+    else:
+        cyc = " -> ".join(str(ids[a]) for a in g.task_cycle)
+        first = g.task_cycle[0]
+        group, _ = plan.task_of_agent()
+        span = plan.tasks[group[first]].span if group[first] >= 0 else plan.families[0].span
+        col.error("task-cycle", f"the task dependency graph has a cycle: {cyc}", span,
+                  hint="Assumption assmp:task needs a DAG: agent i's task may read agent j only if j's task does "
+                       "not (transitively) read i; rewrite one task of the cycle")
+        rows.append(Condition("task-cycle", "assmp:task", "Task dependency graph is acyclic", "violated",
+                              f"cycle {cyc}"))
+    # Assumption assump:communication ----------------------------------------------------
+    A = plan.layout.n_agents
+    comm = g.communication
+    key = lambda e: np.minimum(e[:, 0], e[:, 1]) * A + np.maximum(e[:, 0], e[:, 1])  # noqa: E731
+    missing = g.task[~np.isin(key(g.task), key(comm))] if len(g.task) else g.task
+    if len(missing) == 0:
+        rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
+                              "ok", f"all {len(g.task)} dependencies have a link ({len(comm)} links)"))
+    else:
+        group, _ = plan.task_of_agent()
+        for i, j in missing[:MAX_LISTED].tolist():
+            t = plan.tasks[group[i]]
+            which = _literal_reading(plan, t, i, j)
+            col.error("missing-link", f"agent {ids[i]}'s task reads agent {ids[j]}, but they cannot communicate",
+                      t.span, hint=f"predicate '{which}' needs the link; add [{ids[i]}, {ids[j]}] under "
+                                   "'communication' (Assumption assump:communication)")
+        more = len(missing) - MAX_LISTED
+        rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
+                              "violated", f"{len(missing)} dependencies have no link" +
+                              (f" (first {MAX_LISTED} listed)" if more > 0 else "")))
+    # Sec. III-A: no coupling inside a cluster --------------------------------------------
+    if len(g.intra_cluster_coupling) == 0:
+        rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster", "ok",
+                              f"{g.n_clusters} clusters; all {len(g.coupling)} couplings run between clusters"))
+    else:
+        for j, i in g.intra_cluster_coupling[:MAX_LISTED].tolist():
+            fam = plan.families[[f.layout.name for f in plan.families].index(plan.layout.agent_family(i).name)]
+            col.error("coupling-in-cluster", f"agent {ids[j]} is coupled into agent {ids[i]}'s dynamics, but both are "
+                      f"in cluster {g.cluster_of[i] + 1}", fam.span,
+                      hint="the paper assumes N_i^a and N_i^c disjoint (Sec. III-A); couple agents of different "
+                           "clusters only, or change the tasks so the clusters split")
+        rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster",
+                              "violated", f"{len(g.intra_cluster_coupling)} couplings inside clusters"))
+    # Cluster interconnection graph: which theorem ------------------------------------------
+    if g.cluster_cycle is None:
+        th = Theorem("thm:main_dag", "weak",
+                     "the cluster interconnection graph is acyclic: Theorem thm:main_dag applies and weak "
+                     "satisfaction of the local contracts suffices")
+        rows.append(Condition("cluster-graph", "thm:main_dag", "Cluster interconnection graph", "ok",
+                              f"acyclic ({len(g.cluster_edges)} edges between {g.n_clusters} clusters)"))
+    else:
+        cyc = " -> ".join(str(k + 1) for k in g.cluster_cycle)
+        th = Theorem("thm:main", "uniform strong",
+                     f"the cluster interconnection graph is cyclic ({cyc}): Theorem thm:main applies and needs "
+                     "uniform strong satisfaction, which the controller of Theorem theorem provides")
+        rows.append(Condition("cluster-graph", "thm:main", "Cluster interconnection graph", "ok",
+                              f"cyclic: {cyc}; uniform strong satisfaction required"))
+    if any(r.status == "violated" for r in rows):
+        th = Theorem(None, None, "the scenario violates a graph condition; no theorem of the paper applies")
+    return rows, th
+
+
+def _literal_reading(plan: Plan, t, i: int, j: int) -> str:
+    cols_of_j = plan.layout.agent_slices()[j]
+    m = int(np.flatnonzero(t.agents == i)[0])
+    for lit, text in zip(t.literals, t.literal_texts):
+        from .exprs import Leaf
+
+        def leaves(n):
+            if isinstance(n, Leaf):
+                yield n
+            for a in getattr(n, "args", ()):
+                yield from leaves(a)
+        for leaf in leaves(lit):
+            c = np.atleast_1d(t.cols[leaf.slot][m])
+            if np.any((c >= cols_of_j[0]) & (c < cols_of_j[1])):
+                return text
+    return t.text
+
+
+def check_inputs(plan: Plan, col: Collector) -> Condition:
+    """Assumption assmp:lipschitz: g g^T positive definite, checked at every initial state."""
+    worst = []
+    for fam in plan.families:
+        L = fam.layout
+        if fam.model is None:
+            continue
+        X = plan.x0[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
+        G = fam.model.g(X)
+        GG = np.einsum("mij,mkj->mik", G, G)
+        lam = np.linalg.eigvalsh(GG)[:, 0] if L.n_state > 1 else GG[:, 0, 0]
+        scale = np.maximum(1.0, np.abs(GG).max(axis=(1, 2)))
+        bad = np.flatnonzero(lam <= 1e-10 * scale)
+        if bad.size:
+            m = int(bad[0])
+            col.error("singular-input", f"g g^T is singular for agent {L.first_id + m} of '{L.name}' at its initial "
+                      f"state (smallest eigenvalue {lam[m]:.3g})", fam.span,
+                      hint=f"Assumption assmp:lipschitz needs g(x) g(x)^T > 0 (full row rank, m >= n); for this "
+                           f"model it fails {fam.model.singular_where()}")
+        worst.append(float(lam.min()) if lam.size else np.inf)
+    status = "violated" if any(w <= 1e-10 for w in worst) else "ok"
+    return Condition("singular-input", "assmp:lipschitz", "g g^T positive definite", status,
+                     f"smallest eigenvalue of g g^T at x0: {min(worst) if worst else float('nan'):.4g}")
+
+
+NONCONCAVE_WHY = ("the controller of eq. controller climbs the gradient of rho^psi; a non-concave predicate can "
+                  "trap it in a local optimum or saddle point (Assumption assmprho1 (i))")
+
+
+def check_predicates(plan: Plan, analyses: list[GroupAnalysis], col: Collector) -> list[Condition]:
+    ids = _ids(plan)
+    rows = []
+    n_bad = n_ill = n_unsat = 0
+    for t, an in zip(plan.tasks, analyses):
+        for shape, span, text in zip(an.curvatures, t.literal_spans, t.literal_texts):
+            if shape.curvature not in (CONCAVE, AFFINE, CONST):
+                n_bad += 1
+                extra = ""
+                if text.startswith("not ") and shape.curvature == "convex":
+                    extra = ": 'not (norm(..) <= r)' (stay out of a disc) is convex, not concave"
+                col.error("non-concave", f"predicate '{text}' is {shape.curvature}, not concave{extra}", span,
+                          hint=NONCONCAVE_WHY + "; keep norms and abs on the smaller side of '<=' and "
+                               "never negate them")
+        unsat = np.flatnonzero(~(an.rho_opt_smooth > 0))
+        if unsat.size and all(s.curvature in (CONCAVE, AFFINE, CONST) for s in an.curvatures):
+            n_unsat += unsat.size
+            m = int(unsat[0])
+            col.error("unsatisfiable", f"task of agent {ids[t.agents[m]]} can never be satisfied: rho_opt = "
+                      f"{an.rho_opt_smooth[m]:.6g} <= 0 ({an.rho_opt_method})" +
+                      (f" ({unsat.size} agents of this rule)" if unsat.size > 1 else ""), t.span,
+                      hint="Assumption assmprho2 (i) needs sup rho^psi > 0: the conjuncts contradict each other, "
+                           "or a smoothing/soft-min option lowers rho_opt below 0")
+        ill = np.flatnonzero(~an.well_posed)
+        if ill.size:
+            n_ill += ill.size
+            m = int(ill[0])
+            col.warning("ill-posed", f"task of agent {ids[t.agents[m]]} has unbounded super-level sets"
+                        + (f" ({ill.size} of {t.size} agents of this rule)" if ill.size > 1 else ""), t.span,
+                        hint="Assumption assmprho1 (ii): a relative task such as |T_i - T_j| <= c is invariant when "
+                             "both states shift together; boundedness then relies on the cluster's other tasks, "
+                             "or conjoin norm(...) <= C as the paper's remark suggests")
+    rows.append(Condition("non-concave", "assmprho1", "Predicates are concave (i)",
+                          "violated" if n_bad else "ok", f"{n_bad} non-concave predicates"))
+    rows.append(Condition("ill-posed", "assmprho1", "Predicates are well posed (ii)",
+                          "warning" if n_ill else "ok",
+                          f"{n_ill} tasks with unbounded super-level sets" if n_ill else "all super-level sets bounded"))
+    rows.append(Condition("unsatisfiable", "assmprho2", "rho_opt > 0", "violated" if n_unsat else "ok",
+                          f"{n_unsat} unsatisfiable tasks" if n_unsat else "every task is satisfiable"))
+    return rows

@@ -1,0 +1,215 @@
+"""Lowering AST expressions for a whole family at once (see ``stlagc_cli.exprs``).
+
+Name resolution, in order: the index variables (``i``, and ``j`` inside a coupling sum
+over neighbours), the scenario's parameters, the constants ``pi`` and ``e``, and the
+state components of the agent the expression belongs to (``T`` means ``T[i]``).
+``comp[idx]`` names component ``comp`` of the agent whose id is ``idx``; ``idx`` is
+evaluated for every member at once, wraps around a ring family, and must land on an
+existing agent that has that component.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import ast
+from .diagnostics import Collector, Span
+from .exprs import Const, Leaf, Node, Op, evaluate, is_constant
+from .layout import FamilyLayout, Layout
+
+CONSTANTS = {"pi": np.pi, "e": np.e}
+
+
+@dataclasses.dataclass
+class Scope:
+    """What names mean while lowering one expression for ``M`` members of a family."""
+
+    layout: Layout
+    params: dict[str, float]
+    family: FamilyLayout | None  # owner family; None for index rules / parameter-only exprs
+    positions: np.ndarray  # (M,) member positions in the owner family
+    index_vars: dict[str, np.ndarray]  # 'i' -> ids (M,), maybe 'j'
+    allow_state: bool = True
+    what: str = "expression"
+
+    @property
+    def members(self) -> int:
+        return len(self.positions)
+
+
+class LeafTable:
+    """Leaf slots shared by the expressions of one group (a task's literals, say)."""
+
+    def __init__(self) -> None:
+        self.cols: list[np.ndarray] = []
+        self.keys: dict[tuple, int] = {}
+
+    def slot(self, key: tuple, cols: np.ndarray) -> int:
+        if key in self.keys:
+            return self.keys[key]
+        self.keys[key] = len(self.cols)
+        self.cols.append(cols)
+        return self.keys[key]
+
+
+def _nan(span: Span) -> Const:
+    return Const(np.nan, 1, span)
+
+
+def lower(expr: ast.Expr, scope: Scope, leaves: LeafTable, col: Collector) -> Node:
+    """Lower ``expr``; problems are added to ``col`` and lowered to NaN so lowering goes on."""
+    if isinstance(expr, ast.Num):
+        return Const(float(expr.value), 1, expr.span)
+    if isinstance(expr, ast.Name):
+        return _lower_name(expr, scope, leaves, col)
+    if isinstance(expr, ast.StateRef):
+        return _lower_ref(expr.component, expr.index, expr.span, scope, leaves, col)
+    if isinstance(expr, ast.Vector):
+        items = [lower(e, scope, leaves, col) for e in expr.items]
+        for it, e in zip(items, expr.items):
+            if it.size != 1:
+                col.error("shape-mismatch", "vector literals hold scalars only", e.span)
+                return _nan(expr.span)
+        if all(isinstance(it, Const) for it in items):
+            vals = [np.asarray(it.value, float) for it in items]
+            shape = np.broadcast_shapes(*(v.shape for v in vals))
+            return Const(np.stack([np.broadcast_to(v, shape) for v in vals], axis=-1), len(items), expr.span)
+        return Op("vec", tuple(items), len(items), expr.span)
+    if isinstance(expr, ast.Unary):
+        operand = lower(expr.operand, scope, leaves, col)
+        if expr.op == "+":
+            return operand
+        return _fold(Op("neg", (operand,), operand.size, expr.span))
+    if isinstance(expr, ast.Binary):
+        a = lower(expr.left, scope, leaves, col)
+        b = lower(expr.right, scope, leaves, col)
+        op = {"+": "add", "-": "sub", "*": "mul", "/": "div", "^": "pow", "mod": "mod"}[expr.op]
+        if op == "mod":
+            if not (is_constant(a) and is_constant(b)):
+                col.error("mod-of-state", "'mod' is for index arithmetic, not for states", expr.span)
+                return _nan(expr.span)
+            return Const(np.mod(np.asarray(evaluate(a, []), float), np.asarray(evaluate(b, []), float)), 1, expr.span)
+        if a.size != b.size and 1 not in (a.size, b.size):
+            col.error("shape-mismatch", f"cannot combine a vector of size {a.size} with one of size {b.size}",
+                      expr.span)
+            return _nan(expr.span)
+        if op in ("pow", "div") and b.size != 1:
+            col.error("shape-mismatch", f"'{expr.op}' needs a scalar on its right", expr.right.span)
+            return _nan(expr.span)
+        if op == "mul" and a.size > 1 and b.size > 1:
+            col.error("shape-mismatch", "'*' of two vectors is ambiguous; write the components out", expr.span)
+            return _nan(expr.span)
+        return _fold(Op(op, (a, b), max(a.size, b.size), expr.span))
+    if isinstance(expr, ast.Call):
+        args = [lower(a, scope, leaves, col) for a in expr.args]
+        f = expr.func
+        if f in ("min", "max"):
+            if any(a.size != 1 for a in args):
+                col.error("shape-mismatch", f"{f}() takes scalars", expr.span)
+                return _nan(expr.span)
+            return _fold(Op(f, tuple(args), 1, expr.span))
+        (a,) = args
+        if f in ("norm",):
+            return _fold(Op("norm", (a,), 1, expr.span))
+        if f == "abs":
+            return _fold(Op("abs", (a,), a.size, expr.span))
+        return _fold(Op(f, (a,), a.size, expr.span))
+    raise TypeError(expr)  # pragma: no cover
+
+
+def _fold(node: Op) -> Node:
+    """Fold constant sub-trees so curvature analysis and evaluation see plain constants."""
+    if is_constant(node):
+        with np.errstate(all="ignore"):
+            return Const(evaluate(node, []), node.size, node.span)
+    return node
+
+
+def _lower_name(expr: ast.Name, scope: Scope, leaves: LeafTable, col: Collector) -> Node:
+    name = expr.name
+    if name in scope.index_vars:
+        return Const(scope.index_vars[name].astype(float), 1, expr.span)
+    if name in scope.params:
+        return Const(float(scope.params[name]), 1, expr.span)
+    if name in CONSTANTS:
+        return Const(CONSTANTS[name], 1, expr.span)
+    fam = scope.family
+    if fam is not None and scope.allow_state and fam.component(name) is not None:
+        return _lower_ref(name, ast.Name("i", expr.span), expr.span, scope, leaves, col)
+    known = sorted(scope.index_vars) + sorted(scope.params)
+    if fam is not None and scope.allow_state:
+        known += [c.name for c in fam.components]
+    col.error("unknown-name", f"unknown name '{name}' in {scope.what}", expr.span,
+              hint=f"known names here: {', '.join(known) or 'none'}")
+    return _nan(expr.span)
+
+
+def eval_index(expr: ast.Expr, scope: Scope, col: Collector) -> np.ndarray | None:
+    """Evaluate an index expression for every member; ``None`` (and a diagnostic) if invalid."""
+    before = len(col.errors)
+    idx_scope = dataclasses.replace(scope, allow_state=False, what="an index expression")
+    node = lower(expr, idx_scope, LeafTable(), col)
+    if len(col.errors) > before:
+        return None
+    if not isinstance(node, Const) or node.size != 1:
+        col.error("bad-index", "an agent index must be a scalar expression of i and parameters", expr.span)
+        return None
+    value = np.broadcast_to(np.asarray(node.value, dtype=float), (scope.members,))
+    rounded = np.rint(value)
+    bad = np.flatnonzero(~np.isfinite(value) | (np.abs(value - rounded) > 1e-9))
+    if bad.size:
+        col.error("non-integer-index", f"agent index evaluates to {value[bad[0]]:g}, not an integer", expr.span)
+        return None
+    return rounded.astype(np.int64)
+
+
+def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves: LeafTable, col: Collector) -> Node:
+    if not scope.allow_state:
+        col.error("state-not-allowed", f"{scope.what} cannot read agent states", span)
+        return _nan(span)
+    layout = scope.layout
+    candidates = layout.families_with(component)
+    if not candidates:
+        names = sorted({c.name for f in layout.families for c in f.components})
+        col.error("unknown-state", f"no agent has a state component '{component}'", span,
+                  hint=f"state components in this scenario: {', '.join(names)}")
+        return _nan(span)
+    ids = eval_index(index, scope, col)
+    if ids is None:
+        return _nan(span)
+    if len(candidates) == 1:
+        ids = candidates[0].wrap(ids)
+    agents = layout.agent_index(ids)
+    missing = np.flatnonzero(agents < 0)
+    if missing.size:
+        owner = scope.index_vars.get("i")
+        who = f" for i = {owner[missing[0]]}" if owner is not None and len(scope.index_vars) else ""
+        ranges = ", ".join(f"{f.name} {f.first_id}..{f.last_id}" for f in candidates)
+        col.error("index-out-of-range", f"{component}[{ids[missing[0]]}]{who}: no agent with id {ids[missing[0]]}",
+                  span, hint=f"agents with '{component}': {ranges}" + ("" if any(f.ring for f in candidates)
+                                                                       else "; mark the family 'ring: true' to wrap"))
+        return _nan(span)
+    size = None
+    cols = np.zeros((scope.members, 1), dtype=np.int64)
+    for f in candidates:
+        inside = (ids >= f.first_id) & (ids <= f.last_id)
+        if not inside.any():
+            continue
+        comp = f.component(component)
+        if size is not None and comp.size != size:
+            col.error("shape-mismatch", f"component '{component}' has different sizes across families", span)
+            return _nan(span)
+        size = comp.size
+        if cols.shape[1] != size:
+            cols = np.zeros((scope.members, size), dtype=np.int64)
+        cols[inside] = f.columns(component, ids[inside] - f.first_id)
+    wrong = np.flatnonzero(~np.isin(agents, np.concatenate(
+        [np.arange(f.agent_offset, f.agent_offset + f.count) for f in candidates])))
+    if wrong.size:
+        col.error("unknown-state", f"agent {ids[wrong[0]]} has no state component '{component}'", span)
+        return _nan(span)
+    slot_cols = cols[:, 0] if size == 1 else cols
+    key = (component, cols.tobytes(), cols.shape)
+    return Leaf(leaves.slot(key, slot_cols), size, span)

@@ -1,0 +1,177 @@
+"""The dynamics library: ``x_dot = f(x) + g(x) u`` of eq. ``eqn:subsys``, vectorised over a family.
+
+Every model maps a family's state block ``X`` of shape ``(M, n)`` to ``f(X)`` of shape
+``(M, n)`` and ``g(X)`` of shape ``(M, n, m)``. Parameters are floats or ``(M,)`` arrays
+(one value per member, when the scenario writes them as expressions of ``i``).
+The coupling term ``h_i(w_i)`` is not part of a model: it comes from the scenario's
+``coupling`` expressions (``stlagc_cli.compiler``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .exprs import Node, evaluate
+
+
+def _col(v) -> np.ndarray | float:
+    """Parameter as a column so it broadcasts against ``(M, n)``."""
+    return v[:, None] if isinstance(v, np.ndarray) and v.ndim == 1 else v
+
+
+@dataclasses.dataclass(frozen=True)
+class ThermalRoom:
+    """Room ``i`` of Sec. V-A: ``T_dot = (-2 alpha - alpha_e) T + alpha_e T_e + alpha_h (T_h - T) nu``.
+
+    The paper's ``a = -2 alpha - alpha_e - alpha_h nu_i`` puts the heater valve ``nu_i``
+    (the input) in ``alpha_h (T_h - T_i) nu_i``: control-affine with ``g = alpha_h (T_h - T)``,
+    so ``g g^T > 0`` wherever ``T != T_h``. The neighbour terms ``d (T_{i-1} + T_{i+1})`` are
+    the coupling ``h_i``, written in the scenario.
+    """
+
+    alpha: np.ndarray | float
+    alpha_e: np.ndarray | float
+    alpha_h: np.ndarray | float
+    T_e: np.ndarray | float
+    T_h: np.ndarray | float
+    n_input: int = 1
+    PARAMS = ("alpha", "alpha_e", "alpha_h", "T_e", "T_h")
+
+    def f(self, X: np.ndarray) -> np.ndarray:
+        a = -2.0 * _col(self.alpha) - _col(self.alpha_e)
+        return a * X + _col(self.alpha_e) * _col(self.T_e)
+
+    def g(self, X: np.ndarray) -> np.ndarray:
+        return (_col(self.alpha_h) * (_col(self.T_h) - X))[:, :, None]
+
+    def singular_where(self) -> str:
+        return "T = T_h (the heater temperature)"
+
+
+@dataclasses.dataclass(frozen=True)
+class OmniRobot:
+    """Three-wheel omnidirectional robot of Sec. V-B: ``x_dot = A(theta) (B^T)^{-1} R u``.
+
+    State ``[p (2); theta]``; ``u`` are the three wheel rates. ``B`` is invertible for
+    ``L > 0``, so ``g g^T`` is positive definite everywhere. The paper's coupling
+    ``- f_i(x)`` (minus sign kept as printed) is written in the scenario.
+    """
+
+    wheel_radius: np.ndarray | float = 0.02
+    body_radius: np.ndarray | float = 0.2
+    p_offset: int = 0
+    theta_offset: int = 2
+    n_input: int = 3
+    PARAMS = ("wheel_radius", "body_radius")
+
+    def f(self, X: np.ndarray) -> np.ndarray:
+        return np.zeros_like(X)
+
+    def g(self, X: np.ndarray) -> np.ndarray:
+        M = X.shape[0]
+        th = X[:, self.theta_offset]
+        c, s = np.cos(th), np.sin(th)
+        L = np.broadcast_to(np.asarray(self.body_radius, float), (M,))
+        R = np.broadcast_to(np.asarray(self.wheel_radius, float), (M,))
+        c6, s6 = np.cos(np.pi / 6), np.sin(np.pi / 6)
+        B = np.zeros((M, 3, 3))
+        B[:, 0, :] = [0.0, c6, -c6]
+        B[:, 1, :] = [-1.0, s6, -s6]
+        B[:, 2, :] = L[:, None]
+        BinvT = np.linalg.inv(np.transpose(B, (0, 2, 1)))
+        A = np.zeros((M, 3, 3))
+        A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1], A[:, 2, 2] = c, -s, s, c, 1.0
+        G3 = np.einsum("mij,mjk->mik", A, BinvT) * R[:, None, None]
+        G = np.zeros((M, X.shape[1], 3))
+        rows = [self.p_offset, self.p_offset + 1, self.theta_offset]
+        G[:, rows, :] = G3
+        return G
+
+    def singular_where(self) -> str:
+        return "nowhere (B is invertible for a positive body radius)"
+
+
+@dataclasses.dataclass(frozen=True)
+class SingleIntegrator:
+    """``x_dot = gain * u``: ``g = gain I``."""
+
+    n: int
+    gain: np.ndarray | float = 1.0
+    PARAMS = ("gain",)
+
+    @property
+    def n_input(self) -> int:
+        return self.n
+
+    def f(self, X: np.ndarray) -> np.ndarray:
+        return np.zeros_like(X)
+
+    def g(self, X: np.ndarray) -> np.ndarray:
+        eye = np.broadcast_to(np.eye(self.n), (X.shape[0], self.n, self.n))
+        return eye * np.asarray(_col(self.gain))[..., None] if np.ndim(self.gain) else eye * float(self.gain)
+
+    def singular_where(self) -> str:
+        return "where gain = 0"
+
+
+@dataclasses.dataclass(frozen=True)
+class Linear:
+    """``x_dot = A x + B u`` with constant matrices."""
+
+    A: np.ndarray  # (n, n)
+    B: np.ndarray  # (n, m)
+
+    @property
+    def n_input(self) -> int:
+        return self.B.shape[1]
+
+    def f(self, X: np.ndarray) -> np.ndarray:
+        return X @ self.A.T
+
+    def g(self, X: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.B, (X.shape[0],) + self.B.shape)
+
+    def singular_where(self) -> str:
+        return "everywhere, when B has fewer than n independent columns"
+
+
+@dataclasses.dataclass(frozen=True)
+class ExpressionModel:
+    """``f`` and ``g`` written as expressions of the agent's own state and parameters.
+
+    ``f_nodes[r]`` / ``g_nodes[r][c]`` are lowered scalar nodes whose leaf columns are
+    *local* to the family block, evaluated on ``X.ravel()``.
+    """
+
+    n: int
+    n_input: int
+    f_nodes: tuple[Node, ...]
+    g_nodes: tuple[tuple[Node, ...], ...]
+    cols: tuple[np.ndarray, ...]  # local leaf columns (M,) per slot
+
+    def _leaves(self, X: np.ndarray) -> list[np.ndarray]:
+        flat = X.reshape(-1)
+        return [flat[c] for c in self.cols]
+
+    def f(self, X: np.ndarray) -> np.ndarray:
+        leaves = self._leaves(X)
+        out = np.empty_like(X)
+        for r, node in enumerate(self.f_nodes):
+            out[:, r] = evaluate(node, leaves)
+        return out
+
+    def g(self, X: np.ndarray) -> np.ndarray:
+        leaves = self._leaves(X)
+        out = np.empty((X.shape[0], self.n, self.n_input))
+        for r, row in enumerate(self.g_nodes):
+            for c, node in enumerate(row):
+                out[:, r, c] = evaluate(node, leaves)
+        return out
+
+    def singular_where(self) -> str:
+        return "not known in closed form (checked at the initial states)"
+
+
+Model = ThermalRoom | OmniRobot | SingleIntegrator | Linear | ExpressionModel

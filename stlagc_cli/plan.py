@@ -1,0 +1,96 @@
+"""The compiled plan: a plain, picklable value that every later stage reads.
+
+Nothing here holds a lark tree, a file handle or a closure, so a plan can be sent to
+another process (the future ``stlagc sweep``) and ``simulate`` stays a pure function of
+(plan, initial state, options).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import ast
+from .diagnostics import Diagnostic, Span
+from .exprs import Node
+from .layout import FamilyLayout, Layout
+from .models import Model
+from .scenario import Options
+
+G_KIND, F_KIND, FG_KIND, TRUE_KIND = 0, 1, 2, 3
+KIND_NAMES = {G_KIND: "G", F_KIND: "F", FG_KIND: "FG", TRUE_KIND: "true"}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TaskGroup:
+    """One task rule of a family (``for: 3..N-2``), lowered for all the members it covers.
+
+    ``literals`` are the predicate functions ``P_l`` of the conjunction psi (negations
+    already folded in: ``not mu`` is ``-P``), sharing leaf slots ``cols``.
+    """
+
+    family: str
+    text: str
+    span: Span
+    phi: ast.Phi | None
+    agents: np.ndarray  # (M,) global agent indices
+    ids: np.ndarray  # (M,) agent ids
+    kind: int
+    a: np.ndarray  # (M,) outer interval
+    b: np.ndarray
+    c: np.ndarray  # (M,) inner interval (FG) or 0
+    d: np.ndarray
+    literals: tuple[Node, ...]
+    literal_spans: tuple[Span, ...]
+    literal_texts: tuple[str, ...]
+    cols: tuple[np.ndarray, ...]  # per leaf slot: (M,) or (M, k) global state columns
+
+    @property
+    def size(self) -> int:
+        return len(self.agents)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CouplingTerm:
+    """``h`` contribution to component row ``rows`` (local offset) of members ``agents``."""
+
+    agents: np.ndarray  # (M,) global agent indices the term belongs to
+    rows: tuple[int, ...]
+    node: Node
+    cols: tuple[np.ndarray, ...]
+    span: Span
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FamilyPlan:
+    layout: FamilyLayout
+    model: Model
+    coupling: tuple[CouplingTerm, ...]
+    span: Span
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Plan:
+    name: str
+    file: str
+    description: str
+    parameters: dict[str, float]
+    options: Options
+    layout: Layout
+    families: tuple[FamilyPlan, ...]
+    tasks: tuple[TaskGroup, ...]
+    x0: np.ndarray  # (n,)
+    communication: np.ndarray  # (E, 2) agent indices, undirected, i < j
+    focus: tuple[int, ...]  # agent ids the report should plot
+    warnings: tuple[Diagnostic, ...] = ()
+
+    def task_of_agent(self) -> tuple[np.ndarray, np.ndarray]:
+        """For every agent: (task group index, position in the group); -1 for none."""
+        A = self.layout.n_agents
+        group = np.full(A, -1, np.int64)
+        pos = np.full(A, -1, np.int64)
+        for k, t in enumerate(self.tasks):
+            group[t.agents] = k
+            pos[t.agents] = np.arange(t.size)
+        return group, pos

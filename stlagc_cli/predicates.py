@@ -1,0 +1,226 @@
+"""Analysis of each task's predicate functions: concavity, rho_opt and well-posedness.
+
+Assumption ``assmprho1`` asks rho^psi to be concave (i) and well posed (ii: bounded
+super-level sets); Assumption ``assmprho2`` asks ``rho_opt = sup rho^psi > 0``.
+
+* Concavity is decided by disciplined-convex rules on the lowered tree
+  (``stlagc_cli.exprs.curvature``): a predicate ``lhs <= rhs`` is concave when
+  ``rhs - lhs`` is; ``not mu`` negates it; conjunctions (min, soft-min) keep concavity.
+* ``rho_opt`` is exact when every state read sits inside an ``abs``/``norm`` of an
+  affine map and those maps can vanish together (one least-squares solve): the concave
+  literals are then all maximal at that point. Otherwise it is found by concave
+  maximisation (BFGS on the smooth robustness; SLSQP on the epigraph for the exact one).
+* Well-posedness: the recession cone of a literal ``c - ||E z + b||`` is ``ker E``; the
+  task is well posed when the stacked maps of all its literals have full column rank.
+
+Members of a family share a template, so the work is done once per *class* of members
+(same constants, same aliasing of the agents a template reads), not once per agent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import optimize
+
+from .exprs import AFFINE, CONCAVE, CONST, Const, Leaf, Node, Op, convex_atoms, curvature, evaluate, gradient
+from .plan import TaskGroup
+from .robustness import soft_min
+
+
+@dataclasses.dataclass(frozen=True)
+class LiteralShape:
+    curvature: str
+    blame: object  # Span or None
+
+
+@dataclasses.dataclass(frozen=True)
+class GroupAnalysis:
+    curvatures: tuple[LiteralShape, ...]
+    rho_opt_exact: np.ndarray  # (M,)
+    rho_opt_smooth: np.ndarray  # (M,)
+    rho_opt_method: str  # "closed form" | "concave maximisation" | "unbounded"
+    well_posed: np.ndarray  # (M,) bool
+    unbounded_direction: tuple[str, ...] | None  # one recession direction, described
+
+
+def _member_node(node: Node, m: int, M: int) -> Node:
+    """The tree for member ``m`` alone: member-dependent constants sliced to that member."""
+    if isinstance(node, Const):
+        v = node.value
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == M and not (node.size > 1 and v.ndim == 1):
+            return Const(v[m:m + 1], node.size, node.span)
+        return node
+    if isinstance(node, Leaf):
+        return node
+    return Op(node.op, tuple(_member_node(a, m, M) for a in node.args), node.size, node.span)
+
+
+def _const_signature(node: Node, M: int, out: list) -> None:
+    if isinstance(node, Const):
+        v = node.value
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == M and not (node.size > 1 and v.ndim == 1):
+            out.append(v.reshape(M, -1))
+    elif isinstance(node, Op):
+        for a in node.args:
+            _const_signature(a, M, out)
+
+
+def member_classes(group: TaskGroup) -> tuple[np.ndarray, np.ndarray]:
+    """Representatives and class label of every member: equal constants and equal aliasing."""
+    M = group.size
+    cols = [c if c.ndim == 2 else c[:, None] for c in group.cols]
+    parts: list[np.ndarray] = []
+    for p in group.literals:
+        _const_signature(p, M, parts)
+    if len(cols) > 1:
+        first = np.stack([c[:, 0] for c in cols], axis=1)
+        alias = (first[:, :, None] == first[:, None, :]).reshape(M, -1)
+        parts.append(alias.astype(float))
+    if not parts:
+        return np.zeros(1, np.int64), np.zeros(M, np.int64)
+    sig = np.concatenate(parts, axis=1)
+    _, reps, labels = np.unique(sig, axis=0, return_index=True, return_inverse=True)
+    return reps.astype(np.int64), labels.reshape(-1).astype(np.int64)
+
+
+class MemberProblem:
+    """The literals of one member as functions of a compact vector ``z`` of its states."""
+
+    def __init__(self, group: TaskGroup, m: int):
+        M = group.size
+        flat = [np.atleast_1d(c[m]) for c in group.cols]  # (1,) or (k,) columns per slot
+        if flat:
+            self.columns, inverse = np.unique(np.concatenate(flat), return_inverse=True)
+        else:
+            self.columns, inverse = np.zeros(0, np.int64), np.zeros(0, np.int64)
+        self.local, k = [], 0
+        for c in flat:
+            self.local.append(inverse[k:k + len(c)])
+            k += len(c)
+        self.literals = [_member_node(p, m, M) for p in group.literals]
+
+    def _leaves(self, z: np.ndarray, slot_vector: list[bool]) -> list[np.ndarray]:
+        return [z[idx][None, :] if vec else z[idx] for idx, vec in zip(self.local, slot_vector)]
+
+    def values(self, z: np.ndarray, smoothing: float, vec: list[bool]) -> np.ndarray:
+        leaves = self._leaves(z, vec)
+        return np.array([float(np.asarray(evaluate(p, leaves, smoothing)).reshape(-1)[0]) for p in self.literals])
+
+    def grads(self, z: np.ndarray, smoothing: float, vec: list[bool]) -> tuple[np.ndarray, np.ndarray]:
+        leaves = self._leaves(z, vec)
+        vals, G = [], np.zeros((len(self.literals), len(z)))
+        for l, p in enumerate(self.literals):
+            v, gs = gradient(p, leaves, smoothing)
+            vals.append(float(np.asarray(v).reshape(-1)[0]))
+            for idx, g in zip(self.local, gs):
+                if g is not None:
+                    np.add.at(G[l], idx, np.asarray(g).reshape(-1))
+        return np.array(vals), G
+
+
+def _atom_system(prob: MemberProblem, vec: list[bool]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Stacked affine maps ``E z + b`` inside every abs/norm of every literal."""
+    rows_E, rows_b = [], []
+    q = len(prob.columns)
+    for p in prob.literals:
+        for atom in convex_atoms(p):
+            arg = atom.args[0]
+            size = arg.size
+            for r in range(size):
+                node = arg if size == 1 else Op("item", (arg, Const(float(r))), 1)
+                z0 = np.zeros(q)
+                leaves = prob._leaves(z0, vec)
+                v, gs = gradient(node, leaves)
+                e = np.zeros(q)
+                for idx, g in zip(prob.local, gs):
+                    if g is not None:
+                        np.add.at(e, idx, np.asarray(g).reshape(-1))
+                rows_E.append(e)
+                rows_b.append(float(np.asarray(v).reshape(-1)[0]))
+    if not rows_E:
+        return None
+    return np.array(rows_E), np.array(rows_b)
+
+
+def _leaves_inside_atoms(node: Node, inside: bool = False) -> bool:
+    if isinstance(node, Leaf):
+        return inside
+    if isinstance(node, Const):
+        return True
+    now = inside or node.op in ("abs", "norm")
+    return all(_leaves_inside_atoms(a, now) for a in node.args)
+
+
+def analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: float) -> GroupAnalysis:
+    M = group.size
+    shapes = tuple(LiteralShape(*curvature(p)) for p in group.literals)
+    if not group.literals:
+        inf = np.full(M, np.inf)
+        return GroupAnalysis(shapes, inf, inf, "trivial", np.ones(M, bool), None)
+    concave = all(s.curvature in (CONCAVE, AFFINE, CONST) for s in shapes)
+    reps, labels = member_classes(group)
+    vec = [c.ndim == 2 for c in group.cols]
+    opt_e, opt_s = np.empty(len(reps)), np.empty(len(reps))
+    wp = np.ones(len(reps), bool)
+    method, direction = "closed form", None
+    for k, m in enumerate(reps):
+        prob = MemberProblem(group, int(m))
+        system = _atom_system(prob, vec)
+        z_start = x0[prob.columns]
+        closed = concave and system is not None and all(_leaves_inside_atoms(p) for p in prob.literals)
+        if closed:
+            E, b = system
+            z_star, *_ = np.linalg.lstsq(E, -b, rcond=None)
+            closed = np.allclose(E @ z_star + b, 0.0, atol=1e-9 * (1 + np.abs(b).max()))
+        if closed:
+            opt_e[k] = prob.values(z_star, 0.0, vec).min()
+            opt_s[k] = soft_min(prob.values(z_star, smoothing, vec)[:, None], eta)[0]
+            rank = np.linalg.matrix_rank(E) if E.size else 0
+            wp[k] = rank == len(prob.columns)
+            if not wp[k] and direction is None:
+                _, _, vt = np.linalg.svd(E)
+                d = vt[-1]
+                direction = tuple(f"{c}:{v:+.3g}" for c, v in zip(prob.columns.tolist(), d) if abs(v) > 1e-9)
+        else:
+            method = "concave maximisation" if concave else "not concave"
+            opt_e[k], opt_s[k], wp[k] = _maximise(prob, z_start, eta, smoothing, vec)
+            if not np.isfinite(opt_s[k]):
+                method = "unbounded"
+    return GroupAnalysis(shapes, opt_e[labels], opt_s[labels], method, wp[labels], direction)
+
+
+def _maximise(prob: MemberProblem, z0: np.ndarray, eta: float, smoothing: float, vec) -> tuple[float, float, bool]:
+    """Concave maximisation: BFGS on the smooth robustness, SLSQP epigraph for the exact one."""
+
+    def neg_smooth(z):
+        vals, G = prob.grads(z, smoothing, vec)
+        if len(vals) == 1:
+            return -vals[0], -G[0]
+        m = vals.min()
+        e = np.exp(-eta * (vals - m))
+        w = e / e.sum()
+        return -(m - np.log(e.sum()) / eta), -(w @ G)
+
+    res = optimize.minimize(neg_smooth, z0, jac=True, method="BFGS", options={"maxiter": 500, "gtol": 1e-10})
+    smooth_opt = -res.fun
+    if not np.isfinite(smooth_opt) or smooth_opt > 1e8 or np.linalg.norm(res.x - z0) > 1e8:
+        return np.inf, np.inf, False
+    q = len(z0)
+
+    def cons(w):
+        return prob.values(w[:q], 0.0, vec) - w[q]
+
+    start = np.concatenate([res.x, [prob.values(res.x, 0.0, vec).min()]])
+    ex = optimize.minimize(lambda w: -w[q], start, method="SLSQP", constraints=[{"type": "ineq", "fun": cons}],
+                           options={"maxiter": 300, "ftol": 1e-12})
+    exact_opt = max(float(-ex.fun) if ex.success else -np.inf, float(prob.values(res.x, 0.0, vec).min()))
+    # Well-posed iff the smooth robustness falls off in every direction from its maximiser.
+    well = True
+    for d in np.vstack([np.eye(q), -np.eye(q)]):
+        far = prob.values(res.x + 1e6 * d, smoothing, vec)
+        if soft_min(far[:, None], eta)[0] > smooth_opt - 1.0:
+            well = False
+            break
+    return exact_opt, smooth_opt, well

@@ -1,0 +1,33 @@
+"""``stlagc report``: one self-contained HTML page (inline SVG plots, embedded JSON tables,
+vanilla JS; no request to any other host).
+
+Public API, used by the CLI::
+
+    html = build_report(check, verdict, trajectory, focus=[1, 2])
+    write_report("report.html", html)
+    check, verdict, trajectory = load_results("out/")
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .model import Model
+from .page import assemble
+from .results import load_results, load_trajectory, write_report
+
+__all__ = ["build_report", "write_report", "load_results", "load_trajectory"]
+
+
+def build_report(check: dict, verdict: dict | None, trajectory: Mapping[str, np.ndarray] | None,
+                 *, focus: Sequence[int] = ()) -> str:
+    """The report's HTML text.
+
+    ``check`` is the ``stlagc check --json`` document; ``verdict`` (``verdict.json``) and
+    ``trajectory`` (the arrays of ``trajectory.npz``) may be None for a report of the check
+    alone. ``focus`` lists agent ids to plot in addition to the four with the smallest
+    robustness. Raises ValueError for a focus id that is not an agent of the scenario.
+    """
+    return assemble(Model.build(check, verdict, trajectory, focus))

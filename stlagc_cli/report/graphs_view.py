@@ -1,0 +1,283 @@
+"""Inline-SVG drawings of the four graphs: task dependency G^t, communication G^c,
+dynamical coupling G^a and the cluster interconnection graph.
+
+Layout is deterministic: agents sit on one circle ordered by (cluster, id), so the same
+agent is at the same place in all three agent graphs and each cluster is an arc (drawn as a
+faint band in its colour). Directed edges get arrowheads; a reciprocal pair is drawn as two
+arcs. Past ``FULL_MAX`` agents a panel shows a neighbourhood (the focus agents and their
+1-hop neighbours in all three graphs) instead of a hairball; the cluster graph is drawn
+whole up to ``FULL_MAX`` clusters.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from html import escape
+
+import numpy as np
+
+from .model import Model
+from .svg import FONT, INK, MUTED, num, palette, text_markup
+
+FULL_MAX = 40        # draw a whole graph up to this many nodes
+VIEW_MAX = 36        # cap of a neighbourhood view
+NODE_R = 11.0
+
+
+@dataclass
+class View:
+    nodes: list[int]            # agent ids (or cluster numbers), in layout order
+    total: int                  # nodes in the whole graph
+    partial: bool               # a neighbourhood, not the whole graph
+    hidden: set[int]            # shown nodes with edges to nodes not shown
+    focus: set[int]
+
+
+def _induced(edges: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    if not len(edges) or not len(nodes):
+        return edges[:0]
+    keep = np.isin(edges[:, 0], nodes) & np.isin(edges[:, 1], nodes)
+    return edges[keep]
+
+
+def agent_view(m: Model) -> View:
+    ids = [int(a["id"]) for a in m.agents]
+    all_edges = [m.edges[k] for k in ("task", "communication", "coupling") if len(m.edges[k])]
+    key = lambda i: (m.cluster_of.get(i, 1 << 30), i)  # noqa: E731
+    if len(ids) <= FULL_MAX:
+        return View(sorted(ids, key=key), len(ids), False, set(), set(m.focus))
+    focus = [i for i in m.focus if i in m.by_id][:VIEW_MAX]
+    chosen: list[int] = list(focus)
+    fa = np.asarray(focus, dtype=np.int64)
+    if all_edges:
+        e = np.concatenate(all_edges)
+        for f in focus:  # neighbours of each focus agent, nearest ids first
+            nb = np.concatenate([e[e[:, 0] == f, 1], e[e[:, 1] == f, 0]])
+            nb = np.unique(nb[~np.isin(nb, fa)])
+            nb = sorted(nb.tolist(), key=lambda j: (abs(j - f), j))
+            for j in nb:
+                if len(chosen) >= VIEW_MAX:
+                    break
+                if j not in chosen:
+                    chosen.append(int(j))
+        shown = np.asarray(chosen, dtype=np.int64)
+        touch = np.isin(e[:, 0], shown) ^ np.isin(e[:, 1], shown)
+        hidden = set(np.unique(np.where(np.isin(e[touch, 0], shown), e[touch, 0], e[touch, 1])).tolist())
+    else:
+        hidden = set()
+    return View(sorted(chosen, key=key), len(ids), True, hidden, set(focus))
+
+
+def cluster_view(m: Model) -> View:
+    n = len(m.check.get("clusters") or [])
+    ks = list(range(n))
+    focus = {m.cluster_of[i] for i in m.focus if i in m.cluster_of}
+    if n <= FULL_MAX:
+        return View(ks, n, False, set(), focus)
+    e = m.edges["cluster"]
+    chosen = sorted(focus)[:VIEW_MAX]
+    for f in list(chosen):
+        nb = np.unique(np.concatenate([e[e[:, 0] == f, 1], e[e[:, 1] == f, 0]])) if len(e) else []
+        for j in nb:
+            if len(chosen) >= VIEW_MAX:
+                break
+            if int(j) not in chosen:
+                chosen.append(int(j))
+    shown = np.asarray(chosen, dtype=np.int64)
+    hidden: set[int] = set()
+    if len(e):
+        touch = np.isin(e[:, 0], shown) ^ np.isin(e[:, 1], shown)
+        hidden = set(np.unique(np.where(np.isin(e[touch, 0], shown), e[touch, 0], e[touch, 1])).tolist())
+    return View(sorted(chosen), n, True, hidden, focus)
+
+
+def _circle(n: int, r_node: float) -> tuple[float, list[tuple[float, float]], float]:
+    radius = max(95.0, n * (2 * r_node + 9) / (2 * math.pi))
+    size = 2 * radius + 2 * r_node + 64
+    c = size / 2
+    if n == 1:
+        return size, [(c, c)], radius
+    pts = [(c + radius * math.cos(-math.pi / 2 + 2 * math.pi * k / n),
+            c + radius * math.sin(-math.pi / 2 + 2 * math.pi * k / n)) for k in range(n)]
+    return size, pts, radius
+
+
+def _edge_path(p, q, r0: float, r1: float, bend: float) -> str:
+    (x0, y0), (x1, y1) = p, q
+    dx, dy = x1 - x0, y1 - y0
+    d = math.hypot(dx, dy) or 1.0
+    nx, ny = -dy / d, dx / d
+    cx, cy = (x0 + x1) / 2 + nx * bend, (y0 + y1) / 2 + ny * bend
+
+    def pull(ax, ay, bx, by, r):  # move a towards b by r
+        ux, uy = bx - ax, by - ay
+        L = math.hypot(ux, uy) or 1.0
+        return ax + ux / L * r, ay + uy / L * r
+
+    sx, sy = pull(x0, y0, cx, cy, r0)
+    ex, ey = pull(x1, y1, cx, cy, r1)
+    if bend == 0:
+        return f"M{num(sx)},{num(sy)} {num(ex)},{num(ey)}"
+    return f"M{num(sx)},{num(sy)}Q{num(cx)},{num(cy)} {num(ex)},{num(ey)}"
+
+
+def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, directed: bool,
+         dash: str | None, colour_of, label_of=None, sub_of=None, radius_of=None,
+         hidden: set[int] = frozenset(), focus: set[int] = frozenset(),
+         arcs: Sequence[tuple[int, int, str]] = (), edge_colour: str = "#555",
+         kind: str = "") -> str:
+    """One graph panel. ``arcs`` are (first, last, colour) runs of layout positions."""
+    label_of = label_of or (lambda i: str(i))
+    longest = max((len(label_of(i)) for i in nodes), default=1)
+    r_node = max(NODE_R, 3.3 * longest + 4)
+    size, pts, R = _circle(len(nodes), r_node)
+    if radius_of is not None:
+        r_node = max(radius_of(i) for i in nodes) if nodes else r_node
+        size, pts, R = _circle(len(nodes), r_node * 1.1)
+    pos = {i: pts[k] for k, i in enumerate(nodes)}
+    rad = {i: (radius_of(i) if radius_of else r_node) for i in nodes}
+    H = size + 22
+    o = [f'<svg class="graph-svg" id="{uid}" data-graph="{escape(kind)}" viewBox="0 0 {num(size)} {num(H)}" '
+         f'width="{num(size)}" height="{num(H)}" role="img" aria-label="{escape(title)}">',
+         f'<defs><marker id="arr-{uid}" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="8" '
+         f'markerHeight="8" markerUnits="userSpaceOnUse" orient="auto">'
+         f'<path d="M0,0L10,5L0,10z" fill="{edge_colour}"/></marker></defs>',
+         f'<text x="8" y="{FONT + 5}" class="ptitle">{text_markup(title, FONT + 1)}</text>',
+         f'<g transform="translate(0 22)">']
+    c = size / 2
+    for a, b, col in arcs:  # cluster bands along the circle
+        if len(nodes) < 2:
+            break
+        ang = lambda k: -math.pi / 2 + 2 * math.pi * k / len(nodes)  # noqa: E731
+        pad = (2 * math.pi / len(nodes)) * 0.32
+        t0, t1 = ang(a) - pad, ang(b) + pad
+        x0, y0 = c + R * math.cos(t0), c + R * math.sin(t0)
+        x1, y1 = c + R * math.cos(t1), c + R * math.sin(t1)
+        large = 1 if (t1 - t0) > math.pi else 0
+        o.append(f'<path d="M{num(x0)},{num(y0)}A{num(R)},{num(R)} 0 {large} 1 {num(x1)},{num(y1)}" '
+                 f'fill="none" stroke="{col}" stroke-opacity="0.16" stroke-width="{num(2 * r_node + 10)}" '
+                 f'stroke-linecap="round"/>')
+    if len(edges):
+        pairs = {(int(a), int(b)) for a, b in edges.tolist() if a != b and a in pos and b in pos}
+        if not directed:
+            pairs = {(min(a, b), max(a, b)) for a, b in pairs}
+        sd = f' stroke-dasharray="{dash}"' if dash else ""
+        mk = f' marker-end="url(#arr-{uid})"' if directed else ""
+        o.append(f'<g fill="none" stroke="{edge_colour}" stroke-width="1.3"{sd}{mk}>')
+        for a, b in sorted(pairs):
+            bend = 14.0 if directed and (b, a) in pairs else 0.0
+            if len(nodes) > 2 and bend == 0:
+                bend = 0.0
+            o.append(f'<path d="{_edge_path(pos[a], pos[b], rad[a] + 1, rad[b] + (2 if directed else 1), bend)}"/>')
+        o.append("</g>")
+    for i in nodes:
+        x, y = pos[i]
+        r = rad[i]
+        ring = ""
+        if i in hidden:
+            ring += (f'<circle cx="{num(x)}" cy="{num(y)}" r="{num(r + 4)}" fill="none" '
+                     f'stroke="{MUTED}" stroke-dasharray="2 2"/>')
+        if i in focus:
+            ring += (f'<circle cx="{num(x)}" cy="{num(y)}" r="{num(r + 2.5)}" fill="none" '
+                     f'stroke="{INK}" stroke-width="1.6"/>')
+        lab = label_of(i)
+        fs = 10 if len(lab) <= 3 else 9
+        o.append(f'<g class="node" data-node="{i}">{ring}<circle cx="{num(x)}" cy="{num(y)}" r="{num(r)}" '
+                 f'fill="{colour_of(i)}" stroke="#fff" stroke-width="1.5"/>'
+                 f'<text x="{num(x)}" y="{num(y + fs * 0.36)}" text-anchor="middle" font-size="{fs}" '
+                 f'font-weight="600" fill="#fff">{escape(lab)}</text>')
+        if sub_of is not None:
+            o.append(f'<text x="{num(x)}" y="{num(y + r + 12)}" text-anchor="middle" font-size="9.5" '
+                     f'fill="{MUTED}">{escape(sub_of(i))}</text>')
+        o.append("</g>")
+    o.append("</g></svg>")
+    return "".join(o)
+
+
+def _cluster_arcs(m: Model, nodes: Sequence[int]) -> list[tuple[int, int, str]]:
+    arcs = []
+    start = 0
+    for k in range(1, len(nodes) + 1):
+        if k == len(nodes) or m.cluster_of.get(nodes[k]) != m.cluster_of.get(nodes[start]):
+            cl = m.cluster_of.get(nodes[start])
+            if cl is not None:
+                arcs.append((start, k - 1, palette(cl)))
+            start = k
+    return arcs
+
+
+def _members_text(members: Sequence[int], limit: int = 6) -> str:
+    if len(members) <= limit:
+        return "{" + ", ".join(str(i) for i in members) + "}"
+    return "{" + ", ".join(str(i) for i in members[:3]) + ", \u2026}"
+
+
+def graphs_section(m: Model, uid) -> str:
+    """HTML of the graphs section; ``uid`` yields unique element ids."""
+    view = agent_view(m)
+    colour = lambda i: palette(m.cluster_of.get(i, 9))  # noqa: E731
+    arcs = _cluster_arcs(m, view.nodes)
+    nodes = np.asarray(view.nodes, dtype=np.int64)
+    common = dict(colour_of=colour, hidden=view.hidden, focus=view.focus if view.partial else set(),
+                  arcs=arcs)
+    panels = [
+        ("graph-task", "Task dependency graph G^{t}",
+         draw(uid(), "Task dependency G^{t}", view.nodes, _induced(m.edges["task"], nodes),
+              directed=True, dash=None, kind="task", **common),
+         "Arrow i \u2192 j: the task \u03c6<sub>i</sub> reads agent j's state. Colours: clusters."),
+        ("graph-communication", "Communication graph G^{c}",
+         draw(uid(), "Communication G^{c}", view.nodes, _induced(m.edges["communication"], nodes),
+              directed=False, dash=None, kind="communication", edge_colour="#4d4d4d", **common),
+         "Solid lines: communication links (undirected)."),
+        ("graph-coupling", "Dynamical coupling graph G^{a}",
+         draw(uid(), "Dynamical coupling G^{a}", view.nodes, _induced(m.edges["coupling"], nodes),
+              directed=True, dash="2.5 3", kind="coupling", edge_colour="#a23b3b", **common),
+         "Dotted arrow j \u2192 i: agent j's state enters agent i's dynamics."),
+    ]
+    cv = cluster_view(m)
+    clusters = m.check.get("clusters") or []
+    sizes = [len(c) for c in clusters]
+    biggest = max(sizes, default=1)
+    cg = m.check.get("cluster_graph") or {}
+    cyc = cg.get("cyclic")
+    ctitle = "Cluster interconnection" + ("" if cyc is None else (" (cyclic)" if cyc else " (acyclic, a DAG)"))
+    cl_svg = draw(
+        uid(), ctitle, cv.nodes, _induced(m.edges["cluster"], np.asarray(cv.nodes, dtype=np.int64)),
+        directed=True, dash="2.5 3", kind="cluster", edge_colour="#a23b3b",
+        colour_of=palette, label_of=lambda k: str(k),
+        sub_of=lambda k: (_members_text(clusters[k]) if sizes[k] <= 6 else f"{sizes[k]:,} agents"),
+        radius_of=lambda k: 13 + 13 * math.sqrt(sizes[k] / biggest) if biggest else 14,
+        hidden=cv.hidden, focus=cv.focus if cv.partial else set())
+    panels.append(("graph-cluster", "Cluster interconnection graph", cl_svg,
+                   "Node k: cluster I<sub>k</sub> (a weakly connected component of G<sup>t</sup>); "
+                   "dotted arrow k \u2192 l: some agent of I<sub>k</sub> enters the dynamics of I<sub>l</sub>."))
+    o = ['<section id="graphs"><h2>Graphs</h2>']
+    if view.partial:
+        shown = ", ".join(str(i) for i in sorted(view.focus))
+        o.append(f'<p class="note">{view.total:,} agents: the agent graphs show a neighbourhood — the '
+                 f'focus agents ({escape(shown)}, ringed) and their 1-hop neighbours in G<sup>t</sup>, '
+                 f'G<sup>c</sup> and G<sup>a</sup>: {len(view.nodes)} of {view.total:,} agents. '
+                 f'A dashed ring marks an agent with edges to agents not shown.</p>')
+    if cv.partial:
+        o.append(f'<p class="note">{cv.total:,} clusters: the cluster graph shows the focus agents\' '
+                 f'clusters and their neighbours ({len(cv.nodes)} of {cv.total:,}).</p>')
+    o.append('<div class="graph-grid">')
+    for pid, _title, svg_text, caption in panels:
+        o.append(f'<figure class="graph" id="{pid}">{svg_text}<figcaption>{caption}</figcaption></figure>')
+    o.append("</div>")
+    o.append(_cluster_legend(m))
+    o.append("</section>")
+    return "".join(o)
+
+
+def _cluster_legend(m: Model) -> str:
+    clusters = m.check.get("clusters") or []
+    items = []
+    for k, members in enumerate(clusters[:12]):
+        items.append(f'<span class="chip"><i style="background:{palette(k)}"></i>'
+                     f'I<sub>{k}</sub> = {escape(_members_text(list(members), 8))} '
+                     f'<span class="muted">({len(members):,})</span></span>')
+    more = f'<span class="muted">… and {len(clusters) - 12:,} more clusters</span>' if len(clusters) > 12 else ""
+    return f'<div class="legend-row">{"".join(items)}{more}</div>'

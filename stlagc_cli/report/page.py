@@ -1,0 +1,239 @@
+"""Assembly of the one-file HTML report: summary, graphs, tables, plots."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from html import escape
+from importlib import resources
+
+from .. import __version__
+from .graphs_view import graphs_section
+from .model import Model, as_float
+from .plots import agent_card, plane_plot
+from .tables import (agents_table_json, conditions_table, diagnostics_table, funnels_table_json,
+                     js_table, label_kind)
+
+CSP = ("default-src 'none'; style-src 'unsafe-inline'; script-src 'unsafe-inline'; "
+       "img-src data:; font-src 'none'; connect-src 'none'; form-action 'none'; base-uri 'none'")
+SECTIONS = (("summary", "Summary"), ("graphs", "Graphs"), ("conditions", "Conditions"),
+            ("funnels", "Funnel parameters"), ("agents", "Agents"), ("plots", "Plots"))
+GROUP_LIST_MAX = 2000
+
+
+def asset(name: str) -> str:
+    return resources.files(__package__).joinpath(name).read_text(encoding="utf-8")
+
+
+def _fmt(v, digits: int = 4) -> str:
+    x = as_float(v)
+    if math.isnan(x):
+        return "\u2014"
+    if math.isinf(x):
+        return "\u221e" if x > 0 else "\u2212\u221e"
+    return f"{x:.{digits}g}".replace("-", "\u2212")
+
+
+def _int(v) -> str:
+    try:
+        return f"{int(v):,}"
+    except (TypeError, ValueError):
+        return "\u2014"
+
+
+def _agent_link(m: Model, aid) -> str:
+    try:
+        aid = int(aid)
+    except (TypeError, ValueError):
+        return "\u2014"
+    if aid in m.focus:
+        return f'<a href="#agent-{aid}">agent {aid}</a>'
+    return f"agent {aid}"
+
+
+def _ids_text(ids, limit: int = 12) -> str:
+    ids = sorted(ids)
+    head = ", ".join(str(i) for i in ids[:limit])
+    return head + (f", … ({len(ids) - limit:,} more)" if len(ids) > limit else "")
+
+
+def summary_section(m: Model) -> str:
+    c = m.check
+    sc = c.get("scenario") or {}
+    s = c.get("summary") or {}
+    th = c.get("theorem") or {}
+    o = ['<section id="summary"><h2>Summary</h2><div class="cards">']
+    o.append(f'<div class="card" id="card-scenario"><h3>Scenario</h3><div class="big">{escape(str(sc.get("name", "?")))}</div>'
+             f'<p><code>{escape(str(sc.get("file", "")))}</code></p>'
+             f'<p class="muted small">{escape(str(sc.get("description", "")))}</p></div>')
+    ok = s.get("ok")
+    ok_badge = ('<span class="badge ok">check passed</span>' if ok else
+                '<span class="badge bad">check failed</span>' if ok is not None else "")
+    o.append(f'<div class="card" id="card-system"><h3>System</h3>'
+             f'<div class="big">{_int(s.get("agents", m.n_agents))} agents</div>'
+             f'<p>{_int(s.get("clusters", len(c.get("clusters") or [])))} clusters · '
+             f'{len(m.edges["task"]):,} task, {len(m.edges["communication"]):,} communication, '
+             f'{len(m.edges["coupling"]):,} coupling edges</p><p>{ok_badge}</p></div>')
+    label, sat = th.get("label"), th.get("satisfaction")
+    if label:
+        thm = (f'<div class="big">{escape(label_kind(label) or "Theorem")} <code>{escape(label)}</code></div>'
+               f'<p>{escape(str(sat or ""))} satisfaction of the local contracts suffices</p>')
+    else:
+        thm = '<div class="big bad">none applies</div><p>the hypotheses of neither theorem hold</p>'
+    o.append(f'<div class="card" id="card-theorem"><h3>Theorem</h3>{thm}</div>')
+    v = (m.verdict or {}).get("summary") if m.verdict else None
+    if v:
+        allok = bool(v.get("all_satisfied"))
+        o.append(f'<div class="card" id="card-verdict"><h3>Verdict</h3>'
+                 f'<div class="big {"ok" if allok else "bad"}">{_int(v.get("satisfied"))} / {_int(v.get("total"))} '
+                 f'tasks satisfied</div><dl class="kv"><dt>smallest robustness</dt><dd>'
+                 f'{_fmt(v.get("min_robustness"))} ({_agent_link(m, v.get("min_robustness_agent"))})</dd>'
+                 f'<dt>smallest funnel margin</dt><dd>{_fmt(v.get("min_funnel_margin"))}</dd>'
+                 f'<dt>horizon · samples</dt><dd>{_fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl></div>')
+        sv = v.get("solver") or {}
+        st = str(sv.get("status", ""))
+        good = st.lower() in ("success", "ok", "0", "done", "finished")
+        o.append(f'<div class="card" id="card-solver"><h3>Solver</h3><div class="big">{escape(str(sv.get("method", "?")))} '
+                 f'<span class="badge {"ok" if good else "warn"}">{escape(st)}</span></div><dl class="kv">'
+                 f'<dt>wall time</dt><dd>{_fmt(sv.get("wall_time_s"), 3)} s</dd>'
+                 f'<dt>steps</dt><dd>{_int(sv.get("steps"))}</dd>'
+                 f'<dt>rhs evaluations</dt><dd>{_int(sv.get("rhs_evaluations"))}</dd>'
+                 f'<dt>Jacobian evaluations</dt><dd>{_int(sv.get("jacobian_evaluations"))}</dd></dl>'
+                 f'<p class="muted small">{escape(str(sv.get("message", "")))}</p></div>')
+    else:
+        o.append('<div class="card" id="card-verdict"><h3>Verdict</h3><div class="big">not simulated</div>'
+                 '<p class="muted">Report from <code>stlagc check</code> only: run <code>stlagc simulate</code> '
+                 'for trajectories and per-agent verdicts.</p></div>')
+    o.append("</div>")
+    if th.get("text"):
+        o.append(f'<div class="theorem" id="theorem-text"><strong>Why:</strong> {escape(str(th["text"]))}</div>')
+    o.append(warnings_block(m))
+    events = (m.verdict or {}).get("events") or []
+    if events:
+        o.append(f'<details class="events"><summary>Solver events ({len(events):,})</summary><pre>'
+                 f'{escape(chr(10).join(str(e) for e in events[:GROUP_LIST_MAX]))}</pre></details>')
+    o.append("</section>")
+    return "".join(o)
+
+
+def warnings_block(m: Model) -> str:
+    items: list[str] = []
+    for w in (m.verdict or {}).get("warnings") or []:
+        items.append(escape(str(w)))
+    if m.verdict_by_id:
+        bad = [i for i, a in m.verdict_by_id.items() if not a.get("satisfied")]
+        if bad:
+            items.append(f'<strong>{len(bad):,} task{"s" if len(bad) != 1 else ""} not satisfied</strong>: agents '
+                         f'{escape(_ids_text(bad))}.')
+        left = [i for i, a in m.verdict_by_id.items() if a.get("left_funnel_at") is not None]
+        if left:
+            items.append(f'{len(left):,} agent{"s" if len(left) != 1 else ""} left the prescribed region: '
+                         f'{escape(_ids_text(left))}.')
+    relaxed = m.relaxed_ids()
+    if relaxed:
+        lab = (m.check.get("theorem") or {}).get("label") or "theorem"
+        items.append(f'<strong>{len(relaxed):,} relaxed funnel{"s" if len(relaxed) != 1 else ""}</strong> '
+                     f'(agents {escape(_ids_text(relaxed))}): parameters outside the intervals of eqs. '
+                     f'<code>funnelpara1</code>–<code>funnelpara2</code>, so outside the hypotheses of '
+                     f'<code>{escape(lab)}</code>; satisfaction rests on the simulation and the STL monitor. '
+                     f'<a href="#funnels">Funnel table</a>.')
+    for cnd in m.check.get("conditions") or []:
+        st = cnd.get("status")
+        if st in ("violated", "relaxed"):
+            items.append(f'<span class="badge {"bad" if st == "violated" else "warn"}">{escape(st)}</span> '
+                         f'{escape(str(cnd.get("title", "")))}: {escape(str(cnd.get("details", "")))}')
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for d in m.warning_diagnostics():
+        groups[(str(d.get("severity")), str(d.get("code")))].append(d)
+    for (sev, code), ds in sorted(groups.items(), key=lambda kv: (kv[0][0] != "error", kv[0][1])):
+        first = ds[0]
+        loc = f' <code>{escape(str(first.get("file", "")))}:{first.get("line", "")}</code>' if first.get("file") else ""
+        cls = "bad" if sev == "error" else "warn"
+        text = (f'<span class="badge {cls}">{escape(sev)}</span> <code>{escape(code)}</code>'
+                f'{" × " + format(len(ds), ",") if len(ds) > 1 else ""}: {escape(str(first.get("message", "")))}{loc}')
+        if len(ds) > 1:
+            lines = [f'{d.get("file", "")}:{d.get("line", "")}:{d.get("column", "")}: {d.get("message", "")}'
+                     for d in ds[:GROUP_LIST_MAX]]
+            if len(ds) > GROUP_LIST_MAX:
+                lines.append(f"... and {len(ds) - GROUP_LIST_MAX:,} more")
+            text += (f'<details><summary>all {len(ds):,}</summary><pre>{escape(chr(10).join(lines))}</pre></details>')
+        items.append(text)
+    if not items:
+        return '<div class="warnings none" id="warnings"><h3>Warnings</h3><p>None.</p></div>'
+    lis = "".join(f"<li>{i}</li>" for i in items)
+    return f'<div class="warnings" id="warnings"><h3>Warnings ({len(items)})</h3><ul>{lis}</ul></div>'
+
+
+def tables_sections(m: Model) -> str:
+    o = ['<section id="conditions"><h2>Assumptions and conditions</h2>',
+         conditions_table(m), '<h3 class="sub">Diagnostics</h3>', diagnostics_table(m), "</section>"]
+    o.append('<section id="funnels"><h2>Funnel parameters</h2><p class="note">Each value with its interval '
+             'from eqs. <code>funnelpara1</code>–<code>funnelpara2</code> (Remark <code>remark:funneldesign</code>); '
+             'a highlighted cell lies outside its interval (a relaxed funnel). '
+             '\u03b3(t) = (\u03b3<sub>0</sub> \u2212 \u03b3<sub>\u221e</sub>) e<sup>\u2212l t</sup> + \u03b3<sub>\u221e</sub>.</p>')
+    if m.funnel_by_id:
+        o.append(js_table("table-funnels", "funnel parameters", funnels_table_json(m)))
+    else:
+        o.append('<p class="note" id="table-funnels">No funnel parameters (synthesis did not run).</p>')
+    o.append("</section>")
+    o.append('<section id="agents"><h2>Agents</h2>')
+    if m.verdict_by_id:
+        o.append('<p class="note">Per-agent verdicts, worst robustness first. Robustness \u03c1<sup>\u03c6</sup> is '
+                 'the exact STL robustness of the task on the simulated trajectory; the funnel margin is the '
+                 'smallest distance of \u03c1<sup>\u03c8</sup> to the bounds of its prescribed region. '
+                 'Click a header to sort.</p>')
+    else:
+        o.append('<p class="note">No verdict: agents of the scenario, their clusters and tasks.</p>')
+    o.append(js_table("table-agents", "agents", agents_table_json(m)))
+    o.append("</section>")
+    return "".join(o)
+
+
+def plots_section(m: Model, uid) -> str:
+    o = ['<section id="plots"><h2>Plots</h2>']
+    why = []
+    if m.user_focus:
+        why.append("the requested focus agents " + ", ".join(str(i) for i in m.user_focus))
+    rest = [i for i in m.focus if i not in m.user_focus]
+    if rest:
+        why.append(("the agents with the smallest robustness: " if m.verdict_by_id else "the first agents: ")
+                   + ", ".join(str(i) for i in rest))
+    o.append(f'<p class="note">Shown: {"; ".join(why)}. In the prescribed-region plots the dashed lines are '
+             f'\u03c1<sub>max</sub> and \u03c1<sub>max</sub> \u2212 \u03b3(t), the dotted line is the level r, '
+             f'and the solid line is \u03c1<sup>\u03c8</sup>(x(t)).'
+             + ("" if m.has_traj else " No trajectory: only the funnel bounds, from the parameters.") + "</p>")
+    plane = plane_plot(m, uid())
+    if plane:
+        o.append(f'<figure class="plot plane" data-plot="plane">{plane}<figcaption>Trajectories on the position plane '
+                 '(hollow circle: start, filled: end; triangles: orientation). Solid lines: communication links, '
+                 'dotted: dynamical couplings, drawn between the start (faint) and the end positions.'
+                 '</figcaption></figure>')
+    for aid in m.focus:
+        o.append(agent_card(m, aid, uid))
+    o.append("</section>")
+    return "".join(o)
+
+
+def assemble(m: Model) -> str:
+    counter = iter(range(1, 1 << 30))
+
+    def uid() -> str:
+        return f"s{next(counter)}"
+
+    sc = m.check.get("scenario") or {}
+    name = str(sc.get("name", "scenario"))
+    nav = "".join(f'<a href="#{k}">{t}</a>' for k, t in SECTIONS)
+    body = [summary_section(m), graphs_section(m, uid), tables_sections(m), plots_section(m, uid)]
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        f'<meta http-equiv="Content-Security-Policy" content="{CSP}">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f'<meta name="generator" content="stlagc {escape(__version__)}">'
+        f"<title>stlagc report — {escape(name)}</title><style>{asset('style.css')}</style></head>"
+        f'<body><header class="top"><h1>{escape(name)}</h1><div class="sub">stlagc report · '
+        f'<code>{escape(str(sc.get("file", "")))}</code> · {m.n_agents:,} agents</div>'
+        f'<nav class="toc">{nav}</nav></header><main>{"".join(body)}</main>'
+        f'<footer>stlagc {escape(__version__)} · one self-contained file: no scripts, fonts or images '
+        'from any other host.</footer>'
+        f"<script>{asset('table.js')}</script></body></html>\n"
+    )

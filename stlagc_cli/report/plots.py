@@ -1,0 +1,224 @@
+"""The paper's plots for chosen agents: prescribed region with the robustness inside
+(Figs. funnel_example, room, robot), state and input trajectories (Fig. room_temperature),
+and robots on the plane (Fig. robot_position)."""
+
+from __future__ import annotations
+
+import math
+import re
+from html import escape
+
+import numpy as np
+
+from .model import Model, as_float, gamma
+from .svg import INK, Axes, palette
+
+RHO = "#1f5fa8"       # robustness curve
+BOUND = "#333333"     # funnel bounds (dashed)
+LEVEL = "#c0392b"     # level r (dotted)
+REGION = "#9ec3ea"    # prescribed region fill
+TARGET = "#59a14f"    # target regions
+BAD = "#d62728"
+
+_NUM = r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
+# |X - c| <= d   or   abs(X - c) <= d     (X a state component name, c and d numbers)
+_ABS = re.compile(rf"(?:abs\(|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\(?({_NUM})\)?\s*(?:\)|\|)\s*<=?\s*({_NUM})")
+# norm(X - [a, b]) <= d   or   ||X - [a; b]|| <= d
+_NORM = re.compile(rf"(?:norm\(|\|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\[\s*({_NUM})\s*[,;]\s*({_NUM})\s*\]\s*(?:\)|\|\|)\s*<=?\s*({_NUM})")
+
+
+def _base(name: str) -> str:
+    return re.sub(r"\[.*$", "", name).split(".")[-1]
+
+
+def scalar_targets(task: str, comps: list[str]) -> list[tuple[float, float]]:
+    """Constant target bands ``|comp - c| <= d`` read off the task (best effort)."""
+    out = []
+    bases = {_base(c) for c in comps}
+    for m in _ABS.finditer(task or ""):
+        if _base(m.group(1)) in bases or len(comps) == 1:
+            c, d = float(m.group(2)), float(m.group(3))
+            out.append((c - d, c + d))
+    return out
+
+
+def planar_goals(task: str) -> list[tuple[float, float, float]]:
+    return [(float(a), float(b), float(d)) for _n, a, b, d in _NORM.findall(task or "")]
+
+
+def funnel_plot(m: Model, aid: int, uid: str) -> str:
+    f = m.funnel_by_id.get(aid)
+    ax = Axes(uid=uid, title=f"Prescribed region, agent {aid}", xlabel="t",
+              ylabel="\u03c1^{\u03c8}")
+    rho = m.series("rho_psi", aid)
+    if m.has_traj:
+        t = m.t()
+    else:
+        t = np.linspace(0.0, m.horizon(), 300)
+    if f is None and rho is None:
+        return ""
+    lower = m.series("funnel_lower", aid)
+    upper = m.series("funnel_upper", aid)
+    if f is not None:
+        rmax = as_float(f.get("rho_max"))
+        if lower is None:
+            lower = rmax - gamma(f, t)
+        if upper is None:
+            upper = np.full_like(t, rmax)
+    if lower is not None and upper is not None:
+        ax.band(t, lower, upper, color=REGION, opacity=0.25)
+        ax.line(t, upper, color=BOUND, width=1.2, dash="6 4", label="\u03c1_{max}, \u03c1_{max} \u2212 \u03b3(t)")
+        ax.line(t, lower, color=BOUND, width=1.2, dash="6 4")
+    if f is not None:
+        r = as_float(f.get("r"))
+        if math.isfinite(r):
+            ax.hline(r, color=LEVEL, width=1.2, dash="1.5 2.5", label=f"r = {r:.3g}")
+        ts = as_float(f.get("t_star"))
+        if math.isfinite(ts):
+            ax.vline(ts, color="#555", dash="3 3", text="t*")
+    if rho is not None:
+        ax.line(t, rho, color=RHO, width=1.9, label="\u03c1^{\u03c8}(x(t))")
+    v = m.verdict_by_id.get(aid) or {}
+    left = v.get("left_funnel_at")
+    if left is not None and math.isfinite(as_float(left)):
+        ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left funnel")
+    return ax.render()
+
+
+def state_plot(m: Model, aid: int, uid: str) -> str:
+    if not m.has_traj or "x" not in m.traj:
+        return ""
+    cols = m.state_columns(aid)
+    if not cols:
+        return ""
+    t = m.t()
+    names = [n for n, _c in cols]
+    ax = Axes(uid=uid, title=f"State x_{{{aid}}}", xlabel="t",
+              ylabel=names[0] if len(names) == 1 else "state")
+    task = (m.by_id[aid].get("task") or "")
+    for k, (lo, hi) in enumerate(scalar_targets(task, names)):
+        ax.hspan(lo, hi, color=TARGET, opacity=0.16, label="target region" if k == 0 else None)
+    xs = m.x_cols([c for _n, c in cols])
+    for k, name in enumerate(names):
+        ax.line(t, xs[:, k], color=palette(k), width=1.6, label=name)
+    return ax.render()
+
+
+def input_plot(m: Model, aid: int, uid: str) -> str:
+    got = m.u_cols(aid)
+    if got is None:
+        return ""
+    cols, u = got
+    t = m.t()
+    ax = Axes(uid=uid, title=f"Input u_{{{aid}}}", xlabel="t", ylabel="u")
+    for k in range(u.shape[1]):
+        ax.line(t, u[:, k], color=palette(k + 3), width=1.5,
+                label=f"u[{k}]" if u.shape[1] > 1 else None)
+    return ax.render()
+
+
+def agent_card(m: Model, aid: int, uid) -> str:
+    a = m.by_id[aid]
+    v = m.verdict_by_id.get(aid)
+    f = m.funnel_by_id.get(aid) or {}
+    bits = [f'cluster {m.cluster_of.get(aid, "?")}', escape(str(a.get("family", "")))]
+    badge = ""
+    if v is not None:
+        ok = bool(v.get("satisfied"))
+        badge = (f'<span class="badge {"ok" if ok else "bad"}">{"satisfied" if ok else "violated"}</span>')
+        bits.append(f'\u03c1<sup>\u03c6</sup> = {as_float(v.get("robustness")):.4g}')
+        bits.append(f'funnel margin {as_float(v.get("funnel_margin")):.3g}')
+    if f.get("relaxed"):
+        bits.append('<span class="badge warn">relaxed funnel</span>')
+    why = ""
+    if aid in m.user_focus:
+        why = '<span class="tag">focus</span>'
+    elif v is not None:
+        why = '<span class="tag">smallest robustness</span>'
+    plots = [funnel_plot(m, aid, uid()), state_plot(m, aid, uid()), input_plot(m, aid, uid())]
+    kinds = ["funnel", "state", "input"]
+    figs = "".join(f'<figure class="plot" data-plot="{k}" data-agent="{aid}">{p}</figure>'
+                   for k, p in zip(kinds, plots) if p)
+    return (f'<article class="agent-card" id="agent-{aid}"><header><h3>Agent {aid} {badge} {why}</h3>'
+            f'<p class="meta">{" · ".join(b for b in bits if b)}</p>'
+            f'<code class="task">{escape(str(a.get("task", "")))}</code></header>'
+            f'<div class="plot-row">{figs}</div></article>')
+
+
+# ---------------------------------------------------------------- the plane
+PLANE_MAX = 30
+
+
+def plane_agents(m: Model) -> list[int]:
+    planar = [int(a["id"]) for a in m.agents if m.position_columns(int(a["id"])) is not None]
+    if len(planar) <= PLANE_MAX:
+        return planar
+    chosen = [i for i in m.focus if i in set(planar)]
+    pset = set(planar)
+    for k in ("communication", "task", "coupling"):
+        e = m.edges[k]
+        for f in list(chosen):
+            for j in np.concatenate([e[e[:, 0] == f, 1], e[e[:, 1] == f, 0]]).tolist() if len(e) else []:
+                if j in pset and j not in chosen and len(chosen) < PLANE_MAX:
+                    chosen.append(int(j))
+    return sorted(chosen)
+
+
+def plane_plot(m: Model, uid: str) -> str:
+    if not m.has_traj or "x" not in m.traj:
+        return ""
+    ids = plane_agents(m)
+    if not ids:
+        return ""
+    t = m.t()
+    ax = Axes(uid=uid, width=760, height=520, equal=True, xlabel="p[0]", ylabel="p[1]",
+              title="Robots on the plane" + ("" if len(ids) == sum(
+                  1 for a in m.agents if a.get("planar")) else f" ({len(ids)} agents near the focus)"))
+    start, end = {}, {}
+    for k, aid in enumerate(ids):
+        cx, cy = m.position_columns(aid)
+        xy = m.x_cols([cx, cy])
+        ok = np.isfinite(xy).all(axis=1)
+        if not ok.any():
+            continue
+        first, last = int(np.argmax(ok)), len(ok) - 1 - int(np.argmax(ok[::-1]))
+        start[aid], end[aid] = xy[first], xy[last]
+    sset = set(start)
+    for kind, style in (("communication", dict(color="#555", width=1.1, dash=None)),
+                        ("coupling", dict(color="#a23b3b", width=1.3, dash="2 3"))):
+        e = m.edges[kind]
+        pairs = sorted({(min(a, b), max(a, b)) for a, b in e.tolist() if a in sset and b in sset and a != b})
+        if not pairs:
+            continue
+        lab = "communication link" if kind == "communication" else "dynamical coupling"
+        ax.segments([(*start[a], *start[b]) for a, b in pairs], opacity=0.35, **style)
+        ax.segments([(*end[a], *end[b]) for a, b in pairs], label=lab + " (start, end)", **style)
+    goals_done = set()
+    for k, aid in enumerate(ids):
+        for gx, gy, r in planar_goals(m.by_id[aid].get("task") or ""):
+            if (gx, gy, r) in goals_done:
+                continue
+            goals_done.add((gx, gy, r))
+            ax.circle(gx, gy, r, color=TARGET, label="goal region" if len(goals_done) == 1 else None)
+    for k, aid in enumerate(ids):
+        if aid not in start:
+            continue
+        col = palette(k)
+        cx, cy = m.position_columns(aid)
+        xy = m.x_cols([cx, cy])
+        ax.line(xy[:, 0], xy[:, 1], color=col, width=1.6, label=f"agent {aid}")
+        ax.markers([start[aid][0]], [start[aid][1]], color=col, size=4.2, filled=False)
+        ax.markers([end[aid][0]], [end[aid][1]], color=col, size=4.6)
+        hc = m.heading_column(aid)
+        if hc is not None:
+            th = m.x_cols([hc])[:, 0]
+            idx = np.unique(np.linspace(0, len(t) - 1, 7).astype(int))
+            ok = np.isfinite(xy[idx]).all(axis=1) & np.isfinite(th[idx])
+            idx = idx[ok]
+            ax.markers(xy[idx, 0], xy[idx, 1], color=col, shape="triangle", size=4.5,
+                       angle=th[idx], filled=True)
+    ax.markers([], [], color=INK, filled=False, label="start")
+    ax.markers([], [], color=INK, label="end")
+    if any(m.heading_column(i) is not None for i in ids):
+        ax.markers([], [], color=INK, shape="triangle", label="orientation")
+    return ax.render()

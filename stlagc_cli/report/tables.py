@@ -1,0 +1,213 @@
+"""Tables: conditions and diagnostics (static HTML), and the column-oriented JSON that
+``table.js`` renders for the per-agent verdicts and the funnel parameters.
+
+The JSON is compact on purpose (100,000 agents must stay a few MB): one array per column,
+floats with 6 significant digits, booleans as 0/1, non-finite numbers as ``null`` (and
+interval bounds as the strings ``"inf"``/``"-inf"``), identical intervals stored once.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from html import escape
+
+import numpy as np
+
+from .model import Model, as_float
+
+STATUS_CLASS = {"ok": "ok", "violated": "bad", "relaxed": "warn", "not-applicable": "na"}
+FUNNEL_KEYS = (("t_star", "t*"), ("rho_max", "ρ_max"), ("r", "r"), ("gamma_0", "γ_0"),
+               ("gamma_inf", "γ_∞"), ("l", "l"))
+
+
+def label_kind(label: str | None) -> str:
+    """'assmp:task' -> 'Assumption'; the paper's \\label prefixes."""
+    if not label:
+        return ""
+    head = label.split(":")[0].lower()
+    if head.startswith(("assmp", "assump")):
+        return "Assumption"
+    if head.startswith(("thm", "theorem")):
+        return "Theorem"
+    if head.startswith("remark"):
+        return "Remark"
+    if head.startswith(("para", "funnelpara", "eq", "goalineq", "controller")):
+        return "Eq."
+    if head.startswith("sec") or head.startswith("subsec"):
+        return "Sec."
+    if head.startswith("prop"):
+        return "Proposition"
+    return ""
+
+
+def _json_floats(values) -> str:
+    a = np.asarray(values, dtype=float)
+    if a.size == 0:
+        return "[]"
+    s = np.char.mod("%.6g", a)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        s = s.astype(object)
+        s[bad] = "null"
+    return "[" + ",".join(s.tolist()) + "]"
+
+
+def _json_ints(values) -> str:
+    return "[" + ",".join(str(int(v)) for v in values) + "]"
+
+
+def _json_bools(values) -> str:
+    return "[" + ",".join("null" if v is None else ("1" if v else "0") for v in values) + "]"
+
+
+def script_json(text: str) -> str:
+    """Make JSON text safe inside <script type="application/json">."""
+    return text.replace("</", "<\\/").replace("<!--", "\\u003c!--")
+
+
+def _columns_json(spec_cols: list[dict], data: dict[str, str], extra: dict) -> str:
+    head = json.dumps({"columns": spec_cols, **extra}, ensure_ascii=False, separators=(",", ":"))
+    body = ",".join(f'{json.dumps(k)}:{v}' for k, v in data.items())
+    return head[:-1] + ',"data":{' + body + "}}"
+
+
+def agents_table_json(m: Model) -> str:
+    agents = m.agents
+    ids = [int(a["id"]) for a in agents]
+    cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
+    data: dict[str, str] = {"id": _json_ints(ids)}
+    cols.append(dict(key="cluster", label="Cluster", type="int"))
+    data["cluster"] = "[" + ",".join(str(m.cluster_of[i]) if i in m.cluster_of else "null" for i in ids) + "]"
+    fams = [str(a.get("family", "")) for a in agents]
+    if len(set(fams)) > 1 or (fams and fams[0]):
+        cols.append(dict(key="family", label="Family", type="str"))
+        data["family"] = json.dumps(fams, ensure_ascii=False, separators=(",", ":"))
+    sort = dict(key="id", dir=1)
+    toggles = []
+    if m.verdict_by_id:
+        vs = [m.verdict_by_id.get(i, {}) for i in ids]
+        cols += [dict(key="satisfied", label="Satisfied", type="bool"),
+                 dict(key="robustness", label="ρ^φ (robustness)", type="num"),
+                 dict(key="funnel_margin", label="Funnel margin", type="num"),
+                 dict(key="r", label="r", type="num"),
+                 dict(key="left", label="Left funnel at", type="num")]
+        data["satisfied"] = _json_bools([v.get("satisfied") if v else None for v in vs])
+        data["robustness"] = _json_floats([as_float(v.get("robustness")) for v in vs])
+        data["funnel_margin"] = _json_floats([as_float(v.get("funnel_margin")) for v in vs])
+        data["r"] = _json_floats([as_float(v.get("r", (m.funnel_by_id.get(i) or {}).get("r")))
+                                  for i, v in zip(ids, vs)])
+        data["left"] = _json_floats([as_float(v.get("left_funnel_at")) for v in vs])
+        sort = dict(key="robustness", dir=1)
+        toggles.append(dict(key="satisfied", value=0, label="only violated tasks"))
+    cols.append(dict(key="task", label="Task φ_i", type="str", code=True))
+    data["task"] = json.dumps([str(a.get("task", "")) for a in agents], ensure_ascii=False,
+                              separators=(",", ":"))
+    cards = sorted(m.focus)
+    return script_json(_columns_json(cols, data, dict(rows=len(ids), sort=sort, toggles=toggles,
+                                                      cards=cards)))
+
+
+def _iv_key(iv) -> tuple:
+    if not iv or len(iv) < 2:
+        return ()
+    lo, hi = as_float(iv[0]), as_float(iv[1])
+    lc = bool(iv[2]) if len(iv) > 2 else False
+    hc = bool(iv[3]) if len(iv) > 3 else False
+    return (lo, hi, lc, hc)
+
+
+def _iv_json(key: tuple):
+    if not key:
+        return None
+
+    def b(v):
+        if math.isnan(v):
+            return None
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return float(f"{v:.6g}")
+
+    return [b(key[0]), b(key[1]), int(key[2]), int(key[3])]
+
+
+def funnels_table_json(m: Model) -> str:
+    funnels = list(m.funnel_by_id.values())
+    ids = [int(f["id"]) for f in funnels]
+    intervals: dict[tuple, int] = {(): -1}
+    cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
+    data: dict[str, str] = {"id": _json_ints(ids)}
+    for key, label in FUNNEL_KEYS:
+        cols.append(dict(key=key, label=label, type="interval"))
+        data[key] = _json_floats([as_float(f.get(key)) for f in funnels])
+        idx = []
+        for f in funnels:
+            k = _iv_key((f.get("intervals") or {}).get(key))
+            j = intervals.get(k)
+            if j is None:
+                j = intervals[k] = len(intervals) - 1
+            idx.append(j)
+        data[key + "@"] = _json_ints(idx)
+    cols += [dict(key="rho0", label="ρ^ψ(x(0))", type="num"), dict(key="rho_opt", label="ρ_opt", type="num"),
+             dict(key="relaxed", label="Relaxed", type="bool")]
+    data["rho0"] = _json_floats([as_float(f.get("rho0")) for f in funnels])
+    data["rho_opt"] = _json_floats([as_float(f.get("rho_opt")) for f in funnels])
+    data["relaxed"] = _json_bools([bool(f.get("relaxed")) for f in funnels])
+    ivs = [None] * (len(intervals) - 1)
+    for k, j in intervals.items():
+        if j >= 0:
+            ivs[j] = _iv_json(k)
+    extra = dict(rows=len(ids), sort=dict(key="id", dir=1), intervals=ivs,
+                 toggles=[dict(key="relaxed", value=1, label="only relaxed funnels")],
+                 cards=sorted(m.focus))
+    return script_json(_columns_json(cols, data, extra))
+
+
+def js_table(tid: str, title: str, payload: str, note: str = "") -> str:
+    return (f'<div class="jstable" id="{tid}" data-source="{tid}-data" aria-label="{escape(title)}">'
+            f'<noscript><p class="note">This table needs JavaScript (embedded, no network).</p></noscript>'
+            f'</div>{note}<script type="application/json" id="{tid}-data">{payload}</script>')
+
+
+def conditions_table(m: Model) -> str:
+    conds = m.check.get("conditions") or []
+    if not conds:
+        return '<p class="note">The check reported no conditions.</p>'
+    rows = []
+    for c in conds:
+        st = str(c.get("status", ""))
+        label = str(c.get("label") or "")
+        kind = label_kind(label)
+        ref = (f'{kind} <code>{escape(label)}</code>' if label else "")
+        rows.append(
+            f'<tr data-status="{escape(st)}"><td><span class="badge {STATUS_CLASS.get(st, "na")}">'
+            f'{escape(st)}</span></td><td>{escape(str(c.get("title", "")))}<div class="muted small">'
+            f'{ref} · <code>{escape(str(c.get("code", "")))}</code></div></td>'
+            f'<td class="details">{escape(str(c.get("details", "")))}</td></tr>')
+    return ('<table class="static" id="conditions-table"><thead><tr><th>Status</th><th>Condition</th>'
+            f'<th>Details</th></tr></thead><tbody>{"".join(rows)}</tbody></table>')
+
+
+DIAG_MAX = 300
+
+
+def diagnostics_table(m: Model) -> str:
+    diags = m.check.get("diagnostics") or []
+    if not diags:
+        return '<p class="note" id="diagnostics-table">No diagnostics.</p>'
+    order = {"error": 0, "warning": 1, "note": 2}
+    ds = sorted(diags, key=lambda d: order.get(str(d.get("severity")), 3))
+    rows = []
+    for d in ds[:DIAG_MAX]:
+        sev = str(d.get("severity", ""))
+        loc = ""
+        if d.get("file"):
+            loc = f'{d.get("file")}:{d.get("line", "")}:{d.get("column", "")}'
+        hint = f'<div class="muted small">hint: {escape(str(d["hint"]))}</div>' if d.get("hint") else ""
+        rows.append(f'<tr><td><span class="badge {"bad" if sev == "error" else "warn" if sev == "warning" else "na"}">'
+                    f'{escape(sev)}</span></td><td><code>{escape(str(d.get("code", "")))}</code></td>'
+                    f'<td>{escape(str(d.get("message", "")))}{hint}</td><td><code>{escape(loc)}</code></td></tr>')
+    more = (f'<p class="note">{len(ds) - DIAG_MAX:,} more diagnostics not listed here '
+            f'(they are grouped by code in the summary).</p>') if len(ds) > DIAG_MAX else ""
+    return ('<table class="static" id="diagnostics-table"><thead><tr><th>Severity</th><th>Code</th>'
+            f'<th>Message</th><th>Location</th></tr></thead><tbody>{"".join(rows)}</tbody></table>{more}')

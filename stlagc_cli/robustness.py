@@ -1,0 +1,85 @@
+"""Robustness of the non-temporal formulas psi_i (Sec. II-A), exact and smooth, with gradients.
+
+* exact: ``rho = min_l P_l(x)`` (the verdict uses this, never the smooth one);
+* smooth: the paper's soft-min ``-1/eta ln sum_l exp(-eta P_l)`` for conjunctions and,
+  optionally, ``sqrt(s^2 + delta^2)`` in place of ``|s|`` / ``||s||``. Both can only lower
+  a concave predicate, so ``smooth <= exact`` and a funnel on the smooth robustness is a
+  guarantee for the exact one.
+
+All functions evaluate a whole :class:`~stlagc_cli.plan.TaskGroup` at once on ``x`` of
+shape ``(n,)`` or ``(K, n)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exprs import evaluate, gradient
+from .plan import TaskGroup
+
+
+def leaf_values(group: TaskGroup, x: np.ndarray) -> list[np.ndarray]:
+    return [x[..., c] for c in group.cols]
+
+
+def literal_values(group: TaskGroup, x: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
+    """``(L, ..., M)``: every literal ``P_l`` for every member."""
+    leaves = leaf_values(group, x)
+    shape = x.shape[:-1] + (group.size,)
+    return np.stack([np.broadcast_to(np.asarray(evaluate(p, leaves, smoothing), float), shape)
+                     for p in group.literals])
+
+
+def soft_min(values: np.ndarray, eta: float) -> np.ndarray:
+    """``-1/eta ln sum exp(-eta v)`` over axis 0, computed stably (<= min, -> min as eta grows)."""
+    if values.shape[0] == 1:
+        return values[0]
+    m = values.min(axis=0)
+    return m - np.log(np.exp(-eta * (values - m)).sum(axis=0)) / eta
+
+
+def exact(group: TaskGroup, x: np.ndarray) -> np.ndarray:
+    """Exact robustness ``min_l P_l``: shape ``x.shape[:-1] + (M,)``."""
+    if not group.literals:
+        return np.full(x.shape[:-1] + (group.size,), np.inf)
+    return literal_values(group, x).min(axis=0)
+
+
+def smooth(group: TaskGroup, x: np.ndarray, eta: float, smoothing: float) -> np.ndarray:
+    """The robustness the controller uses (soft-min, smoothed kinks)."""
+    if not group.literals:
+        return np.full(x.shape[:-1] + (group.size,), np.inf)
+    return soft_min(literal_values(group, x, smoothing), eta)
+
+
+def smooth_with_gradient(group: TaskGroup, x: np.ndarray, eta: float, smoothing: float):
+    """Smooth robustness and its exact gradient at one state ``x`` of shape ``(n,)``.
+
+    Returns ``(rho, grads)``: ``rho`` of shape ``(M,)`` and, for every leaf slot,
+    ``d rho / d leaf`` of the shape of that slot's columns (``(M,)`` or ``(M, k)``).
+    """
+    leaves = leaf_values(group, x)
+    vals, grads = [], []
+    for p in group.literals:
+        v, g = gradient(p, leaves, smoothing)
+        vals.append(np.broadcast_to(v, (group.size,)))
+        grads.append(g)
+    V = np.stack(vals)
+    if len(vals) == 1:
+        weights = np.ones_like(V)
+        rho = V[0]
+    else:
+        m = V.min(axis=0)
+        e = np.exp(-eta * (V - m))
+        s = e.sum(axis=0)
+        rho = m - np.log(s) / eta
+        weights = e / s  # d softmin / d P_l
+    out: list[np.ndarray] = []
+    for slot, cols in enumerate(group.cols):
+        acc = np.zeros(cols.shape)
+        for l, g in enumerate(grads):
+            if g[slot] is not None:
+                w = weights[l] if cols.ndim == 1 else weights[l][:, None]
+                acc = acc + w * g[slot]
+        out.append(acc)
+    return rho, out

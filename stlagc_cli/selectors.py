@@ -1,0 +1,82 @@
+"""Index selectors: which members of a family a rule applies to.
+
+``for: 3``, ``for: "1..N"``, ``for: "3..N-2"``, ``for: "1..N by 2"``, ``for: "1, 2, N-1"``.
+Bounds are expressions of the parameters; ranges are inclusive.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from .diagnostics import Collector
+from .lowering import Scope, eval_index
+from .source import TextOrigin
+
+_RANGE = re.compile(r"\.\.")
+_BY = re.compile(r"\bby\b")
+
+
+def _parts(text: str) -> list[tuple[int, int]]:
+    out, start, depth = [], 0, 0
+    for k, ch in enumerate(text):
+        if ch in "([":
+            depth += 1
+        elif ch in ")]":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            out.append((start, k))
+            start = k + 1
+    out.append((start, len(text)))
+    return out
+
+
+def parse_ids(origin: TextOrigin, scope: Scope, col: Collector) -> np.ndarray | None:
+    """Evaluate a selector to a sorted array of ids (``None`` after a diagnostic)."""
+    from .parser import parse_expr
+    from .diagnostics import StlagcError
+
+    text = origin.text
+    ids: list[np.ndarray] = []
+    one = Scope(scope.layout, scope.params, None, np.zeros(1, np.int64), {}, False, "an index selector")
+
+    def value(a: int, b: int) -> int | None:
+        while a < b and text[a].isspace():
+            a += 1
+        while b > a and text[b - 1].isspace():
+            b -= 1
+        if a >= b:
+            col.error("bad-selector", "empty bound in index selector", origin.span(a, a + 1),
+                      hint="write e.g. '1..N', '3..N-2', '1..N by 2' or '1, 2, N'")
+            return None
+        try:
+            expr = parse_expr(text[a:b], origin.sub(a, b))
+        except StlagcError as exc:
+            col.extend(exc.diagnostics)
+            return None
+        v = eval_index(expr, one, col)
+        return None if v is None else int(v[0])
+
+    for a, b in _parts(text):
+        piece = text[a:b]
+        m = _RANGE.search(piece)
+        if m is None:
+            v = value(a, b)
+            if v is not None:
+                ids.append(np.array([v], np.int64))
+            continue
+        lo = value(a, a + m.start())
+        rest_a = a + m.end()
+        mb = _BY.search(text, rest_a, b)
+        hi = value(rest_a, mb.start() if mb else b)
+        step = value(mb.end(), b) if mb else 1
+        if lo is None or hi is None or step is None:
+            continue
+        if step <= 0:
+            col.error("bad-selector", f"step must be positive, got {step}", origin.span(a, b))
+            continue
+        ids.append(np.arange(lo, hi + 1, step, dtype=np.int64))
+    if not ids:
+        return None
+    return np.unique(np.concatenate(ids))
