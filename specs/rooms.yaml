@@ -62,4 +62,4 @@ agents:
         task: "F[0,25] (|T[N] - 29| <= 0.5)"
 
 report:
-  focus: [1, 2, 999, 1000]
+  focus: [1, 2, N-1, N]      # the rooms of Figs. fig:room_temperature and fig:room

@@ -540,11 +540,19 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
         _initial(ctx, k, spec, fam, x0)
         tasks.extend(_tasks(ctx, k, spec, fam))
     comm = _communication(ctx, with_spec)
-    focus = tuple(int(v) for v in scenario.report.focus)
-    unknown = [v for v in focus if layout.agent_index(np.array([v]))[0] < 0]
-    if unknown:
-        ctx.col.error("unknown-agent", f"report.focus names agent {unknown[0]}, which does not exist",
-                      ctx.doc.span_of(("report", "focus")))
+    focus = []
+    for n, v in enumerate(scenario.report.focus):
+        e = ctx.expr(("report", "focus", n), v)
+        scope = Scope(layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "report.focus")
+        ids = eval_index(e, scope, ctx.col) if e is not None else None
+        if ids is None:
+            continue
+        if layout.agent_index(ids)[0] < 0:
+            ctx.col.error("unknown-agent", f"report.focus names agent {ids[0]}, which does not exist",
+                          ctx.doc.span_of(("report", "focus", n)))
+            continue
+        focus.append(int(ids[0]))
+    focus = tuple(dict.fromkeys(focus))
     if not ctx.col.errors and np.any(~np.isfinite(x0)):
         bad = int(np.flatnonzero(~np.isfinite(x0))[0])
         agent = int(layout.column_agents()[bad])

@@ -139,7 +139,7 @@ class Family(Strict):
 
 
 class Report(Strict):
-    focus: list[int] = []
+    focus: list[Scalar] = Field([], description="agent ids (expressions of the parameters) to plot")
 
 
 class Scenario(Strict):

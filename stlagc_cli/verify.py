@@ -38,15 +38,28 @@ stays bounded whatever the number of agents. Within a group every agent reads th
 sample index ranges, found once with ``np.searchsorted``:
 
 * G / F: one ``min`` / ``max`` reduction over the window rows.
-* F G: the inner minima over the ``|J|`` windows ``[t1+c, t1+d]`` come from a sparse table
-  (log-doubling range minimum): level ``k`` holds ``min(x[i : i + 2^k])`` and is built in
-  place from level ``k-1``; a window of ``L`` samples is the min of two overlapping level
-  ``floor(log2 L)`` entries. This is exact (no arithmetic, only comparisons), works for
-  windows of *different* sample lengths (non-uniform grids), costs ``O(R log W)`` per agent
-  for ``R`` rows read and inner windows of at most ``W`` samples, and needs one working
-  buffer. It was also faster than ``scipy.ndimage.minimum_filter1d`` on the uniform grid
-  (a 200 x 20000 block with ``W = 64``: 32 ms against 80 ms; the filter runs along the
-  strided axis), so there is a single code path for uniform and non-uniform grids.
+* F G: the inner minima over the ``Q`` windows ``[t1+c, t1+d]`` (``t1`` the samples in
+  ``[a,b]``), then the max over ``t1``. The window row ranges are non-decreasing in ``t1``;
+  two exact range-minimum schemes are implemented and the plan of each group takes the
+  one with fewer estimated row passes (:func:`_choose_range_min`):
+
+  - *split points* (van Herk / Gil-Werman, generalised to windows of varying sample
+    length): greedily pick rows ``s`` stabbing consecutive windows; every window
+    containing ``s`` is ``min(suffix-min down to s, prefix-min up from s)``. The suffix
+    ranges of successive split points are disjoint and each prefix scan ends at most one
+    row past the next split point, so this costs at most about ``2 R + (number of split
+    points)`` row passes for ``R`` rows read, whatever the window lengths.
+  - *sparse table* (log-doubling): level ``k`` holds ``min(x[i : i + 2^k])``, advanced in
+    place; a window of ``L`` samples is the min of two overlapping level
+    ``floor(log2 L)`` entries: ``R (1 + floor(log2 L_max))`` row passes. Cheaper only for
+    very short windows (a split point per window), e.g. ``G[c,c]``-like inner windows.
+
+  Both use only comparisons (results are bit-identical to a brute-force min), handle
+  non-uniform grids, and are vectorised over the agents (columns). Measured on a
+  160 x 13000 block with 40 windows of 80 samples: split points 3.2 ms, sparse table
+  9.3 ms, ``scipy.ndimage.minimum_filter1d`` 38 ms (32 ms on a transposed contiguous
+  copy; it also needs a uniform grid, a fixed window length and computes all ``R``
+  windows), so scipy's filter is not used.
 
 ``np.argmin``/``np.argmax`` along axis 0 copy and transpose the block (30x slower than
 ``np.min`` when measured), so the attaining sample is found by comparing each row with the
@@ -82,8 +95,9 @@ KIND_NAMES = {KIND_G: "G", KIND_F: "F", KIND_FG: "FG"}
 #: Relative tolerance on window bounds: ``tol(x) = WINDOW_RTOL * max(1, |x|)``.
 WINDOW_RTOL = 1e-9
 
-#: Default bound on the number of array elements processed at once (8-byte floats: 32 MiB).
-DEFAULT_CHUNK_ELEMS = 1 << 22
+#: Default bound on the elements of one working array (8-byte floats: 16 MiB); measured best
+#: between 2^20 and 2^21 (smaller blocks pay Python overhead, larger ones fall out of cache).
+DEFAULT_CHUNK_ELEMS = 1 << 21
 
 #: Up to this many distinct task rows are found by peeling (one vectorised comparison per
 #: group); beyond it the rows are factorised with sorts.
@@ -369,8 +383,9 @@ def temporal_robustness(
     spec : TemporalSpec
         The ``A`` agents' task shapes.
     chunk_elems : int, optional
-        Upper bound on array elements of one working block (memory bound: about
-        ``3 * 8 * chunk_elems`` bytes of temporaries).
+        Upper bound on the elements of one working array (rows read x agents in a block).
+        At most four such arrays live at once, so temporaries stay below about
+        ``4 * 8 * chunk_elems`` bytes (64 MiB by default) whatever ``A`` is.
 
     Returns
     -------
@@ -413,40 +428,39 @@ def temporal_robustness(
 
     rows, inverse = _group_rows(spec)
     plans = [_plan(t, *row) for row in rows]
+    G = len(rows)
+    if G == 1:
+        members_of = lambda g: None  # noqa: E731  (all agents, as a slice)
+    else:
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.concatenate([[0], np.cumsum(np.bincount(inverse, minlength=G))])
+        members_of = lambda g: order[bounds[g] : bounds[g + 1]]  # noqa: E731
     for g, plan in enumerate(plans):
         if plan.error is not None:
-            members = np.flatnonzero(inverse == g)
+            members = members_of(g)
+            members = np.arange(A) if members is None else members
             empty[members] = True
             problems.append(
                 f"{members.size} agent(s) with task {_describe(*rows[g])} (first: agent "
                 f"{int(members[0])}): {plan.error}"
             )
 
-    # Column blocks; the width keeps the largest per-group working array below chunk_elems.
-    R = max((p.nrows for p in plans if p.error is None), default=1)
-    width = max(1, chunk_elems // max(R, 1))
-    G = len(rows)
-    for c0 in range(0, A, width):
-        c1 = min(A, c0 + width)
-        inv = inverse[c0:c1]
-        if G == 1:
-            groups = [(0, slice(c0, c1))]
-        else:
-            order = np.argsort(inv, kind="stable")
-            bounds = np.concatenate([[0], np.cumsum(np.bincount(inv, minlength=G))])
-            groups = []
-            for g in range(G):
-                lo, hi = bounds[g], bounds[g + 1]
-                if hi > lo:
-                    loc = order[lo:hi]
-                    if loc[-1] - loc[0] + 1 == loc.size:  # contiguous: a view, no gather
-                        groups.append((g, slice(c0 + int(loc[0]), c0 + int(loc[-1]) + 1)))
-                    else:
-                        groups.append((g, c0 + loc))
-        for g, cols in groups:
-            plan = plans[g]
-            if plan.error is not None:
-                continue
+    # Each group's agents, in order, in column blocks whose working arrays (rows read x
+    # block width) stay below chunk_elems: bounded memory, and blocks that fit in cache.
+    for g, plan in enumerate(plans):
+        if plan.error is not None:
+            continue
+        members = members_of(g)
+        n = A if members is None else members.size
+        width = max(1, chunk_elems // max(plan.nrows, 1))
+        for j0 in range(0, n, width):
+            j1 = min(n, j0 + width)
+            if members is None:
+                cols = slice(j0, j1)
+            else:
+                cols = members[j0:j1]
+                if cols[-1] - cols[0] + 1 == cols.size:  # contiguous: a view, no gather
+                    cols = slice(int(cols[0]), int(cols[-1]) + 1)
             r, k = plan.evaluate(values, cols)
             rob[cols] = r
             argk[cols] = k
@@ -463,7 +477,8 @@ def temporal_robustness(
     if success:
         message = f"ok: {A} agent(s), {G} distinct task shape(s), {t.size} samples"
     else:
-        message = "; ".join(problems)
+        more = f"; ... and {len(problems) - 5} more" if len(problems) > 5 else ""
+        message = "; ".join(problems[:5]) + more
     return RobustnessResult(rob, argtime, empty, success, message)
 
 
@@ -554,6 +569,8 @@ class _Plan:
         self.q_lo = np.empty(0, np.intp)
         self.q_hi = np.empty(0, np.intp)
         self.q_level = np.empty(0, np.intp)
+        self.method = "split"  # FG range minima: "split" or "sparse" (see _choose_range_min)
+        self.splits: list[tuple[int, int, int]] = []
 
     def evaluate(self, values: np.ndarray, cols) -> tuple[np.ndarray, np.ndarray]:
         """Robustness and attaining sample index for the agents ``cols``.
@@ -576,8 +593,11 @@ class _Plan:
         if self.kind == KIND_F:
             red = np.max(block, axis=0)
             return red, self.r0 + _first_equal(block, red)
-        # F[a,b] G[c,d]: inner minima by a sparse table, outer max over the t1 queries.
-        inner = _range_min(block, self.q_lo, self.q_hi, self.q_level)  # (Q, m)
+        # F[a,b] G[c,d]: inner minima over the t1 queries' windows, then the outer max.
+        if self.method == "split":
+            inner = _range_min_split(block, self.q_lo, self.q_hi, self.splits)  # (Q, m)
+        else:
+            inner = _range_min_sparse(block, self.q_lo, self.q_hi, self.q_level)
         best = np.max(inner, axis=0)
         q_star = _first_equal(inner, best)
         argk = np.empty(best.shape[0], dtype=np.int64)
@@ -613,10 +633,89 @@ def _plan(t: np.ndarray, kind: int, a: float, b: float, c: float, d: float) -> _
     length = p.q_hi - p.q_lo
     p.q_level[(1 << p.q_level) > length] -= 1
     p.q_level[(1 << (p.q_level + 1)) <= length] += 1
+    p.method, p.splits = _choose_range_min(p.q_lo, p.q_hi, p.q_level, p.nrows)
     return p
 
 
-def _range_min(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: np.ndarray) -> np.ndarray:
+def _split_points(lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int, int]]:
+    """Greedy stabbing of monotone windows: ``[(s, qa, qb), ...]``.
+
+    Every window ``q`` in ``qa .. qb-1`` contains row ``s`` (``lo[q] <= s < hi[q]``);
+    ``s = hi[qa] - 1`` is the last row of the first window not yet stabbed. Requires
+    ``lo`` and ``hi`` non-decreasing (true for ``[t1+c, t1+d]`` over increasing ``t1``).
+    """
+    out = []
+    q, Q = 0, lo.size
+    while q < Q:
+        s = int(hi[q]) - 1
+        qb = int(np.searchsorted(lo, s, side="right"))
+        out.append((s, q, qb))
+        q = qb
+    return out
+
+
+def _choose_range_min(lo, hi, level, nrows) -> tuple[str, list[tuple[int, int, int]]]:
+    """Pick the cheaper exact range-minimum scheme for one task row (estimated row passes).
+
+    ``split``: suffix scans (disjoint, at most ``R`` rows in all) plus prefix scans (each
+    ends at most one row past the next split point): at most about ``2 R + n_splits``.
+    ``sparse``: ``R (1 + floor(log2 L_max))``. Sparse wins only for windows of one or two
+    samples. Non-monotone windows (impossible for ``[t1+c, t1+d]``) fall back to sparse.
+    """
+    monotone = bool(np.all(np.diff(lo) >= 0) and np.all(np.diff(hi) >= 0))
+    sparse_cost = nrows * (1 + int(level.max()))
+    if not monotone:
+        return "sparse", []
+    splits = _split_points(lo, hi)
+    split_cost = sum((s - int(lo[qa]) + 1) + (int(hi[qb - 1]) - s) for s, qa, qb in splits)
+    if split_cost <= sparse_cost:
+        return "split", splits
+    return "sparse", []
+
+
+def _range_min_split(
+    x: np.ndarray, lo: np.ndarray, hi: np.ndarray, splits: list[tuple[int, int, int]]
+) -> np.ndarray:
+    """Range minima ``min(x[lo[q]:hi[q]], axis=0)`` by split points (prefix/suffix minima).
+
+    Parameters
+    ----------
+    x : np.ndarray, shape (R, m)
+        Rows are samples, columns agents. Not modified.
+    lo, hi : np.ndarray, shape (Q,), int
+        Half-open, non-decreasing row ranges.
+    splits : list of (s, qa, qb)
+        From :func:`_split_points`.
+
+    Returns
+    -------
+    np.ndarray, shape (Q, m)
+
+    Notes
+    -----
+    For a window ``[lo, hi)`` containing the split row ``s``,
+    ``min x[lo:hi] = min(S[lo], P[hi - 1])`` with the suffix minima ``S[r] = min x[r..s]``
+    and the prefix minima ``P[r] = min x[s..r]``. The suffix ranges of successive split
+    points are disjoint, so they share one buffer; the prefix scan gets its own.
+    """
+    R, m = x.shape
+    out = np.empty((lo.size, m), dtype=x.dtype)
+    suf = np.empty((R, m), dtype=x.dtype)
+    longest = max(int(hi[qb - 1]) - s for s, qa, qb in splits)
+    pre = np.empty((longest, m), dtype=x.dtype)
+    for s, qa, qb in splits:
+        suf[s] = x[s]
+        for r in range(s - 1, int(lo[qa]) - 1, -1):
+            np.minimum(x[r], suf[r + 1], out=suf[r])
+        pre[0] = x[s]
+        for i in range(1, int(hi[qb - 1]) - s):
+            np.minimum(pre[i - 1], x[s + i], out=pre[i])
+        qs = slice(qa, qb)
+        np.minimum(suf[lo[qs]], pre[hi[qs] - 1 - s], out=out[qs])
+    return out
+
+
+def _range_min_sparse(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: np.ndarray) -> np.ndarray:
     """Range minima ``min(x[lo[q]:hi[q]], axis=0)`` for all queries, by a sparse table.
 
     Parameters

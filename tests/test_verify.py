@@ -289,6 +289,93 @@ def test_argtime_attains_robustness():
 
 
 # ---------------------------------------------------------------------------------------
+# Range minima and a brute-force reference of the definition (any grid, including F G on
+# non-uniform grids, which rtamt cannot check)
+
+
+def _brute(t, x, kind, a, b, c, d):
+    """The definition, sample by sample, in plain Python; None for an empty window."""
+    tol = lambda v: 1e-9 * max(1.0, abs(v))  # noqa: E731
+    win = lambda lo, hi: [k for k in range(len(t)) if lo - tol(lo) <= t[k] <= hi + tol(hi)]  # noqa: E731
+    J = win(a, b)
+    if not J or a < t[0] - tol(a) or b > t[-1] + tol(b):
+        return None
+    if kind == KIND_G:
+        return min(x[k] for k in J)
+    if kind == KIND_F:
+        return max(x[k] for k in J)
+    inner = []
+    for j in J:
+        lo, hi = t[j] + c, t[j] + d
+        W = win(lo, hi)
+        if not W or hi > t[-1] + tol(hi):
+            return None
+        inner.append(min(x[k] for k in W))
+    return max(inner)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_range_min_kernels_equal_brute_force(seed):
+    from stlagc_cli.verify import _choose_range_min, _range_min_sparse, _range_min_split, _split_points
+
+    rng = np.random.default_rng(seed)
+    R, m, Q = int(rng.integers(1, 90)), 7, int(rng.integers(1, 30))
+    x = rng.standard_normal((R, m))
+    lo = np.sort(rng.integers(0, R, Q))
+    length = rng.integers(1, R + 1, Q) if seed % 2 else np.full(Q, int(rng.integers(1, R + 1)))
+    hi = np.maximum.accumulate(np.minimum(lo + length, R))  # monotone, as [t1+c, t1+d] is
+    lo = np.minimum(lo, hi - 1)
+    level = np.floor(np.log2(hi - lo)).astype(np.intp)
+    ref = np.array([x[lo[q] : hi[q]].min(axis=0) for q in range(Q)])
+    np.testing.assert_array_equal(_range_min_split(x, lo, hi, _split_points(lo, hi)), ref)
+    np.testing.assert_array_equal(_range_min_sparse(x, lo, hi, level), ref)
+    method, _ = _choose_range_min(lo, hi, level, R)
+    assert method in ("split", "sparse")
+
+
+def test_range_min_scheme_choice():
+    from stlagc_cli.verify import _plan
+
+    t = np.linspace(0, 30, 201)
+    assert _plan(t, KIND_FG, 0.0, 20.0, 0.0, 0.0).method == "sparse"  # 1-sample windows
+    assert _plan(t, KIND_FG, 0.0, 20.0, 0.0, 10.0).method == "split"
+    t = np.concatenate([np.linspace(0, 1, 150), np.linspace(1.5, 30, 20)])  # dense, then sparse
+    assert _plan(t, KIND_FG, 0.0, 20.0, 0.0, 10.0).method == "split"
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.data())
+def test_equals_brute_force_on_nonuniform_grids(data):
+    K = data.draw(st.integers(1, 25))
+    steps = data.draw(st.lists(st.sampled_from([0.1, 0.25, 0.3, 0.5, 1.0, 2.0]), min_size=K - 1, max_size=K - 1))
+    t = np.concatenate([[0.0], np.cumsum(steps)]) if K > 1 else np.zeros(1)
+    bound = st.floats(0.0, float(t[-1]) + 1.0, allow_nan=False)
+    A = data.draw(st.integers(1, 6))
+    kinds, iv = [], []
+    for _ in range(A):
+        kind = data.draw(st.sampled_from([KIND_G, KIND_F, KIND_FG]))
+        on_grid = st.sampled_from(list(t))
+        a, b = sorted((data.draw(st.one_of(on_grid, bound)), data.draw(st.one_of(on_grid, bound))))
+        c, d = sorted((data.draw(st.one_of(on_grid, bound)), data.draw(st.one_of(on_grid, bound))))
+        if kind != KIND_FG:
+            c = d = 0.0
+        kinds.append(kind)
+        iv.append((a, b, c, d))
+    iv = np.array(iv)
+    spec = TemporalSpec(np.array(kinds), iv[:, 0], iv[:, 1], iv[:, 2], iv[:, 3])
+    x = np.array(data.draw(st.lists(SIGNAL_VALUES, min_size=K * A, max_size=K * A))).reshape(K, A)
+    r = temporal_robustness(t, x, spec)
+    for i in range(A):
+        ref = _brute(t, x[:, i], kinds[i], *iv[i])
+        if ref is None:
+            assert r.empty_window[i] and np.isnan(r.robustness[i])
+        else:
+            assert not r.empty_window[i] and r.robustness[i] == ref
+            assert x[np.searchsorted(t, r.argtime[i]), i] == ref
+    assert r.success == (not r.empty_window.any())
+
+
+# ---------------------------------------------------------------------------------------
 # Agreement with rtamt
 
 

@@ -19,7 +19,7 @@ from html import escape
 import numpy as np
 
 from .model import Model
-from .svg import FONT, INK, MUTED, num, palette, text_markup
+from .svg import INK, MUTED, num, palette
 
 FULL_MAX = 40        # draw a whole graph up to this many nodes
 VIEW_MAX = 36        # cap of a neighbourhood view
@@ -47,7 +47,7 @@ def agent_view(m: Model) -> View:
     all_edges = [m.edges[k] for k in ("task", "communication", "coupling") if len(m.edges[k])]
     key = lambda i: (m.cluster_of.get(i, 1 << 30), i)  # noqa: E731
     if len(ids) <= FULL_MAX:
-        return View(sorted(ids, key=key), len(ids), False, set(), set(m.focus))
+        return View(_best_order(m, ids, [], key), len(ids), False, set(), set(m.focus))
     focus = [i for i in m.focus if i in m.by_id][:VIEW_MAX]
     chosen: list[int] = list(focus)
     fa = np.asarray(focus, dtype=np.int64)
@@ -67,7 +67,34 @@ def agent_view(m: Model) -> View:
         hidden = set(np.unique(np.where(np.isin(e[touch, 0], shown), e[touch, 0], e[touch, 1])).tolist())
     else:
         hidden = set()
-    return View(sorted(chosen, key=key), len(ids), True, hidden, set(focus))
+    return View(_best_order(m, chosen, focus, key), len(ids), True, hidden, set(focus))
+
+
+def _best_order(m: Model, ids: list[int], focus: list[int], key) -> list[int]:
+    """The candidate circle order with the shortest edges (sum of circular distances):
+    by (cluster, id), by id, or each focus agent amid its neighbours."""
+    cands = [sorted(ids, key=key), sorted(ids)]
+    if focus:
+        rest, ego = set(ids) - set(focus), []
+        e = np.concatenate([m.edges[k] for k in ("task", "communication", "coupling")])
+        for f in focus:
+            nb = set(e[e[:, 0] == f, 1].tolist()) | set(e[e[:, 1] == f, 0].tolist())
+            mine = sorted(rest & nb)
+            rest -= nb
+            half = len(mine) // 2
+            ego += mine[:half] + [f] + mine[half:]
+        cands.append(ego + sorted(rest))
+    nodes = np.asarray(ids, dtype=np.int64)
+    e = np.concatenate([_induced(m.edges[k], nodes) for k in ("task", "communication", "coupling")])
+    n = len(ids)
+    best, best_cost = cands[0], None
+    for order in cands:
+        pos = {i: k for k, i in enumerate(order)}
+        d = np.array([abs(pos[a] - pos[b]) for a, b in e.tolist() if a in pos and b in pos], dtype=float)
+        cost = float(np.minimum(d, n - d).sum()) if len(d) else 0.0
+        if best_cost is None or cost < best_cost - 1e-9:
+            best, best_cost = order, cost
+    return best
 
 
 def cluster_view(m: Model) -> View:
@@ -94,13 +121,14 @@ def cluster_view(m: Model) -> View:
 
 
 def _circle(n: int, r_node: float) -> tuple[float, list[tuple[float, float]], float]:
-    radius = max(95.0, n * (2 * r_node + 9) / (2 * math.pi))
+    radius = max(95.0, n * (2 * r_node + 24) / (2 * math.pi))
     size = 2 * radius + 2 * r_node + 64
     c = size / 2
     if n == 1:
         return size, [(c, c)], radius
-    pts = [(c + radius * math.cos(-math.pi / 2 + 2 * math.pi * k / n),
-            c + radius * math.sin(-math.pi / 2 + 2 * math.pi * k / n)) for k in range(n)]
+    a0 = math.pi if n == 2 else -math.pi / 2  # two nodes side by side, else start at the top
+    pts = [(c + radius * math.cos(a0 + 2 * math.pi * k / n),
+            c + radius * math.sin(a0 + 2 * math.pi * k / n)) for k in range(n)]
     return size, pts, radius
 
 
@@ -138,20 +166,21 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
         size, pts, R = _circle(len(nodes), r_node * 1.1)
     pos = {i: pts[k] for k, i in enumerate(nodes)}
     rad = {i: (radius_of(i) if radius_of else r_node) for i in nodes}
-    H = size + 22
+    H = size
+    plain_title = title.replace("^{", "").replace("}", "")
     o = [f'<svg class="graph-svg" id="{uid}" data-graph="{escape(kind)}" viewBox="0 0 {num(size)} {num(H)}" '
-         f'width="{num(size)}" height="{num(H)}" role="img" aria-label="{escape(title)}">',
+         f'width="{num(size)}" height="{num(H)}" role="img" aria-label="{escape(plain_title)}">',
          f'<defs><marker id="arr-{uid}" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="8" '
          f'markerHeight="8" markerUnits="userSpaceOnUse" orient="auto">'
          f'<path d="M0,0L10,5L0,10z" fill="{edge_colour}"/></marker></defs>',
-         f'<text x="8" y="{FONT + 5}" class="ptitle">{text_markup(title, FONT + 1)}</text>',
-         f'<g transform="translate(0 22)">']
+         '<g>']
     c = size / 2
     for a, b, col in arcs:  # cluster bands along the circle
         if len(nodes) < 2:
             break
-        ang = lambda k: -math.pi / 2 + 2 * math.pi * k / len(nodes)  # noqa: E731
-        pad = (2 * math.pi / len(nodes)) * 0.32
+        a0 = math.pi if len(nodes) == 2 else -math.pi / 2
+        ang = lambda k: a0 + 2 * math.pi * k / len(nodes)  # noqa: E731
+        pad = min((2 * math.pi / len(nodes)) * 0.32, (r_node + 5) / R)
         t0, t1 = ang(a) - pad, ang(b) + pad
         x0, y0 = c + R * math.cos(t0), c + R * math.sin(t0)
         x1, y1 = c + R * math.cos(t1), c + R * math.sin(t1)
@@ -168,8 +197,6 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
         o.append(f'<g fill="none" stroke="{edge_colour}" stroke-width="1.3"{sd}{mk}>')
         for a, b in sorted(pairs):
             bend = 14.0 if directed and (b, a) in pairs else 0.0
-            if len(nodes) > 2 and bend == 0:
-                bend = 0.0
             o.append(f'<path d="{_edge_path(pos[a], pos[b], rad[a] + 1, rad[b] + (2 if directed else 1), bend)}"/>')
         o.append("</g>")
     for i in nodes:
@@ -178,7 +205,7 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
         ring = ""
         if i in hidden:
             ring += (f'<circle cx="{num(x)}" cy="{num(y)}" r="{num(r + 4)}" fill="none" '
-                     f'stroke="{MUTED}" stroke-dasharray="2 2"/>')
+                     f'stroke="#9aa3ad" stroke-width="0.9" stroke-dasharray="2 2"/>')
         if i in focus:
             ring += (f'<circle cx="{num(x)}" cy="{num(y)}" r="{num(r + 2.5)}" fill="none" '
                      f'stroke="{INK}" stroke-width="1.6"/>')
@@ -197,6 +224,11 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
 
 
 def _cluster_arcs(m: Model, nodes: Sequence[int]) -> list[tuple[int, int, str]]:
+    """Bands behind runs of one cluster, when every cluster is one run of the circle."""
+    runs = [m.cluster_of.get(nodes[k]) for k in range(len(nodes))
+            if k == 0 or m.cluster_of.get(nodes[k]) != m.cluster_of.get(nodes[k - 1])]
+    if len(runs) != len(set(runs)) or len(runs) == len(nodes) > 2:
+        return []
     arcs = []
     start = 0
     for k in range(1, len(nodes) + 1):
@@ -223,15 +255,15 @@ def graphs_section(m: Model, uid) -> str:
     common = dict(colour_of=colour, hidden=view.hidden, focus=view.focus if view.partial else set(),
                   arcs=arcs)
     panels = [
-        ("graph-task", "Task dependency graph G^{t}",
+        ("graph-task", "Task dependency G<sup>t</sup>",
          draw(uid(), "Task dependency G^{t}", view.nodes, _induced(m.edges["task"], nodes),
               directed=True, dash=None, kind="task", **common),
          "Arrow i \u2192 j: the task \u03c6<sub>i</sub> reads agent j's state. Colours: clusters."),
-        ("graph-communication", "Communication graph G^{c}",
+        ("graph-communication", "Communication G<sup>c</sup>",
          draw(uid(), "Communication G^{c}", view.nodes, _induced(m.edges["communication"], nodes),
               directed=False, dash=None, kind="communication", edge_colour="#4d4d4d", **common),
          "Solid lines: communication links (undirected)."),
-        ("graph-coupling", "Dynamical coupling graph G^{a}",
+        ("graph-coupling", "Dynamical coupling G<sup>a</sup>",
          draw(uid(), "Dynamical coupling G^{a}", view.nodes, _induced(m.edges["coupling"], nodes),
               directed=True, dash="2.5 3", kind="coupling", edge_colour="#a23b3b", **common),
          "Dotted arrow j \u2192 i: agent j's state enters agent i's dynamics."),
@@ -250,7 +282,7 @@ def graphs_section(m: Model, uid) -> str:
         sub_of=lambda k: (_members_text(clusters[k]) if sizes[k] <= 6 else f"{sizes[k]:,} agents"),
         radius_of=lambda k: 13 + 13 * math.sqrt(sizes[k] / biggest) if biggest else 14,
         hidden=cv.hidden, focus=cv.focus if cv.partial else set())
-    panels.append(("graph-cluster", "Cluster interconnection graph", cl_svg,
+    panels.append(("graph-cluster", escape(ctitle), cl_svg,
                    "Node k: cluster I<sub>k</sub> (a weakly connected component of G<sup>t</sup>); "
                    "dotted arrow k \u2192 l: some agent of I<sub>k</sub> enters the dynamics of I<sub>l</sub>."))
     o = ['<section id="graphs"><h2>Graphs</h2>']
@@ -263,9 +295,10 @@ def graphs_section(m: Model, uid) -> str:
     if cv.partial:
         o.append(f'<p class="note">{cv.total:,} clusters: the cluster graph shows the focus agents\' '
                  f'clusters and their neighbours ({len(cv.nodes)} of {cv.total:,}).</p>')
-    o.append('<div class="graph-grid">')
-    for pid, _title, svg_text, caption in panels:
-        o.append(f'<figure class="graph" id="{pid}">{svg_text}<figcaption>{caption}</figcaption></figure>')
+    o.append(f'<div class="graph-grid{" wide" if len(view.nodes) > 14 else ""}">')
+    for pid, title, svg_text, caption in panels:
+        o.append(f'<figure class="graph" id="{pid}"><h4 class="gtitle">{title}</h4>{svg_text}'
+                 f'<figcaption>{caption}</figcaption></figure>')
     o.append("</div>")
     o.append(_cluster_legend(m))
     o.append("</section>")

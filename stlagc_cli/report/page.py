@@ -57,6 +57,16 @@ def _ids_text(ids, limit: int = 12) -> str:
     return head + (f", … ({len(ids) - limit:,} more)" if len(ids) > limit else "")
 
 
+def _satisfaction_text(sat) -> str:
+    s = str(sat or "").lower()
+    if "strong" in s:
+        return ("<strong>uniform strong</strong> satisfaction of every local contract is required "
+                "(cyclic cluster interconnection)")
+    if "weak" in s:
+        return "<strong>weak</strong> satisfaction of the local contracts suffices (acyclic cluster interconnection)"
+    return escape(s)
+
+
 def summary_section(m: Model) -> str:
     c = m.check
     sc = c.get("scenario") or {}
@@ -77,7 +87,7 @@ def summary_section(m: Model) -> str:
     label, sat = th.get("label"), th.get("satisfaction")
     if label:
         thm = (f'<div class="big">{escape(label_kind(label) or "Theorem")} <code>{escape(label)}</code></div>'
-               f'<p>{escape(str(sat or ""))} satisfaction of the local contracts suffices</p>')
+               f'<p>{_satisfaction_text(sat)}</p>')
     else:
         thm = '<div class="big bad">none applies</div><p>the hypotheses of neither theorem hold</p>'
     o.append(f'<div class="card" id="card-theorem"><h3>Theorem</h3>{thm}</div>')
@@ -85,10 +95,10 @@ def summary_section(m: Model) -> str:
     if v:
         allok = bool(v.get("all_satisfied"))
         o.append(f'<div class="card" id="card-verdict"><h3>Verdict</h3>'
-                 f'<div class="big {"ok" if allok else "bad"}">{_int(v.get("satisfied"))} / {_int(v.get("total"))} '
-                 f'tasks satisfied</div><dl class="kv"><dt>smallest robustness</dt><dd>'
+                 f'<div class="big {"ok" if allok else "bad"}">{_int(v.get("satisfied"))} / {_int(v.get("total"))}</div>'
+                 f'<p>tasks satisfied{"" if allok else " — <strong>not all</strong>"}</p><dl class="kv"><dt>min robustness</dt><dd>'
                  f'{_fmt(v.get("min_robustness"))} ({_agent_link(m, v.get("min_robustness_agent"))})</dd>'
-                 f'<dt>smallest funnel margin</dt><dd>{_fmt(v.get("min_funnel_margin"))}</dd>'
+                 f'<dt>min funnel margin</dt><dd>{_fmt(v.get("min_funnel_margin"))}</dd>'
                  f'<dt>horizon · samples</dt><dd>{_fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl></div>')
         sv = v.get("solver") or {}
         st = str(sv.get("status", ""))
@@ -208,8 +218,8 @@ def plots_section(m: Model, uid) -> str:
                  '(hollow circle: start, filled: end; triangles: orientation). Solid lines: communication links, '
                  'dotted: dynamical couplings, drawn between the start (faint) and the end positions.'
                  '</figcaption></figure>')
-    for aid in m.focus:
-        o.append(agent_card(m, aid, uid))
+    cards = "".join(agent_card(m, aid, uid) for aid in m.focus)
+    o.append(cards if m.has_traj else f'<div class="card-grid">{cards}</div>')
     o.append("</section>")
     return "".join(o)
 

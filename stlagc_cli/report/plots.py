@@ -49,7 +49,7 @@ def planar_goals(task: str) -> list[tuple[float, float, float]]:
 def funnel_plot(m: Model, aid: int, uid: str) -> str:
     f = m.funnel_by_id.get(aid)
     ax = Axes(uid=uid, title=f"Prescribed region, agent {aid}", xlabel="t",
-              ylabel="\u03c1^{\u03c8}")
+              ylabel="\u03c1^{\u03c8}", legend_rows=1)
     rho = m.series("rho_psi", aid)
     if m.has_traj:
         t = m.t()
@@ -94,7 +94,7 @@ def state_plot(m: Model, aid: int, uid: str) -> str:
     t = m.t()
     names = [n for n, _c in cols]
     ax = Axes(uid=uid, title=f"State x_{{{aid}}}", xlabel="t",
-              ylabel=names[0] if len(names) == 1 else "state")
+              ylabel=names[0] if len(names) == 1 else "state", legend_rows=1)
     task = (m.by_id[aid].get("task") or "")
     for k, (lo, hi) in enumerate(scalar_targets(task, names)):
         ax.hspan(lo, hi, color=TARGET, opacity=0.16, label="target region" if k == 0 else None)
@@ -110,7 +110,7 @@ def input_plot(m: Model, aid: int, uid: str) -> str:
         return ""
     cols, u = got
     t = m.t()
-    ax = Axes(uid=uid, title=f"Input u_{{{aid}}}", xlabel="t", ylabel="u")
+    ax = Axes(uid=uid, title=f"Input u_{{{aid}}}", xlabel="t", ylabel="u", legend_rows=1)
     for k in range(u.shape[1]):
         ax.line(t, u[:, k], color=palette(k + 3), width=1.5,
                 label=f"u[{k}]" if u.shape[1] > 1 else None)

@@ -51,21 +51,33 @@ def text_markup(s: str, size: float = FONT) -> str:
     out: list[str] = []
     pos = 0
     small = num(size * 0.75)
+    shift = 0.0  # current baseline offset; dy only acts on a tspan's first character
+
+    def plain(txt: str) -> None:
+        nonlocal shift
+        if not txt:
+            return
+        if shift:
+            out.append(f'<tspan dy="{num(-shift)}">{escape(txt)}</tspan>')
+            shift = 0.0
+        else:
+            out.append(escape(txt))
+
     for m in _MARKUP.finditer(s):
-        out.append(escape(s[pos:m.start()]))
-        dy = size * (0.3 if m.group(1) == "_" else -0.4)
-        out.append(
-            f'<tspan dy="{num(dy)}" font-size="{small}">{escape(m.group(2))}</tspan>'
-            f'<tspan dy="{num(-dy)}"></tspan>'
-        )
+        plain(s[pos:m.start()])
+        want = size * (0.3 if m.group(1) == "_" else -0.4)
+        out.append(f'<tspan dy="{num(want - shift)}" font-size="{small}">{escape(m.group(2))}</tspan>')
+        shift = want
         pos = m.end()
-    out.append(escape(s[pos:]))
+    plain(s[pos:])
     return "".join(out)
 
 
 def text_width(s: str, size: float = FONT) -> float:
-    plain = _MARKUP.sub(lambda m: m.group(2), s)
-    return len(plain) * size * 0.6
+    """Approximate advance of ``s`` (sans-serif, ~0.58 em a character; scripts are smaller)."""
+    scripts = sum(len(m.group(2)) for m in _MARKUP.finditer(s))
+    plain = len(_MARKUP.sub("", s))
+    return (plain + 0.75 * scripts) * size * 0.58
 
 
 def nice_step(span: float, n: int = 5) -> float:
@@ -81,12 +93,14 @@ def nice_step(span: float, n: int = 5) -> float:
 
 def nice_ticks(lo: float, hi: float, n: int = 5) -> list[float]:
     step = nice_step(hi - lo, n)
-    first = math.ceil(lo / step - 1e-9) * step
+    digits = max(0, 2 - math.floor(math.log10(step)))
+    i0 = math.ceil(lo / step - 1e-9)
     ticks = []
-    v = first
-    while v <= hi + step * 1e-9 and len(ticks) < 50:
-        ticks.append(0.0 if abs(v) < step * 1e-9 else v)
-        v += step
+    for k in range(50):
+        v = round((i0 + k) * step, digits)
+        if v > hi + step * 1e-9:
+            break
+        ticks.append(0.0 if v == 0 else v)
     return ticks
 
 
@@ -170,6 +184,7 @@ class Axes:
     equal: bool = False
     xlim: tuple[float, float] | None = None
     ylim: tuple[float, float] | None = None
+    legend_rows: int = 0  # reserve at least this many legend rows (aligns plots side by side)
     ops: list[_Op] = field(default_factory=list)
     _xs: list[float] = field(default_factory=list)
     _ys: list[float] = field(default_factory=list)
@@ -272,7 +287,7 @@ class Axes:
         for op in self.ops:
             if not op.label:
                 continue
-            w = 22 + text_width(op.label) + 14
+            w = 22 + text_width(op.label) + 12
             if rows[-1] and used + w > avail:
                 rows.append([])
                 used = 0.0
@@ -286,7 +301,8 @@ class Axes:
         top = 8.0 + (18.0 if self.title else 0.0)
         legend = self._legend_rows(W - left - right)
         legend_top = top
-        top += 16.0 * len(legend) + (4.0 if legend else 0.0)
+        rows = max(len(legend), self.legend_rows)
+        top += 16.0 * rows + (4.0 if rows else 0.0)
         pw, ph = W - left - right, H - top - bottom
         xlo, xhi = self._limits(self._xs, self.xlim, 0.0 if not self.equal else 0.06)
         ylo, yhi = self._limits(self._ys, self.ylim, 0.06)
@@ -361,7 +377,7 @@ class Axes:
         for op in self.ops:
             if op.kind == "vline" and op.data.get("text") and xlo <= op.data["x"] <= xhi:
                 px = float(X(op.data["x"]))
-                o.append(f'<text x="{num(px + 3)}" y="{num(top + 11)}" font-size="{FONT - 1}" '
+                o.append(f'<text x="{num(px + 3)}" y="{num(top + ph - 5)}" font-size="{FONT - 1}" '
                          f'fill="{op.data["color"]}">{text_markup(op.data["text"], FONT - 1)}</text>')
         # legend
         for r, row in enumerate(legend):
@@ -416,7 +432,7 @@ class Axes:
         if op.kind == "circle":
             r = abs(float(X(d["cx"] + d["r"]) - X(d["cx"])))
             return (f'<circle cx="{num(float(X(d["cx"])))}" cy="{num(float(Y(d["cy"])))}" '
-                    f'r="{num(max(r, 2.5))}" fill="{d["color"]}" fill-opacity="0.12" '
+                    f'r="{num(max(r, 5.0))}" fill="{d["color"]}" fill-opacity="0.12" '
                     f'stroke="{d["color"]}"{dash}/>')
         if op.kind == "markers":
             return _markers(X(d["x"]), Y(d["y"]), d)

@@ -1,11 +1,12 @@
 /* stlagc report: sortable, filterable, paginated tables over column-oriented JSON.
-   No dependencies, no network. Each <div class="jstable" data-source="ID"> reads the
-   <script type="application/json" id="ID"> payload: {columns, rows, data, sort, toggles,
-   intervals?, cards?}. Filter syntax: free text (substring of text columns or agent id),
+   No dependencies, no network. Each div.jstable reads the JSON payload of the element
+   named by its data-source attribute: {columns, rows, data, sort, toggles, intervals?,
+   cards?, page?, example?}. Filter syntax: free text (substring of text columns or agent id),
    or column comparisons such as  robustness<0.2  cluster=1  satisfied=0  relaxed=1. */
 (function () {
   "use strict";
   var report = (window.stlagcReport = { tables: {}, ready: false, firstRenderMs: null });
+  var BADGE = { error: "bad", warning: "warn", note: "na", ok: "ok", violated: "bad", relaxed: "warn" };
   var ENT = { "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" };
   function esc(s) { return String(s).replace(/[&<>"]/g, function (c) { return ENT[c]; }); }
   function bound(b) { return b === "inf" ? Infinity : b === "-inf" ? -Infinity : b; }
@@ -21,8 +22,10 @@
   }
   function ivText(iv) {
     if (!iv) return "";
-    if (bound(iv[0]) === bound(iv[1]) && iv[2] && iv[3]) return "{" + num(iv[0]) + "}";
-    return (iv[2] ? "[" : "(") + num(iv[0]) + ", " + num(iv[1]) + (iv[3] ? "]" : ")");
+    var lo = bound(iv[0]), hi = bound(iv[1]);
+    if (lo === hi && iv[2] && iv[3]) return "{" + num(iv[0]) + "}";
+    var s = (iv[2] ? "[" : "(") + num(iv[0]) + ", " + num(iv[1]) + (iv[3] ? "]" : ")");
+    return lo > hi || (lo === hi && !(iv[2] && iv[3])) ? s + " = \u2205" : s;
   }
   function inIv(v, iv) {
     if (!iv || v === null) return true;
@@ -35,13 +38,20 @@
     return esc(s).replace(/_([^\s(]+)/g, "<sub>$1</sub>").replace(/\^([^\s(]+)/g, "<sup>$1</sup>");
   }
 
+  function unpack(col) { /* {dict, idx} -> plain array */
+    if (!col || Array.isArray(col)) return col;
+    var d = col.dict, idx = col.idx, out = new Array(idx.length);
+    for (var i = 0; i < idx.length; i++) out[i] = d[idx[i]];
+    return out;
+  }
   function Table(root, spec) {
+    for (var key in spec.data) spec.data[key] = unpack(spec.data[key]);
     this.root = root; this.spec = spec; this.n = spec.rows; this.data = spec.data;
     this.cols = spec.columns; this.byKey = {};
     for (var i = 0; i < this.cols.length; i++) this.byKey[this.cols[i].key] = this.cols[i];
-    this.sortKey = spec.sort ? spec.sort.key : this.cols[0].key;
+    this.sortKey = spec.sort ? spec.sort.key : null;   /* null: the given row order */
     this.sortDir = spec.sort ? spec.sort.dir : 1;
-    this.page = 0; this.size = 50; this.query = ""; this.toggles = {};
+    this.page = 0; this.size = spec.page || 50; this.query = ""; this.toggles = {};
     this.perms = {}; this.view = null;
     this.cards = {};
     (spec.cards || []).forEach(function (c) { this.cards[c] = true; }, this);
@@ -68,8 +78,9 @@
       '<span class="tbl-page"></span>' +
       '<button type="button" data-go="next" aria-label="next page">\u203a</button>' +
       '<button type="button" data-go="last" aria-label="last page">\u00bb</button>' +
-      '<label>rows per page <select class="tbl-size"><option>25</option><option selected>50</option>' +
-      "<option>100</option><option>500</option></select></label></div>");
+      '<label>rows per page <select class="tbl-size">' + [10, 25, 50, 100, 500].map(function (k) {
+        return "<option" + (k === self.size ? " selected" : "") + ">" + k + "</option>";
+      }).join("") + "</select></label></div>");
     this.root.innerHTML = h.join("");
     this.tbody = this.root.querySelector("tbody");
     this.count = this.root.querySelector(".tbl-count");
@@ -103,11 +114,7 @@
       });
     });
   };
-  Table.prototype.filterExample = function () {
-    if (this.byKey.robustness) return "robustness<0.2  cluster=1";
-    if (this.byKey.relaxed) return "relaxed=1  rho_max>1";
-    return "cluster=0";
-  };
+  Table.prototype.filterExample = function () { return this.spec.example || "text"; };
   Table.prototype.sortValues = function (key) {
     var c = this.byKey[key], v = this.data[key], n = this.n;
     if (c.type === "str") return v;
@@ -118,8 +125,10 @@
   Table.prototype.perm = function () {
     var id = this.sortKey + (this.sortDir > 0 ? "+" : "-");
     if (this.perms[id]) return this.perms[id];
-    var n = this.n, idx = new Array(n), v = this.sortValues(this.sortKey), dir = this.sortDir;
+    var n = this.n, idx = new Array(n), dir = this.sortDir;
     for (var i = 0; i < n; i++) idx[i] = i;
+    if (this.sortKey === null) return (this.perms[id] = idx);
+    var v = this.sortValues(this.sortKey);
     var str = this.byKey[this.sortKey].type === "str";
     idx.sort(function (a, b) {
       var x = v[a], y = v[b];
@@ -173,11 +182,14 @@
   };
   Table.prototype.cell = function (c, i) {
     var v = this.data[c.key][i];
-    if (c.type === "str") return c.code ? '<td class="code">' + esc(v) + "</td>" : "<td>" + esc(v) + "</td>";
+    if (c.type === "str") {
+      if (c.badge) return '<td><span class="badge ' + (BADGE[v] || "na") + '">' + esc(v) + "</span></td>";
+      return c.code ? '<td class="code">' + esc(v) + "</td>" : "<td>" + esc(v) + "</td>";
+    }
     if (c.type === "bool") {
       if (v === null || v === undefined) return '<td class="numcol">\u2014</td>';
-      var yes = c.key === "relaxed" ? "warn" : "ok", no = c.key === "relaxed" ? "" : "bad";
-      return '<td class="numcol"><span class="mark ' + (v ? yes : no) + '">' + (v ? "\u2713" : "\u2717") + "</span></td>";
+      if (c.key === "relaxed") return '<td class="numcol">' + (v ? '<span class="badge warn">relaxed</span>' : '<span class="muted">no</span>') + "</td>";
+      return '<td class="numcol"><span class="mark ' + (v ? "ok" : "bad") + '">' + (v ? "\u2713" : "\u2717") + "</span></td>";
     }
     if (c.type === "interval") {
       var iv = (this.spec.intervals || [])[this.data[c.key + "@"][i]];

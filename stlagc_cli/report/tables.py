@@ -41,6 +41,19 @@ def label_kind(label: str | None) -> str:
     return ""
 
 
+def _dict_encoded(n: int, distinct: int) -> bool:
+    return n >= 64 and distinct * 3 <= n
+
+
+def _pack_tokens(tokens: list[str]) -> str:
+    """JSON array of the given JSON tokens, dictionary-encoded when few are distinct."""
+    index: dict[str, int] = {}
+    idx = [index.setdefault(t, len(index)) for t in tokens]
+    if _dict_encoded(len(tokens), len(index)):
+        return '{"dict":[' + ",".join(index) + '],"idx":[' + ",".join(map(str, idx)) + "]}"
+    return "[" + ",".join(tokens) + "]"
+
+
 def _json_floats(values) -> str:
     a = np.asarray(values, dtype=float)
     if a.size == 0:
@@ -50,7 +63,16 @@ def _json_floats(values) -> str:
     if bad.any():
         s = s.astype(object)
         s[bad] = "null"
-    return "[" + ",".join(s.tolist()) + "]"
+    return _pack_tokens(s.tolist())
+
+
+def _json_strs(values: list[str]) -> str:
+    index: dict[str, int] = {}
+    idx = [index.setdefault(v, len(index)) for v in values]
+    dump = lambda xs: json.dumps(xs, ensure_ascii=False, separators=(",", ":"))  # noqa: E731
+    if _dict_encoded(len(values), len(index)):
+        return '{"dict":' + dump(list(index)) + ',"idx":[' + ",".join(map(str, idx)) + "]}"
+    return dump(values)
 
 
 def _json_ints(values) -> str:
@@ -82,7 +104,7 @@ def agents_table_json(m: Model) -> str:
     fams = [str(a.get("family", "")) for a in agents]
     if len(set(fams)) > 1 or (fams and fams[0]):
         cols.append(dict(key="family", label="Family", type="str"))
-        data["family"] = json.dumps(fams, ensure_ascii=False, separators=(",", ":"))
+        data["family"] = _json_strs(fams)
     sort = dict(key="id", dir=1)
     toggles = []
     if m.verdict_by_id:
@@ -90,27 +112,31 @@ def agents_table_json(m: Model) -> str:
         cols += [dict(key="satisfied", label="Satisfied", type="bool"),
                  dict(key="robustness", label="ρ^φ (robustness)", type="num"),
                  dict(key="funnel_margin", label="Funnel margin", type="num"),
-                 dict(key="r", label="r", type="num"),
-                 dict(key="left", label="Left funnel at", type="num")]
+                 dict(key="r", label="r", type="num")]
         data["satisfied"] = _json_bools([v.get("satisfied") if v else None for v in vs])
         data["robustness"] = _json_floats([as_float(v.get("robustness")) for v in vs])
         data["funnel_margin"] = _json_floats([as_float(v.get("funnel_margin")) for v in vs])
         data["r"] = _json_floats([as_float(v.get("r", (m.funnel_by_id.get(i) or {}).get("r")))
                                   for i, v in zip(ids, vs)])
-        data["left"] = _json_floats([as_float(v.get("left_funnel_at")) for v in vs])
+        left = [as_float(v.get("left_funnel_at")) for v in vs]
+        if any(math.isfinite(x) for x in left):
+            cols.append(dict(key="left", label="Left funnel at", type="num"))
+            data["left"] = _json_floats(left)
         sort = dict(key="robustness", dir=1)
         toggles.append(dict(key="satisfied", value=0, label="only violated tasks"))
     cols.append(dict(key="task", label="Task φ_i", type="str", code=True))
-    data["task"] = json.dumps([str(a.get("task", "")) for a in agents], ensure_ascii=False,
-                              separators=(",", ":"))
+    data["task"] = _json_strs([str(a.get("task", "")) for a in agents])
     cards = sorted(m.focus)
+    example = "robustness<0.2  cluster=1" if m.verdict_by_id else "cluster=0  family:room"
     return script_json(_columns_json(cols, data, dict(rows=len(ids), sort=sort, toggles=toggles,
-                                                      cards=cards)))
+                                                      cards=cards, page=25, example=example)))
 
 
 def _iv_key(iv) -> tuple:
     if not iv or len(iv) < 2:
         return ()
+    if len(iv) == 4 and all(type(v) in (float, int, bool) for v in iv):
+        return (float(iv[0]), float(iv[1]), bool(iv[2]), bool(iv[3]))
     lo, hi = as_float(iv[0]), as_float(iv[1])
     lc = bool(iv[2]) if len(iv) > 2 else False
     hc = bool(iv[3]) if len(iv) > 3 else False
@@ -141,13 +167,19 @@ def funnels_table_json(m: Model) -> str:
         cols.append(dict(key=key, label=label, type="interval"))
         data[key] = _json_floats([as_float(f.get(key)) for f in funnels])
         idx = []
+        raw_seen: dict[tuple, int] = {}
         for f in funnels:
-            k = _iv_key((f.get("intervals") or {}).get(key))
-            j = intervals.get(k)
+            raw = (f.get("intervals") or {}).get(key)
+            rk = tuple(raw) if isinstance(raw, list | tuple) else ()
+            j = raw_seen.get(rk)
             if j is None:
-                j = intervals[k] = len(intervals) - 1
+                k = _iv_key(raw)
+                j = intervals.get(k)
+                if j is None:
+                    j = intervals[k] = len(intervals) - 1
+                raw_seen[rk] = j
             idx.append(j)
-        data[key + "@"] = _json_ints(idx)
+        data[key + "@"] = _pack_tokens([str(j) for j in idx])
     cols += [dict(key="rho0", label="ρ^ψ(x(0))", type="num"), dict(key="rho_opt", label="ρ_opt", type="num"),
              dict(key="relaxed", label="Relaxed", type="bool")]
     data["rho0"] = _json_floats([as_float(f.get("rho0")) for f in funnels])
@@ -159,7 +191,7 @@ def funnels_table_json(m: Model) -> str:
             ivs[j] = _iv_json(k)
     extra = dict(rows=len(ids), sort=dict(key="id", dir=1), intervals=ivs,
                  toggles=[dict(key="relaxed", value=1, label="only relaxed funnels")],
-                 cards=sorted(m.focus))
+                 cards=sorted(m.focus), page=10, example="relaxed=1  rho_max>1")
     return script_json(_columns_json(cols, data, extra))
 
 
@@ -188,26 +220,31 @@ def conditions_table(m: Model) -> str:
             f'<th>Details</th></tr></thead><tbody>{"".join(rows)}</tbody></table>')
 
 
-DIAG_MAX = 300
+DIAG_MAX = 20000
+SEV_RANK = {"error": 0, "warning": 1, "note": 2}
 
 
 def diagnostics_table(m: Model) -> str:
     diags = m.check.get("diagnostics") or []
     if not diags:
-        return '<p class="note" id="diagnostics-table">No diagnostics.</p>'
-    order = {"error": 0, "warning": 1, "note": 2}
-    ds = sorted(diags, key=lambda d: order.get(str(d.get("severity")), 3))
-    rows = []
-    for d in ds[:DIAG_MAX]:
-        sev = str(d.get("severity", ""))
-        loc = ""
-        if d.get("file"):
-            loc = f'{d.get("file")}:{d.get("line", "")}:{d.get("column", "")}'
-        hint = f'<div class="muted small">hint: {escape(str(d["hint"]))}</div>' if d.get("hint") else ""
-        rows.append(f'<tr><td><span class="badge {"bad" if sev == "error" else "warn" if sev == "warning" else "na"}">'
-                    f'{escape(sev)}</span></td><td><code>{escape(str(d.get("code", "")))}</code></td>'
-                    f'<td>{escape(str(d.get("message", "")))}{hint}</td><td><code>{escape(loc)}</code></td></tr>')
-    more = (f'<p class="note">{len(ds) - DIAG_MAX:,} more diagnostics not listed here '
-            f'(they are grouped by code in the summary).</p>') if len(ds) > DIAG_MAX else ""
-    return ('<table class="static" id="diagnostics-table"><thead><tr><th>Severity</th><th>Code</th>'
-            f'<th>Message</th><th>Location</th></tr></thead><tbody>{"".join(rows)}</tbody></table>{more}')
+        return '<p class="note" id="table-diagnostics">No diagnostics.</p>'
+    ds = sorted(diags, key=lambda d: SEV_RANK.get(str(d.get("severity")), 3))[:DIAG_MAX]
+
+    def loc(d):
+        return f'{d.get("file")}:{d.get("line", "")}:{d.get("column", "")}' if d.get("file") else ""
+
+    cols = [dict(key="severity", label="Severity", type="str", badge=True),
+            dict(key="code", label="Code", type="str", code=True),
+            dict(key="message", label="Message", type="str"),
+            dict(key="location", label="Location", type="str", code=True),
+            dict(key="hint", label="Hint", type="str")]
+    data = {"severity": _json_strs([str(d.get("severity", "")) for d in ds]),
+            "code": _json_strs([str(d.get("code", "")) for d in ds]),
+            "message": _json_strs([str(d.get("message", "")) for d in ds]),
+            "location": _json_strs([loc(d) for d in ds]),
+            "hint": _json_strs([str(d.get("hint") or "") for d in ds])}
+    payload = script_json(_columns_json(cols, data, dict(rows=len(ds), sort=None, toggles=[], page=10,
+                                                             example="warning  code:relax")))
+    more = (f'<p class="note">Only the first {DIAG_MAX:,} of {len(diags):,} diagnostics are listed '
+            '(all are counted, by code, in the summary).</p>') if len(diags) > DIAG_MAX else ""
+    return js_table("table-diagnostics", "diagnostics", payload, more)

@@ -1,0 +1,149 @@
+"""The distributed controller of eq. ``controller`` and the closed-loop vector field.
+
+For every agent i of cluster k (Theorem ``theorem``)::
+
+    u_i = -g_i(x_i)^T  sum_{j in I_k}  (d rho_j / d x_i)  J_j(e_j, t)  eps_j(x, t)
+
+with ``e_j = (rho_j - rho_max_j) / gamma_j(t)`` (the modulated error), ``eps_j = ln(-(e_j + 1)/e_j)``
+(eq. ``eq:epsilon``) and ``J_j = -1 / (gamma_j e_j (1 + e_j))`` (eq. ``eq:J``).
+
+``d rho_j / d x_i`` is non-zero only when task j reads agent i, and then i and j are in
+the same cluster, so summing over *all* tasks is the same sum: we evaluate every task
+group once (vectorised), scatter ``J_j eps_j drho_j/dx`` into one gradient vector of the
+size of ``x`` with ``np.bincount``, and multiply by ``-g_i^T`` family by family. Agent
+i's input therefore reads only the states of the agents its cluster's tasks read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import robustness
+from .plan import Plan
+from .synthesis import Funnels
+
+#: Modulated errors are kept this far inside (-1, 0) when evaluating eps and J, so the
+#: vector field stays finite while the funnel-exit event locates the crossing.
+EDGE = 1e-9
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GroupFunnel:
+    index: int
+    rho_max: np.ndarray  # (M,)
+    gamma_0: np.ndarray
+    gamma_inf: np.ndarray
+    l: np.ndarray
+    active: np.ndarray  # (M,) bool
+
+
+class ClosedLoop:
+    """``x_dot = f(x) + g(x) u(x, t) + h(x)``, with ``u`` from eq. ``controller``.
+
+    Parameters
+    ----------
+    plan : Plan
+    funnels : Funnels
+    saturation : (lo, hi) or None
+        Optional elementwise clipping of ``u``; outside the paper's guarantee.
+    """
+
+    def __init__(self, plan: Plan, funnels: Funnels, saturation: tuple[float, float] | None = None):
+        self.plan = plan
+        self.funnels = funnels
+        self.eta = plan.options.soft_min
+        self.delta = plan.options.smoothing
+        self.saturation = saturation
+        self.n = plan.layout.n_state
+        self.m = plan.layout.n_input
+        self.groups: list[GroupFunnel] = []
+        v = funnels.values
+        for k, t in enumerate(plan.tasks):
+            act = funnels.active[t.agents]
+            if not act.any():
+                continue
+            a = t.agents
+            self.groups.append(GroupFunnel(k, v["rho_max"][a], v["gamma_0"][a], v["gamma_inf"][a], v["l"][a], act))
+        self.evaluations = 0
+
+    # ------------------------------------------------------------------ pieces
+    def gamma(self, gf: GroupFunnel, t: float) -> np.ndarray:
+        return (gf.gamma_0 - gf.gamma_inf) * np.exp(-gf.l * t) + gf.gamma_inf
+
+    def modulated_errors(self, x: np.ndarray, t: float) -> list[np.ndarray]:
+        """``e_j`` for every active task, group by group (the funnel is ``-1 < e_j < 0``)."""
+        out = []
+        for gf in self.groups:
+            rho = robustness.smooth(self.plan.tasks[gf.index], x, self.eta, self.delta)
+            out.append(np.where(gf.active, (rho - gf.rho_max) / self.gamma(gf, t), -0.5))
+        return out
+
+    def weighted_gradient(self, x: np.ndarray, t: float) -> np.ndarray:
+        """``sum_j J_j eps_j d rho_j / d x`` as a vector of the size of ``x``."""
+        acc = np.zeros(self.n)
+        for gf in self.groups:
+            task = self.plan.tasks[gf.index]
+            rho, grads = robustness.smooth_with_gradient(task, x, self.eta, self.delta)
+            gamma = self.gamma(gf, t)
+            e = np.clip((rho - gf.rho_max) / gamma, -1.0 + EDGE, -EDGE)
+            eps = np.log(-(e + 1.0) / e)
+            J = -1.0 / (gamma * e * (1.0 + e))
+            coef = np.where(gf.active, J * eps, 0.0)
+            for cols, g in zip(task.cols, grads):
+                w = coef * g if cols.ndim == 1 else coef[:, None] * g
+                acc += np.bincount(cols.ravel(), weights=w.ravel(), minlength=self.n)
+        return acc
+
+    def inputs(self, x: np.ndarray, t: float, G: list[np.ndarray] | None = None) -> np.ndarray:
+        """``u`` of shape ``(m,)`` laid out family by family, member by member."""
+        grad = self.weighted_gradient(x, t)
+        u = np.empty(self.m)
+        for k, fam in enumerate(self.plan.families):
+            L = fam.layout
+            X = x[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
+            Gk = fam.model.g(X) if G is None else G[k]
+            gb = grad[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
+            u[L.u_offset:L.u_offset + L.count * L.n_input] = -np.einsum("mnk,mn->mk", Gk, gb).ravel()
+        if self.saturation is not None:
+            np.clip(u, self.saturation[0], self.saturation[1], out=u)
+        return u
+
+    def coupling(self, x: np.ndarray) -> np.ndarray:
+        h = np.zeros(self.n)
+        from .exprs import evaluate
+
+        for fam in self.plan.families:
+            L = fam.layout
+            for term in fam.coupling:
+                val = np.broadcast_to(np.asarray(evaluate(term.node, [x[c] for c in term.cols]), float),
+                                      (len(term.agents),))
+                rows = L.x_offset + (term.agents - L.agent_offset) * L.n_state + term.rows[0]
+                h += np.bincount(rows, weights=val, minlength=self.n)
+        return h
+
+    # ------------------------------------------------------------------ vector field
+    def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
+        self.evaluations += 1
+        G = []
+        xdot = self.coupling(x)
+        for fam in self.plan.families:
+            L = fam.layout
+            X = x[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
+            G.append(fam.model.g(X))
+            xdot[L.x_offset:L.x_offset + L.count * L.n_state] += fam.model.f(X).ravel()
+        u = self.inputs(x, t, G)
+        for k, fam in enumerate(self.plan.families):
+            L = fam.layout
+            U = u[L.u_offset:L.u_offset + L.count * L.n_input].reshape(L.count, L.n_input)
+            xdot[L.x_offset:L.x_offset + L.count * L.n_state] += np.einsum("mnk,mk->mn", G[k], U).ravel()
+        return xdot
+
+    def funnel_margin(self, t: float, x: np.ndarray) -> float:
+        """Smallest normalised distance ``min(e + 1, -e)`` of any agent to its funnel bounds."""
+        worst = np.inf
+        for e in self.modulated_errors(x, t):
+            if e.size:
+                worst = min(worst, float(np.min(np.minimum(e + 1.0, -e))))
+        return worst

@@ -1,0 +1,115 @@
+"""The closed loop's Jacobian sparsity (from the graphs) and a graph-coloured finite difference.
+
+DESIGN.md measured that scipy's own sparse finite differences spend most of a large run
+in Python-level bookkeeping. We build the pattern once from what the compiler knows:
+
+* an agent's rows depend on its own block (f, g and its input);
+* on the columns its coupling terms read (h_i);
+* on every column read by a task that reads the agent (``d rho_j/d x_i`` and ``eps_j``).
+
+Columns that share no row get one colour (greedy colouring of the column intersection
+graph); a Jacobian then costs one right-hand side per colour, about 5 for a ring of
+rooms whatever N is, and its values are scattered with one fancy-indexing pass.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .plan import Plan
+
+
+def sparsity(plan: Plan) -> sp.csr_matrix:
+    """Boolean ``(n, n)`` pattern of ``d x_dot / d x``."""
+    L = plan.layout
+    n, A = L.n_state, L.n_agents
+    col_agent = L.column_agents()
+    P = sp.csr_matrix((np.ones(n), (col_agent, np.arange(n))), shape=(A, n))  # agent -> its columns
+    rows, cols = [], []
+    for t in plan.tasks:
+        for c in t.cols:
+            c2 = c if c.ndim == 2 else c[:, None]
+            rows.append(np.repeat(t.agents, c2.shape[1]))
+            cols.append(c2.ravel())
+    n_inst = sum(t.size for t in plan.tasks)
+    if rows:
+        inst = np.concatenate([np.repeat(np.arange(t.size) + off, c.shape[1] if c.ndim == 2 else 1)
+                               for off, t in zip(np.cumsum([0] + [t.size for t in plan.tasks])[:-1], plan.tasks)
+                               for c in t.cols])
+        T = sp.csr_matrix((np.ones(len(inst)), (inst, np.concatenate(cols))), shape=(n_inst, n))
+        # agent a is read by task instance j  <=>  (T P^T)[j, a] != 0
+        reads = (T @ P.T).T.tocsr()  # (A, n_inst)
+        reads.data[:] = 1.0
+        dep = reads @ T  # (A, n): columns of every task that reads agent a
+    else:
+        dep = sp.csr_matrix((A, n))
+    crow, ccol = [], []
+    for fam in plan.families:
+        for term in fam.coupling:
+            for c in term.cols:
+                c2 = c if c.ndim == 2 else c[:, None]
+                crow.append(np.repeat(term.agents, c2.shape[1]))
+                ccol.append(c2.ravel())
+    if crow:
+        dep = dep + sp.csr_matrix((np.ones(sum(len(r) for r in crow)), (np.concatenate(crow), np.concatenate(ccol))),
+                                  shape=(A, n))
+    dep = dep + P
+    dep.data[:] = 1.0
+    S = (P.T @ dep).tocsr()  # expand agent rows to state rows
+    S.data[:] = 1.0
+    S.eliminate_zeros()
+    return S
+
+
+def colour_columns(S: sp.csr_matrix) -> np.ndarray:
+    """Greedy colouring: columns sharing a row get different colours. ``(n,)`` int array."""
+    n = S.shape[1]
+    Sc = S.tocsc()
+    colour = np.full(n, -1, np.int64)
+    # A column's conflicts are the columns of the rows it appears in.
+    indptr_c, rows_c = Sc.indptr, Sc.indices
+    indptr_r, cols_r = S.indptr, S.indices
+    for c in range(n):
+        rr = rows_c[indptr_c[c]:indptr_c[c + 1]]
+        if rr.size == 1:
+            neigh = cols_r[indptr_r[rr[0]]:indptr_r[rr[0] + 1]]
+        else:
+            neigh = np.concatenate([cols_r[indptr_r[r]:indptr_r[r + 1]] for r in rr]) if rr.size else rr
+        used = colour[neigh]
+        used = used[used >= 0]
+        if used.size == 0:
+            colour[c] = 0
+            continue
+        taken = np.zeros(used.max() + 2, bool)
+        taken[used] = True
+        colour[c] = int(np.argmin(taken))
+    return colour
+
+
+class ColouredJacobian:
+    """Finite-difference Jacobian of ``fun(t, x)`` with a known pattern, one evaluation per colour."""
+
+    def __init__(self, fun, S: sp.csr_matrix, dense: bool = False):
+        self.fun = fun
+        self.dense = dense  # LSODA wants a dense array
+        coo = S.tocoo()
+        self.rows, self.cols = coo.row.astype(np.int64), coo.col.astype(np.int64)
+        self.colour = colour_columns(S)
+        self.n_colours = int(self.colour.max()) + 1 if self.colour.size else 0
+        self.shape = S.shape
+        self.evaluations = 0
+
+    def __call__(self, t: float, x: np.ndarray) -> sp.csc_matrix:
+        self.evaluations += 1
+        f0 = self.fun(t, x)
+        h = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+        # Make the step exactly representable so (x + h) - x == h.
+        h = (x + h) - x
+        diffs = np.empty((self.n_colours, len(x)))
+        for k in range(self.n_colours):
+            step = np.where(self.colour == k, h, 0.0)
+            diffs[k] = self.fun(t, x + step) - f0
+        vals = diffs[self.colour[self.cols], self.rows] / h[self.cols]
+        J = sp.csc_matrix((vals, (self.rows, self.cols)), shape=self.shape)
+        return J.toarray() if self.dense else J

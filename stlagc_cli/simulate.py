@@ -1,0 +1,208 @@
+"""Integrating the closed loop: a pure function of (plan, funnels, initial state, options).
+
+The loop is stiff (DESIGN.md: RK45 needed ~550 times the evaluations of BDF on 20
+rooms), so the default solver is BDF with the graph-coloured Jacobian of
+``stlagc_cli.jacobian``. The trajectory is sampled on the verification grid
+(``stlagc_cli.verify.sample_times``) through ``t_eval``: nothing of size
+steps x n is kept, so memory stays ``K x n``.
+
+A funnel exit is a terminal event: the run stops there and reports
+"agent i left its funnel at t = ..." instead of integrating into NaNs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+
+import numpy as np
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+from scipy.optimize import brentq
+
+from . import robustness, verify
+from .controller import ClosedLoop
+from .jacobian import ColouredJacobian, sparsity
+from .plan import FG_KIND, TRUE_KIND, Plan
+from .scenario import SimulationOptions
+from .synthesis import Funnels
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """A sampled closed-loop run.
+
+    Attributes
+    ----------
+    t : (K,) sample times [time units of the scenario]
+    x : (K, n) states, laid out as ``plan.layout``
+    u : (K, m) inputs
+    rho_exact : (K, A) exact robustness of every agent's psi (inf for ``true`` tasks)
+    rho_smooth : (K, A) the smooth robustness the funnel constrains
+    lower, upper : (K, A) funnel bounds ``rho_max - gamma(t)`` and ``rho_max``
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    rho_exact: np.ndarray
+    rho_smooth: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    horizon: float
+    success: bool
+    message: str
+    events: tuple[str, ...]
+    stats: dict
+
+
+def temporal_spec(plan: Plan) -> verify.TemporalSpec:
+    A = plan.layout.n_agents
+    kind = np.zeros(A, np.int8)
+    a, b, c, d = (np.zeros(A) for _ in range(4))
+    for t in plan.tasks:
+        kind[t.agents] = 0 if t.kind == TRUE_KIND else t.kind
+        a[t.agents], b[t.agents], c[t.agents], d[t.agents] = t.a, t.b, t.c, t.d
+    return verify.TemporalSpec(kind, a, b, c, d)
+
+
+def default_horizon(plan: Plan, options: SimulationOptions) -> float:
+    if options.horizon is not None:
+        return float(options.horizon)
+    return verify.horizon(temporal_spec(plan)) + options.margin
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown only after the run has taken a second."""
+
+    def __init__(self, horizon: float, enabled: bool):
+        self.horizon, self.enabled = horizon, enabled
+        self.start = time.perf_counter()
+        self.last = 0.0
+        self.shown = False
+
+    def update(self, t: float) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.start < 1.0 or now - self.last < 0.2:
+            return
+        self.last, self.shown = now, True
+        frac = min(1.0, max(0.0, t / self.horizon))
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\rsimulating [{bar:<30}] t = {t:8.3f} / {self.horizon:g}  ({now - self.start:5.1f} s)")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options: SimulationOptions | None = None,
+             *, progress: bool = False) -> SimulationResult:
+    """Run the closed loop of eq. ``controller`` from ``x0`` (default: the scenario's) and sample it."""
+    options = options or plan.options.simulation
+    x0 = plan.x0.copy() if x0 is None else np.asarray(x0, float)
+    loop = ClosedLoop(plan, funnels, options.saturation)
+    horizon = default_horizon(plan, options)
+    spec = temporal_spec(plan)
+    resolution = options.resolution or horizon / 400.0
+    t_eval = verify.sample_times(horizon, resolution, verify.task_endpoints(spec))
+    bar = _Progress(horizon, progress)
+
+    def rhs(t, x):
+        bar.update(t)
+        return loop(t, x)
+
+    kwargs = {}
+    jac = None
+    if options.solver in ("BDF", "Radau", "LSODA") and options.jacobian == "coloured":
+        jac = ColouredJacobian(loop, sparsity(plan), dense=options.solver == "LSODA")
+        kwargs["jac"] = jac
+    elif options.solver in ("BDF", "Radau", "LSODA") and options.jacobian == "sparse-fd":
+        kwargs["jac_sparsity"] = sparsity(plan)
+    t0 = time.perf_counter()
+    events: list[str] = []
+    if loop.funnel_margin(0.0, x0) <= 0:
+        events.append("the initial state is outside a funnel: the synthesis did not hold")
+    t, X, stop, steps, solver = _integrate(rhs, x0, horizon, t_eval, options, kwargs, loop)
+    wall = time.perf_counter() - t0
+    bar.close()
+    success = solver.status == "finished" and stop is None
+    message = "the integration reached the horizon" if success else (solver.status if stop is None else "")
+    if solver.status == "failed":
+        message = f"the solver failed at t = {solver.t:.6g}"
+        events.append(message)
+    if stop is not None:
+        te, xe = stop
+        who = _leavers(loop, plan, te, xe)
+        for agent_id in who:
+            events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
+        message = f"stopped at t = {te:.6g}: " + "; ".join(events)
+    U = np.stack([loop.inputs(xk, tk) for tk, xk in zip(t, X)]) if len(t) else np.zeros((0, plan.layout.n_input))
+    A = plan.layout.n_agents
+    rho_e = np.full((len(t), A), np.inf)
+    rho_s = np.full((len(t), A), np.inf)
+    for task in plan.tasks:
+        rho_e[:, task.agents] = robustness.exact(task, X)
+        rho_s[:, task.agents] = robustness.smooth(task, X, plan.options.soft_min, plan.options.smoothing)
+    gamma = funnels.gamma(t)
+    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A)).copy()
+    lower = upper - gamma
+    stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
+             "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
+             "colours": int(jac.n_colours) if jac is not None else None,
+             "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
+             "status": "ok" if success else "stopped", "message": message,
+             "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution}
+    return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats)
+
+
+_SOLVERS = {"BDF": BDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
+
+
+def _integrate(rhs, x0, horizon, t_eval, options, kwargs, loop):
+    """Step the solver by hand: count steps, sample ``t_eval`` from each step's interpolant,
+    and stop at the first funnel exit (located by Brent's method on the interpolant)."""
+    solver = _SOLVERS[options.solver](rhs, 0.0, x0, horizon, rtol=options.rtol, atol=options.atol, **kwargs)
+    ts, xs = [0.0], [x0.copy()]
+    k = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
+    steps = 0
+    while solver.status == "running":
+        t_old = solver.t
+        solver.step()
+        steps += 1
+        if solver.status == "failed":
+            break
+        t_new = solver.t
+        dense = solver.dense_output()
+        if loop.funnel_margin(t_new, solver.y) <= 0.0:
+            te = _root(lambda s: loop.funnel_margin(s, dense(s)), t_old, t_new)
+            while k < len(t_eval) and t_eval[k] < te:
+                ts.append(t_eval[k]); xs.append(dense(t_eval[k])); k += 1
+            ts.append(te); xs.append(dense(te))
+            return np.array(ts), np.array(xs), (te, dense(te)), steps, solver
+        while k < len(t_eval) and t_eval[k] <= t_new:
+            ts.append(t_eval[k]); xs.append(dense(t_eval[k])); k += 1
+    return np.array(ts), np.array(xs), None, steps, solver
+
+
+def _root(fun, a: float, b: float) -> float:
+    fa = fun(a)
+    if fa <= 0:
+        return a
+    try:
+        return float(brentq(fun, a, b, xtol=1e-10 * max(1.0, abs(b))))
+    except ValueError:
+        return b
+
+
+def _leavers(loop: ClosedLoop, plan: Plan, t: float, x: np.ndarray) -> list[int]:
+    ids = plan.layout.agent_ids()
+    out = []
+    for gf, e in zip(loop.groups, loop.modulated_errors(x, t)):
+        margin = np.minimum(e + 1.0, -e)
+        worst = np.flatnonzero(margin <= np.min(margin) + 1e-9)
+        out.extend(int(ids[plan.tasks[gf.index].agents[k]]) for k in worst[:5])
+    return out[:10]

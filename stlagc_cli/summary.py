@@ -1,0 +1,147 @@
+"""What ``stlagc check`` shows: a JSON document with everything, and a readable text summary."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .diagnostics import Severity, render_all
+from .pipeline import CheckResult
+from .plan import KIND_NAMES
+from .synthesis import PARAMS
+
+MAX_AGENTS_LISTED = 12
+
+
+def _num(v) -> float | None:
+    v = float(v)
+    if math.isnan(v):
+        return None
+    if math.isinf(v):
+        return 1e308 if v > 0 else -1e308
+    return v
+
+
+def agent_records(result: CheckResult) -> list[dict]:
+    plan = result.plan
+    L = plan.layout
+    ids = L.agent_ids()
+    slices = L.agent_slices()
+    group, _ = plan.task_of_agent()
+    out = []
+    for fam in L.families:
+        names = fam.state_names()
+        pos_comp = fam.component(fam.position) if fam.position else None
+        for m in range(fam.count):
+            a = fam.agent_offset + m
+            rec = {"id": int(ids[a]), "family": fam.name, "state": names, "slice": [int(slices[a, 0]), int(slices[a, 1])],
+                   "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
+                   "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2}
+            if rec["planar"]:
+                c0 = int(slices[a, 0]) + pos_comp.offset
+                rec["position"] = [c0, c0 + 1]
+                if fam.heading and fam.component(fam.heading):
+                    rec["heading"] = int(slices[a, 0]) + fam.component(fam.heading).offset
+            out.append(rec)
+    return out
+
+
+def funnel_records(result: CheckResult) -> list[dict]:
+    f = result.funnels
+    ids = result.plan.layout.agent_ids()
+    out = []
+    for a in np.flatnonzero(f.active):
+        rec = {"id": int(ids[a])}
+        for p in PARAMS:
+            rec[p] = _num(f.values[p][a])
+        rec["rho0"] = _num(f.rho0[a])
+        rec["rho0_exact"] = _num(result.rho0_exact[a])
+        rec["rho_opt"] = _num(f.rho_opt[a])
+        rec["intervals"] = {p: [_num(f.lo[p][a]), _num(f.hi[p][a]), bool(f.lo_closed[p][a]), bool(f.hi_closed[p][a])]
+                            for p in PARAMS}
+        rec["relaxed"] = bool(f.relaxed[a])
+        out.append(rec)
+    return out
+
+
+def to_json(result: CheckResult) -> dict:
+    plan, g = result.plan, result.graphs
+    ids = plan.layout.agent_ids()
+    as_ids = lambda e: ids[e].tolist() if len(e) else []  # noqa: E731
+    return {
+        "scenario": {"name": plan.name, "file": plan.file, "description": plan.description},
+        "parameters": {k: _num(v) for k, v in plan.parameters.items()},
+        "options": plan.options.model_dump(),
+        "agents": agent_records(result),
+        "graphs": {"task": as_ids(g.task), "communication": as_ids(g.communication), "coupling": as_ids(g.coupling)},
+        "clusters": [ids[c].tolist() for c in g.clusters()],
+        "cluster_graph": {"edges": g.cluster_edges.tolist(), "cyclic": g.cluster_graph_cyclic},
+        "theorem": result.theorem.to_json(),
+        "conditions": [c.to_json() for c in result.conditions],
+        "funnels": funnel_records(result),
+        "tasks": [{"family": t.family, "text": t.text, "ids": [int(t.ids[0]), int(t.ids[-1])], "count": t.size,
+                   "kind": KIND_NAMES[t.kind], "line": t.span.line,
+                   "rho_opt_method": an.rho_opt_method} for t, an in zip(plan.tasks, result.analyses)],
+        "diagnostics": [d.to_json() for d in result.diagnostics],
+        "timings": result.timings,
+        "summary": {"agents": plan.layout.n_agents, "clusters": g.n_clusters, "ok": result.ok,
+                    "errors": sum(d.severity is Severity.ERROR for d in result.diagnostics),
+                    "warnings": sum(d.severity is not Severity.ERROR for d in result.diagnostics)},
+    }
+
+
+def _cluster_text(result: CheckResult) -> str:
+    ids = result.plan.layout.agent_ids()
+    parts = []
+    for k, c in enumerate(result.graphs.clusters()[:MAX_AGENTS_LISTED]):
+        members = ids[c]
+        if len(members) <= 8:
+            body = ", ".join(map(str, members))
+        else:
+            step = np.unique(np.diff(members))
+            body = (f"{members[0]}, {members[1]}, ..., {members[-1]}" + (f" (step {step[0]})" if len(step) == 1 else "")
+                    + f"; {len(members)} agents")
+        parts.append(f"  I_{k + 1} = {{{body}}}")
+    more = result.graphs.n_clusters - MAX_AGENTS_LISTED
+    if more > 0:
+        parts.append(f"  ... and {more} more clusters")
+    return "\n".join(parts)
+
+
+def text(result: CheckResult) -> str:
+    plan, g, f = result.plan, result.graphs, result.funnels
+    lines = [f"scenario {plan.name}: {plan.layout.n_agents} agents in {len(plan.layout.families)} "
+             f"famil{'y' if len(plan.layout.families) == 1 else 'ies'}, {len(plan.tasks)} task rules",
+             f"graphs: {len(g.task)} task dependencies, {len(g.communication)} communication links, "
+             f"{len(g.coupling)} couplings",
+             f"clusters ({g.n_clusters}):", _cluster_text(result),
+             f"cluster interconnection graph: {'cyclic' if g.cluster_graph_cyclic else 'acyclic'} "
+             f"({len(g.cluster_edges)} edges)",
+             f"theorem: {result.theorem.label or 'none'} - {result.theorem.text}", "", "conditions:"]
+    for c in result.conditions:
+        mark = {"ok": "ok  ", "violated": "FAIL", "relaxed": "RELX", "warning": "warn"}.get(c.status, c.status)
+        lines.append(f"  [{mark}] {c.title} ({c.label}): {c.details}")
+    lines += ["", "funnels (value in interval):"]
+    ids = plan.layout.agent_ids()
+    active = np.flatnonzero(f.active)
+    shown = active if len(active) <= MAX_AGENTS_LISTED else np.unique(np.concatenate(
+        [t.agents[:1] for t in plan.tasks] + [t.agents[-1:] for t in plan.tasks]))
+    for a in shown:
+        if not f.active[a]:
+            continue
+        cells = [f"{p}={f.values[p][a]:.4g} in {f.interval_text(p, a)}" for p in PARAMS]
+        lines.append(f"  agent {ids[a]}{' (relaxed)' if f.relaxed[a] else ''}: rho(x0)={f.rho0[a]:.4g}, "
+                     f"rho_opt={f.rho_opt[a]:.4g}")
+        lines.append("      " + "; ".join(cells))
+    if len(shown) < len(active):
+        lines.append(f"  ... {len(active) - len(shown)} more agents (first and last of every task rule shown; "
+                     "--json lists all)")
+    diags = render_all(result.diagnostics, {plan.file: result.source_text})
+    if diags:
+        lines += ["", diags]
+    n_err = sum(d.severity is Severity.ERROR for d in result.diagnostics)
+    n_warn = len(result.diagnostics) - n_err
+    lines += ["", f"{'ok' if result.ok else 'FAILED'}: {n_err} error(s), {n_warn} warning(s); "
+                  f"checked in {sum(result.timings.values()):.2f} s"]
+    return "\n".join(lines)
