@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
             sec = _best(lambda: temporal_robustness(t, values, spec), args.repeat)
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             print(f"{A:>9} {layout:>10} {base:>11.4f} {sec:>9.3f} {sec / base:>7.1f} {sec / A * 1e9:>9.0f} {extra:>10.0f} {rss:>13.0f}")
-        del values
+        values = None  # free the input before allocating the next one
 
 
 if __name__ == "__main__":

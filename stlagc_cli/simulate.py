@@ -54,6 +54,7 @@ class SimulationResult:
     message: str
     events: tuple[str, ...]
     stats: dict
+    left_funnel: tuple[tuple[int, float], ...] = ()  # (agent id, time) of funnel exits
 
 
 def temporal_spec(plan: Plan) -> verify.TemporalSpec:
@@ -134,9 +135,11 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     if solver.status == "failed":
         message = f"the solver failed at t = {solver.t:.6g}"
         events.append(message)
+    left: list[tuple[int, float]] = []
     if stop is not None:
         te, xe = stop
         who = _leavers(loop, plan, te, xe)
+        left = [(a, te) for a in who]
         for agent_id in who:
             events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
         message = f"stopped at t = {te:.6g}: " + "; ".join(events)
@@ -156,7 +159,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
              "status": "ok" if success else "stopped", "message": message,
              "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution}
-    return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats)
+    return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
+                            tuple(left))
 
 
 _SOLVERS = {"BDF": BDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}

@@ -84,6 +84,7 @@ def to_json(result: CheckResult) -> dict:
                    "kind": KIND_NAMES[t.kind], "line": t.span.line,
                    "rho_opt_method": an.rho_opt_method} for t, an in zip(plan.tasks, result.analyses)],
         "diagnostics": [d.to_json() for d in result.diagnostics],
+        "report_focus": list(plan.focus),
         "timings": result.timings,
         "summary": {"agents": plan.layout.n_agents, "clusters": g.n_clusters, "ok": result.ok,
                     "errors": sum(d.severity is Severity.ERROR for d in result.diagnostics),

@@ -387,3 +387,59 @@ def full_screenshot(drv, path: Path, max_height: int = 16000) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(base64.b64decode(shot["data"]))
     return path
+
+
+# --------------------------------------------------------------------------- swarm
+def swarm_result(n: int = 2000, k: int = 200, group: int = 5):
+    """Many planar robots in chains of ``group`` (one cluster each), couplings only forward
+    between consecutive clusters: an acyclic cluster graph (Theorem thm:main_dag, weak)."""
+    ids = np.arange(1, n + 1)
+    cl = (ids - 1) // group
+    agents = [{"id": int(i), "family": "robot", "state": ["p[0]", "p[1]", "theta"], "slice": [3 * (i - 1), 3 * i],
+               "task": (f"G[0,10] (norm(p[{i}] - p[{i + 1}]) <= 1)" if i % group else
+                        f"F[0,20] (norm(p[{i}] - [{i % 97}, {i % 89}]) <= 0.5)"),
+               "cluster": int(cl[i - 1]), "planar": True, "position": [3 * (i - 1), 3 * (i - 1) + 1]}
+              for i in ids.tolist()]
+    task = [[int(i), int(i + 1)] for i in ids.tolist() if i % group]
+    coupling = [[int(i), int(i + group)] for i in ids.tolist() if i + group <= n and i % group == 0]
+    comm = task + [[a, b] for a, b in coupling]
+    nclusters = int(cl.max()) + 1
+    clusters = [ids[cl == c].tolist() for c in range(nclusters)]
+    cedges = [[c, c + 1] for c in range(nclusters - 1)]
+    funnels = [_funnel(int(i), t_star=5.0, t_iv=[0.0, 20.0, True, True], rho0=-3.0, rho_opt=1.0, rho_max=0.8,
+                       r=0.2, g0=4.5, ginf=0.4) for i in ids.tolist()]
+    check = {
+        "scenario": {"name": "swarm", "file": "specs/swarm.yaml", "description": f"{n} robots in chains of {group}"},
+        "parameters": {"N": float(n)}, "agents": agents,
+        "graphs": {"task": task, "communication": comm, "coupling": coupling},
+        "clusters": clusters, "cluster_graph": {"edges": cedges, "cyclic": False},
+        "theorem": {"label": "thm:main_dag", "satisfaction": "weak",
+                    "text": "The cluster interconnection graph is a DAG: weak satisfaction suffices (thm:main_dag)."},
+        "conditions": _conditions({}), "funnels": funnels, "diagnostics": [],
+        "summary": {"agents": n, "clusters": nclusters, "ok": True},
+    }
+    t = np.linspace(0, 20, k)
+    s = 1 - np.exp(-t / 4)
+    x = np.zeros((k, 3 * n))
+    x0 = np.stack([(ids % 50) * 2.0, (ids // 50) * 2.0], 1)
+    x1 = x0 + np.stack([np.cos(ids), np.sin(ids)], 1)
+    x[:, 0::3] = x0[:, 0] + s[:, None] * (x1[:, 0] - x0[:, 0])
+    x[:, 1::3] = x0[:, 1] + s[:, None] * (x1[:, 1] - x0[:, 1])
+    x[:, 2::3] = np.outer(1 - s, np.sin(ids))
+    u = np.gradient(x, t, axis=0)
+    g = _gamma(4.5, 0.4, funnels[0]["l"], t)
+    lower = np.repeat((0.8 - g)[:, None], n, 1)
+    rho = 0.8 - np.outer(g, 0.4 + 0.2 * np.sin(ids) ** 2)
+    rob = 0.1 + 0.3 * np.sin(ids) ** 2
+    verdict = {"summary": {"satisfied": n, "total": n, "all_satisfied": True, "min_robustness": float(rob.min()),
+                           "min_robustness_agent": int(ids[np.argmin(rob)]), "min_funnel_margin": 0.05,
+                           "solver": _solver(900, 3.0), "horizon": 20.0, "samples": k},
+               "agents": [{"id": int(i), "task": agents[i - 1]["task"], "state": agents[i - 1]["state"],
+                           "slice": agents[i - 1]["slice"], "robustness": float(rob[i - 1]), "funnel_margin": 0.05,
+                           "r": 0.2, "funnel": {kk: funnels[i - 1][kk] for kk in
+                                                ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")},
+                           "satisfied": True, "left_funnel_at": None} for i in ids.tolist()],
+               "warnings": [], "events": []}
+    traj = {"t": t, "x": x, "u": u, "agent_ids": ids, "rho_psi": rho, "funnel_lower": lower,
+            "funnel_upper": np.full_like(lower, 0.8), "u_slices": np.stack([3 * (ids - 1), 3 * ids], 1)}
+    return check, verdict, traj

@@ -8,19 +8,20 @@ Discrete time (``semantics="discrete"``, the default): ``rtamt.StlDiscreteTimeOf
 entry per sample; we return the first entry's robustness.
 
 * rtamt's discrete-time monitor works on sample *indices*: it converts every bound to a
-  count of sampling periods, ``bound * unit / (sampling_period * unit)``, in exact
-  ``Fraction`` arithmetic of the binary floats, and raises ``'The operator bound must be a
-  multiple of the sampling period'`` unless the count is an integer. The ``time`` column is
-  not used for the semantics at all (only for a sampling-violation counter). The default
+  count of sampling periods and raises ``'The operator bound must be a multiple of the
+  sampling period'`` unless the count is an integer. Bounds are parsed exactly from the
+  formula text (``Fraction(Decimal('0.2'))``), but the period is taken as
+  ``Fraction(period * 10**9)`` of the *float* ``period`` (ns). The ``time`` column is not
+  used for the semantics at all (only for a sampling-violation counter). The default
   sampling period is 1 s (``set_sampling_period(period, unit='s', tolerance=0.1)``; units
   ``s, ms, us, ns``) and the default time unit of bounds is ``s``.
-* Hence the requirement: the samples must form a **uniform grid** ``t_k = t_0 + k h``, and
-  every bound must be a multiple of ``h``. Because e.g. ``Fraction(4.1e9) / Fraction(0.1e9)``
-  is not an integer, passing ``set_sampling_period(0.1)`` with the formula's bounds in
-  seconds fails for some bounds that *are* multiples of 0.1 in decimal. We therefore rewrite
-  the bounds of the formula into sample counts (``round(bound / h)``, checked to be within
-  1e-6 of an integer) and keep rtamt's default period of 1 s, which is exactly what rtamt
-  would compute. ``rescale_bounds=False`` passes the formula unchanged with
+* Hence the requirement: the samples must form a **uniform grid** ``t_k = t_0 + k h`` and
+  every bound must be a multiple of ``h``. A step estimated from float samples breaks
+  rtamt: for ``t = np.arange(7) * 0.1`` the step is ``0.10000000000000002``, its ``ns``
+  value ``100000000.00000001``, and ``always[0,0.2]`` is rejected. We therefore rewrite the
+  bounds of the formula into sample counts (``round(bound / h)``, checked to be within
+  1e-6 of an integer) and keep rtamt's default period of 1 s, which is exactly the
+  index arithmetic rtamt itself does. ``rescale=False`` passes the formula unchanged with
   ``set_sampling_period(h, 's')`` instead.
 * Finite traces: a bounded future window that runs past the last sample is *truncated*
   (``always`` pads with ``+inf``, ``eventually`` with ``-inf``), i.e. rtamt reports the

@@ -450,3 +450,24 @@ def test_browser_hundred_thousand_agents(browser, tmp_path):
     assert browser.execute_script("return window.stlagcReport.tables['table-agents'].n") == 100_000
     assert browser.execute_script("return window.stlagcReport.firstRenderMs") < 15000
     full_screenshot(browser, ARTIFACTS / "report_100k_top.png", max_height=3000)
+
+
+def test_many_clusters_and_planar_agents_stay_readable():
+    from stlagc_cli.report.graphs_view import FULL_MAX
+    from stlagc_cli.report.plots import PLANE_MAX
+
+    from conftest_report_helpers import swarm_result
+
+    check, verdict, traj = swarm_result(2000, 100)
+    html = build_report(check, verdict, traj, focus=[1234])
+    assert "thm:main_dag" in html and "<strong>weak</strong>" in html
+    cluster = re.search(r'<figure class="graph" id="graph-cluster">(.*?)</figure>', html, re.S).group(1)
+    nodes = re.findall(r'data-node="(\d+)"', cluster)
+    assert 1 <= len(nodes) <= FULL_MAX and str((1234 - 1) // 5) in nodes
+    assert "400 clusters" in html
+    plane = re.search(r'data-plot="plane">(.*?)</figure>', html, re.S).group(1)
+    shown = set(re.findall(r">agent (\d+)<", plane))
+    assert "1234" in shown and len(shown) <= PLANE_MAX
+    assert len(html) < 3e6
+    for s in SVG.findall(html):
+        ET.fromstring(s)

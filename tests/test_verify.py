@@ -521,6 +521,11 @@ def test_rtamt_oracle_known_values(rtamt_mod):
     assert rtamt_robustness(t, {"x1": x}, "eventually[0,0.2](always[0.1,0.2](x1 >= 0))") == 0.5
     # without rewriting the bounds, rtamt takes set_sampling_period(h) itself
     assert rtamt_robustness(t, {"x1": x}, "always[0.2,0.4](x1 >= 0)", rescale=False) == 0.5
+    # rtamt's own period handling trips on a float step (0.6 / 6 = 0.10000000000000002)
+    t7 = np.arange(7) * 0.1
+    with pytest.raises(rtamt_mod.RTAMTException, match="multiple of the sampling period"):
+        rtamt_robustness(t7, {"x1": np.ones(7)}, "always[0,0.2](x1 >= 0)", rescale=False)
+    assert rtamt_robustness(t7, {"x1": np.ones(7)}, "always[0,0.2](x1 >= 0)") == 1.0
     with pytest.raises(ValueError, match="uniform"):
         rtamt_robustness(np.array([0.0, 1.0, 3.0]), {"x1": x[:3]}, "always[0,1](x1 >= 0)")
 

@@ -81,7 +81,7 @@ def funnel_plot(m: Model, aid: int, uid: str) -> str:
     v = m.verdict_by_id.get(aid) or {}
     left = v.get("left_funnel_at")
     if left is not None and math.isfinite(as_float(left)):
-        ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left funnel")
+        ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left funnel", text_at="top")
     return ax.render()
 
 
@@ -208,6 +208,7 @@ def plane_plot(m: Model, uid: str) -> str:
         xy = m.x_cols([cx, cy])
         ax.line(xy[:, 0], xy[:, 1], color=col, width=1.6, label=f"agent {aid}")
         ax.markers([start[aid][0]], [start[aid][1]], color=col, size=4.2, filled=False)
+        ax.labels([start[aid][0]], [start[aid][1]], [str(aid)], color=col)
         ax.markers([end[aid][0]], [end[aid][1]], color=col, size=4.6)
         hc = m.heading_column(aid)
         if hc is not None:

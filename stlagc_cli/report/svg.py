@@ -233,8 +233,9 @@ class Axes:
                             dict(kind="line", color=color, width=width, dash=dash)))
 
     def vline(self, x: float, *, color: str, width: float = 1.0, dash: str | None = "4 3",
-              text: str | None = None, label: str | None = None) -> None:
-        self.ops.append(_Op("vline", dict(x=x, color=color, width=width, dash=dash, text=text),
+              text: str | None = None, label: str | None = None, text_at: str = "bottom") -> None:
+        self.ops.append(_Op("vline", dict(x=x, color=color, width=width, dash=dash, text=text,
+                                          text_at=text_at),
                             label, dict(kind="line", color=color, width=width, dash=dash)))
 
     def markers(self, x, y, *, color: str, shape: str = "circle", size: float = 4.0,
@@ -256,6 +257,12 @@ class Axes:
         self.ops.append(_Op("segments", dict(segs=list(segs), color=color, width=width, dash=dash,
                                              opacity=opacity), label,
                             dict(kind="line", color=color, width=width, dash=dash)))
+
+    def labels(self, x, y, texts, *, color: str, dx: float = 6.0, dy: float = -6.0) -> None:
+        """Text at data points, offset by (dx, dy) pixels."""
+        self._extent(x, y)
+        self.ops.append(_Op("labels", dict(x=np.asarray(x, float), y=np.asarray(y, float),
+                                           texts=list(texts), color=color, dx=dx, dy=dy)))
 
     def circle(self, cx: float, cy: float, r: float, *, color: str, dash: str | None = "3 2",
                label: str | None = None) -> None:
@@ -377,7 +384,8 @@ class Axes:
         for op in self.ops:
             if op.kind == "vline" and op.data.get("text") and xlo <= op.data["x"] <= xhi:
                 px = float(X(op.data["x"]))
-                o.append(f'<text x="{num(px + 3)}" y="{num(top + ph - 5)}" font-size="{FONT - 1}" '
+                ty = top + 11 if op.data.get("text_at") == "top" else top + ph - 5
+                o.append(f'<text x="{num(px + 3)}" y="{num(ty)}" font-size="{FONT - 1}" '
                          f'fill="{op.data["color"]}">{text_markup(op.data["text"], FONT - 1)}</text>')
         # legend
         for r, row in enumerate(legend):
@@ -436,6 +444,13 @@ class Axes:
                     f'stroke="{d["color"]}"{dash}/>')
         if op.kind == "markers":
             return _markers(X(d["x"]), Y(d["y"]), d)
+        if op.kind == "labels":
+            out = []
+            for px, py, txt in zip(X(d["x"]).tolist(), Y(d["y"]).tolist(), d["texts"]):
+                if math.isfinite(px) and math.isfinite(py):
+                    out.append(f'<text x="{num(px + d["dx"])}" y="{num(py + d["dy"])}" font-size="{FONT}" '
+                               f'font-weight="600" fill="{d["color"]}">{text_markup(str(txt))}</text>')
+            return "".join(out)
         raise ValueError(op.kind)
 
 

@@ -184,7 +184,8 @@
     var v = this.data[c.key][i];
     if (c.type === "str") {
       if (c.badge) return '<td><span class="badge ' + (BADGE[v] || "na") + '">' + esc(v) + "</span></td>";
-      return c.code ? '<td class="code">' + esc(v) + "</td>" : "<td>" + esc(v) + "</td>";
+      var cls = (c.code ? "code" : "") + (c.nowrap ? " nowrap" : "");
+      return (cls ? '<td class="' + cls + '">' : "<td>") + esc(v) + "</td>";
     }
     if (c.type === "bool") {
       if (v === null || v === undefined) return '<td class="numcol">\u2014</td>';
@@ -205,9 +206,10 @@
     var v = this.view, pages = Math.max(1, Math.ceil(v.length / this.size));
     if (this.page >= pages) this.page = pages - 1;
     var a = this.page * this.size, b = Math.min(v.length, a + this.size), h = [];
+    var sat = this.data.satisfied;
     for (var r = a; r < b; r++) {
       var i = v[r];
-      h.push("<tr>");
+      h.push(sat && sat[i] === 0 ? '<tr class="violated">' : "<tr>");
       for (var k = 0; k < this.cols.length; k++) h.push(this.cell(this.cols[k], i));
       h.push("</tr>");
     }

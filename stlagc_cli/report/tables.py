@@ -234,9 +234,9 @@ def diagnostics_table(m: Model) -> str:
         return f'{d.get("file")}:{d.get("line", "")}:{d.get("column", "")}' if d.get("file") else ""
 
     cols = [dict(key="severity", label="Severity", type="str", badge=True),
-            dict(key="code", label="Code", type="str", code=True),
+            dict(key="code", label="Code", type="str", code=True, nowrap=True),
             dict(key="message", label="Message", type="str"),
-            dict(key="location", label="Location", type="str", code=True),
+            dict(key="location", label="Location", type="str", code=True, nowrap=True),
             dict(key="hint", label="Hint", type="str")]
     data = {"severity": _json_strs([str(d.get("severity", "")) for d in ds]),
             "code": _json_strs([str(d.get("code", "")) for d in ds]),

@@ -1,0 +1,206 @@
+"""The command line: parse arguments, call the library, print, set the exit code.
+
+Exit codes: 0 success; 1 the scenario is ill-formed, the synthesis failed or a task was
+not satisfied; 2 a usage error (unknown option, missing file, ``--set`` of an unknown
+parameter). A user mistake prints diagnostics, never a traceback; set STLAGC_DEBUG=1
+to see the traceback of an internal error.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import traceback
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .diagnostics import StlagcError, UsageError, render_all
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Compile multi-agent STL scenarios into distributed funnel controllers "
+                       "(assume-guarantee contracts, closed-form prescribed-performance feedback).")
+
+SetOption = typer.Option(None, "--set", metavar="NAME=VALUE", help="override a scenario parameter (repeatable)")
+JsonOption = typer.Option(False, "--json", help="machine-readable output on stdout")
+
+
+def _fail(exc: StlagcError, path: str | None, as_json: bool) -> None:
+    from .pipeline import load_error_sources
+
+    code = 2 if isinstance(exc, UsageError) or any(d.code == "file-not-found" for d in exc.diagnostics) else 1
+    if as_json:
+        print(json.dumps({"diagnostics": [d.to_json() for d in exc.diagnostics],
+                          "summary": {"ok": False, "errors": len(exc.diagnostics)}}, indent=1))
+    else:
+        sources = load_error_sources(path) if path else {}
+        typer.echo(render_all(exc.diagnostics, sources), err=True)
+        typer.echo(f"FAILED: {len(exc.diagnostics)} error(s)", err=True)
+    raise typer.Exit(code)
+
+
+def _run(path: str | None, as_json: bool, body) -> None:
+    """Run a command body; map StlagcError to diagnostics and exit codes."""
+    try:
+        body()
+    except StlagcError as exc:
+        _fail(exc, path, as_json)
+    except typer.Exit:
+        raise
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        raise typer.Exit(130)
+    except Exception as exc:  # an internal error, not a user mistake
+        if os.environ.get("STLAGC_DEBUG"):
+            traceback.print_exc()
+        typer.echo(f"internal error: {type(exc).__name__}: {exc}\n"
+                   "  this is a bug in stlagc; rerun with STLAGC_DEBUG=1 for the traceback", err=True)
+        raise typer.Exit(3)
+
+
+def _check(spec: str, sets: list[str] | None):
+    from .pipeline import check, parse_sets
+
+    return check(spec, parse_sets(sets or []))
+
+
+@app.command("check")
+def check_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+              set_: Optional[list[str]] = SetOption, json_: bool = JsonOption) -> None:
+    """Parse, build the graphs, check the paper's conditions and synthesise the funnels."""
+
+    def body():
+        from .summary import text, to_json
+
+        result = _check(spec, set_)
+        if json_:
+            print(json.dumps(to_json(result), indent=1))
+        else:
+            typer.echo(text(result))
+        raise typer.Exit(0 if result.ok else 1)
+
+    _run(spec, json_, body)
+
+
+@app.command("simulate")
+def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+                 out: Path = typer.Option(..., "--out", "-o", help="results directory"),
+                 set_: Optional[list[str]] = SetOption, json_: bool = JsonOption,
+                 horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
+                 solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
+                 rtol: Optional[float] = typer.Option(None), atol: Optional[float] = typer.Option(None),
+                 csv: bool = typer.Option(False, "--csv", help="also write trajectory.csv")) -> None:
+    """Compile, simulate the closed loop, verify every task; write verdict.json and trajectory.npz."""
+
+    def body():
+        from .results import write_results
+        from .simulate import simulate
+        from .summary import text as check_text
+
+        result = _check(spec, set_)
+        if not result.ok:
+            if not json_:
+                typer.echo(check_text(result), err=True)
+            else:
+                from .summary import to_json
+                print(json.dumps(to_json(result), indent=1))
+            raise typer.Exit(1)
+        options = _sim_options(result, horizon, solver, rtol, atol)
+        sim = simulate(result.plan, result.funnels, options=options, progress=not json_ and sys.stderr.isatty())
+        verdict = write_results(out, result, sim, csv=csv)
+        s = verdict["summary"]
+        if json_:
+            print(json.dumps(verdict["summary"], indent=1))
+        else:
+            st = s["solver"]
+            typer.echo(f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
+                       f"{s['min_robustness']:.4g} (agent {s['min_robustness_agent']}); smallest funnel margin "
+                       f"{s['min_funnel_margin'] if s['min_funnel_margin'] is None else round(s['min_funnel_margin'], 6)}")
+            typer.echo(f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
+                       f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s")
+            for e in verdict["events"]:
+                typer.echo(f"event: {e}")
+            for w in verdict["warnings"]:
+                typer.echo(f"warning: {w}")
+            typer.echo(f"results written to {out}/")
+        raise typer.Exit(0 if s["all_satisfied"] else 1)
+
+    _run(spec, json_, body)
+
+
+def _sim_options(result, horizon, solver, rtol, atol):
+    from .diagnostics import error
+
+    update = {k: v for k, v in {"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol}.items()
+              if v is not None}
+    if solver is not None and solver not in ("BDF", "Radau", "LSODA", "RK45", "DOP853"):
+        raise UsageError(error("bad-option", f"unknown solver '{solver}'", hint="BDF, Radau, LSODA, RK45 or DOP853"))
+    return result.plan.options.simulation.model_copy(update=update)
+
+
+@app.command("report")
+def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a results directory of 'simulate'"),
+               output: Path = typer.Option(Path("report.html"), "-o", "--output", help="HTML file to write"),
+               set_: Optional[list[str]] = SetOption,
+               simulate_first: bool = typer.Option(True, "--simulate/--no-simulate",
+                                                   help="for a YAML source: run the simulation for the report")) -> None:
+    """Write one self-contained HTML report (opens offline)."""
+
+    def body():
+        from .report import build_report, load_results, write_report
+
+        if Path(source).is_dir():
+            check_json, verdict, traj = load_results(source)
+        else:
+            from .results import make_verdict, trajectory_arrays
+            from .simulate import simulate
+            from .summary import to_json
+
+            result = _check(source, set_)
+            check_json = to_json(result)
+            verdict = traj = None
+            if result.ok and simulate_first:
+                sim = simulate(result.plan, result.funnels, progress=sys.stderr.isatty())
+                verdict = make_verdict(result, sim)
+                traj = trajectory_arrays(result, sim)
+        focus = check_json.get("report_focus") or []
+        html = build_report(check_json, verdict, traj, focus=focus)
+        write_report(output, html)
+        typer.echo(f"report written to {output} ({len(html.encode()) / 1e6:.2f} MB)")
+        ok = check_json["summary"]["ok"] and (verdict is None or verdict["summary"]["all_satisfied"])
+        raise typer.Exit(0 if ok else 1)
+
+    _run(source if not Path(source).is_dir() else None, False, body)
+
+
+@app.command("compile")
+def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+                emit: Path = typer.Option(..., "--emit", help="write a standalone simulation program here"),
+                set_: Optional[list[str]] = SetOption) -> None:
+    """Emit a standalone Python program (numpy + scipy only) with the synthesised controller baked in."""
+
+    def body():
+        from .emit import emit_program
+
+        result = _check(spec, set_)
+        if not result.ok:
+            from .summary import text
+            typer.echo(text(result), err=True)
+            raise typer.Exit(1)
+        source = emit_program(result)
+        tmp = emit.with_name(f".{emit.name}.tmp")
+        tmp.write_text(source, encoding="utf-8")
+        os.replace(tmp, emit)
+        typer.echo(f"wrote {emit} ({len(source) / 1e3:.0f} kB); run it with: python {emit}")
+
+    _run(spec, False, body)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
