@@ -3,6 +3,7 @@
     python benchmarks/bench_report.py            # rooms N=1000 and N=100,000
     python benchmarks/bench_report.py --check    # exit 1 if rooms N=1000 misses its target
     python benchmarks/bench_report.py --npz      # also time trajectory.npz -> load_results
+    python benchmarks/bench_report.py --results out/rooms   # also the report of a real run
 
 Synthetic rooms-like results (``tests/conftest_report_helpers.py``): N=1000 with K=400
 samples (A=1000 agents, n=1000 states) and N=100,000 with K=200. Render time is what a
@@ -54,9 +55,13 @@ def render_times(drv, path: Path, repeats: int) -> tuple[float, float]:
     return statistics.median(page), statistics.median(wall)
 
 
-def case(name: str, n: int, k: int, drv, tmp: Path, repeats: int, npz: bool) -> dict:
+def case(name: str, n: int, k: int, drv, tmp: Path, repeats: int, npz: bool, results: Path | None = None) -> dict:
     t0 = time.perf_counter()
-    check, verdict, traj = rooms_result(n, k, diag_per_agent=False)
+    if results is None:
+        check, verdict, traj = rooms_result(n, k, diag_per_agent=False)
+    else:  # a real results directory of `stlagc simulate`
+        check, verdict, traj = load_results(results)
+        n, k = len(verdict["agents"]), len(traj["t"])
     gen = time.perf_counter() - t0
     row = {"case": name, "agents": n, "samples": k, "generate_s": gen}
     if npz:
@@ -91,6 +96,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-browser", action="store_true")
     ap.add_argument("--skip-large", action="store_true", help="only rooms N=1000")
+    ap.add_argument("--results", type=Path, nargs="*", default=[],
+                    help="also benchmark the reports of these results directories of `stlagc simulate`")
     a = ap.parse_args(argv)
     reason = None if not a.no_browser else "--no-browser"
     reason = reason or browser_missing_reason()
@@ -101,6 +108,8 @@ def main(argv=None) -> int:
     try:
         with tempfile.TemporaryDirectory(prefix="bench-report-") as tmp:
             rows.append(case("rooms-1000", 1000, 400, drv, Path(tmp), a.repeats, a.npz))
+            for d in a.results:
+                rows.append(case(d.name, 0, 0, drv, Path(tmp), a.repeats, False, results=d))
             if not a.skip_large:
                 rows.append(case("rooms-100000", 100_000, 200, drv, Path(tmp), max(1, a.repeats - 2), a.npz))
     finally:

@@ -17,7 +17,7 @@ from typing import Optional
 
 import typer
 
-from .diagnostics import StlagcError, UsageError, render_all
+from .diagnostics import Severity, StlagcError, UsageError, render_all
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Compile multi-agent STL scenarios into distributed funnel controllers "
@@ -30,14 +30,17 @@ JsonOption = typer.Option(False, "--json", help="machine-readable output on stdo
 def _fail(exc: StlagcError, path: str | None, as_json: bool) -> None:
     from .pipeline import load_error_sources
 
-    code = 2 if isinstance(exc, UsageError) or any(d.code == "file-not-found" for d in exc.diagnostics) else 1
+    usage = isinstance(exc, UsageError) or any(d.code in ("file-not-found", "file-unreadable") for d in exc.diagnostics)
+    code = 2 if usage else 1
+    n_err = sum(d.severity is Severity.ERROR for d in exc.diagnostics)
+    n_warn = len(exc.diagnostics) - n_err
     if as_json:
         print(json.dumps({"diagnostics": [d.to_json() for d in exc.diagnostics],
-                          "summary": {"ok": False, "errors": len(exc.diagnostics)}}, indent=1))
+                          "summary": {"ok": False, "errors": n_err, "warnings": n_warn}}, indent=1))
     else:
         sources = load_error_sources(path) if path else {}
         typer.echo(render_all(exc.diagnostics, sources), err=True)
-        typer.echo(f"FAILED: {len(exc.diagnostics)} error(s)", err=True)
+        typer.echo(f"FAILED: {n_err} error(s)" + (f", {n_warn} warning(s)" if n_warn else ""), err=True)
     raise typer.Exit(code)
 
 
@@ -116,7 +119,7 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
         else:
             st = s["solver"]
             typer.echo(f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
-                       f"{s['min_robustness']:.4g} (agent {s['min_robustness_agent']}); smallest funnel margin "
+                       f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']}); smallest funnel margin "
                        f"{s['min_funnel_margin'] if s['min_funnel_margin'] is None else round(s['min_funnel_margin'], 6)}")
             typer.echo(f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
                        f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s")
@@ -128,6 +131,11 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
         raise typer.Exit(0 if s["all_satisfied"] else 1)
 
     _run(spec, json_, body)
+
+
+def _g(v) -> str:
+    """A JSON number (or "inf"/None) for people."""
+    return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
 
 
 def _sim_options(result, horizon, solver, rtol, atol):
@@ -178,8 +186,14 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
 @app.command("compile")
 def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                 emit: Path = typer.Option(..., "--emit", help="write a standalone simulation program here"),
-                set_: Optional[list[str]] = SetOption) -> None:
-    """Emit a standalone Python program (numpy + scipy only) with the synthesised controller baked in."""
+                set_: Optional[list[str]] = SetOption,
+                horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
+                solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
+                rtol: Optional[float] = typer.Option(None), atol: Optional[float] = typer.Option(None)) -> None:
+    """Emit a standalone Python program (numpy + scipy only) with the synthesised controller baked in.
+
+    The program reproduces the trajectory of 'stlagc simulate' with the same options.
+    """
 
     def body():
         from .emit import emit_program
@@ -189,11 +203,16 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
             from .summary import text
             typer.echo(text(result), err=True)
             raise typer.Exit(1)
-        source = emit_program(result)
+        source = emit_program(result, _sim_options(result, horizon, solver, rtol, atol))
         tmp = emit.with_name(f".{emit.name}.tmp")
-        tmp.write_text(source, encoding="utf-8")
-        os.replace(tmp, emit)
-        typer.echo(f"wrote {emit} ({len(source) / 1e3:.0f} kB); run it with: python {emit}")
+        try:
+            tmp.write_text(source, encoding="utf-8")
+            os.replace(tmp, emit)
+        except OSError as exc:
+            from .diagnostics import error
+            tmp.unlink(missing_ok=True)
+            raise UsageError(error("file-unwritable", f"cannot write {emit}: {exc.strerror or exc}"))
+        typer.echo(f"wrote {emit} ({len(source.encode()) / 1e3:.0f} kB); run it with: python {emit}")
 
     _run(spec, False, body)
 

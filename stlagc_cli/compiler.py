@@ -8,6 +8,8 @@ collected and raised together.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from . import ast
@@ -312,13 +314,21 @@ def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray)
     _coverage(ctx, covered, fam, ("agents", k, "initial"), "an initial state")
 
 
+def _bare(what: str) -> str:
+    """'a task' -> 'task', 'an initial state' -> 'initial state' (for 'has no ...')."""
+    for article in ("an ", "a "):
+        if what.startswith(article):
+            return what[len(article):]
+    return what
+
+
 def _coverage(ctx: _Ctx, covered: np.ndarray, fam: FamilyLayout, path: tuple, what: str) -> None:
     none = np.flatnonzero(covered == 0)
     many = np.flatnonzero(covered > 1)
     if none.size:
-        ctx.col.error("uncovered-agent", f"agent {fam.first_id + none[0]} of '{fam.name}' has no {what[3:] if what.startswith('an ') else what}"
+        ctx.col.error("uncovered-agent", f"agent {fam.first_id + none[0]} of '{fam.name}' has no {_bare(what)}"
                       + (f" ({none.size} agents in all)" if none.size > 1 else ""), ctx.doc.span_of(path),
-                      hint=f"every member needs exactly one {what[3:] if what.startswith('an ') else what}; check the 'for' selectors")
+                      hint=f"every member needs exactly one {_bare(what)}; check the 'for' selectors")
     if many.size:
         ctx.col.error("overlapping-rules", f"agent {fam.first_id + many[0]} of '{fam.name}' gets {what} from "
                       f"{covered[many[0]]} rules", ctx.doc.span_of(path), hint="make the 'for' selectors disjoint")
@@ -338,11 +348,21 @@ def _interval(ctx: _Ctx, iv: ast.Interval | None, scope: Scope) -> tuple[np.ndar
     if iv is None:
         return np.zeros(M), np.zeros(M)
     out = []
+    before = len(ctx.col.errors)
+    bound_scope = dataclasses.replace(scope, allow_state=False, what="a time interval")
     for e in (iv.lo, iv.hi):
-        node = lower(e, scope, LeafTable(), ctx.col)
+        node = lower(e, bound_scope, LeafTable(), ctx.col)
         out.append(np.broadcast_to(np.asarray(node.value, float), (M,)).copy() if isinstance(node, Const)
                    else np.full(M, np.nan))
     lo, hi = out
+    if len(ctx.col.errors) > before:  # already reported (a state in a bound, 1/0, ...)
+        return lo, hi
+    infinite = np.flatnonzero(~np.isfinite(lo) | ~np.isfinite(hi))
+    if infinite.size:
+        k = infinite[0]
+        ctx.col.error("bad-interval", f"interval [{lo[k]:g}, {hi[k]:g}] is invalid: its bounds must be finite",
+                      iv.span, hint="the fragment needs 0 <= a <= b < inf (eqs. syntax1-syntax2)")
+        return lo, hi
     bad = np.flatnonzero((lo > hi) | (lo < 0))
     if bad.size:
         k = bad[0]

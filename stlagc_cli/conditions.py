@@ -101,7 +101,7 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
         for j, i in g.intra_cluster_coupling[:MAX_LISTED].tolist():
             fam = plan.families[[f.layout.name for f in plan.families].index(plan.layout.agent_family(i).name)]
             col.error("coupling-in-cluster", f"agent {ids[j]} is coupled into agent {ids[i]}'s dynamics, but both are "
-                      f"in cluster {g.cluster_of[i] + 1}", fam.span,
+                      f"in cluster {g.cluster_of[i] + 1}", _coupling_span(plan, fam, i, j),
                       hint="the paper assumes N_i^a and N_i^c disjoint (Sec. III-A); couple agents of different "
                            "clusters only, or change the tasks so the clusters split")
         rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster",
@@ -123,6 +123,20 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
     if any(r.status == "violated" for r in rows):
         th = Theorem(None, None, "the scenario violates a graph condition; no theorem of the paper applies")
     return rows, th
+
+
+def _coupling_span(plan: Plan, fam, i: int, j: int):
+    """The span of the coupling rule through which agent ``j``'s state enters agent ``i``'s dynamics."""
+    lo, hi = plan.layout.agent_slices()[j]
+    for term in fam.coupling:
+        m = np.flatnonzero(term.agents == i)
+        if not m.size:
+            continue
+        for c in term.cols:
+            cc = np.atleast_1d(c[int(m[0])])
+            if np.any((cc >= lo) & (cc < hi)):
+                return term.span
+    return fam.span
 
 
 def _literal_reading(plan: Plan, t, i: int, j: int) -> str:
@@ -183,6 +197,8 @@ def check_predicates(plan: Plan, analyses: list[GroupAnalysis], col: Collector) 
                 extra = ""
                 if text.startswith("not ") and shape.curvature == "convex":
                     extra = ": 'not (norm(..) <= r)' (stay out of a disc) is convex, not concave"
+                elif shape.curvature == "convex" and (">=" in text or ">" in text):
+                    extra = " (a 'stay out of a region' constraint such as norm(..) >= r)"
                 col.error("non-concave", f"predicate '{text}' is {shape.curvature}, not concave{extra}", span,
                           hint=NONCONCAVE_WHY + "; keep norms and abs on the smaller side of '<=' and "
                                "never negate them")

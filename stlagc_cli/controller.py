@@ -21,6 +21,7 @@ import dataclasses
 import numpy as np
 
 from . import robustness
+from .exprs import Const, Leaf, Node, evaluate
 from .plan import Plan
 from .synthesis import Funnels
 
@@ -66,6 +67,7 @@ class ClosedLoop:
                 continue
             a = t.agents
             self.groups.append(GroupFunnel(k, v["rho_max"][a], v["gamma_0"][a], v["gamma_inf"][a], v["l"][a], act))
+        self.couplings = _merge_coupling(plan)
         self.evaluations = 0
 
     # ------------------------------------------------------------------ pieces
@@ -111,16 +113,12 @@ class ClosedLoop:
         return u
 
     def coupling(self, x: np.ndarray) -> np.ndarray:
+        """``h(x)``: every batch of structurally equal coupling terms is one evaluation."""
         h = np.zeros(self.n)
-        from .exprs import evaluate
-
-        for fam in self.plan.families:
-            L = fam.layout
-            for term in fam.coupling:
-                val = np.broadcast_to(np.asarray(evaluate(term.node, [x[c] for c in term.cols]), float),
-                                      (len(term.agents),))
-                rows = L.x_offset + (term.agents - L.agent_offset) * L.n_state + term.rows[0]
-                h += np.bincount(rows, weights=val, minlength=self.n)
+        for batch in self.couplings:
+            val = np.broadcast_to(np.asarray(evaluate(batch.node, [x[c] for c in batch.cols]), float),
+                                  (len(batch.rows),))
+            h += np.bincount(batch.rows, weights=val, minlength=self.n)
         return h
 
     # ------------------------------------------------------------------ vector field
@@ -147,3 +145,52 @@ class ClosedLoop:
             if e.size:
                 worst = min(worst, float(np.min(np.minimum(e + 1.0, -e))))
         return worst
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CouplingBatch:
+    """Coupling terms of one family with the same expression, stacked: ``h[rows] += node(x[cols])``."""
+
+    rows: np.ndarray  # (M,) rows of x_dot
+    node: Node
+    cols: tuple[np.ndarray, ...]
+
+
+def _shape_key(node: Node):
+    """Structural identity of an expression tree (scalar constants by value)."""
+    if isinstance(node, Const):
+        v = np.asarray(node.value)
+        return ("c", float(v)) if v.ndim == 0 else ("C", id(node))
+    if isinstance(node, Leaf):
+        return ("l", node.slot, node.size)
+    return (node.op, node.size) + tuple(_shape_key(a) for a in node.args)
+
+
+def _merge_coupling(plan: Plan) -> list[CouplingBatch]:
+    """Stack the scenario's coupling terms that share an expression (e.g. one rule per agent,
+    one term per neighbour) so ``h`` costs one evaluation per distinct expression, not per rule."""
+    batches: dict[tuple, list] = {}
+    for f, fam in enumerate(plan.families):
+        L = fam.layout
+        for term in fam.coupling:
+            if any(np.asarray(c.value).ndim > 0 for c in _consts(term.node)):
+                key = ("term", id(term))  # per-member constants: keep the term on its own
+            else:
+                key = (f, _shape_key(term.node), tuple(c.shape[1:] for c in term.cols))
+            rows = L.x_offset + (term.agents - L.agent_offset) * L.n_state + term.rows[0]
+            batches.setdefault(key, []).append((rows, term))
+    out = []
+    for parts in batches.values():
+        term = parts[0][1]
+        rows = np.concatenate([r for r, _ in parts]).astype(np.int64)
+        cols = tuple(np.concatenate([t.cols[k] for _, t in parts], axis=0) for k in range(len(term.cols)))
+        out.append(CouplingBatch(rows, term.node, cols))
+    return out
+
+
+def _consts(node: Node):
+    if isinstance(node, Const):
+        yield node
+    elif not isinstance(node, Leaf):
+        for a in node.args:
+            yield from _consts(a)

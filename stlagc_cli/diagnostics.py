@@ -128,7 +128,12 @@ class Collector:
 def render(diagnostic: Diagnostic, sources: dict[str, str] | None = None) -> str:
     """Render ``file:line:col: severity: message  [code]`` plus the source line, a caret and the hint."""
     s = diagnostic.span
-    head = f"{s.file}:{s.line}:{s.column}: {diagnostic.severity.value}: {diagnostic.message}  [{diagnostic.code}]"
+    where = s.file
+    if s.line >= 1:  # line 0 means "the whole file" (e.g. it does not exist): no bogus 0:0
+        where += f":{s.line}" + (f":{s.column}" if s.column >= 1 else "")
+    if diagnostic.span == UNKNOWN_SPAN:
+        where = "stlagc"  # a command-line mistake that belongs to no file
+    head = f"{where}: {diagnostic.severity.value}: {diagnostic.message}  [{diagnostic.code}]"
     lines = [head]
     text = (sources or {}).get(s.file)
     if text is not None and s.line >= 1:

@@ -81,7 +81,7 @@ def lower(expr: ast.Expr, scope: Scope, leaves: LeafTable, col: Collector) -> No
         operand = lower(expr.operand, scope, leaves, col)
         if expr.op == "+":
             return operand
-        return _fold(Op("neg", (operand,), operand.size, expr.span))
+        return _fold(col, Op("neg", (operand,), operand.size, expr.span))
     if isinstance(expr, ast.Binary):
         a = lower(expr.left, scope, leaves, col)
         b = lower(expr.right, scope, leaves, col)
@@ -101,7 +101,7 @@ def lower(expr: ast.Expr, scope: Scope, leaves: LeafTable, col: Collector) -> No
         if op == "mul" and a.size > 1 and b.size > 1:
             col.error("shape-mismatch", "'*' of two vectors is ambiguous; write the components out", expr.span)
             return _nan(expr.span)
-        return _fold(Op(op, (a, b), max(a.size, b.size), expr.span))
+        return _fold(col, Op(op, (a, b), max(a.size, b.size), expr.span))
     if isinstance(expr, ast.Call):
         args = [lower(a, scope, leaves, col) for a in expr.args]
         f = expr.func
@@ -109,22 +109,35 @@ def lower(expr: ast.Expr, scope: Scope, leaves: LeafTable, col: Collector) -> No
             if any(a.size != 1 for a in args):
                 col.error("shape-mismatch", f"{f}() takes scalars", expr.span)
                 return _nan(expr.span)
-            return _fold(Op(f, tuple(args), 1, expr.span))
+            return _fold(col, Op(f, tuple(args), 1, expr.span))
         (a,) = args
         if f in ("norm",):
-            return _fold(Op("norm", (a,), 1, expr.span))
+            return _fold(col, Op("norm", (a,), 1, expr.span))
         if f == "abs":
-            return _fold(Op("abs", (a,), a.size, expr.span))
-        return _fold(Op(f, (a,), a.size, expr.span))
+            return _fold(col, Op("abs", (a,), a.size, expr.span))
+        return _fold(col, Op(f, (a,), a.size, expr.span))
     raise TypeError(expr)  # pragma: no cover
 
 
-def _fold(node: Op) -> Node:
-    """Fold constant sub-trees so curvature analysis and evaluation see plain constants."""
-    if is_constant(node):
+def _fold(col: Collector, node: Op) -> Node:
+    """Fold constant sub-trees so curvature analysis and evaluation see plain constants.
+
+    A constant that becomes non-finite from finite operands (``1/0``, ``exp(1000)``) is
+    reported as ``[non-finite]`` instead of flowing on as inf/NaN (or raising).
+    """
+    if not is_constant(node):
+        return node
+    try:
         with np.errstate(all="ignore"):
-            return Const(evaluate(node, []), node.size, node.span)
-    return node
+            value = evaluate(node, [])
+    except (ZeroDivisionError, OverflowError):
+        value = np.nan
+    finite_args = all(np.all(np.isfinite(a.value)) for a in node.args if isinstance(a, Const))
+    if finite_args and not np.all(np.isfinite(value)):
+        col.error("non-finite", "this constant expression is not a finite number (division by zero, "
+                  "overflow or a value outside the function's domain)", node.span)
+        return Const(np.nan, node.size, node.span)
+    return Const(value, node.size, node.span)
 
 
 def _lower_name(expr: ast.Name, scope: Scope, leaves: LeafTable, col: Collector) -> Node:

@@ -10,6 +10,7 @@ The coupling term ``h_i(w_i)`` is not part of a model: it comes from the scenari
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -69,24 +70,31 @@ class OmniRobot:
     def f(self, X: np.ndarray) -> np.ndarray:
         return np.zeros_like(X)
 
+    @functools.cached_property
+    def _wheels(self) -> np.ndarray:
+        """``R (B^T)^{-1}``, ``(3, 3)`` or ``(M, 3, 3)``: constant, so computed once, not per evaluation."""
+        L = np.asarray(self.body_radius, float)
+        R = np.asarray(self.wheel_radius, float)
+        shape = np.broadcast_shapes(L.shape, R.shape)
+        L, R = np.broadcast_to(L, shape), np.broadcast_to(R, shape)
+        c6, s6 = np.cos(np.pi / 6), np.sin(np.pi / 6)
+        B = np.zeros(shape + (3, 3))
+        B[..., 0, :] = [0.0, c6, -c6]
+        B[..., 1, :] = [-1.0, s6, -s6]
+        B[..., 2, :] = L[..., None]
+        return np.linalg.inv(np.swapaxes(B, -1, -2)) * R[..., None, None]
+
     def g(self, X: np.ndarray) -> np.ndarray:
         M = X.shape[0]
         th = X[:, self.theta_offset]
         c, s = np.cos(th), np.sin(th)
-        L = np.broadcast_to(np.asarray(self.body_radius, float), (M,))
-        R = np.broadcast_to(np.asarray(self.wheel_radius, float), (M,))
-        c6, s6 = np.cos(np.pi / 6), np.sin(np.pi / 6)
-        B = np.zeros((M, 3, 3))
-        B[:, 0, :] = [0.0, c6, -c6]
-        B[:, 1, :] = [-1.0, s6, -s6]
-        B[:, 2, :] = L[:, None]
-        BinvT = np.linalg.inv(np.transpose(B, (0, 2, 1)))
-        A = np.zeros((M, 3, 3))
-        A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1], A[:, 2, 2] = c, -s, s, c, 1.0
-        G3 = np.einsum("mij,mjk->mik", A, BinvT) * R[:, None, None]
+        W = self._wheels
         G = np.zeros((M, X.shape[1], 3))
-        rows = [self.p_offset, self.p_offset + 1, self.theta_offset]
-        G[:, rows, :] = G3
+        p, q = self.p_offset, self.theta_offset
+        # A(theta) W with A = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+        G[:, p, :] = c[:, None] * W[..., 0, :] - s[:, None] * W[..., 1, :]
+        G[:, p + 1, :] = s[:, None] * W[..., 0, :] + c[:, None] * W[..., 1, :]
+        G[:, q, :] = W[..., 2, :]
         return G
 
     def singular_where(self) -> str:

@@ -33,8 +33,7 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
     spec = temporal_spec(plan)
     rob = verify.temporal_robustness(sim.t, sim.rho_exact, spec)
     robustness = np.where(rob.empty_window, np.nan, rob.robustness)
-    inside = np.minimum(sim.rho_smooth - sim.lower, sim.upper - sim.rho_smooth)
-    margin = np.where(f.active, inside.min(axis=0) if len(sim.t) else np.nan, np.nan)
+    margin = np.where(f.active, funnel_margin(sim), np.nan)
     satisfied = np.where(np.isnan(robustness), False, robustness > 0)
     left = dict(sim.left_funnel)
     group, _ = plan.task_of_agent()
@@ -55,8 +54,6 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
     finite = np.where(np.isnan(robustness), -np.inf, robustness)
     worst = int(np.argmin(finite)) if len(finite) else 0
     warnings = [d.message for d in result.diagnostics if d.severity.value == "warning"]
-    if sim.stats.get("method") != "BDF":
-        pass
     if plan.options.simulation.saturation is not None:
         warnings.append("input saturation is on: outside the guarantee of Theorem theorem")
     summary = {
@@ -71,6 +68,20 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
     }
     return {"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
             "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)}
+
+
+def funnel_margin(sim: SimulationResult, chunk: int = 4096) -> np.ndarray:
+    """Per agent, the smallest distance of the smooth robustness to either funnel bound
+    over the run, ``(A,)``; computed a block of agents at a time to keep memory flat."""
+    A = sim.rho_smooth.shape[1]
+    if not len(sim.t):
+        return np.full(A, np.nan)
+    out = np.empty(A)
+    for lo in range(0, A, chunk):
+        s = slice(lo, lo + chunk)
+        rho = sim.rho_smooth[:, s]
+        out[s] = np.minimum(rho - sim.lower[:, s], sim.upper[:, s] - rho).min(axis=0)
+    return out
 
 
 def _atomic_write_bytes(path: Path, write) -> None:

@@ -172,7 +172,7 @@ def apply_overrides(doc: Document, overrides: dict[str, float]) -> None:
         if not isinstance(params, dict) or name not in params:
             known = ", ".join(sorted(params)) if isinstance(params, dict) and params else "none"
             col.error("unknown-parameter", f"--set {name}: the scenario has no parameter '{name}'",
-                      doc.span_of(("parameters",)), hint=f"parameters of this scenario: {known}")
+                      doc.key_span(("parameters",)), hint=f"parameters of this scenario: {known}")
         else:
             params[name] = value
     col.raise_if_errors(UsageError)
@@ -181,7 +181,12 @@ def apply_overrides(doc: Document, overrides: dict[str, float]) -> None:
 def validate(doc: Document) -> Scenario:
     """Validate the composed YAML against :class:`Scenario`, all errors at once."""
     if not isinstance(doc.data, dict):
-        raise StlagcError(Collector().items or [])  # pragma: no cover
+        got = type(doc.data).__name__ if doc.data is not None else "nothing"
+        col = Collector()
+        col.error("wrong-type", f"a scenario must be a mapping of keys to values, not a {got}", doc.span_of(()),
+                  hint="the top level holds scenario:, agents: and optionally parameters:, options:, "
+                       "communication:, report: (see specs/example1.yaml)")
+        raise StlagcError(col.items)
     try:
         return Scenario.model_validate(doc.data)
     except ValidationError as exc:

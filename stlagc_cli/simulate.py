@@ -143,16 +143,20 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         for agent_id in who:
             events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
         message = f"stopped at t = {te:.6g}: " + "; ".join(events)
-    U = np.stack([loop.inputs(xk, tk) for tk, xk in zip(t, X)]) if len(t) else np.zeros((0, plan.layout.n_input))
+    # Post-processing allocates each (K, n) / (K, A) array once: at 10^5 agents each is ~0.3 GB.
+    U = np.empty((len(t), plan.layout.n_input))
+    for k in range(len(t)):
+        U[k] = loop.inputs(X[k], t[k])
     A = plan.layout.n_agents
     rho_e = np.full((len(t), A), np.inf)
     rho_s = np.full((len(t), A), np.inf)
     for task in plan.tasks:
         rho_e[:, task.agents] = robustness.exact(task, X)
         rho_s[:, task.agents] = robustness.smooth(task, X, plan.options.soft_min, plan.options.smoothing)
-    gamma = funnels.gamma(t)
-    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A)).copy()
-    lower = upper - gamma
+    # rho_max is constant in time: a read-only broadcast view, not K copies.
+    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A))
+    lower = funnels.gamma(t)
+    np.subtract(upper, lower, out=lower)
     stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
@@ -170,9 +174,12 @@ def _integrate(rhs, x0, horizon, t_eval, options, kwargs, loop):
     """Step the solver by hand: count steps, sample ``t_eval`` from each step's interpolant,
     and stop at the first funnel exit (located by Brent's method on the interpolant)."""
     solver = _SOLVERS[options.solver](rhs, 0.0, x0, horizon, rtol=options.rtol, atol=options.atol, **kwargs)
-    ts, xs = [0.0], [x0.copy()]
-    k = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
-    steps = 0
+    # Samples go straight into one preallocated (K, n) array (no list of rows to stack).
+    start = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
+    ts = np.empty(len(t_eval) - start + 2)
+    xs = np.empty((len(ts), len(x0)))
+    ts[0], xs[0] = 0.0, x0
+    k, row, steps = start, 1, 0
     while solver.status == "running":
         t_old = solver.t
         solver.step()
@@ -184,12 +191,12 @@ def _integrate(rhs, x0, horizon, t_eval, options, kwargs, loop):
         if loop.funnel_margin(t_new, solver.y) <= 0.0:
             te = _root(lambda s: loop.funnel_margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
-                ts.append(t_eval[k]); xs.append(dense(t_eval[k])); k += 1
-            ts.append(te); xs.append(dense(te))
-            return np.array(ts), np.array(xs), (te, dense(te)), steps, solver
+                ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
+            ts[row], xs[row] = te, dense(te)
+            return ts[:row + 1], xs[:row + 1], (te, xs[row].copy()), steps, solver
         while k < len(t_eval) and t_eval[k] <= t_new:
-            ts.append(t_eval[k]); xs.append(dense(t_eval[k])); k += 1
-    return np.array(ts), np.array(xs), None, steps, solver
+            ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
+    return ts[:row], xs[:row], None, steps, solver
 
 
 def _root(fun, a: float, b: float) -> float:

@@ -147,9 +147,12 @@ def load_document(path: str | Path, text: str | None = None) -> Document:
         try:
             text = Path(path).read_text(encoding="utf-8")
         except FileNotFoundError:
-            raise StlagcError(error("file-not-found", f"no such file: {file}", Span(file, 0, 0, 0, 0)))
+            raise StlagcError(error("file-not-found", "no such file or directory", Span(file, 0, 0, 0, 0),
+                                    hint="check the path; it is relative to the current directory"))
+        except IsADirectoryError:
+            raise StlagcError(error("file-unreadable", "is a directory, not a scenario file", Span(file, 0, 0, 0, 0)))
         except (OSError, UnicodeDecodeError) as exc:
-            raise StlagcError(error("file-unreadable", f"cannot read {file}: {exc}", Span(file, 0, 0, 0, 0)))
+            raise StlagcError(error("file-unreadable", f"cannot read the file: {exc}", Span(file, 0, 0, 0, 0)))
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
@@ -157,10 +160,16 @@ def load_document(path: str | Path, text: str | None = None) -> Document:
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
         problem = exc.problem or str(exc)
         ctx = f" ({exc.context})" if exc.context else ""
-        raise StlagcError(
-            error("yaml-syntax", f"invalid YAML: {problem}{ctx}", Span.point(file, line, col),
-                  hint="check indentation and that every 'key: value' pair has a space after the colon")
-        )
+        hint = "check indentation and that every 'key: value' pair has a space after the colon"
+        cm = exc.context_mark
+        if exc.context and cm is not None and exc.problem_mark is not None and \
+                (cm.line, cm.column) != (exc.problem_mark.line, exc.problem_mark.column):
+            words = [w for w in exc.context.split() if w not in ("while", "parsing", "scanning")]
+            if words and words[0] in ("a", "an", "the"):
+                words = words[1:]
+            hint = f"the {' '.join(words)} started at line {cm.line + 1}, column {cm.column + 1}; " + hint
+        raise StlagcError(error("yaml-syntax", f"invalid YAML: {problem}{ctx}", Span.point(file, line, col),
+                                hint=hint))
     except yaml.YAMLError as exc:
         raise StlagcError(error("yaml-syntax", f"invalid YAML: {exc}", Span.point(file, 1, 1)))
     raw_lines = text.splitlines()

@@ -14,12 +14,14 @@ from .synthesis import PARAMS
 MAX_AGENTS_LISTED = 12
 
 
-def _num(v) -> float | None:
+def _num(v) -> float | str | None:
+    """A JSON value for a float: NaN is ``null``; JSON has no infinity, so an unbounded
+    value (an interval's open end, the robustness of ``true``) is the string "inf"/"-inf"."""
     v = float(v)
     if math.isnan(v):
         return None
     if math.isinf(v):
-        return 1e308 if v > 0 else -1e308
+        return "inf" if v > 0 else "-inf"
     return v
 
 

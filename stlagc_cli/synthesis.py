@@ -117,6 +117,9 @@ def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dic
     failed = np.zeros(A, bool)
 
     def choose(name, default, lo_v, hi_v, lo_c, hi_c):
+        # Bounds may be given as scalars; broadcast so that per-agent messages can index them.
+        lo_v, hi_v = np.broadcast_to(lo_v, (A,)), np.broadcast_to(hi_v, (A,))
+        lo_c, hi_c = np.broadcast_to(lo_c, (A,)), np.broadcast_to(hi_c, (A,))
         lo[name][:], hi[name][:], loc[name][:], hic[name][:] = lo_v, hi_v, lo_c, hi_c
         ov = overrides.get(name)
         chosen = default.copy()

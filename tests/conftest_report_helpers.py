@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-ARTIFACTS = ROOT / "artifacts"
+ARTIFACTS = Path(__file__).resolve().parent / "artifacts"  # screenshots: CI test artefacts
 
 CONDITIONS = [
     ("task-acyclic", "assmp:task", "Task dependency graph G^t is acyclic"),

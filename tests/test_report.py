@@ -7,6 +7,7 @@ import json
 import math
 import re
 import stat
+import os
 import time
 import xml.etree.ElementTree as ET
 from html.parser import HTMLParser
@@ -339,6 +340,8 @@ def test_hundred_thousand_agents_build_fast_and_small():
 @pytest.fixture(scope="module")
 def browser():
     reason = browser_missing_reason()
+    if reason and os.environ.get("STLAGC_REQUIRE_BROWSER"):
+        pytest.fail(reason)  # CI: a browser test that silently skips proves nothing
     if reason:
         pytest.skip(reason)
     drv = start_browser()

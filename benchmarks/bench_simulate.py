@@ -1,0 +1,100 @@
+"""Benchmark of ``stlagc simulate``: the robots of Sec. V-B and the ring of rooms as N grows.
+
+Each configuration runs in a fresh process. ``simulate s`` is the wall time of
+``simulate.simulate`` (integration and post-processing, after start-up and ``check``);
+``verify s`` the independent STL verdict; ``peak RSS`` the process's high-water mark
+(including check). ``ctrl us/agent`` is the cost of the controller of eq. ``controller``
+(``ClosedLoop.inputs``: robustness, gradients, eps, J, scatter, ``-g^T``) per agent per
+evaluation, and ``rhs us/agent`` that of the whole vector field (f + g u + h), both the
+best of many evaluations at x0. ``growth`` is the wall time per agent relative to the
+smallest rooms N of the same command (1.0 = linear in N).
+
+Targets (issue #3): robots <= 1 s; rooms N = 1000 <= 2 s, 10,000 <= 10 s, 100,000 <= 120 s
+within 4 GiB. The throw-away prototype of DESIGN.md took 2.3 s (N = 1000) and 57 s
+(N = 10,000) on a machine like this one.
+
+Usage::
+
+    python benchmarks/bench_simulate.py [--sizes 1000 10000 100000] [--no-robots]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _run import ROOT, in_subprocess, peak_rss_mib  # noqa: E402
+
+PROTOTYPE = {1000: 2.3, 10_000: 57.0}
+
+
+def _best_call(f, seconds: float = 0.5) -> float:
+    best, spent = float("inf"), 0.0
+    while spent < seconds:
+        t0 = time.perf_counter()
+        f()
+        dt = time.perf_counter() - t0
+        best, spent = min(best, dt), spent + dt
+    return best
+
+
+def one(spec: str, n: int | None) -> dict:
+    from stlagc_cli import pipeline, simulate
+    from stlagc_cli.controller import ClosedLoop
+    from stlagc_cli.results import make_verdict
+
+    sets = {} if n is None else {"N": float(n)}
+    res = pipeline.check(ROOT / spec, sets)
+    assert res.ok
+    t0 = time.perf_counter()
+    sim = simulate.simulate(res.plan, res.funnels)
+    wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    verdict = make_verdict(res, sim)
+    vwall = time.perf_counter() - t0
+    loop = ClosedLoop(res.plan, res.funnels)
+    x0 = res.plan.x0
+    A = res.plan.layout.n_agents
+    ctrl = _best_call(lambda: loop.inputs(x0, 1.0)) / A
+    rhs = _best_call(lambda: loop(1.0, x0)) / A
+    s, st = verdict["summary"], sim.stats
+    return {"spec": Path(spec).stem, "N": A, "simulate": wall, "integrate": st["wall_time_s"], "verify": vwall,
+            "steps": st["steps"], "rhs": st["rhs_evaluations"], "jac": st["jacobian_evaluations"],
+            "colours": st["colours"], "satisfied": s["satisfied"], "total": s["total"],
+            "min_rob": s["min_robustness"], "ctrl_us": ctrl * 1e6, "rhs_us": rhs * 1e6, "rss": peak_rss_mib()}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10_000, 100_000])
+    ap.add_argument("--no-robots", action="store_true")
+    ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--spec", default="specs/rooms.yaml", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.one:
+        n = None if args.sizes[0] == 0 else args.sizes[0]
+        print(json.dumps(one(args.spec, n)))
+        return
+    rows = [] if args.no_robots else [in_subprocess(Path(__file__), "--spec", "specs/robots.yaml", "--sizes", "0")]
+    rows += [in_subprocess(Path(__file__), "--spec", "specs/rooms.yaml", "--sizes", str(n)) for n in args.sizes]
+    rooms = [r for r in rows if r["spec"] == "rooms"]
+    base = rooms[0]["simulate"] / rooms[0]["N"] if rooms else None
+    print(f"{'spec':>7} {'N':>7} {'simulate s':>10} {'integr. s':>9} {'verify s':>8} {'steps':>6} {'RHS':>6} {'Jac':>4} "
+          f"{'col':>3} {'satisfied':>13} {'min rob':>8} {'ctrl us/agent':>13} {'rhs us/agent':>12} {'growth':>6} "
+          f"{'vs prototype':>12} {'peak RSS MiB':>12}")
+    for r in rows:
+        growth = f"{r['simulate'] / r['N'] / base:.2f}" if base and r["spec"] == "rooms" else "-"
+        proto = PROTOTYPE.get(r["N"]) if r["spec"] == "rooms" else None
+        vs = f"{proto / r['simulate']:.1f}x faster" if proto else "-"
+        print(f"{r['spec']:>7} {r['N']:>7} {r['simulate']:>10.2f} {r['integrate']:>9.2f} {r['verify']:>8.2f} "
+              f"{r['steps']:>6} {r['rhs']:>6} {r['jac']:>4} {r['colours']:>3} {r['satisfied']:>6}/{r['total']:<6} "
+              f"{r['min_rob']:>8.4f} {r['ctrl_us']:>13.3f} {r['rhs_us']:>12.3f} {growth:>6} {vs:>12} {r['rss']:>12.0f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,205 @@
+"""``stlagc compile SPEC.yaml --emit sim.py``: a standalone simulation program (numpy + scipy only).
+
+:func:`emit_program` turns a checked scenario (:class:`~stlagc_cli.pipeline.CheckResult`)
+into the source of one Python program that needs nothing but numpy and scipy and
+reproduces ``stlagc simulate``'s trajectory (same solver, tolerances, horizon, sample
+grid and coloured Jacobian; the same floating-point operations in the same order, so the
+two agree far below the 1e-6 the tests ask for).
+
+The program holds, in this order:
+
+1. a header comment: scenario, stlagc version, the source's SHA-256, what it does and the
+   equations it implements, by the paper's labels (no date: the output is deterministic);
+2. the settings (solver, tolerances, horizon, eta, delta);
+3. the dynamics ``f_i``, ``g_i`` per family, the coupling ``h(x)``, and per task group the
+   smooth robustness and its reverse-mode gradient, all generated from the lowered
+   expression trees as vectorised numpy (one evaluation per family / task group);
+4. the controller, closed loop, coloured Jacobian and integrator (:mod:`.runtime`);
+5. the data: initial state, sample grid, the synthesised funnel parameters per agent,
+   index arrays, the Jacobian's pattern and colouring (small arrays inline, large ones
+   zlib + base64).
+
+Nothing from the scenario is evaluated in our process: the generator walks the validated,
+lowered trees, prints numbers with ``repr`` and puts scenario text only in sanitised
+comments. Whatever it cannot reproduce exactly raises ``StlagcError`` (code
+``emit-unsupported``) instead of writing a program that would differ.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from .. import __version__, verify
+from ..diagnostics import StlagcError, error
+from ..controller import ClosedLoop
+from ..jacobian import ColouredJacobian, sparsity
+from ..scenario import SimulationOptions
+from ..simulate import _SOLVERS, default_horizon, temporal_spec
+from .data import ArrayTable, num
+from .exprgen import check_same, unsupported
+from .models import ModelSources, emit_model
+from .runtime import RUNTIME
+from .tasks import emit_coupling, emit_task
+from .text import clean
+
+__all__ = ["emit_program", "sample_grid"]
+
+_IMPLICIT = ("BDF", "Radau", "LSODA")
+
+
+def sample_grid(plan, options: SimulationOptions) -> tuple[float, float, np.ndarray]:
+    """``(horizon, resolution, t_eval)`` exactly as ``stlagc_cli.simulate.simulate`` builds them."""
+    horizon = default_horizon(plan, options)
+    resolution = options.resolution or horizon / 400.0
+    t_eval = verify.sample_times(horizon, resolution, verify.task_endpoints(temporal_spec(plan)))
+    return horizon, resolution, t_eval
+
+
+def emit_program(result, options: SimulationOptions | None = None) -> str:
+    """Source text of the standalone program for a checked scenario (``result.ok`` must hold)."""
+    if not result.ok:
+        raise StlagcError(error("emit-ill-formed", "cannot compile a scenario that failed its checks",
+                                hint="run 'stlagc check' and fix the errors first"))
+    plan, funnels = result.plan, result.funnels
+    options = options or plan.options.simulation
+    if options.solver not in _SOLVERS:
+        raise unsupported(f"solver '{options.solver}' has no emitted counterpart")
+    if options.jacobian not in ("coloured", "sparse-fd", "none"):
+        raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
+    L = plan.layout
+    table = ArrayTable()
+    horizon, resolution, t_eval = sample_grid(plan, options)
+
+    parts = [_header(result, options, horizon, t_eval), _imports(options), _settings(result, options, horizon)]
+    parts.append(_section("Dynamics f_i, g_i of eq. eqn:subsys (instances with their parameters: see Data)"))
+    classes = ModelSources()
+    emitted = [emit_model(k, fam, table, plan.x0, classes) for k, fam in enumerate(plan.families)]
+    parts.append(classes.source())
+    parts += [functions for functions, _, _ in emitted]
+    parts.append(_section("Coupling h(x): the internal inputs of eq. eqn:subsys"))
+    loop = ClosedLoop(plan, funnels, options.saturation)
+    parts.append(emit_coupling(plan, loop, table, result.source_text))
+    parts.append(_section("Robustness rho_j of every task group (Sec. II-A) and d rho_j / d x (eq. controller)"))
+    cols_of = {}
+    for k, group in enumerate(plan.tasks):
+        src, cols_of[k] = emit_task(k, group, plan, table)
+        parts.append(src)
+    used = [(gf.index, cols_of[gf.index]) for gf in loop.groups]  # the groups ClosedLoop controls, its order
+    for gf in loop.groups:
+        a = plan.tasks[gf.index].agents
+        for p in ("rho_max", "gamma_0", "gamma_inf", "l"):
+            check_same(f"the funnel {p} of task group {gf.index}", getattr(gf, p), funnels.values[p][a])
+        check_same(f"the active flags of task group {gf.index}", gf.active, funnels.active[a])
+    parts.append(RUNTIME.strip("\n") + "\n")
+
+    # ---------------------------------------------------------------- data
+    data = table
+    data.define("X0", plan.x0, "initial state, laid out family by family, member by member")
+    data.define("T_EVAL", t_eval, f"sample times (resolution {resolution!r}, task endpoints included)")
+    data.define("AGENT_IDS", L.agent_ids(), "agent id of every global agent index")
+    data.define("ACTIVE", funnels.active, "agents with a funnel (task not 'true')")
+    names = {"t_star": "T_STAR", "rho_max": "RHO_MAX", "r": "R", "gamma_0": "GAMMA_0",
+             "gamma_inf": "GAMMA_INF", "l": "L"}
+    for p, name in names.items():
+        data.define(name, np.asarray(funnels.values[p], dtype=float), f"{p} per agent (eqs. funnelpara1-funnelpara2)")
+    jac = ColouredJacobian(None, sparsity(plan))
+    data.define("PATTERN_ROWS", jac.rows, "Jacobian sparsity pattern from the graphs (row, column)")
+    data.define("PATTERN_COLS", jac.cols)
+    data.define("COLOUR", jac.colour, f"greedy column colouring: {jac.n_colours} colours, one RHS each")
+    tables = [
+        "FAMILIES = [",
+        *(f"    Family({f.layout.x_offset}, {f.layout.count}, {f.layout.n_state}, {f.layout.u_offset}, "
+          f"{f.layout.n_input}, {refs}),  # {clean(f.layout.name)}"
+          for f, (_, _, refs) in zip(plan.families, emitted)),
+        "]",
+        "GROUPS = [",
+        *(f"    Group({k}, TASK{k}_AGENTS, ({', '.join(cols)}{',' if len(cols) == 1 else ''}), "
+          f"task{k}_rho, task{k}_rho_grad)," for k, cols in used),
+        "]",
+    ]
+    for k, group in enumerate(plan.tasks):
+        data.define(f"TASK{k}_AGENTS", group.agents, f"global agent indices of task group {k}")
+    parts.append(_section("Data: initial state, sample grid, funnel parameters, index arrays"))
+    parts.append(table.blob_source())
+    instances = "\n".join(inst for _, inst, _ in emitted if inst)
+    parts.append(table.source("data") + "\n\n" + table.source("constants") + "\n\n" + instances + "\n\n"
+                 + "\n".join(tables) + "\n")
+    parts.append('if __name__ == "__main__":\n    sys.exit(main())\n')
+    return "\n\n".join(p.rstrip("\n") + "\n" for p in parts if p)
+
+
+# --------------------------------------------------------------------------- pieces
+def _section(title: str) -> str:
+    bar = "# " + "=" * 85
+    return f"{bar}\n# {title}\n{bar}"
+
+
+def _header(result, options, horizon, t_eval) -> str:
+    plan = result.plan
+    L = plan.layout
+    digest = hashlib.sha256(result.source_text.encode("utf-8")).hexdigest()
+    params = ", ".join(f"{clean(k, 40)} = {v!r}" for k, v in sorted(plan.parameters.items()))
+    jac = ("a graph-coloured finite-difference Jacobian (pattern from the graphs)" if options.jacobian == "coloured"
+           else "scipy's sparse finite differences on the graphs' pattern" if options.jacobian == "sparse-fd"
+           else "scipy's own dense finite-difference Jacobian")
+    lines = [
+        "#!/usr/bin/env python3",
+        f'"""Standalone closed-loop simulation compiled by stlagc {__version__} (see the comments below)."""',
+        "#",
+        f"# Generated by `stlagc compile --emit` (stlagc {__version__}); regenerate rather than edit.",
+        f"# Scenario: {clean(plan.name)}  ({clean(plan.file)}, sha256 {digest[:16]})",
+    ]
+    if plan.description:
+        lines.append(f"#   {clean(plan.description)}")
+    if params:
+        lines.append(f"# Parameters: {clean(params, 400)}")
+    lines += [
+        f"# {L.n_agents} agents, {L.n_state} states, {L.n_input} inputs, {len(plan.tasks)} task groups; "
+        f"theorem: {clean(result.theorem.text, 120) if result.theorem.text else 'none'}",
+        "#",
+        "# What it does: integrates the closed loop of the paper's distributed funnel controller",
+        "#   x_dot_i = f_i(x_i) + g_i(x_i) u_i + h_i(w_i)                          (eq. eqn:subsys)",
+        "#   u_i = -g_i(x_i)^T sum_{j in I_k} (d rho_j/d x_i) J_j(e_j, t) eps_j(x, t)  (eq. controller)",
+        "#   e_j = (rho_j(x) - rho_max_j) / gamma_j(t),  -1 < e_j < 0               (eq. goalineq)",
+        "#   gamma_j(t) = (gamma_0_j - gamma_inf_j) exp(-l_j t) + gamma_inf_j",
+        "#   eps_j = ln(-(e_j + 1) / e_j)                                            (eq. eq:epsilon)",
+        "#   J_j = -1 / (gamma_j(t) e_j (1 + e_j))                                   (eq. eq:J)",
+        f"#   rho_j: soft-min with eta = {plan.options.soft_min!r} of the predicates (Sec. II-A)"
+        + (f", |s| -> sqrt(s^2 + delta^2), delta = {plan.options.smoothing!r}" if plan.options.smoothing > 0 else ""),
+        "#   funnel parameters t*, rho_max, r, gamma_0, gamma_inf, l: synthesised per eqs. funnelpara1-funnelpara2",
+        f"# with scipy's {options.solver} (rtol {options.rtol!r}, atol {options.atol!r}) from t = 0 to {horizon!r}, "
+        f"sampled at {len(t_eval)} times,",
+        f"# using {jac}; a funnel exit stops the run (located by Brent's method).",
+        "# It reproduces `stlagc simulate`'s trajectory (same arithmetic, same steps).",
+        "#",
+        "# Usage:  python THIS.py [--out trajectory.npz] [--x0 x0.npy] [--quiet]",
+        "# Writes t (K,), x (K, n), u (K, m) like trajectory.npz of `stlagc simulate`; exit 0 when",
+        "# the horizon is reached inside every funnel. Needs only numpy and scipy.",
+    ]
+    return "\n".join(lines)
+
+
+def _imports(options) -> str:
+    return ("from __future__ import annotations\n\nimport argparse\nimport base64\nimport dataclasses\nimport functools\n"
+            "import sys\nimport time\nimport zlib\n\n"
+            "import numpy as np\nimport scipy.sparse as sp\n"
+            f"from scipy.integrate import {options.solver}\nfrom scipy.optimize import brentq")
+
+
+def _settings(result, options, horizon) -> str:
+    plan = result.plan
+    L = plan.layout
+    sat = "None" if options.saturation is None else f"({num(options.saturation[0])}, {num(options.saturation[1])})"
+    return "\n".join([
+        f"SCENARIO = {clean(plan.name, 80)!r}",
+        f"N_AGENTS, N_STATE, N_INPUT = {L.n_agents}, {L.n_state}, {L.n_input}",
+        f"SOLVER = {options.solver}",
+        f"RTOL, ATOL = {num(options.rtol)}, {num(options.atol)}",
+        f"HORIZON = {num(horizon)}",
+        f"JACOBIAN = {options.jacobian!r}",
+        f"SATURATION = {sat}" + ("  # elementwise clipping of u: outside Theorem theorem" if options.saturation else ""),
+        f"ETA = {num(plan.options.soft_min)}  # soft-min sharpness (Sec. II-A)",
+        f"DELTA = {num(plan.options.smoothing)}  # |s| -> sqrt(s^2 + DELTA^2) in the predicates (0: exact)",
+    ])

@@ -1,0 +1,192 @@
+"""Emitted robustness functions (one pair per task group) and the coupling ``h(x)``.
+
+For task group ``k`` (one task rule of a family, all its members at once):
+
+* ``task{k}_rho(x)``: the smooth robustness of ``robustness.smooth`` (soft-min of the
+  literals ``P_l``, Sec. II-A, with the kinks smoothed), for ``x`` of shape ``(n,)`` or
+  ``(K, n)``;
+* ``task{k}_rho_grad(x)``: ``robustness.smooth_with_gradient`` at one state: ``rho`` and,
+  per leaf slot, ``d rho / d leaf``: the ``d rho_j / d x_i`` of eq. ``controller``.
+
+Every function is traced on the initial state and compared bit for bit with the library
+before it is accepted (``exprgen.check_same``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import robustness
+from ..exprs import evaluate
+from ..plan import KIND_NAMES, Plan, TaskGroup
+from .data import ArrayTable
+from .exprgen import Block, ExprGen, check_same
+from .text import clean
+
+
+def _leaves(b: Block, names: list[str], group: TaskGroup, x0: np.ndarray, generic: bool) -> list:
+    out = []
+    for s, (name, c) in enumerate(zip(names, group.cols)):
+        b.add(f"l{s} = x[..., {name}]" if generic else f"l{s} = x[{name}]")
+        out.append((f"l{s}", x0[..., c]))
+    return out
+
+
+def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable) -> tuple[str, list[str]]:
+    """Source of ``task{k}_rho`` and ``task{k}_rho_grad``, and the names of the leaf column arrays."""
+    x0 = plan.x0
+    eta, delta = plan.options.soft_min, plan.options.smoothing
+    M = group.size
+    lits = [f"#   P{l} = {clean(t)}" for l, t in enumerate(group.literal_texts)] or ["#   (no predicate: 'true')"]
+    head = (f"# task group {k}: {clean(group.text)}\n"
+            f"#   kind {KIND_NAMES[group.kind]}, {M} member(s) (agent ids {_ids(group.ids)})\n"
+            + "\n".join(lits) + "\n")
+
+    names = [table.define(f"TASK{k}_COLS{s}", np.asarray(c), f"state columns of leaf slot {s} of task group {k}",
+                          "constants") for s, c in enumerate(group.cols)]
+
+    # ---------------------------------------------------------------- rho(x), any leading shape
+    b = Block()
+    leaves = _leaves(b, names, group, x0, True)
+    traced = []
+    srcs = []
+    for l, p in enumerate(group.literals):
+        gen = ExprGen(b, table, leaves, delta)
+        src, v = gen.value(p)
+        srcs.append(src)
+        traced.append(np.broadcast_to(np.asarray(v, float), x0.shape[:-1] + (M,)))
+    if group.literals:
+        b.add(f"shape = x.shape[:-1] + ({M},)")
+        b.add("P = np.stack([" + ", ".join(f"np.broadcast_to(np.asarray({s}, float), shape)" for s in srcs) + "])")
+        b.add("return _soft_min(P)")
+        rho_t = robustness.soft_min(np.stack(traced), eta)
+        check_same(f"the robustness of '{group.text}'", rho_t, robustness.smooth(group, x0, eta, delta))
+    else:
+        b.lines = [b.indent + f"return np.full(x.shape[:-1] + ({M},), np.inf)"]
+    rho_src = (f"def task{k}_rho(x):\n"
+               f'    """Smooth robustness of the {M} member(s): soft-min of the P_l, shape x.shape[:-1] + ({M},)."""\n'
+               + b.text() + "\n")
+
+    # ---------------------------------------------------------------- rho and d rho / d leaf at one state
+    b = Block()
+    leaves = _leaves(b, names, group, x0, False)
+    vals, grads = [], []
+    for l, p in enumerate(group.literals):
+        b.comment(f"P{l} and its reverse-mode gradient")
+        gen = ExprGen(b, table, leaves, delta)
+        (src, v), g = gen.gradient(p)
+        vals.append((src, v))
+        grads.append(g)
+    if not group.literals:
+        grad_src = ""
+    else:
+        V = np.stack([np.broadcast_to(v, (M,)) for _, v in vals])
+        b.add("V = np.stack([" + ", ".join(f"np.broadcast_to({s}, ({M},))" for s, _ in vals) + "])")
+        if len(vals) == 1:
+            b.add("rho = V[0]")
+            rho_t, W = V[0], np.ones_like(V)
+        else:
+            b.comment(f"soft-min with eta = ETA and its weights d rho / d P_l (Sec. II-A)")
+            b.add("m = V.min(axis=0)")
+            b.add("e = np.exp(-ETA * (V - m))")
+            b.add("s = e.sum(axis=0)")
+            b.add("rho = m - np.log(s) / ETA")
+            b.add("W = e / s")
+            m = V.min(axis=0)
+            e = np.exp(-eta * (V - m))
+            s = e.sum(axis=0)
+            rho_t, W = m - np.log(s) / eta, e / s
+        outs, traced_g = [], []
+        for slot, cols in enumerate(group.cols):
+            terms, acc = [], np.zeros(cols.shape)
+            for l, g in enumerate(grads):
+                if g[slot] is None:
+                    continue
+                w = W[l] if cols.ndim == 1 else W[l][:, None]
+                acc = acc + w * g[slot][1]
+                if len(vals) == 1:
+                    terms.append(g[slot][0])
+                else:
+                    terms.append(f"W[{l}] * {g[slot][0]}" if cols.ndim == 1 else f"W[{l}][:, None] * {g[slot][0]}")
+            b.add(f"d{slot} = " + (" + ".join(terms) if terms else f"np.zeros({names[slot]}.shape)"))
+            outs.append(f"d{slot}")
+            traced_g.append(acc)
+        b.add("return rho, (" + ", ".join(outs) + ("," if len(outs) == 1 else "") + ")")
+        lib_rho, lib_g = robustness.smooth_with_gradient(group, x0, eta, delta)
+        check_same(f"the robustness of '{group.text}'", rho_t, lib_rho)
+        for slot, (a, c) in enumerate(zip(traced_g, lib_g)):
+            check_same(f"the gradient of '{group.text}' (leaf slot {slot})", a, c)
+        grad_src = ("\n\n" + f"def task{k}_rho_grad(x):\n"
+                    f'    """rho (shape ({M},)) and d rho / d leaf for every leaf slot, at one state x of shape (n,)."""\n'
+                    + b.text() + "\n")
+    return head + rho_src + grad_src, names
+
+
+def _ids(ids: np.ndarray) -> str:
+    ids = [int(i) for i in ids]
+    if len(ids) > 2 and ids == list(range(ids[0], ids[-1] + 1)):
+        return f"{ids[0]}..{ids[-1]}"
+    if len(ids) > 8:
+        return ", ".join(map(str, ids[:8])) + ", ..."
+    return ", ".join(map(str, ids))
+
+
+def coupling_batches(plan: Plan, loop) -> list[tuple[np.ndarray, object, tuple, str]]:
+    """``(rows, node, cols, label)`` in the order ``loop.coupling`` adds them to ``h``.
+
+    Mirrors ``ClosedLoop.coupling``: its stacked batches (``loop.couplings``) when it has
+    them, else one entry per coupling term of every family.
+    """
+    batches = getattr(loop, "couplings", None)
+    if batches is not None:
+        return [(np.asarray(bt.rows), bt.node, tuple(bt.cols), f"batch {k}") for k, bt in enumerate(batches)]
+    out = []
+    for k, fam in enumerate(plan.families):
+        L = fam.layout
+        for t, term in enumerate(fam.coupling):
+            rows = L.x_offset + (term.agents - L.agent_offset) * L.n_state + term.rows[0]
+            out.append((rows, term.node, tuple(term.cols), f"family {k} ({clean(L.name)}), term {t}"))
+    return out
+
+
+def emit_coupling(plan: Plan, loop, table: ArrayTable, source_text: str) -> str:
+    """Source of ``coupling(x)``: ``h`` of eq. ``eqn:subsys`` as one vector of the size of ``x``."""
+    b = Block()
+    b.add("h = np.zeros(N_STATE)")
+    x0 = plan.x0
+    n = plan.layout.n_state
+    traced_h = np.zeros(n)
+    for count, (rows, node, cols, label) in enumerate(coupling_batches(plan, loop)):
+        text = _span_text(source_text, node.span)
+        b.comment(f"{label}: {len(rows)} row(s)" + (f", {clean(text)}" if text else ""))
+        leaves = []
+        for s, c in enumerate(cols):
+            name = table.add(f"H{count}_COLS{s}", np.asarray(c), "state columns read by a coupling term")
+            lname = b.fresh("l")
+            b.add(f"{lname} = x[{name}]")
+            leaves.append((lname, x0[c]))
+        gen = ExprGen(b, table, leaves, 0.0)
+        src, v = gen.value(node)
+        rname = table.add(f"H{count}_ROWS", np.asarray(rows), "rows of x_dot the coupling term adds to")
+        Mt = len(rows)
+        b.add(f"h += np.bincount({rname}, weights=np.broadcast_to(np.asarray({src}, float), ({Mt},)), "
+              "minlength=N_STATE)")
+        val_t = np.broadcast_to(np.asarray(v, float), (Mt,))
+        val_l = np.broadcast_to(np.asarray(evaluate(node, [x0[c] for c in cols]), float), (Mt,))
+        check_same(f"coupling {label}", val_t, val_l)
+        traced_h += np.bincount(rows, weights=val_t, minlength=n)
+    check_same("the coupling h(x0)", traced_h, loop.coupling(x0))
+    b.add("return h")
+    return ("def coupling(x):\n"
+            '    """The coupling h(x) of every agent (the internal inputs w_i of eq. eqn:subsys), shape (n,)."""\n'
+            + b.text() + "\n")
+
+
+def _span_text(source: str, span) -> str:
+    """The scenario text a span covers, when it is on one line (for a comment)."""
+    if not source or span.line <= 0 or span.line != span.end_line:
+        return ""
+    lines = source.splitlines()
+    if span.line > len(lines):
+        return ""
+    return lines[span.line - 1][max(0, span.column - 1):max(0, span.end_column - 1)]
