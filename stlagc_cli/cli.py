@@ -123,6 +123,9 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                        f"{s['min_funnel_margin'] if s['min_funnel_margin'] is None else round(s['min_funnel_margin'], 6)}")
             typer.echo(f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
                        f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s")
+            if s.get("unverified"):
+                typer.echo(f"{s['unverified']} task(s) not verified: their time windows reach past the horizon "
+                           f"t = {s['horizon']:g}")
             for e in verdict["events"]:
                 typer.echo(f"event: {e}")
             for w in verdict["warnings"]:
@@ -139,13 +142,9 @@ def _g(v) -> str:
 
 
 def _sim_options(result, horizon, solver, rtol, atol):
-    from .diagnostics import error
+    from .scenario import simulation_options
 
-    update = {k: v for k, v in {"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol}.items()
-              if v is not None}
-    if solver is not None and solver not in ("BDF", "Radau", "LSODA", "RK45", "DOP853"):
-        raise UsageError(error("bad-option", f"unknown solver '{solver}'", hint="BDF, Radau, LSODA, RK45 or DOP853"))
-    return result.plan.options.simulation.model_copy(update=update)
+    return simulation_options(result.plan.options.simulation, horizon=horizon, solver=solver, rtol=rtol, atol=atol)
 
 
 @app.command("report")

@@ -154,6 +154,13 @@ def _leaves_inside_atoms(node: Node, inside: bool = False) -> bool:
 
 
 def analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: float) -> GroupAnalysis:
+    # The optimiser may probe points outside a predicate's domain (sqrt, log of negatives):
+    # those evaluate to nan and are rejected, with no RuntimeWarning for the user.
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        return _analyse_group(group, x0, eta, smoothing)
+
+
+def _analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: float) -> GroupAnalysis:
     M = group.size
     shapes = tuple(LiteralShape(*curvature(p)) for p in group.literals)
     if not group.literals:

@@ -51,15 +51,18 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
                 "funnel": f.record(a) if f.active[a] else None, "relaxed": bool(f.relaxed[a]),
                 "satisfied": bool(satisfied[a]), "left_funnel_at": left.get(int(ids[a])),
             })
-    finite = np.where(np.isnan(robustness), -np.inf, robustness)
-    worst = int(np.argmin(finite)) if len(finite) else 0
+    # NaN: the task's window reaches past the end of the run, so it cannot be verified.
+    unverified = np.isnan(robustness)
+    finite = np.where(unverified, np.inf, robustness)
+    worst = int(np.argmin(finite)) if len(finite) and not unverified.all() else None
     warnings = [d.message for d in result.diagnostics if d.severity.value == "warning"]
     if plan.options.simulation.saturation is not None:
         warnings.append("input saturation is on: outside the guarantee of Theorem theorem")
     summary = {
         "satisfied": int(satisfied.sum()), "total": int(L.n_agents), "all_satisfied": bool(satisfied.all()),
-        "min_robustness": _num(finite[worst]) if len(finite) else None,
-        "min_robustness_agent": int(ids[worst]) if len(finite) else None,
+        "min_robustness": _num(finite[worst]) if worst is not None else None,
+        "min_robustness_agent": int(ids[worst]) if worst is not None else None,
+        "unverified": int(unverified.sum()),
         "min_funnel_margin": _num(np.nanmin(margin)) if np.isfinite(margin).any() else None,
         "solver": sim.stats, "horizon": sim.horizon, "samples": int(len(sim.t)),
         "verification": {"semantics": "exact discrete-time max/min on the samples (Sec. II-A)",

@@ -20,7 +20,7 @@ from typing import Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from .diagnostics import Collector, StlagcError, UsageError
+from .diagnostics import Collector, StlagcError, UsageError, error
 from .source import Document
 
 Scalar = Union[float, int, str]  # a number or an expression string
@@ -67,6 +67,19 @@ class SimulationOptions(Strict):
     resolution: float | None = Field(None, gt=0.0, description="verdict sampling step (default horizon/400)")
     saturation: tuple[float, float] | None = None
     jacobian: Literal["coloured", "sparse-fd", "none"] = "coloured"
+
+
+def simulation_options(base: SimulationOptions, **overrides) -> SimulationOptions:
+    """``base`` with command-line overrides (None = keep), validated like the scenario's own:
+    a bad value is a usage error (exit 2), e.g. ``--horizon -3`` or ``--solver FOO``."""
+    update = {k: v for k, v in overrides.items() if v is not None}
+    try:
+        return SimulationOptions.model_validate(base.model_dump() | update)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        name = ".".join(str(p) for p in err["loc"])
+        allowed = {"solver": "BDF, Radau, LSODA, RK45 or DOP853"}.get(name, "see 'stlagc simulate --help'")
+        raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {err['msg']}", hint=allowed)) from None
 
 
 class Options(Strict):

@@ -73,6 +73,17 @@ def default_horizon(plan: Plan, options: SimulationOptions) -> float:
     return verify.horizon(temporal_spec(plan)) + options.margin
 
 
+def sample_grid(plan: Plan, options: SimulationOptions) -> tuple[float, float, np.ndarray]:
+    """``(horizon, resolution, t_eval)``: the verdict's samples, a uniform grid of
+    ``resolution`` (default horizon / 400) plus every task interval's end points."""
+    horizon = default_horizon(plan, options)
+    resolution = options.resolution or horizon / 400.0
+    # A horizon shorter than the tasks is allowed (a partial run): the verdict then marks
+    # the windows that reach past the data; only end points inside the run are samples.
+    ends = [e for e in verify.task_endpoints(temporal_spec(plan)) if e <= horizon]
+    return horizon, resolution, verify.sample_times(horizon, resolution, ends)
+
+
 class _Progress:
     """A one-line progress bar on stderr, shown only after the run has taken a second."""
 
@@ -106,10 +117,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     options = options or plan.options.simulation
     x0 = plan.x0.copy() if x0 is None else np.asarray(x0, float)
     loop = ClosedLoop(plan, funnels, options.saturation)
-    horizon = default_horizon(plan, options)
-    spec = temporal_spec(plan)
-    resolution = options.resolution or horizon / 400.0
-    t_eval = verify.sample_times(horizon, resolution, verify.task_endpoints(spec))
+    horizon, resolution, t_eval = sample_grid(plan, options)
     bar = _Progress(horizon, progress)
 
     def rhs(t, x):

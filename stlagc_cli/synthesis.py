@@ -96,6 +96,14 @@ def _inside(v, lo, hi, lo_closed, hi_closed) -> np.ndarray:
 def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict[str, np.ndarray],
                override_spans: dict, col: Collector) -> Funnels:
     """Pick every agent's funnel; problems are added to ``col`` (one diagnostic per task rule)."""
+    # Agents with a `true` task carry inf bounds (inf - inf = nan): masked out below, and
+    # not worth a RuntimeWarning on the user's terminal.
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        return _synthesise(plan, rho0, rho_opt, overrides, override_spans, col)
+
+
+def _synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict[str, np.ndarray],
+                override_spans: dict, col: Collector) -> Funnels:
     A = plan.layout.n_agents
     policy: FunnelPolicy = plan.options.funnel
     kind = np.full(A, TRUE_KIND)
@@ -199,6 +207,10 @@ def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dic
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = (r + gamma_inf - rho_max) / (gamma_inf - gamma_0)
         l_min = np.where(needs, -np.log(ratio) / np.where(t_star > 0, t_star, np.nan), 0.0)
+    # gamma_inf at (or within rounding of) rho_max - r makes l infinite in exact arithmetic;
+    # r + gamma_inf - rho_max then rounds to +-1e-17 instead of 0 and gave a spurious finite l.
+    at_cap = gamma_inf >= (rho_max - r) - TOL * np.maximum(1.0, np.abs(rho_max - r))
+    l_min = np.where(needs & at_cap, np.inf, l_min)
     horizon = np.where(kind == FG_KIND, b + d, b)
     l_default = np.where(needs, l_min, 1.0 / np.maximum(horizon, 1.0))
     inf_l = active & needs & ~(np.isfinite(l_min)) & ~failed

@@ -393,6 +393,9 @@ agents:
      1.0, softmin([1, 1], ETA), "concave maximisation"),
     # a slab 1 <= T <= 3: min(T - 1, 3 - T) is maximal (= 1) at T = 2
     ("F[0,5] (T[1] >= 1) and (T[1] <= 3)", "{T: 1}", "{T: 7}", 1.0, softmin([1, 1], ETA), "concave maximisation"),
+    # min(2 - |T|, T - 1): slopes -1 and +1 meet at T = 1.5 (exact 0.5; the soft-min is also maximal there)
+    ("F[0,5] (|T[1]| <= 2) and (T[1] >= 1)", "{T: 1}", "{T: -4}", 0.5, softmin([0.5, 0.5], ETA),
+     "concave maximisation"),
 ])
 def test_rho_opt_known_values(tmp_path, task, state, initial, exact, smooth, method):
     r = check(write(tmp_path, scenario(task, state, initial)))
@@ -459,3 +462,142 @@ def test_task_cycle_is_reported(tmp_path):
     assert re.search(r"cycle: (1 -> 2 -> 1|2 -> 1 -> 2)", next(d.message for d in r.diagnostics
                                                                if d.code == "task-cycle"))
     assert r.theorem.label is None
+
+
+# ----------------------------------------------------------------------------- random graphs
+from hypothesis import HealthCheck, event, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+def _components(n, edges):
+    parent = list(range(n + 1))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for i, j in edges:
+        parent[find(i)] = find(j)
+    groups = {}
+    for a in range(1, n + 1):
+        groups.setdefault(find(a), set()).add(a)
+    return sorted(groups.values(), key=min)
+
+
+def _acyclic(nodes, edges) -> bool:
+    indeg = {v: 0 for v in nodes}
+    for _, j in edges:
+        indeg[j] += 1
+    queue = [v for v in nodes if indeg[v] == 0]
+    seen = 0
+    while queue:
+        v = queue.pop()
+        seen += 1
+        for a, b in edges:
+            if a == v:
+                indeg[b] -= 1
+                if indeg[b] == 0:
+                    queue.append(b)
+    return seen == len(nodes)
+
+
+@st.composite
+def graph_cases(draw):
+    n = draw(st.integers(2, 7))
+    pairs = [(i, j) for i in range(1, n + 1) for j in range(1, n + 1) if i != j]
+    task = set(draw(st.lists(st.sampled_from(pairs), max_size=2 * n)))
+    coupling = set(draw(st.lists(st.sampled_from(pairs), max_size=2 * n)))  # (j, i): j enters h_i
+    dropped = set(draw(st.lists(st.sampled_from(sorted(task)), max_size=1))) if task and draw(st.booleans()) else set()
+    links = {frozenset(e) for e in task} - {frozenset(e) for e in dropped}
+    return n, task, coupling, links
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(graph_cases())
+def test_random_graphs_clusters_cycles_and_theorem(tmp_path_factory, case):
+    n, task, coupling, links = case
+    lines = ["scenario: {name: g}", "agents:", "  - name: a", f"    ids: 1..{n}", "    state: {x: 1}",
+             "    dynamics: {model: single_integrator}", "    initial: {x: 0.5}", "    tasks:"]
+    for i in range(1, n + 1):
+        lits = [f"(|x[{i}] - {i}| <= 1)"] + [f"(|x[{i}] - x[{j}]| <= 3)" for (a, j) in sorted(task) if a == i]
+        lines.append(f"      - {{for: {i}, task: \"F[1,5] {' and '.join(lits)}\"}}")
+    terms = [(i, sorted(j for (j, b) in coupling if b == i)) for i in range(1, n + 1)]
+    terms = [(i, js) for i, js in terms if js]
+    if terms:
+        lines.append("    coupling:")
+        lines += [f"      - {{for: {i}, neighbours: {js}, terms: {{x: \"0.01*(x[j] - x)\"}}}}" for i, js in terms]
+    if links:
+        lines.append("communication:")
+        lines += [f"  - {sorted(e)}" for e in sorted(links, key=sorted)]
+    path = tmp_path_factory.mktemp("g") / "g.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    r = check(path)
+    assert edge_set(r, r.graphs.task) == task
+    assert edge_set(r, r.graphs.coupling) == coupling
+    comps = _components(n, task)
+    assert clusters(r) == comps
+    label = {a: k for k, c in enumerate(comps) for a in c}
+    dag = _acyclic(range(1, n + 1), task)
+    assert r.graphs.task_acyclic == dag
+    if not dag:  # the cycle printed to the user is a real closed walk of G^t
+        cyc = ids_of(r, r.graphs.task_cycle)
+        assert cyc[0] == cyc[-1] and len(cyc) >= 3
+        assert all((a, b) in task for a, b in zip(cyc, cyc[1:]))
+    inter = {(label[j], label[i]) for j, i in coupling if label[i] != label[j]}
+    intra = {(j, i) for j, i in coupling if label[i] == label[j]}
+    assert {tuple(e) for e in r.graphs.cluster_edges.tolist()} == inter
+    assert edge_set(r, r.graphs.intra_cluster_coupling) == intra
+    cyclic = not _acyclic(range(len(comps)), inter)
+    assert r.graphs.cluster_graph_cyclic == cyclic
+    missing = {e for e in task if frozenset(e) not in links}
+    expected_errors = set()
+    if not dag:
+        expected_errors.add("task-cycle")
+    if missing:
+        expected_errors.add("missing-link")
+    if intra:
+        expected_errors.add("coupling-in-cluster")
+    assert set(codes(r, Severity.ERROR)) == expected_errors, [d.message for d in r.diagnostics]
+    event(f"{'DAG' if dag else 'cyclic G^t'}, cluster graph {'cyclic' if cyclic else 'acyclic'}, "
+          f"errors: {sorted(expected_errors) or 'none'}")
+    if expected_errors:
+        assert r.theorem.label is None
+    else:
+        assert r.theorem.label == ("thm:main" if cyclic else "thm:main_dag")
+
+
+def _two_disc_opt(c1, r1, c2, r2) -> float:
+    """max_x min(r1 - ||x - c1||, r2 - ||x - c2||), by hand: on the segment c1-c2 the two
+    literals are equal at distance s = (r1 - r2 + D)/2 from c1; if that leaves the segment,
+    one disc's centre is the optimum."""
+    D = float(np.linalg.norm(np.subtract(c2, c1)))
+    if r1 - r2 >= D:
+        return min(r2, r1 - D)  # x = c2
+    if r2 - r1 >= D:
+        return min(r1, r2 - D)  # x = c1
+    return (r1 + r2 - D) / 2
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.integers(-30, 30), min_size=4, max_size=4), st.integers(3, 40), st.integers(3, 40),
+       st.sampled_from([2.0, 10.0]))
+def test_rho_opt_of_two_discs_by_concave_maximisation(tmp_path_factory, xy, k1, k2, eta):
+    c1, c2 = np.array(xy[:2]) / 10, np.array(xy[2:]) / 10
+    assume_distinct = not np.allclose(c1, c2)
+    r1, r2 = k1 / 10, k2 / 10
+    task = (f"F[0,5] (norm(x[1] - [{c1[0]}, {c1[1]}]) <= {r1}) and (norm(x[1] - [{c2[0]}, {c2[1]}]) <= {r2})")
+    path = tmp_path_factory.mktemp("d") / "d.yaml"
+    path.write_text(scenario(task, initial="{x: [7.5, -6.5]}", options=f"options: {{soft_min: {eta}}}"))
+    r = check(path)
+    (an,) = r.analyses
+    expected = _two_disc_opt(c1, r1, c2, r2)
+    assert an.rho_opt_method == ("concave maximisation" if assume_distinct else "closed form")
+    assert an.rho_opt_exact[0] == pytest.approx(expected, abs=1e-5)
+    # soft-min: below the exact optimum, by at most ln 2 / eta, and a supremum (>= any sampled value)
+    assert expected - math.log(2) / eta - 1e-7 <= an.rho_opt_smooth[0] <= expected + 1e-7
+    pts = np.random.default_rng(0).normal(scale=3.0, size=(200, 2))
+    sampled = [softmin([r1 - np.linalg.norm(p - c1), r2 - np.linalg.norm(p - c2)], eta) for p in pts]
+    assert max(sampled) <= an.rho_opt_smooth[0] + 1e-7
+    assert an.well_posed.all()

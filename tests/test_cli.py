@@ -180,10 +180,17 @@ def test_bad_usage(args: list[str]) -> None:
     assert res.exit_code == 2, res.output
 
 
+@pytest.mark.parametrize("flag,value", [("--horizon", "-3"), ("--rtol", "0")])
+def test_bad_simulation_option(tmp_path: Path, flag: str, value: str) -> None:
+    res = invoke("simulate", EXAMPLE1, "--out", str(tmp_path / "out"), flag, value)
+    assert res.exit_code == 2, res.output
+    assert "[bad-option]" in res.output and flag in res.output and "Traceback" not in res.output
+
+
 def test_unknown_solver(tmp_path: Path) -> None:
     res = invoke("simulate", EXAMPLE1, "--out", str(tmp_path / "out"), "--solver", "FOO")
     assert res.exit_code == 2, res.output
-    assert "[bad-option]" in res.output and "unknown solver 'FOO'" in res.output
+    assert "[bad-option]" in res.output and "--solver 'FOO'" in res.output
 
 
 # ----------------------------------------------------------------------------- simulate

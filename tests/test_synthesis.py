@@ -418,3 +418,25 @@ def test_task_due_at_time_zero_from_outside_is_rejected():
     # ... while the same target as F[0,4] is fine: t* moves to the middle of [0, 4]
     case.agents[0].kind = "F"
     assert case.run().ok
+
+
+def test_gamma_inf_at_rho_max_minus_r_is_never_a_finite_l():
+    """Regression: with gamma_0 > rho_max - r, gamma_inf = rho_max - r (the closed end of its
+    interval) makes the l of eq. funnelpara2 infinite; r + gamma_inf - rho_max used to round
+    to ~1e-17 here and the tool accepted l = 146.7 (a funnel closing in ~0.01 s)."""
+    case = Case(1, 10.0, 0.0, {}, [
+        AgentSpec(1, "F", 0, 0.5, 0, 0, [Literal("target", 0.2, center=np.array([0.0]))], np.array([0.2]))])
+    base = case.run()
+    v = values_of(base, 0)
+    assert v["rho_max"] == pytest.approx(0.18) and v["r"] == pytest.approx(0.054)
+    cap = float(base.funnels.hi["gamma_inf"][0])
+    assert cap == v["rho_max"] - v["r"]
+    for value in (cap, 0.126):
+        r = case.run([(1, "gamma_inf", value)])
+        assert error_codes(r) == ["empty-funnel-interval"], values_of(r, 0)
+        assert "infinite" in r.diagnostics[0].message and r.funnels.failed[0]
+    # just below the cap, l is large but finite and the funnel reaches r exactly at t*
+    r = case.run([(1, "gamma_inf", cap * (1 - 1e-6))])
+    assert r.ok
+    got = values_of(r, 0)
+    assert math.isfinite(got["l"]) and got["l"] == pytest.approx(l_paper(got), rel=1e-9)

@@ -32,11 +32,11 @@ import hashlib
 import numpy as np
 
 from .. import __version__, verify
-from ..diagnostics import StlagcError, error
+from ..diagnostics import StlagcError, UsageError, error
 from ..controller import ClosedLoop
 from ..jacobian import ColouredJacobian, sparsity
 from ..scenario import SimulationOptions
-from ..simulate import _SOLVERS, default_horizon, temporal_spec
+from ..simulate import _SOLVERS, sample_grid, temporal_spec
 from .data import ArrayTable, num
 from .exprgen import check_same, unsupported
 from .models import ModelSources, emit_model
@@ -44,17 +44,9 @@ from .runtime import RUNTIME
 from .tasks import emit_coupling, emit_task
 from .text import clean
 
-__all__ = ["emit_program", "sample_grid"]
+__all__ = ["emit_program"]
 
 _IMPLICIT = ("BDF", "Radau", "LSODA")
-
-
-def sample_grid(plan, options: SimulationOptions) -> tuple[float, float, np.ndarray]:
-    """``(horizon, resolution, t_eval)`` exactly as ``stlagc_cli.simulate.simulate`` builds them."""
-    horizon = default_horizon(plan, options)
-    resolution = options.resolution or horizon / 400.0
-    t_eval = verify.sample_times(horizon, resolution, verify.task_endpoints(temporal_spec(plan)))
-    return horizon, resolution, t_eval
 
 
 def emit_program(result, options: SimulationOptions | None = None) -> str:
@@ -70,7 +62,11 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
     L = plan.layout
     table = ArrayTable()
-    horizon, resolution, t_eval = sample_grid(plan, options)
+    try:
+        horizon, resolution, t_eval = sample_grid(plan, options)
+    except ValueError as exc:  # e.g. a horizon shorter than a task's interval
+        raise UsageError(error("bad-option", f"cannot build the sample grid: {exc}",
+                               hint="choose a horizon that covers every task interval"))
 
     parts = [_header(result, options, horizon, t_eval), _imports(options), _settings(result, options, horizon)]
     parts.append(_section("Dynamics f_i, g_i of eq. eqn:subsys (instances with their parameters: see Data)"))
@@ -83,9 +79,14 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
     parts.append(emit_coupling(plan, loop, table, result.source_text))
     parts.append(_section("Robustness rho_j of every task group (Sec. II-A) and d rho_j / d x (eq. controller)"))
     cols_of = {}
+    controlled = {gf.index for gf in loop.groups}
     for k, group in enumerate(plan.tasks):
-        src, cols_of[k] = emit_task(k, group, plan, table)
-        parts.append(src)
+        if k in controlled:
+            src, cols_of[k] = emit_task(k, group, plan, table)
+            parts.append(src)
+        else:
+            parts.append(f"# task group {k}: {clean(group.text)}: no funnel, no control (agent ids "
+                         f"{clean(', '.join(str(int(i)) for i in group.ids[:8]))}{', ...' if group.size > 8 else ''})")
     used = [(gf.index, cols_of[gf.index]) for gf in loop.groups]  # the groups ClosedLoop controls, its order
     for gf in loop.groups:
         a = plan.tasks[gf.index].agents
@@ -95,19 +96,18 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
     parts.append(RUNTIME.strip("\n") + "\n")
 
     # ---------------------------------------------------------------- data
-    data = table
-    data.define("X0", plan.x0, "initial state, laid out family by family, member by member")
-    data.define("T_EVAL", t_eval, f"sample times (resolution {resolution!r}, task endpoints included)")
-    data.define("AGENT_IDS", L.agent_ids(), "agent id of every global agent index")
-    data.define("ACTIVE", funnels.active, "agents with a funnel (task not 'true')")
+    table.define("X0", plan.x0, "initial state, laid out family by family, member by member")
+    table.define("T_EVAL", t_eval, f"sample times (resolution {resolution!r}, task endpoints included)")
+    table.define("AGENT_IDS", L.agent_ids(), "agent id of every global agent index")
+    table.define("ACTIVE", funnels.active, "agents with a funnel (task not 'true')")
     names = {"t_star": "T_STAR", "rho_max": "RHO_MAX", "r": "R", "gamma_0": "GAMMA_0",
              "gamma_inf": "GAMMA_INF", "l": "L"}
     for p, name in names.items():
-        data.define(name, np.asarray(funnels.values[p], dtype=float), f"{p} per agent (eqs. funnelpara1-funnelpara2)")
+        table.define(name, np.asarray(funnels.values[p], dtype=float), f"{p} per agent (eqs. funnelpara1-funnelpara2)")
     jac = ColouredJacobian(None, sparsity(plan))
-    data.define("PATTERN_ROWS", jac.rows, "Jacobian sparsity pattern from the graphs (row, column)")
-    data.define("PATTERN_COLS", jac.cols)
-    data.define("COLOUR", jac.colour, f"greedy column colouring: {jac.n_colours} colours, one RHS each")
+    table.define("PATTERN_ROWS", jac.rows, "Jacobian sparsity pattern from the graphs (row, column)")
+    table.define("PATTERN_COLS", jac.cols)
+    table.define("COLOUR", jac.colour, f"greedy column colouring: {jac.n_colours} colours, one RHS each")
     tables = [
         "FAMILIES = [",
         *(f"    Family({f.layout.x_offset}, {f.layout.count}, {f.layout.n_state}, {f.layout.u_offset}, "
@@ -120,7 +120,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         "]",
     ]
     for k, group in enumerate(plan.tasks):
-        data.define(f"TASK{k}_AGENTS", group.agents, f"global agent indices of task group {k}")
+        table.define(f"TASK{k}_AGENTS", group.agents, f"global agent indices of task group {k}")
     parts.append(_section("Data: initial state, sample grid, funnel parameters, index arrays"))
     parts.append(table.blob_source())
     instances = "\n".join(inst for _, inst, _ in emitted if inst)
@@ -182,8 +182,9 @@ def _header(result, options, horizon, t_eval) -> str:
 
 
 def _imports(options) -> str:
-    return ("from __future__ import annotations\n\nimport argparse\nimport base64\nimport dataclasses\nimport functools\n"
-            "import sys\nimport time\nimport zlib\n\n"
+    return ("from __future__ import annotations\n\n"
+            "import argparse\nimport base64\nimport dataclasses\nimport functools\nimport sys\nimport time\n"
+            "import zlib\n\n"
             "import numpy as np\nimport scipy.sparse as sp\n"
             f"from scipy.integrate import {options.solver}\nfrom scipy.optimize import brentq")
 
@@ -199,7 +200,7 @@ def _settings(result, options, horizon) -> str:
         f"RTOL, ATOL = {num(options.rtol)}, {num(options.atol)}",
         f"HORIZON = {num(horizon)}",
         f"JACOBIAN = {options.jacobian!r}",
-        f"SATURATION = {sat}" + ("  # elementwise clipping of u: outside Theorem theorem" if options.saturation else ""),
+        f"SATURATION = {sat}" + ("  # clipping u: outside Theorem theorem" if options.saturation else ""),
         f"ETA = {num(plan.options.soft_min)}  # soft-min sharpness (Sec. II-A)",
         f"DELTA = {num(plan.options.smoothing)}  # |s| -> sqrt(s^2 + DELTA^2) in the predicates (0: exact)",
     ])

@@ -37,7 +37,9 @@ def _free_names(source: str) -> set[str]:
     tree = pyast.parse(source)
     loaded, bound = set(), set()
     for node in pyast.walk(tree):
-        if isinstance(node, pyast.Name):
+        if isinstance(node, (pyast.Import, pyast.ImportFrom)):
+            loaded.add("import")  # an import inside the class: never standalone-safe, refused below
+        elif isinstance(node, pyast.Name):
             (loaded if isinstance(node.ctx, pyast.Load) else bound).add(node.id)
         elif isinstance(node, pyast.arg):
             bound.add(node.arg)

@@ -86,7 +86,7 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable) -> tuple[
             b.add("rho = V[0]")
             rho_t, W = V[0], np.ones_like(V)
         else:
-            b.comment(f"soft-min with eta = ETA and its weights d rho / d P_l (Sec. II-A)")
+            b.comment("soft-min with eta = ETA and its weights d rho / d P_l (Sec. II-A)")
             b.add("m = V.min(axis=0)")
             b.add("e = np.exp(-ETA * (V - m))")
             b.add("s = e.sum(axis=0)")
@@ -117,7 +117,7 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable) -> tuple[
         for slot, (a, c) in enumerate(zip(traced_g, lib_g)):
             check_same(f"the gradient of '{group.text}' (leaf slot {slot})", a, c)
         grad_src = ("\n\n" + f"def task{k}_rho_grad(x):\n"
-                    f'    """rho (shape ({M},)) and d rho / d leaf for every leaf slot, at one state x of shape (n,)."""\n'
+                    f'    """rho (shape ({M},)) and d rho / d leaf per leaf slot, at one state x of shape (n,)."""\n'
                     + b.text() + "\n")
     return head + rho_src + grad_src, names
 

@@ -1,0 +1,254 @@
+"""``stlagc compile SPEC.yaml --emit sim.py``: the standalone program reproduces ``simulate``.
+
+Every emitted program is run for real in a subprocess, under an import blocker that makes
+``import stlagc_cli`` fail (so it provably needs only numpy and scipy), and its ``t, x, u``
+are compared with :func:`stlagc_cli.simulate.simulate` run in this process, to 1e-6
+relative. The subprocesses of all scenarios start together and run while the in-process
+simulations do, so the slowest (robots) sets the wall time.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from stlagc_cli import pipeline
+from stlagc_cli.cli import app
+from stlagc_cli.diagnostics import StlagcError, UsageError
+from stlagc_cli.emit import emit_program
+from stlagc_cli.simulate import simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+SPECS = ROOT / "specs"
+
+#: Runs the program with ``stlagc_cli`` unimportable: sys.argv[1] is the program, the rest its arguments.
+BLOCKER = ("import runpy, sys; sys.modules['stlagc_cli'] = None; prog = sys.argv[1]; sys.argv = sys.argv[1:]; "
+           "runpy.run_path(prog, run_name='__main__')")
+
+MIXED = textwrap.dedent("""\
+    # Emitter coverage: an expression model, a linear model, a single integrator with a 'true'
+    # task, per-member constants, min/sqrt/pow/exp/sin/cos, smoothing, F, G and F G tasks.
+    scenario:
+      name: mixed
+      description: emitter coverage
+    parameters:
+      c: 0.01
+    options:
+      smoothing: 0.02
+    agents:
+      - name: a
+        ids: 1..3
+        state: {x: 1}
+        dynamics:
+          model: expression
+          f: {x: "-0.1*x + 0.05*sin(x)"}
+          g: [["1 + 0.1*exp(-x^2)"]]
+        initial:
+          - {for: 1, x: 0.5}
+          - {for: 2, x: 0.6}
+          - {for: 3, x: 0.1}
+        tasks:
+          - for: 1
+            task: "F[0,8] (x[1] - x[2] <= 1) and (sqrt(4 - (x[1] - 2)^2) >= 1) and (min(x[1], 3 - x[1]) >= 0.2)"
+          - {for: "2..3", task: "G[0,10] (abs(x[i] - 0.1*i) <= 1 + 0.5*i)"}
+      - name: b
+        ids: 4..5
+        state: {y: 2}
+        dynamics:
+          model: linear
+          A: [[-0.1, 0], [0, -0.2]]
+          B: [[1, 0], [0, 1]]
+        coupling: {terms: {y: ["c*x[1]", "c*cos(x[2])"]}}
+        initial: {y: [0.5, 1.5]}
+        task: "F[0,10] G[0,2] (norm(y[i] - [1, 2]) <= 1.5 + 0.1*i)"
+      - name: c
+        ids: 6
+        state: {z: 1}
+        dynamics: {model: single_integrator, params: {gain: 1.5}}
+        initial: {z: 0}
+        task: "G[0,10] true"
+    communication:
+      - [1, 2]
+    """)
+
+# (case name, spec, --set, perturbation of x0 passed with --x0 or None); robots first: it is the slowest.
+CASES = [
+    ("robots", SPECS / "robots.yaml", {}, None),
+    ("rooms20", SPECS / "rooms.yaml", pipeline.parse_sets(["N=20"]), None),
+    ("example1", SPECS / "example1.yaml", {}, None),
+    ("example1-x0", SPECS / "example1.yaml", {}, 0.05),
+    ("mixed", None, {}, None),
+]
+
+
+@dataclasses.dataclass
+class Run:
+    result: pipeline.CheckResult
+    source: str
+    program: Path
+    proc: subprocess.CompletedProcess
+    emitted: dict
+    reference: object
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, Run]:
+    tmp = tmp_path_factory.mktemp("emit")
+    (tmp / "mixed.yaml").write_text(MIXED, encoding="utf-8")
+    started = []
+    for name, spec, sets, shift in CASES:
+        result = pipeline.check(spec if spec is not None else tmp / "mixed.yaml", sets)
+        assert result.ok, result.message
+        source = emit_program(result)
+        program = tmp / f"{name}.py"
+        program.write_text(source, encoding="utf-8")
+        args = [sys.executable, "-c", BLOCKER, str(program), "--out", str(tmp / f"{name}.npz")]
+        x0 = None
+        if shift is not None:
+            x0 = result.plan.x0 + shift
+            np.save(tmp / f"{name}-x0.npy", x0)
+            args += ["--x0", str(tmp / f"{name}-x0.npy")]
+        popen = subprocess.Popen(args, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        started.append((name, result, source, program, popen, x0))
+    out = {}
+    for name, result, source, program, popen, x0 in started:  # in-process runs overlap the subprocesses
+        reference = simulate(result.plan, result.funnels, x0=x0)
+        stdout, stderr = popen.communicate(timeout=300)
+        proc = subprocess.CompletedProcess(popen.args, popen.returncode, stdout, stderr)
+        npz = tmp / f"{name}.npz"
+        emitted = dict(np.load(npz)) if npz.exists() else {}
+        out[name] = Run(result, source, program, proc, emitted, reference)
+    return out
+
+
+@pytest.mark.parametrize("name", [c[0] for c in CASES])
+def test_emitted_program_reproduces_simulate(runs, name):
+    run = runs[name]
+    assert run.proc.returncode == (0 if run.reference.success else 1), run.proc.stderr
+    assert set(run.emitted) == {"t", "x", "u"}
+    for key in ("t", "x", "u"):
+        got, want = run.emitted[key], getattr(run.reference, key)
+        assert got.shape == want.shape, key
+        scale = max(1.0, float(np.max(np.abs(want)))) if want.size else 1.0
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9 * scale, err_msg=f"{name}: {key}")
+
+
+def test_summary_is_printed(runs):
+    out = runs["rooms20"].proc.stdout
+    assert "rooms: 20 agents, 20 states, 20 inputs" in out
+    assert "reached the horizon at t = 30" in out
+    assert "smallest funnel margin" in out and "wrote " in out
+
+
+def _imports(source: str) -> set[str]:
+    mods = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            mods.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, "relative import in the emitted program"
+            mods.add((node.module or "").split(".")[0])
+    return mods
+
+
+@pytest.mark.parametrize("name", ["robots", "rooms20", "mixed"])
+def test_emitted_source_needs_only_numpy_and_scipy(runs, name):
+    source = runs[name].source
+    assert _imports(source) <= {"__future__", "argparse", "base64", "dataclasses", "functools", "sys", "time",
+                                "zlib", "numpy", "scipy"}
+    assert "stlagc_cli" not in _imports(source)
+    assert "eval(" not in source and "exec(" not in source
+    header = source.split("\n\n", 1)[0]
+    assert "stlagc 0." in header and "eq. controller" in header and "eq:epsilon" in header and "eq:J" in header
+
+
+def test_funnel_parameters_are_baked_in_exactly(runs):
+    run = runs["example1"]
+    f = run.result.funnels.values
+    for name, key in (("RHO_MAX", "rho_max"), ("GAMMA_0", "gamma_0"), ("GAMMA_INF", "gamma_inf"), ("L", "l"),
+                      ("R", "r"), ("T_STAR", "t_star")):
+        line = next(ln for ln in run.source.splitlines() if ln.startswith(f"{name} = "))
+        assert all(repr(float(v)) in line for v in f[key]), (name, line)
+
+
+def test_emission_is_deterministic_and_small():
+    big = pipeline.check(SPECS / "rooms.yaml", {})  # N = 1000
+    a, b = emit_program(big), emit_program(big)
+    assert a == b
+    assert len(a.encode()) < 2_000_000
+    compile(a, "sim.py", "exec")  # syntax only; nothing is run in this process
+
+
+def test_cli_compile_writes_the_program(tmp_path):
+    target = tmp_path / "sim.py"
+    res = CliRunner().invoke(app, ["compile", str(SPECS / "example1.yaml"), "--emit", str(target)])
+    assert res.exit_code == 0, res.output
+    assert f"wrote {target}" in res.output
+    text = target.read_text(encoding="utf-8")
+    assert text == emit_program(pipeline.check(SPECS / "example1.yaml", {}))
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_cli_compile_passes_simulation_options(tmp_path):
+    target = tmp_path / "sim.py"
+    res = CliRunner().invoke(app, ["compile", str(SPECS / "example1.yaml"), "--emit", str(target), "--solver",
+                                   "LSODA", "--rtol", "1e-7"])
+    assert res.exit_code == 0, res.output
+    text = target.read_text(encoding="utf-8")
+    assert "from scipy.integrate import LSODA" in text and "RTOL, ATOL = 1e-07, 1e-08" in text
+
+
+def test_cli_compile_usage_errors(tmp_path):
+    res = CliRunner().invoke(app, ["compile", str(SPECS / "example1.yaml"), "--emit", str(tmp_path / "no" / "s.py")])
+    assert res.exit_code == 2 and "cannot write" in res.output
+    res = CliRunner().invoke(app, ["compile", str(SPECS / "example1.yaml"), "--emit", str(tmp_path / "s.py"),
+                                   "--horizon", "-3"])
+    assert res.exit_code == 2 and "horizon" in res.output
+
+
+def test_scenario_text_stays_in_comments(tmp_path):
+    """Names, descriptions and task texts are data: newlines or quotes cannot make them code."""
+    lines = (SPECS / "example1.yaml").read_text(encoding="utf-8").splitlines()
+    for k, line in enumerate(lines):
+        if line.startswith("  name: example1"):
+            lines[k] = '  name: "evil\\nimport os\\n\\"\\"\\"\\u2028x"'
+        elif line.startswith("  description:"):
+            lines[k] = '  description: "\\"\\"\\"\\rimport shutil #"'
+    spec = "\n".join(lines) + "\n"
+    path = tmp_path / "evil.yaml"
+    path.write_text(spec, encoding="utf-8")
+    result = pipeline.check(path, {})
+    assert result.ok, result.message
+    source = emit_program(result)
+    assert _imports(source).isdisjoint({"os", "shutil"})
+    for line in source.splitlines():
+        assert not line.lstrip().startswith(("import os", "import shutil")), line
+
+
+class _Unknown:
+    n_input = 2
+
+    def f(self, X):  # pragma: no cover - never called
+        return X
+
+    def g(self, X):  # pragma: no cover
+        return X
+
+
+def test_unsupported_model_is_refused():
+    result = pipeline.check(SPECS / "example1.yaml", {})
+    fams = list(result.plan.families)
+    fams[0] = dataclasses.replace(fams[0], model=_Unknown())
+    bad = dataclasses.replace(result, plan=dataclasses.replace(result.plan, families=tuple(fams)))
+    with pytest.raises(StlagcError) as err:
+        emit_program(bad)
+    assert "emit-unsupported" in err.value.codes
+    assert not isinstance(err.value, UsageError)
