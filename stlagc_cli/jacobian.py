@@ -102,14 +102,20 @@ class ColouredJacobian:
 
     def __call__(self, t: float, x: np.ndarray) -> sp.csc_matrix:
         self.evaluations += 1
-        f0 = self.fun(t, x)
-        h = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
-        # Make the step exactly representable so (x + h) - x == h.
-        h = (x + h) - x
-        diffs = np.empty((self.n_colours, len(x)))
-        for k in range(self.n_colours):
-            step = np.where(self.colour == k, h, 0.0)
-            diffs[k] = self.fun(t, x + step) - f0
-        vals = diffs[self.colour[self.cols], self.rows] / h[self.cols]
-        J = sp.csc_matrix((vals, (self.rows, self.cols)), shape=self.shape)
-        return J.toarray() if self.dense else J
+        return coloured_difference(self.fun, t, x, self.colour, self.n_colours, self.rows, self.cols, self.shape,
+                                   self.dense)
+
+
+def coloured_difference(fun, t, x, colour, n_colours, rows, cols, shape, dense=False):
+    """Forward differences of ``fun(t, x)``, one evaluation per colour, values scattered to
+    the pattern ``(rows, cols)``. Self-contained: ``stlagc compile --emit`` copies it."""
+    f0 = fun(t, x)
+    h = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+    h = (x + h) - x  # exactly representable steps, so (x + h) - x == h
+    diffs = np.empty((n_colours, len(x)))
+    for k in range(n_colours):
+        step = np.where(colour == k, h, 0.0)
+        diffs[k] = fun(t, x + step) - f0
+    vals = diffs[colour[cols], rows] / h[cols]
+    J = sp.csc_matrix((vals, (rows, cols)), shape=shape)
+    return J.toarray() if dense else J

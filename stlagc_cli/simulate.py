@@ -135,7 +135,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     events: list[str] = []
     if loop.funnel_margin(0.0, x0) <= 0:
         events.append("the initial state is outside a funnel: the synthesis did not hold")
-    t, X, stop, steps, solver = _integrate(rhs, x0, horizon, t_eval, options, kwargs, loop)
+    t, X, stop, steps, solver = _integrate(rhs, loop.funnel_margin, x0, horizon, t_eval, _SOLVERS[options.solver],
+                                           options.rtol, options.atol, kwargs)
     wall = time.perf_counter() - t0
     bar.close()
     success = solver.status == "finished" and stop is None
@@ -178,11 +179,16 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
 _SOLVERS = {"BDF": BDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
 
 
-def _integrate(rhs, x0, horizon, t_eval, options, kwargs, loop):
-    """Step the solver by hand: count steps, sample ``t_eval`` from each step's interpolant,
-    and stop at the first funnel exit (located by Brent's method on the interpolant)."""
-    solver = _SOLVERS[options.solver](rhs, 0.0, x0, horizon, rtol=options.rtol, atol=options.atol, **kwargs)
-    # Samples go straight into one preallocated (K, n) array (no list of rows to stack).
+def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs):
+    """Step ``solver_class`` by hand from 0 to ``horizon``: count steps, sample ``t_eval``
+    from each step's interpolant into one preallocated (K, n) array, and stop at the first
+    time ``margin(t, x) <= 0`` (a funnel exit, located by Brent's method on the interpolant).
+
+    Self-contained on purpose (numpy and ``_root`` only): ``stlagc compile --emit`` copies
+    this very function into the standalone program. Returns ``(t, x, stop, steps, solver)``
+    with ``stop = (t_exit, x_exit)`` or None.
+    """
+    solver = solver_class(fun, 0.0, x0, horizon, rtol=rtol, atol=atol, **kwargs)
     start = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
     ts = np.empty(len(t_eval) - start + 2)
     xs = np.empty((len(ts), len(x0)))
@@ -196,8 +202,8 @@ def _integrate(rhs, x0, horizon, t_eval, options, kwargs, loop):
             break
         t_new = solver.t
         dense = solver.dense_output()
-        if loop.funnel_margin(t_new, solver.y) <= 0.0:
-            te = _root(lambda s: loop.funnel_margin(s, dense(s)), t_old, t_new)
+        if margin(t_new, solver.y) <= 0.0:
+            te = _root(lambda s: margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
                 ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
             ts[row], xs[row] = te, dense(te)

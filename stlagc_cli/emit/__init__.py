@@ -40,7 +40,7 @@ from ..simulate import _SOLVERS, sample_grid, temporal_spec
 from .data import ArrayTable, num
 from .exprgen import check_same, unsupported
 from .models import ModelSources, emit_model
-from .runtime import RUNTIME
+from .runtime import runtime_source
 from .tasks import emit_coupling, emit_task
 from .text import clean
 
@@ -93,7 +93,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         for p in ("rho_max", "gamma_0", "gamma_inf", "l"):
             check_same(f"the funnel {p} of task group {gf.index}", getattr(gf, p), funnels.values[p][a])
         check_same(f"the active flags of task group {gf.index}", gf.active, funnels.active[a])
-    parts.append(RUNTIME.strip("\n") + "\n")
+    parts.append(runtime_source().strip("\n") + "\n")
 
     # ---------------------------------------------------------------- data
     table.define("X0", plan.x0, "initial state, laid out family by family, member by member")

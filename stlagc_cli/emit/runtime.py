@@ -1,8 +1,10 @@
 """The fixed part of an emitted program: controller, closed loop, Jacobian, integrator, main.
 
-This text mirrors, statement for statement, ``stlagc_cli.controller.ClosedLoop``,
-``stlagc_cli.jacobian.ColouredJacobian`` and ``stlagc_cli.simulate`` (``_integrate``,
-``_root``, ``_leavers``). When one of those changes its arithmetic or its stepping, change
+This text mirrors, statement for statement, ``stlagc_cli.controller.ClosedLoop`` and
+``stlagc_cli.simulate`` (``simulate``, ``_leavers``). The integrator loop, its root finder
+and the coloured finite difference are not mirrored but copied: ``@@LIBRARY@@`` is replaced
+by the source of ``stlagc_cli.jacobian.coloured_difference``, ``stlagc_cli.simulate._root``
+and ``stlagc_cli.simulate._integrate`` (see :func:`runtime_source`). When one of those changes its arithmetic or its stepping, change
 the matching function here (each says what it mirrors); ``tests/test_emit.py`` compares
 the emitted program's trajectory with ``simulate`` to 1e-6 and fails otherwise.
 
@@ -153,16 +155,8 @@ class ColouredJacobian:
 
     def __call__(self, t, x):
         self.evaluations += 1
-        f0 = self.fun(t, x)
-        h = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
-        h = (x + h) - x  # exactly representable steps
-        diffs = np.empty((self.n_colours, len(x)))
-        for k in range(self.n_colours):
-            step = np.where(self.colour == k, h, 0.0)
-            diffs[k] = self.fun(t, x + step) - f0
-        vals = diffs[self.colour[self.cols], self.rows] / h[self.cols]
-        J = sp.csc_matrix((vals, (self.rows, self.cols)), shape=self.shape)
-        return J.toarray() if self.dense else J
+        return coloured_difference(self.fun, t, x, self.colour, self.n_colours, self.rows, self.cols, self.shape,
+                                   self.dense)
 
 
 def pattern():
@@ -170,44 +164,10 @@ def pattern():
 
 
 # =====================================================================================
-# Integration (mirror stlagc_cli.simulate.simulate / _integrate / _root / _leavers)
+# Integration (stlagc_cli.simulate._root and _integrate, copied verbatim above; simulate and
+# leavers mirror stlagc_cli.simulate.simulate / _leavers)
 # =====================================================================================
-def _root(fun, a, b):
-    fa = fun(a)
-    if fa <= 0:
-        return a
-    try:
-        return float(brentq(fun, a, b, xtol=1e-10 * max(1.0, abs(b))))
-    except ValueError:
-        return b
-
-
-def integrate(x0, kwargs):
-    """Step the solver by hand, sample T_EVAL from each step's interpolant, stop at a funnel exit."""
-    solver = SOLVER(closed_loop, 0.0, x0, HORIZON, rtol=RTOL, atol=ATOL, **kwargs)
-    # Samples go straight into one preallocated (K, n) array.
-    start = 1 if len(T_EVAL) and T_EVAL[0] <= 0.0 else 0
-    ts = np.empty(len(T_EVAL) - start + 2)
-    xs = np.empty((len(ts), len(x0)))
-    ts[0], xs[0] = 0.0, x0
-    k, row, steps = start, 1, 0
-    while solver.status == "running":
-        t_old = solver.t
-        solver.step()
-        steps += 1
-        if solver.status == "failed":
-            break
-        t_new = solver.t
-        dense = solver.dense_output()
-        if funnel_margin(t_new, solver.y) <= 0.0:
-            te = _root(lambda s: funnel_margin(s, dense(s)), t_old, t_new)
-            while k < len(T_EVAL) and T_EVAL[k] < te:
-                ts[row], xs[row] = T_EVAL[k], dense(T_EVAL[k]); k += 1; row += 1
-            ts[row], xs[row] = te, dense(te)
-            return ts[:row + 1], xs[:row + 1], (te, xs[row].copy()), steps, solver
-        while k < len(T_EVAL) and T_EVAL[k] <= t_new:
-            ts[row], xs[row] = T_EVAL[k], dense(T_EVAL[k]); k += 1; row += 1
-    return ts[:row], xs[:row], None, steps, solver
+@@LIBRARY@@
 
 
 def leavers(t, x):
@@ -234,7 +194,7 @@ def simulate(x0):
     events = []
     if funnel_margin(0.0, x0) <= 0:
         events.append("the initial state is outside a funnel: the synthesis did not hold")
-    t, X, stop, steps, solver = integrate(x0, kwargs)
+    t, X, stop, steps, solver = _integrate(closed_loop, funnel_margin, x0, HORIZON, T_EVAL, SOLVER, RTOL, ATOL, kwargs)
     wall = time.perf_counter() - start
     success = solver.status == "finished" and stop is None
     if solver.status == "failed":
@@ -277,3 +237,16 @@ def main(argv=None):
         print(f"wrote {args.out} (t {t.shape}, x {X.shape}, u {U.shape})")
     return 0 if stats["success"] else 1
 '''
+
+
+def runtime_source() -> str:
+    """``RUNTIME`` with the library's self-contained numerical functions copied in."""
+    import inspect
+    import textwrap
+
+    from ..jacobian import coloured_difference
+    from ..simulate import _integrate, _root
+
+    library = "\n\n".join(textwrap.dedent(inspect.getsource(f)).strip("\n")
+                            for f in (coloured_difference, _root, _integrate))
+    return RUNTIME.replace("@@LIBRARY@@", library)
