@@ -107,6 +107,12 @@ def _overrides(doc: Document, scenario: Scenario, plan: Plan, col: Collector):
                 ids = parse_ids(origin, scope, col)
                 if ids is None:
                     continue
+                outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
+                if outside.size:  # an override written under one family never reaches another
+                    col.error("index-out-of-range", f"funnel override for id {outside[0]}, which is not in "
+                              f"'{fam.name}' ({fam.first_id}..{fam.last_id})", doc.span_of(base + ("for",)),
+                              hint="write the override under the family the agent belongs to")
+                    continue
             agents = plan.layout.agent_index(ids)
             for name in PARAMS:
                 v = getattr(ov, name)

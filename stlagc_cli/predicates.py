@@ -198,35 +198,84 @@ def _analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: floa
     return GroupAnalysis(shapes, opt_e[labels], opt_s[labels], method, wp[labels], direction)
 
 
+def _soft(prob: MemberProblem, z: np.ndarray, eta: float, delta: float, vec) -> tuple[float, np.ndarray]:
+    """Soft-min of the literals (kinks smoothed by ``delta``) and its gradient in ``z``."""
+    vals, G = prob.grads(z, delta, vec)
+    if len(vals) == 1:
+        return float(vals[0]), G[0]
+    m = vals.min()
+    e = np.exp(-eta * (vals - m))
+    w = e / e.sum()
+    return float(m - np.log(e.sum()) / eta), w @ G
+
+
+def _ascend(prob: MemberProblem, z0: np.ndarray, stages, vec) -> tuple[np.ndarray, float]:
+    """Maximise the soft-min of the literals by BFGS; on failure, stage by stage (a continuation).
+
+    ``|.|`` and ``||.||`` are not differentiable where they vanish, and a concave optimum
+    often sits exactly there (a goal disc inside a larger safe disc): BFGS's line search
+    then fails on its first step and returns the starting point, which made a satisfiable
+    task look unsatisfiable. So when BFGS on the function asked for (the last stage) does
+    not converge, each stage ``(eta, delta)`` is run from the previous stage's result, every
+    one smoother than the next; the best point every run evaluated is kept (a valid lower
+    bound on the supremum).
+    """
+    z = np.asarray(z0, float)
+
+    def run(z, eta, delta):
+        best = [z, _soft(prob, z, eta, delta, vec)[0]]
+
+        def neg(w):
+            v, g = _soft(prob, w, eta, delta, vec)
+            if np.isfinite(v) and v > best[1]:
+                best[0], best[1] = w.copy(), v
+            return -v, -g
+
+        res = optimize.minimize(neg, z, jac=True, method="BFGS", options={"maxiter": 500, "gtol": 1e-10})
+        return best[0], best[1], bool(res.success)
+
+    def unbounded(z, value):
+        return not np.isfinite(value) or value > 1e8 or np.linalg.norm(z - z0) > 1e8
+
+    z, value, ok = run(z, *stages[-1])
+    if ok or unbounded(z, value):
+        return z, (np.inf if unbounded(z, value) else value)
+    first = z
+    for eta, delta in stages:
+        z, v, _ = run(z, eta, delta)
+        if unbounded(z, v):
+            return z, np.inf
+    if v < value:  # the continuation never loses the plain run's best point
+        z, v = first, value
+    return z, v
+
+
 def _maximise(prob: MemberProblem, z0: np.ndarray, eta: float, smoothing: float, vec) -> tuple[float, float, bool]:
     """Concave maximisation: BFGS on the smooth robustness, SLSQP epigraph for the exact one."""
-
-    def neg_smooth(z):
-        vals, G = prob.grads(z, smoothing, vec)
-        if len(vals) == 1:
-            return -vals[0], -G[0]
-        m = vals.min()
-        e = np.exp(-eta * (vals - m))
-        w = e / e.sum()
-        return -(m - np.log(e.sum()) / eta), -(w @ G)
-
-    res = optimize.minimize(neg_smooth, z0, jac=True, method="BFGS", options={"maxiter": 500, "gtol": 1e-10})
-    smooth_opt = -res.fun
-    if not np.isfinite(smooth_opt) or smooth_opt > 1e8 or np.linalg.norm(res.x - z0) > 1e8:
+    warm = [(eta, d) for d in (1.0, 1e-2, 1e-4, 1e-6) if d > smoothing]
+    z_s, smooth_opt = _ascend(prob, z0, warm + [(eta, smoothing)], vec)
+    if not np.isfinite(smooth_opt):
         return np.inf, np.inf, False
     q = len(z0)
 
     def cons(w):
         return prob.values(w[:q], 0.0, vec) - w[q]
 
-    start = np.concatenate([res.x, [prob.values(res.x, 0.0, vec).min()]])
-    ex = optimize.minimize(lambda w: -w[q], start, method="SLSQP", constraints=[{"type": "ineq", "fun": cons}],
-                           options={"maxiter": 300, "ftol": 1e-12})
-    exact_opt = max(float(-ex.fun) if ex.success else -np.inf, float(prob.values(res.x, 0.0, vec).min()))
+    def epigraph(z):
+        at = float(prob.values(z, 0.0, vec).min())
+        ex = optimize.minimize(lambda w: -w[q], np.concatenate([z, [at]]), method="SLSQP",
+                               constraints=[{"type": "ineq", "fun": cons}], options={"maxiter": 300, "ftol": 1e-12})
+        return max(float(-ex.fun) if ex.success else -np.inf, at), bool(ex.success)
+
+    exact_opt, ok = epigraph(z_s)
+    if not ok:  # a kink at the optimum: sharpen the soft-min and unsmooth the kinks step by step, then retry
+        z_e, _ = _ascend(prob, z_s, [(max(eta, 1e2), 1e-2), (1e4, 1e-4), (1e6, 1e-6), (1e8, 1e-8)], vec)
+        exact_opt = max(exact_opt, epigraph(z_e)[0])
+    res_x = z_s
     # Well-posed iff the smooth robustness falls off in every direction from its maximiser.
     well = True
     for d in np.vstack([np.eye(q), -np.eye(q)]):
-        far = prob.values(res.x + 1e6 * d, smoothing, vec)
+        far = prob.values(res_x + 1e6 * d, smoothing, vec)
         if soft_min(far[:, None], eta)[0] > smooth_opt - 1.0:
             well = False
             break

@@ -393,6 +393,10 @@ agents:
      1.0, softmin([1, 1], ETA), "concave maximisation"),
     # a slab 1 <= T <= 3: min(T - 1, 3 - T) is maximal (= 1) at T = 2
     ("F[0,5] (T[1] >= 1) and (T[1] <= 3)", "{T: 1}", "{T: 7}", 1.0, softmin([1, 1], ETA), "concave maximisation"),
+    # a goal disc inside a safe disc, started far away: the optimum x = [-0.8, 0] sits on the kink of
+    # the inner norm (regression: BFGS stalled at x0 and the task was reported unsatisfiable, rho_opt = -10.2)
+    ("F[0,5] (norm(x[1] - [0, 0]) <= 2.9) and (norm(x[1] - [-0.8, 0]) <= 0.3)", "{x: 2}", "{x: [7.5, -6.5]}",
+     0.3, softmin([2.1, 0.3], ETA), "concave maximisation"),
     # min(2 - |T|, T - 1): slopes -1 and +1 meet at T = 1.5 (exact 0.5; the soft-min is also maximal there)
     ("F[0,5] (|T[1]| <= 2) and (T[1] >= 1)", "{T: 1}", "{T: -4}", 0.5, softmin([0.5, 0.5], ETA),
      "concave maximisation"),

@@ -32,7 +32,8 @@ from funnel_reference import (PARAMS, gamma, intervals, l_paper, needs_no_decay,
 from stlagc_cli.diagnostics import Severity
 from stlagc_cli.pipeline import check
 
-TMP = Path(tempfile.mkdtemp(prefix="stlagc-synth-"))
+_TMPDIR = tempfile.TemporaryDirectory(prefix="stlagc-synth-")  # removed at interpreter exit
+TMP = Path(_TMPDIR.name)
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
