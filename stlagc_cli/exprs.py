@@ -18,6 +18,7 @@ controller of eq. ``controller`` needs, as sparse (column, value) pairs.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Union
 
 import numpy as np
@@ -53,11 +54,18 @@ UNARY = {"neg", "abs", "norm", "sin", "cos", "tan", "exp", "log", "sqrt", "deg",
 
 
 def is_constant(node: Node) -> bool:
+    """True when ``node`` reads no leaf. Memoised per node: the reverse pass asks it of every
+    operand at every evaluation (nodes hash by identity; they live as long as the plan)."""
+    return _is_constant(node)
+
+
+@functools.lru_cache(maxsize=None)
+def _is_constant(node: Node) -> bool:
     if isinstance(node, Const):
         return True
     if isinstance(node, Leaf):
         return False
-    return all(is_constant(a) for a in node.args)
+    return all(_is_constant(a) for a in node.args)
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -142,6 +150,8 @@ def gradient(node: Node, leaves: list[np.ndarray], smooth: float = 0.0) -> tuple
 
 def _reduce_to(adj: np.ndarray, size_from: int, size_to: int, like) -> np.ndarray:
     """Sum an adjoint back to the shape of an operand that was broadcast."""
+    if size_from == size_to and adj.shape == np.shape(like):
+        return adj  # the common case: nothing was broadcast
     if size_to == 1 and size_from > 1:
         adj = adj.sum(axis=-1)
     like = np.asarray(like)
@@ -160,8 +170,12 @@ def _backward(node: Node, adj: np.ndarray, leaves, smooth, cache, grads) -> None
         return
     if isinstance(node, Leaf):
         g = grads[node.slot]
-        adj = np.broadcast_to(adj, np.shape(leaves[node.slot]))
-        grads[node.slot] = adj.copy() if g is None else g + adj
+        shape = np.shape(leaves[node.slot])
+        if np.shape(adj) != shape:
+            adj = np.broadcast_to(adj, shape)
+        # Adjoints are never modified in place (sums make new arrays), so the first one is
+        # stored as it is; a broadcast view is copied to own its memory.
+        grads[node.slot] = (adj.copy() if not adj.flags.writeable else adj) if g is None else g + adj
         return
     op, args = node.op, node.args
     vals = [cache[id(a)] for a in args]
