@@ -124,8 +124,8 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
             typer.echo(f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
                        f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s")
             if s.get("unverified"):
-                typer.echo(f"{s['unverified']} task(s) not verified: their time windows reach past the horizon "
-                           f"t = {s['horizon']:g}")
+                typer.echo(f"{s['unverified']} task(s) not verified: their time windows reach past the end of "
+                           f"the run (t = {_g(s['end_time'])})")
             for e in verdict["events"]:
                 typer.echo(f"event: {e}")
             for w in verdict["warnings"]:

@@ -138,6 +138,16 @@ class ClosedLoop:
             xdot[L.x_offset:L.x_offset + L.count * L.n_state] += np.einsum("mnk,mk->mn", G[k], U).ravel()
         return xdot
 
+    def input_measures(self, x: np.ndarray) -> list[np.ndarray]:
+        """Per family, the model's signed measure of ``g`` (``Model.input_margin``, ``(M,)``):
+        zero, or a change of sign, where ``g g^T`` loses rank (Assumption ``assmp:lipschitz``)."""
+        out = []
+        for fam in self.plan.families:
+            L = fam.layout
+            X = x[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
+            out.append(fam.model.input_margin(X))
+        return out
+
     def funnel_margin(self, t: float, x: np.ndarray) -> float:
         """Smallest normalised distance ``min(e + 1, -e)`` of any agent to its funnel bounds."""
         worst = np.inf

@@ -22,6 +22,15 @@ def _col(v) -> np.ndarray | float:
     return v[:, None] if isinstance(v, np.ndarray) and v.ndim == 1 else v
 
 
+def g_measure(G: np.ndarray) -> np.ndarray:
+    """A signed measure of ``g`` of shape ``(M, n, m)``, ``(M,)``: ``det g`` for a square ``g``
+    (its sign change marks a crossing of the singular set), else the smallest eigenvalue of
+    ``g g^T`` (which touches 0 there). Models whose ``g g^T`` cannot degenerate return inf."""
+    if G.shape[1] == G.shape[2]:
+        return np.linalg.det(G)
+    return np.linalg.eigvalsh(G @ np.swapaxes(G, 1, 2))[:, 0]
+
+
 @dataclasses.dataclass(frozen=True)
 class ThermalRoom:
     """Room ``i`` of Sec. V-A: ``T_dot = (-2 alpha - alpha_e) T + alpha_e T_e + alpha_h (T_h - T) nu``.
@@ -46,6 +55,10 @@ class ThermalRoom:
 
     def g(self, X: np.ndarray) -> np.ndarray:
         return (_col(self.alpha_h) * (_col(self.T_h) - X))[:, :, None]
+
+    def input_margin(self, X: np.ndarray) -> np.ndarray:
+        """Signed ``g``, ``(M,)``: its sign change is the crossing of T = T_h."""
+        return self.g(X)[:, 0, 0]
 
     def singular_where(self) -> str:
         return "T = T_h (the heater temperature)"
@@ -97,6 +110,9 @@ class OmniRobot:
         G[:, q, :] = W[..., 2, :]
         return G
 
+    def input_margin(self, X: np.ndarray) -> np.ndarray:
+        return np.full(X.shape[0], np.inf)  # g g^T does not depend on the state
+
     def singular_where(self) -> str:
         return "nowhere (B is invertible for a positive body radius)"
 
@@ -120,6 +136,9 @@ class SingleIntegrator:
         eye = np.broadcast_to(np.eye(self.n), (X.shape[0], self.n, self.n))
         return eye * np.asarray(_col(self.gain))[..., None] if np.ndim(self.gain) else eye * float(self.gain)
 
+    def input_margin(self, X: np.ndarray) -> np.ndarray:
+        return np.full(X.shape[0], np.inf)  # constant g
+
     def singular_where(self) -> str:
         return "where gain = 0"
 
@@ -140,6 +159,9 @@ class Linear:
 
     def g(self, X: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self.B, (X.shape[0],) + self.B.shape)
+
+    def input_margin(self, X: np.ndarray) -> np.ndarray:
+        return np.full(X.shape[0], np.inf)  # constant g = B
 
     def singular_where(self) -> str:
         return "everywhere, when B has fewer than n independent columns"
@@ -178,8 +200,11 @@ class ExpressionModel:
                 out[:, r, c] = evaluate(node, leaves)
         return out
 
+    def input_margin(self, X: np.ndarray) -> np.ndarray:
+        return g_measure(self.g(X))
+
     def singular_where(self) -> str:
-        return "not known in closed form (checked at the initial states)"
+        return "not known in closed form (checked at the initial states, and along the run)"
 
 
 Model = ThermalRoom | OmniRobot | SingleIntegrator | Linear | ExpressionModel

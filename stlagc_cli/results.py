@@ -56,7 +56,7 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
     finite = np.where(unverified, np.inf, robustness)
     worst = int(np.argmin(finite)) if len(finite) and not unverified.all() else None
     warnings = [d.message for d in result.diagnostics if d.severity.value == "warning"]
-    if plan.options.simulation.saturation is not None:
+    if sim.stats.get("saturation") is not None:
         warnings.append("input saturation is on: outside the guarantee of Theorem theorem")
     summary = {
         "satisfied": int(satisfied.sum()), "total": int(L.n_agents), "all_satisfied": bool(satisfied.all()),
@@ -65,6 +65,7 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
         "unverified": int(unverified.sum()),
         "min_funnel_margin": _num(np.nanmin(margin)) if np.isfinite(margin).any() else None,
         "solver": sim.stats, "horizon": sim.horizon, "samples": int(len(sim.t)),
+        "end_time": _num(sim.t[-1]) if len(sim.t) else None,
         "verification": {"semantics": "exact discrete-time max/min on the samples (Sec. II-A)",
                          "resolution": sim.stats.get("resolution"), "message": rob.message},
         "simulation_complete": bool(sim.success),
@@ -89,11 +90,15 @@ def funnel_margin(sim: SimulationResult, chunk: int = 4096) -> np.ndarray:
 
 def _atomic_write_bytes(path: Path, write) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        write(fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # no half-written file left behind, hidden or not
+        raise
 
 
 def write_json(path: Path, data: dict) -> None:

@@ -135,7 +135,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     events: list[str] = []
     if loop.funnel_margin(0.0, x0) <= 0:
         events.append("the initial state is outside a funnel: the synthesis did not hold")
-    t, X, stop, steps, solver = _integrate(rhs, loop.funnel_margin, x0, horizon, t_eval, _SOLVERS[options.solver],
+    margin = _stop_margin(loop, x0)
+    t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                            options.rtol, options.atol, kwargs)
     wall = time.perf_counter() - t0
     bar.close()
@@ -147,10 +148,14 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     left: list[tuple[int, float]] = []
     if stop is not None:
         te, xe = stop
-        who = _leavers(loop, plan, te, xe)
+        singular = _singular(loop, plan, x0, xe)
+        who = _leavers(loop, plan, te, xe) if not singular else []
         left = [(a, te) for a in who]
         for agent_id in who:
             events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
+        for agent_id, where in singular:
+            events.append(f"agent {agent_id}: g g^T became singular at t = {te:.6g} ({where}); Assumption "
+                          "assmp:lipschitz fails there and the controller loses its authority")
         message = f"stopped at t = {te:.6g}: " + "; ".join(events)
     # Post-processing allocates each (K, n) / (K, A) array once: at 10^5 agents each is ~0.3 GB.
     U = np.empty((len(t), plan.layout.n_input))
@@ -171,7 +176,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "colours": int(jac.n_colours) if jac is not None else None,
              "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
              "status": "ok" if success else "stopped", "message": message,
-             "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution}
+             "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
+             "saturation": list(options.saturation) if options.saturation is not None else None}
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
                             tuple(left))
 
@@ -223,11 +229,44 @@ def _root(fun, a: float, b: float) -> float:
         return b
 
 
-def _leavers(loop: ClosedLoop, plan: Plan, t: float, x: np.ndarray) -> list[int]:
+def _stop_margin(loop: ClosedLoop, x0: np.ndarray):
+    """The function whose first zero ends the run: the funnel margin (eq. ``goalineq``), and
+    for models whose ``g`` can degenerate, ``g``'s signed measure relative to its value at
+    ``x0``. The continuous closed loop cannot cross a state where ``g g^T`` is singular
+    (e.g. a room at the heater temperature), but an implicit step can jump over it."""
+    ref = [np.where(m0 != 0, m0, 1.0) for m0 in loop.input_measures(x0)]
+    watched = [k for k, r in enumerate(ref) if np.isfinite(r).any()]
+    if not watched:
+        return loop.funnel_margin
+
+    def margin(t, x):
+        m = loop.input_measures(x)
+        worst = min(float(np.min(m[k] / ref[k])) for k in watched if m[k].size)
+        return min(loop.funnel_margin(t, x), worst)
+
+    return margin
+
+
+def _singular(loop: ClosedLoop, plan: Plan, x0: np.ndarray, x: np.ndarray) -> list[tuple[int, str]]:
+    """Agents whose ``g`` measure has reached zero (or changed sign) since ``x0``."""
     ids = plan.layout.agent_ids()
     out = []
-    for gf, e in zip(loop.groups, loop.modulated_errors(x, t)):
-        margin = np.minimum(e + 1.0, -e)
-        worst = np.flatnonzero(margin <= np.min(margin) + 1e-9)
-        out.extend(int(ids[plan.tasks[gf.index].agents[k]]) for k in worst[:5])
+    for fam, m0, m in zip(plan.families, loop.input_measures(x0), loop.input_measures(x)):
+        with np.errstate(invalid="ignore"):
+            bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= 1e-9 * np.abs(m0)))
+        out.extend((int(ids[fam.layout.agent_offset + k]), fam.model.singular_where()) for k in bad[:10])
     return out[:10]
+
+
+def _leavers(loop: ClosedLoop, plan: Plan, t: float, x: np.ndarray) -> list[int]:
+    """Ids of the agents at (or past) their funnel bounds: the smallest margin over all
+    task rules, and every agent within 1e-9 of it (at most 10)."""
+    ids = plan.layout.agent_ids()
+    margins = [np.minimum(e + 1.0, -e) for e in loop.modulated_errors(x, t)]
+    if not any(m.size for m in margins):
+        return []
+    worst = max(min(float(m.min()) for m in margins if m.size), 0.0)
+    out = []
+    for gf, m in zip(loop.groups, margins):
+        out.extend(int(ids[plan.tasks[gf.index].agents[k]]) for k in np.flatnonzero(m <= worst + 1e-9))
+    return sorted(out)[:10]

@@ -86,6 +86,8 @@ CASES = [
     ("example1", SPECS / "example1.yaml", {}, None),
     ("example1-x0", SPECS / "example1.yaml", {}, 0.05),
     ("mixed", None, {}, None),
+    # stops where g g^T becomes singular (a room driven to its heater's temperature)
+    ("singular", Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml", {}, None),
 ]
 
 
@@ -139,6 +141,12 @@ def test_emitted_program_reproduces_simulate(runs, name):
         assert got.shape == want.shape, key
         scale = max(1.0, float(np.max(np.abs(want)))) if want.size else 1.0
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9 * scale, err_msg=f"{name}: {key}")
+
+
+def test_singular_input_stop_is_reproduced(runs):
+    run = runs["singular"]
+    assert not run.reference.success and any("singular" in e for e in run.reference.events)
+    assert "g g^T became singular" in run.proc.stdout
 
 
 def test_summary_is_printed(runs):

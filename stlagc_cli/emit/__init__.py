@@ -111,7 +111,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
     tables = [
         "FAMILIES = [",
         *(f"    Family({f.layout.x_offset}, {f.layout.count}, {f.layout.n_state}, {f.layout.u_offset}, "
-          f"{f.layout.n_input}, {refs}),  # {clean(f.layout.name)}"
+          f"{f.layout.n_input}, {refs}, {f.layout.agent_offset}),  # {clean(f.layout.name)}"
           for f, (_, _, refs) in zip(plan.families, emitted)),
         "]",
         "GROUPS = [",

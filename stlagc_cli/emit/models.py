@@ -82,6 +82,9 @@ class ModelSources:
         self._done.add(cls.__name__)
         self.parts.append(f"# stlagc_cli.models.{cls.__name__}, verbatim\n" + src.rstrip() + "\n")
 
+    def need_helper(self, name: str) -> None:
+        self._need_helper(name, _helpers())
+
     def _need_helper(self, name: str, helpers: dict) -> None:
         if name in self._done:
             return
@@ -114,20 +117,25 @@ def emit_model(k: int, fam: FamilyPlan, table: ArrayTable, x0: np.ndarray,
 
     ``functions`` goes with the dynamics (generated ``family{k}_f``/``_g``, or nothing for a
     library model, whose class ``classes`` collects); ``instance`` goes after the data (a
-    library model's instance, its parameters baked in); ``refs`` is ``"f, g"`` for ``Family``.
+    library model's instance, its parameters baked in); ``refs`` is ``"f, g, margin"`` for
+    ``Family`` (margin: the model's ``input_margin``, the signed measure of ``g``).
     """
     model = fam.model
     L = fam.layout
     head = f"# family {k} ({L.count} member(s), {L.n_state} state(s), {L.n_input} input(s) each): "
     if isinstance(model, ExpressionModel):
-        return head + "expression model\n" + _expression_model(k, fam, table, x0), "", f"family{k}_f, family{k}_g"
+        classes.need_helper("g_measure")
+        functions = (head + "expression model\n" + _expression_model(k, fam, table, x0)
+                     + f"\n\ndef family{k}_margin(X):\n    return g_measure(family{k}_g(X))\n")
+        return functions, "", f"family{k}_f, family{k}_g, family{k}_margin"
     cls = type(model)
     if cls.__module__ != library.__name__ or not dataclasses.is_dataclass(model):
         raise unsupported(f"the dynamics model {cls.__name__} of family '{L.name}' has no emitter")
     classes.need_class(cls)
     args = ", ".join(f"{f.name}={_value(table, f'F{k}_{f.name.upper()}', getattr(model, f.name))}"
                      for f in dataclasses.fields(model) if f.init)
-    return "", head + f"{cls.__name__}\n" + f"MODEL{k} = {cls.__name__}({args})", f"MODEL{k}.f, MODEL{k}.g"
+    return "", head + f"{cls.__name__}\n" + f"MODEL{k} = {cls.__name__}({args})", \
+        f"MODEL{k}.f, MODEL{k}.g, MODEL{k}.input_margin"
 
 
 def _expression_model(k: int, fam: FamilyPlan, table: ArrayTable, x0: np.ndarray) -> str:

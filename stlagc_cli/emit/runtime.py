@@ -62,10 +62,10 @@ class Group:
 class Family:
     """A block of agents with the same dynamics: x[x_offset : x_offset + count*n_state]."""
 
-    def __init__(self, x_offset, count, n_state, u_offset, n_input, f, g):
-        self.x_offset, self.count, self.n_state = x_offset, count, n_state
+    def __init__(self, x_offset, count, n_state, u_offset, n_input, f, g, input_margin, agent_offset=0):
+        self.x_offset, self.count, self.n_state, self.agent_offset = x_offset, count, n_state, agent_offset
         self.u_offset, self.n_input = u_offset, n_input
-        self.f, self.g = f, g
+        self.f, self.g, self.input_margin = f, g, input_margin
 
     def block(self, v):
         return v[self.x_offset:self.x_offset + self.count * self.n_state].reshape(self.count, self.n_state)
@@ -131,6 +131,26 @@ def closed_loop(t, x):
     return xdot
 
 
+def input_measures(x):
+    """Per family, the signed measure of g (mirror ClosedLoop.input_measures)."""
+    return [fam.input_margin(fam.block(x)) for fam in FAMILIES]
+
+
+def stop_margin(x0):
+    """Mirror stlagc_cli.simulate._stop_margin: funnel margin, and g's measure relative to x0."""
+    ref = [np.where(m0 != 0, m0, 1.0) for m0 in input_measures(x0)]
+    watched = [k for k, r in enumerate(ref) if np.isfinite(r).any()]
+    if not watched:
+        return funnel_margin
+
+    def margin(t, x):
+        m = input_measures(x)
+        worst = min(float(np.min(m[k] / ref[k])) for k in watched if m[k].size)
+        return min(funnel_margin(t, x), worst)
+
+    return margin
+
+
 def funnel_margin(t, x):
     """Smallest normalised distance min(e + 1, -e) of any agent to its funnel bounds."""
     worst = np.inf
@@ -171,12 +191,24 @@ def pattern():
 
 
 def leavers(t, x):
-    """Ids of the agents closest to (or past) their funnel bounds at (t, x)."""
+    """Ids of the agents at (or past) their funnel bounds (mirror stlagc_cli.simulate._leavers)."""
+    margins = [np.minimum(e + 1.0, -e) for e in modulated_errors(x, t)]
+    if not any(m.size for m in margins):
+        return []
+    worst = max(min(float(m.min()) for m in margins if m.size), 0.0)
     out = []
-    for grp, e in zip(GROUPS, modulated_errors(x, t)):
-        margin = np.minimum(e + 1.0, -e)
-        worst = np.flatnonzero(margin <= np.min(margin) + 1e-9)
-        out.extend(int(AGENT_IDS[grp.agents[k]]) for k in worst[:5])
+    for grp, m in zip(GROUPS, margins):
+        out.extend(int(AGENT_IDS[grp.agents[k]]) for k in np.flatnonzero(m <= worst + 1e-9))
+    return sorted(out)[:10]
+
+
+def singular(x0, x):
+    """Agents whose g measure reached zero or changed sign since x0 (mirror simulate._singular)."""
+    out = []
+    for fam, m0, m in zip(FAMILIES, input_measures(x0), input_measures(x)):
+        with np.errstate(invalid="ignore"):
+            bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= 1e-9 * np.abs(m0)))
+        out.extend(int(AGENT_IDS[fam.agent_offset + k]) for k in bad[:10])
     return out[:10]
 
 
@@ -194,15 +226,19 @@ def simulate(x0):
     events = []
     if funnel_margin(0.0, x0) <= 0:
         events.append("the initial state is outside a funnel: the synthesis did not hold")
-    t, X, stop, steps, solver = _integrate(closed_loop, funnel_margin, x0, HORIZON, T_EVAL, SOLVER, RTOL, ATOL, kwargs)
+    t, X, stop, steps, solver = _integrate(closed_loop, stop_margin(x0), x0, HORIZON, T_EVAL, SOLVER, RTOL, ATOL,
+                                           kwargs)
     wall = time.perf_counter() - start
     success = solver.status == "finished" and stop is None
     if solver.status == "failed":
         events.append(f"the solver failed at t = {solver.t:.6g}")
     if stop is not None:
         te, xe = stop
-        for agent_id in leavers(te, xe):
+        stuck = singular(x0, xe)
+        for agent_id in ([] if stuck else leavers(te, xe)):
             events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
+        for agent_id in stuck:
+            events.append(f"agent {agent_id}: g g^T became singular at t = {te:.6g}")
     U = np.empty((len(t), N_INPUT))
     for k in range(len(t)):
         U[k] = inputs(X[k], t[k])

@@ -1,30 +1,46 @@
-# A scenario built to FAIL (tests/test_simulate.py): the robustness must leave its funnel.
+# A scenario built to FAIL (tests/test_simulate.py): the robustness of agent 1 leaves its funnel.
 #
-# One thermal room (model thermal_room, Sec. V-A without neighbours):
-#   T_dot = (-2 alpha - alpha_e) T + alpha_e T_e + alpha_h (T_h - T) nu
-# must reach |T - 58| <= 2, i.e. T >= 56, above the heater temperature T_h = 55.
-# g(T) = alpha_h (T_h - T) vanishes at T = T_h and the drift is negative there, so T < T_h
-# for every input: rho(t) = 2 - |T - 58| <= -1 for all t. `check` accepts the scenario
-# (rho_opt = 2 > 0, concave predicate, g g^T > 0 at the initial state: Assumption
-# assmp:lipschitz is only checked at x0), the funnel's lower bound reaches r > 0 at t* = 5
-# (F[0,10]), so the robustness must cross the lower bound rho_max - gamma(t) before t = 5,
-# whatever the controller does. The simulation must stop there with
-# "agent 1 left its funnel at t = ..." (a terminal event), not integrate into NaNs.
+# Agent 1 (cart) is a scalar single integrator with a tiny input gain, x_dot = 1e-3 u + k y,
+# disturbed through a coupling by agent 2 (source), an uncontrolled unstable mode
+# y_dot = 2 y (task `true`: no funnel, no input). Agent 1's contract assumes nothing about
+# agent 2 (it has no funnel), so the disturbance k y(t) = 0.01 e^{2t} is unbounded.
+# The funnel controller's input J eps grows without bound only at the funnel's edge; in a
+# simulation it is finite (the solver resolves the edge only to its tolerances, the
+# controller clips the modulated error 1e-9 inside (-1, 0)), so the disturbance wins within
+# the horizon and rho_1 = 2 - |x| crosses its lower bound rho_max - gamma(t).
+# The simulation must stop there with "agent 1 left its funnel at t = ..." (a terminal
+# event), not integrate into NaNs.
+#
+# Agent 3 (bystander) is an unrelated, well-behaved single integrator with its own task
+# (a separate task rule); it stays inside its funnel and must not be reported.
 scenario:
   name: narrow_funnel
-  description: a room asked to get warmer than its heater - the robustness leaves its funnel
+  description: tiny input gain and an unbounded coupling disturbance - agent 1 leaves its funnel
 
 parameters:
-  alpha: 0.05
-  alpha_e: 0.008
-  alpha_h: 0.12
-  T_e: -20
-  T_h: 55
+  k: 1.0
 
 agents:
-  - name: room
+  - name: cart
     ids: 1
-    state: {T: 1}
-    dynamics: {model: thermal_room}
-    initial: {T: 50}
-    task: "F[0,10] (|T[1] - 58| <= 2)"
+    state: {x: 1}
+    dynamics:
+      model: single_integrator
+      params: {gain: 0.001}
+    coupling: {terms: {x: "k*y[2]"}}
+    initial: {x: 1}
+    task: "G[0,10] (|x[1]| <= 2)"
+
+  - name: source
+    ids: 2
+    state: {y: 1}
+    dynamics: {model: linear, A: [[2]], B: [[1]]}
+    initial: {y: 0.01}
+    task: "G[0,10] true"
+
+  - name: bystander
+    ids: 3
+    state: {z: 1}
+    dynamics: {model: single_integrator}
+    initial: {z: 0.5}
+    task: "G[0,10] (z[3] <= 3) and (z[3] >= -3)"
