@@ -82,9 +82,13 @@ class ClosedLoop:
             out.append(np.where(gf.active, (rho - gf.rho_max) / self.gamma(gf, t), -0.5))
         return out
 
+    # Every method below takes one state ``x`` of shape ``(n,)`` or a batch ``(B, n)``: the
+    # coloured Jacobian evaluates all its perturbed states in one call, which for a small
+    # team costs about one evaluation instead of one per colour (numpy's per-call overhead
+    # dominates there). Element by element the arithmetic is the same either way.
     def weighted_gradient(self, x: np.ndarray, t: float) -> np.ndarray:
         """``sum_j J_j eps_j d rho_j / d x`` as a vector of the size of ``x``."""
-        acc = np.zeros(self.n)
+        acc = np.zeros(x.shape)
         for gf in self.groups:
             task = self.plan.tasks[gf.index]
             rho, grads = robustness.smooth_with_gradient(task, x, self.eta, self.delta)
@@ -94,48 +98,60 @@ class ClosedLoop:
             J = -1.0 / (gamma * e * (1.0 + e))
             coef = np.where(gf.active, J * eps, 0.0)
             for cols, g in zip(task.cols, grads):
-                w = coef * g if cols.ndim == 1 else coef[:, None] * g
-                acc += np.bincount(cols.ravel(), weights=w.ravel(), minlength=self.n)
+                w = coef * g if cols.ndim == 1 else coef[..., None] * g
+                _scatter_add(acc, cols, w)
         return acc
 
+    def _block(self, fam, v: np.ndarray, width: int, offset: int) -> np.ndarray:
+        L = fam.layout
+        return v[..., offset:offset + L.count * width].reshape(v.shape[:-1] + (L.count, width))
+
+    def _g(self, fam, X: np.ndarray) -> np.ndarray:
+        """``g`` of a family block ``(M, n)`` or ``(B, M, n)``: models take one state block."""
+        return fam.model.g(X) if X.ndim == 2 else np.stack([fam.model.g(Xb) for Xb in X])
+
+    def _f(self, fam, X: np.ndarray) -> np.ndarray:
+        return fam.model.f(X) if X.ndim == 2 else np.stack([fam.model.f(Xb) for Xb in X])
+
     def inputs(self, x: np.ndarray, t: float, G: list[np.ndarray] | None = None) -> np.ndarray:
-        """``u`` of shape ``(m,)`` laid out family by family, member by member."""
+        """``u`` of shape ``(m,)`` (``(B, m)``) laid out family by family, member by member."""
         grad = self.weighted_gradient(x, t)
-        u = np.empty(self.m)
+        u = np.empty(x.shape[:-1] + (self.m,))
         for k, fam in enumerate(self.plan.families):
             L = fam.layout
-            X = x[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
-            Gk = fam.model.g(X) if G is None else G[k]
-            gb = grad[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
-            u[L.u_offset:L.u_offset + L.count * L.n_input] = -np.einsum("mnk,mn->mk", Gk, gb).ravel()
+            Gk = self._g(fam, self._block(fam, x, L.n_state, L.x_offset)) if G is None else G[k]
+            gb = self._block(fam, grad, L.n_state, L.x_offset)
+            uk = -np.einsum("...mnk,...mn->...mk", Gk, gb)
+            u[..., L.u_offset:L.u_offset + L.count * L.n_input] = uk.reshape(x.shape[:-1] + (-1,))
         if self.saturation is not None:
             np.clip(u, self.saturation[0], self.saturation[1], out=u)
         return u
 
     def coupling(self, x: np.ndarray) -> np.ndarray:
         """``h(x)``: every batch of structurally equal coupling terms is one evaluation."""
-        h = np.zeros(self.n)
+        h = np.zeros(x.shape)
         for batch in self.couplings:
-            val = np.broadcast_to(np.asarray(evaluate(batch.node, [x[c] for c in batch.cols]), float),
-                                  (len(batch.rows),))
-            h += np.bincount(batch.rows, weights=val, minlength=self.n)
+            val = np.broadcast_to(np.asarray(evaluate(batch.node, [x[..., c] for c in batch.cols]), float),
+                                  x.shape[:-1] + (len(batch.rows),))
+            _scatter_add(h, batch.rows, val)
         return h
 
     # ------------------------------------------------------------------ vector field
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
-        self.evaluations += 1
+        self.evaluations += 1 if x.ndim == 1 else x.shape[0]  # states evaluated
         G = []
         xdot = self.coupling(x)
         for fam in self.plan.families:
             L = fam.layout
-            X = x[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
-            G.append(fam.model.g(X))
-            xdot[L.x_offset:L.x_offset + L.count * L.n_state] += fam.model.f(X).ravel()
+            X = self._block(fam, x, L.n_state, L.x_offset)
+            G.append(self._g(fam, X))
+            xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += self._f(fam, X).reshape(x.shape[:-1] + (-1,))
         u = self.inputs(x, t, G)
         for k, fam in enumerate(self.plan.families):
             L = fam.layout
-            U = u[L.u_offset:L.u_offset + L.count * L.n_input].reshape(L.count, L.n_input)
-            xdot[L.x_offset:L.x_offset + L.count * L.n_state] += np.einsum("mnk,mk->mn", G[k], U).ravel()
+            U = self._block(fam, u, L.n_input, L.u_offset)
+            gu = np.einsum("...mnk,...mk->...mn", G[k], U)
+            xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += gu.reshape(x.shape[:-1] + (-1,))
         return xdot
 
     def input_measures(self, x: np.ndarray) -> list[np.ndarray]:
@@ -155,6 +171,17 @@ class ClosedLoop:
             if e.size:
                 worst = min(worst, float(np.min(np.minimum(e + 1.0, -e))))
         return worst
+
+
+def _scatter_add(acc: np.ndarray, cols: np.ndarray, w: np.ndarray) -> None:
+    """``acc[..., cols] += w`` with repeated columns summed (bincount: in input order)."""
+    n = acc.shape[-1]
+    if acc.ndim == 1:
+        acc += np.bincount(cols.ravel(), weights=w.ravel(), minlength=n)
+        return
+    B = acc.shape[0]
+    bins = (np.arange(B)[:, None] * n + cols.reshape(1, -1)).ravel()
+    acc += np.bincount(bins, weights=w.reshape(B, -1).ravel(), minlength=B * n).reshape(B, n)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

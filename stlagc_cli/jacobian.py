@@ -90,7 +90,7 @@ def colour_columns(S: sp.csr_matrix) -> np.ndarray:
 class ColouredJacobian:
     """Finite-difference Jacobian of ``fun(t, x)`` with a known pattern, one evaluation per colour."""
 
-    def __init__(self, fun, S: sp.csr_matrix, dense: bool = False):
+    def __init__(self, fun, S: sp.csr_matrix, dense: bool = False, batched: bool | None = None):
         self.fun = fun
         self.dense = dense  # LSODA wants a dense array
         coo = S.tocoo()
@@ -98,24 +98,39 @@ class ColouredJacobian:
         self.colour = colour_columns(S)
         self.n_colours = int(self.colour.max()) + 1 if self.colour.size else 0
         self.shape = S.shape
+        # All perturbed states in one call of ``fun`` (which must accept ``(B, n)``) when the
+        # batch is small: for a team of a few agents numpy's per-call overhead, not the
+        # arithmetic, is the cost, so the whole Jacobian then costs about one evaluation.
+        if batched is None:
+            batched = S.shape[0] * (self.n_colours + 1) <= BATCH_LIMIT
+        self.batched = bool(batched)
         self.evaluations = 0
 
     def __call__(self, t: float, x: np.ndarray) -> sp.csc_matrix:
         self.evaluations += 1
         return coloured_difference(self.fun, t, x, self.colour, self.n_colours, self.rows, self.cols, self.shape,
-                                   self.dense)
+                                   self.dense, self.batched)
 
 
-def coloured_difference(fun, t, x, colour, n_colours, rows, cols, shape, dense=False):
-    """Forward differences of ``fun(t, x)``, one evaluation per colour, values scattered to
-    the pattern ``(rows, cols)``. Self-contained: ``stlagc compile --emit`` copies it."""
-    f0 = fun(t, x)
+#: largest ``n * (colours + 1)`` for which the Jacobian's states are evaluated as one batch
+BATCH_LIMIT = 20_000
+
+
+def coloured_difference(fun, t, x, colour, n_colours, rows, cols, shape, dense=False, batched=False):
+    """Forward differences of ``fun(t, x)``, one perturbed state per colour (all in one call
+    of ``fun`` on a ``(colours + 1, n)`` batch when ``batched``), values scattered to the
+    pattern ``(rows, cols)``. Self-contained: ``stlagc compile --emit`` copies it."""
     h = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
     h = (x + h) - x  # exactly representable steps, so (x + h) - x == h
-    diffs = np.empty((n_colours, len(x)))
-    for k in range(n_colours):
-        step = np.where(colour == k, h, 0.0)
-        diffs[k] = fun(t, x + step) - f0
+    steps = np.where(colour[None, :] == np.arange(n_colours)[:, None], h[None, :], 0.0)
+    if batched:
+        F = fun(t, np.vstack([x[None, :], x[None, :] + steps]))
+        f0, diffs = F[0], F[1:] - F[0]
+    else:
+        f0 = fun(t, x)
+        diffs = np.empty((n_colours, len(x)))
+        for k in range(n_colours):
+            diffs[k] = fun(t, x + steps[k]) - f0
     vals = diffs[colour[cols], rows] / h[cols]
     J = sp.csc_matrix((vals, (rows, cols)), shape=shape)
     return J.toarray() if dense else J

@@ -53,22 +53,25 @@ def smooth(group: TaskGroup, x: np.ndarray, eta: float, smoothing: float) -> np.
 
 
 def smooth_with_gradient(group: TaskGroup, x: np.ndarray, eta: float, smoothing: float):
-    """Smooth robustness and its exact gradient at one state ``x`` of shape ``(n,)``.
+    """Smooth robustness and its exact gradient at a state ``x`` of shape ``(n,)``, or at a
+    batch of states ``(B, n)`` (the Jacobian's perturbed states, in one evaluation).
 
-    Returns ``(rho, grads)``: ``rho`` of shape ``(M,)`` and, for every leaf slot,
-    ``d rho / d leaf`` of the shape of that slot's columns (``(M,)`` or ``(M, k)``).
+    Returns ``(rho, grads)``: ``rho`` of shape ``(M,)`` (``(B, M)``) and, for every leaf slot,
+    ``d rho / d leaf`` of the shape of that slot's columns (``(M,)`` or ``(M, k)``, with the
+    batch axis in front).
     """
     leaves = leaf_values(group, x)
+    batch = x.shape[:-1]
+    shape = batch + (group.size,)
     vals, grads = [], []
     for p in group.literals:
         v, g = gradient(p, leaves, smoothing)
-        vals.append(np.broadcast_to(v, (group.size,)))
+        vals.append(v if v.shape == shape else np.broadcast_to(v, shape))
         grads.append(g)
-    V = np.stack(vals)
-    if len(vals) == 1:
-        weights = np.ones_like(V)
-        rho = V[0]
+    if len(vals) == 1:  # no conjunction: the literal's own value and gradient
+        rho, weights = vals[0], None
     else:
+        V = np.stack(vals)
         m = V.min(axis=0)
         e = np.exp(-eta * (V - m))
         s = e.sum(axis=0)
@@ -76,10 +79,14 @@ def smooth_with_gradient(group: TaskGroup, x: np.ndarray, eta: float, smoothing:
         weights = e / s  # d softmin / d P_l
     out: list[np.ndarray] = []
     for slot, cols in enumerate(group.cols):
-        acc = np.zeros(cols.shape)
+        acc = None  # sum_l weight_l dP_l/dleaf (exactly the sum from 0: 0 + a == a)
         for l, g in enumerate(grads):
-            if g[slot] is not None:
-                w = weights[l] if cols.ndim == 1 else weights[l][:, None]
-                acc = acc + w * g[slot]
-        out.append(acc)
+            if g[slot] is None:
+                continue
+            if weights is None:
+                term = g[slot]
+            else:
+                term = (weights[l] if cols.ndim == 1 else weights[l][..., None]) * g[slot]
+            acc = term if acc is None else acc + term
+        out.append(np.zeros(batch + cols.shape) if acc is None else np.broadcast_to(acc, batch + cols.shape))
     return rho, out
