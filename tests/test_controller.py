@@ -342,3 +342,22 @@ def test_room_locality(rooms):
     y = x.copy()
     y[6] += 0.2
     assert loop.inputs(y, t)[4] != u[4]
+
+
+# ----------------------------------------------------------------------------- batches
+@pytest.mark.parametrize("spec,sets", [("robots.yaml", {}), ("rooms.yaml", {"N": 20.0}), ("example1.yaml", {})])
+def test_a_batch_of_states_is_evaluated_exactly_as_one_state_at_a_time(spec, sets):
+    """The coloured Jacobian evaluates its perturbed states as one (B, n) batch; element by
+    element that must be the very same arithmetic as the single-state vector field."""
+    from stlagc_cli.jacobian import ColouredJacobian, sparsity
+
+    res = check(Path(__file__).resolve().parent.parent / "specs" / spec, sets)
+    loop = ClosedLoop(res.plan, res.funnels)
+    rng = np.random.default_rng(1)
+    X = res.plan.x0 + 1e-3 * rng.standard_normal((6, res.plan.x0.size))
+    np.testing.assert_array_equal(loop(0.7, X), np.stack([loop(0.7, x) for x in X]))
+    np.testing.assert_array_equal(loop.inputs(X, 0.7), np.stack([loop.inputs(x, 0.7) for x in X]))
+    S = sparsity(res.plan)
+    batched = ColouredJacobian(loop, S, batched=True)(0.7, X[0]).toarray()
+    single = ColouredJacobian(loop, S, batched=False)(0.7, X[0]).toarray()
+    np.testing.assert_array_equal(batched, single)
