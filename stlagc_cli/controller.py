@@ -131,8 +131,10 @@ class ClosedLoop:
         """``h(x)``: every batch of structurally equal coupling terms is one evaluation."""
         h = np.zeros(x.shape)
         for batch in self.couplings:
-            val = np.broadcast_to(np.asarray(evaluate(batch.node, [x[..., c] for c in batch.cols]), float),
-                                  x.shape[:-1] + (len(batch.rows),))
+            val = np.asarray(evaluate(batch.node, [x[..., c] for c in batch.cols]), float)
+            want = x.shape[:-1] + (len(batch.rows),)
+            if val.shape != want:
+                val = np.broadcast_to(val, want)
             _scatter_add(h, batch.rows, val)
         return h
 

@@ -140,12 +140,64 @@ def gradient(node: Node, leaves: list[np.ndarray], smooth: float = 0.0) -> tuple
 
     Returns ``(value, grads)`` where ``grads[slot]`` has the shape of ``leaves[slot]``
     (or is ``None`` when the node does not depend on that slot).
+
+    The tree is flattened once into a tape (:func:`_tape`); the forward pass fills one value
+    per tape entry and the reverse pass walks the tree depth first, left to right, with an
+    explicit stack. The controller calls this for every task group at every evaluation, so
+    the bookkeeping per node matters as much as numpy's work on small teams.
     """
-    cache: dict = {}
-    value = evaluate(node, leaves, smooth, cache)
+    nodes, args_of = _tape(node)
+    vals: list = [None] * len(nodes)
+    for k, nd in enumerate(nodes):
+        if isinstance(nd, Op):
+            vals[k] = _apply(nd, [vals[i] for i in args_of[k]], smooth)
+        elif isinstance(nd, Leaf):
+            vals[k] = leaves[nd.slot]
+        else:
+            vals[k] = nd.value
+    value = vals[-1]
     grads: list[np.ndarray | None] = [None] * len(leaves)
-    _backward(node, np.ones_like(np.asarray(value, dtype=float)), leaves, smooth, cache, grads)
+    stack = [(len(nodes) - 1, np.ones_like(np.asarray(value, dtype=float)))]
+    while stack:
+        k, adj = stack.pop()
+        nd = nodes[k]
+        if isinstance(nd, Leaf):
+            g = grads[nd.slot]
+            shape = np.shape(leaves[nd.slot])
+            if np.shape(adj) != shape:
+                adj = np.broadcast_to(adj, shape)
+            # Adjoints are never modified in place (sums make new arrays), so the first one
+            # is stored as it is; a broadcast view is copied to own its memory.
+            grads[nd.slot] = (adj.copy() if not adj.flags.writeable else adj) if g is None else g + adj
+            continue
+        if isinstance(nd, Const):
+            continue  # a constant root: no gradient
+        idx = args_of[k]
+        children = _adjoints(nd, adj, [vals[i] for i in idx], vals[k], smooth)
+        # pushed in reverse so the first operand's subtree is finished first
+        stack.extend((idx[j], da) for j, da in reversed(children))
     return np.asarray(value, dtype=float), grads
+
+
+@functools.lru_cache(maxsize=None)
+def _tape(root: Node) -> tuple[tuple[Node, ...], tuple[tuple[int, ...], ...]]:
+    """Post-order list of the distinct nodes under ``root`` (root last) and, per entry, the
+    tape positions of its operands (empty for leaves and constants)."""
+    pos: dict[int, int] = {}
+    nodes: list[Node] = []
+    args_of: list[tuple[int, ...]] = []
+
+    def visit(nd: Node) -> int:
+        if id(nd) in pos:
+            return pos[id(nd)]
+        idx = tuple(visit(a) for a in nd.args) if isinstance(nd, Op) else ()
+        pos[id(nd)] = len(nodes)
+        nodes.append(nd)
+        args_of.append(idx)
+        return pos[id(nd)]
+
+    visit(root)
+    return tuple(nodes), tuple(args_of)
 
 
 def _reduce_to(adj: np.ndarray, size_from: int, size_to: int, like) -> np.ndarray:
@@ -165,31 +217,15 @@ def _reduce_to(adj: np.ndarray, size_from: int, size_to: int, like) -> np.ndarra
     return adj
 
 
-def _backward(node: Node, adj: np.ndarray, leaves, smooth, cache, grads) -> None:
-    if isinstance(node, Const):
-        return
-    if isinstance(node, Leaf):
-        g = grads[node.slot]
-        shape = np.shape(leaves[node.slot])
-        if np.shape(adj) != shape:
-            adj = np.broadcast_to(adj, shape)
-        # Adjoints are never modified in place (sums make new arrays), so the first one is
-        # stored as it is; a broadcast view is copied to own its memory.
-        grads[node.slot] = (adj.copy() if not adj.flags.writeable else adj) if g is None else g + adj
-        return
+def _adjoints(node: Op, adj: np.ndarray, vals: list, out, smooth: float) -> list[tuple[int, np.ndarray]]:
+    """The adjoints ``node`` passes to its non-constant operands, ``[(operand index, adj)]``."""
     op, args = node.op, node.args
-    vals = [cache[id(a)] for a in args]
-    out = cache[id(node)]
     if op == "vec":
-        for k, a in enumerate(args):
-            if not is_constant(a):
-                _backward(a, adj[..., k], leaves, smooth, cache, grads)
-        return
+        return [(k, adj[..., k]) for k, a in enumerate(args) if not is_constant(a)]
     if op == "item":
         full = np.zeros(np.shape(vals[0]))
         full[..., int(vals[1])] = adj
-        _backward(args[0], full, leaves, smooth, cache, grads)
-        return
+        return [(0, full)]
     if op in ("add", "sub", "mul", "div", "pow", "min", "max"):
         a = _bcast(vals[0], args[0].size, node.size)
         b = _bcast(vals[1], args[1].size, node.size)
@@ -207,15 +243,16 @@ def _backward(node: Node, adj: np.ndarray, leaves, smooth, cache, grads) -> None
         else:
             pick = (a <= b) if op == "min" else (a >= b)
             da, db = adj * pick, adj * (~pick)
+        res = []
         if not is_constant(args[0]):
-            _backward(args[0], _reduce_to(np.asarray(da), node.size, args[0].size, vals[0]), leaves, smooth, cache, grads)
+            res.append((0, _reduce_to(np.asarray(da), node.size, args[0].size, vals[0])))
         if db is not None and not is_constant(args[1]):
-            _backward(args[1], _reduce_to(np.asarray(db), node.size, args[1].size, vals[1]), leaves, smooth, cache, grads)
-        return
+            res.append((1, _reduce_to(np.asarray(db), node.size, args[1].size, vals[1])))
+        return res
     (a,) = vals
     (arg,) = args
     if is_constant(arg):
-        return
+        return []
     if op == "neg":
         da = -adj
     elif op == "abs" or (op == "norm" and arg.size == 1):
@@ -242,7 +279,7 @@ def _backward(node: Node, adj: np.ndarray, leaves, smooth, cache, grads) -> None
         da = adj * 0.5 / np.where(out > 0, out, np.inf)
     else:  # pragma: no cover - lowering only emits the ops above
         raise ValueError(op)
-    _backward(arg, da, leaves, smooth, cache, grads)
+    return [(0, da)]
 
 
 # --------------------------------------------------------------------------- curvature

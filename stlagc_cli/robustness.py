@@ -26,8 +26,8 @@ def literal_values(group: TaskGroup, x: np.ndarray, smoothing: float = 0.0) -> n
     """``(L, ..., M)``: every literal ``P_l`` for every member."""
     leaves = leaf_values(group, x)
     shape = x.shape[:-1] + (group.size,)
-    return np.stack([np.broadcast_to(np.asarray(evaluate(p, leaves, smoothing), float), shape)
-                     for p in group.literals])
+    vals = [np.asarray(evaluate(p, leaves, smoothing), float) for p in group.literals]
+    return np.stack([v if v.shape == shape else np.broadcast_to(v, shape) for v in vals])
 
 
 def soft_min(values: np.ndarray, eta: float) -> np.ndarray:
@@ -88,5 +88,6 @@ def smooth_with_gradient(group: TaskGroup, x: np.ndarray, eta: float, smoothing:
             else:
                 term = (weights[l] if cols.ndim == 1 else weights[l][..., None]) * g[slot]
             acc = term if acc is None else acc + term
-        out.append(np.zeros(batch + cols.shape) if acc is None else np.broadcast_to(acc, batch + cols.shape))
+        want = batch + cols.shape
+        out.append(np.zeros(want) if acc is None else acc if acc.shape == want else np.broadcast_to(acc, want))
     return rho, out

@@ -2,7 +2,7 @@
 
 :class:`ExprGen` writes one statement per tree node into a :class:`Block`, for the
 value (mirroring ``exprs.evaluate``) and, on request, for the reverse-mode adjoints
-(mirroring ``exprs._backward`` step by step, in the same order). The emitted program must
+(mirroring ``exprs.gradient`` and ``exprs._adjoints`` step by step, in the same order). The emitted program must
 reproduce the library's trajectory to 1e-6, and BDF amplifies round-off through its step
 size control, so the goal is the *same floating-point operations in the same order*, not
 merely the same mathematics.
