@@ -21,7 +21,7 @@ from .models import ExpressionModel, Linear, OmniRobot, SingleIntegrator, Therma
 from .parser import parse_expr, parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
 from .printer import format_expr
-from .scenario import Family, FunnelOverride, Scenario
+from .scenario import Family, Scenario
 from .selectors import parse_ids
 from .source import Document, TextOrigin
 
@@ -280,10 +280,7 @@ def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray)
             ids = ctx.selector(base + ("for",), case["for"], ctx.layout)
             if ids is None:
                 continue
-            outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
-            if outside.size:
-                ctx.col.error("index-out-of-range", f"initial state for id {outside[0]}, which is not in "
-                              f"'{fam.name}' ({fam.first_id}..{fam.last_id})", ctx.doc.span_of(base + ("for",)))
+            if not members_only(ctx.col, ids, fam, "initial state", ctx.doc.span_of(base + ("for",))):
                 continue
         elif case_k is not None and len(spec.initial) > 1:
             ctx.col.error("missing-key", "with several initial-state cases each needs 'for'", ctx.doc.span_of(base))
@@ -416,10 +413,7 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
             ids = ctx.selector(sel[0], sel[1], ctx.layout)
             if ids is None:
                 continue
-            outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
-            if outside.size:
-                ctx.col.error("index-out-of-range", f"task for id {outside[0]}, which is not in '{fam.name}' "
-                              f"({fam.first_id}..{fam.last_id})", ctx.doc.span_of(sel[0]))
+            if not members_only(ctx.col, ids, fam, "task", ctx.doc.span_of(sel[0])):
                 continue
         pos = ids - fam.first_id
         covered[pos] += 1
@@ -442,6 +436,17 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
     return groups
 
 
+def members_only(col: Collector, ids: np.ndarray, fam: FamilyLayout, what: str, span: Span) -> bool:
+    """False, with an ``index-out-of-range`` error at ``span``, when a ``for:`` selector picks
+    ids outside the family it is written under (a rule never reaches another family)."""
+    outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
+    if outside.size:
+        col.error("index-out-of-range", f"{what} for id {outside[0]}, which is not in '{fam.name}' "
+                  f"({fam.first_id}..{fam.last_id})", span, hint="write the rule under the family the agent belongs to")
+        return False
+    return True
+
+
 # ------------------------------------------------------------------------- coupling
 def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[CouplingTerm, ...]:
     if spec.coupling is None:
@@ -456,10 +461,7 @@ def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[Coupl
             ids = ctx.selector(path + ("for",), rule.for_, ctx.layout)
             if ids is None:
                 continue
-            outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
-            if outside.size:
-                ctx.col.error("index-out-of-range", f"coupling for id {outside[0]}, which is not in '{fam.name}' "
-                              f"({fam.first_id}..{fam.last_id})", ctx.doc.span_of(path + ("for",)))
+            if not members_only(ctx.col, ids, fam, "coupling", ctx.doc.span_of(path + ("for",))):
                 continue
         terms.extend(_coupling_rule(ctx, path, rule, fam, ids - fam.first_id))
     return tuple(terms)

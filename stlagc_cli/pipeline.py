@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from . import robustness
-from .compiler import compile_scenario
+from .compiler import compile_scenario, members_only
 from .conditions import Condition, Theorem, check_graphs, check_inputs, check_predicates
 from .diagnostics import Collector, Diagnostic, Severity, StlagcError
 from .graphs import Graphs, build_graphs
 from .plan import Plan
 from .predicates import GroupAnalysis, analyse_group
-from .scenario import FunnelOverride, Scenario, apply_overrides, validate
+from .scenario import Scenario, apply_overrides, validate
 from .selectors import parse_ids
 from .lowering import Scope
 from .source import Document, load_document
@@ -107,11 +107,7 @@ def _overrides(doc: Document, scenario: Scenario, plan: Plan, col: Collector):
                 ids = parse_ids(origin, scope, col)
                 if ids is None:
                     continue
-                outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
-                if outside.size:  # an override written under one family never reaches another
-                    col.error("index-out-of-range", f"funnel override for id {outside[0]}, which is not in "
-                              f"'{fam.name}' ({fam.first_id}..{fam.last_id})", doc.span_of(base + ("for",)),
-                              hint="write the override under the family the agent belongs to")
+                if not members_only(col, ids, fam, "funnel override", doc.span_of(base + ("for",))):
                     continue
             agents = plan.layout.agent_index(ids)
             for name in PARAMS:

@@ -23,7 +23,7 @@ from scipy.optimize import brentq
 from . import robustness, verify
 from .controller import ClosedLoop
 from .jacobian import ColouredJacobian, sparsity
-from .plan import FG_KIND, TRUE_KIND, Plan
+from .plan import TRUE_KIND, Plan
 from .scenario import SimulationOptions
 from .synthesis import Funnels
 

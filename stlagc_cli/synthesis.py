@@ -38,7 +38,7 @@ import dataclasses
 import numpy as np
 
 from .diagnostics import Collector
-from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, Plan, TaskGroup
+from .plan import FG_KIND, G_KIND, TRUE_KIND, Plan, TaskGroup
 from .scenario import FunnelPolicy
 
 PARAMS = ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")

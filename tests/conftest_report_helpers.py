@@ -11,6 +11,7 @@ import math
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -373,6 +374,21 @@ def network_requests(drv) -> list[str]:
             if not url.startswith(("file:", "data:", "about:")):
                 urls.append(url)
     return urls
+
+
+def open_report(drv, path: Path, wait_s: float = 10.0) -> tuple[list, list]:
+    """Load a report file, wait until its script says it is ready; return the console's
+    SEVERE/ERROR entries and every network request the page made (both should be empty)."""
+    drv.get("about:blank")
+    drv.get_log("browser")
+    drv.get_log("performance")
+    drv.get(path.as_uri())
+    for _ in range(int(wait_s / 0.05)):
+        if drv.execute_script("return !!(window.stlagcReport && window.stlagcReport.ready)"):
+            break
+        time.sleep(0.05)
+    severe = [e for e in drv.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+    return severe, network_requests(drv)
 
 
 def full_screenshot(drv, path: Path, max_height: int = 16000) -> Path:

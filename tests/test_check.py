@@ -161,7 +161,7 @@ def test_example1_rho_opt_closed_form(example1):
 
 
 def test_example1_funnels_by_hand(example1):
-    x1, x2, x3 = np.array([40.0, 10.0]), np.array([41.0, 11.0]), np.array([22.0, 76.0])
+    x1, x2 = np.array([40.0, 10.0]), np.array([41.0, 11.0])
     # agent 1: G[0,10], t* = 0 -> gamma_0 in (rho_max - rho0, rho_max - r]
     v1 = assert_funnel(example1, 1, "G", 0, 10, 0, 0, 3 - np.linalg.norm(x1 - x2), 3.0)
     assert v1["t_star"] == 0.0

@@ -7,7 +7,6 @@ import json
 import math
 import re
 import stat
-import os
 import time
 import xml.etree.ElementTree as ET
 from html.parser import HTMLParser
@@ -15,9 +14,8 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from conftest_report_helpers import (ARTIFACTS, browser_missing_reason, example1_check, full_screenshot,
-                                     network_requests, robots_result, rooms_result, start_browser,
-                                     stop_browser)
+from conftest_report_helpers import (ARTIFACTS, example1_check, full_screenshot, open_report, robots_result,
+                                     rooms_result)
 from stlagc_cli.report import build_report, load_results, write_report
 from stlagc_cli.report.graphs_view import VIEW_MAX
 from stlagc_cli.report.svg import MAX_POINTS, decimate, nice_ticks, path_d
@@ -337,31 +335,6 @@ def test_hundred_thousand_agents_build_fast_and_small():
 
 
 # ----------------------------------------------------------------------------- browser
-@pytest.fixture(scope="module")
-def browser():
-    reason = browser_missing_reason()
-    if reason and os.environ.get("STLAGC_REQUIRE_BROWSER"):
-        pytest.fail(reason)  # CI: a browser test that silently skips proves nothing
-    if reason:
-        pytest.skip(reason)
-    drv = start_browser()
-    yield drv
-    stop_browser(drv)
-
-
-def open_report(drv, path):
-    drv.get("about:blank")
-    drv.get_log("browser")
-    drv.get_log("performance")
-    drv.get(path.as_uri())
-    for _ in range(100):
-        if drv.execute_script("return !!(window.stlagcReport && window.stlagcReport.ready)"):
-            break
-        time.sleep(0.05)
-    severe = [e for e in drv.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
-    return severe, network_requests(drv)
-
-
 def page_facts(drv) -> dict:
     return drv.execute_script("""
         var f = {};

@@ -8,16 +8,13 @@ on the page comes from the pipeline (check, simulation, verdict).
 from __future__ import annotations
 
 import json
-import os
 import re
-import time
 from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
-from conftest_report_helpers import (ARTIFACTS, browser_missing_reason, full_screenshot, network_requests,
-                                     start_browser, stop_browser)
+from conftest_report_helpers import ARTIFACTS, full_screenshot, open_report
 from stlagc_cli.cli import app
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
@@ -70,28 +67,8 @@ def test_report_of_a_spec_runs_the_simulation(example1_html):
     assert "thm:main_dag" in text and "3 / 3" in text.replace("3/3", "3 / 3")
 
 
-@pytest.fixture(scope="module")
-def browser():
-    reason = browser_missing_reason()
-    if reason and os.environ.get("STLAGC_REQUIRE_BROWSER"):
-        pytest.fail(reason)
-    if reason:
-        pytest.skip(reason)
-    drv = start_browser()
-    yield drv
-    stop_browser(drv)
-
-
 def _open(drv, path: Path) -> dict:
-    drv.get("about:blank")
-    drv.get_log("browser")
-    drv.get_log("performance")
-    drv.get(path.as_uri())
-    for _ in range(200):
-        if drv.execute_script("return !!(window.stlagcReport && window.stlagcReport.ready)"):
-            break
-        time.sleep(0.05)
-    severe = [e for e in drv.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+    severe, requests = open_report(drv, path)
     facts = drv.execute_script("""
         return {
           ready: !!(window.stlagcReport && window.stlagcReport.ready),
@@ -100,7 +77,7 @@ def _open(drv, path: Path) -> dict:
           graphs: Array.from(document.querySelectorAll('figure.graph svg')).filter(s => s.getBoundingClientRect().width > 100).length,
           agents: document.querySelectorAll('#table-agents tbody tr').length,
           conditions: document.querySelectorAll('#conditions-table tbody tr').length};""")
-    return {"severe": severe, "requests": network_requests(drv), **facts}
+    return {"severe": severe, "requests": requests, **facts}
 
 
 @pytest.mark.browser

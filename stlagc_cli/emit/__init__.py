@@ -31,12 +31,12 @@ import hashlib
 
 import numpy as np
 
-from .. import __version__, verify
+from .. import __version__
 from ..diagnostics import StlagcError, UsageError, error
 from ..controller import ClosedLoop
 from ..jacobian import ColouredJacobian, sparsity
 from ..scenario import SimulationOptions
-from ..simulate import _SOLVERS, sample_grid, temporal_spec
+from ..simulate import _SOLVERS, sample_grid
 from .data import ArrayTable, num
 from .exprgen import check_same, unsupported
 from .models import ModelSources, emit_model
