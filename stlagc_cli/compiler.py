@@ -498,6 +498,11 @@ def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndar
     return terms
 
 
+def _id_ranges(layout: Layout) -> str:
+    return ", ".join(f"{f.name} {f.first_id}..{f.last_id}" if f.count > 1 else f"{f.name} {f.first_id}"
+                     for f in layout.families)
+
+
 # ------------------------------------------------------------------------- communication
 def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
     pairs: list[np.ndarray] = []
@@ -512,9 +517,10 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
             continue
         idx = ctx.layout.agent_index(np.array([ends[0][0], ends[1][0]]))
         if np.any(idx < 0):
-            bad = [int(e[0]) for e, i in zip(ends, idx) if i < 0]
-            ctx.col.error("unknown-agent", f"communication link names agent {bad[0]}, which does not exist",
-                          ctx.doc.span_of(("communication", n)))
+            side = int(np.flatnonzero(idx < 0)[0])  # point at the end that names no agent
+            ctx.col.error("unknown-agent", f"communication link names agent {int(ends[side][0])}, which does not "
+                          "exist", ctx.doc.span_of(("communication", n, side)),
+                          hint=f"agents of this scenario: {_id_ranges(ctx.layout)}")
             continue
         pairs.append(idx[None, :])
     for k, spec, fam in layouts:
@@ -558,7 +564,8 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
         with_spec.append((k, spec, fam))
         model = _model(ctx, k, spec, fam)
         coupling = _coupling(ctx, k, spec, fam)
-        fam_plans.append(FamilyPlan(fam, model, coupling, ctx.doc.span_of(("agents", k))))
+        fam_plans.append(FamilyPlan(fam, model, coupling, ctx.doc.span_of(("agents", k)),
+                                    ctx.doc.key_span(("agents", k, "dynamics"))))
         _initial(ctx, k, spec, fam, x0)
         tasks.extend(_tasks(ctx, k, spec, fam))
     comm = _communication(ctx, with_spec)

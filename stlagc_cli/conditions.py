@@ -173,7 +173,7 @@ def check_inputs(plan: Plan, col: Collector) -> Condition:
         if bad.size:
             m = int(bad[0])
             col.error("singular-input", f"g g^T is singular for agent {L.first_id + m} of '{L.name}' at its initial "
-                      f"state (smallest eigenvalue {lam[m]:.3g})", fam.span,
+                      f"state (smallest eigenvalue {lam[m]:.3g})", fam.dynamics_span,
                       hint=f"Assumption assmp:lipschitz needs g(x) g(x)^T > 0 (full row rank, m >= n); for this "
                            f"model it fails {fam.model.singular_where()}")
         worst.append(float(lam.min()) if lam.size else np.inf)

@@ -68,6 +68,7 @@ class FamilyPlan:
     model: Model
     coupling: tuple[CouplingTerm, ...]
     span: Span
+    dynamics_span: Span  # the family's `dynamics:` entry, where input diagnostics point
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
