@@ -159,12 +159,8 @@ class ClosedLoop:
     def input_measures(self, x: np.ndarray) -> list[np.ndarray]:
         """Per family, the model's signed measure of ``g`` (``Model.input_margin``, ``(M,)``):
         zero, or a change of sign, where ``g g^T`` loses rank (Assumption ``assmp:lipschitz``)."""
-        out = []
-        for fam in self.plan.families:
-            L = fam.layout
-            X = x[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
-            out.append(fam.model.input_margin(X))
-        return out
+        return [fam.model.input_margin(self._block(fam, x, fam.layout.n_state, fam.layout.x_offset))
+                for fam in self.plan.families]
 
     def funnel_margin(self, t: float, x: np.ndarray) -> float:
         """Smallest normalised distance ``min(e + 1, -e)`` of any agent to its funnel bounds."""
@@ -196,13 +192,15 @@ class CouplingBatch:
 
 
 def _shape_key(node: Node):
-    """Structural identity of an expression tree (scalar constants by value)."""
+    """Structural identity of an expression tree, scalar constants by value; None when a
+    constant holds one value per member (such a term cannot be stacked with others)."""
     if isinstance(node, Const):
         v = np.asarray(node.value)
-        return ("c", float(v)) if v.ndim == 0 else ("C", id(node))
+        return ("c", float(v)) if v.ndim == 0 else None
     if isinstance(node, Leaf):
         return ("l", node.slot, node.size)
-    return (node.op, node.size) + tuple(_shape_key(a) for a in node.args)
+    keys = tuple(_shape_key(a) for a in node.args)
+    return None if None in keys else (node.op, node.size) + keys
 
 
 def _merge_coupling(plan: Plan) -> list[CouplingBatch]:
@@ -212,10 +210,8 @@ def _merge_coupling(plan: Plan) -> list[CouplingBatch]:
     for f, fam in enumerate(plan.families):
         L = fam.layout
         for term in fam.coupling:
-            if any(np.asarray(c.value).ndim > 0 for c in _consts(term.node)):
-                key = ("term", id(term))  # per-member constants: keep the term on its own
-            else:
-                key = (f, _shape_key(term.node), tuple(c.shape[1:] for c in term.cols))
+            shape = _shape_key(term.node)
+            key = ("term", id(term)) if shape is None else (f, shape, tuple(c.shape[1:] for c in term.cols))
             rows = L.x_offset + (term.agents - L.agent_offset) * L.n_state + term.rows[0]
             batches.setdefault(key, []).append((rows, term))
     out = []
@@ -225,11 +221,3 @@ def _merge_coupling(plan: Plan) -> list[CouplingBatch]:
         cols = tuple(np.concatenate([t.cols[k] for _, t in parts], axis=0) for k in range(len(term.cols)))
         out.append(CouplingBatch(rows, term.node, cols))
     return out
-
-
-def _consts(node: Node):
-    if isinstance(node, Const):
-        yield node
-    elif not isinstance(node, Leaf):
-        for a in node.args:
-            yield from _consts(a)

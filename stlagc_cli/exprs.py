@@ -53,19 +53,15 @@ Node = Union[Const, Leaf, Op]
 UNARY = {"neg", "abs", "norm", "sin", "cos", "tan", "exp", "log", "sqrt", "deg", "rad", "sabs", "snorm"}
 
 
+@functools.lru_cache(maxsize=None)
 def is_constant(node: Node) -> bool:
     """True when ``node`` reads no leaf. Memoised per node: the reverse pass asks it of every
     operand at every evaluation (nodes hash by identity; they live as long as the plan)."""
-    return _is_constant(node)
-
-
-@functools.lru_cache(maxsize=None)
-def _is_constant(node: Node) -> bool:
     if isinstance(node, Const):
         return True
     if isinstance(node, Leaf):
         return False
-    return all(_is_constant(a) for a in node.args)
+    return all(is_constant(a) for a in node.args)
 
 
 # --------------------------------------------------------------------------- evaluation

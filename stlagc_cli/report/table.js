@@ -143,7 +143,7 @@
     var self = this, tests = [], words = [];
     (this.query || "").trim().split(/\s+/).forEach(function (tok) {
       if (!tok) return;
-      var m = /^([A-Za-z_][\w]*)(<=|>=|!=|<|>|=|:)(.+)$/.exec(tok);
+      var m = tok.match(/^([A-Za-z_][\w]*)(<=|>=|!=|<|>|=|:)(.+)$/);  // column filter, e.g. rho<0
       if (m && self.byKey[m[1]]) {
         var col = self.data[m[1]], op = m[2], ty = self.byKey[m[1]].type, raw = m[3];
         if (ty === "str") { tests.push(function (i) { return String(col[i]).toLowerCase().indexOf(raw.toLowerCase()) >= 0; }); return; }
