@@ -20,8 +20,8 @@ import dataclasses
 
 import numpy as np
 
-from . import robustness
-from .exprs import Const, Leaf, Node, evaluate
+from . import robustness, scalar
+from .exprs import Const, Leaf, Node, Op, evaluate_taped
 from .plan import Plan
 from .synthesis import Funnels
 
@@ -68,7 +68,15 @@ class ClosedLoop:
             a = t.agents
             self.groups.append(GroupFunnel(k, v["rho_max"][a], v["gamma_0"][a], v["gamma_inf"][a], v["l"][a], act))
         self.couplings = _merge_coupling(plan)
+        self.shared_vectors = _shared_vectors(self.couplings)
         self.evaluations = 0
+        # Every group with one member (a team of a few agents): one state is evaluated on
+        # floats, bit for bit as numpy would (stlagc_cli.scalar), at a fraction of numpy's
+        # per-call overhead. Batches, and large families, stay vectorised.
+        prepared = [scalar.prepare(plan.tasks[gf.index], self.delta) for gf in self.groups]
+        self.float_groups = None if any(p is None for p in prepared) else [
+            (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0]))
+            for p, gf in zip(prepared, self.groups)]
 
     # ------------------------------------------------------------------ pieces
     def gamma(self, gf: GroupFunnel, t: float) -> np.ndarray:
@@ -88,6 +96,11 @@ class ClosedLoop:
     # dominates there). Element by element the arithmetic is the same either way.
     def weighted_gradient(self, x: np.ndarray, t: float) -> np.ndarray:
         """``sum_j J_j eps_j d rho_j / d x`` as a vector of the size of ``x``."""
+        if self.float_groups is not None and x.ndim == 1:
+            try:
+                return self._weighted_gradient_floats(x, t)
+            except ArithmeticError:  # e.g. a division by zero: numpy's inf/nan semantics decide
+                pass
         acc = np.zeros(x.shape)
         for gf in self.groups:
             task = self.plan.tasks[gf.index]
@@ -102,16 +115,44 @@ class ClosedLoop:
                 _scatter_add(acc, cols, w)
         return acc
 
+    def _weighted_gradient_floats(self, x: np.ndarray, t: float) -> np.ndarray:
+        """:meth:`weighted_gradient` of one state, every group of one member, on floats: the
+        same operations in the same order (np.clip, then eps and J as below, then the scatter
+        slot by slot), so the result is bitwise that of the numpy path."""
+        xs = x.tolist()
+        acc = [0.0] * len(xs)
+        lo, hi = -1.0 + EDGE, -EDGE
+        for task, rho_max, gamma_0, gamma_inf, l in self.float_groups:
+            rho, grads = scalar.smooth_with_gradient(task, xs, self.eta)
+            gamma = (gamma_0 - gamma_inf) * float(np.exp(-l * t)) + gamma_inf
+            e = (rho - rho_max) / gamma
+            e = lo if e < lo else hi if e > hi else e
+            eps = float(np.log(-(e + 1.0) / e))
+            J = -1.0 / (gamma * e * (1.0 + e))
+            coef = J * eps
+            for cols, g in zip(task.cols, grads):
+                if type(cols) is int:
+                    acc[cols] += coef * g
+                else:
+                    for c, gc in zip(cols, g):
+                        acc[c] += coef * gc
+        return np.array(acc)
+
     def _block(self, fam, v: np.ndarray, width: int, offset: int) -> np.ndarray:
         L = fam.layout
         return v[..., offset:offset + L.count * width].reshape(v.shape[:-1] + (L.count, width))
 
     def _g(self, fam, X: np.ndarray) -> np.ndarray:
-        """``g`` of a family block ``(M, n)`` or ``(B, M, n)``: models take one state block."""
-        return fam.model.g(X) if X.ndim == 2 else np.stack([fam.model.g(Xb) for Xb in X])
+        """``g`` of a family block ``(M, n)`` or ``(B, M, n)`` (models without ``BATCHED``
+        take one block at a time)."""
+        if X.ndim == 2 or getattr(fam.model, "BATCHED", False):
+            return fam.model.g(X)
+        return np.stack([fam.model.g(Xb) for Xb in X])
 
     def _f(self, fam, X: np.ndarray) -> np.ndarray:
-        return fam.model.f(X) if X.ndim == 2 else np.stack([fam.model.f(Xb) for Xb in X])
+        if X.ndim == 2 or getattr(fam.model, "BATCHED", False):
+            return fam.model.f(X)
+        return np.stack([fam.model.f(Xb) for Xb in X])
 
     def inputs(self, x: np.ndarray, t: float, G: list[np.ndarray] | None = None) -> np.ndarray:
         """``u`` of shape ``(m,)`` (``(B, m)``) laid out family by family, member by member."""
@@ -130,8 +171,16 @@ class ClosedLoop:
     def coupling(self, x: np.ndarray) -> np.ndarray:
         """``h(x)``: every batch of structurally equal coupling terms is one evaluation."""
         h = np.zeros(x.shape)
-        for batch in self.couplings:
-            val = np.asarray(evaluate(batch.node, [x[..., c] for c in batch.cols]), float)
+        vectors: dict[int, np.ndarray] = {}
+        for k, batch in enumerate(self.couplings):
+            shared = self.shared_vectors.get(k)
+            if shared is None:
+                val = np.asarray(evaluate_taped(batch.node, [x[..., c] for c in batch.cols]), float)
+            else:  # one component of a vector term another batch also reads: evaluate it once
+                first, inner, r = shared
+                if first not in vectors:
+                    vectors[first] = np.asarray(evaluate_taped(inner, [x[..., c] for c in batch.cols]), float)
+                val = vectors[first][..., r]
             want = x.shape[:-1] + (len(batch.rows),)
             if val.shape != want:
                 val = np.broadcast_to(val, want)
@@ -164,10 +213,24 @@ class ClosedLoop:
 
     def funnel_margin(self, t: float, x: np.ndarray) -> float:
         """Smallest normalised distance ``min(e + 1, -e)`` of any agent to its funnel bounds."""
+        if self.float_groups is not None and x.ndim == 1:
+            try:
+                return self._funnel_margin_floats(t, x)
+            except ArithmeticError:
+                pass
         worst = np.inf
         for e in self.modulated_errors(x, t):
             if e.size:
                 worst = min(worst, float(np.min(np.minimum(e + 1.0, -e))))
+        return worst
+
+    def _funnel_margin_floats(self, t: float, x: np.ndarray) -> float:
+        xs = x.tolist()
+        worst = np.inf
+        for task, rho_max, gamma_0, gamma_inf, l in self.float_groups:
+            gamma = (gamma_0 - gamma_inf) * float(np.exp(-l * t)) + gamma_inf
+            e = (scalar.smooth(task, xs, self.eta) - rho_max) / gamma
+            worst = min(worst, scalar.minimum(e + 1.0, -e))
         return worst
 
 
@@ -201,6 +264,29 @@ def _shape_key(node: Node):
         return ("l", node.slot, node.size)
     keys = tuple(_shape_key(a) for a in node.args)
     return None if None in keys else (node.op, node.size) + keys
+
+
+def _shared_vectors(batches: list[CouplingBatch]) -> dict[int, tuple[int, Node, int]]:
+    """A vector coupling term is lowered one component at a time (``item(v, r)``, the same
+    ``v`` for every ``r``), so its batches differ only in ``r``: ``{batch index: (index of
+    the first batch of that vector, v, r)}`` for every such batch on the same columns.
+    Taking ``v[..., r]`` of one evaluation of ``v`` is exactly what ``item`` computes."""
+    first: dict[int, list[int]] = {}
+    out = {}
+    for k, b in enumerate(batches):
+        n = b.node
+        if not (isinstance(n, Op) and n.op == "item" and isinstance(n.args[1], Const)):
+            continue
+        inner = n.args[0]
+        for j in first.setdefault(id(inner), []):
+            if len(batches[j].cols) == len(b.cols) and all(
+                    np.array_equal(p, q) for p, q in zip(batches[j].cols, b.cols)):
+                out[k] = (j, inner, int(n.args[1].value))
+                out.setdefault(j, (j, inner, int(batches[j].node.args[1].value)))
+                break
+        else:
+            first[id(inner)].append(k)
+    return out
 
 
 def _merge_coupling(plan: Plan) -> list[CouplingBatch]:

@@ -143,14 +143,7 @@ def gradient(node: Node, leaves: list[np.ndarray], smooth: float = 0.0) -> tuple
     the bookkeeping per node matters as much as numpy's work on small teams.
     """
     nodes, args_of = _tape(node)
-    vals: list = [None] * len(nodes)
-    for k, nd in enumerate(nodes):
-        if isinstance(nd, Op):
-            vals[k] = _apply(nd, [vals[i] for i in args_of[k]], smooth)
-        elif isinstance(nd, Leaf):
-            vals[k] = leaves[nd.slot]
-        else:
-            vals[k] = nd.value
+    vals = _tape_values(nodes, args_of, leaves, smooth)
     value = vals[-1]
     grads: list[np.ndarray | None] = [None] * len(leaves)
     stack = [(len(nodes) - 1, np.ones_like(np.asarray(value, dtype=float)))]
@@ -173,6 +166,25 @@ def gradient(node: Node, leaves: list[np.ndarray], smooth: float = 0.0) -> tuple
         # pushed in reverse so the first operand's subtree is finished first
         stack.extend((idx[j], da) for j, da in reversed(children))
     return np.asarray(value, dtype=float), grads
+
+
+def evaluate_taped(node: Node, leaves: list[np.ndarray], smooth: float = 0.0):
+    """:func:`evaluate` over the node's memoised tape: no recursion, each shared node once,
+    the same values. For the hot paths (coupling, robustness, models) whose nodes live as
+    long as the plan; transient nodes use :func:`evaluate` (the tape cache would keep them)."""
+    return _tape_values(*_tape(node), leaves, smooth)[-1]
+
+
+def _tape_values(nodes, args_of, leaves, smooth: float) -> list:
+    vals: list = [None] * len(nodes)
+    for k, nd in enumerate(nodes):
+        if isinstance(nd, Op):
+            vals[k] = _apply(nd, [vals[i] for i in args_of[k]], smooth)
+        elif isinstance(nd, Leaf):
+            vals[k] = leaves[nd.slot]
+        else:
+            vals[k] = nd.value
+    return vals
 
 
 @functools.lru_cache(maxsize=None)

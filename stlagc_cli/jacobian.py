@@ -115,6 +115,16 @@ class ColouredJacobian:
 #: largest ``n * (colours + 1)`` for which the Jacobian's states are evaluated as one batch
 BATCH_LIMIT = 20_000
 
+#: up to this many states the Jacobian is handed to the solver as a dense array: for a team
+#: of a few agents scipy's sparse matrix arithmetic and SuperLU cost more than dense LAPACK
+#: (measured on the five robots: 5 % of the run); beyond it, sparse LU keeps memory at O(nnz).
+DENSE_LIMIT = 64
+
+
+def dense_jacobian(solver: str, n: int) -> bool:
+    """Whether the coloured Jacobian is returned dense (LSODA always wants it dense)."""
+    return solver == "LSODA" or n <= DENSE_LIMIT
+
 
 def coloured_difference(fun, t, x, colour, n_colours, rows, cols, shape, dense=False, batched=False):
     """Forward differences of ``fun(t, x)``, one perturbed state per colour (all in one call

@@ -14,7 +14,7 @@ import functools
 
 import numpy as np
 
-from .exprs import Node, evaluate
+from .exprs import Node, evaluate_taped
 
 
 def _col(v) -> np.ndarray | float:
@@ -48,13 +48,14 @@ class ThermalRoom:
     T_h: np.ndarray | float
     n_input: int = 1
     PARAMS = ("alpha", "alpha_e", "alpha_h", "T_e", "T_h")
+    BATCHED = True  # f and g also take a batch of blocks (B, M, n), elementwise the same
 
     def f(self, X: np.ndarray) -> np.ndarray:
         a = -2.0 * _col(self.alpha) - _col(self.alpha_e)
         return a * X + _col(self.alpha_e) * _col(self.T_e)
 
     def g(self, X: np.ndarray) -> np.ndarray:
-        return (_col(self.alpha_h) * (_col(self.T_h) - X))[:, :, None]
+        return (_col(self.alpha_h) * (_col(self.T_h) - X))[..., None]
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
         """Signed ``g``, ``(M,)``: its sign change is the crossing of T = T_h."""
@@ -79,6 +80,7 @@ class OmniRobot:
     theta_offset: int = 2
     n_input: int = 3
     PARAMS = ("wheel_radius", "body_radius")
+    BATCHED = True
 
     def f(self, X: np.ndarray) -> np.ndarray:
         return np.zeros_like(X)
@@ -98,16 +100,15 @@ class OmniRobot:
         return np.linalg.inv(np.swapaxes(B, -1, -2)) * R[..., None, None]
 
     def g(self, X: np.ndarray) -> np.ndarray:
-        M = X.shape[0]
-        th = X[:, self.theta_offset]
-        c, s = np.cos(th), np.sin(th)
+        th = X[..., self.theta_offset]
+        c, s = np.cos(th)[..., None], np.sin(th)[..., None]
         W = self._wheels
-        G = np.zeros((M, X.shape[1], 3))
+        G = np.zeros(X.shape + (3,))
         p, q = self.p_offset, self.theta_offset
         # A(theta) W with A = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
-        G[:, p, :] = c[:, None] * W[..., 0, :] - s[:, None] * W[..., 1, :]
-        G[:, p + 1, :] = s[:, None] * W[..., 0, :] + c[:, None] * W[..., 1, :]
-        G[:, q, :] = W[..., 2, :]
+        G[..., p, :] = c * W[..., 0, :] - s * W[..., 1, :]
+        G[..., p + 1, :] = s * W[..., 0, :] + c * W[..., 1, :]
+        G[..., q, :] = W[..., 2, :]
         return G
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
@@ -124,6 +125,7 @@ class SingleIntegrator:
     n: int
     gain: np.ndarray | float = 1.0
     PARAMS = ("gain",)
+    BATCHED = True
 
     @property
     def n_input(self) -> int:
@@ -133,7 +135,7 @@ class SingleIntegrator:
         return np.zeros_like(X)
 
     def g(self, X: np.ndarray) -> np.ndarray:
-        eye = np.broadcast_to(np.eye(self.n), (X.shape[0], self.n, self.n))
+        eye = np.broadcast_to(np.eye(self.n), X.shape[:-1] + (self.n, self.n))
         return eye * np.asarray(_col(self.gain))[..., None] if np.ndim(self.gain) else eye * float(self.gain)
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
@@ -149,6 +151,7 @@ class Linear:
 
     A: np.ndarray  # (n, n)
     B: np.ndarray  # (n, m)
+    BATCHED = True
 
     @property
     def n_input(self) -> int:
@@ -158,7 +161,7 @@ class Linear:
         return X @ self.A.T
 
     def g(self, X: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(self.B, (X.shape[0],) + self.B.shape)
+        return np.broadcast_to(self.B, X.shape[:-1] + self.B.shape)
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], np.inf)  # constant g = B
@@ -189,7 +192,7 @@ class ExpressionModel:
         leaves = self._leaves(X)
         out = np.empty_like(X)
         for r, node in enumerate(self.f_nodes):
-            out[:, r] = evaluate(node, leaves)
+            out[:, r] = evaluate_taped(node, leaves)
         return out
 
     def g(self, X: np.ndarray) -> np.ndarray:
@@ -197,7 +200,7 @@ class ExpressionModel:
         out = np.empty((X.shape[0], self.n, self.n_input))
         for r, row in enumerate(self.g_nodes):
             for c, node in enumerate(row):
-                out[:, r, c] = evaluate(node, leaves)
+                out[:, r, c] = evaluate_taped(node, leaves)
         return out
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .exprs import evaluate, gradient
+from .exprs import evaluate_taped, gradient
 from .plan import TaskGroup
 
 
@@ -26,7 +26,7 @@ def literal_values(group: TaskGroup, x: np.ndarray, smoothing: float = 0.0) -> n
     """``(L, ..., M)``: every literal ``P_l`` for every member."""
     leaves = leaf_values(group, x)
     shape = x.shape[:-1] + (group.size,)
-    vals = [np.asarray(evaluate(p, leaves, smoothing), float) for p in group.literals]
+    vals = [np.asarray(evaluate_taped(p, leaves, smoothing), float) for p in group.literals]
     return np.stack([v if v.shape == shape else np.broadcast_to(v, shape) for v in vals])
 
 

@@ -22,7 +22,7 @@ from scipy.optimize import brentq
 
 from . import robustness, verify
 from .controller import ClosedLoop
-from .jacobian import ColouredJacobian, sparsity
+from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from .plan import TRUE_KIND, Plan
 from .scenario import SimulationOptions
 from .synthesis import Funnels
@@ -127,7 +127,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     kwargs = {}
     jac = None
     if options.solver in ("BDF", "Radau", "LSODA") and options.jacobian == "coloured":
-        jac = ColouredJacobian(loop, sparsity(plan), dense=options.solver == "LSODA")
+        jac = ColouredJacobian(loop, sparsity(plan), dense=dense_jacobian(options.solver, plan.layout.n_state))
         kwargs["jac"] = jac
     elif options.solver in ("BDF", "Radau", "LSODA") and options.jacobian == "sparse-fd":
         kwargs["jac_sparsity"] = sparsity(plan)
@@ -207,13 +207,16 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
         if solver.status == "failed":
             break
         t_new = solver.t
-        dense = solver.dense_output()
         if margin(t_new, solver.y) <= 0.0:
+            dense = solver.dense_output()
             te = _root(lambda s: margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
                 ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
             ts[row], xs[row] = te, dense(te)
             return ts[:row + 1], xs[:row + 1], (te, xs[row].copy()), steps, solver
+        # The interpolant is built only for steps that cover a sample (most steps of a
+        # stiff run cover none).
+        dense = solver.dense_output() if k < len(t_eval) and t_eval[k] <= t_new else None
         while k < len(t_eval) and t_eval[k] <= t_new:
             ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
     return ts[:row], xs[:row], None, steps, solver
@@ -223,8 +226,11 @@ def _root(fun, a: float, b: float) -> float:
     fa = fun(a)
     if fa <= 0:
         return a
+    # The tolerance is also a fraction of the step: at a funnel's edge the loop is so stiff
+    # that one step of 1e-9 can carry the margin from +1e-5 to -1e-5.
+    xtol = max(min(1e-10 * max(1.0, abs(b)), 1e-6 * (b - a)), 1e-300)
     try:
-        return float(brentq(fun, a, b, xtol=1e-10 * max(1.0, abs(b))))
+        return float(brentq(fun, a, b, xtol=xtol))
     except ValueError:
         return b
 

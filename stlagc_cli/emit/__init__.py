@@ -34,7 +34,7 @@ import numpy as np
 from .. import __version__
 from ..diagnostics import StlagcError, UsageError, error
 from ..controller import ClosedLoop
-from ..jacobian import ColouredJacobian, sparsity
+from ..jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..scenario import SimulationOptions
 from ..simulate import _SOLVERS, sample_grid
 from .data import ArrayTable, num
@@ -200,6 +200,7 @@ def _settings(result, options, horizon) -> str:
         f"RTOL, ATOL = {num(options.rtol)}, {num(options.atol)}",
         f"HORIZON = {num(horizon)}",
         f"JACOBIAN = {options.jacobian!r}",
+        f"DENSE_JACOBIAN = {dense_jacobian(options.solver, L.n_state)}  # dense LU for a small system, else sparse",
         f"SATURATION = {sat}" + ("  # clipping u: outside Theorem theorem" if options.saturation else ""),
         f"ETA = {num(plan.options.soft_min)}  # soft-min sharpness (Sec. II-A)",
         f"DELTA = {num(plan.options.smoothing)}  # |s| -> sqrt(s^2 + DELTA^2) in the predicates (0: exact)",

@@ -9,7 +9,7 @@ the matching function here (each says what it mirrors); ``tests/test_emit.py`` c
 the emitted program's trajectory with ``simulate`` to 1e-6 and fails otherwise.
 
 It reads the generated names: ``N_STATE``, ``N_INPUT``, ``X0``, ``T_EVAL``, ``HORIZON``,
-``SOLVER``, ``RTOL``, ``ATOL``, ``SATURATION``, ``JACOBIAN``, ``ETA``, ``FAMILIES``,
+``SOLVER``, ``RTOL``, ``ATOL``, ``DENSE_JACOBIAN``, ``SATURATION``, ``JACOBIAN``, ``ETA``, ``FAMILIES``,
 ``GROUPS``, ``PATTERN_ROWS``/``PATTERN_COLS``/``COLOUR``, ``AGENT_IDS`` and ``coupling``.
 """
 
@@ -218,7 +218,7 @@ def simulate(x0):
     kwargs = {}
     jac = None
     if SOLVER.__name__ in ("BDF", "Radau", "LSODA") and JACOBIAN == "coloured":
-        jac = ColouredJacobian(closed_loop, dense=SOLVER.__name__ == "LSODA")
+        jac = ColouredJacobian(closed_loop, dense=DENSE_JACOBIAN)
         kwargs["jac"] = jac
     elif SOLVER.__name__ in ("BDF", "Radau", "LSODA") and JACOBIAN == "sparse-fd":
         kwargs["jac_sparsity"] = pattern()

@@ -1,0 +1,465 @@
+"""Task groups of one member evaluated on Python floats, bit for bit as the numpy path.
+
+Why this exists: for a team of a few agents (the five robots of Sec. V-B) every task group
+has one member, and every numpy call of :func:`stlagc_cli.exprs.gradient` works on arrays
+of one element. numpy's overhead per call (about 1 us) is then the whole cost: a robot's
+robustness gradient took ~80 us for well under 1 us of arithmetic, and the closed loop is
+evaluated ~5,000 times per run. Here the same tape (:func:`stlagc_cli.exprs._tape`) is
+walked on floats (vectors as tuples of floats) in the same order, with the same
+operations: ``+ - * /`` and ``sqrt`` are IEEE-exact in both, sums of fewer than 8
+components are left to right in both, and ``exp``/``log``/``sin``/... are numpy's own
+ufuncs called on floats (``math``'s differ from them in the last bit). The values are
+therefore identical to those of :func:`stlagc_cli.robustness.smooth` and
+:func:`~stlagc_cli.robustness.smooth_with_gradient` (tested bitwise), so the choice of
+path never changes a trajectory, and the batched Jacobian (numpy) agrees with the
+single-state vector field (floats) exactly.
+
+Anything outside that envelope (a division by zero, which numpy turns into ``inf`` and
+Python into an exception; a vector of 8 or more components, which numpy sums pairwise)
+is left to the numpy path: :func:`prepare` returns None, or evaluation raises
+:class:`ArithmeticError` and the caller falls back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import operator
+
+import numpy as np
+
+from .exprs import Const, Leaf, Op, _tape, is_constant
+from .plan import TaskGroup
+
+#: numpy reduces fewer than 8 elements left to right, more pairwise: stay below.
+MAX_COMPONENTS = 8
+_DEG = 180.0 / np.pi
+_RAD = np.pi / 180.0
+_NAN = float("nan")
+_INF = float("inf")
+_UFUNC = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log}
+_BINARY = {"add": operator.add, "sub": operator.sub, "mul": operator.mul, "div": operator.truediv}
+
+# One tape entry: (kind, payload, arg positions, op, size, arg sizes, constant args)
+_LEAF, _CONST, _OP = 0, 1, 2
+
+
+def minimum(a: float, b: float) -> float:
+    """``np.minimum``: NaN if either operand is NaN."""
+    return a if a <= b else b if b < a else _NAN
+
+
+def _maximum(a: float, b: float) -> float:
+    return a if a >= b else b if b > a else _NAN
+
+
+def _power(a: float, b: float) -> float:
+    return float(np.power(a, b))
+
+
+_BINARY.update({"min": minimum, "max": _maximum, "pow": _power})
+
+
+def _map2(f, a, b):
+    """``f`` elementwise with numpy's broadcasting of a scalar against a vector."""
+    if type(a) is tuple:
+        return tuple(map(f, a, b)) if type(b) is tuple else tuple(f(p, b) for p in a)
+    return tuple(f(a, q) for q in b) if type(b) is tuple else f(a, b)
+
+
+def _map1(f, a):
+    return tuple(map(f, a)) if type(a) is tuple else f(a)
+
+
+def _total(v):
+    """``np.sum(v, axis=-1)`` for fewer than 8 components: left to right."""
+    s = v[0]
+    for p in v[1:]:
+        s += p
+    return s
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ScalarLiteral:
+    """One literal's tape, compiled to closures once (smoothing baked in).
+
+    ``template`` holds the constants at their tape positions; ``leaf_at`` says where the
+    leaf values go; ``ops`` computes the remaining entries in tape order. ``reverse`` is the
+    reverse pass of :func:`stlagc_cli.exprs.gradient` unrolled: its stack visits the tree
+    depth first, left to right, whatever the values, so the visits are listed once as
+    ``(parent visit, adjoint of this operand given the parent's, leaf slot or -1, leaf size)``.
+    """
+
+    template: tuple
+    leaf_at: tuple[tuple[int, int], ...]
+    ops: tuple[tuple[int, object], ...]
+    reverse: tuple[tuple[int, object, int, int], ...]
+    root_slot: int  # the slot when the literal is a bare leaf, else -1
+    n_slots: int
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ScalarTask:
+    """One member's literals ready for float evaluation.
+
+    ``cols[s]`` are slot s's state columns (an int for a scalar slot, a tuple for a vector);
+    ``readers[s]`` the literals whose gradient reaches slot s (static: the reverse pass
+    visits the same leaves whatever the values).
+    """
+
+    literals: tuple[ScalarLiteral, ...]
+    cols: tuple[tuple[int, ...] | int, ...]
+    readers: tuple[tuple[int, ...], ...]
+    getters: tuple = ()
+
+    def leaves(self, x: list[float]) -> list:
+        return [get(x) for get in self.getters]
+
+
+def _const_value(node: Const):
+    v = np.asarray(node.value)
+    if v.dtype.kind != "f" or v.size != node.size:
+        return None
+    flat = tuple(float(p) for p in v.reshape(-1))
+    return flat[0] if node.size == 1 else flat
+
+
+def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> ScalarLiteral | None:
+    nodes, args_of = _tape(root)
+    tape = []
+    for nd, args in zip(nodes, args_of):
+        if nd.size >= MAX_COMPONENTS:
+            return None
+        if isinstance(nd, Leaf):
+            if (cols[nd.slot].ndim == 1) != (nd.size == 1):
+                return None
+            tape.append((_LEAF, nd.slot, (), None, nd.size, (), ()))
+        elif isinstance(nd, Const):
+            value = _const_value(nd)
+            if value is None:
+                return None
+            tape.append((_CONST, value, (), None, nd.size, (), ()))
+        elif isinstance(nd, Op) and (nd.op in _BINARY or nd.op in _UFUNC or nd.op in _UNARY_OPS):
+            if nd.op == "vec" and any(a.size != 1 for a in nd.args):
+                return None
+            tape.append((_OP, None, args, nd.op, nd.size, tuple(a.size for a in nd.args),
+                         tuple(is_constant(a) for a in nd.args)))
+        else:
+            return None
+    fixed = tuple(e[1] if e[0] == _CONST else None for e in tape)
+    leaf_at = tuple((k, e[1]) for k, e in enumerate(tape) if e[0] == _LEAF)
+    ops = tuple((k, _forward_fn(e, k, smooth)) for k, e in enumerate(tape) if e[0] == _OP)
+    reverse, root_slot = _unroll_reverse(tape, smooth)
+    return ScalarLiteral(fixed, leaf_at, ops, reverse, root_slot, len(cols))
+
+
+_UNARY_OPS = {"vec", "item", "neg", "abs", "norm", "deg", "rad", "sqrt"}
+
+
+def prepare(group: TaskGroup, smoothing: float = 0.0) -> ScalarTask | None:
+    """The float form of a one-member task group, or None when the numpy path must be used."""
+    if group.size != 1 or not group.literals or len(group.literals) >= MAX_COMPONENTS:
+        return None
+    if any(c.shape[0] != 1 or c.ndim > 2 for c in group.cols):
+        return None
+    literals = tuple(_prepare_literal(p, group.cols, smoothing) for p in group.literals)
+    if any(lit is None for lit in literals):
+        return None
+    cols = tuple(int(c[0]) if c.ndim == 1 else tuple(int(k) for k in c[0]) for c in group.cols)
+    if any(type(c) is tuple and len(c) < 2 for c in cols):
+        return None  # itemgetter of one index returns a float, not a tuple
+    reached = [{slot for _, _, slot, _ in lit.reverse if slot >= 0} | ({lit.root_slot} - {-1}) for lit in literals]
+    readers = tuple(tuple(l for l, r in enumerate(reached) if s in r) for s in range(len(cols)))
+    getters = tuple(operator.itemgetter(c) if type(c) is int else operator.itemgetter(*c) for c in cols)
+    return ScalarTask(literals, cols, readers, getters)
+
+
+# --------------------------------------------------------------------------- forward
+def _apply(entry, vals: list, smooth: float):
+    """Mirror of ``exprs._apply`` on floats / tuples."""
+    _, _, args, op, size, sizes, _ = entry
+    if op in _BINARY:
+        return _map2(_BINARY[op], vals[args[0]], vals[args[1]])
+    if op == "vec":
+        return tuple(vals[i] for i in args)
+    if op == "item":
+        return vals[args[0]][int(vals[args[1]])]
+    a = vals[args[0]]
+    if op == "neg":
+        return _map1(operator.neg, a)
+    if op == "abs" or (op == "norm" and sizes[0] == 1):
+        return _map1(lambda s: float(np.sqrt(s * s + smooth * smooth)), a) if smooth > 0 else _map1(abs, a)
+    if op == "norm":
+        return float(np.sqrt(_total(tuple(p * p for p in a)) + smooth * smooth))
+    if op == "deg":
+        return _map1(lambda s: s * _DEG, a)
+    if op == "rad":
+        return _map1(lambda s: s * _RAD, a)
+    if op == "sqrt":
+        return _map1(lambda s: float(np.sqrt(s)), a)
+    f = _UFUNC[op]
+    return _map1(lambda s: float(f(s)), a)
+
+
+def _forward(lit: ScalarLiteral, leaves: list) -> list:
+    vals = list(lit.template)
+    for k, slot in lit.leaf_at:
+        vals[k] = leaves[slot]
+    for k, fn in lit.ops:
+        vals[k] = fn(vals)
+    return vals
+
+
+def _forward_fn(entry, k: int, smooth: float):
+    """A closure computing tape entry ``k`` from the values before it: ``_apply``, with the
+    dispatch done once. The common scalar cases are spelled out; the rest call ``_apply``."""
+    _, _, args, op, size, sizes, _ = entry
+    if op in _BINARY and size == 1:
+        f, i, j = _BINARY[op], args[0], args[1]
+        return lambda v: f(v[i], v[j])
+    if op in ("add", "sub", "mul") and sizes[0] == sizes[1] == size:
+        f, i, j = _BINARY[op], args[0], args[1]
+        return lambda v: tuple(map(f, v[i], v[j]))
+    if size == 1 and len(args) == 1 and sizes[0] == 1:
+        i = args[0]
+        if op == "neg":
+            return lambda v: -v[i]
+        if op == "deg":
+            return lambda v: v[i] * _DEG
+        if op == "rad":
+            return lambda v: v[i] * _RAD
+        if op in ("abs", "norm") and smooth == 0:
+            return lambda v: abs(v[i])
+    if op == "norm" and sizes[0] > 1:
+        i, ss = args[0], smooth * smooth
+        return lambda v: _sqrt(_total(tuple(map(operator.mul, v[i], v[i]))) + ss)
+    return lambda v: _apply(entry, v, smooth)
+
+
+def _sqrt(s: float) -> float:
+    """``np.sqrt``: IEEE sqrt is correctly rounded in both; NaN below zero, as numpy."""
+    return math.sqrt(s) if s >= 0 else _NAN
+
+
+# --------------------------------------------------------------------------- reverse
+def _reduce_to(adj, size_from: int, size_to: int):
+    return _total(adj) if size_to == 1 and size_from > 1 else adj
+
+
+def _adjoints(entry, adj, vals: list, out, smooth: float) -> list:
+    """Mirror of ``exprs._adjoints``: ``[(operand index, adjoint)]`` for non-constant operands."""
+    _, _, args, op, size, sizes, const = entry
+    if op == "vec":
+        return [(k, adj[k]) for k in range(len(args)) if not const[k]]
+    if op == "item":
+        v = vals[args[0]]
+        i = int(vals[args[1]]) % len(v)
+        return [(0, tuple(adj if k == i else 0.0 for k in range(len(v))))]
+    if op in _BINARY:
+        a, b = vals[args[0]], vals[args[1]]
+        mul = operator.mul
+        db = None
+        if op == "add":
+            da = db = adj
+        elif op == "sub":
+            da, db = adj, _map1(operator.neg, adj)
+        elif op == "mul":
+            da, db = _map2(mul, adj, b), _map2(mul, adj, a)
+        elif op == "div":
+            da = _map2(operator.truediv, adj, b)
+            db = _map2(operator.truediv, _map2(mul, _map1(operator.neg, adj), a), _map2(mul, b, b))
+        elif op == "pow":
+            da = _map2(mul, _map2(mul, adj, b), _map2(_power, a, _map2(operator.sub, b, 1)))
+            if not const[1]:
+                db = _map2(mul, _map2(mul, adj, out), _map1(lambda s: float(np.log(s if s > 0 else 1.0)), a))
+        else:
+            pick = _map2(operator.le if op == "min" else operator.ge, a, b)
+            da = _map2(lambda g, p: g * (1.0 if p else 0.0), adj, pick)
+            db = _map2(lambda g, p: g * (0.0 if p else 1.0), adj, pick)
+        res = []
+        if not const[0]:
+            res.append((0, _reduce_to(da, size, sizes[0])))
+        if db is not None and not const[1]:
+            res.append((1, _reduce_to(db, size, sizes[1])))
+        return res
+    if const[0]:
+        return []
+    a = vals[args[0]]
+    if op == "neg":
+        da = _map1(operator.neg, adj)
+    elif op == "abs" or (op == "norm" and sizes[0] == 1):
+        if smooth > 0:
+            da = _map2(lambda g, s: g * (s / float(np.sqrt(s * s + smooth * smooth))), adj, a)
+        else:
+            da = _map2(lambda g, s: g * _sign(s), adj, a)
+    elif op == "norm":
+        da = tuple(adj * (p / out if out > 0 else 0.0) for p in a)
+    elif op == "deg":
+        da = _map1(lambda g: g * _DEG, adj)
+    elif op == "rad":
+        da = _map1(lambda g: g * _RAD, adj)
+    elif op == "sin":
+        da = _map2(lambda g, s: g * float(np.cos(s)), adj, a)
+    elif op == "cos":
+        da = _map2(lambda g, s: -g * float(np.sin(s)), adj, a)
+    elif op == "tan":
+        da = _map2(lambda g, s: g / _square(float(np.cos(s))), adj, a)
+    elif op == "exp":
+        da = _map2(operator.mul, adj, out)
+    elif op == "log":
+        da = _map2(operator.truediv, adj, a)
+    else:  # sqrt
+        da = _map2(lambda g, s: g * 0.5 / (s if s > 0 else _INF), adj, out)
+    return [(0, da)]
+
+
+def _sign(s: float) -> float:
+    return 1.0 if s > 0 else -1.0 if s < 0 else s  # np.sign: 0 at 0, NaN at NaN
+
+
+def _square(s: float) -> float:
+    return s * s
+
+
+def _child_fn(entry, k: int, j: int, smooth: float):
+    """A closure ``(parent adjoint, values) -> adjoint of operand j`` of tape entry ``k``:
+    ``_adjoints`` with the dispatch done once (common scalar cases spelled out)."""
+    _, _, args, op, size, sizes, _ = entry
+    i0 = args[0]
+    i1 = args[1] if len(args) > 1 else None
+    same = len(args) == 2 and sizes[0] == sizes[1] == size
+    if op == "add" and same:
+        return lambda g, v: g
+    if op == "sub" and same:
+        if j == 0:
+            return lambda g, v: g
+        return (lambda g, v: -g) if size == 1 else (lambda g, v: tuple(map(operator.neg, g)))
+    if size == 1 and op == "mul" and same:
+        return (lambda g, v: g * v[i1]) if j == 0 else (lambda g, v: g * v[i0])
+    if size == 1 and op == "div" and same:
+        return (lambda g, v: g / v[i1]) if j == 0 else (lambda g, v: -g * v[i0] / (v[i1] * v[i1]))
+    if size == 1 and len(args) == 1 and sizes[0] == 1:
+        if op == "neg":
+            return lambda g, v: -g
+        if op == "deg":
+            return lambda g, v: g * _DEG
+        if op == "rad":
+            return lambda g, v: g * _RAD
+        if op in ("abs", "norm") and smooth == 0:
+            return lambda g, v: g * _sign(v[i0])
+    if op == "norm" and sizes[0] > 1:
+        def norm_adjoint(g, v):
+            n = v[k]
+            if n > 0:
+                return tuple(map(g.__mul__, map(n.__rtruediv__, v[i0])))  # g * (p / n)
+            return (g * 0.0,) * len(v[i0])
+        return norm_adjoint
+
+    def generic(g, v):
+        for pos, da in _adjoints(entry, g, v, v[k], smooth):
+            if pos == j:
+                return da
+        raise AssertionError("operand without an adjoint")  # pragma: no cover
+    return generic
+
+
+def _operands_with_adjoints(entry, tape) -> list[int]:
+    """Which operands ``_adjoints`` returns for this entry (static: constness only), minus
+    constant operands, which the reverse pass skips."""
+    _, _, args, op, size, sizes, const = entry
+    if op == "item":
+        out = [0]
+    elif op in _BINARY:
+        out = [j for j in (0, 1) if not const[j] and not (j == 1 and op == "pow" and const[1])]
+    elif op == "vec":
+        out = [j for j in range(len(args)) if not const[j]]
+    else:
+        out = [] if const[0] else [0]
+    return [j for j in out if tape[args[j]][0] != _CONST]
+
+
+def _unroll_reverse(tape, smooth: float) -> tuple[tuple, int]:
+    """The visits of the reverse pass in the order ``exprs.gradient``'s stack makes them."""
+    root = len(tape) - 1
+    if tape[root][0] == _LEAF:
+        return (), tape[root][1]
+    visits: list = []
+
+    def visit(k: int, me: int) -> None:
+        entry = tape[k]
+        for j in _operands_with_adjoints(entry, tape):
+            child = entry[2][j]
+            ce = tape[child]
+            slot = ce[1] if ce[0] == _LEAF else -1
+            visits.append((me, _child_fn(entry, k, j, smooth), slot, ce[4]))
+            if ce[0] == _OP:
+                visit(child, len(visits))
+
+    if tape[root][0] == _OP:
+        visit(root, 0)
+    return tuple(visits), -1
+
+
+def _gradient(lit: ScalarLiteral, leaves: list):
+    """Mirror of ``exprs.gradient`` (same traversal, same accumulation order)."""
+    vals = _forward(lit, leaves)
+    grads: list = [None] * lit.n_slots
+    if lit.root_slot >= 0:
+        grads[lit.root_slot] = 1.0
+        return vals[-1], grads
+    adjs = [1.0]  # visit 0 is the root
+    for parent, fn, slot, size in lit.reverse:
+        a = fn(adjs[parent], vals)
+        adjs.append(a)
+        if slot >= 0:
+            if size > 1 and type(a) is not tuple:
+                a = (a,) * size
+            g = grads[slot]
+            grads[slot] = a if g is None else (g + a if size == 1 else tuple(map(operator.add, g, a)))
+    return vals[-1], grads
+
+
+# --------------------------------------------------------------------------- robustness
+def _soft_min(values: list[float], eta: float) -> tuple[float, list[float] | None]:
+    """``robustness.soft_min`` and its weights ``d softmin / d P_l`` (None for one literal)."""
+    if len(values) == 1:
+        return values[0], None
+    m = values[0]
+    for v in values[1:]:
+        m = minimum(m, v)
+    e = [float(np.exp(-eta * (v - m))) for v in values]
+    s = _total(e)
+    return m - float(np.log(s)) / eta, [p / s for p in e]
+
+
+def smooth(task: ScalarTask, x: list[float], eta: float) -> float:
+    """``robustness.smooth(group, x, eta, smoothing)[0]`` on floats (smoothing as prepared)."""
+    leaves = task.leaves(x)
+    return _soft_min([_forward(lit, leaves)[-1] for lit in task.literals], eta)[0]
+
+
+def smooth_with_gradient(task: ScalarTask, x: list[float], eta: float):
+    """``robustness.smooth_with_gradient`` on floats: ``(rho, grads)``, one gradient per slot
+    (a float, or a tuple for a vector slot; zeros where rho does not read the slot)."""
+    leaves = task.leaves(x)
+    vals, grads = [], []
+    for lit in task.literals:
+        v, g = _gradient(lit, leaves)
+        vals.append(v)
+        grads.append(g)
+    rho, weights = _soft_min(vals, eta)
+    out = []
+    for slot, (cols, readers) in enumerate(zip(task.cols, task.readers)):
+        vector = type(cols) is tuple
+        if not readers:
+            out.append((0.0,) * len(cols) if vector else 0.0)
+        elif weights is None:
+            out.append(grads[readers[0]][slot])
+        else:
+            acc = None  # sum_l weight_l dP_l/dslot, in literal order (as the numpy path)
+            for l in readers:
+                g, w = grads[l][slot], weights[l]
+                term = tuple(map(w.__mul__, g)) if vector else w * g
+                acc = term if acc is None else (tuple(map(operator.add, acc, term)) if vector else acc + term)
+            out.append(acc)
+    return rho, out
