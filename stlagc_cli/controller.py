@@ -21,6 +21,7 @@ import dataclasses
 import numpy as np
 
 from . import robustness, scalar
+from .floatloop import FloatLoop
 from .exprs import Const, Leaf, Node, Op, evaluate_taped
 from .plan import Plan
 from .synthesis import Funnels
@@ -67,6 +68,8 @@ class ClosedLoop:
                 continue
             a = t.agents
             self.groups.append(GroupFunnel(k, v["rho_max"][a], v["gamma_0"][a], v["gamma_inf"][a], v["l"][a], act))
+        self._distinct_cols = [tuple(np.unique(c).size == c.size for c in plan.tasks[gf.index].cols)
+                               for gf in self.groups]
         self.couplings = _merge_coupling(plan)
         self.shared_vectors = _shared_vectors(self.couplings)
         self.evaluations = 0
@@ -77,6 +80,8 @@ class ClosedLoop:
         self.float_groups = None if any(p is None for p in prepared) else [
             (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0]))
             for p, gf in zip(prepared, self.groups)]
+        self._gamma_memo: tuple = (None, [])
+        self.float_loop = FloatLoop.build(self)
 
     # ------------------------------------------------------------------ pieces
     def gamma(self, gf: GroupFunnel, t: float) -> np.ndarray:
@@ -102,7 +107,7 @@ class ClosedLoop:
             except ArithmeticError:  # e.g. a division by zero: numpy's inf/nan semantics decide
                 pass
         acc = np.zeros(x.shape)
-        for gf in self.groups:
+        for gf, distinct in zip(self.groups, self._distinct_cols):
             task = self.plan.tasks[gf.index]
             rho, grads = robustness.smooth_with_gradient(task, x, self.eta, self.delta)
             gamma = self.gamma(gf, t)
@@ -110,21 +115,26 @@ class ClosedLoop:
             eps = np.log(-(e + 1.0) / e)
             J = -1.0 / (gamma * e * (1.0 + e))
             coef = np.where(gf.active, J * eps, 0.0)
-            for cols, g in zip(task.cols, grads):
+            for cols, g, once in zip(task.cols, grads, distinct):
                 w = coef * g if cols.ndim == 1 else coef[..., None] * g
-                _scatter_add(acc, cols, w)
+                if once:  # no column twice in the slot: the same sums as bincount, one call
+                    acc[..., cols] += w
+                else:
+                    _scatter_add(acc, cols, w)
         return acc
 
     def _weighted_gradient_floats(self, x: np.ndarray, t: float) -> np.ndarray:
         """:meth:`weighted_gradient` of one state, every group of one member, on floats: the
         same operations in the same order (np.clip, then eps and J as below, then the scatter
         slot by slot), so the result is bitwise that of the numpy path."""
-        xs = x.tolist()
+        return np.array(self.weighted_gradient_list(x.tolist(), t))
+
+    def weighted_gradient_list(self, xs: list[float], t: float) -> list[float]:
+        """The float weighted gradient as a list (:mod:`stlagc_cli.floatloop` reads it)."""
         acc = [0.0] * len(xs)
         lo, hi = -1.0 + EDGE, -EDGE
-        for task, rho_max, gamma_0, gamma_inf, l in self.float_groups:
+        for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
             rho, grads = scalar.smooth_with_gradient(task, xs, self.eta)
-            gamma = (gamma_0 - gamma_inf) * float(np.exp(-l * t)) + gamma_inf
             e = (rho - rho_max) / gamma
             e = lo if e < lo else hi if e > hi else e
             eps = float(np.log(-(e + 1.0) / e))
@@ -136,7 +146,14 @@ class ClosedLoop:
                 else:
                     for c, gc in zip(cols, g):
                         acc[c] += coef * gc
-        return np.array(acc)
+        return acc
+
+    def _float_gammas(self, t: float) -> list[float]:
+        """``gamma_j(t)`` of every float group (as :meth:`gamma` computes it), kept for the
+        last ``t``: a step's Newton iterations all evaluate at the same time."""
+        if self._gamma_memo[0] != t:
+            self._gamma_memo = (t, [(g0 - gi) * float(np.exp(-l * t)) + gi for _, _, g0, gi, l in self.float_groups])
+        return self._gamma_memo[1]
 
     def _block(self, fam, v: np.ndarray, width: int, offset: int) -> np.ndarray:
         L = fam.layout
@@ -162,7 +179,7 @@ class ClosedLoop:
             L = fam.layout
             Gk = self._g(fam, self._block(fam, x, L.n_state, L.x_offset)) if G is None else G[k]
             gb = self._block(fam, grad, L.n_state, L.x_offset)
-            uk = -np.einsum("...mnk,...mn->...mk", Gk, gb)
+            uk = -transpose_apply(Gk, gb)
             u[..., L.u_offset:L.u_offset + L.count * L.n_input] = uk.reshape(x.shape[:-1] + (-1,))
         if self.saturation is not None:
             np.clip(u, self.saturation[0], self.saturation[1], out=u)
@@ -190,6 +207,11 @@ class ClosedLoop:
     # ------------------------------------------------------------------ vector field
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         self.evaluations += 1 if x.ndim == 1 else x.shape[0]  # states evaluated
+        if self.float_loop is not None and x.ndim == 1:
+            try:
+                return self.float_loop(t, x)
+            except ArithmeticError:  # numpy's inf/nan semantics decide
+                pass
         G = []
         xdot = self.coupling(x)
         for fam in self.plan.families:
@@ -201,7 +223,7 @@ class ClosedLoop:
         for k, fam in enumerate(self.plan.families):
             L = fam.layout
             U = self._block(fam, u, L.n_input, L.u_offset)
-            gu = np.einsum("...mnk,...mk->...mn", G[k], U)
+            gu = apply(G[k], U)
             xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += gu.reshape(x.shape[:-1] + (-1,))
         return xdot
 
@@ -227,11 +249,33 @@ class ClosedLoop:
     def _funnel_margin_floats(self, t: float, x: np.ndarray) -> float:
         xs = x.tolist()
         worst = np.inf
-        for task, rho_max, gamma_0, gamma_inf, l in self.float_groups:
-            gamma = (gamma_0 - gamma_inf) * float(np.exp(-l * t)) + gamma_inf
+        for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
             e = (scalar.smooth(task, xs, self.eta) - rho_max) / gamma
             worst = min(worst, scalar.minimum(e + 1.0, -e))
         return worst
+
+
+def transpose_apply(G: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``g^T v`` per member: ``(..., M, n, k)``, ``(..., M, n)`` -> ``(..., M, k)``.
+
+    Summed over ``n`` left to right, so that the float path (:mod:`stlagc_cli.floatloop`) and
+    the emitted program can add in exactly this order (``np.einsum`` picks its own).
+    Self-contained: ``stlagc compile --emit`` copies it."""
+    acc = G[..., 0, :] * v[..., 0, None]
+    for i in range(1, G.shape[-2]):
+        acc = acc + G[..., i, :] * v[..., i, None]
+    return acc
+
+
+def apply(G: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """``g u`` per member: ``(..., M, n, k)``, ``(..., M, k)`` -> ``(..., M, n)``, summed over
+    ``k`` left to right (zero when the family has no input). Copied by the emitter too."""
+    if G.shape[-1] == 0:
+        return np.zeros(G.shape[:-1])
+    acc = G[..., :, 0] * U[..., 0, None]
+    for j in range(1, G.shape[-1]):
+        acc = acc + G[..., :, j] * U[..., j, None]
+    return acc
 
 
 def _scatter_add(acc: np.ndarray, cols: np.ndarray, w: np.ndarray) -> None:

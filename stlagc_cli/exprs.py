@@ -190,8 +190,13 @@ def _tape_values(nodes, args_of, leaves, smooth: float) -> list:
 @functools.lru_cache(maxsize=None)
 def _tape(root: Node) -> tuple[tuple[Node, ...], tuple[tuple[int, ...], ...]]:
     """Post-order list of the distinct nodes under ``root`` (root last) and, per entry, the
-    tape positions of its operands (empty for leaves and constants)."""
+    tape positions of its operands (empty for leaves and constants).
+
+    Distinct means structurally: ``p - p[j]`` written twice in one coupling term is one
+    entry, computed once. Equal subtrees have equal values, so this changes no number; the
+    reverse pass still visits an entry once per use, in the tree's order."""
     pos: dict[int, int] = {}
+    by_structure: dict[tuple, int] = {}
     nodes: list[Node] = []
     args_of: list[tuple[int, ...]] = []
 
@@ -199,9 +204,18 @@ def _tape(root: Node) -> tuple[tuple[Node, ...], tuple[tuple[int, ...], ...]]:
         if id(nd) in pos:
             return pos[id(nd)]
         idx = tuple(visit(a) for a in nd.args) if isinstance(nd, Op) else ()
-        pos[id(nd)] = len(nodes)
-        nodes.append(nd)
-        args_of.append(idx)
+        if isinstance(nd, Leaf):
+            key: tuple = ("leaf", nd.slot, nd.size)
+        elif isinstance(nd, Const):
+            v = np.asarray(nd.value)
+            key = ("const", nd.size, v.shape, v.dtype.str, v.tobytes())
+        else:
+            key = ("op", nd.op, nd.size, idx)
+        if key not in by_structure:
+            by_structure[key] = len(nodes)
+            nodes.append(nd)
+            args_of.append(idx)
+        pos[id(nd)] = by_structure[key]
         return pos[id(nd)]
 
     visit(root)

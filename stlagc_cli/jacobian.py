@@ -142,5 +142,8 @@ def coloured_difference(fun, t, x, colour, n_colours, rows, cols, shape, dense=F
         for k in range(n_colours):
             diffs[k] = fun(t, x + steps[k]) - f0
     vals = diffs[colour[cols], rows] / h[cols]
-    J = sp.csc_matrix((vals, (rows, cols)), shape=shape)
-    return J.toarray() if dense else J
+    if dense:  # each (row, col) of the pattern appears once: plain assignment
+        J = np.zeros(shape)
+        J[rows, cols] = vals
+        return J
+    return sp.csc_matrix((vals, (rows, cols)), shape=shape)

@@ -22,6 +22,11 @@ def _col(v) -> np.ndarray | float:
     return v[:, None] if isinstance(v, np.ndarray) and v.ndim == 1 else v
 
 
+def _at(v, m: int) -> float:
+    """Member ``m``'s value of a parameter given as a scalar or one value per member."""
+    return float(v[m]) if isinstance(v, np.ndarray) and v.ndim == 1 else float(v)
+
+
 def g_measure(G: np.ndarray) -> np.ndarray:
     """A signed measure of ``g`` of shape ``(M, n, m)``, ``(M,)``: ``det g`` for a square ``g``
     (its sign change marks a crossing of the singular set), else the smallest eigenvalue of
@@ -56,6 +61,14 @@ class ThermalRoom:
 
     def g(self, X: np.ndarray) -> np.ndarray:
         return (_col(self.alpha_h) * (_col(self.T_h) - X))[..., None]
+
+    def f_floats(self, m: int, state: list[float]) -> list[float]:
+        """Member ``m``'s ``f`` on floats, operation for operation as :meth:`f`."""
+        a = -2.0 * _at(self.alpha, m) - _at(self.alpha_e, m)
+        return [a * state[0] + _at(self.alpha_e, m) * _at(self.T_e, m)]
+
+    def g_floats(self, m: int, state: list[float]) -> list[list[float]]:
+        return [[_at(self.alpha_h, m) * (_at(self.T_h, m) - state[0])]]
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
         """Signed ``g``, ``(M,)``: its sign change is the crossing of T = T_h."""
@@ -111,6 +124,25 @@ class OmniRobot:
         G[..., q, :] = W[..., 2, :]
         return G
 
+    @functools.cached_property
+    def _wheel_rows(self) -> list:
+        return self._wheels.tolist()
+
+    def f_floats(self, m: int, state: list[float]) -> list[float]:
+        return [0.0] * len(state)
+
+    def g_floats(self, m: int, state: list[float]) -> list[list[float]]:
+        """Member ``m``'s ``g`` on floats, entry for entry as :meth:`g`."""
+        th = state[self.theta_offset]
+        c, s = float(np.cos(th)), float(np.sin(th))
+        W = self._wheel_rows if self._wheels.ndim == 2 else self._wheel_rows[m]
+        G = [[0.0, 0.0, 0.0] for _ in state]
+        p, q = self.p_offset, self.theta_offset
+        G[p] = [c * a - s * b for a, b in zip(W[0], W[1])]
+        G[p + 1] = [s * a + c * b for a, b in zip(W[0], W[1])]
+        G[q] = list(W[2])
+        return G
+
     def input_margin(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], np.inf)  # g g^T does not depend on the state
 
@@ -137,6 +169,13 @@ class SingleIntegrator:
     def g(self, X: np.ndarray) -> np.ndarray:
         eye = np.broadcast_to(np.eye(self.n), X.shape[:-1] + (self.n, self.n))
         return eye * np.asarray(_col(self.gain))[..., None] if np.ndim(self.gain) else eye * float(self.gain)
+
+    def f_floats(self, m: int, state: list[float]) -> list[float]:
+        return [0.0] * self.n
+
+    def g_floats(self, m: int, state: list[float]) -> list[list[float]]:
+        gain = _at(self.gain, m)
+        return [[(1.0 if i == j else 0.0) * gain for j in range(self.n)] for i in range(self.n)]
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], np.inf)  # constant g

@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+from itertools import repeat
 
 import numpy as np
 
@@ -148,7 +149,7 @@ def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> Scala
             return None
     fixed = tuple(e[1] if e[0] == _CONST else None for e in tape)
     leaf_at = tuple((k, e[1]) for k, e in enumerate(tape) if e[0] == _LEAF)
-    ops = tuple((k, _forward_fn(e, k, smooth)) for k, e in enumerate(tape) if e[0] == _OP)
+    ops = tuple((k, _forward_fn(e, k, smooth, fixed)) for k, e in enumerate(tape) if e[0] == _OP)
     reverse, root_slot = _unroll_reverse(tape, smooth)
     return ScalarLiteral(fixed, leaf_at, ops, reverse, root_slot, len(cols))
 
@@ -170,8 +171,23 @@ def prepare(group: TaskGroup, smoothing: float = 0.0) -> ScalarTask | None:
         return None  # itemgetter of one index returns a float, not a tuple
     reached = [{slot for _, _, slot, _ in lit.reverse if slot >= 0} | ({lit.root_slot} - {-1}) for lit in literals]
     readers = tuple(tuple(l for l, r in enumerate(reached) if s in r) for s in range(len(cols)))
-    getters = tuple(operator.itemgetter(c) if type(c) is int else operator.itemgetter(*c) for c in cols)
+    getters = tuple(getter(c[0]) for c in group.cols)
     return ScalarTask(literals, cols, readers, getters)
+
+
+def getter(cols: np.ndarray):
+    """``x[cols]`` of one member on a list of floats: a float for one column, else a tuple."""
+    return operator.itemgetter(int(cols)) if np.ndim(cols) == 0 else operator.itemgetter(*(int(c) for c in cols))
+
+
+def prepare_node(node, cols: tuple[np.ndarray, ...]) -> ScalarLiteral | None:
+    """Any lowered node (a coupling term's, say) ready for :func:`value`; None if unsupported."""
+    return _prepare_literal(node, cols, 0.0)
+
+
+def value(lit: ScalarLiteral, leaves: list):
+    """The node's value (a float, or a tuple for a vector): ``exprs.evaluate`` on floats."""
+    return _forward(lit, leaves)[-1]
 
 
 # --------------------------------------------------------------------------- forward
@@ -210,16 +226,24 @@ def _forward(lit: ScalarLiteral, leaves: list) -> list:
     return vals
 
 
-def _forward_fn(entry, k: int, smooth: float):
+def _forward_fn(entry, k: int, smooth: float, fixed: tuple):
     """A closure computing tape entry ``k`` from the values before it: ``_apply``, with the
-    dispatch done once. The common scalar cases are spelled out; the rest call ``_apply``."""
+    dispatch done once (``fixed`` holds the constants). The common cases are spelled out;
+    the rest call ``_apply``."""
     _, _, args, op, size, sizes, _ = entry
     if op in _BINARY and size == 1:
         f, i, j = _BINARY[op], args[0], args[1]
         return lambda v: f(v[i], v[j])
-    if op in ("add", "sub", "mul") and sizes[0] == sizes[1] == size:
+    if op in _BINARY:  # vectors, a scalar operand broadcast (numpy's _bcast)
         f, i, j = _BINARY[op], args[0], args[1]
-        return lambda v: tuple(map(f, v[i], v[j]))
+        if sizes[0] == sizes[1] == size:
+            return lambda v: tuple(map(f, v[i], v[j]))
+        if sizes[0] == 1:
+            return lambda v: tuple(map(f, repeat(v[i], size), v[j]))
+        return lambda v: tuple(map(f, v[i], repeat(v[j], size)))
+    if op == "item" and fixed[args[1]] is not None:
+        i, r = args[0], int(fixed[args[1]])
+        return lambda v: v[i][r]
     if size == 1 and len(args) == 1 and sizes[0] == 1:
         i = args[0]
         if op == "neg":
@@ -427,7 +451,8 @@ def _soft_min(values: list[float], eta: float) -> tuple[float, list[float] | Non
     m = values[0]
     for v in values[1:]:
         m = minimum(m, v)
-    e = [float(np.exp(-eta * (v - m))) for v in values]
+    # exp(-eta * 0) is exactly 1 (np.exp too): the smallest literal needs no call.
+    e = [1.0 if v == m and m - m == 0.0 else float(np.exp(-eta * (v - m))) for v in values]
     s = _total(e)
     return m - float(np.log(s)) / eta, [p / s for p in e]
 

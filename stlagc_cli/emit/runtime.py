@@ -109,7 +109,7 @@ def inputs(x, t, G=None):
     u = np.empty(N_INPUT)
     for k, fam in enumerate(FAMILIES):
         Gk = fam.g(fam.block(x)) if G is None else G[k]
-        u[fam.us] = -np.einsum("mnk,mn->mk", Gk, fam.block(grad)).ravel()
+        u[fam.us] = -transpose_apply(Gk, fam.block(grad)).ravel()
     if SATURATION is not None:
         np.clip(u, SATURATION[0], SATURATION[1], out=u)
     return u
@@ -127,7 +127,7 @@ def closed_loop(t, x):
     u = inputs(x, t, G)
     for k, fam in enumerate(FAMILIES):
         U = u[fam.us].reshape(fam.count, fam.n_input)
-        xdot[fam.xs] += np.einsum("mnk,mk->mn", G[k], U).ravel()
+        xdot[fam.xs] += apply(G[k], U).ravel()
     return xdot
 
 
@@ -280,9 +280,10 @@ def runtime_source() -> str:
     import inspect
     import textwrap
 
+    from ..controller import apply, transpose_apply
     from ..jacobian import coloured_difference
     from ..simulate import _integrate, _root
 
     library = "\n\n".join(textwrap.dedent(inspect.getsource(f)).strip("\n")
-                            for f in (coloured_difference, _root, _integrate))
+                            for f in (transpose_apply, apply, coloured_difference, _root, _integrate))
     return RUNTIME.replace("@@LIBRARY@@", library)
