@@ -26,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _run import ROOT, in_subprocess, peak_rss_mib  # noqa: E402
@@ -43,17 +45,28 @@ def _best_call(f, seconds: float = 0.5) -> float:
     return best
 
 
-def one(spec: str, n: int | None) -> dict:
-    from stlagc_cli import pipeline, simulate
+def one(spec: str, n: int | None, repeat: int = 1) -> dict:
+    from stlagc_cli import controller, pipeline, simulate
     from stlagc_cli.controller import ClosedLoop
     from stlagc_cli.results import make_verdict
 
     sets = {} if n is None else {"N": float(n)}
     res = pipeline.check(ROOT / spec, sets)
     assert res.ok
-    t0 = time.perf_counter()
-    sim = simulate.simulate(res.plan, res.funnels)
-    wall = time.perf_counter() - t0
+    walls = []
+    for _ in range(repeat):  # every run builds its own ClosedLoop: nothing is reused
+        t0 = time.perf_counter()
+        sim = simulate.simulate(res.plan, res.funnels)
+        walls.append(time.perf_counter() - t0)
+    wall = min(walls)
+    numpy_wall = None
+    if repeat > 1:  # the same run on the vectorised numpy path only, in this process: the baseline
+        controller.FLOAT_PATH = False
+        t0 = time.perf_counter()
+        base = simulate.simulate(res.plan, res.funnels)
+        numpy_wall = time.perf_counter() - t0
+        controller.FLOAT_PATH = True
+        assert np.array_equal(base.x, sim.x), "the float path must reproduce the numpy path bit for bit"
     t0 = time.perf_counter()
     verdict = make_verdict(res, sim)
     vwall = time.perf_counter() - t0
@@ -63,7 +76,8 @@ def one(spec: str, n: int | None) -> dict:
     ctrl = _best_call(lambda: loop.inputs(x0, 1.0)) / A
     rhs = _best_call(lambda: loop(1.0, x0)) / A
     s, st = verdict["summary"], sim.stats
-    return {"spec": Path(spec).stem, "N": A, "simulate": wall, "integrate": st["wall_time_s"], "verify": vwall,
+    return {"spec": Path(spec).stem, "N": A, "simulate": wall, "median": float(np.median(walls)), "runs": len(walls),
+            "numpy_path": numpy_wall, "integrate": st["wall_time_s"], "verify": vwall,
             "steps": st["steps"], "rhs": st["rhs_evaluations"], "jac": st["jacobian_evaluations"],
             "colours": st["colours"], "satisfied": s["satisfied"], "total": s["total"],
             "min_rob": s["min_robustness"], "ctrl_us": ctrl * 1e6, "rhs_us": rhs * 1e6, "rss": peak_rss_mib()}
@@ -75,13 +89,16 @@ def main(argv=None) -> None:
     ap.add_argument("--no-robots", action="store_true")
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--spec", default="specs/rooms.yaml", help=argparse.SUPPRESS)
+    ap.add_argument("--repeat", type=int, default=5, help="runs of the robots (best and median reported)")
     args = ap.parse_args(argv)
     if args.one:
         n = None if args.sizes[0] == 0 else args.sizes[0]
-        print(json.dumps(one(args.spec, n)))
+        print(json.dumps(one(args.spec, n, args.repeat)))
         return
-    rows = [] if args.no_robots else [in_subprocess(Path(__file__), "--spec", "specs/robots.yaml", "--sizes", "0")]
-    rows += [in_subprocess(Path(__file__), "--spec", "specs/rooms.yaml", "--sizes", str(n)) for n in args.sizes]
+    rows = [] if args.no_robots else [in_subprocess(Path(__file__), "--spec", "specs/robots.yaml", "--sizes", "0",
+                                                    "--repeat", str(args.repeat))]
+    rows += [in_subprocess(Path(__file__), "--spec", "specs/rooms.yaml", "--sizes", str(n), "--repeat", "1")
+             for n in args.sizes]
     rooms = [r for r in rows if r["spec"] == "rooms"]
     base = rooms[0]["simulate"] / rooms[0]["N"] if rooms else None
     print(f"{'spec':>7} {'N':>7} {'simulate s':>10} {'integr. s':>9} {'verify s':>8} {'steps':>6} {'RHS':>6} {'Jac':>4} "
@@ -94,6 +111,11 @@ def main(argv=None) -> None:
         print(f"{r['spec']:>7} {r['N']:>7} {r['simulate']:>10.2f} {r['integrate']:>9.2f} {r['verify']:>8.2f} "
               f"{r['steps']:>6} {r['rhs']:>6} {r['jac']:>4} {r['colours']:>3} {r['satisfied']:>6}/{r['total']:<6} "
               f"{r['min_rob']:>8.4f} {r['ctrl_us']:>13.3f} {r['rhs_us']:>12.3f} {growth:>6} {vs:>12} {r['rss']:>12.0f}")
+    for r in rows:
+        if r["numpy_path"]:
+            print(f"{r['spec']}: best of {r['runs']} runs {r['simulate']:.2f} s (median {r['median']:.2f} s); the same "
+                  f"run on the numpy path only, in the same process: {r['numpy_path']:.2f} s "
+                  f"({r['numpy_path'] / r['simulate']:.1f}x), identical trajectory")
 
 
 if __name__ == "__main__":

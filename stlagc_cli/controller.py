@@ -30,6 +30,11 @@ from .synthesis import Funnels
 #: vector field stays finite while the funnel-exit event locates the crossing.
 EDGE = 1e-9
 
+#: One-member task groups and small teams are evaluated on floats (stlagc_cli.scalar,
+#: stlagc_cli.floatloop), bit for bit as numpy would. False forces the vectorised numpy path
+#: for every state: the benchmarks time both in one process.
+FLOAT_PATH = True
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class GroupFunnel:
@@ -76,8 +81,8 @@ class ClosedLoop:
         # Every group with one member (a team of a few agents): one state is evaluated on
         # floats, bit for bit as numpy would (stlagc_cli.scalar), at a fraction of numpy's
         # per-call overhead. Batches, and large families, stay vectorised.
-        prepared = [scalar.prepare(plan.tasks[gf.index], self.delta) for gf in self.groups]
-        self.float_groups = None if any(p is None for p in prepared) else [
+        prepared = [scalar.prepare(plan.tasks[gf.index], self.delta) if FLOAT_PATH else None for gf in self.groups]
+        self.float_groups = None if not FLOAT_PATH or any(p is None for p in prepared) else [
             (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0]))
             for p, gf in zip(prepared, self.groups)]
         self._gamma_memo: tuple = (None, [])

@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+from scipy.linalg import get_lapack_funcs
 from scipy.optimize import brentq
 
 from . import robustness, verify
@@ -182,7 +183,33 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
                             tuple(left))
 
 
-_SOLVERS = {"BDF": BDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
+class LeanBDF(BDF):
+    """scipy's BDF, with LAPACK's ``getrf``/``getrs`` called directly for a dense Jacobian.
+
+    They are the very routines ``scipy.linalg.lu_factor``/``lu_solve`` call, so the numbers
+    (and ``stlagc compile --emit``'s program, which runs plain BDF) are the same; what goes
+    is the wrappers' checks and dispatch, which on the robots' 15 states cost more than
+    the solve itself (~4,300 solves per run). A non-finite Jacobian, which ``lu_factor``
+    would refuse, is not expected: the controller keeps eps and J finite (``EDGE``).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if isinstance(self.J, np.ndarray) and self.y.dtype == np.float64 and hasattr(self, "solve_lu"):
+            getrf, getrs = get_lapack_funcs(("getrf", "getrs"), (self.J,))
+
+            def lu(A):
+                self.nlu += 1
+                factor, piv, _ = getrf(A, overwrite_a=True)
+                return factor, piv
+
+            def solve_lu(LU, b):
+                return getrs(LU[0], LU[1], b, overwrite_b=True)[0]
+
+            self.lu, self.solve_lu = lu, solve_lu
+
+
+_SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
 
 
 def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs):
