@@ -424,7 +424,7 @@ def _unroll_reverse(tape, smooth: float) -> tuple[tuple, int]:
     return tuple(visits), -1
 
 
-def _gradient(lit: ScalarLiteral, leaves: list):
+def gradient(lit: ScalarLiteral, leaves: list):
     """Mirror of ``exprs.gradient`` (same traversal, same accumulation order)."""
     vals = _forward(lit, leaves)
     grads: list = [None] * lit.n_slots
@@ -469,7 +469,7 @@ def smooth_with_gradient(task: ScalarTask, x: list[float], eta: float):
     leaves = task.leaves(x)
     vals, grads = [], []
     for lit in task.literals:
-        v, g = _gradient(lit, leaves)
+        v, g = gradient(lit, leaves)
         vals.append(v)
         grads.append(g)
     rho, weights = _soft_min(vals, eta)

@@ -1,0 +1,207 @@
+"""The float path (``stlagc_cli.scalar``, ``stlagc_cli.floatloop``) is the numpy path, bit for bit.
+
+Small teams are evaluated on Python floats because numpy's per-call overhead dominates
+arrays of a few elements. The claim that makes this safe is exactness: the same values as
+the vectorised path, so no trajectory, verdict or emitted program depends on which path
+ran. Here that claim is tested on random expression trees (hypothesis), on every shipped
+scenario and test scenario at random states, and on whole runs; and the solver shortcut
+(``LeanBDF``) against scipy's own BDF.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.integrate import BDF
+
+from stlagc_cli import controller, exprs, scalar, simulate
+from stlagc_cli.controller import ClosedLoop
+from stlagc_cli.exprs import Const, Leaf, Op
+from stlagc_cli.pipeline import check
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# ----------------------------------------------------------------------------- random trees
+# Three leaf slots of one member: a scalar, a 2-vector, another scalar.
+COLS = (np.array([0]), np.array([[1, 2]]), np.array([3]))
+SIZES = (1, 2, 1)
+finite = st.floats(min_value=-50, max_value=50, allow_nan=False, width=64)
+special = st.sampled_from([0.0, -0.0, 1.0, -1.0, 0.5, 1e-300, 3.0])
+values = st.one_of(finite, special)
+
+
+def _leaf(slot):
+    return Leaf(slot, SIZES[slot])
+
+
+UNARY = ["neg", "abs", "deg", "rad", "sin", "cos", "exp", "log", "sqrt"]
+BINARY = ["add", "sub", "mul", "div", "min", "max", "pow"]
+
+
+@st.composite
+def nodes(draw, size: int, depth: int):
+    """A lowered tree of value size ``size`` (1 or 2), at most ``depth`` operators deep."""
+    if depth == 0 or draw(st.integers(0, 4)) == 0:
+        if size == 1:
+            return draw(st.one_of(st.sampled_from([0, 2]).map(_leaf), values.map(Const)))
+        return draw(st.one_of(st.just(_leaf(1)), st.tuples(values, values).map(lambda v: Const(np.array(v), 2))))
+    sub = depth - 1
+    if size == 1:
+        kind = draw(st.sampled_from(["unary", "binary", "norm", "item"]))
+        if kind == "unary":
+            return Op(draw(st.sampled_from(UNARY)), (draw(nodes(1, sub)),), 1)
+        if kind == "binary":
+            return Op(draw(st.sampled_from(BINARY)), (draw(nodes(1, sub)), draw(nodes(1, sub))), 1)
+        if kind == "norm":
+            return Op("norm", (draw(nodes(2, sub)),), 1)
+        return Op("item", (draw(nodes(2, sub)), Const(float(draw(st.sampled_from([0, 1, -1]))))), 1)
+    kind = draw(st.sampled_from(["vv", "sv", "vs", "unary", "vec"]))
+    if kind == "vec":
+        return Op("vec", (draw(nodes(1, sub)), draw(nodes(1, sub))), 2)
+    if kind == "unary":
+        return Op(draw(st.sampled_from(["neg", "abs", "deg", "sin"])), (draw(nodes(2, sub)),), 2)
+    a = draw(nodes(1 if kind == "sv" else 2, sub))
+    b = draw(nodes(1 if kind == "vs" else 2, sub))
+    return Op(draw(st.sampled_from(BINARY)), (a, b), 2)
+
+
+trees = st.tuples(nodes(1, 6), nodes(2, 6))
+states = st.tuples(values, values, values, values)
+
+
+def _numpy_leaves(x):
+    x = np.asarray(x, float)
+    return [x[c] for c in COLS]
+
+
+def _same(a, b) -> bool:
+    """Bitwise equality of a numpy value of one member and a float / tuple of floats."""
+    a = np.asarray(a, float).reshape(-1)
+    b = np.asarray(b if not isinstance(b, tuple) else list(b), float).reshape(-1)
+    return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a) & np.isnan(b))))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(tree=trees, x=states, smooth=st.sampled_from([0.0, 0.1]), which=st.sampled_from([0, 1]))
+def test_float_tape_is_the_numpy_tape_bit_for_bit(tree, x, smooth, which):
+    node = tree[which]
+    with np.errstate(all="ignore"):
+        try:
+            want = exprs.evaluate(node, _numpy_leaves(x), smooth)
+        except ArithmeticError:  # constants alone (Python floats) divided by zero
+            return
+        lit = scalar._prepare_literal(node, COLS, smooth)
+        assert lit is not None  # every op the lowering emits has a float form
+        leaves = [x[0], (x[1], x[2]), x[3]]
+        try:
+            got = scalar.value(lit, leaves)
+        except ArithmeticError:  # a division by zero: the numpy path decides (inf / nan)
+            return
+        assert _same(want, got), (node, x, want, got)
+        if node.size != 1:
+            return
+        try:
+            want_v, want_g = exprs.gradient(node, _numpy_leaves(x), smooth)
+        except ArithmeticError:
+            return
+        try:
+            got_v, got_g = scalar.gradient(lit, leaves)
+        except ArithmeticError:
+            return
+    assert _same(want_v, got_v)
+    for slot, (w, g) in enumerate(zip(want_g, got_g)):
+        assert (w is None) == (g is None), slot
+        if w is not None:
+            assert _same(w, g), (slot, node, x, w, g)
+
+
+def test_repeated_subtrees_are_one_tape_entry():
+    """``p - q`` written twice (as in the robots' coupling term) is computed once."""
+    p, q = Leaf(0, 2), Leaf(1, 2)
+    term = Op("div", (Op("sub", (p, q), 2), Op("norm", (Op("sub", (p, q), 2),), 1)), 2)
+    nodes, _ = exprs._tape(term)
+    assert [getattr(n, "op", None) for n in nodes].count("sub") == 1
+    leaves = [np.array([[3.0, 4.0]]), np.array([[0.0, 0.0]])]
+    np.testing.assert_array_equal(exprs.evaluate_taped(term, leaves), [[0.6, 0.8]])
+
+
+# ----------------------------------------------------------------------------- scenarios
+SCENARIOS = [(ROOT / "specs" / "robots.yaml", {}), (ROOT / "specs" / "example1.yaml", {}),
+             (ROOT / "specs" / "rooms.yaml", {"N": 20.0})] + [
+    (Path(p), {}) for p in sorted(glob.glob(str(ROOT / "tests" / "data" / "*.yaml")))]
+
+
+def _loops(path, sets):
+    res = check(path, sets)
+    assert res.ok, res.message
+    fast = ClosedLoop(res.plan, res.funnels, res.plan.options.simulation.saturation)
+    controller.FLOAT_PATH = False
+    try:
+        slow = ClosedLoop(res.plan, res.funnels, res.plan.options.simulation.saturation)
+    finally:
+        controller.FLOAT_PATH = True
+    assert slow.float_groups is None and slow.float_loop is None
+    return res, fast, slow
+
+
+@pytest.mark.parametrize("path,sets", SCENARIOS, ids=lambda v: Path(v).stem if isinstance(v, Path) else "")
+def test_vector_field_on_floats_is_the_numpy_one(path, sets):
+    res, fast, slow = _loops(path, sets)
+    rng = np.random.default_rng(7)
+    x0 = res.plan.x0
+    for _ in range(40):
+        x = x0 + rng.uniform(0.0, 2.0) * rng.standard_normal(x0.size)
+        t = float(rng.uniform(0.0, 60.0))
+        with np.errstate(all="ignore"):
+            for name in ("__call__", "inputs", "weighted_gradient"):
+                a = getattr(fast, name)(t, x) if name == "__call__" else getattr(fast, name)(x, t)
+                b = getattr(slow, name)(t, x) if name == "__call__" else getattr(slow, name)(x, t)
+                np.testing.assert_array_equal(a, b, err_msg=name)
+            assert fast.funnel_margin(t, x) == slow.funnel_margin(t, x) or np.isnan(slow.funnel_margin(t, x))
+
+
+def test_the_robots_run_on_floats():
+    """The robots are the case the float path is for: every group and the whole loop."""
+    _, fast, _ = _loops(ROOT / "specs" / "robots.yaml", {})
+    assert fast.float_groups is not None and fast.float_loop is not None
+
+
+@pytest.mark.parametrize("spec,horizon", [("robots.yaml", 6.0), ("example1.yaml", None)])
+def test_whole_runs_are_identical_on_either_path(spec, horizon):
+    res = check(ROOT / "specs" / spec, {})
+    opts = res.plan.options.simulation.model_copy(update={"horizon": horizon})
+    fast = simulate.simulate(res.plan, res.funnels, options=opts)
+    controller.FLOAT_PATH = False
+    try:
+        slow = simulate.simulate(res.plan, res.funnels, options=opts)
+    finally:
+        controller.FLOAT_PATH = True
+    np.testing.assert_array_equal(fast.t, slow.t)
+    np.testing.assert_array_equal(fast.x, slow.x)
+    np.testing.assert_array_equal(fast.u, slow.u)
+    assert fast.stats["steps"] == slow.stats["steps"] and fast.stats["rhs_evaluations"] == slow.stats["rhs_evaluations"]
+
+
+def test_lean_bdf_is_scipys_bdf(monkeypatch):
+    """LeanBDF calls LAPACK's getrf/getrs itself: the same factorisation and solves as
+    scipy's lu_factor/lu_solve, so the same steps and the same trajectory."""
+    res = check(ROOT / "specs" / "robots.yaml", {})
+    opts = res.plan.options.simulation.model_copy(update={"horizon": 4.0})
+    lean = simulate.simulate(res.plan, res.funnels, options=opts)
+    monkeypatch.setitem(simulate._SOLVERS, "BDF", BDF)
+    plain = simulate.simulate(res.plan, res.funnels, options=opts)
+    np.testing.assert_array_equal(lean.x, plain.x)
+    assert lean.stats["steps"] == plain.stats["steps"] and lean.stats["lu_decompositions"] == plain.stats[
+        "lu_decompositions"]
+
+
+def test_float_task_groups_need_one_member():
+    res = check(ROOT / "specs" / "rooms.yaml", {"N": 20.0})
+    assert all(scalar.prepare(t) is None for t in res.plan.tasks if t.size > 1)
+    assert dataclasses.is_dataclass(scalar.ScalarTask)
