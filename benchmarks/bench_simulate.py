@@ -15,7 +15,11 @@ within 4 GiB. The throw-away prototype of DESIGN.md took 2.3 s (N = 1000) and 57
 
 Usage::
 
-    python benchmarks/bench_simulate.py [--sizes 1000 10000 100000] [--no-robots]
+    python benchmarks/bench_simulate.py [--sizes 1000 10000 100000] [--no-robots] [--repeat 5]
+
+The robots run ``--repeat`` times (best and median printed), then once more with the
+float path switched off (``controller.FLOAT_PATH = False``): the vectorised numpy path,
+the baseline, in the same process, and the script asserts the two trajectories are equal.
 """
 
 from __future__ import annotations
@@ -53,11 +57,13 @@ def one(spec: str, n: int | None, repeat: int = 1) -> dict:
     sets = {} if n is None else {"N": float(n)}
     res = pipeline.check(ROOT / spec, sets)
     assert res.ok
-    walls = []
+    walls, sim = [], None
     for _ in range(repeat):  # every run builds its own ClosedLoop: nothing is reused
         t0 = time.perf_counter()
-        sim = simulate.simulate(res.plan, res.funnels)
+        run = simulate.simulate(res.plan, res.funnels)
         walls.append(time.perf_counter() - t0)
+        if walls[-1] == min(walls):
+            sim = run  # the statistics reported are the fastest run's
     wall = min(walls)
     numpy_wall = None
     if repeat > 1:  # the same run on the vectorised numpy path only, in this process: the baseline

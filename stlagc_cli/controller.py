@@ -12,6 +12,13 @@ the same cluster, so summing over *all* tasks is the same sum: we evaluate every
 group once (vectorised), scatter ``J_j eps_j drho_j/dx`` into one gradient vector of the
 size of ``x`` with ``np.bincount``, and multiply by ``-g_i^T`` family by family. Agent
 i's input therefore reads only the states of the agents its cluster's tasks read.
+
+Two paths compute the same numbers. The vectorised numpy path evaluates a whole family
+(10^5 rooms) per call. For a team of a few agents, numpy's overhead per call is most of
+the cost, so one state is evaluated on Python floats instead: one-member task groups by
+:mod:`stlagc_cli.scalar`, the whole vector field by :mod:`stlagc_cli.floatloop`, in the
+same operations and order, so the result is bitwise the numpy path's (``FLOAT_PATH``
+switches it off; ``tests/test_float_path.py``).
 """
 
 from __future__ import annotations

@@ -1,10 +1,14 @@
 """The fixed part of an emitted program: controller, closed loop, Jacobian, integrator, main.
 
-This text mirrors, statement for statement, ``stlagc_cli.controller.ClosedLoop`` and
-``stlagc_cli.simulate`` (``simulate``, ``_leavers``). The integrator loop, its root finder
-and the coloured finite difference are not mirrored but copied: ``@@LIBRARY@@`` is replaced
-by the source of ``stlagc_cli.jacobian.coloured_difference``, ``stlagc_cli.simulate._root``
-and ``stlagc_cli.simulate._integrate`` (see :func:`runtime_source`). When one of those changes its arithmetic or its stepping, change
+This text mirrors, statement for statement, the numpy path of
+``stlagc_cli.controller.ClosedLoop`` and ``stlagc_cli.simulate`` (``simulate``,
+``_leavers``). (The library's float path for small teams computes the same numbers bit
+for bit, and its ``LeanBDF`` calls the same LAPACK routines as scipy's ``BDF``, which the
+program runs.) The sums ``g^T v`` and ``g u``, the integrator loop, its root finder and the
+coloured finite difference are not mirrored but copied: ``@@LIBRARY@@`` is replaced by the
+source of ``stlagc_cli.controller.transpose_apply`` and ``apply``,
+``stlagc_cli.jacobian.coloured_difference``, ``stlagc_cli.simulate._root`` and
+``stlagc_cli.simulate._integrate`` (see :func:`runtime_source`). When one of those changes its arithmetic or its stepping, change
 the matching function here (each says what it mirrors); ``tests/test_emit.py`` compares
 the emitted program's trajectory with ``simulate`` to 1e-6 and fails otherwise.
 
