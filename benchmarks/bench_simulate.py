@@ -83,6 +83,7 @@ def one(spec: str, n: int | None, repeat: int = 1) -> dict:
     rhs = _best_call(lambda: loop(1.0, x0)) / A
     s, st = verdict["summary"], sim.stats
     return {"spec": Path(spec).stem, "N": A, "simulate": wall, "median": float(np.median(walls)), "runs": len(walls),
+            "first": walls[0],
             "numpy_path": numpy_wall, "integrate": st["wall_time_s"], "verify": vwall,
             "steps": st["steps"], "rhs": st["rhs_evaluations"], "jac": st["jacobian_evaluations"],
             "colours": st["colours"], "satisfied": s["satisfied"], "total": s["total"],
@@ -119,7 +120,8 @@ def main(argv=None) -> None:
               f"{r['min_rob']:>8.4f} {r['ctrl_us']:>13.3f} {r['rhs_us']:>12.3f} {growth:>6} {vs:>12} {r['rss']:>12.0f}")
     for r in rows:
         if r["numpy_path"]:
-            print(f"{r['spec']}: best of {r['runs']} runs {r['simulate']:.2f} s (median {r['median']:.2f} s); the same "
+            print(f"{r['spec']}: best of {r['runs']} runs {r['simulate']:.2f} s (median {r['median']:.2f} s, the first "
+                  f"run of the process {r['first']:.2f} s); the same "
                   f"run on the numpy path only, in the same process: {r['numpy_path']:.2f} s "
                   f"({r['numpy_path'] / r['simulate']:.1f}x), identical trajectory")
 

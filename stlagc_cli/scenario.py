@@ -64,6 +64,10 @@ class SimulationOptions(Strict):
     solver: Literal["BDF", "Radau", "LSODA", "RK45", "DOP853"] = "BDF"
     rtol: float = Field(1e-6, gt=0.0)
     atol: float = Field(1e-8, gt=0.0)
+    newton_tol: float | None = Field(
+        0.03, gt=0.0, lt=1.0,
+        description="BDF: when Newton's iteration stops, in units of the local error tolerance "
+        "(Hairer & Wanner II, Sec. IV.8 advise 0.01-0.1); null keeps scipy's min(0.03, sqrt(rtol))")
     resolution: float | None = Field(None, gt=0.0, description="verdict sampling step (default horizon/400)")
     saturation: tuple[float, float] | None = None
     jacobian: Literal["coloured", "sparse-fd", "none"] = "coloured"

@@ -132,6 +132,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         kwargs["jac"] = jac
     elif options.solver in ("BDF", "Radau", "LSODA") and options.jacobian == "sparse-fd":
         kwargs["jac_sparsity"] = sparsity(plan)
+    if options.solver == "BDF" and options.newton_tol is not None:
+        kwargs["newton_tol"] = options.newton_tol
     t0 = time.perf_counter()
     events: list[str] = []
     if loop.funnel_margin(0.0, x0) <= 0:
@@ -184,17 +186,26 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
 
 
 class LeanBDF(BDF):
-    """scipy's BDF, with LAPACK's ``getrf``/``getrs`` called directly for a dense Jacobian.
+    """scipy's BDF with two changes, neither of which touches its method.
 
-    They are the very routines ``scipy.linalg.lu_factor``/``lu_solve`` call, so the numbers
-    (and ``stlagc compile --emit``'s program, which runs plain BDF) are the same; what goes
-    is the wrappers' checks and dispatch, which on the robots' 15 states cost more than
-    the solve itself (~4,300 solves per run). A non-finite Jacobian, which ``lu_factor``
-    would refuse, is not expected: the controller keeps eps and J finite (``EDGE``).
+    * LAPACK's ``getrf``/``getrs`` are called directly for a dense Jacobian: the very
+      routines ``scipy.linalg.lu_factor``/``lu_solve`` call, so the same numbers, without the
+      wrappers' checks and dispatch, which on the robots' 15 states cost more than the solve
+      (~4,300 solves per run). A non-finite Jacobian, which ``lu_factor`` would refuse, is
+      not expected: the controller keeps eps and J finite (``EDGE``).
+    * ``newton_tol``, when given, replaces scipy's ``min(0.03, sqrt(rtol))`` (1e-3 at the
+      default rtol): when the Newton iteration may stop, in units of the local error
+      tolerance. 0.03 is inside the 0.01-0.1 Hairer & Wanner advise and what scipy itself uses
+      for rtol >= 1e-3; the error control, which decides accuracy, is unchanged (BENCHMARKS.md
+      compares both against a run at rtol 1e-10).
+
+    Self-contained: ``stlagc compile --emit`` copies it.
     """
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, newton_tol=None, **kwargs):
         super().__init__(*args, **kwargs)
+        if newton_tol is not None:
+            self.newton_tol = newton_tol
         if isinstance(self.J, np.ndarray) and self.y.dtype == np.float64 and hasattr(self, "solve_lu"):
             getrf, getrs = get_lapack_funcs(("getrf", "getrs"), (self.J,))
 

@@ -86,9 +86,14 @@ CASES = [
     ("example1", SPECS / "example1.yaml", {}, None),
     ("example1-x0", SPECS / "example1.yaml", {}, 0.05),
     ("mixed", None, {}, None),
-    # stops where g g^T becomes singular (a room driven to its heater's temperature)
-    ("singular", Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml", {}, None),
+    # stops where g g^T becomes singular: a room driven to its heater's temperature, with
+    # scipy's own (tighter) Newton tolerance, under which an implicit step reaches T = T_h
+    # before the funnel exit at t = 2.28 (the default 0.03 stops at the exit: also tested)
+    ("singular", None, {}, None),
+    ("heater-exit", Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml", {}, None),
 ]
+HEATER = (Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml").read_text(encoding="utf-8")
+SINGULAR = HEATER + "\noptions:\n  simulation: {newton_tol: null}\n"
 
 
 @dataclasses.dataclass
@@ -105,9 +110,10 @@ class Run:
 def runs(tmp_path_factory) -> dict[str, Run]:
     tmp = tmp_path_factory.mktemp("emit")
     (tmp / "mixed.yaml").write_text(MIXED, encoding="utf-8")
+    (tmp / "singular.yaml").write_text(SINGULAR, encoding="utf-8")
     started = []
     for name, spec, sets, shift in CASES:
-        result = pipeline.check(spec if spec is not None else tmp / "mixed.yaml", sets)
+        result = pipeline.check(spec if spec is not None else tmp / f"{name}.yaml", sets)
         assert result.ok, result.message
         source = emit_program(result)
         program = tmp / f"{name}.py"
@@ -147,6 +153,13 @@ def test_singular_input_stop_is_reproduced(runs):
     run = runs["singular"]
     assert not run.reference.success and any("singular" in e for e in run.reference.events)
     assert "g g^T became singular" in run.proc.stdout
+    assert "NEWTON_TOL = None" in run.source
+
+
+def test_funnel_exit_is_reproduced(runs):
+    run = runs["heater-exit"]
+    assert not run.reference.success and run.reference.left_funnel[0][0] == 1, run.reference.message
+    assert "agent 1 left its funnel at t = 2.27" in run.proc.stdout, run.proc.stdout
 
 
 def test_summary_is_printed(runs):
@@ -211,7 +224,7 @@ def test_cli_compile_passes_simulation_options(tmp_path):
                                    "LSODA", "--rtol", "1e-7"])
     assert res.exit_code == 0, res.output
     text = target.read_text(encoding="utf-8")
-    assert "from scipy.integrate import LSODA" in text and "RTOL, ATOL = 1e-07, 1e-08" in text
+    assert "from scipy.integrate import BDF, LSODA" in text and "RTOL, ATOL = 1e-07, 1e-08" in text
 
 
 def test_cli_compile_usage_errors(tmp_path):

@@ -192,7 +192,7 @@ def test_lean_bdf_is_scipys_bdf(monkeypatch):
     """LeanBDF calls LAPACK's getrf/getrs itself: the same factorisation and solves as
     scipy's lu_factor/lu_solve, so the same steps and the same trajectory."""
     res = check(ROOT / "specs" / "robots.yaml", {})
-    opts = res.plan.options.simulation.model_copy(update={"horizon": 4.0})
+    opts = res.plan.options.simulation.model_copy(update={"horizon": 4.0, "newton_tol": None})
     lean = simulate.simulate(res.plan, res.funnels, options=opts)
     monkeypatch.setitem(simulate._SOLVERS, "BDF", BDF)
     plain = simulate.simulate(res.plan, res.funnels, options=opts)

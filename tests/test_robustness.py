@@ -212,6 +212,9 @@ def test_reverse_mode_gradient_matches_central_differences(node, leaves, delta):
             got = 0.0 if g is None else g[idx]
             scale = 1 + np.abs(fd[m]) + np.abs(got)
             roundoff = 1e-15 * (1 + np.abs(value).max()) / h
+            # the difference quotient itself must be trustworthy: a function such as
+            # sin(exp(11 x)) turns by a radian within h, and then h and 2h disagree
+            assume(abs(fd[m] - _fd(node, leaves, delta, slot, idx, 2 * h)[m]) <= 1e-6 * scale + 10 * roundoff)
             assert abs(got - fd[m]) <= 1e-5 * scale + 10 * roundoff, (slot, idx, got, fd[m])
             others = np.delete(fd, m)
             assert np.all(np.abs(others) <= 1e-6 * (1 + np.abs(value).max()))

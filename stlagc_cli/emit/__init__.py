@@ -186,7 +186,8 @@ def _imports(options) -> str:
             "import argparse\nimport base64\nimport dataclasses\nimport functools\nimport sys\nimport time\n"
             "import zlib\n\n"
             "import numpy as np\nimport scipy.sparse as sp\n"
-            f"from scipy.integrate import {options.solver}\nfrom scipy.optimize import brentq")
+            f"from scipy.integrate import {', '.join(sorted({'BDF', options.solver}))}\n"
+            "from scipy.linalg import get_lapack_funcs\nfrom scipy.optimize import brentq")
 
 
 def _settings(result, options, horizon) -> str:
@@ -198,6 +199,8 @@ def _settings(result, options, horizon) -> str:
         f"N_AGENTS, N_STATE, N_INPUT = {L.n_agents}, {L.n_state}, {L.n_input}",
         f"SOLVER = {options.solver}",
         f"RTOL, ATOL = {num(options.rtol)}, {num(options.atol)}",
+        f"NEWTON_TOL = {'None' if options.newton_tol is None else num(options.newton_tol)}"
+        "  # BDF's Newton tolerance (None: scipy's own rule)",
         f"HORIZON = {num(horizon)}",
         f"JACOBIAN = {options.jacobian!r}",
         f"DENSE_JACOBIAN = {dense_jacobian(options.solver, L.n_state)}  # dense LU for a small system, else sparse",

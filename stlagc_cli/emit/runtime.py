@@ -3,17 +3,16 @@
 This text mirrors, statement for statement, the numpy path of
 ``stlagc_cli.controller.ClosedLoop`` and ``stlagc_cli.simulate`` (``simulate``,
 ``_leavers``). (The library's float path for small teams computes the same numbers bit
-for bit, and its ``LeanBDF`` calls the same LAPACK routines as scipy's ``BDF``, which the
-program runs.) The sums ``g^T v`` and ``g u``, the integrator loop, its root finder and the
+for bit.) The sums ``g^T v`` and ``g u``, the integrator loop, its root finder and the
 coloured finite difference are not mirrored but copied: ``@@LIBRARY@@`` is replaced by the
 source of ``stlagc_cli.controller.transpose_apply`` and ``apply``,
-``stlagc_cli.jacobian.coloured_difference``, ``stlagc_cli.simulate._root`` and
-``stlagc_cli.simulate._integrate`` (see :func:`runtime_source`). When one of those changes its arithmetic or its stepping, change
+``stlagc_cli.jacobian.coloured_difference``, ``stlagc_cli.simulate.LeanBDF``,
+``stlagc_cli.simulate._root`` and ``stlagc_cli.simulate._integrate`` (see :func:`runtime_source`). When one of those changes its arithmetic or its stepping, change
 the matching function here (each says what it mirrors); ``tests/test_emit.py`` compares
 the emitted program's trajectory with ``simulate`` to 1e-6 and fails otherwise.
 
 It reads the generated names: ``N_STATE``, ``N_INPUT``, ``X0``, ``T_EVAL``, ``HORIZON``,
-``SOLVER``, ``RTOL``, ``ATOL``, ``DENSE_JACOBIAN``, ``SATURATION``, ``JACOBIAN``, ``ETA``, ``FAMILIES``,
+``SOLVER``, ``RTOL``, ``ATOL``, ``NEWTON_TOL``, ``DENSE_JACOBIAN``, ``SATURATION``, ``JACOBIAN``, ``ETA``, ``FAMILIES``,
 ``GROUPS``, ``PATTERN_ROWS``/``PATTERN_COLS``/``COLOUR``, ``AGENT_IDS`` and ``coupling``.
 """
 
@@ -226,12 +225,17 @@ def simulate(x0):
         kwargs["jac"] = jac
     elif SOLVER.__name__ in ("BDF", "Radau", "LSODA") and JACOBIAN == "sparse-fd":
         kwargs["jac_sparsity"] = pattern()
+    solver_class = SOLVER
+    if SOLVER.__name__ == "BDF":  # stlagc runs BDF as LeanBDF (copied above)
+        solver_class = LeanBDF
+        if NEWTON_TOL is not None:
+            kwargs["newton_tol"] = NEWTON_TOL
     start = time.perf_counter()
     events = []
     if funnel_margin(0.0, x0) <= 0:
         events.append("the initial state is outside a funnel: the synthesis did not hold")
-    t, X, stop, steps, solver = _integrate(closed_loop, stop_margin(x0), x0, HORIZON, T_EVAL, SOLVER, RTOL, ATOL,
-                                           kwargs)
+    t, X, stop, steps, solver = _integrate(closed_loop, stop_margin(x0), x0, HORIZON, T_EVAL, solver_class, RTOL,
+                                           ATOL, kwargs)
     wall = time.perf_counter() - start
     success = solver.status == "finished" and stop is None
     if solver.status == "failed":
@@ -286,8 +290,8 @@ def runtime_source() -> str:
 
     from ..controller import apply, transpose_apply
     from ..jacobian import coloured_difference
-    from ..simulate import _integrate, _root
+    from ..simulate import LeanBDF, _integrate, _root
 
     library = "\n\n".join(textwrap.dedent(inspect.getsource(f)).strip("\n")
-                            for f in (transpose_apply, apply, coloured_difference, _root, _integrate))
+                            for f in (transpose_apply, apply, coloured_difference, LeanBDF, _root, _integrate))
     return RUNTIME.replace("@@LIBRARY@@", library)
