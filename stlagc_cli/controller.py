@@ -148,7 +148,7 @@ class ClosedLoop:
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
             rho, grads = scalar.smooth_with_gradient(task, xs, self.eta)
             e = (rho - rho_max) / gamma
-            e = lo if e < lo else hi if e > hi else e
+            e = scalar.clip(e, lo, hi)
             eps = float(np.log(-(e + 1.0) / e))
             J = -1.0 / (gamma * e * (1.0 + e))
             coef = J * eps

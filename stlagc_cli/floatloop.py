@@ -109,7 +109,7 @@ class FloatLoop:
                         acc = acc + G[i][k] * g[i]
                     v = -acc
                     if sat is not None:
-                        v = sat[0] if v < sat[0] else sat[1] if v > sat[1] else v
+                        v = scalar.clip(v, sat[0], sat[1])
                     u.append(v)
                 for i in range(n):
                     if k_in == 0:

@@ -15,8 +15,9 @@ path never changes a trajectory, and the batched Jacobian (numpy) agrees with th
 single-state vector field (floats) exactly.
 
 Anything outside that envelope (a division by zero, which numpy turns into ``inf`` and
-Python into an exception; a vector of 8 or more components, which numpy sums pairwise)
-is left to the numpy path: :func:`prepare` returns None, or evaluation raises
+Python into an exception; a vector of 8 or more components, which numpy sums pairwise;
+``pow``, whose numpy result depends on the operands' memory layout by one ulp) is left to
+the numpy path: :func:`prepare` returns None, or evaluation raises
 :class:`ArithmeticError` and the caller falls back.
 """
 
@@ -46,19 +47,26 @@ _LEAF, _CONST, _OP = 0, 1, 2
 
 
 def minimum(a: float, b: float) -> float:
-    """``np.minimum``: NaN if either operand is NaN."""
-    return a if a <= b else b if b < a else _NAN
+    """``np.minimum`` exactly: NaN if either operand is NaN, and ``b`` on a tie (which
+    decides the sign of ``min(0.0, -0.0)``, and so of a later ``1 / x``)."""
+    return a if a < b or a != a else b
 
 
-def _maximum(a: float, b: float) -> float:
-    return a if a >= b else b if b > a else _NAN
+def maximum(a: float, b: float) -> float:
+    """``np.maximum`` exactly (``b`` on a tie)."""
+    return a if a > b or a != a else b
+
+
+def clip(v: float, lo: float, hi: float) -> float:
+    """``np.clip``: ``minimum(maximum(v, lo), hi)``."""
+    return minimum(maximum(v, lo), hi)
 
 
 def _power(a: float, b: float) -> float:
     return float(np.power(a, b))
 
 
-_BINARY.update({"min": minimum, "max": _maximum, "pow": _power})
+_BINARY.update({"min": minimum, "max": maximum, "pow": _power})
 
 
 def _map2(f, a, b):
@@ -140,6 +148,10 @@ def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> Scala
             if value is None:
                 return None
             tape.append((_CONST, value, (), None, nd.size, (), ()))
+        elif isinstance(nd, Op) and nd.op == "pow":
+            # np.power gives results one ulp apart for a broadcast and a contiguous operand
+            # (SIMD or not): no float evaluation can match both, so the numpy path decides.
+            return None
         elif isinstance(nd, Op) and (nd.op in _BINARY or nd.op in _UFUNC or nd.op in _UNARY_OPS):
             if nd.op == "vec" and any(a.size != 1 for a in nd.args):
                 return None

@@ -65,9 +65,11 @@ class SimulationOptions(Strict):
     rtol: float = Field(1e-6, gt=0.0)
     atol: float = Field(1e-8, gt=0.0)
     newton_tol: float | None = Field(
-        0.03, gt=0.0, lt=1.0,
-        description="BDF: when Newton's iteration stops, in units of the local error tolerance "
-        "(Hairer & Wanner II, Sec. IV.8 advise 0.01-0.1); null keeps scipy's min(0.03, sqrt(rtol))")
+        None, gt=0.0, lt=1.0,
+        description="BDF: when Newton's iteration stops, in units of the local error tolerance; "
+        "null (default) keeps scipy's min(0.03, sqrt(rtol)). 0.01-0.03 saves ~20 % of the "
+        "evaluations of a smooth run, but a run leaving its funnel can then crawl along the "
+        "edge (BENCHMARKS.md)")
     resolution: float | None = Field(None, gt=0.0, description="verdict sampling step (default horizon/400)")
     saturation: tuple[float, float] | None = None
     jacobian: Literal["coloured", "sparse-fd", "none"] = "coloured"

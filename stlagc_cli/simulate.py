@@ -193,11 +193,10 @@ class LeanBDF(BDF):
       wrappers' checks and dispatch, which on the robots' 15 states cost more than the solve
       (~4,300 solves per run). A non-finite Jacobian, which ``lu_factor`` would refuse, is
       not expected: the controller keeps eps and J finite (``EDGE``).
-    * ``newton_tol``, when given, replaces scipy's ``min(0.03, sqrt(rtol))`` (1e-3 at the
-      default rtol): when the Newton iteration may stop, in units of the local error
-      tolerance. 0.03 is inside the 0.01-0.1 Hairer & Wanner advise and what scipy itself uses
-      for rtol >= 1e-3; the error control, which decides accuracy, is unchanged (BENCHMARKS.md
-      compares both against a run at rtol 1e-10).
+    * ``newton_tol``, when given (``options.simulation.newton_tol``; default: not given),
+      replaces scipy's ``min(0.03, sqrt(rtol))``: when the Newton iteration may stop, in
+      units of the local error tolerance. BENCHMARKS.md measures what a looser value saves
+      on smooth runs and why it is not the default.
 
     Self-contained: ``stlagc compile --emit`` copies it.
     """

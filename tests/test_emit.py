@@ -86,14 +86,14 @@ CASES = [
     ("example1", SPECS / "example1.yaml", {}, None),
     ("example1-x0", SPECS / "example1.yaml", {}, 0.05),
     ("mixed", None, {}, None),
-    # stops where g g^T becomes singular: a room driven to its heater's temperature, with
-    # scipy's own (tighter) Newton tolerance, under which an implicit step reaches T = T_h
-    # before the funnel exit at t = 2.28 (the default 0.03 stops at the exit: also tested)
-    ("singular", None, {}, None),
-    ("heater-exit", Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml", {}, None),
+    # stops where g g^T becomes singular (a room driven to its heater's temperature)
+    ("singular", Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml", {}, None),
+    # the same room with a looser Newton tolerance (options.simulation.newton_tol, carried
+    # into the program): an implicit step now lands on the funnel's edge first
+    ("heater-exit", None, {}, None),
 ]
 HEATER = (Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml").read_text(encoding="utf-8")
-SINGULAR = HEATER + "\noptions:\n  simulation: {newton_tol: null}\n"
+HEATER_EXIT = HEATER + "\noptions:\n  simulation: {newton_tol: 0.003}\n"
 
 
 @dataclasses.dataclass
@@ -110,7 +110,7 @@ class Run:
 def runs(tmp_path_factory) -> dict[str, Run]:
     tmp = tmp_path_factory.mktemp("emit")
     (tmp / "mixed.yaml").write_text(MIXED, encoding="utf-8")
-    (tmp / "singular.yaml").write_text(SINGULAR, encoding="utf-8")
+    (tmp / "heater-exit.yaml").write_text(HEATER_EXIT, encoding="utf-8")
     started = []
     for name, spec, sets, shift in CASES:
         result = pipeline.check(spec if spec is not None else tmp / f"{name}.yaml", sets)
@@ -156,10 +156,12 @@ def test_singular_input_stop_is_reproduced(runs):
     assert "NEWTON_TOL = None" in run.source
 
 
-def test_funnel_exit_is_reproduced(runs):
+def test_newton_tolerance_and_funnel_exit_are_reproduced(runs):
     run = runs["heater-exit"]
+    assert "NEWTON_TOL = 0.003" in run.source
     assert not run.reference.success and run.reference.left_funnel[0][0] == 1, run.reference.message
-    assert "agent 1 left its funnel at t = 2.27" in run.proc.stdout, run.proc.stdout
+    te = run.reference.left_funnel[0][1]
+    assert f"agent 1 left its funnel at t = {te:.6g}" in run.proc.stdout, run.proc.stdout
 
 
 def test_summary_is_printed(runs):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import glob
+import os
 from pathlib import Path
 
 import numpy as np
@@ -40,8 +41,8 @@ def _leaf(slot):
     return Leaf(slot, SIZES[slot])
 
 
-UNARY = ["neg", "abs", "deg", "rad", "sin", "cos", "exp", "log", "sqrt"]
-BINARY = ["add", "sub", "mul", "div", "min", "max", "pow"]
+UNARY = ["neg", "abs", "deg", "rad", "sin", "cos", "tan", "exp", "log", "sqrt"]
+BINARY = ["add", "sub", "mul", "div", "min", "max"]  # pow: see test_pow_keeps_the_numpy_path
 
 
 @st.composite
@@ -80,6 +81,15 @@ def _numpy_leaves(x):
     return [x[c] for c in COLS]
 
 
+def _show(node) -> str:
+    """A tree, compactly (hypothesis' repr of a falsifying tree is mostly spans)."""
+    if isinstance(node, Const):
+        return repr(np.asarray(node.value).tolist())
+    if isinstance(node, Leaf):
+        return f"leaf{node.slot}"
+    return f"{node.op}(" + ", ".join(_show(a) for a in node.args) + ")"
+
+
 def _same(a, b) -> bool:
     """Bitwise equality of a numpy value of one member and a float / tuple of floats."""
     a = np.asarray(a, float).reshape(-1)
@@ -87,7 +97,7 @@ def _same(a, b) -> bool:
     return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a) & np.isnan(b))))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(os.environ.get("STLAGC_FLOAT_EXAMPLES", "300")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(tree=trees, x=states, smooth=st.sampled_from([0.0, 0.1]), which=st.sampled_from([0, 1]))
 def test_float_tape_is_the_numpy_tape_bit_for_bit(tree, x, smooth, which):
     node = tree[which]
@@ -97,13 +107,13 @@ def test_float_tape_is_the_numpy_tape_bit_for_bit(tree, x, smooth, which):
         except ArithmeticError:  # constants alone (Python floats) divided by zero
             return
         lit = scalar._prepare_literal(node, COLS, smooth)
-        assert lit is not None  # every op the lowering emits has a float form
+        assert lit is not None, _show(node)  # every op the lowering emits but pow has a float form
         leaves = [x[0], (x[1], x[2]), x[3]]
         try:
             got = scalar.value(lit, leaves)
         except ArithmeticError:  # a division by zero: the numpy path decides (inf / nan)
             return
-        assert _same(want, got), (node, x, want, got)
+        assert _same(want, got), (_show(node), x, want, got)
         if node.size != 1:
             return
         try:
@@ -118,7 +128,15 @@ def test_float_tape_is_the_numpy_tape_bit_for_bit(tree, x, smooth, which):
     for slot, (w, g) in enumerate(zip(want_g, got_g)):
         assert (w is None) == (g is None), slot
         if w is not None:
-            assert _same(w, g), (slot, node, x, w, g)
+            assert _same(w, g), (slot, _show(node), x, w, g)
+
+
+def test_pow_keeps_the_numpy_path():
+    """On this machine np.power(0.1732..., 0.5) differs by one ulp between a broadcast and a
+    contiguous operand (SIMD or not), so no float evaluation can be bitwise both: a tree
+    with pow is not prepared, and its group keeps the numpy path."""
+    assert scalar._prepare_literal(Op("pow", (_leaf(0), Const(2.0)), 1), COLS, 0.0) is None
+    assert scalar._prepare_literal(Op("mul", (_leaf(0), Const(2.0)), 1), COLS, 0.0) is not None
 
 
 def test_repeated_subtrees_are_one_tape_entry():
