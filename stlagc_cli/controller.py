@@ -88,8 +88,8 @@ class ClosedLoop:
         # Every group with one member (a team of a few agents): one state is evaluated on
         # floats, bit for bit as numpy would (stlagc_cli.scalar), at a fraction of numpy's
         # per-call overhead. Batches, and large families, stay vectorised.
-        prepared = [scalar.prepare(plan.tasks[gf.index], self.delta) if FLOAT_PATH else None for gf in self.groups]
-        self.float_groups = None if not FLOAT_PATH or any(p is None for p in prepared) else [
+        prepared = [scalar.prepare(plan.tasks[gf.index], self.delta) for gf in self.groups] if FLOAT_PATH else [None]
+        self.float_groups = None if any(p is None for p in prepared) else [
             (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0]))
             for p, gf in zip(prepared, self.groups)]
         self._gamma_memo: tuple = (None, [])
@@ -171,17 +171,13 @@ class ClosedLoop:
         L = fam.layout
         return v[..., offset:offset + L.count * width].reshape(v.shape[:-1] + (L.count, width))
 
-    def _g(self, fam, X: np.ndarray) -> np.ndarray:
-        """``g`` of a family block ``(M, n)`` or ``(B, M, n)`` (models without ``BATCHED``
-        take one block at a time)."""
+    @staticmethod
+    def _per_block(model_fn, fam, X: np.ndarray) -> np.ndarray:
+        """``model_fn`` (a model's ``f`` or ``g``) of a family block ``(M, n)`` or a batch
+        ``(B, M, n)``; models without ``BATCHED`` take one block at a time."""
         if X.ndim == 2 or getattr(fam.model, "BATCHED", False):
-            return fam.model.g(X)
-        return np.stack([fam.model.g(Xb) for Xb in X])
-
-    def _f(self, fam, X: np.ndarray) -> np.ndarray:
-        if X.ndim == 2 or getattr(fam.model, "BATCHED", False):
-            return fam.model.f(X)
-        return np.stack([fam.model.f(Xb) for Xb in X])
+            return model_fn(X)
+        return np.stack([model_fn(Xb) for Xb in X])
 
     def inputs(self, x: np.ndarray, t: float, G: list[np.ndarray] | None = None) -> np.ndarray:
         """``u`` of shape ``(m,)`` (``(B, m)``) laid out family by family, member by member."""
@@ -189,7 +185,7 @@ class ClosedLoop:
         u = np.empty(x.shape[:-1] + (self.m,))
         for k, fam in enumerate(self.plan.families):
             L = fam.layout
-            Gk = self._g(fam, self._block(fam, x, L.n_state, L.x_offset)) if G is None else G[k]
+            Gk = self._per_block(fam.model.g, fam, self._block(fam, x, L.n_state, L.x_offset)) if G is None else G[k]
             gb = self._block(fam, grad, L.n_state, L.x_offset)
             uk = -transpose_apply(Gk, gb)
             u[..., L.u_offset:L.u_offset + L.count * L.n_input] = uk.reshape(x.shape[:-1] + (-1,))
@@ -229,8 +225,9 @@ class ClosedLoop:
         for fam in self.plan.families:
             L = fam.layout
             X = self._block(fam, x, L.n_state, L.x_offset)
-            G.append(self._g(fam, X))
-            xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += self._f(fam, X).reshape(x.shape[:-1] + (-1,))
+            G.append(self._per_block(fam.model.g, fam, X))
+            f = self._per_block(fam.model.f, fam, X)
+            xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += f.reshape(x.shape[:-1] + (-1,))
         u = self.inputs(x, t, G)
         for k, fam in enumerate(self.plan.families):
             L = fam.layout

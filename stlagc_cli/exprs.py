@@ -72,24 +72,17 @@ def _bcast(a: np.ndarray, a_size: int, out_size: int) -> np.ndarray:
     return a
 
 
-def evaluate(node: Node, leaves: list[np.ndarray], smooth: float = 0.0, cache: dict | None = None):
+def evaluate(node: Node, leaves: list[np.ndarray], smooth: float = 0.0):
     """Value of ``node`` given leaf values (``x[..., cols]`` for each slot).
 
     ``smooth > 0`` evaluates ``abs``/``norm`` as ``sqrt(s^2 + smooth^2)`` (the conservative
     smoothing: it can only lower a concave predicate).
     """
-    if cache is not None and id(node) in cache:
-        return cache[id(node)]
     if isinstance(node, Const):
-        out = node.value
-    elif isinstance(node, Leaf):
-        out = leaves[node.slot]
-    else:
-        vals = [evaluate(a, leaves, smooth, cache) for a in node.args]
-        out = _apply(node, vals, smooth)
-    if cache is not None:
-        cache[id(node)] = out
-    return out
+        return node.value
+    if isinstance(node, Leaf):
+        return leaves[node.slot]
+    return _apply(node, [evaluate(a, leaves, smooth) for a in node.args], smooth)
 
 
 def _apply(node: Op, vals: list, smooth: float):

@@ -33,8 +33,7 @@ class FloatLoop:
     def __init__(self, loop, couplings, families):
         self.loop = loop
         self.couplings = couplings  # [(rows, getters per member, literal, shared key, component)]
-        self.families = families  # [(model, x_offset, count, n_state, u_offset, n_input)]
-        self.saturation = loop.saturation
+        self.families = families  # [(model, x_offset, count, n_state, n_input)]
 
     @classmethod
     def build(cls, loop) -> FloatLoop | None:
@@ -57,7 +56,7 @@ class FloatLoop:
             if not (hasattr(model, "f_floats") and hasattr(model, "g_floats")):
                 return None
             L = fam.layout
-            families.append((model, L.x_offset, L.count, L.n_state, L.u_offset, L.n_input))
+            families.append((model, L.x_offset, L.count, L.n_state, L.n_input))
         return cls(loop, couplings, families)
 
     def coupling(self, xs: list[float]) -> list[float]:
@@ -81,7 +80,7 @@ class FloatLoop:
         xs = x.tolist()
         out = self.coupling(xs)
         blocks = []
-        for model, off, count, n, _, _ in self.families:
+        for model, off, count, n, _ in self.families:
             Gs = []
             for m in range(count):
                 base = off + m * n
@@ -91,12 +90,14 @@ class FloatLoop:
                 Gs.append(model.g_floats(m, state))
             blocks.append(Gs)
         grad = self.loop.weighted_gradient_list(xs, t)
-        sat = self.saturation
-        for (_, off, count, n, _, k_in), Gs in zip(self.families, blocks):
+        sat = self.loop.saturation
+        for (_, off, _, n, k_in), Gs in zip(self.families, blocks):
             for m, G in enumerate(Gs):
                 base = off + m * n
                 g = grad[base:base + n]
-                if n == 3 and k_in == 3 and sat is None:  # the omnidirectional robot, spelled out
+                # The omnidirectional robot spelled out: the general loop below computes the
+                # same sums, but costs 13 % more of the whole right-hand side.
+                if n == 3 and k_in == 3 and sat is None:
                     g0, g1, g2 = g
                     u0, u1, u2 = [-(a * g0 + b * g1 + c * g2) for a, b, c in zip(*G)]
                     for i, row in enumerate(G):

@@ -62,11 +62,8 @@ def clip(v: float, lo: float, hi: float) -> float:
     return minimum(maximum(v, lo), hi)
 
 
-def _power(a: float, b: float) -> float:
-    return float(np.power(a, b))
-
-
-_BINARY.update({"min": minimum, "max": maximum, "pow": _power})
+_BINARY.update({"min": minimum, "max": maximum})
+_UNARY_OPS = {"vec", "item", "neg", "abs", "norm", "deg", "rad", "sqrt"}
 
 
 def _map2(f, a, b):
@@ -119,7 +116,7 @@ class ScalarTask:
     literals: tuple[ScalarLiteral, ...]
     cols: tuple[tuple[int, ...] | int, ...]
     readers: tuple[tuple[int, ...], ...]
-    getters: tuple = ()
+    getters: tuple  # operator.itemgetter per slot: x -> the slot's value(s)
 
     def leaves(self, x: list[float]) -> list:
         return [get(x) for get in self.getters]
@@ -148,11 +145,9 @@ def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> Scala
             if value is None:
                 return None
             tape.append((_CONST, value, (), None, nd.size, (), ()))
-        elif isinstance(nd, Op) and nd.op == "pow":
-            # np.power gives results one ulp apart for a broadcast and a contiguous operand
-            # (SIMD or not): no float evaluation can match both, so the numpy path decides.
-            return None
         elif isinstance(nd, Op) and (nd.op in _BINARY or nd.op in _UFUNC or nd.op in _UNARY_OPS):
+            # pow is in none of them: np.power's result for a broadcast and a contiguous
+            # operand differs by one ulp (SIMD or not), so no float evaluation matches both.
             if nd.op == "vec" and any(a.size != 1 for a in nd.args):
                 return None
             tape.append((_OP, None, args, nd.op, nd.size, tuple(a.size for a in nd.args),
@@ -165,8 +160,6 @@ def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> Scala
     reverse, root_slot = _unroll_reverse(tape, smooth)
     return ScalarLiteral(fixed, leaf_at, ops, reverse, root_slot, len(cols))
 
-
-_UNARY_OPS = {"vec", "item", "neg", "abs", "norm", "deg", "rad", "sqrt"}
 
 
 def prepare(group: TaskGroup, smoothing: float = 0.0) -> ScalarTask | None:
@@ -304,10 +297,6 @@ def _adjoints(entry, adj, vals: list, out, smooth: float) -> list:
         elif op == "div":
             da = _map2(operator.truediv, adj, b)
             db = _map2(operator.truediv, _map2(mul, _map1(operator.neg, adj), a), _map2(mul, b, b))
-        elif op == "pow":
-            da = _map2(mul, _map2(mul, adj, b), _map2(_power, a, _map2(operator.sub, b, 1)))
-            if not const[1]:
-                db = _map2(mul, _map2(mul, adj, out), _map1(lambda s: float(np.log(s if s > 0 else 1.0)), a))
         else:
             pick = _map2(operator.le if op == "min" else operator.ge, a, b)
             da = _map2(lambda g, p: g * (1.0 if p else 0.0), adj, pick)
@@ -406,7 +395,7 @@ def _operands_with_adjoints(entry, tape) -> list[int]:
     if op == "item":
         out = [0]
     elif op in _BINARY:
-        out = [j for j in (0, 1) if not const[j] and not (j == 1 and op == "pow" and const[1])]
+        out = [j for j in (0, 1) if not const[j]]
     elif op == "vec":
         out = [j for j in range(len(args)) if not const[j]]
     else:

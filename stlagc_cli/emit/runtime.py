@@ -7,13 +7,14 @@ for bit.) The sums ``g^T v`` and ``g u``, the integrator loop, its root finder a
 coloured finite difference are not mirrored but copied: ``@@LIBRARY@@`` is replaced by the
 source of ``stlagc_cli.controller.transpose_apply`` and ``apply``,
 ``stlagc_cli.jacobian.coloured_difference``, ``stlagc_cli.simulate.LeanBDF``,
-``stlagc_cli.simulate._root`` and ``stlagc_cli.simulate._integrate`` (see :func:`runtime_source`). When one of those changes its arithmetic or its stepping, change
-the matching function here (each says what it mirrors); ``tests/test_emit.py`` compares
-the emitted program's trajectory with ``simulate`` to 1e-6 and fails otherwise.
+``stlagc_cli.simulate._root`` and ``stlagc_cli.simulate._integrate`` (see
+:func:`runtime_source`). When the mirrored code changes its arithmetic or its stepping,
+change the matching function here (each says what it mirrors); ``tests/test_emit.py``
+compares the emitted program's trajectory with ``simulate`` to 1e-6 and fails otherwise.
 
 It reads the generated names: ``N_STATE``, ``N_INPUT``, ``X0``, ``T_EVAL``, ``HORIZON``,
-``SOLVER``, ``RTOL``, ``ATOL``, ``NEWTON_TOL``, ``DENSE_JACOBIAN``, ``SATURATION``, ``JACOBIAN``, ``ETA``, ``FAMILIES``,
-``GROUPS``, ``PATTERN_ROWS``/``PATTERN_COLS``/``COLOUR``, ``AGENT_IDS`` and ``coupling``.
+``SOLVER``, ``RTOL``, ``ATOL``, ``NEWTON_TOL``, ``DENSE_JACOBIAN``, ``SATURATION``,
+``JACOBIAN``, ``ETA``, ``FAMILIES``, ``GROUPS``, ``PATTERN_ROWS``/``PATTERN_COLS``/``COLOUR``, ``AGENT_IDS`` and ``coupling``.
 """
 
 RUNTIME = r'''
