@@ -50,9 +50,11 @@ def _best_call(f, seconds: float = 0.5) -> float:
 
 
 def one(spec: str, n: int | None, repeat: int = 1) -> dict:
-    from stlagc_cli import controller, pipeline, simulate
-    from stlagc_cli.controller import ClosedLoop
-    from stlagc_cli.results import make_verdict
+    from stlagc_cli.simulation import controller
+    from stlagc_cli import pipeline
+    from stlagc_cli.simulation import integrate as simulate
+    from stlagc_cli.simulation.controller import ClosedLoop
+    from stlagc_cli.outputs.results_dir import make_verdict
 
     sets = {} if n is None else {"N": float(n)}
     res = pipeline.check(ROOT / spec, sets)

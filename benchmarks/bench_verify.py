@@ -1,4 +1,4 @@
-"""Benchmark of ``stlagc_cli.verify.temporal_robustness`` at scale.
+"""Benchmark of ``stlagc_cli.monitor.temporal_robustness.temporal_robustness`` at scale.
 
 A agents x K = 200 samples on a uniform grid over [0, 25], F[a,b]G[c,d] tasks drawn from 3
 distinct interval sets (the rooms scenario's F[0,5]G[10,20] and two others), assigned to the
@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from stlagc_cli.verify import KIND_FG, TemporalSpec, temporal_robustness  # noqa: E402
+from stlagc_cli.monitor.temporal_robustness import KIND_FG, TemporalSpec, temporal_robustness  # noqa: E402
 
 INTERVALS = [(0.0, 5.0, 10.0, 20.0), (2.0, 6.0, 5.0, 15.0), (0.0, 10.0, 0.0, 10.0)]
 

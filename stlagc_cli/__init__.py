@@ -1,10 +1,11 @@
 """stlagc: compile multi-agent STL scenarios into distributed funnel controllers.
 
-The pipeline, one module per stage (see ``stlagc_cli.pipeline``)::
+The pipeline, one folder per stage (``ARCHITECTURE.md``; the stages in ``stlagc_cli.pipeline``)::
 
-    source (YAML + spans) -> scenario (pydantic) -> parser (STL/expr AST)
-      -> compile (families, index maps) -> graphs -> conditions -> synthesis
-      -> simulate -> verify -> results / report
+    language (YAML + spans, scenario models, STL/expr AST) -> compiler (the plan)
+      -> analysis (graphs, conditions, predicates, synthesis)
+      -> simulation (controller, closed loop, integrator) -> monitor (exact STL robustness)
+      -> outputs (check document, results directory) / report / emit
 """
 
 __version__ = "0.1.0"

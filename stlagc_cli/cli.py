@@ -75,7 +75,7 @@ def check_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     """Parse, build the graphs, check the paper's conditions and synthesise the funnels."""
 
     def body():
-        from .summary import text, to_json
+        from .outputs.check_output import text, to_json
 
         result = _check(spec, set_)
         if json_:
@@ -98,16 +98,16 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     """Compile, simulate the closed loop, verify every task; write verdict.json and trajectory.npz."""
 
     def body():
-        from .results import write_results
-        from .simulate import simulate
-        from .summary import text as check_text
+        from .outputs.results_dir import write_results
+        from .simulation.integrate import simulate
+        from .outputs.check_output import text as check_text
 
         result = _check(spec, set_)
         if not result.ok:
             if not json_:
                 typer.echo(check_text(result), err=True)
             else:
-                from .summary import to_json
+                from .outputs.check_output import to_json
                 print(json.dumps(to_json(result), indent=1))
             raise typer.Exit(1)
         options = _sim_options(result, horizon, solver, rtol, atol)
@@ -142,7 +142,7 @@ def _g(v) -> str:
 
 
 def _sim_options(result, horizon, solver, rtol, atol):
-    from .scenario import simulation_options
+    from .language.scenario import simulation_options
 
     return simulation_options(result.plan.options.simulation, horizon=horizon, solver=solver, rtol=rtol, atol=atol)
 
@@ -161,9 +161,9 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
         if Path(source).is_dir():
             check_json, verdict, traj = load_results(source)
         else:
-            from .results import make_verdict, trajectory_arrays
-            from .simulate import simulate
-            from .summary import to_json
+            from .outputs.results_dir import make_verdict, trajectory_arrays
+            from .simulation.integrate import simulate
+            from .outputs.check_output import to_json
 
             result = _check(source, set_)
             check_json = to_json(result)
@@ -199,7 +199,7 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
 
         result = _check(spec, set_)
         if not result.ok:
-            from .summary import text
+            from .outputs.check_output import text
             typer.echo(text(result), err=True)
             raise typer.Exit(1)
         source = emit_program(result, _sim_options(result, horizon, solver, rtol, atol))

@@ -17,18 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
-from . import robustness
-from .compiler import compile_scenario, members_only
-from .conditions import Condition, Theorem, check_graphs, check_inputs, check_predicates
+from .analysis import psi_robustness as robustness
+from .compiler.compile import compile_scenario, members_only
+from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_predicates
 from .diagnostics import Collector, Diagnostic, Severity, StlagcError
-from .graphs import Graphs, build_graphs
-from .plan import Plan
-from .predicates import GroupAnalysis, analyse_group
-from .scenario import Scenario, apply_overrides, validate
-from .selectors import parse_ids
-from .lowering import Scope
-from .source import Document, load_document
-from .synthesis import PARAMS, Funnels, synthesise
+from .analysis.graphs import Graphs, build_graphs
+from .compiler.plan import Plan
+from .analysis.predicates import GroupAnalysis, analyse_group
+from .language.scenario import Scenario, apply_overrides, validate
+from .compiler.selectors import parse_ids
+from .compiler.lowering import Scope
+from .language.source import Document, load_document
+from .analysis.synthesis import PARAMS, Funnels, synthesise
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -101,7 +101,7 @@ def _overrides(doc: Document, scenario: Scenario, plan: Plan, col: Collector):
                 value = ov.for_
                 origin = doc.origin_of(base + ("for",)) if isinstance(value, str) else None
                 if origin is None:
-                    from .source import TextOrigin
+                    from .language.source import TextOrigin
                     span = doc.span_of(base + ("for",))
                     origin = TextOrigin(span.file, ((span.line, span.column),), str(value))
                 ids = parse_ids(origin, scope, col)

@@ -25,7 +25,7 @@ entry per sample; we return the first entry's robustness.
   ``set_sampling_period(h, 's')`` instead.
 * Finite traces: a bounded future window that runs past the last sample is *truncated*
   (``always`` pads with ``+inf``, ``eventually`` with ``-inf``), i.e. rtamt reports the
-  min/max of the observed part, whereas ``stlagc_cli.verify`` reports an error. Callers
+  min/max of the observed part, whereas ``stlagc_cli.monitor.temporal_robustness`` reports an error. Callers
   must sample up to the formula's horizon.
 * ``evaluate`` needs at least 2 samples (with one it fails with ``UnboundLocalError``
   on ``duration``), and it mutates the lists it is given for some operators
@@ -179,7 +179,7 @@ class _Translator:
 
     # index arithmetic (ids, interval bounds): plain numbers
     def value(self, e) -> float:
-        from stlagc_cli import ast
+        from stlagc_cli.language import ast
 
         if isinstance(e, ast.Num):
             return float(e.value)
@@ -216,7 +216,7 @@ class _Translator:
 
     # expressions: a list of rtamt terms, one per vector component
     def expr(self, e) -> list[str]:
-        from stlagc_cli import ast
+        from stlagc_cli.language import ast
 
         if isinstance(e, ast.Num):
             return [_num(e.value)]
@@ -259,7 +259,7 @@ class _Translator:
         raise NotImplementedError(f"cannot translate {e!r}")
 
     def psi(self, p) -> str:
-        from stlagc_cli import ast
+        from stlagc_cli.language import ast
 
         if isinstance(p, ast.And):
             return " and ".join(f"({self.psi(q)})" for q in p.operands)
@@ -274,7 +274,7 @@ class _Translator:
         return f"[{self.value(iv.lo)!r},{self.value(iv.hi)!r}]"
 
     def phi(self, f) -> str:
-        from stlagc_cli import ast
+        from stlagc_cli.language import ast
 
         if isinstance(f, ast.Always):
             return f"always{self.interval(f.interval)}({self.psi(f.body)})"
@@ -291,8 +291,8 @@ def task_formula(plan, task, member_id: int) -> tuple[str, dict[str, int]]:
 
     Parameters
     ----------
-    plan : stlagc_cli.plan.Plan
-    task : stlagc_cli.plan.TaskGroup
+    plan : stlagc_cli.compiler.plan.Plan
+    task : stlagc_cli.compiler.plan.TaskGroup
         The task rule covering the agent (its ``phi`` is the parsed, un-lowered formula).
     member_id : int
         The agent's id (the value of ``i`` in the rule).

@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 
 from funnel_reference import PARAMS, intervals, l_paper, needs_no_decay, softmin, t_star_interval
-from stlagc_cli import predicates
+from stlagc_cli.analysis import predicates
 from stlagc_cli.diagnostics import Severity
 from stlagc_cli.pipeline import check
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 EXAMPLE1, ROBOTS, ROOMS = SPECS / "example1.yaml", SPECS / "robots.yaml", SPECS / "rooms.yaml"
 
-# documented default policy (stlagc_cli.scenario.FunnelPolicy) and options
+# documented default policy (stlagc_cli.language.scenario.FunnelPolicy) and options
 POLICY = dict(t_star=0.5, rho_max=0.9, r=0.3, gamma_inf=0.9, gamma_0_min_width=1.5)
 ETA = 10.0  # default soft-min sharpness; robots.yaml also sets 10
 

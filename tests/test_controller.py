@@ -1,4 +1,4 @@
-"""The closed loop of eq. ``controller`` against hand computations (``stlagc_cli.controller``).
+"""The closed loop of eq. ``controller`` against hand computations (``stlagc_cli.simulation.controller``).
 
 Everything "by hand" here is written from the paper and the scenario files, sharing no
 code with the compiler or the controller: the robustness of every task is a plain numpy
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stlagc_cli.controller import ClosedLoop
+from stlagc_cli.simulation.controller import ClosedLoop
 from stlagc_cli.pipeline import check
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -349,7 +349,7 @@ def test_room_locality(rooms):
 def test_a_batch_of_states_is_evaluated_exactly_as_one_state_at_a_time(spec, sets):
     """The coloured Jacobian evaluates its perturbed states as one (B, n) batch; element by
     element that must be the very same arithmetic as the single-state vector field."""
-    from stlagc_cli.jacobian import ColouredJacobian, sparsity
+    from stlagc_cli.simulation.jacobian import ColouredJacobian, sparsity
 
     res = check(Path(__file__).resolve().parent.parent / "specs" / spec, sets)
     loop = ClosedLoop(res.plan, res.funnels)

@@ -2,7 +2,7 @@
 
 Every emitted program is run for real in a subprocess, under an import blocker that makes
 ``import stlagc_cli`` fail (so it provably needs only numpy and scipy), and its ``t, x, u``
-are compared with :func:`stlagc_cli.simulate.simulate` run in this process, to 1e-6
+are compared with :func:`stlagc_cli.simulation.integrate.simulate` run in this process, to 1e-6
 relative. The subprocesses of all scenarios start together and run while the in-process
 simulations do, so the slowest (robots) sets the wall time.
 """
@@ -24,7 +24,7 @@ from stlagc_cli import pipeline
 from stlagc_cli.cli import app
 from stlagc_cli.diagnostics import StlagcError, UsageError
 from stlagc_cli.emit import emit_program
-from stlagc_cli.simulate import simulate
+from stlagc_cli.simulation.integrate import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"

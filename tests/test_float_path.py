@@ -1,4 +1,4 @@
-"""The float path (``stlagc_cli.scalar``, ``stlagc_cli.floatloop``) is the numpy path, bit for bit.
+"""The float path (``stlagc_cli.expr.floats``, ``stlagc_cli.simulation.float_loop``) is the numpy path, bit for bit.
 
 Small teams are evaluated on Python floats because numpy's per-call overhead dominates
 arrays of a few elements. The claim that makes this safe is exactness: the same values as
@@ -21,9 +21,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import BDF
 
-from stlagc_cli import controller, exprs, scalar, simulate
-from stlagc_cli.controller import ClosedLoop
-from stlagc_cli.exprs import Const, Leaf, Op
+from stlagc_cli.simulation import controller
+from stlagc_cli.expr import lowered as exprs
+from stlagc_cli.expr import floats as scalar
+from stlagc_cli.simulation import integrate as simulate
+from stlagc_cli.simulation.controller import ClosedLoop
+from stlagc_cli.expr.lowered import Const, Leaf, Op
 from stlagc_cli.pipeline import check
 
 ROOT = Path(__file__).resolve().parents[1]

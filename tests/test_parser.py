@@ -9,14 +9,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from lark import Lark, logger as lark_logger
 
-from stlagc_cli import parser as parser_module
-from stlagc_cli.ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Interval, Name,
+from stlagc_cli.language import parser as parser_module
+from stlagc_cli.language.ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Interval, Name,
                             Not, Num, Predicate, StateRef, TrueF, Unary, Vector, predicates)
 from stlagc_cli.diagnostics import StlagcError
-from stlagc_cli.parser import parse_expr, parse_task
-from stlagc_cli.printer import format_expr, format_psi, format_task
-from stlagc_cli.resources import grammar_text
-from stlagc_cli.source import TextOrigin
+from stlagc_cli.language.parser import parse_expr, parse_task
+from stlagc_cli.language.printer import format_expr, format_psi, format_task
+from stlagc_cli.language.grammar import grammar_text
+from stlagc_cli.language.source import TextOrigin
 
 
 def task(text: str):

@@ -3,7 +3,7 @@
 * smoothing (the paper's soft-min for conjunctions, ``sqrt(s^2 + delta^2)`` for ``|.|`` and
   ``||.||``) never raises a concave predicate: smooth <= exact, for random disciplined-concave
   expression trees and for the shipped scenarios' task groups;
-* the reverse-mode gradient of ``stlagc_cli.exprs`` agrees with central finite differences
+* the reverse-mode gradient of ``stlagc_cli.expr.lowered`` agrees with central finite differences
   (random smooth expression trees, and the assembled drho/dx of whole task groups);
 * soft-min -> min as eta grows, with the bound ``min - ln(L)/eta <= softmin <= min``;
 * evaluating a family at once equals evaluating member by member, and a batch of states
@@ -22,8 +22,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from funnel_reference import softmin as softmin_ref
-from stlagc_cli import robustness
-from stlagc_cli.exprs import AFFINE, CONCAVE, CONST, Const, Leaf, Op, curvature, evaluate, gradient
+from stlagc_cli.analysis import psi_robustness as robustness
+from stlagc_cli.expr.lowered import AFFINE, CONCAVE, CONST, Const, Leaf, Op, curvature, evaluate, gradient
 from stlagc_cli.pipeline import check
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"

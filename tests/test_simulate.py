@@ -1,5 +1,5 @@
 """Closed-loop simulation, verdict and results files on the shipped specs and on scenarios
-built to fail (``tests/data``): ``stlagc_cli.simulate``, ``stlagc_cli.results`` and the
+built to fail (``tests/data``): ``stlagc_cli.simulation.integrate``, ``stlagc_cli.outputs.results_dir`` and the
 ``simulate`` command.
 
 The expensive runs (robots: the bulk of the time) happen once, in module-scoped fixtures.
@@ -23,12 +23,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from stlagc_cli import results as results_mod
-from stlagc_cli import simulate as simulate_mod
+from stlagc_cli.outputs import results_dir as results_mod
+from stlagc_cli.simulation import integrate as simulate_mod
 from stlagc_cli.cli import app
 from stlagc_cli.pipeline import CheckResult, check
-from stlagc_cli.simulate import SimulationResult, default_horizon, simulate
-from stlagc_cli.results import make_verdict, write_results
+from stlagc_cli.simulation.integrate import SimulationResult, default_horizon, simulate
+from stlagc_cli.outputs.results_dir import make_verdict, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"

@@ -246,7 +246,7 @@ def verify_agent(case: Case, result, ag: AgentSpec, check_policy: bool = True) -
                                                    v["t_star"]])
     assert np.all(np.diff(lb(t)) >= -1e-12)  # gamma non-increasing
     assert stl_of_signal(ag.kind, ag.a, ag.b, ag.c, ag.d, t, lb(t)) >= v["r"] - 1e-9 * max(1.0, v["r"])
-    if check_policy:  # the documented default policy (stlagc_cli.scenario.FunnelPolicy)
+    if check_policy:  # the documented default policy (stlagc_cli.language.scenario.FunnelPolicy)
         ts = t_star_interval(ag.kind, ag.a, ag.b, ag.c, ag.d)
         assert v["t_star"] == pytest.approx(ts.lo + case.pol("t_star", 0.5) * (ts.hi - ts.lo), rel=1e-12)
         lo = max(0.0, rho0)

@@ -1,4 +1,4 @@
-"""Tests of the independent STL verdict (``stlagc_cli.verify``), including agreement with rtamt."""
+"""Tests of the independent STL verdict (``stlagc_cli.monitor.temporal_robustness``), including agreement with rtamt."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from stlagc_cli.verify import (
+from stlagc_cli.monitor.temporal_robustness import (
     KIND_F,
     KIND_FG,
     KIND_G,
@@ -316,7 +316,7 @@ def _brute(t, x, kind, a, b, c, d):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_range_min_kernels_equal_brute_force(seed):
-    from stlagc_cli.verify import _choose_range_min, _range_min_sparse, _range_min_split, _split_points
+    from stlagc_cli.monitor.temporal_robustness import _choose_range_min, _range_min_sparse, _range_min_split, _split_points
 
     rng = np.random.default_rng(seed)
     R, m, Q = int(rng.integers(1, 90)), 7, int(rng.integers(1, 30))
@@ -334,7 +334,7 @@ def test_range_min_kernels_equal_brute_force(seed):
 
 
 def test_range_min_scheme_choice():
-    from stlagc_cli.verify import _plan
+    from stlagc_cli.monitor.temporal_robustness import _plan
 
     t = np.linspace(0, 30, 201)
     assert _plan(t, KIND_FG, 0.0, 20.0, 0.0, 0.0).method == "sparse"  # 1-sample windows

@@ -33,10 +33,10 @@ import numpy as np
 
 from .. import __version__
 from ..diagnostics import StlagcError, UsageError, error
-from ..controller import ClosedLoop
-from ..jacobian import ColouredJacobian, dense_jacobian, sparsity
-from ..scenario import SimulationOptions
-from ..simulate import _SOLVERS, sample_grid
+from ..simulation.controller import ClosedLoop
+from ..simulation.jacobian import ColouredJacobian, dense_jacobian, sparsity
+from ..language.scenario import SimulationOptions
+from ..simulation.integrate import _SOLVERS, sample_grid
 from .data import ArrayTable, num
 from .exprgen import check_same, unsupported
 from .models import ModelSources, emit_model

@@ -1,4 +1,4 @@
-"""Lowered expression trees (``stlagc_cli.exprs``) as straight-line numpy source.
+"""Lowered expression trees (``stlagc_cli.expr.lowered``) as straight-line numpy source.
 
 :class:`ExprGen` writes one statement per tree node into a :class:`Block`, for the
 value (mirroring ``exprs.evaluate``) and, on request, for the reverse-mode adjoints
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..diagnostics import StlagcError, error
-from ..exprs import Const, Leaf, Node, Op, _apply, _bcast, is_constant
+from ..expr.lowered import Const, Leaf, Node, Op, _apply, _bcast, is_constant
 from .data import ArrayTable, num
 
 _FUNCS = {"sin", "cos", "tan", "exp", "log", "sqrt"}

@@ -2,9 +2,9 @@
 
 A library model (``thermal_room``, ``omni_robot``, ``single_integrator``, ``linear``) is
 emitted as *the library's own class source* (``inspect.getsource`` of
-``stlagc_cli.models``, plus the module helpers it names, such as ``_col``) and one instance
+``stlagc_cli.compiler.dynamics``, plus the module helpers it names, such as ``_col``) and one instance
 per family with its parameters baked in. The program therefore runs exactly the code
-``stlagc simulate`` runs, and stays in step when ``models.py`` is edited. A class that
+``stlagc simulate`` runs, and stays in step when ``compiler/dynamics.py`` is edited. A class that
 names anything beyond numpy, ``dataclasses``, ``functools``, builtins and its module's
 own helpers is refused (``emit-unsupported``) rather than emitted half-working.
 
@@ -23,9 +23,9 @@ import types
 
 import numpy as np
 
-from .. import models as library
-from ..models import ExpressionModel
-from ..plan import FamilyPlan
+from ..compiler import dynamics as library
+from ..compiler.dynamics import ExpressionModel
+from ..compiler.plan import FamilyPlan
 from .data import ArrayTable, num
 from .exprgen import Block, ExprGen, check_same, unsupported
 
@@ -80,7 +80,7 @@ class ModelSources:
             raise unsupported(f"the dynamics model {cls.__name__} uses {', '.join(missing)}, "
                               "which a standalone program cannot provide")
         self._done.add(cls.__name__)
-        self.parts.append(f"# stlagc_cli.models.{cls.__name__}, verbatim\n" + src.rstrip() + "\n")
+        self.parts.append(f"# stlagc_cli.compiler.dynamics.{cls.__name__}, verbatim\n" + src.rstrip() + "\n")
 
     def need_helper(self, name: str) -> None:
         self._need_helper(name, _helpers())
@@ -95,7 +95,7 @@ class ModelSources:
                 self._need_helper(other, helpers)
             elif other not in _ALLOWED and other != name:
                 raise unsupported(f"the model helper {name} uses {other}, which a standalone program cannot provide")
-        self.parts.append(f"# stlagc_cli.models.{name}, verbatim\n" + src.rstrip() + "\n")
+        self.parts.append(f"# stlagc_cli.compiler.dynamics.{name}, verbatim\n" + src.rstrip() + "\n")
 
     def source(self) -> str:
         return "\n\n".join(self.parts)

@@ -1,13 +1,13 @@
 """The fixed part of an emitted program: controller, closed loop, Jacobian, integrator, main.
 
 This text mirrors, statement for statement, the numpy path of
-``stlagc_cli.controller.ClosedLoop`` and ``stlagc_cli.simulate`` (``simulate``,
+``stlagc_cli.simulation.controller.ClosedLoop`` and ``stlagc_cli.simulation.integrate`` (``simulate``,
 ``_leavers``). (The library's float path for small teams computes the same numbers bit
 for bit.) The sums ``g^T v`` and ``g u``, the integrator loop, its root finder and the
 coloured finite difference are not mirrored but copied: ``@@LIBRARY@@`` is replaced by the
-source of ``stlagc_cli.controller.transpose_apply`` and ``apply``,
-``stlagc_cli.jacobian.coloured_difference``, ``stlagc_cli.simulate.LeanBDF``,
-``stlagc_cli.simulate._root`` and ``stlagc_cli.simulate._integrate`` (see
+source of ``stlagc_cli.simulation.controller.transpose_apply`` and ``apply``,
+``stlagc_cli.simulation.jacobian.coloured_difference``, ``stlagc_cli.simulation.integrate.LeanBDF``,
+``stlagc_cli.simulation.integrate._root`` and ``stlagc_cli.simulation.integrate._integrate`` (see
 :func:`runtime_source`). When the mirrored code changes its arithmetic or its stepping,
 change the matching function here (each says what it mirrors); ``tests/test_emit.py``
 compares the emitted program's trajectory with ``simulate`` to 1e-6 and fails otherwise.
@@ -19,7 +19,7 @@ It reads the generated names: ``N_STATE``, ``N_INPUT``, ``X0``, ``T_EVAL``, ``HO
 
 RUNTIME = r'''
 # =====================================================================================
-# Helpers of the lowered expressions (mirror stlagc_cli.exprs / stlagc_cli.robustness)
+# Helpers of the lowered expressions (mirror stlagc_cli.expr.lowered / stlagc_cli.analysis.psi_robustness)
 # =====================================================================================
 def _vec(*parts):
     """A vector from scalar parts (exprs op 'vec')."""
@@ -37,7 +37,7 @@ def _soft_min(values):
 
 
 # =====================================================================================
-# The controller of eq. controller and the closed loop (mirror stlagc_cli.controller)
+# The controller of eq. controller and the closed loop (mirror stlagc_cli.simulation.controller)
 # =====================================================================================
 #: Modulated errors are kept this far inside (-1, 0) when evaluating eps and J.
 EDGE = 1e-9
@@ -141,7 +141,7 @@ def input_measures(x):
 
 
 def stop_margin(x0):
-    """Mirror stlagc_cli.simulate._stop_margin: funnel margin, and g's measure relative to x0."""
+    """Mirror stlagc_cli.simulation.integrate._stop_margin: funnel margin, and g's measure relative to x0."""
     ref = [np.where(m0 != 0, m0, 1.0) for m0 in input_measures(x0)]
     watched = [k for k, r in enumerate(ref) if np.isfinite(r).any()]
     if not watched:
@@ -165,7 +165,7 @@ def funnel_margin(t, x):
 
 
 # =====================================================================================
-# Graph-coloured finite-difference Jacobian (mirror stlagc_cli.jacobian.ColouredJacobian)
+# Graph-coloured finite-difference Jacobian (mirror stlagc_cli.simulation.jacobian.ColouredJacobian)
 # =====================================================================================
 class ColouredJacobian:
     """d x_dot / d x with the pattern of the graphs, one right-hand side per colour."""
@@ -188,14 +188,14 @@ def pattern():
 
 
 # =====================================================================================
-# Integration (stlagc_cli.simulate._root and _integrate, copied verbatim above; simulate and
-# leavers mirror stlagc_cli.simulate.simulate / _leavers)
+# Integration (stlagc_cli.simulation.integrate._root and _integrate, copied verbatim above; simulate and
+# leavers mirror stlagc_cli.simulation.integrate.simulate / _leavers)
 # =====================================================================================
 @@LIBRARY@@
 
 
 def leavers(t, x):
-    """Ids of the agents at (or past) their funnel bounds (mirror stlagc_cli.simulate._leavers)."""
+    """Ids of the agents at (or past) their funnel bounds (mirror stlagc_cli.simulation.integrate._leavers)."""
     margins = [np.minimum(e + 1.0, -e) for e in modulated_errors(x, t)]
     if not any(m.size for m in margins):
         return []
@@ -289,9 +289,9 @@ def runtime_source() -> str:
     import inspect
     import textwrap
 
-    from ..controller import apply, transpose_apply
-    from ..jacobian import coloured_difference
-    from ..simulate import LeanBDF, _integrate, _root
+    from ..simulation.controller import apply, transpose_apply
+    from ..simulation.jacobian import coloured_difference
+    from ..simulation.integrate import LeanBDF, _integrate, _root
 
     library = "\n\n".join(textwrap.dedent(inspect.getsource(f)).strip("\n")
                             for f in (transpose_apply, apply, coloured_difference, LeanBDF, _root, _integrate))

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import robustness
-from ..exprs import evaluate
-from ..plan import KIND_NAMES, Plan, TaskGroup
+from ..analysis import psi_robustness as robustness
+from ..expr.lowered import evaluate
+from ..compiler.plan import KIND_NAMES, Plan, TaskGroup
 from .data import ArrayTable
 from .exprgen import Block, ExprGen, check_same
 from .text import clean

@@ -14,9 +14,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .model import Model
+from .report_data import ReportData
 from .page import assemble
-from .results import load_results, load_trajectory, write_report
+from .load import load_results, load_trajectory, write_report
 
 __all__ = ["build_report", "write_report", "load_results", "load_trajectory"]
 
@@ -30,4 +30,4 @@ def build_report(check: dict, verdict: dict | None, trajectory: Mapping[str, np.
     alone. ``focus`` lists agent ids to plot in addition to the four with the smallest
     robustness. Raises ValueError for a focus id that is not an agent of the scenario.
     """
-    return assemble(Model.build(check, verdict, trajectory, focus))
+    return assemble(ReportData.build(check, verdict, trajectory, focus))

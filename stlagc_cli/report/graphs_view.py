@@ -18,7 +18,7 @@ from html import escape
 
 import numpy as np
 
-from .model import Model
+from .report_data import ReportData
 from .svg import INK, MUTED, num, palette
 
 FULL_MAX = 40        # draw a whole graph up to this many nodes
@@ -42,7 +42,7 @@ def _induced(edges: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     return edges[keep]
 
 
-def agent_view(m: Model) -> View:
+def agent_view(m: ReportData) -> View:
     ids = [int(a["id"]) for a in m.agents]
     all_edges = [m.edges[k] for k in ("task", "communication", "coupling") if len(m.edges[k])]
     key = lambda i: (m.cluster_of.get(i, 1 << 30), i)  # noqa: E731
@@ -70,7 +70,7 @@ def agent_view(m: Model) -> View:
     return View(_best_order(m, chosen, focus, key), len(ids), True, hidden, set(focus))
 
 
-def _best_order(m: Model, ids: list[int], focus: list[int], key) -> list[int]:
+def _best_order(m: ReportData, ids: list[int], focus: list[int], key) -> list[int]:
     """The candidate circle order with the shortest edges (sum of circular distances):
     by (cluster, id), by id, or each focus agent amid its neighbours."""
     cands = [sorted(ids, key=key), sorted(ids)]
@@ -97,7 +97,7 @@ def _best_order(m: Model, ids: list[int], focus: list[int], key) -> list[int]:
     return best
 
 
-def cluster_view(m: Model) -> View:
+def cluster_view(m: ReportData) -> View:
     n = len(m.check.get("clusters") or [])
     ks = list(range(n))
     focus = {m.cluster_of[i] for i in m.focus if i in m.cluster_of}
@@ -223,7 +223,7 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
     return "".join(o)
 
 
-def _cluster_arcs(m: Model, nodes: Sequence[int]) -> list[tuple[int, int, str]]:
+def _cluster_arcs(m: ReportData, nodes: Sequence[int]) -> list[tuple[int, int, str]]:
     """Bands behind runs of one cluster, when every cluster is one run of the circle."""
     runs = [m.cluster_of.get(nodes[k]) for k in range(len(nodes))
             if k == 0 or m.cluster_of.get(nodes[k]) != m.cluster_of.get(nodes[k - 1])]
@@ -246,7 +246,7 @@ def _members_text(members: Sequence[int], limit: int = 6) -> str:
     return "{" + ", ".join(str(i) for i in members[:3]) + ", \u2026}"
 
 
-def graphs_section(m: Model, uid) -> str:
+def graphs_section(m: ReportData, uid) -> str:
     """HTML of the graphs section; ``uid`` yields unique element ids."""
     view = agent_view(m)
     colour = lambda i: palette(m.cluster_of.get(i, 9))  # noqa: E731
@@ -305,7 +305,7 @@ def graphs_section(m: Model, uid) -> str:
     return "".join(o)
 
 
-def _cluster_legend(m: Model) -> str:
+def _cluster_legend(m: ReportData) -> str:
     clusters = m.check.get("clusters") or []
     items = []
     for k, members in enumerate(clusters[:12]):

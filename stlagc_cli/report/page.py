@@ -9,7 +9,7 @@ from importlib import resources
 
 from .. import __version__
 from .graphs_view import graphs_section
-from .model import Model, as_float
+from .report_data import ReportData, as_float
 from .plots import agent_card, plane_plot
 from .tables import (agents_table_json, conditions_table, diagnostics_table, funnels_table_json,
                      js_table, label_kind)
@@ -41,7 +41,7 @@ def _int(v) -> str:
         return "\u2014"
 
 
-def _agent_link(m: Model, aid) -> str:
+def _agent_link(m: ReportData, aid) -> str:
     try:
         aid = int(aid)
     except (TypeError, ValueError):
@@ -67,7 +67,7 @@ def _satisfaction_text(sat) -> str:
     return escape(s)
 
 
-def summary_section(m: Model) -> str:
+def summary_section(m: ReportData) -> str:
     c = m.check
     sc = c.get("scenario") or {}
     s = c.get("summary") or {}
@@ -126,7 +126,7 @@ def summary_section(m: Model) -> str:
     return "".join(o)
 
 
-def warnings_block(m: Model) -> str:
+def warnings_block(m: ReportData) -> str:
     items: list[str] = []
     for w in (m.verdict or {}).get("warnings") or []:
         items.append(escape(str(w)))
@@ -174,7 +174,7 @@ def warnings_block(m: Model) -> str:
     return f'<div class="warnings" id="warnings"><h3>Warnings ({len(items)})</h3><ul>{lis}</ul></div>'
 
 
-def tables_sections(m: Model) -> str:
+def tables_sections(m: ReportData) -> str:
     o = ['<section id="conditions"><h2>Assumptions and conditions</h2>',
          conditions_table(m), '<h3 class="sub">Diagnostics</h3>', diagnostics_table(m), "</section>"]
     o.append('<section id="funnels"><h2>Funnel parameters</h2><p class="note">Each value with its interval '
@@ -199,7 +199,7 @@ def tables_sections(m: Model) -> str:
     return "".join(o)
 
 
-def plots_section(m: Model, uid) -> str:
+def plots_section(m: ReportData, uid) -> str:
     o = ['<section id="plots"><h2>Plots</h2>']
     why = []
     if m.user_focus:
@@ -224,7 +224,7 @@ def plots_section(m: Model, uid) -> str:
     return "".join(o)
 
 
-def assemble(m: Model) -> str:
+def assemble(m: ReportData) -> str:
     counter = iter(range(1, 1 << 30))
 
     def uid() -> str:

@@ -10,7 +10,7 @@ from html import escape
 
 import numpy as np
 
-from .model import Model, as_float, gamma
+from .report_data import ReportData, as_float, gamma
 from .svg import INK, Axes, palette
 
 RHO = "#1f5fa8"       # robustness curve
@@ -46,7 +46,7 @@ def planar_goals(task: str) -> list[tuple[float, float, float]]:
     return [(float(a), float(b), float(d)) for _n, a, b, d in _NORM.findall(task or "")]
 
 
-def funnel_plot(m: Model, aid: int, uid: str) -> str:
+def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
     f = m.funnel_by_id.get(aid)
     ax = Axes(uid=uid, title=f"Prescribed region, agent {aid}", xlabel="t",
               ylabel="\u03c1^{\u03c8}", legend_rows=1)
@@ -85,7 +85,7 @@ def funnel_plot(m: Model, aid: int, uid: str) -> str:
     return ax.render()
 
 
-def state_plot(m: Model, aid: int, uid: str) -> str:
+def state_plot(m: ReportData, aid: int, uid: str) -> str:
     if not m.has_traj or "x" not in m.traj:
         return ""
     cols = m.state_columns(aid)
@@ -104,7 +104,7 @@ def state_plot(m: Model, aid: int, uid: str) -> str:
     return ax.render()
 
 
-def input_plot(m: Model, aid: int, uid: str) -> str:
+def input_plot(m: ReportData, aid: int, uid: str) -> str:
     got = m.u_cols(aid)
     if got is None:
         return ""
@@ -117,7 +117,7 @@ def input_plot(m: Model, aid: int, uid: str) -> str:
     return ax.render()
 
 
-def agent_card(m: Model, aid: int, uid) -> str:
+def agent_card(m: ReportData, aid: int, uid) -> str:
     a = m.by_id[aid]
     v = m.verdict_by_id.get(aid)
     f = m.funnel_by_id.get(aid) or {}
@@ -149,7 +149,7 @@ def agent_card(m: Model, aid: int, uid) -> str:
 PLANE_MAX = 30
 
 
-def plane_agents(m: Model) -> list[int]:
+def plane_agents(m: ReportData) -> list[int]:
     planar = [int(a["id"]) for a in m.agents if m.position_columns(int(a["id"])) is not None]
     if len(planar) <= PLANE_MAX:
         return planar
@@ -164,7 +164,7 @@ def plane_agents(m: Model) -> list[int]:
     return sorted(chosen)
 
 
-def plane_plot(m: Model, uid: str) -> str:
+def plane_plot(m: ReportData, uid: str) -> str:
     if not m.has_traj or "x" not in m.traj:
         return ""
     ids = plane_agents(m)

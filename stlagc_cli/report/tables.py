@@ -14,7 +14,7 @@ from html import escape
 
 import numpy as np
 
-from .model import Model, as_float
+from .report_data import ReportData, as_float
 
 STATUS_CLASS = {"ok": "ok", "violated": "bad", "relaxed": "warn", "not-applicable": "na"}
 FUNNEL_KEYS = (("t_star", "t*"), ("rho_max", "ρ_max"), ("r", "r"), ("gamma_0", "γ_0"),
@@ -94,7 +94,7 @@ def _columns_json(spec_cols: list[dict], data: dict[str, str], extra: dict) -> s
     return head[:-1] + ',"data":{' + body + "}}"
 
 
-def agents_table_json(m: Model) -> str:
+def agents_table_json(m: ReportData) -> str:
     agents = m.agents
     ids = [int(a["id"]) for a in agents]
     cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
@@ -157,7 +157,7 @@ def _iv_json(key: tuple):
     return [b(key[0]), b(key[1]), int(key[2]), int(key[3])]
 
 
-def funnels_table_json(m: Model) -> str:
+def funnels_table_json(m: ReportData) -> str:
     funnels = list(m.funnel_by_id.values())
     ids = [int(f["id"]) for f in funnels]
     intervals: dict[tuple, int] = {(): -1}
@@ -201,7 +201,7 @@ def js_table(tid: str, title: str, payload: str, note: str = "") -> str:
             f'</div>{note}<script type="application/json" id="{tid}-data">{payload}</script>')
 
 
-def conditions_table(m: Model) -> str:
+def conditions_table(m: ReportData) -> str:
     conds = m.check.get("conditions") or []
     if not conds:
         return '<p class="note">The check reported no conditions.</p>'
@@ -224,7 +224,7 @@ DIAG_MAX = 20000
 SEV_RANK = {"error": 0, "warning": 1, "note": 2}
 
 
-def diagnostics_table(m: Model) -> str:
+def diagnostics_table(m: ReportData) -> str:
     diags = m.check.get("diagnostics") or []
     if not diags:
         return '<p class="note" id="table-diagnostics">No diagnostics.</p>'

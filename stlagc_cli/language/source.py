@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from .diagnostics import Span, StlagcError, error
+from ..diagnostics import Span, StlagcError, error
 
 PathKey = tuple[Any, ...]
 

@@ -1,7 +1,7 @@
 """The verdict of a run and the files of a results directory.
 
 The verdict is independent of the funnels: each task's STL robustness is computed from
-the sampled trajectory with the exact semantics of Sec. II-A (``stlagc_cli.verify``);
+the sampled trajectory with the exact semantics of Sec. II-A (``stlagc_cli.monitor.temporal_robustness``);
 satisfied means robustness > 0. The funnel margin (distance of the smooth robustness to
 the nearer funnel bound, minimised over the run) is reported beside it.
 
@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import verify
-from .pipeline import CheckResult
-from .simulate import SimulationResult, temporal_spec
-from .summary import _num, to_json
+from ..monitor import temporal_robustness as verify
+from ..pipeline import CheckResult
+from ..simulation.integrate import SimulationResult, temporal_spec
+from .check_output import _num, to_json
 
 VERDICT, TRAJECTORY, CHECK, CSV = "verdict.json", "trajectory.npz", "check.json", "trajectory.csv"
 

@@ -1,8 +1,8 @@
 """The scenario file format: pydantic models that forbid unknown keys.
 
 A scenario is data, never code: expressions are strings parsed later by our own
-grammar (``stlagc_cli.parser``). Every validation error is mapped back to the YAML line
-and column of the offending value through the :class:`~stlagc_cli.source.Document`.
+grammar (``stlagc_cli.language.parser``). Every validation error is mapped back to the YAML line
+and column of the offending value through the :class:`~stlagc_cli.language.source.Document`.
 
 Layout (see ``specs/*.yaml`` for complete examples)::
 
@@ -20,7 +20,7 @@ from typing import Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from .diagnostics import Collector, StlagcError, UsageError, error
+from ..diagnostics import Collector, StlagcError, UsageError, error
 from .source import Document
 
 Scalar = Union[float, int, str]  # a number or an expression string

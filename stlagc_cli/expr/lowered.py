@@ -23,7 +23,7 @@ from typing import Union
 
 import numpy as np
 
-from .diagnostics import UNKNOWN_SPAN, Span
+from ..diagnostics import UNKNOWN_SPAN, Span
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -1,4 +1,4 @@
-"""Parsing STL tasks and arithmetic expressions into the frozen AST of :mod:`stlagc_cli.ast`.
+"""Parsing STL tasks and arithmetic expressions into the frozen AST of :mod:`stlagc_cli.language.ast`.
 
 Design, in three steps:
 
@@ -33,8 +33,8 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from .ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Expr, Interval, Name,
                   Not, Num, Phi, Predicate, Psi, StateRef, TrueF, Unary, Vector)
-from .diagnostics import UNKNOWN_SPAN, Diagnostic, Span, StlagcError, error
-from .resources import grammar_text
+from ..diagnostics import UNKNOWN_SPAN, Diagnostic, Span, StlagcError, error
+from .grammar import grammar_text
 from .source import TextOrigin
 
 __all__ = ["parse_task", "parse_expr"]

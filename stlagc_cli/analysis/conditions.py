@@ -21,10 +21,10 @@ import dataclasses
 
 import numpy as np
 
-from .diagnostics import Collector
-from .exprs import AFFINE, CONCAVE, CONST
+from ..diagnostics import Collector
+from ..expr.lowered import AFFINE, CONCAVE, CONST
 from .graphs import Graphs
-from .plan import Plan
+from ..compiler.plan import Plan
 from .predicates import GroupAnalysis
 
 MAX_LISTED = 10
@@ -143,7 +143,7 @@ def _literal_reading(plan: Plan, t, i: int, j: int) -> str:
     cols_of_j = plan.layout.agent_slices()[j]
     m = int(np.flatnonzero(t.agents == i)[0])
     for lit, text in zip(t.literals, t.literal_texts):
-        from .exprs import Leaf
+        from ..expr.lowered import Leaf
 
         def leaves(n):
             if isinstance(n, Leaf):

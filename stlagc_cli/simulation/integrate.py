@@ -2,8 +2,8 @@
 
 The loop is stiff (DESIGN.md: RK45 needed ~550 times the evaluations of BDF on 20
 rooms), so the default solver is BDF with the graph-coloured Jacobian of
-``stlagc_cli.jacobian``. The trajectory is sampled on the verification grid
-(``stlagc_cli.verify.sample_times``) through ``t_eval``: nothing of size
+``stlagc_cli.simulation.jacobian``. The trajectory is sampled on the verification grid
+(``stlagc_cli.monitor.temporal_robustness.sample_times``) through ``t_eval``: nothing of size
 steps x n is kept, so memory stays ``K x n``.
 
 A funnel exit is a terminal event: the run stops there and reports
@@ -21,12 +21,13 @@ from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 from scipy.linalg import get_lapack_funcs
 from scipy.optimize import brentq
 
-from . import robustness, verify
+from ..analysis import psi_robustness as robustness
+from ..monitor import temporal_robustness as verify
 from .controller import ClosedLoop
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
-from .plan import TRUE_KIND, Plan
-from .scenario import SimulationOptions
-from .synthesis import Funnels
+from ..compiler.plan import TRUE_KIND, Plan
+from ..language.scenario import SimulationOptions
+from ..analysis.synthesis import Funnels
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from .plan import Plan
+from ..compiler.plan import Plan
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
-from .diagnostics import Severity, render_all
-from .pipeline import CheckResult
-from .plan import KIND_NAMES
-from .synthesis import PARAMS
+from ..diagnostics import Severity, render_all
+from ..pipeline import CheckResult
+from ..compiler.plan import KIND_NAMES
+from ..analysis.synthesis import PARAMS
 
 MAX_AGENTS_LISTED = 12
 

@@ -6,7 +6,7 @@
   a concave predicate, so ``smooth <= exact`` and a funnel on the smooth robustness is a
   guarantee for the exact one.
 
-All functions evaluate a whole :class:`~stlagc_cli.plan.TaskGroup` at once on ``x`` of
+All functions evaluate a whole :class:`~stlagc_cli.compiler.plan.TaskGroup` at once on ``x`` of
 shape ``(n,)`` or ``(K, n)``.
 """
 
@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .exprs import evaluate_taped, gradient
-from .plan import TaskGroup
+from ..expr.lowered import evaluate_taped, gradient
+from ..compiler.plan import TaskGroup
 
 
 def leaf_values(group: TaskGroup, x: np.ndarray) -> list[np.ndarray]:

@@ -1,4 +1,4 @@
-"""Lowering AST expressions for a whole family at once (see ``stlagc_cli.exprs``).
+"""Lowering AST expressions for a whole family at once (see ``stlagc_cli.expr.lowered``).
 
 Name resolution, in order: the index variables (``i``, and ``j`` inside a coupling sum
 over neighbours), the scenario's parameters, the constants ``pi`` and ``e``, and the
@@ -14,9 +14,9 @@ import dataclasses
 
 import numpy as np
 
-from . import ast
-from .diagnostics import Collector, Span
-from .exprs import Const, Leaf, Node, Op, evaluate, is_constant
+from ..language import ast
+from ..diagnostics import Collector, Span
+from ..expr.lowered import Const, Leaf, Node, Op, evaluate, is_constant
 from .layout import FamilyLayout, Layout
 
 CONSTANTS = {"pi": np.pi, "e": np.e}

@@ -1,16 +1,16 @@
 """Task groups of one member evaluated on Python floats, bit for bit as the numpy path.
 
 Why this exists: for a team of a few agents (the five robots of Sec. V-B) every task group
-has one member, and every numpy call of :func:`stlagc_cli.exprs.gradient` works on arrays
+has one member, and every numpy call of :func:`stlagc_cli.expr.lowered.gradient` works on arrays
 of one element. numpy's overhead per call (about 1 us) is then the whole cost: a robot's
 robustness gradient took ~80 us for well under 1 us of arithmetic, and the closed loop is
-evaluated ~5,000 times per run. Here the same tape (:func:`stlagc_cli.exprs._tape`) is
+evaluated ~5,000 times per run. Here the same tape (:func:`stlagc_cli.expr.lowered._tape`) is
 walked on floats (vectors as tuples of floats) in the same order, with the same
 operations: ``+ - * /`` and ``sqrt`` are IEEE-exact in both, sums of fewer than 8
 components are left to right in both, and ``exp``/``log``/``sin``/... are numpy's own
 ufuncs called on floats (``math``'s differ from them in the last bit). The values are
-therefore identical to those of :func:`stlagc_cli.robustness.smooth` and
-:func:`~stlagc_cli.robustness.smooth_with_gradient` (tested bitwise), so the choice of
+therefore identical to those of :func:`stlagc_cli.analysis.psi_robustness.smooth` and
+:func:`~stlagc_cli.analysis.psi_robustness.smooth_with_gradient` (tested bitwise), so the choice of
 path never changes a trajectory, and the batched Jacobian (numpy) agrees with the
 single-state vector field (floats) exactly.
 
@@ -30,8 +30,8 @@ from itertools import repeat
 
 import numpy as np
 
-from .exprs import Const, Leaf, Op, _tape, is_constant
-from .plan import TaskGroup
+from .lowered import Const, Leaf, Op, _tape, is_constant
+from ..compiler.plan import TaskGroup
 
 #: numpy reduces fewer than 8 elements left to right, more pairwise: stay below.
 MAX_COMPONENTS = 8
@@ -91,7 +91,7 @@ class ScalarLiteral:
 
     ``template`` holds the constants at their tape positions; ``leaf_at`` says where the
     leaf values go; ``ops`` computes the remaining entries in tape order. ``reverse`` is the
-    reverse pass of :func:`stlagc_cli.exprs.gradient` unrolled: its stack visits the tree
+    reverse pass of :func:`stlagc_cli.expr.lowered.gradient` unrolled: its stack visits the tree
     depth first, left to right, whatever the values, so the visits are listed once as
     ``(parent visit, adjoint of this operand given the parent's, leaf slot or -1, leaf size)``.
     """

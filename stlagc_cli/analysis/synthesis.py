@@ -37,9 +37,9 @@ import dataclasses
 
 import numpy as np
 
-from .diagnostics import Collector
-from .plan import FG_KIND, G_KIND, TRUE_KIND, Plan, TaskGroup
-from .scenario import FunnelPolicy
+from ..diagnostics import Collector
+from ..compiler.plan import FG_KIND, G_KIND, TRUE_KIND, Plan, TaskGroup
+from ..language.scenario import FunnelPolicy
 
 PARAMS = ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")
 TOL = 1e-12

@@ -16,7 +16,7 @@ i's input therefore reads only the states of the agents its cluster's tasks read
 Two paths compute the same numbers. The vectorised numpy path evaluates a whole family
 (10^5 rooms) per call. For a team of a few agents, numpy's overhead per call is most of
 the cost, so one state is evaluated on Python floats instead: one-member task groups by
-:mod:`stlagc_cli.scalar`, the whole vector field by :mod:`stlagc_cli.floatloop`, in the
+:mod:`stlagc_cli.expr.floats`, the whole vector field by :mod:`stlagc_cli.simulation.float_loop`, in the
 same operations and order, so the result is bitwise the numpy path's (``FLOAT_PATH``
 switches it off; ``tests/test_float_path.py``).
 """
@@ -27,18 +27,19 @@ import dataclasses
 
 import numpy as np
 
-from . import robustness, scalar
-from .floatloop import FloatLoop
-from .exprs import Const, Leaf, Node, Op, evaluate_taped
-from .plan import Plan
-from .synthesis import Funnels
+from ..analysis import psi_robustness as robustness
+from ..expr import floats as scalar
+from .float_loop import FloatLoop
+from ..expr.lowered import Const, Leaf, Node, Op, evaluate_taped
+from ..compiler.plan import Plan
+from ..analysis.synthesis import Funnels
 
 #: Modulated errors are kept this far inside (-1, 0) when evaluating eps and J, so the
 #: vector field stays finite while the funnel-exit event locates the crossing.
 EDGE = 1e-9
 
-#: One-member task groups and small teams are evaluated on floats (stlagc_cli.scalar,
-#: stlagc_cli.floatloop), bit for bit as numpy would. False forces the vectorised numpy path
+#: One-member task groups and small teams are evaluated on floats (stlagc_cli.expr.floats,
+#: stlagc_cli.simulation.float_loop), bit for bit as numpy would. False forces the vectorised numpy path
 #: for every state: the benchmarks time both in one process.
 FLOAT_PATH = True
 
@@ -86,7 +87,7 @@ class ClosedLoop:
         self.shared_vectors = _shared_vectors(self.couplings)
         self.evaluations = 0
         # Every group with one member (a team of a few agents): one state is evaluated on
-        # floats, bit for bit as numpy would (stlagc_cli.scalar), at a fraction of numpy's
+        # floats, bit for bit as numpy would (stlagc_cli.expr.floats), at a fraction of numpy's
         # per-call overhead. Batches, and large families, stay vectorised.
         prepared = [scalar.prepare(plan.tasks[gf.index], self.delta) for gf in self.groups] if FLOAT_PATH else [None]
         self.float_groups = None if any(p is None for p in prepared) else [
@@ -142,7 +143,7 @@ class ClosedLoop:
         return np.array(self.weighted_gradient_list(x.tolist(), t))
 
     def weighted_gradient_list(self, xs: list[float], t: float) -> list[float]:
-        """The float weighted gradient as a list (:mod:`stlagc_cli.floatloop` reads it)."""
+        """The float weighted gradient as a list (:mod:`stlagc_cli.simulation.float_loop` reads it)."""
         acc = [0.0] * len(xs)
         lo, hi = -1.0 + EDGE, -EDGE
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
@@ -267,7 +268,7 @@ class ClosedLoop:
 def transpose_apply(G: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``g^T v`` per member: ``(..., M, n, k)``, ``(..., M, n)`` -> ``(..., M, k)``.
 
-    Summed over ``n`` left to right, so that the float path (:mod:`stlagc_cli.floatloop`) and
+    Summed over ``n`` left to right, so that the float path (:mod:`stlagc_cli.simulation.float_loop`) and
     the emitted program can add in exactly this order (``np.einsum`` picks its own).
     Self-contained: ``stlagc compile --emit`` copies it."""
     acc = G[..., 0, :] * v[..., 0, None]

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .plan import Plan
+from ..compiler.plan import Plan
 
 
 def sparsity(plan: Plan) -> sp.csr_matrix:

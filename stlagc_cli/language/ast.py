@@ -1,6 +1,6 @@
 """Typed, frozen AST for expressions and for the paper's STL fragment (eqs. ``syntax1``-``syntax2``).
 
-The parser (``stlagc_cli.parser``) is the only module that sees lark trees; everything
+The parser (``stlagc_cli.language.parser``) is the only module that sees lark trees; everything
 after it works on these nodes. Every node carries the :class:`Span` of the text it came
 from, so every later diagnostic can point at the YAML line and column.
 
@@ -29,7 +29,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Union
 
-from .diagnostics import UNKNOWN_SPAN, Span
+from ..diagnostics import UNKNOWN_SPAN, Span
 
 
 def _span_field() -> Span:

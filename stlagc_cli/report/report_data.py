@@ -45,7 +45,7 @@ def gamma(f: Mapping, t: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class Model:
+class ReportData:
     check: dict
     verdict: dict | None
     traj: Mapping[str, np.ndarray] | None
@@ -62,7 +62,7 @@ class Model:
     # ---- construction ----------------------------------------------------
     @classmethod
     def build(cls, check: dict, verdict: dict | None, traj: Mapping[str, np.ndarray] | None,
-              focus: Sequence[int] = ()) -> Model:
+              focus: Sequence[int] = ()) -> ReportData:
         if not isinstance(check, Mapping):
             raise TypeError("check must be the dict of `stlagc check --json`")
         m = cls(dict(check), verdict, traj)

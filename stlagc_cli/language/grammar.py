@@ -11,5 +11,5 @@ def grammar_text(name: str) -> str:
     packaged = resources.files("stlagc_cli").joinpath("grammar", name)
     if packaged.is_file():
         return packaged.read_text(encoding="utf-8")
-    checkout = Path(__file__).resolve().parent.parent / "grammar" / name
+    checkout = Path(__file__).resolve().parents[2] / "grammar" / name
     return checkout.read_text(encoding="utf-8")

@@ -4,7 +4,7 @@ Assumption ``assmprho1`` asks rho^psi to be concave (i) and well posed (ii: boun
 super-level sets); Assumption ``assmprho2`` asks ``rho_opt = sup rho^psi > 0``.
 
 * Concavity is decided by disciplined-convex rules on the lowered tree
-  (``stlagc_cli.exprs.curvature``): a predicate ``lhs <= rhs`` is concave when
+  (``stlagc_cli.expr.lowered.curvature``): a predicate ``lhs <= rhs`` is concave when
   ``rhs - lhs`` is; ``not mu`` negates it; conjunctions (min, soft-min) keep concavity.
 * ``rho_opt`` is exact when every state read sits inside an ``abs``/``norm`` of an
   affine map and those maps can vanish together (one least-squares solve): the concave
@@ -24,9 +24,9 @@ import dataclasses
 import numpy as np
 from scipy import optimize
 
-from .exprs import AFFINE, CONCAVE, CONST, Const, Leaf, Node, Op, convex_atoms, curvature, evaluate, gradient
-from .plan import TaskGroup
-from .robustness import soft_min
+from ..expr.lowered import AFFINE, CONCAVE, CONST, Const, Leaf, Node, Op, convex_atoms, curvature, evaluate, gradient
+from ..compiler.plan import TaskGroup
+from .psi_robustness import soft_min
 
 
 @dataclasses.dataclass(frozen=True)

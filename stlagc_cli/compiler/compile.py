@@ -1,8 +1,8 @@
-"""Compile a validated scenario into a :class:`~stlagc_cli.plan.Plan`.
+"""Compile a validated scenario into a :class:`~stlagc_cli.compiler.plan.Plan`.
 
 Each family is compiled once per template: a task rule, an initial-state rule or a
 coupling term is parsed once and lowered for all the members it covers in one numpy
-pass (``stlagc_cli.lowering``), never once per agent. All problems of the stage are
+pass (``stlagc_cli.compiler.lowering``), never once per agent. All problems of the stage are
 collected and raised together.
 """
 
@@ -12,18 +12,18 @@ import dataclasses
 
 import numpy as np
 
-from . import ast
-from .diagnostics import Collector, Span, StlagcError
-from .exprs import Const, Node
+from ..language import ast
+from ..diagnostics import Collector, Span, StlagcError
+from ..expr.lowered import Const, Node
 from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, eval_index, lower
-from .models import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom
-from .parser import parse_expr, parse_task
+from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom
+from ..language.parser import parse_expr, parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
-from .printer import format_expr
-from .scenario import Family, Scenario
+from ..language.printer import format_expr
+from ..language.scenario import Family, Scenario
 from .selectors import parse_ids
-from .source import Document, TextOrigin
+from ..language.source import Document, TextOrigin
 
 
 class _Ctx:
@@ -249,7 +249,7 @@ def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
         return []
     if size == 1:
         return [node]
-    from .exprs import Op
+    from ..expr.lowered import Op
     if isinstance(node, Op) and node.op == "vec":
         return list(node.args)
     return [_component(node, r) for r in range(size)]
@@ -257,7 +257,7 @@ def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
 
 def _component(node: Node, r: int) -> Node:
     """Component ``r`` of a vector node, as a scalar node."""
-    from .exprs import Op
+    from ..expr.lowered import Op
     return Op("item", (node, Const(float(r))), 1, node.span)
 
 
@@ -380,7 +380,7 @@ def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
             ctx.col.error("vector-predicate", "a predicate compares two scalars; wrap vectors in norm(...)",
                           pred.span)
             continue
-        from .exprs import Op
+        from ..expr.lowered import Op
         p = Op("sub", (rhs, lhs), 1, pred.span) if pred.op in ("<=", "<") else Op("sub", (lhs, rhs), 1, pred.span)
         if isinstance(lit, ast.Not):
             p = Op("neg", (p,), 1, lit.span)

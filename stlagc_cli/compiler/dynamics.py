@@ -4,7 +4,7 @@ Every model maps a family's state block ``X`` of shape ``(M, n)`` to ``f(X)`` of
 ``(M, n)`` and ``g(X)`` of shape ``(M, n, m)``. Parameters are floats or ``(M,)`` arrays
 (one value per member, when the scenario writes them as expressions of ``i``).
 The coupling term ``h_i(w_i)`` is not part of a model: it comes from the scenario's
-``coupling`` expressions (``stlagc_cli.compiler``).
+``coupling`` expressions (``stlagc_cli.compiler.compile``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import functools
 
 import numpy as np
 
-from .exprs import Node, evaluate_taped
+from ..expr.lowered import Node, evaluate_taped
 
 
 def _col(v) -> np.ndarray | float:

@@ -11,12 +11,12 @@ import dataclasses
 
 import numpy as np
 
-from . import ast
-from .diagnostics import Diagnostic, Span
-from .exprs import Node
+from ..language import ast
+from ..diagnostics import Diagnostic, Span
+from ..expr.lowered import Node
 from .layout import FamilyLayout, Layout
-from .models import Model
-from .scenario import Options
+from .dynamics import Model
+from ..language.scenario import Options
 
 G_KIND, F_KIND, FG_KIND, TRUE_KIND = 0, 1, 2, 3
 KIND_NAMES = {G_KIND: "G", F_KIND: "F", FG_KIND: "FG", TRUE_KIND: "true"}

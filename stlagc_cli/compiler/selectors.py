@@ -10,9 +10,9 @@ import re
 
 import numpy as np
 
-from .diagnostics import Collector
+from ..diagnostics import Collector
 from .lowering import Scope, eval_index
-from .source import TextOrigin
+from ..language.source import TextOrigin
 
 _RANGE = re.compile(r"\.\.")
 _BY = re.compile(r"\bby\b")
@@ -34,8 +34,8 @@ def _parts(text: str) -> list[tuple[int, int]]:
 
 def parse_ids(origin: TextOrigin, scope: Scope, col: Collector) -> np.ndarray | None:
     """Evaluate a selector to a sorted array of ids (``None`` after a diagnostic)."""
-    from .parser import parse_expr
-    from .diagnostics import StlagcError
+    from ..language.parser import parse_expr
+    from ..diagnostics import StlagcError
 
     text = origin.text
     ids: list[np.ndarray] = []

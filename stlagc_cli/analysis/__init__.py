@@ -1,0 +1,1 @@
+"""What the paper asks before synthesis: the three graphs, the conditions, predicate analysis, funnel synthesis."""

@@ -1,0 +1,1 @@
+"""From a validated scenario to the frozen, picklable plan: families, layout, selectors, lowering, dynamics models."""

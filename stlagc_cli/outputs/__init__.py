@@ -1,0 +1,1 @@
+"""What the commands write: the check document and summary, the results directory."""

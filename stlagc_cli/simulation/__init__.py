@@ -1,0 +1,1 @@
+"""The closed loop under the distributed controller of eq. controller, its Jacobian and the integrator."""
