@@ -216,6 +216,18 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     _run(spec, False, body)
 
 
+@app.command("explain")
+def explain_cmd(code: Optional[str] = typer.Argument(None, help="a diagnostic code, e.g. task-cycle")) -> None:
+    """Explain a diagnostic code: what it means, the paper's condition, how to fix it (no CODE: list all)."""
+
+    def body():
+        from .codes import explain_or_list
+
+        typer.echo(explain_or_list(code))
+
+    _run(None, False, body)
+
+
 def main() -> None:
     app()
 

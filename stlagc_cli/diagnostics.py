@@ -10,6 +10,11 @@ column of the scenario file, rendered mypy-style::
 
 A stage collects all of its diagnostics and raises one :class:`StlagcError`
 carrying them, so a user sees every mistake of a stage at once.
+
+Every code is registered in :mod:`stlagc_cli.codes` (severity, paper label, explanation for
+``stlagc explain CODE``); building a diagnostic with an unregistered code, or with a severity
+other than its registered one, raises :class:`~stlagc_cli.codes.UnregisteredCodeError`: a
+bug in stlagc, reported as an internal error, never shown to the user as a diagnostic.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ from __future__ import annotations
 import dataclasses
 import enum
 from collections.abc import Iterable, Sequence
+
+from .codes import CODES, check_code
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -52,6 +59,9 @@ class Diagnostic:
     span: Span = UNKNOWN_SPAN
     severity: Severity = Severity.ERROR
     hint: str | None = None
+
+    def __post_init__(self) -> None:
+        check_code(self.code, Severity(self.severity).value)
 
     def to_json(self) -> dict:
         return {
@@ -150,5 +160,24 @@ def render(diagnostic: Diagnostic, sources: dict[str, str] | None = None) -> str
     return "\n".join(lines)
 
 
-def render_all(diagnostics: Iterable[Diagnostic], sources: dict[str, str] | None = None) -> str:
-    return "\n".join(render(d, sources) for d in diagnostics)
+def explain_footer(diagnostics: Iterable[Diagnostic]) -> str | None:
+    """One line pointing at ``stlagc explain`` for the codes shown (None when there are none).
+
+    Command-line codes (a malformed ``--set``, ``explain`` of an unknown code) say all there
+    is to say in their message, so they get no footer.
+    """
+    codes = [c for c in dict.fromkeys(d.code for d in diagnostics) if CODES[c].stage != "command"]
+    if not codes:
+        return None
+    if len(codes) == 1:
+        return f"for more about [{codes[0]}], run: stlagc explain {codes[0]}"
+    return f"for more about a code, run: stlagc explain CODE (here: {', '.join(codes)})"
+
+
+def render_all(diagnostics: Iterable[Diagnostic], sources: dict[str, str] | None = None,
+               footer: bool = True) -> str:
+    """Every diagnostic rendered, then (``footer``) the line pointing at ``stlagc explain``."""
+    diagnostics = list(diagnostics)
+    lines = [render(d, sources) for d in diagnostics]
+    note = explain_footer(diagnostics) if footer else None
+    return "\n".join(lines + ([note] if note else []))

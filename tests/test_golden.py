@@ -22,7 +22,11 @@ For each case the test
 3. compares the fully rendered output (message, source line, caret, hint) with
    ``tests/golden/<name>.out`` exactly.
 
-A case without a YAML file, ``file_not_found``, checks a path that does not exist.
+Cases without a YAML file (``NO_SCENARIO``) check a path that does not exist, or a directory.
+
+Every code registered in :mod:`stlagc_cli.codes` has a case here, except the codes the
+registry documents as impossible to trigger from a scenario file (``Code.no_golden``;
+``tests/test_codes.py`` triggers those), and every case uses registered codes only.
 
 Regenerate the ``.out`` files after an intended change of wording with::
 
@@ -39,6 +43,7 @@ from pathlib import Path
 
 import pytest
 
+from stlagc_cli.codes import CODES
 from stlagc_cli.diagnostics import Diagnostic, Severity, StlagcError, render_all
 from stlagc_cli.pipeline import check, load_error_sources
 
@@ -50,9 +55,12 @@ _SET = re.compile(r"^#\s*SET:\s*(\S+?)=(\S+)\s*$")
 _SEVERITY = {"E": Severity.ERROR, "W": Severity.WARNING, "N": Severity.NOTE}
 
 #: Cases with no scenario file: name -> (path passed to check, expected (line, col, code, severity)).
-MISSING = {"file_not_found": ("does_not_exist.yaml", {(0, None, "file-not-found", Severity.ERROR)})}
+NO_SCENARIO = {
+    "file_not_found": ("does_not_exist.yaml", {(0, None, "file-not-found", Severity.ERROR)}),
+    "file_is_directory": (".", {(0, None, "file-unreadable", Severity.ERROR)}),  # tests/golden itself
+}
 
-CASES = sorted(p.stem for p in GOLDEN.glob("*.yaml")) + sorted(MISSING)
+CASES = sorted(p.stem for p in GOLDEN.glob("*.yaml")) + sorted(NO_SCENARIO)
 
 
 def _annotations(text: str) -> tuple[set[tuple], dict[str, float]]:
@@ -93,9 +101,9 @@ def _show(items: set[tuple]) -> list[str]:
 @pytest.mark.parametrize("name", CASES)
 def test_golden(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(GOLDEN)
-    if name in MISSING:
-        path, expected = MISSING[name]
-        assert not (GOLDEN / path).exists()
+    if name in NO_SCENARIO:
+        path, expected = NO_SCENARIO[name]
+        assert not (GOLDEN / path).is_file()
         sets: dict[str, float] = {}
     else:
         path = f"{name}.yaml"
@@ -122,23 +130,36 @@ def test_no_stale_golden_outputs() -> None:
 def test_every_case_has_one_code() -> None:
     """One diagnostic code per file keeps a failing case easy to read."""
     for name in CASES:
-        if name in MISSING:
+        if name in NO_SCENARIO:
             continue
         expected, _ = _annotations((GOLDEN / f"{name}.yaml").read_text(encoding="utf-8"))
         assert len({code for _, _, code, _ in expected}) == 1, name
 
 
-REQUIRED_CODES = {
-    "yaml-syntax", "unknown-key", "wrong-type", "unknown-state", "index-out-of-range", "stl-syntax",
-    "fragment-disjunction", "fragment-until", "fragment-nesting", "fragment-negation", "fragment-implication",
-    "bad-interval", "task-cycle", "missing-link", "coupling-in-cluster", "non-concave", "unsatisfiable",
-    "empty-funnel-interval", "override-out-of-interval", "singular-input", "unknown-parameter", "file-not-found",
-    "funnel-relaxed",
-}
-
-
-def test_required_codes_are_covered() -> None:
-    covered = {code for _, (_, exp) in MISSING.items() for _, _, code, _ in exp}
+def _covered() -> dict[str, set[tuple[str, Severity]]]:
+    """Case name -> the (code, severity) pairs its annotations expect."""
+    out = {name: {(code, sev) for _, _, code, sev in exp} for name, (_, exp) in NO_SCENARIO.items()}
     for p in GOLDEN.glob("*.yaml"):
-        covered |= {code for _, _, code, _ in _annotations(p.read_text(encoding="utf-8"))[0]}
-    assert REQUIRED_CODES <= covered, sorted(REQUIRED_CODES - covered)
+        out[p.stem] = {(code, sev) for _, _, code, sev in _annotations(p.read_text(encoding="utf-8"))[0]}
+    return out
+
+
+def test_every_registered_code_has_a_case() -> None:
+    """A code the registry does not exempt (``Code.no_golden``) needs a scenario that triggers it."""
+    covered = {code for pairs in _covered().values() for code, _ in pairs}
+    required = {name for name, code in CODES.items() if code.no_golden is None}
+    assert not required - covered, f"registered codes without a tests/golden case: {sorted(required - covered)}"
+
+
+def test_exempt_codes_have_no_case() -> None:
+    """An exemption that a golden case contradicts is stale: drop ``no_golden`` from the registry."""
+    covered = {code for pairs in _covered().values() for code, _ in pairs}
+    stale = sorted(name for name, code in CODES.items() if code.no_golden is not None and name in covered)
+    assert not stale, f"codes marked no_golden in stlagc_cli/codes.py, yet triggered by a golden case: {stale}"
+
+
+def test_cases_use_registered_codes_and_severities() -> None:
+    """An annotation naming an unregistered code (or the wrong letter E/W/N) is a typo in the case."""
+    bad = sorted(f"{name}: {sev.value} {code}" for name, pairs in _covered().items() for code, sev in pairs
+                 if code not in CODES or CODES[code].severity != sev.value)
+    assert not bad, f"annotations that disagree with stlagc_cli/codes.py: {bad}"

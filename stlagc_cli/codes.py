@@ -1,0 +1,398 @@
+"""The registry of diagnostic codes: one entry per code, as mypy's ``errorcodes.py``.
+
+Every :class:`~stlagc_cli.diagnostics.Diagnostic` names one of these codes, and its
+construction refuses a code that is not registered here or a severity other than the
+registered one (:class:`UnregisteredCodeError`, a bug in stlagc, not a user mistake), so a
+typo'd code cannot ship. Each entry says
+
+- ``severity``: ``error`` or ``warning`` (a code always has the same one);
+- ``summary``: one line, shown by ``stlagc explain`` and in README.md's table;
+- ``paper``: the ``\\label``s of the paper (``/work/shared/paper``) the check enforces;
+- ``explanation``: what it means, why the method needs it, how to fix it
+  (``stlagc explain CODE`` prints it, like ``rustc --explain``);
+- ``no_golden``: ``None`` when ``tests/golden/`` must hold a scenario that triggers the code
+  (``tests/test_codes.py`` fails otherwise); else why no scenario file can trigger it. Each
+  such code is triggered by a test of its own in ``tests/test_codes.py`` instead.
+
+The code strings are stable across releases: tests, ``check --json`` consumers and users
+match on them. Add a code here first, then use it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import textwrap
+from typing import Literal
+
+__all__ = ["Code", "CODES", "STAGES", "UnregisteredCodeError", "check_code", "explain", "explain_or_list",
+           "listing", "markdown_table", "near_matches"]
+
+
+class UnregisteredCodeError(LookupError):
+    """A diagnostic was built with a code (or severity) the registry does not know: a bug."""
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Code:
+    name: str
+    severity: Literal["error", "warning"]
+    stage: str  # a key of STAGES: where in the pipeline the code is raised
+    summary: str
+    paper: tuple[str, ...]
+    explanation: str
+    no_golden: str | None = None
+
+
+#: Stages in pipeline order, with the heading ``stlagc explain`` shows for them.
+STAGES = {
+    "input": "the scenario file and its format",
+    "task": "the STL task: grammar and the fragment of eqs. syntax1-syntax2",
+    "compile": "compiling families, expressions, selectors and initial states",
+    "conditions": "the paper's conditions on graphs, dynamics and predicates",
+    "synthesis": "funnel synthesis, eqs. funnelpara1-funnelpara2",
+    "command": "command-line arguments and outputs",
+}
+
+_COMMAND_LINE = "raised for a command-line argument, never for the contents of a scenario file"
+
+_ENTRIES = (
+    # ---------------------------------------------------------------- input
+    Code("file-not-found", "error", "input", "the scenario file does not exist", (), """
+        The path given on the command line names no file. This is a usage error (exit code 2).
+        Check the spelling and the current directory; the scenarios that ship are in specs/."""),
+    Code("file-unreadable", "error", "input", "the scenario path is a directory or cannot be read", (), """
+        The path exists but is not a readable file: a directory, or a file without read
+        permission. This is a usage error (exit code 2). Pass the YAML file itself."""),
+    Code("yaml-syntax", "error", "input", "the file is not valid YAML", (), """
+        The YAML parser stopped at the marked position (an unclosed quote or bracket, a tab used
+        for indentation, a key without a value, ...). Nothing of the scenario is read until the
+        file parses. Quote STL tasks and expressions that contain ':', '#', '[' or '{'."""),
+    Code("wrong-type", "error", "input", "a value has the wrong type for its key", (), """
+        The scenario format (stlagc_cli/language/scenario.py) expects another kind of value
+        here: a number where a string was given, a mapping where a list was given, a value out
+        of its allowed range (e.g. a negative tolerance), or a top level that is not a mapping.
+        The hint shows the value that was found; specs/ has complete examples."""),
+    Code("unknown-key", "error", "input", "a key the scenario format does not have", (), """
+        Unknown keys are errors rather than silently ignored, so that a misspelt option
+        ('soft_mn: 5') cannot leave its default in force unnoticed. The hint lists the keys
+        allowed at that place. Also raised for a model parameter the dynamics model lacks."""),
+    Code("missing-key", "error", "input", "a required key is missing", (), """
+        A required key is absent: 'state' or 'dynamics' of a family, a parameter the dynamics
+        model needs (give it under dynamics.params or as a scenario parameter), a component
+        of an initial state, matrices A and B of a linear model, f and g of an expression
+        model, or 'for' on one of several rules."""),
+    Code("unknown-parameter", "error", "input", "--set names a parameter the scenario does not declare", (), """
+        '--set NAME=VALUE' overrides one entry of the scenario's 'parameters:' mapping; it cannot
+        create new ones, so that a typo ('--set n=100' for N) is caught rather than ignored.
+        This is a usage error (exit code 2). The hint lists the scenario's parameters."""),
+    # ---------------------------------------------------------------- task
+    Code("stl-syntax", "error", "task", "the STL task or expression does not parse", ("syntax1", "syntax2"), """
+        The text of a task or expression does not follow the grammar (grammar/stl.lark): the
+        caret marks the first token the parser could not accept and the message lists what it
+        expected. Tasks read 'G[a,b] psi', 'F[a,b] psi' or 'F[a,b] G[c,d] psi' with psi a
+        conjunction of predicates 'expr <= expr'; chained comparisons ('a <= x <= b') are
+        written as two predicates joined by 'and'."""),
+    Code("unknown-function", "error", "task", "a function name the expression language does not have", (), """
+        Expressions are compiled by stlagc, never evaluated by Python, so only the functions
+        listed in the hint exist (each has a value, a gradient and a curvature rule). Rewrite
+        the term with those, e.g. 'sqrt(x^2 + y^2)' or 'norm([x, y])'."""),
+    Code("function-arity", "error", "task", "a function called with the wrong number of arguments", (), """
+        The function exists but takes another number of arguments; the message says how many.
+        'norm' takes one vector: write 'norm(p[1] - [1, 2])', not 'norm(p[1], [1, 2])'."""),
+    Code("fragment-equality", "error", "task", "'==' or '!=' is not a robust predicate", ("syntax1",), """
+        Predicates mu of eq. syntax1 are 'P(x) >= 0' with a continuous P, whose robustness
+        P(x) measures how far the state is from violating them. An equality holds on a set of
+        measure zero: its robustness is never positive, so no funnel can enforce it. Write a
+        tolerance band instead: 'abs(x[1] - 3) <= 0.1'."""),
+    Code("fragment-no-temporal", "error", "task", "the task has no temporal operator", ("syntax2",), """
+        Every task phi of eq. syntax2 is 'G[a,b] psi', 'F[a,b] psi' or 'F[a,b] G[c,d] psi': the
+        funnel of eq. goalineq needs the time at which psi must hold (t* of eq. funnelpara1).
+        Wrap the formula, e.g. 'G[0, 10] (...)' for 'always during [0, 10]'."""),
+    Code("fragment-nesting", "error", "task", "a temporal operator nested other than 'F[a,b] G[c,d]'",
+         ("syntax2",), """
+        Eq. syntax2 allows one temporal operator, or F directly over G; psi beneath it must be
+        temporal-free (eq. syntax1). 'G F', 'F F' and a temporal operator inside a conjunction
+        are outside the fragment. Note that a temporal operator's scope runs to the end of the
+        formula: 'G[0,1] a and G[0,2] b' is 'G[0,1] (a and G[0,2] b)'. Split such a task into
+        several agents' tasks, or rewrite it as one prefix over a conjunction."""),
+    Code("fragment-disjunction", "error", "task", "disjunction is outside the fragment", ("syntax1",), """
+        psi of eq. syntax1 has conjunction only. The robustness of a disjunction is a max of
+        the operands' robustness, which is not concave even when every operand is: the gradient
+        controller of eq. controller (Assumption assmprho1 (i)) could stall between the two
+        goals. Choose one alternative, or split the task."""),
+    Code("fragment-until", "error", "task", "the until operator is outside the fragment", ("syntax2",), """
+        Eq. syntax2 has G, F and F G only; 'a U[a,b] b' has no prescribed-performance funnel in
+        the paper. Express the requirement with F[a,b], G[a,b] and F[a,b] G[c,d] over
+        conjunctions, giving each phase to the agent it concerns."""),
+    Code("fragment-implication", "error", "task", "implication is outside the fragment", ("syntax1",), """
+        'a -> b' is 'not a or b', a disjunction (see fragment-disjunction), and negates a
+        formula that need not be a single predicate. State the required predicate directly."""),
+    Code("fragment-negation", "error", "task", "negation of anything but a single predicate", ("syntax1",), """
+        Eq. syntax1 negates predicates only ('not mu'). Negating a conjunction needs a
+        disjunction (De Morgan), negating 'true' is unsatisfiable, a double negation is the
+        formula itself, and 'not G[a,b] mu' is 'F[a,b] not mu': push the negation down to the
+        predicates, or drop it."""),
+    # ---------------------------------------------------------------- compile
+    Code("bad-interval", "error", "compile", "a time interval [a, b] that is not 0 <= a <= b < inf",
+         ("syntax1", "syntax2"), """
+        The operators of eq. syntax2 carry intervals with 0 <= a <= b, finite. A bound may be an
+        expression of parameters and the index i; it is evaluated for every agent of the rule
+        and the message names the first bad one. Reorder or fix the bounds."""),
+    Code("bad-selector", "error", "compile", "an index selector ('for:', 'ids:') is malformed", (), """
+        Selectors read '1..N', '3..N-2', '1..N by 2' or a list '1, 2, N' of expressions of the
+        scenario's parameters. A bound is empty ('1..') or a step is not positive."""),
+    Code("bad-ids", "error", "compile", "a family's ids are not one contiguous range", (), """
+        An agent family is laid out as one block of the state vector, so its ids must be one
+        range 'lo..hi' (or one id). Split a non-contiguous family into several families."""),
+    Code("duplicate-id", "error", "compile", "two families claim the same agent id", (), """
+        Agent ids name the agents of the graphs of Sec. II-C and must be unique across the
+        scenario. Shift one family's range."""),
+    Code("unknown-state", "error", "compile", "a state component that the agent does not have", (), """
+        A reference such as 'p[3]' names a component declared under the agent's 'state:'. The
+        component is unknown in the scenario, or the agent referenced (its family) does not
+        have it. The hint lists the components."""),
+    Code("unknown-name", "error", "compile", "a name that is no parameter, index variable or state", (), """
+        Names in expressions are the scenario's parameters, the index variables (i; j in a
+        coupling term with neighbours) and state components (written with an index: 'x[i]').
+        The hint lists the names known at that place."""),
+    Code("unknown-agent", "error", "compile", "a communication link or report.focus names no agent", (), """
+        A link under 'communication:' (or an entry of report.focus) names an agent id that no
+        family has. The hint lists the families' id ranges."""),
+    Code("index-out-of-range", "error", "compile", "an index or selector reaches an agent that does not exist",
+         (), """
+        A reference x[j], a 'communicates_with' rule or a 'for:' selector evaluates to an id
+        that is not an agent (or not a member of the family the rule is written under). Rules
+        are evaluated for every member, so 'x[i+1]' fails for the last one: bound the rule with
+        'for:', or mark the family 'ring: true' so that indices wrap around."""),
+    Code("bad-index", "error", "compile", "an agent index that is not a scalar", (), """
+        An agent index (in a reference, a link, report.focus) must be one number per agent: a
+        scalar expression of i and parameters, not a vector."""),
+    Code("non-integer-index", "error", "compile", "an agent index that is not an integer", (), """
+        The index expression evaluates to a fraction (or to inf/NaN) for some agent, e.g.
+        'x[i/2]' for odd i. Restrict the rule with a 'for:' selector that keeps the index
+        integral ('2..N by 2' for x[i/2]), or use 'mod'."""),
+    Code("state-not-allowed", "error", "compile", "a state read where only constants are allowed", (), """
+        Interval bounds, index expressions, selectors, initial states and model parameters are
+        fixed numbers per agent (expressions of parameters and i); they cannot read the state."""),
+    Code("mod-of-state", "error", "compile", "'mod' applied to a state", (), """
+        'mod' exists for index arithmetic ('x[(i mod N) + 1]'). Of a state it would be
+        discontinuous, and the controller of eq. controller needs a gradient."""),
+    Code("shape-mismatch", "error", "compile", "vector sizes that do not fit together", (), """
+        Vectors combine elementwise when they have the same size (a scalar combines with
+        anything); '/' and '^' take a scalar on the right, '*' of two vectors is ambiguous, a
+        vector literal holds scalars, and a dynamics entry must have its component's size."""),
+    Code("vector-predicate", "error", "compile", "a predicate compares vectors", ("syntax1",), """
+        A predicate mu is 'P(x) >= 0' with a scalar P (Sec. II-A). Reduce a vector with
+        norm(...) (e.g. 'norm(p[1] - [2, 3]) <= 1'), or write one predicate per component."""),
+    Code("non-finite", "error", "compile", "a constant expression that is not a finite number", (), """
+        A constant part of an expression evaluates to inf or NaN (division by zero, overflow,
+        sqrt of a negative number). Reported rather than propagated, since the synthesis and
+        the integrator would otherwise fail far from the cause. Check the parameters involved."""),
+    Code("model-state", "error", "compile", "the declared state does not fit the dynamics model",
+         ("eqn:subsys",), """
+        A built-in model fixes the shape of x_i in eq. eqn:subsys: thermal_room one scalar,
+        omni_robot a position of size 2 and a heading of size 1; a linear model needs A n x n
+        and B n x m, an expression model n rows of g. Fix 'state:' or the model's matrices."""),
+    Code("coupling-in-f", "error", "compile", "f or g of an expression model reads another agent",
+         ("eqn:subsys",), """
+        In eq. eqn:subsys, f_i and g_i depend on the agent's own state x_i; other agents enter
+        through the coupling h_i(w_i) only, which the controller treats as unknown and which
+        builds the dynamical coupling graph G^a. Move terms that read other agents under
+        'coupling:'."""),
+    Code("uncovered-agent", "error", "compile", "an agent that no rule gives a task or initial state", (), """
+        With several 'for:' rules (tasks, initial states) every member needs exactly one; the
+        selectors leave some agent out. Widen a selector or add a rule."""),
+    Code("overlapping-rules", "error", "compile", "an agent that several rules give a task or initial state",
+         (), """
+        Two 'for:' rules select the same agent, so it would get two tasks or two initial
+        states. Make the selectors disjoint."""),
+    Code("conflicting-keys", "error", "compile", "both 'task' and 'tasks' on one family", (), """
+        'task:' gives every member the same task, 'tasks:' a list of rules with 'for:'. Write
+        one of them."""),
+    Code("missing-task", "error", "compile", "a family without a task", (), """
+        The method gives every agent one task phi_i (Sec. II-C). For an agent that only moves,
+        write 'task: G[0,10] true'."""),
+    Code("bad-initial", "error", "compile", "an initial state that is not a finite number", (), """
+        An initial state x_i(0) is inf or NaN (e.g. YAML '.inf'). The synthesis needs
+        rho(x(0)) and the integrator a finite start."""),
+    # ---------------------------------------------------------------- conditions
+    Code("task-cycle", "error", "conditions", "the task dependency graph G^t has a directed cycle",
+         ("assmp:task",), """
+        Assumption assmp:task needs G^t, with an edge i -> j when agent i's task reads agent j,
+        to be a DAG; the controller of Theorem theorem relies on it. The message prints the
+        cycle. Rewrite one task of the cycle so that it no longer reads the next agent (a
+        mutual requirement such as |x_1 - x_2| <= c belongs to one of the two agents only)."""),
+    Code("missing-link", "error", "conditions", "a task reads an agent it cannot communicate with",
+         ("assump:communication",), """
+        Assumption assump:communication: G^t must be contained in the communication graph
+        G^c, because the controller of eq. controller of agent i uses the states of the agents
+        its task reads. Add the link under 'communication:' (or a 'communicates_with' rule)."""),
+    Code("coupling-in-cluster", "error", "conditions", "dynamical coupling between agents of one cluster",
+         ("subsec:task",), """
+        Sec. III-A assumes N_i^a and N_i^c disjoint: no agent's state enters, through the
+        coupling h_i, the dynamics of an agent in the same maximal dependency cluster (weakly
+        connected component of G^t). Couple agents of different clusters only, or change the
+        tasks so that the clusters split."""),
+    Code("singular-input", "error", "conditions", "g g^T is singular at an initial state",
+         ("assmp:lipschitz",), """
+        Assumption assmp:lipschitz: g_i(x_i) g_i(x_i)^T must be positive definite (g_i of full
+        row rank, so m_i >= n_i): the controller u_i = -g_i^T (...) of eq. controller must be
+        able to push rho in every direction of x_i. It is checked at every initial state; the
+        hint says where the model loses rank (e.g. a room at the heater's temperature)."""),
+    Code("non-concave", "error", "conditions", "a predicate's robustness is not concave",
+         ("assmprho1",), """
+        Assumption assmprho1 (i): rho^psi must be concave, because the controller of eq.
+        controller follows its gradient and could stall in a local optimum or saddle point
+        otherwise. stlagc proves concavity by composition rules (affine, norm, abs, ... on the
+        correct side of '<='). 'norm(..) >= r' (stay out of a disc) and 'not (norm(..) <= r)'
+        are convex: keep norms and abs on the smaller side of '<=' and never negate them."""),
+    Code("ill-posed", "warning", "conditions", "a task's super-level sets are unbounded",
+         ("assmprho1",), """
+        Assumption assmprho1 (ii) asks every super-level set {x : rho^psi(x) >= C} to be
+        bounded, which keeps the closed-loop state bounded. A relative task such as
+        |x_1 - x_2| <= c is invariant when both states shift together; boundedness then rests
+        on the cluster's other tasks. The paper's remark: conjoin 'norm(...) <= C' with a large
+        C. A warning, because the simulation and the monitor still decide satisfaction."""),
+    Code("unsatisfiable", "error", "conditions", "rho_opt <= 0: the task can never be satisfied",
+         ("assmprho2",), """
+        Assumption assmprho2 (i) needs rho_opt = sup_x rho^psi(x) > 0. The conjuncts contradict
+        each other (e.g. 'x <= 1 and x >= 2'), or the soft-min (options.soft_min, eta) or the
+        smoothing (options.smoothing, delta) lowers the smooth rho_opt below 0: a larger eta
+        or a smaller delta brings it closer to the exact value."""),
+    # ---------------------------------------------------------------- synthesis
+    Code("empty-funnel-interval", "error", "synthesis", "a funnel parameter's interval is empty",
+         ("funnelpara1", "para:rhomax", "funnelpara2", "remark:funneldesign"), """
+        Remark remark:funneldesign picks t*, rho_max, r, gamma_0, gamma_inf and l in turn, each
+        in an interval fixed by the values before it (eqs. funnelpara1-funnelpara2). An empty
+        interval means no funnel of the method exists for this agent. Most often rho(x0) >=
+        rho_opt, so (max(0, rho(x0)), rho_opt) of eq. para:rhomax is empty: the task is already
+        optimally satisfied at t = 0. Opt into the documented relaxation
+        'options.funnel.relax_rho_max: 0.05' (then reported as funnel-relaxed), or change the
+        initial state. A task that must hold from t = 0 (t* = 0, e.g. G[0,b]) also needs
+        rho(x0) > 0 and r < rho(x0), and a finite decay rate l needs gamma_inf < rho_max - r."""),
+    Code("override-out-of-interval", "error", "synthesis", "a funnel override lies outside its interval",
+         ("funnelpara1", "funnelpara2"), """
+        A value under an agent's 'funnel:' replaces the policy's choice and is checked against
+        the same interval of eqs. funnelpara1-funnelpara2, computed from the values fixed
+        before it; the message prints the interval. Move the value inside, or remove the
+        override and let the policy choose."""),
+    Code("funnel-relaxed", "warning", "synthesis", "rho_max set above rho_opt by the opted-in relaxation",
+         ("para:rhomax", "theorem"), """
+        The scenario opted into options.funnel.relax_rho_max and an agent starts at rho(x0) =
+        rho_opt, where eq. para:rhomax's interval is empty (the paper's own room tasks phi_i do:
+        rho(x0) = rho_opt = 2). rho_max is then rho_opt + margin, outside the hypotheses of
+        Theorem theorem: satisfaction of these tasks is established by the simulation and the
+        independent STL monitor, not by the theorem."""),
+    # ---------------------------------------------------------------- command line and outputs
+    Code("bad-set", "error", "command", "a malformed --set argument", (), """
+        '--set' takes NAME=NUMBER, e.g. '--set N=100000'. A usage error (exit code 2).""",
+         no_golden=_COMMAND_LINE),
+    Code("bad-option", "error", "command", "an invalid command-line option value", (), """
+        An option such as --solver, --horizon, --rtol fails the same validation as the
+        scenario's 'options.simulation', or the horizon is too short for the sample grid of
+        the tasks' intervals. A usage error (exit code 2); 'stlagc simulate --help' lists
+        the allowed values.""", no_golden=_COMMAND_LINE),
+    Code("file-unwritable", "error", "command", "an output file cannot be written", (), """
+        The file named by --emit cannot be written: a missing parent directory, no
+        permission, a full disk. A usage error (exit code 2).""",
+         no_golden="concerns an output path on the command line, not the scenario file"),
+    Code("unknown-code", "error", "command", "'stlagc explain' of a code that does not exist", (), """
+        'stlagc explain CODE' knows the codes listed by 'stlagc explain' (no argument); the
+        hint suggests near matches. A usage error (exit code 2).""", no_golden=_COMMAND_LINE),
+    Code("emit-ill-formed", "error", "command", "a program was requested for a scenario that failed its checks",
+         (), """
+        The standalone program of 'stlagc compile --emit' is generated from a checked scenario
+        only; run 'stlagc check' and fix its errors first.""",
+         no_golden="the CLI checks the scenario first and prints its own diagnostics; only a library caller "
+                   "passing a failed check result reaches it"),
+    Code("emit-unsupported", "error", "command", "the emitted program cannot reproduce this scenario exactly",
+         (), """
+        'stlagc compile --emit' writes a program only when it reproduces 'stlagc simulate'
+        exactly; a solver, Jacobian strategy or dynamics model without an emitted counterpart
+        stops it instead. Simulate the scenario with 'stlagc simulate'.""",
+         no_golden="every solver, Jacobian strategy and model a scenario can name has an emitted counterpart; "
+                   "it guards additions to the library"),
+)
+
+CODES: dict[str, Code] = {c.name: c for c in _ENTRIES}
+assert len(CODES) == len(_ENTRIES), "a code is registered twice"
+
+
+def check_code(name: str, severity: str) -> None:
+    """Raise :class:`UnregisteredCodeError` unless ``name`` is registered with ``severity``."""
+    code = CODES.get(name)
+    if code is None:
+        raise UnregisteredCodeError(f"diagnostic code '{name}' is not registered in stlagc_cli/codes.py "
+                                    "(a bug in stlagc)")
+    if code.severity != severity:
+        raise UnregisteredCodeError(f"diagnostic code '{name}' is registered as {code.severity}, "
+                                    f"raised as {severity} (a bug in stlagc)")
+
+
+def normalise(name: str) -> str:
+    """What a user may paste: ``[task-cycle]``, ``Task_Cycle`` -> ``task-cycle``."""
+    return name.strip().strip("[]").strip().lower().replace("_", "-")
+
+
+def near_matches(name: str, n: int = 3) -> list[str]:
+    """Registered codes close to ``name`` (difflib ratio >= 0.6), best first."""
+    return difflib.get_close_matches(normalise(name), CODES, n=n, cutoff=0.6)
+
+
+def _paper(code: Code) -> str:
+    return ", ".join(code.paper)
+
+
+def explain(name: str) -> str | None:
+    """The text of ``stlagc explain NAME``, or None when no such code is registered."""
+    code = CODES.get(normalise(name))
+    if code is None:
+        return None
+    lines = [f"{code.name} ({code.severity}): {code.summary}"]
+    if code.paper:
+        lines.append(f"paper (\\label): {_paper(code)}")
+    lines.append(f"stage: {STAGES[code.stage]}")
+    lines += ["", textwrap.dedent(code.explanation).strip("\n")]
+    if code.no_golden is None:
+        lines += ["", f"example: tests/golden/ has a scenario that triggers [{code.name}]"]
+    return "\n".join(lines)
+
+
+def explain_or_list(name: str | None) -> str:
+    """``stlagc explain [NAME]``: the explanation, or the listing when ``name`` is None.
+
+    An unknown ``name`` raises a :class:`~stlagc_cli.diagnostics.UsageError` (code
+    ``unknown-code``, exit 2) whose hint suggests the nearest codes.
+    """
+    if name is None:
+        return listing()
+    text = explain(name)
+    if text is not None:
+        return text
+    from .diagnostics import UsageError, error  # diagnostics imports this module: import at call time
+
+    near = near_matches(name)
+    hint = (f"did you mean {' or '.join(repr(c) for c in near)}? " if near else "") + \
+        "'stlagc explain' lists every code"
+    raise UsageError(error("unknown-code", f"no diagnostic code '{name}'", hint=hint))
+
+
+def listing() -> str:
+    """The text of ``stlagc explain`` with no code: every code with its one-liner, by stage."""
+    width = max(len(c) for c in CODES)
+    lines = ["diagnostic codes; 'stlagc explain CODE' explains one"]
+    for stage, title in STAGES.items():
+        lines += ["", f"{title}:"]
+        lines += [f"  {c.name:<{width}}  {c.severity:<7}  {c.summary}" for c in _ENTRIES if c.stage == stage]
+    return "\n".join(lines)
+
+
+def markdown_table() -> str:
+    """README.md's table of codes (``tests/test_codes.py`` checks that the README holds it)."""
+    rows = ["| code | severity | paper | what it means |", "| --- | --- | --- | --- |"]
+    for stage in STAGES:
+        for c in (c for c in _ENTRIES if c.stage == stage):
+            paper = ", ".join(f"`{p}`" for p in c.paper)
+            rows.append(f"| `{c.name}` | {c.severity} | {paper} | {c.summary.replace('|', '&#124;')} |")
+    return "\n".join(rows)
