@@ -1,0 +1,271 @@
+"""The registry of diagnostic codes (``stlagc_cli/codes.py``) and ``stlagc explain``.
+
+What is checked:
+
+- every code the package's source passes to ``error(...)``, ``warning(...)``,
+  ``col.error(...)``, ... is registered, with the severity it is raised with, and every
+  registered code is used somewhere (a static scan, so that a rare path with a typo'd code
+  fails here and not in a user's hands);
+- building a :class:`Diagnostic` with an unregistered code, or the wrong severity, is an
+  internal error (not a :class:`StlagcError`, which would be shown as a user mistake);
+- each code exempted from the golden cases (``Code.no_golden``) is triggered by a test here;
+- ``stlagc explain CODE`` / ``stlagc explain`` print the registry's text, an unknown code is
+  a usage error (exit 2) suggesting near matches;
+- README.md's table of codes is the one the registry generates
+  (``STLAGC_UPDATE_README=1`` rewrites it).
+
+``tests/test_golden.py`` checks the other direction: every code that a scenario file can
+trigger has a golden case, and the golden cases use registered codes only.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import re
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from stlagc_cli import pipeline
+from stlagc_cli.cli import app
+from stlagc_cli.codes import CODES, STAGES, UnregisteredCodeError, explain, explain_or_list, listing, \
+    markdown_table, near_matches
+from stlagc_cli.diagnostics import Diagnostic, Severity, StlagcError, UsageError, error, render_all, warning
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "stlagc_cli"
+GOLDEN = Path(__file__).resolve().parent / "golden"
+README = ROOT / "README.md"
+runner = CliRunner()
+
+#: The paper's \label{...}s (paper/000_cb63e3e982a39c66.txt is not shipped with the package);
+#: a registry entry citing anything else is a typo.
+PAPER_LABELS = {
+    "syntax1", "syntax2", "eqn:subsys", "assmp:lipschitz", "assump:communication", "assmp:task",
+    "subsec:task", "thm:main_dag", "thm:main", "goalineq", "eq:epsilon", "eq:J", "assmprho1", "assmprho2",
+    "theorem", "controller", "remark:funneldesign", "funnelpara1", "para:rhomax", "funnelpara2",
+}
+
+
+# ------------------------------------------------------------------------------ the registry itself
+@pytest.mark.parametrize("name", sorted(CODES))
+def test_entry_is_well_formed(name: str) -> None:
+    code = CODES[name]
+    assert code.name == name and re.fullmatch(r"[a-z]+(-[a-z]+)*", name), name
+    assert code.severity in ("error", "warning") and code.stage in STAGES
+    assert code.summary and "\n" not in code.summary and not code.summary.endswith(".")
+    assert set(code.paper) <= PAPER_LABELS, set(code.paper) - PAPER_LABELS
+    assert len(code.explanation.split()) >= 12, "an explanation says what, why and how to fix"
+    assert code.no_golden is None or len(code.no_golden.split()) >= 5, "an exemption says why"
+
+
+def _codes_in_source() -> dict[str, set[str]]:
+    """Code literal -> severities it is raised with, from the package's source (AST scan).
+
+    Calls recognised: ``error("code", ...)``, ``warning(...)``, ``<obj>.error(...)``,
+    ``<obj>.warning(...)``, ``self._err("code", ...)`` (errors) and
+    ``_report(col, plan, "code", ...)`` (synthesis, errors).
+    """
+    found: dict[str, set[str]] = {}
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.Call):
+                continue
+            name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", None)
+            position = {"error": 0, "warning": 0, "_err": 0, "_report": 2}.get(name)
+            if position is None or len(node.args) <= position:
+                continue
+            arg = node.args[position]
+            if isinstance(arg, ast.Constant) and isinstance(arg.value, str) and re.fullmatch(r"[a-z-]+", arg.value):
+                found.setdefault(arg.value, set()).add("warning" if name == "warning" else "error")
+    return found
+
+
+def test_every_code_in_the_source_is_registered_with_its_severity() -> None:
+    found = _codes_in_source()
+    assert len(found) >= 40, f"the scan found only {len(found)} codes: is it still recognising the calls?"
+    unknown = sorted(set(found) - set(CODES))
+    assert not unknown, f"codes raised in stlagc_cli/ but not registered in stlagc_cli/codes.py: {unknown}"
+    wrong = sorted(f"{c}: registered {CODES[c].severity}, raised {sorted(s)}" for c, s in found.items()
+                   if s != {CODES[c].severity})
+    assert not wrong, wrong
+
+
+def test_every_registered_code_is_used() -> None:
+    unused = sorted(set(CODES) - set(_codes_in_source()))
+    assert not unused, f"registered codes that nothing raises (remove them from stlagc_cli/codes.py): {unused}"
+
+
+# ------------------------------------------------------------------------------ construction refuses typos
+def test_unregistered_code_is_an_internal_error() -> None:
+    with pytest.raises(UnregisteredCodeError, match="'task-cylce' is not registered"):
+        error("task-cylce", "typo")
+    with pytest.raises(UnregisteredCodeError):
+        Diagnostic("no-such-code", "message")
+    assert not issubclass(UnregisteredCodeError, StlagcError), "a bug must not look like a user mistake"
+
+
+def test_severity_must_match_the_registry() -> None:
+    assert warning("ill-posed", "fine").severity is Severity.WARNING
+    with pytest.raises(UnregisteredCodeError, match="registered as warning, raised as error"):
+        error("ill-posed", "wrong severity")
+    with pytest.raises(UnregisteredCodeError, match="registered as error, raised as warning"):
+        warning("task-cycle", "wrong severity")
+
+
+def test_unregistered_code_reaches_the_user_as_an_internal_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """If a typo'd code slipped into a stage, the CLI says 'internal error' (exit 3), no diagnostic."""
+    def broken(*args, **kwargs):
+        raise StlagcError(error("parse-failure", "never registered"))
+    monkeypatch.setattr(pipeline, "check", broken)
+    result = runner.invoke(app, ["check", str(ROOT / "specs" / "example1.yaml")])
+    assert result.exit_code == 3, result.output
+    assert "internal error: UnregisteredCodeError" in result.output and "parse-failure" in result.output
+
+
+# ------------------------------------------------------------------------------ exempt codes: triggered here
+def _codes_raised(fn) -> set[str]:
+    with pytest.raises(StlagcError) as exc:
+        fn()
+    return set(exc.value.codes)
+
+
+def _bad_set() -> set[str]:
+    return _codes_raised(lambda: pipeline.parse_sets(["N"]))
+
+
+def _bad_option() -> set[str]:
+    from stlagc_cli.language.scenario import SimulationOptions, simulation_options
+    return _codes_raised(lambda: simulation_options(SimulationOptions(), solver="Euler"))
+
+
+def _unknown_code() -> set[str]:
+    return _codes_raised(lambda: explain_or_list("no-such-code"))
+
+
+def _emit_ill_formed() -> set[str]:
+    from stlagc_cli.emit import emit_program
+    failed = pipeline.check(GOLDEN / "task_cycle.yaml")
+    assert not failed.ok
+    return _codes_raised(lambda: emit_program(failed))
+
+
+def _emit_unsupported() -> set[str]:
+    from stlagc_cli.emit import emit_program
+    result = pipeline.check(ROOT / "specs" / "example1.yaml")
+    # model_copy skips validation: a solver no scenario can name, as a new solver would be
+    options = result.plan.options.simulation.model_copy(update={"solver": "Euler"})
+    return _codes_raised(lambda: emit_program(result, options))
+
+
+def _file_unwritable() -> set[str]:
+    result = runner.invoke(app, ["compile", str(ROOT / "specs" / "example1.yaml"),
+                                 "--emit", str(ROOT / "no-such-dir" / "sub" / "sim.py")])
+    assert result.exit_code == 2, result.output
+    return set(re.findall(r"\[([a-z-]+)\]$", result.output, flags=re.M))
+
+
+#: Every code the registry exempts from tests/golden, with a test that triggers it.
+EXEMPT_TRIGGERS = {
+    "bad-set": _bad_set,
+    "bad-option": _bad_option,
+    "unknown-code": _unknown_code,
+    "emit-ill-formed": _emit_ill_formed,
+    "emit-unsupported": _emit_unsupported,
+    "file-unwritable": _file_unwritable,
+}
+
+
+def test_exempt_codes_are_exactly_the_triggered_ones() -> None:
+    exempt = {name for name, code in CODES.items() if code.no_golden is not None}
+    assert exempt == set(EXEMPT_TRIGGERS)
+
+
+@pytest.mark.parametrize("code", sorted(EXEMPT_TRIGGERS))
+def test_exempt_code_is_triggered(code: str) -> None:
+    assert code in EXEMPT_TRIGGERS[code]()
+
+
+# ------------------------------------------------------------------------------ stlagc explain
+@pytest.mark.parametrize("name", sorted(CODES))
+def test_explain_prints_the_registry_entry(name: str) -> None:
+    code = CODES[name]
+    text = explain(name)
+    assert text is not None and text.startswith(f"{name} ({code.severity}): {code.summary}\n")
+    for label in code.paper:
+        assert label in text.splitlines()[1]
+    assert " ".join(code.explanation.split()) in " ".join(text.split())
+    assert max(len(line) for line in text.splitlines()) <= 100
+
+
+def test_explain_accepts_what_a_user_pastes() -> None:
+    assert explain("[task-cycle]") == explain("Task_Cycle") == explain(" task-cycle ") == explain("task-cycle")
+    assert explain("task cycle") is None
+
+
+def test_listing_has_every_code_once_by_stage() -> None:
+    text = listing()
+    for name, code in CODES.items():
+        assert len(re.findall(rf"^  {re.escape(name)} +{code.severity} +{re.escape(code.summary)}$", text,
+                              flags=re.M)) == 1, name
+    headings = [line[:-1] for line in text.splitlines() if line.endswith(":") and not line.startswith(" ")]
+    assert headings == list(STAGES.values())
+
+
+@pytest.mark.parametrize("typo, best", [("taks-cycle", "task-cycle"), ("missing-links", "missing-link"),
+                                        ("nonconcave", "non-concave"), ("fragment-disjuction", "fragment-disjunction")])
+def test_near_matches(typo: str, best: str) -> None:
+    assert near_matches(typo)[0] == best
+
+
+def test_unknown_code_is_a_usage_error_with_suggestions() -> None:
+    with pytest.raises(UsageError) as exc:
+        explain_or_list("taks-cycle")
+    (d,) = exc.value.diagnostics
+    assert d.code == "unknown-code" and "'taks-cycle'" in d.message and "'task-cycle'" in d.hint
+
+
+def test_cli_explain() -> None:
+    result = runner.invoke(app, ["explain", "non-concave"])
+    assert result.exit_code == 0 and result.output == explain("non-concave") + "\n"
+    result = runner.invoke(app, ["explain"])
+    assert result.exit_code == 0 and result.output == listing() + "\n"
+    result = runner.invoke(app, ["explain", "non-concav"])
+    assert result.exit_code == 2
+    assert "stlagc: error: no diagnostic code 'non-concav'  [unknown-code]" in result.output
+    assert "did you mean 'non-concave'?" in result.output and "Traceback" not in result.output
+
+
+# ------------------------------------------------------------------------------ the footer
+def test_footer_names_the_codes_shown() -> None:
+    one = [error("task-cycle", "a"), error("task-cycle", "b")]
+    assert render_all(one).splitlines()[-1] == "for more about [task-cycle], run: stlagc explain task-cycle"
+    two = one + [warning("ill-posed", "c")]
+    assert render_all(two).splitlines()[-1] == \
+        "for more about a code, run: stlagc explain CODE (here: task-cycle, ill-posed)"
+    assert "stlagc explain" not in render_all(two, footer=False)
+    assert render_all([]) == ""
+
+
+def test_no_footer_for_command_line_codes() -> None:
+    assert "stlagc explain" not in render_all([error("bad-set", "--set expects NAME=NUMBER")])
+
+
+# ------------------------------------------------------------------------------ README.md
+_BEGIN = "<!-- diagnostic codes: generated from stlagc_cli/codes.py, do not edit by hand -->\n"
+_END = "\n<!-- end of diagnostic codes -->"
+
+
+def test_readme_table_is_the_registry() -> None:
+    text = README.read_text(encoding="utf-8")
+    assert text.count(_BEGIN) == 1 and text.count(_END) == 1, "README.md lost the markers of its codes table"
+    head, rest = text.split(_BEGIN)
+    table, tail = rest.split(_END)
+    if os.environ.get("STLAGC_UPDATE_README", "") not in ("", "0"):
+        README.write_text(head + _BEGIN + markdown_table() + _END + tail, encoding="utf-8")
+        table = markdown_table()
+    assert table == markdown_table(), "README.md's codes table differs from the registry; " \
+                                      "rerun with STLAGC_UPDATE_README=1 to regenerate it"
+    assert len(table.splitlines()) == len(CODES) + 2
