@@ -19,8 +19,8 @@ For each case the test
    :class:`~stlagc_cli.pipeline.CheckResult` by an analysis stage;
 2. asserts that the set of ``(line, column, code, severity)`` equals the annotations
    (the column only where the annotation gives one);
-3. compares the fully rendered output (message, source line, caret, hint) with
-   ``tests/golden/<name>.out`` exactly.
+3. compares the fully rendered output (message, source line, caret, hint, and the last
+   line pointing at ``stlagc explain``) with ``tests/golden/<name>.out`` exactly.
 
 Cases without a YAML file (``NO_SCENARIO``) check a path that does not exist, or a directory.
 
