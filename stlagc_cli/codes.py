@@ -354,8 +354,6 @@ def explain(name: str) -> str | None:
         lines.append(f"paper (\\label): {_paper(code)}")
     lines.append(f"stage: {STAGES[code.stage]}")
     lines += ["", textwrap.dedent(code.explanation).strip("\n")]
-    if code.no_golden is None:
-        lines += ["", f"example: tests/golden/ has a scenario that triggers [{code.name}]"]
     return "\n".join(lines)
 
 
