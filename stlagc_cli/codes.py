@@ -7,7 +7,7 @@ typo'd code cannot ship. Each entry says
 
 - ``severity``: ``error`` or ``warning`` (a code always has the same one);
 - ``summary``: one line, shown by ``stlagc explain`` and in README.md's table;
-- ``paper``: the ``\\label``s of the paper (``/work/shared/paper``) the check enforces;
+- ``paper``: the ``\\label``s of the paper (DESIGN.md) that the check enforces;
 - ``explanation``: what it means, why the method needs it, how to fix it
   (``stlagc explain CODE`` prints it, like ``rustc --explain``);
 - ``no_golden``: ``None`` when ``tests/golden/`` must hold a scenario that triggers the code
