@@ -226,6 +226,8 @@ class _Translator:
             return [_num(self.value(e))]
         if isinstance(e, ast.StateRef):
             return self.state(e.component, int(round(self.value(e.index))))
+        if isinstance(e, ast.ComponentRef):
+            return [self.expr(e.ref)[int(round(self.value(e.item)))]]
         if isinstance(e, ast.Vector):
             out = []
             for item in e.items:

@@ -345,7 +345,8 @@ def test_room_locality(rooms):
 
 
 # ----------------------------------------------------------------------------- batches
-@pytest.mark.parametrize("spec,sets", [("robots.yaml", {}), ("rooms.yaml", {"N": 20.0}), ("example1.yaml", {})])
+@pytest.mark.parametrize("spec,sets", [("robots.yaml", {}), ("rooms.yaml", {"N": 20.0}), ("example1.yaml", {}),
+                                       ("unicycles.yaml", {})])
 def test_a_batch_of_states_is_evaluated_exactly_as_one_state_at_a_time(spec, sets):
     """The coloured Jacobian evaluates its perturbed states as one (B, n) batch; element by
     element that must be the very same arithmetic as the single-state vector field."""

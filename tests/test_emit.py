@@ -85,6 +85,7 @@ CASES = [
     ("rooms20", SPECS / "rooms.yaml", pipeline.parse_sets(["N=20"]), None),
     ("example1", SPECS / "example1.yaml", {}, None),
     ("example1-x0", SPECS / "example1.yaml", {}, 0.05),
+    ("unicycles", SPECS / "unicycles.yaml", {}, None),
     ("mixed", None, {}, None),
     # stops where g g^T becomes singular (a room driven to its heater's temperature)
     ("singular", Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml", {}, None),
@@ -182,7 +183,7 @@ def _imports(source: str) -> set[str]:
     return mods
 
 
-@pytest.mark.parametrize("name", ["robots", "rooms20", "mixed"])
+@pytest.mark.parametrize("name", ["robots", "rooms20", "mixed", "unicycles"])
 def test_emitted_source_needs_only_numpy_and_scipy(runs, name):
     source = runs[name].source
     assert _imports(source) <= {"__future__", "argparse", "base64", "dataclasses", "functools", "sys", "time",

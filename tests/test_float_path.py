@@ -154,7 +154,7 @@ def test_repeated_subtrees_are_one_tape_entry():
 
 # ----------------------------------------------------------------------------- scenarios
 SCENARIOS = [(ROOT / "specs" / "robots.yaml", {}), (ROOT / "specs" / "example1.yaml", {}),
-             (ROOT / "specs" / "rooms.yaml", {"N": 20.0})] + [
+             (ROOT / "specs" / "rooms.yaml", {"N": 20.0}), (ROOT / "specs" / "unicycles.yaml", {})] + [
     (Path(p), {}) for p in sorted(glob.glob(str(ROOT / "tests" / "data" / "*.yaml")))]
 
 

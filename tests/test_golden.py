@@ -133,7 +133,7 @@ REQUIRED_CODES = {
     "fragment-disjunction", "fragment-until", "fragment-nesting", "fragment-negation", "fragment-implication",
     "bad-interval", "task-cycle", "missing-link", "coupling-in-cluster", "non-concave", "unsatisfiable",
     "empty-funnel-interval", "override-out-of-interval", "singular-input", "unknown-parameter", "file-not-found",
-    "funnel-relaxed",
+    "funnel-relaxed", "unsteered-state", "component-out-of-range", "component-of-scalar",
 }
 
 

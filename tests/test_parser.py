@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from lark import Lark, logger as lark_logger
 
 from stlagc_cli.language import parser as parser_module
-from stlagc_cli.language.ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Interval, Name,
+from stlagc_cli.language.ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Interval, Name,
                             Not, Num, Predicate, StateRef, TrueF, Unary, Vector, predicates)
 from stlagc_cli.diagnostics import StlagcError
 from stlagc_cli.language.parser import parse_expr, parse_task
@@ -73,6 +73,9 @@ def test_parser_is_built_once():
     ("T[i+2]", StateRef("T", Binary("+", i, N(2)))),
     ("T[i-1]", StateRef("T", Binary("-", i, N(1)))),
     ("θ[2]", StateRef("θ", N(2))),
+    ("p[1][0]", ComponentRef(StateRef("p", N(1)), N(0))),
+    ("q[i-1][k + 1]", ComponentRef(StateRef("q", Binary("-", i, N(1))), Binary("+", Name("k"), N(1)))),
+    ("-p[2][1]^2", Unary("-", Binary("^", ComponentRef(StateRef("p", N(2)), N(1)), N(2)))),
     ("[14, 7]", Vector((N(14), N(7)))),
     ("[x]", Vector((x,))),
     ("norm(x)", Call("norm", (x,))),
@@ -338,6 +341,7 @@ def test_expression_errors():
     (Unary("-", Binary("*", x, y)), "-(x * y)"),
     (Binary("mod", Binary("+", i, N(1)), Name("n")), "(i + 1) mod n"),
     (StateRef("T", Binary("+", i, N(2))), "T[i + 2]"),
+    (ComponentRef(StateRef("p", Binary("+", i, N(1))), N(0)), "p[i + 1][0]"),
     (Call("norm", (Vector((N(1), N(2.5))),)), "norm([1, 2.5])"),
     (N(1e-3), "0.001"),
     (N(-2), "-2"),
@@ -373,9 +377,11 @@ def _call(draw_args):
 
 
 exprs = st.recursive(
-    st.one_of(numbers.map(Num), names.map(Name), st.builds(StateRef, names, index_exprs)),
+    st.one_of(numbers.map(Num), names.map(Name), st.builds(StateRef, names, index_exprs),
+              st.builds(ComponentRef, st.builds(StateRef, names, index_exprs), index_exprs)),
     lambda inner: st.one_of(
         st.builds(StateRef, names, inner),
+        st.builds(ComponentRef, st.builds(StateRef, names, inner), inner),
         _call(inner),
         st.lists(inner, min_size=1, max_size=3).map(lambda items: Vector(tuple(items))),
         st.builds(Unary, st.sampled_from(["-", "+"]), inner),

@@ -78,12 +78,18 @@ def rooms20_uniform(tmp_path_factory) -> Run:
 
 
 @pytest.fixture(scope="module")
+def unicycles(tmp_path_factory) -> Run:
+    # 0.125 divides 5, 10, 20, 25 and the horizon 35: a uniform grid, for rtamt
+    return _run(tmp_path_factory, "unicycles", SPECS / "unicycles.yaml", resolution=0.125)
+
+
+@pytest.fixture(scope="module")
 def narrow(tmp_path_factory) -> Run:
     return _run(tmp_path_factory, "narrow", DATA / "narrow_funnel.yaml")
 
 
 # ----------------------------------------------------------------------------- end to end
-SHIPPED = [("example1", 3), ("robots", 5), ("rooms20", 20), ("rooms20_uniform", 20)]
+SHIPPED = [("example1", 3), ("robots", 5), ("rooms20", 20), ("rooms20_uniform", 20), ("unicycles", 4)]
 
 
 @pytest.mark.parametrize("name,total", SHIPPED)
@@ -437,7 +443,7 @@ def rtamt_mod():
     return pytest.importorskip("rtamt")
 
 
-@pytest.mark.parametrize("name", ["robots", "rooms20_uniform"])
+@pytest.mark.parametrize("name", ["robots", "rooms20_uniform", "unicycles"])
 def test_robustness_agrees_with_rtamt_on_the_closed_loop_trajectory(rtamt_mod, request, name):
     from rtamt_oracle import plan_robustness, task_formula, uniform_step
 
@@ -449,7 +455,8 @@ def test_robustness_agrees_with_rtamt_on_the_closed_loop_trajectory(rtamt_mod, r
     assert sorted(theirs) == sorted(ours) == list(plan.layout.agent_ids())
     for i in ours:
         assert abs(ours[i] - theirs[i]) <= 1e-6, (i, ours[i], theirs[i])
-    # the comparison is not vacuous: rtamt reads raw states (robot 1: p_1, p_2, p_3; room 1: T_1, T_19, T_3)
+    # the comparison is not vacuous: rtamt reads raw states (robot 1: p_1, p_2, p_3; room 1: T_1, T_19, T_3;
+    # unicycle 1: the two entries q[1][0], q[1][1] of its look-ahead point, one column each)
     task = plan.tasks[0]
     formula, cols = task_formula(plan, task, int(task.ids[0]))
-    assert len(cols) >= 3 and formula.startswith("eventually[0.0,")
+    assert len(cols) >= (2 if name == "unicycles" else 3) and formula.startswith("eventually[0.0,")

@@ -166,8 +166,11 @@ def check_inputs(plan: Plan, col: Collector) -> Condition:
             continue
         X = plan.x0[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
         G = fam.model.g(X)
+        rows = getattr(fam.model, "steered_rows", None)
+        if rows is not None:  # a unicycle: g g^T on the states tasks may read (compile refuses the others)
+            G = G[:, list(rows), :]
         GG = np.einsum("mij,mkj->mik", G, G)
-        lam = np.linalg.eigvalsh(GG)[:, 0] if L.n_state > 1 else GG[:, 0, 0]
+        lam = np.linalg.eigvalsh(GG)[:, 0] if GG.shape[1] > 1 else GG[:, 0, 0]
         scale = np.maximum(1.0, np.abs(GG).max(axis=(1, 2)))
         bad = np.flatnonzero(lam <= 1e-10 * scale)
         if bad.size:

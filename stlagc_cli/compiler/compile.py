@@ -14,10 +14,10 @@ import numpy as np
 
 from ..language import ast
 from ..diagnostics import Collector, Span, StlagcError
-from ..expr.lowered import Const, Node
+from ..expr.lowered import Const, Leaf, Node, Op
 from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, eval_index, lower
-from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom
+from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom, Unicycle
 from ..language.parser import parse_expr, parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
 from ..language.printer import format_expr
@@ -79,6 +79,10 @@ def _layout(ctx: _Ctx) -> Layout | None:
                 ctx.col.error("duplicate-id", f"ids {max(lo, olo)}..{min(hi, ohi)} of family '{fam.name}' "
                               f"are already used by '{oname}'", ctx.doc.span_of(path))
         owner.append((lo, hi, fam.name))
+        if fam.ring and fam.chain:
+            ctx.col.error("conflicting-keys", f"family '{fam.name}' is marked both 'ring: true' and 'chain: true'",
+                          ctx.doc.key_span(("agents", k, "chain")),
+                          hint="a ring wraps indices around; an open chain skips the neighbours past its ends: pick one")
         comps, off = [], 0
         for name, size in fam.state.items():
             comps.append(Component(name, size, off))
@@ -105,6 +109,8 @@ def _n_input(ctx: _Ctx, k: int, fam: Family, n: int) -> int:
         return 1
     if d.model == "omni_robot":
         return 3
+    if d.model == "unicycle":
+        return 2
     if d.model == "single_integrator":
         return n
     if d.model == "linear":
@@ -173,6 +179,8 @@ def _model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
             return None
         vals = _param_values(ctx, k, fam, d.params, OmniRobot.PARAMS, {"wheel_radius": 0.02, "body_radius": 0.2})
         return OmniRobot(vals["wheel_radius"], vals["body_radius"], pos.offset, head.offset)
+    if d.model == "unicycle":
+        return _unicycle(ctx, k, spec, fam)
     if d.model == "single_integrator":
         vals = _param_values(ctx, k, fam, d.params, SingleIntegrator.PARAMS, {"gain": 1.0})
         return SingleIntegrator(fam.n_state, vals["gain"])
@@ -187,6 +195,24 @@ def _model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
             return None
         return Linear(A, B)
     return _expression_model(ctx, k, spec, fam)
+
+
+def _unicycle(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> Unicycle | None:
+    """The look-ahead point is the family's ``position`` (else its size-2 component), the
+    heading its ``heading`` (else its scalar component)."""
+    pos = fam.component(spec.position) if spec.position else next((c for c in fam.components if c.size == 2), None)
+    head = fam.component(spec.heading) if spec.heading else next((c for c in fam.components if c.size == 1), None)
+    if fam.n_state != 3 or pos is None or pos.size != 2 or head is None or head.size != 1:
+        ctx.col.error("model-state", "unicycle needs a look-ahead point of size 2 and a heading of size 1",
+                      ctx.doc.span_of(("agents", k, "state")), hint="state: {q: 2, theta: 1}")
+        return None
+    vals = _param_values(ctx, k, fam, spec.dynamics.params, Unicycle.PARAMS, {})
+    d = np.asarray(vals["lookahead"], float)
+    if not np.all(np.isfinite(d)) and not ctx.col.errors:
+        ctx.col.error("non-finite", "unicycle: lookahead must be a finite distance",
+                      ctx.doc.span_of(("agents", k, "dynamics")))
+        return None
+    return Unicycle(vals["lookahead"], pos.offset, head.offset)
 
 
 def _expression_model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
@@ -463,11 +489,12 @@ def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[Coupl
                 continue
             if not members_only(ctx.col, ids, fam, "coupling", ctx.doc.span_of(path + ("for",))):
                 continue
-        terms.extend(_coupling_rule(ctx, path, rule, fam, ids - fam.first_id))
+        terms.extend(_coupling_rule(ctx, path, rule, fam, ids - fam.first_id, spec.chain))
     return tuple(terms)
 
 
-def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndarray) -> list[CouplingTerm]:
+def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndarray,
+                   chain: bool = False) -> list[CouplingTerm]:
     ids = fam.first_id + pos
     base = Scope(ctx.layout, ctx.params, fam, pos, {"i": ids}, False, "a neighbour index")
     neighbour_ids: list[tuple[np.ndarray | None, Span]] = []
@@ -489,12 +516,18 @@ def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndar
                           ctx.doc.key_span(path + ("terms", name)))
             continue
         for j_ids, j_span in neighbour_ids:
-            index_vars = {"i": ids} | ({} if j_ids is None else {"j": j_ids})
-            scope = Scope(ctx.layout, ctx.params, fam, pos, index_vars, True, "a coupling term")
+            at = pos
+            if chain and j_ids is not None:  # an open chain: a member whose neighbour is no agent has no term
+                present = ctx.layout.agent_index(j_ids) >= 0
+                at, j_ids = pos[present], j_ids[present]
+                if not at.size:
+                    continue
+            index_vars = {"i": fam.first_id + at} | ({} if j_ids is None else {"j": j_ids})
+            scope = Scope(ctx.layout, ctx.params, fam, at, index_vars, True, "a coupling term")
             leaves = LeafTable()
             nodes = _component_nodes(ctx, path + ("terms", name), value, comp.size, scope, leaves)
             for r, node in enumerate(nodes):
-                terms.append(CouplingTerm(fam.agent_offset + pos, (comp.offset + r,), node, tuple(leaves.cols), j_span))
+                terms.append(CouplingTerm(fam.agent_offset + at, (comp.offset + r,), node, tuple(leaves.cols), j_span))
     return terms
 
 
@@ -504,6 +537,10 @@ def _id_ranges(layout: Layout) -> str:
 
 
 # ------------------------------------------------------------------------- communication
+CHAIN_HINT = ("mark the family 'ring: true' to wrap indices around (a ring), or 'chain: true' to skip the "
+              "neighbours past its ends (an open chain, such as a platoon)")
+
+
 def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
     pairs: list[np.ndarray] = []
     for n, (a, b) in enumerate(ctx.sc.communication):
@@ -536,19 +573,71 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
                 continue
             ids = fam.wrap(ids)
             other = ctx.layout.agent_index(ids)
+            members = fam.agent_offset + np.arange(fam.count)
+            if spec.chain:  # an open chain: the ends have a neighbour fewer
+                members, other = members[other >= 0], other[other >= 0]
             bad = np.flatnonzero(other < 0)
             if bad.size:
                 ctx.col.error("index-out-of-range", f"agent {fam.first_id + bad[0]} would talk to agent {ids[bad[0]]}, "
-                              "which does not exist", ctx.doc.span_of(path),
-                              hint="mark the family 'ring: true' to wrap indices around")
+                              "which does not exist", ctx.doc.span_of(path), hint=CHAIN_HINT)
                 continue
-            pairs.append(np.stack([fam.agent_offset + np.arange(fam.count), other], axis=1))
+            pairs.append(np.stack([members, other], axis=1))
     if not pairs:
         return np.zeros((0, 2), np.int64)
     allp = np.concatenate(pairs)
     allp = allp[allp[:, 0] != allp[:, 1]]
     allp = np.sort(allp, axis=1)
     return np.unique(allp, axis=0) if len(allp) else allp
+
+
+# ------------------------------------------------------------------------- steered states
+def _unsteered_reads(ctx: _Ctx, fam_plans: list[FamilyPlan], tasks: list[TaskGroup]) -> None:
+    """A task reads only state rows its agents' inputs steer (a model's ``steered_rows``).
+
+    Assumption ``assmp:lipschitz`` asks for ``g g^T > 0``; what eq. ``controller`` needs is
+    ``drho/dx g g^T drho/dx^T > 0`` wherever ``drho/dx != 0``, i.e. ``g`` of full row rank on
+    the rows the tasks read. A model whose ``g`` has fewer inputs than states (the
+    unicycle: its heading follows its look-ahead point) names those rows; a task that
+    reads any other row is refused here, at the state reference.
+    """
+    layout = ctx.layout
+    unsteered = np.zeros(layout.n_state, bool)
+    for fp in fam_plans:
+        rows = getattr(fp.model, "steered_rows", None)
+        if rows is None:
+            continue
+        L = fp.layout
+        block = unsteered[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
+        block[:, np.setdiff1d(np.arange(L.n_state), rows)] = True
+    if not unsteered.any():
+        return
+    owner, ids = layout.column_agents(), layout.agent_ids()
+    models = {fp.layout.name: fp.model for fp in fam_plans}
+    for t in tasks:
+        reported: set[int] = set()
+        for root in t.literals:
+            stack = [root]
+            while stack:
+                node = stack.pop()
+                if isinstance(node, Op):
+                    stack.extend(node.args)
+                    continue
+                if not isinstance(node, Leaf) or node.slot in reported:
+                    continue
+                hit = np.argwhere(unsteered[t.cols[node.slot]])
+                if not hit.size:
+                    continue
+                reported.add(node.slot)
+                col = int(t.cols[node.slot][tuple(hit[0])])
+                fam = layout.agent_family(int(owner[col]))
+                row = (col - fam.x_offset) % fam.n_state
+                comp = next(c for c in fam.components if c.offset <= row < c.offset + c.size)
+                steered = [c.name for c in fam.components if c.offset in models[fam.name].steered_rows]
+                ctx.col.error("unsteered-state", f"the task of agent {int(t.ids[hit[0][0]])} reads '{comp.name}' of "
+                              f"agent {int(ids[owner[col]])}, a state its inputs do not steer", node.span,
+                              hint=f"Assumption assmp:lipschitz (g g^T > 0) must hold on the states tasks read; "
+                                   f"tasks may read {', '.join(repr(n) for n in steered)} of '{fam.name}' (a "
+                                   "unicycle's look-ahead point): its heading follows, steered by the same inputs")
 
 
 # ------------------------------------------------------------------------- entry point
@@ -568,6 +657,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
                                     ctx.doc.key_span(("agents", k, "dynamics"))))
         _initial(ctx, k, spec, fam, x0)
         tasks.extend(_tasks(ctx, k, spec, fam))
+    _unsteered_reads(ctx, fam_plans, tasks)
     comm = _communication(ctx, with_spec)
     focus = []
     for n, v in enumerate(scenario.report.focus):

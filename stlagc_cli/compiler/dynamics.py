@@ -151,6 +151,79 @@ class OmniRobot:
 
 
 @dataclasses.dataclass(frozen=True)
+class Unicycle:
+    """A unicycle steered through its look-ahead point (near-identity diffeomorphism).
+
+    A unicycle with axle midpoint ``p``, heading ``theta``, forward speed ``v`` and turn
+    rate ``w`` has ``p_dot = v [cos theta, sin theta]``: two inputs for three states, and
+    ``p`` alone cannot move sideways, so no ``g`` of ``(p, theta)`` has ``g g^T > 0``
+    (Assumption ``assmp:lipschitz``). The standard remedy takes as state the point
+    ``q = p + d [cos theta, sin theta]`` at distance ``d = lookahead`` ahead of the axle:
+
+        q_dot = R(theta) diag(1, d) [v, w],    theta_dot = w,
+
+    so ``g`` restricted to ``q`` is ``R(theta) diag(1, d)``, of determinant ``d``: invertible
+    for every state when ``d != 0``. The heading is still a state (``g`` depends on it) but
+    no input steers it independently of ``q``, so tasks may read ``q`` only
+    (``steered_rows``); the controller of eq. ``controller`` then needs ``g`` only on those
+    rows, where ``drho/dx`` is non-zero. The axle midpoint is ``q - d [cos theta, sin theta]``.
+
+    State ``[q (2); theta]`` (``q_offset``, ``theta_offset`` within the agent); ``u = [v, w]``
+    in state units per second and radians per second.
+    """
+
+    lookahead: np.ndarray | float
+    q_offset: int = 0
+    theta_offset: int = 2
+    n_input: int = 2
+    PARAMS = ("lookahead",)
+    BATCHED = True
+
+    @property
+    def steered_rows(self) -> tuple[int, int]:
+        """The state rows on which ``g`` has full row rank: the look-ahead point ``q``."""
+        return (self.q_offset, self.q_offset + 1)
+
+    def f(self, X: np.ndarray) -> np.ndarray:
+        return np.zeros_like(X)
+
+    def g(self, X: np.ndarray) -> np.ndarray:
+        """``(M, 3, 2)`` (or ``(B, M, 3, 2)``): rows ``q`` are ``R(theta) diag(1, d)``, row ``theta`` is ``[0, 1]``."""
+        th = X[..., self.theta_offset]
+        c, s = np.cos(th), np.sin(th)
+        d = self.lookahead  # a float or (M,): broadcasts against (M,) and (B, M) alike
+        G = np.zeros(X.shape + (2,))
+        q, h = self.q_offset, self.theta_offset
+        G[..., q, 0] = c
+        G[..., q, 1] = -d * s
+        G[..., q + 1, 0] = s
+        G[..., q + 1, 1] = d * c
+        G[..., h, 1] = 1.0
+        return G
+
+    def f_floats(self, m: int, state: list[float]) -> list[float]:
+        return [0.0] * len(state)
+
+    def g_floats(self, m: int, state: list[float]) -> list[list[float]]:
+        """Member ``m``'s ``g`` on floats, entry for entry as :meth:`g`."""
+        th = state[self.theta_offset]
+        c, s = float(np.cos(th)), float(np.sin(th))
+        d = _at(self.lookahead, m)
+        G = [[0.0, 0.0] for _ in state]
+        q, h = self.q_offset, self.theta_offset
+        G[q] = [c, -d * s]
+        G[q + 1] = [s, d * c]
+        G[h] = [0.0, 1.0]
+        return G
+
+    def input_margin(self, X: np.ndarray) -> np.ndarray:
+        return np.full(X.shape[0], np.inf)  # det of g on q is d, whatever the state
+
+    def singular_where(self) -> str:
+        return "where lookahead = 0 (the look-ahead point must lie off the axle)"
+
+
+@dataclasses.dataclass(frozen=True)
 class SingleIntegrator:
     """``x_dot = gain * u``: ``g = gain I``."""
 
@@ -246,7 +319,7 @@ class ExpressionModel:
         return g_measure(self.g(X))
 
     def singular_where(self) -> str:
-        return "not known in closed form (checked at the initial states, and along the run)"
+        return "where g loses row rank (not known in closed form: checked at the initial states and along the run)"
 
 
-Model = ThermalRoom | OmniRobot | SingleIntegrator | Linear | ExpressionModel
+Model = ThermalRoom | OmniRobot | Unicycle | SingleIntegrator | Linear | ExpressionModel

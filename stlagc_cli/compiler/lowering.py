@@ -5,7 +5,8 @@ over neighbours), the scenario's parameters, the constants ``pi`` and ``e``, and
 state components of the agent the expression belongs to (``T`` means ``T[i]``).
 ``comp[idx]`` names component ``comp`` of the agent whose id is ``idx``; ``idx`` is
 evaluated for every member at once, wraps around a ring family, and must land on an
-existing agent that has that component.
+existing agent that has that component. ``comp[idx][k]`` is entry ``k`` (0-based) of that
+vector component: a scalar leaf reading one state column per member.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import dataclasses
 import numpy as np
 
 from ..language import ast
+from ..language.printer import format_expr
 from ..diagnostics import Collector, Span
 from ..expr.lowered import Const, Leaf, Node, Op, evaluate, is_constant
 from .layout import FamilyLayout, Layout
@@ -66,6 +68,8 @@ def lower(expr: ast.Expr, scope: Scope, leaves: LeafTable, col: Collector) -> No
         return _lower_name(expr, scope, leaves, col)
     if isinstance(expr, ast.StateRef):
         return _lower_ref(expr.component, expr.index, expr.span, scope, leaves, col)
+    if isinstance(expr, ast.ComponentRef):
+        return _lower_ref(expr.ref.component, expr.ref.index, expr.span, scope, leaves, col, expr.item)
     if isinstance(expr, ast.Vector):
         items = [lower(e, scope, leaves, col) for e in expr.items]
         for it, e in zip(items, expr.items):
@@ -178,7 +182,9 @@ def eval_index(expr: ast.Expr, scope: Scope, col: Collector) -> np.ndarray | Non
     return rounded.astype(np.int64)
 
 
-def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves: LeafTable, col: Collector) -> Node:
+def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves: LeafTable, col: Collector,
+               item: ast.Expr | None = None) -> Node:
+    """A leaf reading ``component[index]`` for every member, or entry ``item`` of it (a scalar leaf)."""
     if not scope.allow_state:
         col.error("state-not-allowed", f"{scope.what} cannot read agent states", span)
         return _nan(span)
@@ -200,9 +206,14 @@ def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves
         owner = scope.index_vars.get("i")
         who = f" for i = {owner[missing[0]]}" if owner is not None and len(scope.index_vars) else ""
         ranges = ", ".join(f"{f.name} {f.first_id}..{f.last_id}" for f in candidates)
+        if any(f.ring for f in candidates):
+            fix = ""
+        elif "j" in scope.index_vars:  # a coupling summed over neighbours
+            fix = "; mark the family 'ring: true' to wrap, or 'chain: true' to skip the neighbours past its ends"
+        else:
+            fix = "; mark the family 'ring: true' to wrap, or restrict the rule with 'for:' to the members it fits"
         col.error("index-out-of-range", f"{component}[{ids[missing[0]]}]{who}: no agent with id {ids[missing[0]]}",
-                  span, hint=f"agents with '{component}': {ranges}" + ("" if any(f.ring for f in candidates)
-                                                                       else "; mark the family 'ring: true' to wrap"))
+                  span, hint=f"agents with '{component}': {ranges}" + fix)
         return _nan(span)
     size = None
     cols = np.zeros((scope.members, 1), dtype=np.int64)
@@ -223,6 +234,44 @@ def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves
     if wrong.size:
         col.error("unknown-state", f"agent {ids[wrong[0]]} has no state component '{component}'", span)
         return _nan(span)
+    if item is not None:
+        k = _item_index(item, f"{component}[{format_expr(index)}]", size, scope, col)
+        if k is None:
+            return _nan(span)
+        cols, size = cols[np.arange(scope.members), k][:, None], 1
     slot_cols = cols[:, 0] if size == 1 else cols
     key = (component, cols.tobytes(), cols.shape)
     return Leaf(leaves.slot(key, slot_cols), size, span)
+
+
+def _item_index(item: ast.Expr, ref: str, size: int, scope: Scope, col: Collector) -> np.ndarray | None:
+    """The entry ``item`` of ``ref[item]`` (``ref`` as written, e.g. ``p[i+1]``) for every
+    member, ``(M,)``, 0-based as in numpy (no negative indices: ``p[j][-1]`` would read like
+    agent arithmetic); None, with a diagnostic at the index, when it is not an integer in
+    ``0..size-1``."""
+    component = ref.split("[", 1)[0]
+    if size == 1:
+        col.error("component-of-scalar", f"'{component}' is a scalar state component: it has no entries to index",
+                  item.span, hint=f"write '{ref}' with the agent index only")
+        return None
+    before = len(col.errors)
+    node = lower(item, dataclasses.replace(scope, allow_state=False, what="a component index"), LeafTable(), col)
+    if len(col.errors) > before:
+        return None
+    if not isinstance(node, Const) or node.size != 1:
+        col.error("bad-index", "a component index must be a scalar expression of i and parameters", item.span)
+        return None
+    value = np.broadcast_to(np.asarray(node.value, dtype=float), (scope.members,))
+    rounded = np.rint(value)
+    bad = np.flatnonzero(~np.isfinite(value) | (np.abs(value - rounded) > 1e-9))
+    if bad.size:
+        col.error("non-integer-index", f"component index evaluates to {value[bad[0]]:g}, not an integer", item.span)
+        return None
+    out = np.flatnonzero((rounded < 0) | (rounded >= size))
+    if out.size:
+        col.error("component-out-of-range", f"entry {rounded[out[0]]:g} of '{component}' does not exist: "
+                  f"'{component}' has {size} entries, numbered 0..{size - 1}", item.span,
+                  hint=f"entries are numbered from 0, as in numpy: '{ref}[0]' is the first, '{ref}[{size - 1}]' "
+                       "the last")
+        return None
+    return rounded.astype(np.int64)

@@ -10,6 +10,7 @@ states and index rules::
     Num(3.5)                     3.5
     Name("alpha")                a parameter, the index variable ``i``, an own state component ``T``
     StateRef("T", <i+2>)         T[i+2]: component T of agent i+2
+    ComponentRef(<p[3]>, <0>)    p[3][0]: entry 0 (0-based) of agent 3's vector component p
     Call("deg", (<e>,))          deg(e), sin(e), ...; norm(e) and abs(e) are Call("norm"/"abs")
     Vector((<e1>, <e2>))         [e1, e2]
     Unary("-", <e>)              -e
@@ -59,6 +60,15 @@ class StateRef:
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
+class ComponentRef:
+    """``component[index][item]``: entry ``item`` (0-based, as numpy) of a vector state component."""
+
+    ref: StateRef
+    item: Expr
+    span: Span = _span_field()
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
 class Call:
     func: str
     args: tuple[Expr, ...]
@@ -86,7 +96,7 @@ class Binary:
     span: Span = _span_field()
 
 
-Expr = Union[Num, Name, StateRef, Call, Vector, Unary, Binary]
+Expr = Union[Num, Name, StateRef, ComponentRef, Call, Vector, Unary, Binary]
 
 #: Functions an expression may call, with their arity.
 FUNCTIONS: dict[str, int] = {
@@ -187,6 +197,9 @@ def walk(expr: Expr):
     yield expr
     if isinstance(expr, StateRef):
         yield from walk(expr.index)
+    elif isinstance(expr, ComponentRef):
+        yield from walk(expr.ref)
+        yield from walk(expr.item)
     elif isinstance(expr, Call):
         for a in expr.args:
             yield from walk(a)

@@ -31,7 +31,7 @@ from typing import Any
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from .ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Expr, Interval, Name,
+from .ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Expr, Interval, Name,
                   Not, Num, Phi, Predicate, Psi, StateRef, TrueF, Unary, Vector)
 from ..diagnostics import UNKNOWN_SPAN, Diagnostic, Span, StlagcError, error
 from .grammar import grammar_text
@@ -217,6 +217,9 @@ class _Builder(Transformer):
 
     def stateref(self, meta, c):
         return StateRef(str(c[0]), c[1], self._span(meta))
+
+    def componentref(self, meta, c):
+        return ComponentRef(c[0], c[1], self._span(meta))
 
     def args(self, meta, c):
         return tuple(c)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from .ast import (Always, And, Binary, Call, Eventually, EventuallyAlways, Expr, Interval, Name, Not, Num,
+from .ast import (Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Expr, Interval, Name, Not, Num,
                   Phi, Predicate, Psi, StateRef, TrueF, Unary, Vector)
 
 __all__ = ["format_task", "format_psi", "format_expr"]
@@ -58,6 +58,8 @@ def format_expr(e: Expr) -> str:
         return e.name
     if isinstance(e, StateRef):
         return f"{e.component}[{format_expr(e.index)}]"
+    if isinstance(e, ComponentRef):
+        return f"{format_expr(e.ref)}[{format_expr(e.item)}]"
     if isinstance(e, Call):
         return f"{e.func}({', '.join(format_expr(a) for a in e.args)})"
     if isinstance(e, Vector):

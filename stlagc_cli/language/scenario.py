@@ -124,7 +124,7 @@ class Coupling(Strict):
 class Dynamics(Strict):
     """A library model (``model: thermal_room``) or expressions ``f``/``g`` of the own state."""
 
-    model: Literal["thermal_room", "omni_robot", "single_integrator", "linear", "expression"]
+    model: Literal["thermal_room", "omni_robot", "unicycle", "single_integrator", "linear", "expression"]
     params: dict[str, Scalar] = {}
     A: list[list[Scalar]] | None = None
     B: list[list[Scalar]] | None = None
@@ -137,6 +137,8 @@ class Family(Strict):
     name: str
     ids: Scalar = Field(description="'1..N' for a family, or a single id such as 3")
     ring: bool = False
+    chain: bool = Field(False, description="an open chain: a communicates_with rule or coupling neighbour "
+                        "naming no agent (past the family's ends) is skipped for that member")
     state: dict[str, int]
     dynamics: Dynamics
     coupling: Coupling | list[Coupling] | None = None

@@ -27,6 +27,17 @@ _ABS = re.compile(rf"(?:abs\(|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\(
 _NORM = re.compile(rf"(?:norm\(|\|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\[\s*({_NUM})\s*[,;]\s*({_NUM})\s*\]\s*(?:\)|\|\|)\s*<=?\s*({_NUM})")
 
 
+_ENTRY = re.compile(r"(.+)\[(\d+)\]")
+
+
+def component_label(name: str, agent: int | str) -> str:
+    """A state column's label in the task syntax, so it never reads as an agent reference:
+    entry 0 of ``p`` (named ``p[0]`` in check.json) of agent 3 is ``p[3][0]``, a scalar ``T``
+    is ``T[3]``; ``agent`` may be ``"i"`` for a plot of several agents."""
+    entry = _ENTRY.fullmatch(name)
+    return f"{entry.group(1)}[{agent}][{entry.group(2)}]" if entry else f"{name}[{agent}]"
+
+
 def _base(name: str) -> str:
     return re.sub(r"\[.*$", "", name).split(".")[-1]
 
@@ -94,13 +105,13 @@ def state_plot(m: ReportData, aid: int, uid: str) -> str:
     t = m.t()
     names = [n for n, _c in cols]
     ax = Axes(uid=uid, title=f"State x_{{{aid}}}", xlabel="t",
-              ylabel=names[0] if len(names) == 1 else "state", legend_rows=1)
+              ylabel=component_label(names[0], aid) if len(names) == 1 else "state", legend_rows=1)
     task = (m.by_id[aid].get("task") or "")
     for k, (lo, hi) in enumerate(scalar_targets(task, names)):
         ax.hspan(lo, hi, color=TARGET, opacity=0.16, label="target region" if k == 0 else None)
     xs = m.x_cols([c for _n, c in cols])
     for k, name in enumerate(names):
-        ax.line(t, xs[:, k], color=palette(k), width=1.6, label=name)
+        ax.line(t, xs[:, k], color=palette(k), width=1.6, label=component_label(name, aid))
     return ax.render()
 
 
@@ -113,7 +124,7 @@ def input_plot(m: ReportData, aid: int, uid: str) -> str:
     ax = Axes(uid=uid, title=f"Input u_{{{aid}}}", xlabel="t", ylabel="u", legend_rows=1)
     for k in range(u.shape[1]):
         ax.line(t, u[:, k], color=palette(k + 3), width=1.5,
-                label=f"u[{k}]" if u.shape[1] > 1 else None)
+                label=f"u[{aid}][{k}]" if u.shape[1] > 1 else None)
     return ax.render()
 
 
@@ -171,7 +182,10 @@ def plane_plot(m: ReportData, uid: str) -> str:
     if not ids:
         return ""
     t = m.t()
-    ax = Axes(uid=uid, width=760, height=520, equal=True, xlabel="p[0]", ylabel="p[1]",
+    names = {n for i in ids for n, c in m.state_columns(i) if c in m.position_columns(i)}
+    # one position component across the agents: 'q[i][0]', as a task would write it
+    xlabel, ylabel = [component_label(n, "i") for n in sorted(names)] if len(names) == 2 else ["x", "y"]
+    ax = Axes(uid=uid, width=760, height=520, equal=True, xlabel=xlabel, ylabel=ylabel,
               title="Robots on the plane" + ("" if len(ids) == sum(
                   1 for a in m.agents if a.get("planar")) else f" ({len(ids)} agents near the focus)"))
     start, end = {}, {}
