@@ -210,6 +210,9 @@ def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves
             fix = ""
         elif "j" in scope.index_vars:  # a coupling summed over neighbours
             fix = "; mark the family 'ring: true' to wrap, or 'chain: true' to skip the neighbours past its ends"
+        elif scope.what == "a coupling term":
+            fix = ("; mark the family 'ring: true' to wrap, or write the term on x[j] with neighbours: ['i-1', "
+                   "'i+1'] and 'chain: true' to skip the neighbours past its ends")
         else:
             fix = "; mark the family 'ring: true' to wrap, or restrict the rule with 'for:' to the members it fits"
         col.error("index-out-of-range", f"{component}[{ids[missing[0]]}]{who}: no agent with id {ids[missing[0]]}",
