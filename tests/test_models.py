@@ -302,3 +302,22 @@ def test_chain_links_are_exactly_the_pairs_inside_the_family(n, step):
     assert result is not None, diags
     want = [[a, a + step] for a in range(n - step)]
     np.testing.assert_array_equal(result.plan.communication, np.array(want).reshape(-1, 2))
+
+
+def test_a_unicycle_written_as_an_expression_model_is_pointed_to_the_unicycle_model(tmp_path):
+    result, diags = _check(tmp_path, """
+        scenario: {name: u}
+        agents:
+          - name: cart
+            ids: 1
+            state: {p: 2, theta: 1}
+            dynamics:
+              model: expression
+              f: {p: [0, 0], theta: 0}
+              g: [["cos(theta)", 0], ["sin(theta)", 0], [0, 1]]
+            initial: {p: [0, 0], theta: 0}
+            task: "F[0,10] (norm(p[1] - [3, 1]) <= 0.5)"
+        """)
+    (d,) = [d for d in diags if d.severity is Severity.ERROR]
+    assert d.code == "singular-input"
+    assert "fails where g loses row rank" in d.hint and "use 'model: unicycle'" in d.hint

@@ -24,6 +24,7 @@ import numpy as np
 from ..diagnostics import Collector
 from ..expr.lowered import AFFINE, CONCAVE, CONST
 from .graphs import Graphs
+from ..compiler.dynamics import ExpressionModel
 from ..compiler.plan import Plan
 from .predicates import GroupAnalysis
 
@@ -175,10 +176,14 @@ def check_inputs(plan: Plan, col: Collector) -> Condition:
         bad = np.flatnonzero(lam <= 1e-10 * scale)
         if bad.size:
             m = int(bad[0])
+            n_rows, n_in = G.shape[1], G.shape[2]
+            short = (f"; with {n_in} input{'s' * (n_in != 1)} for {n_rows} states it is singular everywhere (a "
+                     "unicycle: use 'model: unicycle', steered through a point ahead of its axle)"
+                     ) if n_in < n_rows and isinstance(fam.model, ExpressionModel) else ""
             col.error("singular-input", f"g g^T is singular for agent {L.first_id + m} of '{L.name}' at its initial "
                       f"state (smallest eigenvalue {lam[m]:.3g})", fam.dynamics_span,
                       hint=f"Assumption assmp:lipschitz needs g(x) g(x)^T > 0 (full row rank, m >= n); for this "
-                           f"model it fails {fam.model.singular_where()}")
+                           f"model it fails {fam.model.singular_where()}" + short)
         worst.append(float(lam.min()) if lam.size else np.inf)
     status = "violated" if any(w <= 1e-10 for w in worst) else "ok"
     return Condition("singular-input", "assmp:lipschitz", "g g^T positive definite", status,

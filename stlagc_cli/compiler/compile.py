@@ -14,7 +14,7 @@ import numpy as np
 
 from ..language import ast
 from ..diagnostics import Collector, Span, StlagcError
-from ..expr.lowered import Const, Leaf, Node, Op
+from ..expr.lowered import Const, Node
 from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, eval_index, lower
 from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom, Unicycle
@@ -23,6 +23,7 @@ from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, 
 from ..language.printer import format_expr
 from ..language.scenario import Family, Scenario
 from .selectors import parse_ids
+from .steering import unsteered_reads
 from ..language.source import Document, TextOrigin
 
 
@@ -590,56 +591,6 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
     return np.unique(allp, axis=0) if len(allp) else allp
 
 
-# ------------------------------------------------------------------------- steered states
-def _unsteered_reads(ctx: _Ctx, fam_plans: list[FamilyPlan], tasks: list[TaskGroup]) -> None:
-    """A task reads only state rows its agents' inputs steer (a model's ``steered_rows``).
-
-    Assumption ``assmp:lipschitz`` asks for ``g g^T > 0``; what eq. ``controller`` needs is
-    ``drho/dx g g^T drho/dx^T > 0`` wherever ``drho/dx != 0``, i.e. ``g`` of full row rank on
-    the rows the tasks read. A model whose ``g`` has fewer inputs than states (the
-    unicycle: its heading follows its look-ahead point) names those rows; a task that
-    reads any other row is refused here, at the state reference.
-    """
-    layout = ctx.layout
-    unsteered = np.zeros(layout.n_state, bool)
-    for fp in fam_plans:
-        rows = getattr(fp.model, "steered_rows", None)
-        if rows is None:
-            continue
-        L = fp.layout
-        block = unsteered[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
-        block[:, np.setdiff1d(np.arange(L.n_state), rows)] = True
-    if not unsteered.any():
-        return
-    owner, ids = layout.column_agents(), layout.agent_ids()
-    models = {fp.layout.name: fp.model for fp in fam_plans}
-    for t in tasks:
-        reported: set[int] = set()
-        for root in t.literals:
-            stack = [root]
-            while stack:
-                node = stack.pop()
-                if isinstance(node, Op):
-                    stack.extend(node.args)
-                    continue
-                if not isinstance(node, Leaf) or node.slot in reported:
-                    continue
-                hit = np.argwhere(unsteered[t.cols[node.slot]])
-                if not hit.size:
-                    continue
-                reported.add(node.slot)
-                col = int(t.cols[node.slot][tuple(hit[0])])
-                fam = layout.agent_family(int(owner[col]))
-                row = (col - fam.x_offset) % fam.n_state
-                comp = next(c for c in fam.components if c.offset <= row < c.offset + c.size)
-                steered = [c.name for c in fam.components if c.offset in models[fam.name].steered_rows]
-                ctx.col.error("unsteered-state", f"the task of agent {int(t.ids[hit[0][0]])} reads '{comp.name}' of "
-                              f"agent {int(ids[owner[col]])}, a state its inputs do not steer", node.span,
-                              hint=f"Assumption assmp:lipschitz (g g^T > 0) must hold on the states tasks read; "
-                                   f"tasks may read {', '.join(repr(n) for n in steered)} of '{fam.name}' (a "
-                                   "unicycle's look-ahead point): its heading follows, steered by the same inputs")
-
-
 # ------------------------------------------------------------------------- entry point
 def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     """Lower every family, task, coupling term, initial state and link of the scenario."""
@@ -657,7 +608,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
                                     ctx.doc.key_span(("agents", k, "dynamics"))))
         _initial(ctx, k, spec, fam, x0)
         tasks.extend(_tasks(ctx, k, spec, fam))
-    _unsteered_reads(ctx, fam_plans, tasks)
+    unsteered_reads(layout, fam_plans, tasks, ctx.col)
     comm = _communication(ctx, with_spec)
     focus = []
     for n, v in enumerate(scenario.report.focus):
