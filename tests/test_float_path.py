@@ -193,7 +193,7 @@ def test_the_robots_run_on_floats():
     assert fast.float_groups is not None and fast.float_loop is not None
 
 
-@pytest.mark.parametrize("spec,horizon", [("robots.yaml", 6.0), ("example1.yaml", None)])
+@pytest.mark.parametrize("spec,horizon", [("robots.yaml", 6.0), ("example1.yaml", None), ("unicycles.yaml", None)])
 def test_whole_runs_are_identical_on_either_path(spec, horizon):
     res = check(ROOT / "specs" / spec, {})
     opts = res.plan.options.simulation.model_copy(update={"horizon": horizon})

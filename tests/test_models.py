@@ -321,3 +321,32 @@ def test_a_unicycle_written_as_an_expression_model_is_pointed_to_the_unicycle_mo
     (d,) = [d for d in diags if d.severity is Severity.ERROR]
     assert d.code == "singular-input"
     assert "fails where g loses row rank" in d.hint and "use 'model: unicycle'" in d.hint
+
+
+# ---------------------------------------------------------------- plot labels
+@pytest.mark.parametrize("name, agent, label", [
+    ("p[0]", 3, "p[3][0]"), ("p[1]", "i", "p[i][1]"), ("theta", 3, "theta[3]"), ("T", 12, "T[12]"),
+])
+def test_component_labels_use_the_task_syntax(name, agent, label):
+    from stlagc_cli.report.plots import component_label
+
+    assert component_label(name, agent) == label
+
+
+def test_report_labels_never_read_as_agent_references():
+    """Component 0 of p is labelled p[1][0] on agent 1's plots (p[0] in a task is agent 0)."""
+    import re
+
+    from conftest_report_helpers import robots_result
+    from stlagc_cli.report import build_report
+
+    html = build_report(*robots_result(200), focus=[1])
+    state = re.search(r'<figure class="plot" data-plot="state" data-agent="1">(.*?)</figure>', html, re.S).group(1)
+    inputs = re.search(r'<figure class="plot" data-plot="input" data-agent="1">(.*?)</figure>', html, re.S).group(1)
+    plane = re.search(r'<figure class="plot plane" data-plot="plane">(.*?)</figure>', html, re.S).group(1)
+    for label in ("p[1][0]", "p[1][1]", "theta[1]"):
+        assert f">{label}<" in state, label
+    assert ">u[1][0]<" in inputs and ">u[1][2]<" in inputs
+    assert ">p[i][0]<" in plane and ">p[i][1]<" in plane
+    for fig in (state, inputs, plane):
+        assert not re.search(r">[a-z]+\[\d\]<", fig.replace(">theta[1]<", "")), "a bare x[k] label"

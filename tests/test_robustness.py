@@ -122,7 +122,7 @@ def test_smooth_robustness_never_exceeds_exact(literals, leaves, delta, eta):
 
 
 @pytest.mark.parametrize("spec, sets", [("robots.yaml", None), ("rooms.yaml", {"N": 12}),
-                                        ("example1.yaml", None)])
+                                        ("example1.yaml", None), ("unicycles.yaml", None)])
 def test_smooth_below_exact_on_shipped_task_groups(spec, sets):
     plan = check(SPECS / spec, sets).plan
     rng = np.random.default_rng(7)

@@ -298,7 +298,7 @@ def test_no_verdict_json_after_a_failed_write(tmp_path, monkeypatch, example1, v
 
 # ----------------------------------------------------------------------------- horizon
 @pytest.mark.parametrize("spec,sets,longest", [("example1.yaml", None, 10.0), ("robots.yaml", None, 60.0),
-                                              ("rooms.yaml", {"N": 20}, 25.0)])
+                                              ("rooms.yaml", {"N": 20}, 25.0), ("unicycles.yaml", None, 30.0)])
 def test_default_horizon_is_longest_task_plus_margin(spec, sets, longest):
     result = check(SPECS / spec, sets)
     opts = result.plan.options.simulation
