@@ -152,6 +152,20 @@ _ENTRIES = (
         A reference such as 'p[3]' names a component declared under the agent's 'state:'. The
         component is unknown in the scenario, or the agent referenced (its family) does not
         have it. The hint lists the components."""),
+    Code("component-of-scalar", "error", "compile", "an entry index on a scalar state component", (), """
+        'p[1][0]' selects entry 0 (0-based, as numpy) of the vector state component p of agent 1.
+        A scalar component such as 'theta' has no entries: write 'theta[1]' without the second
+        index."""),
+    Code("component-out-of-range", "error", "compile", "an entry index outside a vector state component", (), """
+        'p[1][k]' needs 0 <= k < the size of p declared under 'state:' (entries are 0-based, as
+        in numpy: a planar position p: 2 has entries 0 and 1). The message names the size."""),
+    Code("unsteered-state", "error", "conditions", "a task reads a state component the inputs do not steer",
+         ("assmprho2", "assmp:lipschitz"), """
+        The controller of eq. controller moves a task's robustness through the agent's input,
+        u = -g^T (d rho / d x) ...; a model that steers only some components (a unicycle
+        steers its look-ahead point, not its heading) gives d rho / d x no effect through g
+        on the others. A task that reads an unsteered component can then not be enforced.
+        Write the task on the steered components (for a unicycle, its look-ahead point)."""),
     Code("unknown-name", "error", "compile", "a name that is no parameter, index variable or state", (), """
         Names in expressions are the scenario's parameters, the index variables (i; j in a
         coupling term with neighbours) and state components (written with an index: 'x[i]').

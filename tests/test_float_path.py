@@ -154,7 +154,7 @@ def test_repeated_subtrees_are_one_tape_entry():
 
 # ----------------------------------------------------------------------------- scenarios
 SCENARIOS = [(ROOT / "specs" / "robots.yaml", {}), (ROOT / "specs" / "example1.yaml", {}),
-             (ROOT / "specs" / "rooms.yaml", {"N": 20.0})] + [
+             (ROOT / "specs" / "rooms.yaml", {"N": 20.0}), (ROOT / "specs" / "unicycles.yaml", {})] + [
     (Path(p), {}) for p in sorted(glob.glob(str(ROOT / "tests" / "data" / "*.yaml")))]
 
 
@@ -193,7 +193,7 @@ def test_the_robots_run_on_floats():
     assert fast.float_groups is not None and fast.float_loop is not None
 
 
-@pytest.mark.parametrize("spec,horizon", [("robots.yaml", 6.0), ("example1.yaml", None)])
+@pytest.mark.parametrize("spec,horizon", [("robots.yaml", 6.0), ("example1.yaml", None), ("unicycles.yaml", None)])
 def test_whole_runs_are_identical_on_either_path(spec, horizon):
     res = check(ROOT / "specs" / spec, {})
     opts = res.plan.options.simulation.model_copy(update={"horizon": horizon})
