@@ -18,7 +18,7 @@ Usage::
     python benchmarks/bench_simulate.py [--sizes 1000 10000 100000] [--no-robots] [--repeat 5]
 
 The robots run ``--repeat`` times (best and median printed), then once more with the
-float path switched off (``controller.FLOAT_PATH = False``): the vectorised numpy path,
+float path switched off (``simulate(..., float_path=False)``): the vectorised numpy path,
 the baseline, in the same process, and the script asserts the two trajectories are equal.
 """
 
@@ -69,11 +69,9 @@ def one(spec: str, n: int | None, repeat: int = 1) -> dict:
     wall = min(walls)
     numpy_wall = None
     if repeat > 1:  # the same run on the vectorised numpy path only, in this process: the baseline
-        controller.FLOAT_PATH = False
         t0 = time.perf_counter()
-        base = simulate.simulate(res.plan, res.funnels)
+        base = simulate.simulate(res.plan, res.funnels, float_path=False)
         numpy_wall = time.perf_counter() - t0
-        controller.FLOAT_PATH = True
         assert np.array_equal(base.x, sim.x), "the float path must reproduce the numpy path bit for bit"
     t0 = time.perf_counter()
     verdict = make_verdict(res, sim)

@@ -144,9 +144,9 @@ def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None 
     rows, theorem = check_graphs(plan, graphs, col)
     rows.append(check_inputs(plan, col))
     timings["conditions"] = time.perf_counter() - t0
-    opts = plan.options
+    smoothing = robustness.Smoothing.of(plan.options)
     t0 = time.perf_counter()
-    analyses = tuple(analyse_group(t, plan.x0, opts.soft_min, opts.smoothing) for t in plan.tasks)
+    analyses = tuple(analyse_group(t, plan.x0, smoothing) for t in plan.tasks)
     rows.extend(check_predicates(plan, list(analyses), col))
     timings["predicates"] = time.perf_counter() - t0
     A = plan.layout.n_agents
@@ -154,7 +154,7 @@ def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None 
     rho0_exact = np.full(A, np.inf)
     rho_opt = np.full(A, np.inf)
     for t, an in zip(plan.tasks, analyses):
-        rho0[t.agents] = robustness.smooth(t, plan.x0, opts.soft_min, opts.smoothing)
+        rho0[t.agents] = robustness.smooth(t, plan.x0, smoothing)
         rho0_exact[t.agents] = robustness.exact(t, plan.x0)
         rho_opt[t.agents] = an.rho_opt_smooth
     t0 = time.perf_counter()

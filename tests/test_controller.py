@@ -358,6 +358,6 @@ def test_a_batch_of_states_is_evaluated_exactly_as_one_state_at_a_time(spec, set
     np.testing.assert_array_equal(loop(0.7, X), np.stack([loop(0.7, x) for x in X]))
     np.testing.assert_array_equal(loop.inputs(X, 0.7), np.stack([loop.inputs(x, 0.7) for x in X]))
     S = sparsity(res.plan)
-    batched = ColouredJacobian(loop, S, batched=True)(0.7, X[0]).toarray()
-    single = ColouredJacobian(loop, S, batched=False)(0.7, X[0]).toarray()
+    batched = ColouredJacobian.of_pattern(loop, S, batched=True)(0.7, X[0]).toarray()
+    single = ColouredJacobian.of_pattern(loop, S, batched=False)(0.7, X[0]).toarray()
     np.testing.assert_array_equal(batched, single)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import re
 import subprocess
 import sys
 import textwrap
@@ -153,6 +154,10 @@ def test_singular_input_stop_is_reproduced(runs):
     run = runs["singular"]
     assert not run.reference.success and any("singular" in e for e in run.reference.events)
     assert "g g^T became singular" in run.proc.stdout
+    # the library's own event text, with the location and the assumption that fails
+    singular = [e for e in run.reference.events if "singular" in e]
+    assert all(f"event: {e}" in run.proc.stdout.splitlines() for e in singular), run.proc.stdout
+    assert "assmp:lipschitz" in singular[0] and "(T = T_h" in singular[0]
     assert "NEWTON_TOL = None" in run.source
 
 
@@ -169,6 +174,27 @@ def test_summary_is_printed(runs):
     assert "rooms: 20 agents, 20 states, 20 inputs" in out
     assert "reached the horizon at t = 30" in out
     assert "smallest funnel margin" in out and "wrote " in out
+
+
+def test_the_closed_loop_is_the_librarys_source(runs):
+    """No statement twice: each copied function or class is the library's text, defined once."""
+    import inspect
+
+    from stlagc_cli.analysis.psi_robustness import soft_min
+    from stlagc_cli.emit.runtime import RUNTIME
+    from stlagc_cli.simulation import kernel
+
+    source = runs["robots"].source
+    for obj in (*kernel.COPIED, soft_min):
+        text = textwrap.dedent(inspect.getsource(obj))
+        assert text.strip("\n") in source, obj.__name__
+        definition = re.compile(rf"^(class|def) {obj.__name__}\b", re.M)
+        assert len(definition.findall(source)) == 1, obj.__name__
+        assert not definition.search(RUNTIME), f"{obj.__name__} is written out in runtime.py"
+    defined = {n.name for n in ast.parse(RUNTIME.replace("@@LIBRARY@@", "")).body
+               if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    assert defined == {"_vec", "closed_loop", "inputs", "margin_of_funnels", "measures", "pattern", "simulate",
+                       "main"}
 
 
 def _imports(source: str) -> set[str]:

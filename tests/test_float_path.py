@@ -21,8 +21,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import BDF
 
-from stlagc_cli.simulation import controller
 from stlagc_cli.expr import lowered as exprs
+from stlagc_cli.analysis import psi_robustness as robustness
 from stlagc_cli.expr import floats as scalar
 from stlagc_cli.simulation import integrate as simulate
 from stlagc_cli.simulation.controller import ClosedLoop
@@ -134,6 +134,30 @@ def test_float_tape_is_the_numpy_tape_bit_for_bit(tree, x, smooth, which):
             assert _same(w, g), (slot, _show(node), x, w, g)
 
 
+@settings(max_examples=200, deadline=None)
+@given(values=st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=7),
+       eta=st.sampled_from([0.5, 10.0, 1e3]), tie=st.booleans())
+def test_float_soft_min_is_the_numpy_one_bit_for_bit(values, eta, tie):
+    """The float path's soft-min and the package's numpy one: same value, same weights."""
+    if tie and len(values) > 1:
+        values[-1] = min(values)  # ties: np.minimum's choice, exp(0) == 1 in both
+    want, want_w = robustness.soft_min(np.array(values)[:, None], eta)
+    got, got_w = scalar.soft_min(values, eta)
+    assert got == want[0]
+    if len(values) == 1:
+        assert got_w is None and want_w is None
+    else:
+        assert got_w == want_w[:, 0].tolist()
+
+
+def test_soft_min_known_answer():
+    """soft-min(1, 1) = 1 - ln 2 / eta with weights 1/2 on both paths; one value is itself."""
+    value, weights = robustness.soft_min(np.array([[1.0], [1.0]]), 10.0)
+    assert value[0] == pytest.approx(1.0 - np.log(2.0) / 10.0, abs=1e-15) and weights[:, 0].tolist() == [0.5, 0.5]
+    assert scalar.soft_min([1.0, 1.0], 10.0) == (value[0], [0.5, 0.5])
+    assert robustness.soft_min(np.array([[3.0]]), 10.0)[1] is None and scalar.soft_min([3.0], 10.0) == (3.0, None)
+
+
 def test_pow_keeps_the_numpy_path():
     """On this machine np.power(0.1732..., 0.5) differs by one ulp between a broadcast and a
     contiguous operand (SIMD or not), so no float evaluation can be bitwise both: a tree
@@ -162,11 +186,7 @@ def _loops(path, sets):
     res = check(path, sets)
     assert res.ok, res.message
     fast = ClosedLoop(res.plan, res.funnels, res.plan.options.simulation.saturation)
-    controller.FLOAT_PATH = False
-    try:
-        slow = ClosedLoop(res.plan, res.funnels, res.plan.options.simulation.saturation)
-    finally:
-        controller.FLOAT_PATH = True
+    slow = ClosedLoop(res.plan, res.funnels, res.plan.options.simulation.saturation, float_path=False)
     assert slow.float_groups is None and slow.float_loop is None
     return res, fast, slow
 
@@ -198,11 +218,7 @@ def test_whole_runs_are_identical_on_either_path(spec, horizon):
     res = check(ROOT / "specs" / spec, {})
     opts = res.plan.options.simulation.model_copy(update={"horizon": horizon})
     fast = simulate.simulate(res.plan, res.funnels, options=opts)
-    controller.FLOAT_PATH = False
-    try:
-        slow = simulate.simulate(res.plan, res.funnels, options=opts)
-    finally:
-        controller.FLOAT_PATH = True
+    slow = simulate.simulate(res.plan, res.funnels, options=opts, float_path=False)
     np.testing.assert_array_equal(fast.t, slow.t)
     np.testing.assert_array_equal(fast.x, slow.x)
     np.testing.assert_array_equal(fast.u, slow.u)

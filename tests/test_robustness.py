@@ -23,6 +23,7 @@ from hypothesis.extra import numpy as hnp
 
 from funnel_reference import softmin as softmin_ref
 from stlagc_cli.analysis import psi_robustness as robustness
+from stlagc_cli.analysis.psi_robustness import Smoothing
 from stlagc_cli.expr.lowered import AFFINE, CONCAVE, CONST, Const, Leaf, Op, curvature, evaluate, gradient
 from stlagc_cli.pipeline import check
 
@@ -115,10 +116,10 @@ def test_smooth_robustness_never_exceeds_exact(literals, leaves, delta, eta):
     tol = 1e-12 * (1 + np.abs(exact))
     assert np.all(smooth <= exact + tol)  # sqrt(s^2 + delta^2) >= |s| enters with a minus sign
     rho_exact = exact.min(axis=0)
-    rho_smooth = robustness.soft_min(smooth, eta)
+    rho_smooth = robustness.soft_min(smooth, eta)[0]
     assert np.all(rho_smooth <= rho_exact + 1e-12 * (1 + np.abs(rho_exact)))
     # and the lowering is bounded: each smoothed atom moves by at most delta, soft-min by ln(L)/eta
-    assert np.all(robustness.soft_min(exact, eta) >= rho_exact - math.log(len(literals)) / eta - 1e-12)
+    assert np.all(robustness.soft_min(exact, eta)[0] >= rho_exact - math.log(len(literals)) / eta - 1e-12)
 
 
 @pytest.mark.parametrize("spec, sets", [("robots.yaml", None), ("rooms.yaml", {"N": 12}),
@@ -133,7 +134,7 @@ def test_smooth_below_exact_on_shipped_task_groups(spec, sets):
         assert ex.shape == (400, t.size)
         for eta in (1.0, 10.0, 1e3):
             for delta in (0.0, 0.05, 1.0):
-                sm = robustness.smooth(t, X, eta, delta)
+                sm = robustness.smooth(t, X, Smoothing(eta, delta))
                 assert np.all(sm <= ex + 1e-12), (t.text, eta, delta)
                 if len(t.literals) == 1 and delta == 0.0:
                     assert np.array_equal(sm, ex)  # no conjunction, no smoothing: identical
@@ -222,7 +223,7 @@ def test_reverse_mode_gradient_matches_central_differences(node, leaves, delta):
 
 def dense_gradient(group, x, eta, delta):
     """Assemble d rho_m / d x (M, n) from the per-slot gradients of smooth_with_gradient."""
-    rho, grads = robustness.smooth_with_gradient(group, x, eta, delta)
+    rho, grads = robustness.smooth_with_gradient(group, x, Smoothing(eta, delta))
     D = np.zeros((group.size, x.size))
     rows = np.arange(group.size)
     for cols, g in zip(group.cols, grads):
@@ -243,12 +244,12 @@ def test_task_group_gradients_match_central_differences(which, eta, delta, reque
         x = plan.x0 + rng.normal(scale=1.0, size=plan.x0.size)  # generic: no kink within h when delta = 0
         for t in plan.tasks:
             rho, D = dense_gradient(t, x, eta, delta)
-            assert np.allclose(rho, robustness.smooth(t, x, eta, delta), rtol=1e-12, atol=1e-12)
+            assert np.allclose(rho, robustness.smooth(t, x, Smoothing(eta, delta)), rtol=1e-12, atol=1e-12)
             fd = np.zeros_like(D)
             for c in range(x.size):
                 e = np.zeros(x.size)
                 e[c] = h
-                fd[:, c] = (robustness.smooth(t, x + e, eta, delta) - robustness.smooth(t, x - e, eta, delta)) / (2 * h)
+                fd[:, c] = (robustness.smooth(t, x + e, Smoothing(eta, delta)) - robustness.smooth(t, x - e, Smoothing(eta, delta))) / (2 * h)
             assert np.allclose(D, fd, rtol=1e-5, atol=1e-6), (t.text, np.abs(D - fd).max())
             # the gradient is sparse in the paper's sense: member m reads only the agents of its task
             reads = np.zeros_like(D, bool)
@@ -267,27 +268,27 @@ def test_soft_min_tends_to_min(values):
     m = values.min(axis=0)
     prev = None
     for eta in (0.1, 1.0, 10.0, 100.0, 1e4, 1e8):
-        s = robustness.soft_min(values, eta)
+        s = robustness.soft_min(values, eta)[0]
         assert s.shape == m.shape and np.all(np.isfinite(s))
         assert np.all(s <= m + 1e-12 * (1 + np.abs(m)))
         assert np.all(s >= m - math.log(L) / eta - 1e-9 * (1 + np.abs(m)))
         if prev is not None:
             assert np.all(s >= prev - 1e-9 * (1 + np.abs(m)))  # non-decreasing in eta
         prev = s
-    assert np.allclose(robustness.soft_min(values, 1e8), m, atol=1e-7)
+    assert np.allclose(robustness.soft_min(values, 1e8)[0], m, atol=1e-7)
     # the paper's formula, written naively, where it does not overflow
     for eta in (0.5, 3.0):
         for k in range(values.shape[1]):
-            assert robustness.soft_min(values, eta)[k] == pytest.approx(softmin_ref(values[:, k], eta),
+            assert robustness.soft_min(values, eta)[0][k] == pytest.approx(softmin_ref(values[:, k], eta),
                                                                        rel=1e-9, abs=1e-9)
 
 
 def test_soft_min_is_stable_where_the_naive_formula_overflows():
     v = np.array([[800.0, -800.0], [801.0, -799.0]])
-    s = robustness.soft_min(v, 10.0)
+    s = robustness.soft_min(v, 10.0)[0]
     assert np.all(np.isfinite(s))
     assert s == pytest.approx([800 - math.log(1 + math.exp(-10)) / 10, -800 - math.log(1 + math.exp(-10)) / 10])
-    assert robustness.soft_min(np.array([[2.0, 2.0], [2.0, 2.0]]), 10.0) == pytest.approx([2 - math.log(2) / 10] * 2)
+    assert robustness.soft_min(np.array([[2.0, 2.0], [2.0, 2.0]]), 10.0)[0] == pytest.approx([2 - math.log(2) / 10] * 2)
 
 
 # --------------------------------------------------------------------- vectorisation
@@ -330,7 +331,7 @@ def test_family_evaluation_equals_per_agent_evaluation(rooms, robots, K, seed):
                 assert np.allclose(got[:, m], expected[int(ids[a])], rtol=1e-13, atol=1e-12), (t.text, ids[a])
             for k in range(K):  # one state at a time gives the same numbers
                 assert np.array_equal(robustness.exact(t, X[k]), got[k])
-                assert np.allclose(robustness.smooth(t, X[k], 10.0, 0.05), robustness.smooth(t, X, 10.0, 0.05)[k],
+                assert np.allclose(robustness.smooth(t, X[k], Smoothing(10.0, 0.05)), robustness.smooth(t, X, Smoothing(10.0, 0.05))[k],
                                    rtol=1e-14, atol=1e-14)
             lv = robustness.literal_values(t, X)
             assert lv.shape == (len(t.literals), K, t.size)

@@ -26,7 +26,7 @@ from scipy import optimize
 
 from ..expr.lowered import AFFINE, CONCAVE, CONST, Const, Leaf, Node, Op, convex_atoms, curvature, evaluate, gradient
 from ..compiler.plan import TaskGroup
-from .psi_robustness import soft_min
+from .psi_robustness import Smoothing, soft_min
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,14 +153,14 @@ def _leaves_inside_atoms(node: Node, inside: bool = False) -> bool:
     return all(_leaves_inside_atoms(a, now) for a in node.args)
 
 
-def analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: float) -> GroupAnalysis:
+def analyse_group(group: TaskGroup, x0: np.ndarray, smoothing: Smoothing) -> GroupAnalysis:
     # The optimiser may probe points outside a predicate's domain (sqrt, log of negatives):
     # those evaluate to nan and are rejected, with no RuntimeWarning for the user.
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _analyse_group(group, x0, eta, smoothing)
+        return _analyse_group(group, x0, smoothing)
 
 
-def _analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: float) -> GroupAnalysis:
+def _analyse_group(group: TaskGroup, x0: np.ndarray, smoothing: Smoothing) -> GroupAnalysis:
     M = group.size
     shapes = tuple(LiteralShape(*curvature(p)) for p in group.literals)
     if not group.literals:
@@ -183,7 +183,7 @@ def _analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: floa
             closed = np.allclose(E @ z_star + b, 0.0, atol=1e-9 * (1 + np.abs(b).max()))
         if closed:
             opt_e[k] = prob.values(z_star, 0.0, vec).min()
-            opt_s[k] = soft_min(prob.values(z_star, smoothing, vec)[:, None], eta)[0]
+            opt_s[k] = soft_min(prob.values(z_star, smoothing.delta, vec)[:, None], smoothing.eta, weights=False)[0][0]
             rank = np.linalg.matrix_rank(E) if E.size else 0
             wp[k] = rank == len(prob.columns)
             if not wp[k] and direction is None:
@@ -192,21 +192,17 @@ def _analyse_group(group: TaskGroup, x0: np.ndarray, eta: float, smoothing: floa
                 direction = tuple(f"{c}:{v:+.3g}" for c, v in zip(prob.columns.tolist(), d) if abs(v) > 1e-9)
         else:
             method = "concave maximisation" if concave else "not concave"
-            opt_e[k], opt_s[k], wp[k] = _maximise(prob, z_start, eta, smoothing, vec)
+            opt_e[k], opt_s[k], wp[k] = _maximise(prob, z_start, smoothing, vec)
             if not np.isfinite(opt_s[k]):
                 method = "unbounded"
     return GroupAnalysis(shapes, opt_e[labels], opt_s[labels], method, wp[labels], direction)
 
 
-def _soft(prob: MemberProblem, z: np.ndarray, eta: float, delta: float, vec) -> tuple[float, np.ndarray]:
+def _soft(prob: MemberProblem, z: np.ndarray, smoothing: Smoothing, vec) -> tuple[float, np.ndarray]:
     """Soft-min of the literals (kinks smoothed by ``delta``) and its gradient in ``z``."""
-    vals, G = prob.grads(z, delta, vec)
-    if len(vals) == 1:
-        return float(vals[0]), G[0]
-    m = vals.min()
-    e = np.exp(-eta * (vals - m))
-    w = e / e.sum()
-    return float(m - np.log(e.sum()) / eta), w @ G
+    vals, G = prob.grads(z, smoothing.delta, vec)
+    value, w = soft_min(vals, smoothing.eta)
+    return float(value), (G[0] if w is None else w @ G)
 
 
 def _ascend(prob: MemberProblem, z0: np.ndarray, stages, vec) -> tuple[np.ndarray, float]:
@@ -216,17 +212,17 @@ def _ascend(prob: MemberProblem, z0: np.ndarray, stages, vec) -> tuple[np.ndarra
     often sits exactly there (a goal disc inside a larger safe disc): BFGS's line search
     then fails on its first step and returns the starting point, which made a satisfiable
     task look unsatisfiable. So when BFGS on the function asked for (the last stage) does
-    not converge, each stage ``(eta, delta)`` is run from the previous stage's result, every
+    not converge, each stage (a :class:`Smoothing`) is run from the previous stage's result, every
     one smoother than the next; the best point every run evaluated is kept (a valid lower
     bound on the supremum).
     """
     z = np.asarray(z0, float)
 
-    def run(z, eta, delta):
-        best = [z, _soft(prob, z, eta, delta, vec)[0]]
+    def run(z, smoothing):
+        best = [z, _soft(prob, z, smoothing, vec)[0]]
 
         def neg(w):
-            v, g = _soft(prob, w, eta, delta, vec)
+            v, g = _soft(prob, w, smoothing, vec)
             if np.isfinite(v) and v > best[1]:
                 best[0], best[1] = w.copy(), v
             return -v, -g
@@ -237,12 +233,12 @@ def _ascend(prob: MemberProblem, z0: np.ndarray, stages, vec) -> tuple[np.ndarra
     def unbounded(z, value):
         return not np.isfinite(value) or value > 1e8 or np.linalg.norm(z - z0) > 1e8
 
-    z, value, ok = run(z, *stages[-1])
+    z, value, ok = run(z, stages[-1])
     if ok or unbounded(z, value):
         return z, (np.inf if unbounded(z, value) else value)
     first = z
-    for eta, delta in stages:
-        z, v, _ = run(z, eta, delta)
+    for stage in stages:
+        z, v, _ = run(z, stage)
         if unbounded(z, v):
             return z, np.inf
     if v < value:  # the continuation never loses the plain run's best point
@@ -250,10 +246,10 @@ def _ascend(prob: MemberProblem, z0: np.ndarray, stages, vec) -> tuple[np.ndarra
     return z, v
 
 
-def _maximise(prob: MemberProblem, z0: np.ndarray, eta: float, smoothing: float, vec) -> tuple[float, float, bool]:
+def _maximise(prob: MemberProblem, z0: np.ndarray, smoothing: Smoothing, vec) -> tuple[float, float, bool]:
     """Concave maximisation: BFGS on the smooth robustness, SLSQP epigraph for the exact one."""
-    warm = [(eta, d) for d in (1.0, 1e-2, 1e-4, 1e-6) if d > smoothing]
-    z_s, smooth_opt = _ascend(prob, z0, warm + [(eta, smoothing)], vec)
+    warm = [Smoothing(smoothing.eta, d) for d in (1.0, 1e-2, 1e-4, 1e-6) if d > smoothing.delta]
+    z_s, smooth_opt = _ascend(prob, z0, warm + [smoothing], vec)
     if not np.isfinite(smooth_opt):
         return np.inf, np.inf, False
     q = len(z0)
@@ -269,14 +265,16 @@ def _maximise(prob: MemberProblem, z0: np.ndarray, eta: float, smoothing: float,
 
     exact_opt, ok = epigraph(z_s)
     if not ok:  # a kink at the optimum: sharpen the soft-min and unsmooth the kinks step by step, then retry
-        z_e, _ = _ascend(prob, z_s, [(max(eta, 1e2), 1e-2), (1e4, 1e-4), (1e6, 1e-6), (1e8, 1e-8)], vec)
+        sharper = [Smoothing(max(smoothing.eta, 1e2), 1e-2), Smoothing(1e4, 1e-4), Smoothing(1e6, 1e-6),
+                   Smoothing(1e8, 1e-8)]
+        z_e, _ = _ascend(prob, z_s, sharper, vec)
         exact_opt = max(exact_opt, epigraph(z_e)[0])
     res_x = z_s
     # Well-posed iff the smooth robustness falls off in every direction from its maximiser.
     well = True
     for d in np.vstack([np.eye(q), -np.eye(q)]):
-        far = prob.values(res_x + 1e6 * d, smoothing, vec)
-        if soft_min(far[:, None], eta)[0] > smooth_opt - 1.0:
+        far = prob.values(res_x + 1e6 * d, smoothing.delta, vec)
+        if soft_min(far[:, None], smoothing.eta, weights=False)[0][0] > smooth_opt - 1.0:
             well = False
             break
     return exact_opt, smooth_opt, well

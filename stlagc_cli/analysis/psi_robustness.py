@@ -12,10 +12,27 @@ shape ``(n,)`` or ``(K, n)``.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..expr.lowered import evaluate_taped, gradient
 from ..compiler.plan import TaskGroup
+
+
+@dataclasses.dataclass(frozen=True)
+class Smoothing:
+    """How the smooth robustness departs from the exact one: ``eta``, the soft-min's
+    sharpness (Sec. II-A, ``options.soft_min``), and ``delta``, the ``|s| -> sqrt(s^2 +
+    delta^2)`` smoothing of kinks in the predicates (``options.smoothing``; 0: exact kinks)."""
+
+    eta: float
+    delta: float = 0.0
+
+    @classmethod
+    def of(cls, options) -> Smoothing:
+        """The scenario's ``options`` (``soft_min``, ``smoothing``)."""
+        return cls(float(options.soft_min), float(options.smoothing))
 
 
 def leaf_values(group: TaskGroup, x: np.ndarray) -> list[np.ndarray]:
@@ -30,12 +47,33 @@ def literal_values(group: TaskGroup, x: np.ndarray, smoothing: float = 0.0) -> n
     return np.stack([v if v.shape == shape else np.broadcast_to(v, shape) for v in vals])
 
 
-def soft_min(values: np.ndarray, eta: float) -> np.ndarray:
-    """``-1/eta ln sum exp(-eta v)`` over axis 0, computed stably (<= min, -> min as eta grows)."""
+def soft_min(values: np.ndarray, eta: float, weights: bool = True):
+    """The paper's soft-min ``-1/eta ln sum_l exp(-eta v_l)`` over axis 0 and its weights.
+
+    Parameters
+    ----------
+    values : (L, ...) array
+        The literals ``P_l`` (one row each).
+    eta : float
+        Sharpness (> 0): the result is ``<= min_l v_l`` and tends to it as ``eta`` grows.
+    weights : bool
+        Also return ``d softmin / d v_l``, ``(L, ...)``, which sum to 1.
+
+    Returns
+    -------
+    (value, weights) : value of shape ``values.shape[1:]``; weights None for one literal (the
+        soft-min of one value is that value) or when not asked for.
+
+    Computed stably, relative to the minimum. The one soft-min of the package: the value
+    and gradient paths call it, the emitted program copies it, and
+    :func:`stlagc_cli.expr.floats.soft_min` is its float counterpart (tested bitwise).
+    """
     if values.shape[0] == 1:
-        return values[0]
+        return values[0], None
     m = values.min(axis=0)
-    return m - np.log(np.exp(-eta * (values - m)).sum(axis=0)) / eta
+    e = np.exp(-eta * (values - m))
+    s = e.sum(axis=0)
+    return m - np.log(s) / eta, (e / s if weights else None)
 
 
 def exact(group: TaskGroup, x: np.ndarray) -> np.ndarray:
@@ -45,14 +83,14 @@ def exact(group: TaskGroup, x: np.ndarray) -> np.ndarray:
     return literal_values(group, x).min(axis=0)
 
 
-def smooth(group: TaskGroup, x: np.ndarray, eta: float, smoothing: float) -> np.ndarray:
-    """The robustness the controller uses (soft-min, smoothed kinks)."""
+def smooth(group: TaskGroup, x: np.ndarray, smoothing: Smoothing) -> np.ndarray:
+    """The robustness the controller uses (soft-min, smoothed kinks): ``x.shape[:-1] + (M,)``."""
     if not group.literals:
         return np.full(x.shape[:-1] + (group.size,), np.inf)
-    return soft_min(literal_values(group, x, smoothing), eta)
+    return soft_min(literal_values(group, x, smoothing.delta), smoothing.eta, weights=False)[0]
 
 
-def smooth_with_gradient(group: TaskGroup, x: np.ndarray, eta: float, smoothing: float):
+def smooth_with_gradient(group: TaskGroup, x: np.ndarray, smoothing: Smoothing):
     """Smooth robustness and its exact gradient at a state ``x`` of shape ``(n,)``, or at a
     batch of states ``(B, n)`` (the Jacobian's perturbed states, in one evaluation).
 
@@ -65,18 +103,11 @@ def smooth_with_gradient(group: TaskGroup, x: np.ndarray, eta: float, smoothing:
     shape = batch + (group.size,)
     vals, grads = [], []
     for p in group.literals:
-        v, g = gradient(p, leaves, smoothing)
+        v, g = gradient(p, leaves, smoothing.delta)
         vals.append(v if v.shape == shape else np.broadcast_to(v, shape))
         grads.append(g)
-    if len(vals) == 1:  # no conjunction: the literal's own value and gradient
-        rho, weights = vals[0], None
-    else:
-        V = np.stack(vals)
-        m = V.min(axis=0)
-        e = np.exp(-eta * (V - m))
-        s = e.sum(axis=0)
-        rho = m - np.log(s) / eta
-        weights = e / s  # d softmin / d P_l
+    # weights d softmin / d P_l; None without a conjunction (the literal's own gradient)
+    rho, weights = soft_min(vals[0][None] if len(vals) == 1 else np.stack(vals), smoothing.eta)
     out: list[np.ndarray] = []
     for slot, cols in enumerate(group.cols):
         acc = None  # sum_l weight_l dP_l/dleaf (exactly the sum from 0: 0 + a == a)

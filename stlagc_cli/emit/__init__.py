@@ -37,6 +37,7 @@ from ..simulation.controller import ClosedLoop
 from ..simulation.jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..language.scenario import SimulationOptions
 from ..simulation.integrate import _SOLVERS, sample_grid
+from ..analysis.psi_robustness import Smoothing
 from .data import ArrayTable, num
 from .exprgen import check_same, unsupported
 from .models import ModelSources, emit_model
@@ -61,6 +62,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
     if options.jacobian not in ("coloured", "sparse-fd", "none"):
         raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
     L = plan.layout
+    smoothing = Smoothing.of(plan.options)
     table = ArrayTable()
     try:
         horizon, resolution, t_eval = sample_grid(plan, options)
@@ -68,7 +70,8 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         raise UsageError(error("bad-option", f"cannot build the sample grid: {exc}",
                                hint="choose a horizon that covers every task interval"))
 
-    parts = [_header(result, options, horizon, t_eval), _imports(options), _settings(result, options, horizon)]
+    parts = [_header(result, options, horizon, t_eval, smoothing), _imports(options),
+             _settings(result, options, horizon, smoothing)]
     parts.append(_section("Dynamics f_i, g_i of eq. eqn:subsys (instances with their parameters: see Data)"))
     classes = ModelSources()
     emitted = [emit_model(k, fam, table, plan.x0, classes) for k, fam in enumerate(plan.families)]
@@ -82,7 +85,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
     controlled = {gf.index for gf in loop.groups}
     for k, group in enumerate(plan.tasks):
         if k in controlled:
-            src, cols_of[k] = emit_task(k, group, plan, table)
+            src, cols_of[k] = emit_task(k, group, plan, table, smoothing)
             parts.append(src)
         else:
             parts.append(f"# task group {k}: {clean(group.text)}: no funnel, no control (agent ids "
@@ -104,20 +107,24 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
              "gamma_inf": "GAMMA_INF", "l": "L"}
     for p, name in names.items():
         table.define(name, np.asarray(funnels.values[p], dtype=float), f"{p} per agent (eqs. funnelpara1-funnelpara2)")
-    jac = ColouredJacobian(None, sparsity(plan))
+    jac = ColouredJacobian.of_pattern(None, sparsity(plan))
     table.define("PATTERN_ROWS", jac.rows, "Jacobian sparsity pattern from the graphs (row, column)")
     table.define("PATTERN_COLS", jac.cols)
     table.define("COLOUR", jac.colour, f"greedy column colouring: {jac.n_colours} colours, one RHS each")
+    # The library's records (ClosedLoop.families / .groups) with the program's functions.
     tables = [
         "FAMILIES = [",
-        *(f"    Family({f.layout.x_offset}, {f.layout.count}, {f.layout.n_state}, {f.layout.u_offset}, "
-          f"{f.layout.n_input}, {refs}, {f.layout.agent_offset}),  # {clean(f.layout.name)}"
-          for f, (_, _, refs) in zip(plan.families, emitted)),
+        *(f"    FamilyBlock({fb.x_offset}, {fb.count}, {fb.n_state}, {fb.u_offset}, {fb.n_input}, {fb.agent_offset}, "
+          f"{refs}, {fb.batched}, {fb.singular_where!r}),  # {clean(f.layout.name)}"
+          for fb, f, (_, _, refs) in zip(loop.families, plan.families, emitted)),
         "]",
         "GROUPS = [",
-        *(f"    Group({k}, TASK{k}_AGENTS, ({', '.join(cols)}{',' if len(cols) == 1 else ''}), "
-          f"task{k}_rho, task{k}_rho_grad)," for k, cols in used),
+        *(f"    GroupFunnel({k}, TASK{k}_AGENTS, ({', '.join(cols)}{',' if len(cols) == 1 else ''}), "
+          f"{_tuple(gf.distinct)}, task{k}_rho, task{k}_rho_grad, RHO_MAX[TASK{k}_AGENTS], GAMMA_0[TASK{k}_AGENTS], "
+          f"GAMMA_INF[TASK{k}_AGENTS], L[TASK{k}_AGENTS], ACTIVE[TASK{k}_AGENTS]),"
+          for gf, (k, cols) in zip(loop.groups, used)),
         "]",
+        f"SOLVER_CLASS = {_SOLVERS[options.solver].__name__}  # the class 'stlagc simulate' steps for {options.solver}",
     ]
     for k, group in enumerate(plan.tasks):
         table.define(f"TASK{k}_AGENTS", group.agents, f"global agent indices of task group {k}")
@@ -131,12 +138,16 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
 
 
 # --------------------------------------------------------------------------- pieces
+def _tuple(values) -> str:
+    return "(" + ", ".join(repr(bool(v)) for v in values) + ("," if len(values) == 1 else "") + ")"
+
+
 def _section(title: str) -> str:
     bar = "# " + "=" * 85
     return f"{bar}\n# {title}\n{bar}"
 
 
-def _header(result, options, horizon, t_eval) -> str:
+def _header(result, options, horizon, t_eval, smoothing: Smoothing) -> str:
     plan = result.plan
     L = plan.layout
     digest = hashlib.sha256(result.source_text.encode("utf-8")).hexdigest()
@@ -166,8 +177,8 @@ def _header(result, options, horizon, t_eval) -> str:
         "#   gamma_j(t) = (gamma_0_j - gamma_inf_j) exp(-l_j t) + gamma_inf_j",
         "#   eps_j = ln(-(e_j + 1) / e_j)                                            (eq. eq:epsilon)",
         "#   J_j = -1 / (gamma_j(t) e_j (1 + e_j))                                   (eq. eq:J)",
-        f"#   rho_j: soft-min with eta = {plan.options.soft_min!r} of the predicates (Sec. II-A)"
-        + (f", |s| -> sqrt(s^2 + delta^2), delta = {plan.options.smoothing!r}" if plan.options.smoothing > 0 else ""),
+        f"#   rho_j: soft-min with eta = {smoothing.eta!r} of the predicates (Sec. II-A)"
+        + (f", |s| -> sqrt(s^2 + delta^2), delta = {smoothing.delta!r}" if smoothing.delta > 0 else ""),
         "#   funnel parameters t*, rho_max, r, gamma_0, gamma_inf, l: synthesised per eqs. funnelpara1-funnelpara2",
         f"# with scipy's {options.solver} (rtol {options.rtol!r}, atol {options.atol!r}) from t = 0 to {horizon!r}, "
         f"sampled at {len(t_eval)} times,",
@@ -190,14 +201,14 @@ def _imports(options) -> str:
             "from scipy.linalg import get_lapack_funcs\nfrom scipy.optimize import brentq")
 
 
-def _settings(result, options, horizon) -> str:
+def _settings(result, options, horizon, smoothing: Smoothing) -> str:
     plan = result.plan
     L = plan.layout
     sat = "None" if options.saturation is None else f"({num(options.saturation[0])}, {num(options.saturation[1])})"
     return "\n".join([
         f"SCENARIO = {clean(plan.name, 80)!r}",
         f"N_AGENTS, N_STATE, N_INPUT = {L.n_agents}, {L.n_state}, {L.n_input}",
-        f"SOLVER = {options.solver}",
+        f"SOLVER = {options.solver!r}",
         f"RTOL, ATOL = {num(options.rtol)}, {num(options.atol)}",
         f"NEWTON_TOL = {'None' if options.newton_tol is None else num(options.newton_tol)}"
         "  # BDF's Newton tolerance (None: scipy's own rule)",
@@ -205,6 +216,6 @@ def _settings(result, options, horizon) -> str:
         f"JACOBIAN = {options.jacobian!r}",
         f"DENSE_JACOBIAN = {dense_jacobian(options.solver, L.n_state)}  # dense LU for a small system, else sparse",
         f"SATURATION = {sat}" + ("  # clipping u: outside Theorem theorem" if options.saturation else ""),
-        f"ETA = {num(plan.options.soft_min)}  # soft-min sharpness (Sec. II-A)",
-        f"DELTA = {num(plan.options.smoothing)}  # |s| -> sqrt(s^2 + DELTA^2) in the predicates (0: exact)",
+        f"ETA = {num(smoothing.eta)}  # soft-min sharpness (Sec. II-A)",
+        f"DELTA = {num(smoothing.delta)}  # |s| -> sqrt(s^2 + DELTA^2) in the predicates (0: exact)",
     ])

@@ -4,7 +4,7 @@ For task group ``k`` (one task rule of a family, all its members at once):
 
 * ``task{k}_rho(x)``: the smooth robustness of ``robustness.smooth`` (soft-min of the
   literals ``P_l``, Sec. II-A, with the kinks smoothed), for ``x`` of shape ``(n,)`` or
-  ``(K, n)``;
+  ``(K, n)``; the soft-min is ``robustness.soft_min`` itself, copied into the program;
 * ``task{k}_rho_grad(x)``: ``robustness.smooth_with_gradient`` at one state: ``rho`` and,
   per leaf slot, ``d rho / d leaf``: the ``d rho_j / d x_i`` of eq. ``controller``.
 
@@ -32,10 +32,13 @@ def _leaves(b: Block, names: list[str], group: TaskGroup, x0: np.ndarray, generi
     return out
 
 
-def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable) -> tuple[str, list[str]]:
-    """Source of ``task{k}_rho`` and ``task{k}_rho_grad``, and the names of the leaf column arrays."""
+def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable,
+              smoothing: robustness.Smoothing) -> tuple[str, list[str]]:
+    """Source of ``task{k}_rho`` and ``task{k}_rho_grad``, and the names of the leaf column arrays.
+
+    ``smoothing`` is the plan's (the program's ``ETA``, ``DELTA``)."""
     x0 = plan.x0
-    eta, delta = plan.options.soft_min, plan.options.smoothing
+    eta, delta = smoothing.eta, smoothing.delta
     M = group.size
     lits = [f"#   P{l} = {clean(t)}" for l, t in enumerate(group.literal_texts)] or ["#   (no predicate: 'true')"]
     head = (f"# task group {k}: {clean(group.text)}\n"
@@ -58,9 +61,9 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable) -> tuple[
     if group.literals:
         b.add(f"shape = x.shape[:-1] + ({M},)")
         b.add("P = np.stack([" + ", ".join(f"np.broadcast_to(np.asarray({s}, float), shape)" for s in srcs) + "])")
-        b.add("return _soft_min(P)")
-        rho_t = robustness.soft_min(np.stack(traced), eta)
-        check_same(f"the robustness of '{group.text}'", rho_t, robustness.smooth(group, x0, eta, delta))
+        b.add("return soft_min(P, ETA, weights=False)[0]")
+        rho_t = robustness.soft_min(np.stack(traced), eta, weights=False)[0]
+        check_same(f"the robustness of '{group.text}'", rho_t, robustness.smooth(group, x0, smoothing))
     else:
         b.lines = [b.indent + f"return np.full(x.shape[:-1] + ({M},), np.inf)"]
     rho_src = (f"def task{k}_rho(x):\n"
@@ -82,20 +85,11 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable) -> tuple[
     else:
         V = np.stack([np.broadcast_to(v, (M,)) for _, v in vals])
         b.add("V = np.stack([" + ", ".join(f"np.broadcast_to({s}, ({M},))" for s, _ in vals) + "])")
-        if len(vals) == 1:
-            b.add("rho = V[0]")
-            rho_t, W = V[0], np.ones_like(V)
-        else:
-            b.comment("soft-min with eta = ETA and its weights d rho / d P_l (Sec. II-A)")
-            b.add("m = V.min(axis=0)")
-            b.add("e = np.exp(-ETA * (V - m))")
-            b.add("s = e.sum(axis=0)")
-            b.add("rho = m - np.log(s) / ETA")
-            b.add("W = e / s")
-            m = V.min(axis=0)
-            e = np.exp(-eta * (V - m))
-            s = e.sum(axis=0)
-            rho_t, W = m - np.log(s) / eta, e / s
+        b.comment("soft-min with eta = ETA and its weights W = d rho / d P_l (Sec. II-A; None for one P)")
+        b.add("rho, W = soft_min(V, ETA)")
+        rho_t, W = robustness.soft_min(V, eta)
+        if W is None:
+            W = np.ones_like(V)  # traced only: the program adds the one literal's gradient as it is
         outs, traced_g = [], []
         for slot, cols in enumerate(group.cols):
             terms, acc = [], np.zeros(cols.shape)
@@ -112,7 +106,7 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable) -> tuple[
             outs.append(f"d{slot}")
             traced_g.append(acc)
         b.add("return rho, (" + ", ".join(outs) + ("," if len(outs) == 1 else "") + ")")
-        lib_rho, lib_g = robustness.smooth_with_gradient(group, x0, eta, delta)
+        lib_rho, lib_g = robustness.smooth_with_gradient(group, x0, smoothing)
         check_same(f"the robustness of '{group.text}'", rho_t, lib_rho)
         for slot, (a, c) in enumerate(zip(traced_g, lib_g)):
             check_same(f"the gradient of '{group.text}' (leaf slot {slot})", a, c)

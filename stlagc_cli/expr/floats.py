@@ -445,8 +445,11 @@ def gradient(lit: ScalarLiteral, leaves: list):
 
 
 # --------------------------------------------------------------------------- robustness
-def _soft_min(values: list[float], eta: float) -> tuple[float, list[float] | None]:
-    """``robustness.soft_min`` and its weights ``d softmin / d P_l`` (None for one literal)."""
+def soft_min(values: list[float], eta: float) -> tuple[float, list[float] | None]:
+    """:func:`stlagc_cli.analysis.psi_robustness.soft_min` of one column on floats: ``(value,
+    weights d softmin / d P_l)``, weights None for one literal. The float path's only
+    soft-min, bitwise the numpy one (``tests/test_float_path.py``): the minimum as
+    ``np.minimum`` takes it, numpy's ``exp``/``log`` on floats, the sum left to right."""
     if len(values) == 1:
         return values[0], None
     m = values[0]
@@ -461,7 +464,7 @@ def _soft_min(values: list[float], eta: float) -> tuple[float, list[float] | Non
 def smooth(task: ScalarTask, x: list[float], eta: float) -> float:
     """``robustness.smooth(group, x, eta, smoothing)[0]`` on floats (smoothing as prepared)."""
     leaves = task.leaves(x)
-    return _soft_min([_forward(lit, leaves)[-1] for lit in task.literals], eta)[0]
+    return soft_min([_forward(lit, leaves)[-1] for lit in task.literals], eta)[0]
 
 
 def smooth_with_gradient(task: ScalarTask, x: list[float], eta: float):
@@ -473,7 +476,7 @@ def smooth_with_gradient(task: ScalarTask, x: list[float], eta: float):
         v, g = gradient(lit, leaves)
         vals.append(v)
         grads.append(g)
-    rho, weights = _soft_min(vals, eta)
+    rho, weights = soft_min(vals, eta)
     out = []
     for slot, (cols, readers) in enumerate(zip(task.cols, task.readers)):
         vector = type(cols) is tuple

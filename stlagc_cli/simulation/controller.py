@@ -17,45 +17,36 @@ Two paths compute the same numbers. The vectorised numpy path evaluates a whole 
 (10^5 rooms) per call. For a team of a few agents, numpy's overhead per call is most of
 the cost, so one state is evaluated on Python floats instead: one-member task groups by
 :mod:`stlagc_cli.expr.floats`, the whole vector field by :mod:`stlagc_cli.simulation.float_loop`, in the
-same operations and order, so the result is bitwise the numpy path's (``FLOAT_PATH``
-switches it off; ``tests/test_float_path.py``).
+same operations and order, so the result is bitwise the numpy path's (``float_path=False``
+switches it off; ``tests/test_float_path.py``). The numpy path itself is
+:mod:`stlagc_cli.simulation.kernel`, which the emitted program copies.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
 from ..analysis import psi_robustness as robustness
+from ..analysis.psi_robustness import Smoothing
 from ..expr import floats as scalar
 from .float_loop import FloatLoop
+from . import kernel
+from .kernel import EDGE, FamilyBlock, GroupFunnel, apply, scatter_add, transpose_apply
 from ..expr.lowered import Const, Leaf, Node, Op, evaluate_taped
 from ..compiler.plan import Plan
 from ..analysis.synthesis import Funnels
 
-#: Modulated errors are kept this far inside (-1, 0) when evaluating eps and J, so the
-#: vector field stays finite while the funnel-exit event locates the crossing.
-EDGE = 1e-9
-
-#: One-member task groups and small teams are evaluated on floats (stlagc_cli.expr.floats,
-#: stlagc_cli.simulation.float_loop), bit for bit as numpy would. False forces the vectorised numpy path
-#: for every state: the benchmarks time both in one process.
-FLOAT_PATH = True
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class GroupFunnel:
-    index: int
-    rho_max: np.ndarray  # (M,)
-    gamma_0: np.ndarray
-    gamma_inf: np.ndarray
-    l: np.ndarray
-    active: np.ndarray  # (M,) bool
+__all__ = ["EDGE", "ClosedLoop", "FamilyBlock", "GroupFunnel", "apply", "transpose_apply"]
 
 
 class ClosedLoop:
     """``x_dot = f(x) + g(x) u(x, t) + h(x)``, with ``u`` from eq. ``controller``.
+
+    The numpy path is :mod:`stlagc_cli.simulation.kernel` on this loop's records
+    (:attr:`groups`, :attr:`families`); one state of a small team is evaluated on floats.
 
     Parameters
     ----------
@@ -63,13 +54,17 @@ class ClosedLoop:
     funnels : Funnels
     saturation : (lo, hi) or None
         Optional elementwise clipping of ``u``; outside the paper's guarantee.
+    float_path : bool
+        Evaluate one-member task groups and small teams on floats (bit for bit the numpy
+        path, faster); False forces the vectorised numpy path for every state (the
+        benchmarks and the bitwise tests run both).
     """
 
-    def __init__(self, plan: Plan, funnels: Funnels, saturation: tuple[float, float] | None = None):
+    def __init__(self, plan: Plan, funnels: Funnels, saturation: tuple[float, float] | None = None, *,
+                 float_path: bool = True):
         self.plan = plan
         self.funnels = funnels
-        self.eta = plan.options.soft_min
-        self.delta = plan.options.smoothing
+        self.smoothing = Smoothing.of(plan.options)
         self.saturation = saturation
         self.n = plan.layout.n_state
         self.m = plan.layout.n_input
@@ -80,16 +75,25 @@ class ClosedLoop:
             if not act.any():
                 continue
             a = t.agents
-            self.groups.append(GroupFunnel(k, v["rho_max"][a], v["gamma_0"][a], v["gamma_inf"][a], v["l"][a], act))
-        self._distinct_cols = [tuple(np.unique(c).size == c.size for c in plan.tasks[gf.index].cols)
-                               for gf in self.groups]
+            self.groups.append(GroupFunnel(
+                k, a, tuple(t.cols), tuple(np.unique(c).size == c.size for c in t.cols),
+                functools.partial(robustness.smooth, t, smoothing=self.smoothing),
+                functools.partial(robustness.smooth_with_gradient, t, smoothing=self.smoothing),
+                v["rho_max"][a], v["gamma_0"][a], v["gamma_inf"][a], v["l"][a], act))
+        self.families = [
+            FamilyBlock(f.layout.x_offset, f.layout.count, f.layout.n_state, f.layout.u_offset, f.layout.n_input,
+                        f.layout.agent_offset, f.model.f, f.model.g, f.model.input_margin,
+                        bool(getattr(f.model, "BATCHED", False)), f.model.singular_where())
+            for f in plan.families]
+        self.agent_ids = plan.layout.agent_ids()
         self.couplings = _merge_coupling(plan)
         self.shared_vectors = _shared_vectors(self.couplings)
         self.evaluations = 0
         # Every group with one member (a team of a few agents): one state is evaluated on
         # floats, bit for bit as numpy would (stlagc_cli.expr.floats), at a fraction of numpy's
         # per-call overhead. Batches, and large families, stay vectorised.
-        prepared = [scalar.prepare(plan.tasks[gf.index], self.delta) for gf in self.groups] if FLOAT_PATH else [None]
+        delta = self.smoothing.delta
+        prepared = [scalar.prepare(plan.tasks[gf.index], delta) for gf in self.groups] if float_path else [None]
         self.float_groups = None if any(p is None for p in prepared) else [
             (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0]))
             for p, gf in zip(prepared, self.groups)]
@@ -97,16 +101,9 @@ class ClosedLoop:
         self.float_loop = FloatLoop.build(self)
 
     # ------------------------------------------------------------------ pieces
-    def gamma(self, gf: GroupFunnel, t: float) -> np.ndarray:
-        return (gf.gamma_0 - gf.gamma_inf) * np.exp(-gf.l * t) + gf.gamma_inf
-
     def modulated_errors(self, x: np.ndarray, t: float) -> list[np.ndarray]:
         """``e_j`` for every active task, group by group (the funnel is ``-1 < e_j < 0``)."""
-        out = []
-        for gf in self.groups:
-            rho = robustness.smooth(self.plan.tasks[gf.index], x, self.eta, self.delta)
-            out.append(np.where(gf.active, (rho - gf.rho_max) / self.gamma(gf, t), -0.5))
-        return out
+        return kernel.modulated_errors(self.groups, x, t)
 
     # Every method below takes one state ``x`` of shape ``(n,)`` or a batch ``(B, n)``: the
     # coloured Jacobian evaluates all its perturbed states in one call, which for a small
@@ -119,22 +116,7 @@ class ClosedLoop:
                 return self._weighted_gradient_floats(x, t)
             except ArithmeticError:  # e.g. a division by zero: numpy's inf/nan semantics decide
                 pass
-        acc = np.zeros(x.shape)
-        for gf, distinct in zip(self.groups, self._distinct_cols):
-            task = self.plan.tasks[gf.index]
-            rho, grads = robustness.smooth_with_gradient(task, x, self.eta, self.delta)
-            gamma = self.gamma(gf, t)
-            e = np.clip((rho - gf.rho_max) / gamma, -1.0 + EDGE, -EDGE)
-            eps = np.log(-(e + 1.0) / e)
-            J = -1.0 / (gamma * e * (1.0 + e))
-            coef = np.where(gf.active, J * eps, 0.0)
-            for cols, g, once in zip(task.cols, grads, distinct):
-                w = coef * g if cols.ndim == 1 else coef[..., None] * g
-                if once:  # no column twice in the slot: the same sums as bincount, one call
-                    acc[..., cols] += w
-                else:
-                    _scatter_add(acc, cols, w)
-        return acc
+        return kernel.weighted_gradient(self.groups, x, t)
 
     def _weighted_gradient_floats(self, x: np.ndarray, t: float) -> np.ndarray:
         """:meth:`weighted_gradient` of one state, every group of one member, on floats: the
@@ -146,8 +128,9 @@ class ClosedLoop:
         """The float weighted gradient as a list (:mod:`stlagc_cli.simulation.float_loop` reads it)."""
         acc = [0.0] * len(xs)
         lo, hi = -1.0 + EDGE, -EDGE
+        eta = self.smoothing.eta
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
-            rho, grads = scalar.smooth_with_gradient(task, xs, self.eta)
+            rho, grads = scalar.smooth_with_gradient(task, xs, eta)
             e = (rho - rho_max) / gamma
             e = scalar.clip(e, lo, hi)
             eps = float(np.log(-(e + 1.0) / e))
@@ -162,37 +145,15 @@ class ClosedLoop:
         return acc
 
     def _float_gammas(self, t: float) -> list[float]:
-        """``gamma_j(t)`` of every float group (as :meth:`gamma` computes it), kept for the
-        last ``t``: a step's Newton iterations all evaluate at the same time."""
+        """``gamma_j(t)`` of every float group (as :meth:`GroupFunnel.gamma` computes it), kept
+        for the last ``t``: a step's Newton iterations all evaluate at the same time."""
         if self._gamma_memo[0] != t:
             self._gamma_memo = (t, [(g0 - gi) * float(np.exp(-l * t)) + gi for _, _, g0, gi, l in self.float_groups])
         return self._gamma_memo[1]
 
-    def _block(self, fam, v: np.ndarray, width: int, offset: int) -> np.ndarray:
-        L = fam.layout
-        return v[..., offset:offset + L.count * width].reshape(v.shape[:-1] + (L.count, width))
-
-    @staticmethod
-    def _per_block(model_fn, fam, X: np.ndarray) -> np.ndarray:
-        """``model_fn`` (a model's ``f`` or ``g``) of a family block ``(M, n)`` or a batch
-        ``(B, M, n)``; models without ``BATCHED`` take one block at a time."""
-        if X.ndim == 2 or getattr(fam.model, "BATCHED", False):
-            return model_fn(X)
-        return np.stack([model_fn(Xb) for Xb in X])
-
     def inputs(self, x: np.ndarray, t: float, G: list[np.ndarray] | None = None) -> np.ndarray:
         """``u`` of shape ``(m,)`` (``(B, m)``) laid out family by family, member by member."""
-        grad = self.weighted_gradient(x, t)
-        u = np.empty(x.shape[:-1] + (self.m,))
-        for k, fam in enumerate(self.plan.families):
-            L = fam.layout
-            Gk = self._per_block(fam.model.g, fam, self._block(fam, x, L.n_state, L.x_offset)) if G is None else G[k]
-            gb = self._block(fam, grad, L.n_state, L.x_offset)
-            uk = -transpose_apply(Gk, gb)
-            u[..., L.u_offset:L.u_offset + L.count * L.n_input] = uk.reshape(x.shape[:-1] + (-1,))
-        if self.saturation is not None:
-            np.clip(u, self.saturation[0], self.saturation[1], out=u)
-        return u
+        return kernel.family_inputs(self.families, x, self.weighted_gradient(x, t), self.m, self.saturation, G)
 
     def coupling(self, x: np.ndarray) -> np.ndarray:
         """``h(x)``: every batch of structurally equal coupling terms is one evaluation."""
@@ -210,7 +171,7 @@ class ClosedLoop:
             want = x.shape[:-1] + (len(batch.rows),)
             if val.shape != want:
                 val = np.broadcast_to(val, want)
-            _scatter_add(h, batch.rows, val)
+            scatter_add(h, batch.rows, val)
         return h
 
     # ------------------------------------------------------------------ vector field
@@ -221,27 +182,12 @@ class ClosedLoop:
                 return self.float_loop(t, x)
             except ArithmeticError:  # numpy's inf/nan semantics decide
                 pass
-        G = []
-        xdot = self.coupling(x)
-        for fam in self.plan.families:
-            L = fam.layout
-            X = self._block(fam, x, L.n_state, L.x_offset)
-            G.append(self._per_block(fam.model.g, fam, X))
-            f = self._per_block(fam.model.f, fam, X)
-            xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += f.reshape(x.shape[:-1] + (-1,))
-        u = self.inputs(x, t, G)
-        for k, fam in enumerate(self.plan.families):
-            L = fam.layout
-            U = self._block(fam, u, L.n_input, L.u_offset)
-            gu = apply(G[k], U)
-            xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += gu.reshape(x.shape[:-1] + (-1,))
-        return xdot
+        return kernel.vector_field(self.families, self.groups, self.coupling, self.m, self.saturation, t, x)
 
     def input_measures(self, x: np.ndarray) -> list[np.ndarray]:
         """Per family, the model's signed measure of ``g`` (``Model.input_margin``, ``(M,)``):
         zero, or a change of sign, where ``g g^T`` loses rank (Assumption ``assmp:lipschitz``)."""
-        return [fam.model.input_margin(self._block(fam, x, fam.layout.n_state, fam.layout.x_offset))
-                for fam in self.plan.families]
+        return kernel.input_measures(self.families, x)
 
     def funnel_margin(self, t: float, x: np.ndarray) -> float:
         """Smallest normalised distance ``min(e + 1, -e)`` of any agent to its funnel bounds."""
@@ -250,53 +196,16 @@ class ClosedLoop:
                 return self._funnel_margin_floats(t, x)
             except ArithmeticError:
                 pass
-        worst = np.inf
-        for e in self.modulated_errors(x, t):
-            if e.size:
-                worst = min(worst, float(np.min(np.minimum(e + 1.0, -e))))
-        return worst
+        return kernel.funnel_margin(self.groups, t, x)
 
     def _funnel_margin_floats(self, t: float, x: np.ndarray) -> float:
         xs = x.tolist()
         worst = np.inf
+        eta = self.smoothing.eta
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
-            e = (scalar.smooth(task, xs, self.eta) - rho_max) / gamma
+            e = (scalar.smooth(task, xs, eta) - rho_max) / gamma
             worst = min(worst, scalar.minimum(e + 1.0, -e))
         return worst
-
-
-def transpose_apply(G: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``g^T v`` per member: ``(..., M, n, k)``, ``(..., M, n)`` -> ``(..., M, k)``.
-
-    Summed over ``n`` left to right, so that the float path (:mod:`stlagc_cli.simulation.float_loop`) and
-    the emitted program can add in exactly this order (``np.einsum`` picks its own).
-    Self-contained: ``stlagc compile --emit`` copies it."""
-    acc = G[..., 0, :] * v[..., 0, None]
-    for i in range(1, G.shape[-2]):
-        acc = acc + G[..., i, :] * v[..., i, None]
-    return acc
-
-
-def apply(G: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """``g u`` per member: ``(..., M, n, k)``, ``(..., M, k)`` -> ``(..., M, n)``, summed over
-    ``k`` left to right (zero when the family has no input). Copied by the emitter too."""
-    if G.shape[-1] == 0:
-        return np.zeros(G.shape[:-1])
-    acc = G[..., :, 0] * U[..., 0, None]
-    for j in range(1, G.shape[-1]):
-        acc = acc + G[..., :, j] * U[..., j, None]
-    return acc
-
-
-def _scatter_add(acc: np.ndarray, cols: np.ndarray, w: np.ndarray) -> None:
-    """``acc[..., cols] += w`` with repeated columns summed (bincount: in input order)."""
-    n = acc.shape[-1]
-    if acc.ndim == 1:
-        acc += np.bincount(cols.ravel(), weights=w.ravel(), minlength=n)
-        return
-    B = acc.shape[0]
-    bins = (np.arange(B)[:, None] * n + cols.reshape(1, -1)).ravel()
-    acc += np.bincount(bins, weights=w.reshape(B, -1).ravel(), minlength=B * n).reshape(B, n)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -7,7 +7,9 @@ rooms), so the default solver is BDF with the graph-coloured Jacobian of
 steps x n is kept, so memory stays ``K x n``.
 
 A funnel exit is a terminal event: the run stops there and reports
-"agent i left its funnel at t = ..." instead of integrating into NaNs.
+"agent i left its funnel at t = ..." instead of integrating into NaNs. The stopping
+rule and the events are :mod:`stlagc_cli.simulation.kernel`'s (the emitted program copies
+them, with :func:`solver_arguments`, :class:`LeanBDF`, :func:`_integrate` and :func:`_root`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from scipy.optimize import brentq
 
 from ..analysis import psi_robustness as robustness
 from ..monitor import temporal_robustness as verify
+from . import kernel
 from .controller import ClosedLoop
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
@@ -114,11 +117,14 @@ class _Progress:
 
 
 def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options: SimulationOptions | None = None,
-             *, progress: bool = False) -> SimulationResult:
-    """Run the closed loop of eq. ``controller`` from ``x0`` (default: the scenario's) and sample it."""
+             *, progress: bool = False, float_path: bool = True) -> SimulationResult:
+    """Run the closed loop of eq. ``controller`` from ``x0`` (default: the scenario's) and sample it.
+
+    ``float_path=False`` evaluates every state on the vectorised numpy path (the same
+    trajectory bit for bit; the benchmarks and tests compare the two)."""
     options = options or plan.options.simulation
     x0 = plan.x0.copy() if x0 is None else np.asarray(x0, float)
-    loop = ClosedLoop(plan, funnels, options.saturation)
+    loop = ClosedLoop(plan, funnels, options.saturation, float_path=float_path)
     horizon, resolution, t_eval = sample_grid(plan, options)
     bar = _Progress(horizon, progress)
 
@@ -126,51 +132,27 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         bar.update(t)
         return loop(t, x)
 
-    kwargs = {}
-    jac = None
-    if options.solver in ("BDF", "Radau", "LSODA") and options.jacobian == "coloured":
-        jac = ColouredJacobian(loop, sparsity(plan), dense=dense_jacobian(options.solver, plan.layout.n_state))
-        kwargs["jac"] = jac
-    elif options.solver in ("BDF", "Radau", "LSODA") and options.jacobian == "sparse-fd":
-        kwargs["jac_sparsity"] = sparsity(plan)
-    if options.solver == "BDF" and options.newton_tol is not None:
-        kwargs["newton_tol"] = options.newton_tol
+    def coloured():
+        return ColouredJacobian.of_pattern(loop, sparsity(plan), dense=dense_jacobian(options.solver, plan.layout.n_state))
+
+    kwargs, jac = solver_arguments(options.solver, options.jacobian, options.newton_tol, coloured,
+                                   lambda: sparsity(plan))
     t0 = time.perf_counter()
-    events: list[str] = []
-    if loop.funnel_margin(0.0, x0) <= 0:
-        events.append("the initial state is outside a funnel: the synthesis did not hold")
-    margin = _stop_margin(loop, x0)
+    events = kernel.initial_events(loop.funnel_margin, x0)
+    margin = kernel.stop_margin(loop.input_measures, loop.funnel_margin, x0)
     t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                            options.rtol, options.atol, kwargs)
     wall = time.perf_counter() - t0
     bar.close()
-    success = solver.status == "finished" and stop is None
-    message = "the integration reached the horizon" if success else (solver.status if stop is None else "")
-    if solver.status == "failed":
-        message = f"the solver failed at t = {solver.t:.6g}"
-        events.append(message)
-    left: list[tuple[int, float]] = []
-    if stop is not None:
-        te, xe = stop
-        singular = _singular(loop, plan, x0, xe)
-        who = _leavers(loop, plan, te, xe) if not singular else []
-        left = [(a, te) for a in who]
-        for agent_id in who:
-            events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
-        for agent_id, where in singular:
-            events.append(f"agent {agent_id}: g g^T became singular at t = {te:.6g} ({where}); Assumption "
-                          "assmp:lipschitz fails there and the controller loses its authority")
-        message = f"stopped at t = {te:.6g}: " + "; ".join(events)
+    success, message, left = kernel.run_outcome(solver, stop, events, loop.families, loop.groups, loop.agent_ids, x0)
     # Post-processing allocates each (K, n) / (K, A) array once: at 10^5 agents each is ~0.3 GB.
-    U = np.empty((len(t), plan.layout.n_input))
-    for k in range(len(t)):
-        U[k] = loop.inputs(X[k], t[k])
+    U = kernel.input_samples(loop.inputs, t, X, plan.layout.n_input)
     A = plan.layout.n_agents
     rho_e = np.full((len(t), A), np.inf)
     rho_s = np.full((len(t), A), np.inf)
     for task in plan.tasks:
         rho_e[:, task.agents] = robustness.exact(task, X)
-        rho_s[:, task.agents] = robustness.smooth(task, X, plan.options.soft_min, plan.options.smoothing)
+        rho_s[:, task.agents] = robustness.smooth(task, X, loop.smoothing)
     # rho_max is constant in time: a read-only broadcast view, not K copies.
     upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A))
     lower = funnels.gamma(t)
@@ -184,6 +166,23 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "saturation": list(options.saturation) if options.saturation is not None else None}
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
                             tuple(left))
+
+
+def solver_arguments(solver, jacobian, newton_tol, coloured, pattern):
+    """``(kwargs, jac)``: the solver's keyword arguments for a Jacobian strategy (``jacobian``:
+    "coloured" calls ``coloured()`` for the graph-coloured finite difference, returned as
+    ``jac``; "sparse-fd" hands scipy ``pattern()``; "none" lets scipy difference densely) and
+    BDF's Newton tolerance (None: scipy's rule). Self-contained: the emitted program copies it."""
+    kwargs = {}
+    jac = None
+    if solver in ("BDF", "Radau", "LSODA") and jacobian == "coloured":
+        jac = coloured()
+        kwargs["jac"] = jac
+    elif solver in ("BDF", "Radau", "LSODA") and jacobian == "sparse-fd":
+        kwargs["jac_sparsity"] = pattern()
+    if solver == "BDF" and newton_tol is not None:
+        kwargs["newton_tol"] = newton_tol
+    return kwargs, jac
 
 
 class LeanBDF(BDF):
@@ -271,46 +270,3 @@ def _root(fun, a: float, b: float) -> float:
         return float(brentq(fun, a, b, xtol=xtol))
     except ValueError:
         return b
-
-
-def _stop_margin(loop: ClosedLoop, x0: np.ndarray):
-    """The function whose first zero ends the run: the funnel margin (eq. ``goalineq``), and
-    for models whose ``g`` can degenerate, ``g``'s signed measure relative to its value at
-    ``x0``. The continuous closed loop cannot cross a state where ``g g^T`` is singular
-    (e.g. a room at the heater temperature), but an implicit step can jump over it."""
-    ref = [np.where(m0 != 0, m0, 1.0) for m0 in loop.input_measures(x0)]
-    watched = [k for k, r in enumerate(ref) if np.isfinite(r).any()]
-    if not watched:
-        return loop.funnel_margin
-
-    def margin(t, x):
-        m = loop.input_measures(x)
-        worst = min(float(np.min(m[k] / ref[k])) for k in watched if m[k].size)
-        return min(loop.funnel_margin(t, x), worst)
-
-    return margin
-
-
-def _singular(loop: ClosedLoop, plan: Plan, x0: np.ndarray, x: np.ndarray) -> list[tuple[int, str]]:
-    """Agents whose ``g`` measure has reached zero (or changed sign) since ``x0``."""
-    ids = plan.layout.agent_ids()
-    out = []
-    for fam, m0, m in zip(plan.families, loop.input_measures(x0), loop.input_measures(x)):
-        with np.errstate(invalid="ignore"):
-            bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= 1e-9 * np.abs(m0)))
-        out.extend((int(ids[fam.layout.agent_offset + k]), fam.model.singular_where()) for k in bad[:10])
-    return out[:10]
-
-
-def _leavers(loop: ClosedLoop, plan: Plan, t: float, x: np.ndarray) -> list[int]:
-    """Ids of the agents at (or past) their funnel bounds: the smallest margin over all
-    task rules, and every agent within 1e-9 of it (at most 10)."""
-    ids = plan.layout.agent_ids()
-    margins = [np.minimum(e + 1.0, -e) for e in loop.modulated_errors(x, t)]
-    if not any(m.size for m in margins):
-        return []
-    worst = max(min(float(m.min()) for m in margins if m.size), 0.0)
-    out = []
-    for gf, m in zip(loop.groups, margins):
-        out.extend(int(ids[plan.tasks[gf.index].agents[k]]) for k in np.flatnonzero(m <= worst + 1e-9))
-    return sorted(out)[:10]

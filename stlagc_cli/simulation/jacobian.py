@@ -88,25 +88,36 @@ def colour_columns(S: sp.csr_matrix) -> np.ndarray:
 
 
 class ColouredJacobian:
-    """Finite-difference Jacobian of ``fun(t, x)`` with a known pattern, one evaluation per colour."""
+    """Finite-difference Jacobian of ``fun(t, x)`` on the pattern ``(rows, cols)`` of ``shape``,
+    one evaluation per colour (``colour``: one per column). Build it from a pattern with
+    :meth:`of_pattern`; self-contained: ``stlagc compile --emit`` copies it with the pattern
+    and colouring baked in."""
 
-    def __init__(self, fun, S: sp.csr_matrix, dense: bool = False, batched: bool | None = None):
+    def __init__(self, fun, rows, cols, colour, shape, dense=False, batched=False):
         self.fun = fun
         self.dense = dense  # LSODA wants a dense array
-        coo = S.tocoo()
-        self.rows, self.cols = coo.row.astype(np.int64), coo.col.astype(np.int64)
-        self.colour = colour_columns(S)
-        self.n_colours = int(self.colour.max()) + 1 if self.colour.size else 0
-        self.shape = S.shape
-        # All perturbed states in one call of ``fun`` (which must accept ``(B, n)``) when the
-        # batch is small: for a team of a few agents numpy's per-call overhead, not the
-        # arithmetic, is the cost, so the whole Jacobian then costs about one evaluation.
-        if batched is None:
-            batched = S.shape[0] * (self.n_colours + 1) <= BATCH_LIMIT
+        self.rows, self.cols, self.colour = rows, cols, colour
+        self.n_colours = int(colour.max()) + 1 if colour.size else 0
+        self.shape = shape
         self.batched = bool(batched)
         self.evaluations = 0
 
-    def __call__(self, t: float, x: np.ndarray) -> sp.csc_matrix:
+    @classmethod
+    def of_pattern(cls, fun, S: sp.csr_matrix, dense: bool = False, batched: bool | None = None):
+        """The Jacobian on the pattern ``S``, its columns coloured greedily.
+
+        All perturbed states go in one call of ``fun`` (which must accept ``(B, n)``) when the
+        batch is small (``batched`` None: up to :data:`BATCH_LIMIT`): for a team of a few
+        agents numpy's per-call overhead, not the arithmetic, is the cost, so the whole
+        Jacobian then costs about one evaluation."""
+        coo = S.tocoo()
+        colour = colour_columns(S)
+        n_colours = int(colour.max()) + 1 if colour.size else 0
+        if batched is None:
+            batched = S.shape[0] * (n_colours + 1) <= BATCH_LIMIT
+        return cls(fun, coo.row.astype(np.int64), coo.col.astype(np.int64), colour, S.shape, dense, batched)
+
+    def __call__(self, t, x):
         self.evaluations += 1
         return coloured_difference(self.fun, t, x, self.colour, self.n_colours, self.rows, self.cols, self.shape,
                                    self.dense, self.batched)
