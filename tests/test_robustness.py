@@ -346,3 +346,17 @@ def test_exact_robustness_at_the_rooms_initial_state(rooms):
         assert got.tolist() == pytest.approx([float(hand[int(i)]) for i in ids])
     phi_i = next(t for t in rooms.tasks if t.size == 12 - 4)
     assert np.all(robustness.exact(phi_i, rooms.x0) == 2.0)
+
+
+def test_smoothing_is_read_from_the_scenario_options_as_one_value():
+    """eta (options.soft_min) and delta (options.smoothing) travel together: rooms.yaml sets
+    smoothing 0.05 and keeps the default soft_min 10; robots.yaml sets soft_min 10, no smoothing."""
+    rooms = check(SPECS / "rooms.yaml", {"N": 20.0})
+    assert robustness.Smoothing.of(rooms.plan.options) == Smoothing(10.0, 0.05)
+    robots = check(SPECS / "robots.yaml", {})
+    assert robustness.Smoothing.of(robots.plan.options) == Smoothing(10.0, 0.0)
+    task = rooms.plan.tasks[0]
+    x = rooms.plan.x0
+    # delta = 0 is the exact kinks: the literals of the exact robustness, soft-min'd
+    assert np.array_equal(robustness.smooth(task, x, Smoothing(10.0, 0.0)),
+                          robustness.soft_min(robustness.literal_values(task, x), 10.0)[0])

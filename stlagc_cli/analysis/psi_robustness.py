@@ -4,7 +4,8 @@
 * smooth: the paper's soft-min ``-1/eta ln sum_l exp(-eta P_l)`` for conjunctions and,
   optionally, ``sqrt(s^2 + delta^2)`` in place of ``|s|`` / ``||s||``. Both can only lower
   a concave predicate, so ``smooth <= exact`` and a funnel on the smooth robustness is a
-  guarantee for the exact one.
+  guarantee for the exact one. ``eta`` and ``delta`` travel together as one
+  :class:`Smoothing` (read from the scenario's options by :meth:`Smoothing.of`).
 
 All functions evaluate a whole :class:`~stlagc_cli.compiler.plan.TaskGroup` at once on ``x`` of
 shape ``(n,)`` or ``(K, n)``.
@@ -39,11 +40,11 @@ def leaf_values(group: TaskGroup, x: np.ndarray) -> list[np.ndarray]:
     return [x[..., c] for c in group.cols]
 
 
-def literal_values(group: TaskGroup, x: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
-    """``(L, ..., M)``: every literal ``P_l`` for every member."""
+def literal_values(group: TaskGroup, x: np.ndarray, delta: float = 0.0) -> np.ndarray:
+    """``(L, ..., M)``: every literal ``P_l`` for every member (kinks smoothed by ``delta``)."""
     leaves = leaf_values(group, x)
     shape = x.shape[:-1] + (group.size,)
-    vals = [np.asarray(evaluate_taped(p, leaves, smoothing), float) for p in group.literals]
+    vals = [np.asarray(evaluate_taped(p, leaves, delta), float) for p in group.literals]
     return np.stack([v if v.shape == shape else np.broadcast_to(v, shape) for v in vals])
 
 

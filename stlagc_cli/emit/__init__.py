@@ -14,7 +14,9 @@ The program holds, in this order:
 3. the dynamics ``f_i``, ``g_i`` per family, the coupling ``h(x)``, and per task group the
    smooth robustness and its reverse-mode gradient, all generated from the lowered
    expression trees as vectorised numpy (one evaluation per family / task group);
-4. the controller, closed loop, coloured Jacobian and integrator (:mod:`.runtime`);
+4. the controller, closed loop, funnel exit, soft-min, coloured Jacobian and integrator:
+   the library's own source (``simulation.kernel`` and the rest, see :mod:`.runtime`),
+   copied, with the glue that hands them this program's data;
 5. the data: initial state, sample grid, the synthesised funnel parameters per agent,
    index arrays, the Jacobian's pattern and colouring (small arrays inline, large ones
    zlib + base64).

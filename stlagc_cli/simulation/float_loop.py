@@ -4,16 +4,16 @@ Why: for the five robots of Sec. V-B every array of the vector field has a handf
 elements, so numpy's per-call overhead (about 1 us a call, some 60 calls per evaluation
 besides the tasks) is most of the cost of a right-hand side, and a stiff run evaluates
 it ~4,300 times. This module evaluates one state entirely on floats, in the order
-:meth:`stlagc_cli.simulation.controller.ClosedLoop.__call__` computes it:
+:func:`stlagc_cli.simulation.kernel.vector_field` computes it:
 
 1. ``h``: the coupling batches in order; inside a batch the members' values are summed
    per row from 0 in member order (what ``np.bincount`` does), then added to ``h``; a
    vector term lowered one component at a time is evaluated once (``shared_vectors``);
 2. per family, ``x_dot += f`` and ``G = g(x_i)`` (the models' ``f_floats``/``g_floats``);
 3. ``u = -g^T sum_j J_j eps_j drho_j/dx`` (eq. ``controller``): the weighted gradient of
-   :mod:`stlagc_cli.expr.floats`, then :func:`~stlagc_cli.simulation.controller.transpose_apply`'s sums,
+   :mod:`stlagc_cli.expr.floats`, then :func:`~stlagc_cli.simulation.kernel.transpose_apply`'s sums,
    left to right; the optional saturation;
-4. ``x_dot += g u`` (:func:`~stlagc_cli.simulation.controller.apply`'s sums).
+4. ``x_dot += g u`` (:func:`~stlagc_cli.simulation.kernel.apply`'s sums).
 
 Every operation is an IEEE ``+ - * /`` or a numpy ufunc on a float, so the result equals
 the numpy path's (tested bitwise); a scenario this module cannot mirror (a model without
