@@ -3,7 +3,7 @@
 Every emitted program is run for real in a subprocess, under an import blocker that makes
 ``import stlagc_cli`` fail (so it provably needs only numpy and scipy), and its ``t, x, u``
 are compared with :func:`stlagc_cli.simulation.integrate.simulate` run in this process, to 1e-6
-relative. The subprocesses of all scenarios start together and run while the in-process
+relative, and bit for bit (the program runs the library's closed loop, its source copied). The subprocesses of all scenarios start together and run while the in-process
 simulations do, so the slowest (robots) sets the wall time.
 """
 
@@ -148,6 +148,15 @@ def test_emitted_program_reproduces_simulate(runs, name):
         assert got.shape == want.shape, key
         scale = max(1.0, float(np.max(np.abs(want)))) if want.size else 1.0
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9 * scale, err_msg=f"{name}: {key}")
+
+
+@pytest.mark.parametrize("name", [c[0] for c in CASES])
+def test_emitted_trajectory_is_bit_for_bit(runs, name):
+    """The program runs the library's own closed loop (copied source) on the same data: the
+    same floating-point operations in the same order, so the same bits, not just 1e-6."""
+    run = runs[name]
+    for key in ("t", "x", "u"):
+        np.testing.assert_array_equal(run.emitted[key], getattr(run.reference, key), err_msg=f"{name}: {key}")
 
 
 def test_singular_input_stop_is_reproduced(runs):
