@@ -3,8 +3,9 @@
 Every emitted program is run for real in a subprocess, under an import blocker that makes
 ``import stlagc_cli`` fail (so it provably needs only numpy and scipy), and its ``t, x, u``
 are compared with :func:`stlagc_cli.simulation.integrate.simulate` run in this process, to 1e-6
-relative, and bit for bit (the program runs the library's closed loop, its source copied). The subprocesses of all scenarios start together and run while the in-process
-simulations do, so the slowest (robots) sets the wall time.
+relative, and bit for bit (the program runs the library's closed loop, its source copied).
+The subprocesses of all scenarios start together and run while the in-process simulations
+do, so the slowest (robots) sets the wall time.
 """
 
 from __future__ import annotations

@@ -244,12 +244,13 @@ def test_task_group_gradients_match_central_differences(which, eta, delta, reque
         x = plan.x0 + rng.normal(scale=1.0, size=plan.x0.size)  # generic: no kink within h when delta = 0
         for t in plan.tasks:
             rho, D = dense_gradient(t, x, eta, delta)
-            assert np.allclose(rho, robustness.smooth(t, x, Smoothing(eta, delta)), rtol=1e-12, atol=1e-12)
+            smoothing = Smoothing(eta, delta)
+            assert np.allclose(rho, robustness.smooth(t, x, smoothing), rtol=1e-12, atol=1e-12)
             fd = np.zeros_like(D)
             for c in range(x.size):
                 e = np.zeros(x.size)
                 e[c] = h
-                fd[:, c] = (robustness.smooth(t, x + e, Smoothing(eta, delta)) - robustness.smooth(t, x - e, Smoothing(eta, delta))) / (2 * h)
+                fd[:, c] = (robustness.smooth(t, x + e, smoothing) - robustness.smooth(t, x - e, smoothing)) / (2 * h)
             assert np.allclose(D, fd, rtol=1e-5, atol=1e-6), (t.text, np.abs(D - fd).max())
             # the gradient is sparse in the paper's sense: member m reads only the agents of its task
             reads = np.zeros_like(D, bool)
@@ -331,7 +332,8 @@ def test_family_evaluation_equals_per_agent_evaluation(rooms, robots, K, seed):
                 assert np.allclose(got[:, m], expected[int(ids[a])], rtol=1e-13, atol=1e-12), (t.text, ids[a])
             for k in range(K):  # one state at a time gives the same numbers
                 assert np.array_equal(robustness.exact(t, X[k]), got[k])
-                assert np.allclose(robustness.smooth(t, X[k], Smoothing(10.0, 0.05)), robustness.smooth(t, X, Smoothing(10.0, 0.05))[k],
+                rooms = Smoothing(10.0, 0.05)
+                assert np.allclose(robustness.smooth(t, X[k], rooms), robustness.smooth(t, X, rooms)[k],
                                    rtol=1e-14, atol=1e-14)
             lv = robustness.literal_values(t, X)
             assert lv.shape == (len(t.literals), K, t.size)

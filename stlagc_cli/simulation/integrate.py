@@ -133,7 +133,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         return loop(t, x)
 
     def coloured():
-        return ColouredJacobian.of_pattern(loop, sparsity(plan), dense=dense_jacobian(options.solver, plan.layout.n_state))
+        dense = dense_jacobian(options.solver, plan.layout.n_state)
+        return ColouredJacobian.of_pattern(loop, sparsity(plan), dense=dense)
 
     kwargs, jac = solver_arguments(options.solver, options.jacobian, options.newton_tol, coloured,
                                    lambda: sparsity(plan))
