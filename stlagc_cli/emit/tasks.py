@@ -125,22 +125,10 @@ def _ids(ids: np.ndarray) -> str:
     return ", ".join(map(str, ids))
 
 
-def coupling_batches(plan: Plan, loop) -> list[tuple[np.ndarray, object, tuple, str]]:
-    """``(rows, node, cols, label)`` in the order ``loop.coupling`` adds them to ``h``.
-
-    Mirrors ``ClosedLoop.coupling``: its stacked batches (``loop.couplings``) when it has
-    them, else one entry per coupling term of every family.
-    """
-    batches = getattr(loop, "couplings", None)
-    if batches is not None:
-        return [(np.asarray(bt.rows), bt.node, tuple(bt.cols), f"batch {k}") for k, bt in enumerate(batches)]
-    out = []
-    for k, fam in enumerate(plan.families):
-        L = fam.layout
-        for t, term in enumerate(fam.coupling):
-            rows = L.x_offset + (term.agents - L.agent_offset) * L.n_state + term.rows[0]
-            out.append((rows, term.node, tuple(term.cols), f"family {k} ({clean(L.name)}), term {t}"))
-    return out
+def coupling_batches(loop) -> list[tuple[np.ndarray, object, tuple, str]]:
+    """``(rows, node, cols, label)`` of ``loop.couplings``, the stacked batches in the order
+    ``ClosedLoop.coupling`` adds them to ``h``."""
+    return [(np.asarray(bt.rows), bt.node, tuple(bt.cols), f"batch {k}") for k, bt in enumerate(loop.couplings)]
 
 
 def emit_coupling(plan: Plan, loop, table: ArrayTable, source_text: str) -> str:
@@ -150,7 +138,7 @@ def emit_coupling(plan: Plan, loop, table: ArrayTable, source_text: str) -> str:
     x0 = plan.x0
     n = plan.layout.n_state
     traced_h = np.zeros(n)
-    for count, (rows, node, cols, label) in enumerate(coupling_batches(plan, loop)):
+    for count, (rows, node, cols, label) in enumerate(coupling_batches(loop)):
         text = _span_text(source_text, node.span)
         b.comment(f"{label}: {len(rows)} row(s)" + (f", {clean(text)}" if text else ""))
         leaves = []
@@ -163,8 +151,7 @@ def emit_coupling(plan: Plan, loop, table: ArrayTable, source_text: str) -> str:
         src, v = gen.value(node)
         rname = table.add(f"H{count}_ROWS", np.asarray(rows), "rows of x_dot the coupling term adds to")
         Mt = len(rows)
-        b.add(f"h += np.bincount({rname}, weights=np.broadcast_to(np.asarray({src}, float), ({Mt},)), "
-              "minlength=N_STATE)")
+        b.add(f"scatter_add(h, {rname}, np.broadcast_to(np.asarray({src}, float), ({Mt},)))")
         val_t = np.broadcast_to(np.asarray(v, float), (Mt,))
         val_l = np.broadcast_to(np.asarray(evaluate(node, [x0[c] for c in cols]), float), (Mt,))
         check_same(f"coupling {label}", val_t, val_l)
