@@ -50,7 +50,6 @@ def _best_call(f, seconds: float = 0.5) -> float:
 
 
 def one(spec: str, n: int | None, repeat: int = 1) -> dict:
-    from stlagc_cli.simulation import controller
     from stlagc_cli import pipeline
     from stlagc_cli.simulation import integrate as simulate
     from stlagc_cli.simulation.controller import ClosedLoop

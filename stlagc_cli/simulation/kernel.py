@@ -16,7 +16,6 @@ states); element by element the arithmetic is the same either way.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
 
 import numpy as np
 
@@ -39,8 +38,8 @@ class GroupFunnel:
     agents: np.ndarray  # (M,) global agent indices
     cols: tuple  # per leaf slot, (M,) or (M, k) state columns
     distinct: tuple  # per leaf slot, bool
-    rho: Callable
-    rho_grad: Callable
+    rho: object  # callable x -> rho
+    rho_grad: object  # callable x -> (rho, grads)
     rho_max: np.ndarray
     gamma_0: np.ndarray
     gamma_inf: np.ndarray
@@ -65,9 +64,9 @@ class FamilyBlock:
     u_offset: int
     n_input: int
     agent_offset: int
-    f: Callable
-    g: Callable
-    input_margin: Callable
+    f: object  # callables X -> array
+    g: object
+    input_margin: object
     batched: bool
     singular_where: str
 
