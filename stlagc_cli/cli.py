@@ -159,7 +159,7 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
         from .report import build_report, load_results, write_report
 
         if Path(source).is_dir():
-            check_json, verdict, traj = load_results(source)
+            check_json, verdict, traj = load_results(source, sets=set_)
         else:
             from .outputs.results_dir import make_verdict, trajectory_arrays
             from .simulation.integrate import simulate

@@ -23,12 +23,13 @@ from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs,
 from .diagnostics import Collector, Diagnostic, Severity, StlagcError
 from .analysis.graphs import Graphs, build_graphs
 from .compiler.plan import Plan
+from .wording import plural
 from .analysis.predicates import GroupAnalysis, analyse_group
 from .language.scenario import Scenario, apply_overrides, validate
 from .compiler.selectors import parse_ids
 from .compiler.lowering import Scope
 from .language.source import Document, load_document
-from .analysis.synthesis import PARAMS, Funnels, synthesise
+from .analysis.synthesis import PARAMS, Funnels, OverrideSpans, synthesise
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -116,8 +117,12 @@ def _overrides(doc: Document, scenario: Scenario, plan: Plan, col: Collector):
                     continue
                 arr = arrays.setdefault(name, np.full(A, np.nan))
                 arr[agents[agents >= 0]] = float(v)
-                spans[name] = doc.span_of(base + (name,))
-    return arrays, spans
+                # Keyed by (override entry, parameter): a later entry setting the same
+                # parameter must not move an earlier entry's diagnostic to its own line.
+                entry, where = spans.setdefault(name, (np.full(A, -1, np.int64), []))
+                entry[agents[agents >= 0]] = len(where)
+                where.append(doc.span_of(base + (name,)))
+    return arrays, {name: OverrideSpans(entry, tuple(where)) for name, (entry, where) in spans.items()}
 
 
 def _stage(timings: dict, name: str, fn: Callable, *args):
@@ -181,7 +186,7 @@ def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None 
         rows.append(Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)",
                               "violated" if funnels.failed.any() else "ok",
                               "every funnel parameter lies in its interval" if not funnels.failed.any()
-                              else f"{int(funnels.failed.sum())} agents without a valid funnel"))
+                              else f"{plural(int(funnels.failed.sum()), 'agent')} without a valid funnel"))
     if n_relaxed and theorem.label:
         theorem = Theorem(theorem.label, theorem.satisfaction,
                           theorem.text + f"; {n_relaxed} relaxed funnels are outside Theorem theorem")

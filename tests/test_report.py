@@ -16,6 +16,7 @@ import pytest
 
 from conftest_report_helpers import (ARTIFACTS, example1_check, full_screenshot, open_report, robots_result,
                                      rooms_result)
+from stlagc_cli.diagnostics import StlagcError
 from stlagc_cli.report import build_report, load_results, write_report
 from stlagc_cli.report.graphs_view import VIEW_MAX
 from stlagc_cli.report.svg import MAX_POINTS, decimate, nice_ticks, path_d
@@ -316,7 +317,7 @@ def test_load_results_round_trip(tmp_path, robots, compressed):
 
 
 def test_load_results_optional_files(tmp_path):
-    with pytest.raises(FileNotFoundError, match="check.json"):
+    with pytest.raises(StlagcError, match="check.json"):
         load_results(tmp_path)
     (tmp_path / "check.json").write_text(json.dumps(example1_check()))
     c, v, t = load_results(tmp_path)

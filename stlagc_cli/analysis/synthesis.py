@@ -37,7 +37,7 @@ import dataclasses
 
 import numpy as np
 
-from ..diagnostics import Collector
+from ..diagnostics import Collector, Span
 from ..compiler.plan import FG_KIND, G_KIND, TRUE_KIND, Plan, TaskGroup
 from ..language.scenario import FunnelPolicy
 
@@ -84,6 +84,15 @@ class Funnels:
 
     def record(self, a: int) -> dict:
         return {name: float(self.values[name][a]) for name in PARAMS}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class OverrideSpans:
+    """Where the override of one parameter was written, per agent: ``entry[a]`` indexes
+    ``spans`` (the ``funnel:`` entry that set agent ``a``'s value), -1 for no override."""
+
+    entry: np.ndarray  # (A,) int
+    spans: tuple[Span, ...]
 
 
 def _inside(v, lo, hi, lo_closed, hi_closed) -> np.ndarray:
@@ -182,7 +191,7 @@ def _synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: di
     _report(col, plan, "empty-funnel-interval", g_violated, group_of,
             lambda i: f"agent {_id(plan, i)}: its task must hold from t = 0 (t* = 0) but rho(x0) = {rho0[i]:.6g} <= 0, "
                       "so gamma_0 in (rho_max - rho(x0), rho_max - r] is empty",
-            "start the agent inside its target set, or delay the task (G[a,b] with a > 0)")
+            lambda i: _due_at_zero_hint(kind[i], a[i], b[i], c[i]))
     failed |= g_violated
 
     # gamma_0
@@ -226,6 +235,22 @@ def _synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: di
     return Funnels(active, val, lo, hi, loc, hic, rho0, rho_opt, relaxed, failed & active)
 
 
+def _due_at_zero_hint(kind: int, a: float, b: float, c: float) -> str:
+    """How to give a task that must hold at t = 0 (t* = 0, rho(x0) <= 0) time, by its kind."""
+    start = "start the agent inside its target set (rho(x0) > 0), or "
+    if kind == G_KIND:  # t* = a
+        return start + "delay the task: G[a,b] with a > 0"
+    if kind == FG_KIND:  # t* in [a + c, b + c]
+        if b + c > 0:
+            return start + (f"let t* move off 0: it may lie in [{a + c:.6g}, {b + c:.6g}] (remove the t_star "
+                            "override, or raise options.funnel.t_star above 0)")
+        return start + "delay the task: F[a,b] G[c,d] with b + c > 0"
+    if b > 0:  # F: t* in [a, b]
+        return start + (f"let t* move off 0: it may lie in [{a:.6g}, {b:.6g}] (remove the t_star override, "
+                        "or raise options.funnel.t_star above 0)")
+    return start + "give the task time: F[a,b] with b > 0"
+
+
 def _id(plan: Plan, a: int) -> int:
     return int(plan.layout.agent_ids()[a]) if plan.layout.n_agents < 10**7 else a
 
@@ -234,19 +259,27 @@ def _itext(lo, hi, lo_c, hi_c) -> str:
     return f"{'[' if lo_c else '('}{lo:.6g}, {hi:.6g}{']' if hi_c else ')'}"
 
 
-def _report(col: Collector, plan: Plan, code: str, mask: np.ndarray, group_of: np.ndarray, message, hint: str,
-            span=None) -> None:
-    """One diagnostic per task rule: the first offending agent, and how many share the problem."""
+def _report(col: Collector, plan: Plan, code: str, mask: np.ndarray, group_of: np.ndarray, message, hint,
+            span: Span | OverrideSpans | None = None) -> None:
+    """One diagnostic per task rule (and per override entry, for an override's problem): the
+    first offending agent, and how many share the problem. ``hint`` is a text or a function
+    of the first offending agent's index."""
     if not mask.any():
         return
-    ids = plan.layout.agent_ids()
     for k in np.unique(group_of[mask]):
-        members = np.flatnonzero(mask & (group_of == k))
+        in_rule = mask & (group_of == k)
         group: TaskGroup = plan.tasks[k]
-        first = int(members[0])
-        extra = f" ({len(members)} of {group.size} agents of this task rule)" if len(members) > 1 else ""
-        col.error(code, message(first) + extra, span or group.span, hint=hint)
-    del ids
+        # An override's problem is reported at each override entry that caused it.
+        entries = np.unique(span.entry[in_rule]) if isinstance(span, OverrideSpans) else [None]
+        for e in entries:
+            members = np.flatnonzero(in_rule if e is None else in_rule & (span.entry == e))
+            first = int(members[0])
+            if isinstance(span, OverrideSpans):
+                where = span.spans[e] if e >= 0 else group.span
+            else:
+                where = span or group.span
+            extra = f" ({len(members)} of {group.size} agents of this task rule)" if len(members) > 1 else ""
+            col.error(code, message(first) + extra, where, hint=hint(first) if callable(hint) else hint)
 
 
 def lower_bound_at_t_star(f: Funnels) -> np.ndarray:

@@ -9,7 +9,8 @@ import numpy as np
 from ..diagnostics import Severity, render_all
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
-from ..analysis.synthesis import PARAMS
+from ..analysis.synthesis import PARAMS, Funnels
+from ..wording import plural
 
 MAX_AGENTS_LISTED = 12
 
@@ -104,23 +105,52 @@ def _cluster_text(result: CheckResult) -> str:
         else:
             step = np.unique(np.diff(members))
             body = (f"{members[0]}, {members[1]}, ..., {members[-1]}" + (f" (step {step[0]})" if len(step) == 1 else "")
-                    + f"; {len(members)} agents")
+                    + f"; {plural(len(members), 'agent')}")
         parts.append(f"  I_{k + 1} = {{{body}}}")
     more = result.graphs.n_clusters - MAX_AGENTS_LISTED
     if more > 0:
-        parts.append(f"  ... and {more} more clusters")
+        parts.append(f"  ... and {plural(more, 'more cluster')}")
     return "\n".join(parts)
+
+
+def interval_is_empty(f: Funnels, name: str, a: int) -> bool:
+    """True when no number lies in parameter ``name``'s interval for agent ``a``."""
+    lo, hi = f.lo[name][a], f.hi[name][a]
+    if math.isnan(lo) or math.isnan(hi):
+        return False
+    return lo > hi or (lo == hi and not (f.lo_closed[name][a] and f.hi_closed[name][a]))
+
+
+# Why each interval of eqs. funnelpara1-funnelpara2 can be empty (see analysis/synthesis.py).
+_EMPTY_BECAUSE = {
+    "rho_max": "rho(x0) >= rho_opt or rho_opt <= 0 (eq. para:rhomax)",
+    "r": "rho_max <= 0",
+    "gamma_0": "the task is due at t = 0 and r >= rho(x0)",
+    "gamma_inf": "gamma_0 <= 0 or r >= rho_max",
+    "l": "the decay rate of eq. funnelpara2 is infinite for the values before it (gamma_inf at or above "
+         "rho_max - r, gamma_0 above it)",
+}
+
+
+def _flag(f: Funnels, name: str, a: int) -> str:
+    """A mark after a listed value: its interval is empty (and why), or the value lies outside it."""
+    if interval_is_empty(f, name, a):
+        return f" EMPTY (no valid value: {_EMPTY_BECAUSE.get(name, 'lower end above upper end')})"
+    v, lo, hi = f.values[name][a], f.lo[name][a], f.hi[name][a]
+    below = v < lo or (v == lo and not f.lo_closed[name][a])
+    above = v > hi or (v == hi and not f.hi_closed[name][a])
+    return " OUTSIDE" if (below or above) and not f.relaxed[a] else ""
 
 
 def text(result: CheckResult) -> str:
     plan, g, f = result.plan, result.graphs, result.funnels
-    lines = [f"scenario {plan.name}: {plan.layout.n_agents} agents in {len(plan.layout.families)} "
-             f"famil{'y' if len(plan.layout.families) == 1 else 'ies'}, {len(plan.tasks)} task rules",
-             f"graphs: {len(g.task)} task dependencies, {len(g.communication)} communication links, "
-             f"{len(g.coupling)} couplings",
+    lines = [f"scenario {plan.name}: {plural(plan.layout.n_agents, 'agent')} in "
+             f"{plural(len(plan.layout.families), 'family')}, {plural(len(plan.tasks), 'task rule')}",
+             f"graphs: {plural(len(g.task), 'task dependency')}, {plural(len(g.communication), 'communication link')}, "
+             f"{plural(len(g.coupling), 'coupling')}",
              f"clusters ({g.n_clusters}):", _cluster_text(result),
              f"cluster interconnection graph: {'cyclic' if g.cluster_graph_cyclic else 'acyclic'} "
-             f"({len(g.cluster_edges)} edges)",
+             f"({plural(len(g.cluster_edges), 'edge')})",
              f"theorem: {result.theorem.label or 'none'} - {result.theorem.text}", "", "conditions:"]
     for c in result.conditions:
         mark = {"ok": "ok  ", "violated": "FAIL", "relaxed": "RELX", "warning": "warn"}.get(c.status, c.status)
@@ -133,13 +163,13 @@ def text(result: CheckResult) -> str:
     for a in shown:
         if not f.active[a]:
             continue
-        cells = [f"{p}={f.values[p][a]:.4g} in {f.interval_text(p, a)}" for p in PARAMS]
+        cells = [f"{p}={f.values[p][a]:.4g} in {f.interval_text(p, a)}" + _flag(f, p, a) for p in PARAMS]
         lines.append(f"  agent {ids[a]}{' (relaxed)' if f.relaxed[a] else ''}: rho(x0)={f.rho0[a]:.4g}, "
                      f"rho_opt={f.rho_opt[a]:.4g}")
         lines.append("      " + "; ".join(cells))
     if len(shown) < len(active):
-        lines.append(f"  ... {len(active) - len(shown)} more agents (first and last of every task rule shown; "
-                     "--json lists all)")
+        lines.append(f"  ... {plural(len(active) - len(shown), 'more agent')} (first and last of every task rule "
+                     "shown; --json lists all)")
     diags = render_all(result.diagnostics, {plan.file: result.source_text})
     if diags:
         lines += ["", diags]

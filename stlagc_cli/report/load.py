@@ -6,9 +6,12 @@ import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from ..diagnostics import Span, StlagcError, UsageError, error
 
 CHECK, VERDICT, TRAJECTORY = "check.json", "verdict.json", "trajectory.npz"
 
@@ -71,16 +74,52 @@ def load_trajectory(path: str | Path) -> dict[str, np.ndarray]:
     return out
 
 
-def load_results(directory: str | Path) -> tuple[dict, dict | None, dict[str, np.ndarray] | None]:
-    """``(check, verdict, trajectory)`` from a results directory; the last two may be None."""
+def load_results(directory: str | Path, sets: Sequence[str] | None = None
+                 ) -> tuple[dict, dict | None, dict[str, np.ndarray] | None]:
+    """``(check, verdict, trajectory)`` from a results directory; the last two may be None.
+
+    A directory ``stlagc simulate`` did not write (no ``check.json``) or whose JSON cannot
+    be read is a located :class:`StlagcError` (exit 1); ``sets`` (the command's ``--set``
+    items) must be empty, since a results directory is a finished run: a :class:`UsageError`.
+    """
     d = Path(directory)
+    if sets:
+        raise UsageError(error("set-with-results", f"--set {sets[0]} cannot change a finished run in {d}/",
+                               hint="--set applies to a scenario: run `stlagc report SPEC.yaml --set ...`, "
+                                    "or `stlagc simulate SPEC.yaml --set ... --out DIR` and then report DIR"))
     if not (d / CHECK).is_file():
-        raise FileNotFoundError(f"{d / CHECK}: no check.json in the results directory "
-                                "(write it with `stlagc check --json`)")
-    check = _read_json(d / CHECK)
-    verdict = _read_json(d / VERDICT) if (d / VERDICT).is_file() else None
-    traj = load_trajectory(d / TRAJECTORY) if (d / TRAJECTORY).is_file() else None
+        raise StlagcError(error("not-a-results-dir", f"{d}/ is not a results directory: it has no {CHECK}",
+                                Span(str(d), 0, 0, 0, 0),
+                                hint="write one with `stlagc simulate SPEC.yaml --out DIR`, or report a "
+                                     "scenario directly with `stlagc report SPEC.yaml`"))
+    check = _read_results_json(d / CHECK)
+    verdict = _read_results_json(d / VERDICT) if (d / VERDICT).is_file() else None
+    traj = None
+    if (d / TRAJECTORY).is_file():
+        try:
+            traj = load_trajectory(d / TRAJECTORY)
+        except (OSError, ValueError, zipfile.BadZipFile) as exc:
+            raise StlagcError(error("bad-results-file", f"cannot read {TRAJECTORY}: {exc}",
+                                    Span(str(d / TRAJECTORY), 0, 0, 0, 0),
+                                    hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
     return check, verdict, traj
+
+
+def _read_results_json(path: Path) -> dict:
+    try:
+        data = _read_json(path)
+    except json.JSONDecodeError as exc:
+        raise StlagcError(error("bad-results-file", f"{path.name} is not valid JSON: {exc.msg}",
+                                Span.point(str(path), exc.lineno, exc.colno),
+                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StlagcError(error("bad-results-file", f"cannot read {path.name}: {exc}", Span(str(path), 0, 0, 0, 0),
+                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
+    if not isinstance(data, dict):
+        raise StlagcError(error("bad-results-file", f"{path.name} holds a JSON {type(data).__name__}, not an object",
+                                Span(str(path), 0, 0, 0, 0),
+                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`"))
+    return data
 
 
 def write_report(path: str | Path, html: str) -> None:
