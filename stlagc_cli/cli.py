@@ -150,7 +150,7 @@ def _sim_options(result, horizon, solver, rtol, atol):
 @app.command("report")
 def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a results directory of 'simulate'"),
                output: Path = typer.Option(Path("report.html"), "-o", "--output", help="HTML file to write"),
-               set_: Optional[list[str]] = SetOption,
+               set_: Optional[list[str]] = SetOption, focus_: Optional[list[int]] = typer.Option(None, "--focus", metavar="ID", help="also plot this agent (repeatable)"),
                simulate_first: bool = typer.Option(True, "--simulate/--no-simulate",
                                                    help="for a YAML source: run the simulation for the report")) -> None:
     """Write one self-contained HTML report (opens offline)."""
@@ -172,7 +172,7 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
                 sim = simulate(result.plan, result.funnels, progress=sys.stderr.isatty())
                 verdict = make_verdict(result, sim)
                 traj = trajectory_arrays(result, sim)
-        focus = check_json.get("report_focus") or []
+        focus = list(focus_ or []) + list(check_json.get("report_focus") or [])
         html = build_report(check_json, verdict, traj, focus=focus)
         write_report(output, html)
         typer.echo(f"report written to {output} ({len(html.encode()) / 1e6:.2f} MB)")

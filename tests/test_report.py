@@ -209,13 +209,18 @@ def test_focus_is_validated():
         build_report(example1_check(), None, None, focus=[42])
 
 
-def test_default_focus_is_the_four_worst(rooms_html, rooms):
+def test_default_focus_is_the_four_worst_by_robustness_and_by_margin(rooms_html, rooms):
     _c, verdict, _t = rooms
-    worst = sorted(verdict["agents"], key=lambda a: a["robustness"])[:4]
-    cards = re.findall(r'<article class="agent-card" id="agent-(\d+)"', rooms_html)
-    assert [int(c) for c in cards] == [a["id"] for a in worst]
-    assert cards[0] == "17"
-    assert "left funnel" in rooms_html
+    worst = [a["id"] for a in sorted(verdict["agents"], key=lambda a: a["robustness"])[:4]]
+    by_margin = [a["id"] for a in sorted(verdict["agents"], key=lambda a: (a["funnel_margin"], a["id"]))[:4]]
+    cards = [int(c) for c in re.findall(r'<article class="agent-card" id="agent-(\d+)"', rooms_html)]
+    assert cards == worst + [i for i in by_margin if i not in worst]
+    assert cards[0] == 17 and len(cards) > 4
+    assert "left its funnel" in rooms_html
+    # the agent with the smallest funnel margin is plotted and linked from the summary
+    summary = rooms_html[rooms_html.index('<section id="summary">'):rooms_html.index('<section id="graphs">')]
+    assert f'<a href="#agent-{by_margin[0]}">agent {by_margin[0]}</a>' in summary
+    assert "--focus ID" in rooms_html and 'id="plot-other"' in rooms_html
 
 
 def test_thousands_of_agents_draw_a_neighbourhood_not_a_hairball(rooms_html):
@@ -252,7 +257,7 @@ def test_missing_optional_keys(robots):
     check, verdict, traj = robots
     slim = {k: v for k, v in traj.items() if k not in ("u", "u_slices", "funnel_lower", "funnel_upper")}
     html = build_report(check, verdict, slim)
-    assert 'data-plot="input"' not in html and html.count('data-plot="funnel"') == 4
+    assert 'data-plot="input"' not in html and html.count('data-plot="funnel"') == 5  # N <= 12: every agent
     bare = {"scenario": {"name": "bare", "file": "x.yaml", "description": ""}, "agents": [],
             "graphs": {}, "clusters": [], "summary": {"agents": 0, "clusters": 0, "ok": False}}
     assert "<section id=\"summary\">" in build_report(bare, None, None)
@@ -382,7 +387,7 @@ def test_browser_agents_table_sorts_filters_and_pages(browser, rooms_html, tmp_p
     assert root.get_attribute("data-rows-matching") == "1"
     root.find_element(By.CSS_SELECTOR, 'input[data-toggle="0"]').click()
     box = root.find_element(By.CSS_SELECTOR, "input.tbl-filter")
-    box.send_keys("robustness<0.15 cluster=0")
+    box.send_keys("robustness<0.15 cluster=1")
     time.sleep(0.4)
     n = int(root.get_attribute("data-rows-matching"))
     assert 0 < n < 1000
@@ -400,7 +405,29 @@ def test_browser_agents_table_sorts_filters_and_pages(browser, rooms_html, tmp_p
     root.find_element(By.CSS_SELECTOR, 'button[data-go="next"]').click()
     assert first() == "975" and "page 2 of 40" in root.text
     f = page_facts(browser)
-    assert f["graphs"] == 4 and f["plots"] == 4 * 3
+    cards = len(re.findall(r'<article class="agent-card"', rooms_html))
+    assert f["graphs"] == 4 and f["plots"] == cards * 3 and cards > 4   # worst by robustness and by margin
+    # an unknown filter column is said, not silently 0 rows; a valid token beside it still filters
+    box.clear()
+    box.send_keys("robustnes<0.15 cluster=1")
+    time.sleep(0.4)
+    problem = root.find_element(By.CSS_SELECTOR, ".tbl-problem")
+    assert root.get_attribute("data-filter-problems") == "1"
+    assert "unknown column" in problem.text and "robustnes" in problem.text and "robustness" in problem.text
+    assert root.get_attribute("data-rows-matching") == "500"
+    box.clear()
+    box.send_keys("robustness<abc")
+    time.sleep(0.4)
+    assert "not a number" in problem.text and root.get_attribute("data-rows-matching") == "1000"
+    box.clear()
+    box.send_keys(" ")
+    time.sleep(0.4)
+    assert problem.text == "" and root.get_attribute("data-filter-problems") == "0"
+    # every agent id in the table is a link: to its plots, or to how to plot it
+    links = root.find_elements(By.CSS_SELECTOR, "tbody tr td:first-child a")
+    assert len(links) == int(root.get_attribute("data-rows-shown"))
+    hrefs = {a.get_attribute("href").rsplit("#", 1)[1] for a in links}
+    assert "plot-other" in hrefs
     assert browser.execute_script("return window.stlagcReport.firstRenderMs") < 2000
     browser.execute_script("window.scrollTo(0, 0)")
     full_screenshot(browser, ARTIFACTS / "report_rooms.png")

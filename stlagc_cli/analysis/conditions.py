@@ -25,6 +25,7 @@ from ..diagnostics import Collector
 from ..expr.lowered import AFFINE, CONCAVE, CONST
 from .graphs import Graphs
 from ..compiler.plan import Plan
+from ..wording import plural
 from .predicates import GroupAnalysis
 
 MAX_LISTED = 10
@@ -62,7 +63,7 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
     # Assumption assmp:task -------------------------------------------------------------
     if g.task_cycle is None:
         rows.append(Condition("task-cycle", "assmp:task", "Task dependency graph is acyclic", "ok",
-                              f"{len(g.task)} dependency edges, no directed cycle"))
+                              f"{plural(len(g.task), 'dependency edge')}, no directed cycle"))
     else:
         cyc = " -> ".join(str(ids[a]) for a in g.task_cycle)
         first = g.task_cycle[0]
@@ -80,7 +81,8 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
     missing = g.task[~np.isin(key(g.task), key(comm))] if len(g.task) else g.task
     if len(missing) == 0:
         rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
-                              "ok", f"all {len(g.task)} dependencies have a link ({len(comm)} links)"))
+                              "ok", ("the 1 dependency has" if len(g.task) == 1 else f"all {len(g.task)} dependencies have")
+                              + f" a link ({plural(len(comm), 'link')})"))
     else:
         group, _ = plan.task_of_agent()
         for i, j in missing[:MAX_LISTED].tolist():
@@ -91,12 +93,14 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
                                    "'communication' (Assumption assump:communication)")
         more = len(missing) - MAX_LISTED
         rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
-                              "violated", f"{len(missing)} dependencies have no link" +
+                              "violated", (f"{len(missing)} dependencies have" if len(missing) != 1 else "1 dependency has") + " no link" +
                               (f" (first {MAX_LISTED} listed)" if more > 0 else "")))
     # Sec. III-A: no coupling inside a cluster --------------------------------------------
     if len(g.intra_cluster_coupling) == 0:
         rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster", "ok",
-                              f"{g.n_clusters} clusters; all {len(g.coupling)} couplings run between clusters"))
+                              f"{plural(g.n_clusters, 'cluster')}; "
+                              + ("the 1 coupling runs" if len(g.coupling) == 1 else f"all {len(g.coupling)} couplings run")
+                              + " between clusters"))
     else:
         for j, i in g.intra_cluster_coupling[:MAX_LISTED].tolist():
             fam = plan.families[[f.layout.name for f in plan.families].index(plan.layout.agent_family(i).name)]
@@ -105,14 +109,14 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
                       hint="the paper assumes N_i^a and N_i^c disjoint (Sec. III-A); couple agents of different "
                            "clusters only, or change the tasks so the clusters split")
         rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster",
-                              "violated", f"{len(g.intra_cluster_coupling)} couplings inside clusters"))
+                              "violated", f"{plural(len(g.intra_cluster_coupling), 'coupling')} inside clusters"))
     # Cluster interconnection graph: which theorem ------------------------------------------
     if g.cluster_cycle is None:
         th = Theorem("thm:main_dag", "weak",
                      "the cluster interconnection graph is acyclic: Theorem thm:main_dag applies and weak "
                      "satisfaction of the local contracts suffices")
         rows.append(Condition("cluster-graph", "thm:main_dag", "Cluster interconnection graph", "ok",
-                              f"acyclic ({len(g.cluster_edges)} edges between {g.n_clusters} clusters)"))
+                              f"acyclic ({plural(len(g.cluster_edges), 'edge')} between {plural(g.n_clusters, 'cluster')})"))
     else:
         cyc = " -> ".join(str(k + 1) for k in g.cluster_cycle)
         th = Theorem("thm:main", "uniform strong",
@@ -221,10 +225,10 @@ def check_predicates(plan: Plan, analyses: list[GroupAnalysis], col: Collector) 
                              "both states shift together; boundedness then relies on the cluster's other tasks, "
                              "or conjoin norm(...) <= C as the paper's remark suggests")
     rows.append(Condition("non-concave", "assmprho1", "Predicates are concave (i)",
-                          "violated" if n_bad else "ok", f"{n_bad} non-concave predicates"))
+                          "violated" if n_bad else "ok", f"{plural(n_bad, 'non-concave predicate')}"))
     rows.append(Condition("ill-posed", "assmprho1", "Predicates are well posed (ii)",
                           "warning" if n_ill else "ok",
-                          f"{n_ill} tasks with unbounded super-level sets" if n_ill else "all super-level sets bounded"))
+                          f"{plural(n_ill, 'task')} with unbounded super-level sets" if n_ill else "all super-level sets bounded"))
     rows.append(Condition("unsatisfiable", "assmprho2", "rho_opt > 0", "violated" if n_unsat else "ok",
-                          f"{n_unsat} unsatisfiable tasks" if n_unsat else "every task is satisfiable"))
+                          f"{plural(n_unsat, 'unsatisfiable task')}" if n_unsat else "every task is satisfiable"))
     return rows

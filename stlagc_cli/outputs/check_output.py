@@ -9,6 +9,7 @@ import numpy as np
 from ..diagnostics import Severity, render_all
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
+from ..compiler.task_instances import task_instances
 from ..analysis.synthesis import PARAMS, Funnels
 from ..wording import plural
 
@@ -32,6 +33,7 @@ def agent_records(result: CheckResult) -> list[dict]:
     ids = L.agent_ids()
     slices = L.agent_slices()
     group, _ = plan.task_of_agent()
+    instances = task_instances(plan)
     out = []
     for fam in L.families:
         names = fam.state_names()
@@ -40,6 +42,7 @@ def agent_records(result: CheckResult) -> list[dict]:
             a = fam.agent_offset + m
             rec = {"id": int(ids[a]), "family": fam.name, "state": names, "slice": [int(slices[a, 0]), int(slices[a, 1])],
                    "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
+                   "task_instance": instances.get(a),
                    "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2}
             if rec["planar"]:
                 c0 = int(slices[a, 0]) + pos_comp.offset

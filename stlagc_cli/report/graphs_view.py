@@ -1,9 +1,11 @@
 """Inline-SVG drawings of the four graphs: task dependency G^t, communication G^c,
 dynamical coupling G^a and the cluster interconnection graph.
 
-Layout is deterministic: agents sit on one circle ordered by (cluster, id), so the same
-agent is at the same place in all three agent graphs and each cluster is an arc (drawn as a
-faint band in its colour). Directed edges get arrowheads; a reciprocal pair is drawn as two
+Layout is deterministic and chosen from the graph: when the links of the three agent graphs
+together form paths (a chain, a platoon), the agents sit on lines in path order (snaking
+over rows of ``PER_ROW``); otherwise they sit on one circle ordered by (cluster, id), each
+cluster an arc (drawn as a faint band in its colour). Either way the same agent is at the
+same place in all three agent graphs; the cluster graph chooses its own layout the same way. Directed edges get arrowheads; a reciprocal pair is drawn as two
 arcs. Past ``FULL_MAX`` agents a panel shows a neighbourhood (the focus agents and their
 1-hop neighbours in all three graphs) instead of a hairball; the cluster graph is drawn
 whole up to ``FULL_MAX`` clusters.
@@ -132,6 +134,68 @@ def _circle(n: int, r_node: float) -> tuple[float, list[tuple[float, float]], fl
     return size, pts, radius
 
 
+PER_ROW = 8  # nodes per row of a line layout; longer paths snake back and forth
+
+
+def path_orders(nodes: Sequence[int], edges: np.ndarray) -> list[list[int]] | None:
+    """When the undirected union of ``edges`` among ``nodes`` has an edge and every
+    connected component is a path (or a lone node), the components, each in path order
+    from an end; else None (a ring, a tree, anything with a cycle or a branch)."""
+    index = {int(i): k for k, i in enumerate(nodes)}
+    pairs = {(min(a, b), max(a, b)) for a, b in np.asarray(edges, dtype=np.int64).reshape(-1, 2).tolist()
+             if a != b and a in index and b in index}
+    if not pairs:
+        return None
+    nbrs: dict[int, list[int]] = {int(i): [] for i in nodes}
+    for a, b in pairs:
+        nbrs[a].append(b)
+        nbrs[b].append(a)
+    if any(len(v) > 2 for v in nbrs.values()):
+        return None
+    seen: set[int] = set()
+    orders = []
+    for start in sorted(nbrs, key=lambda i: (len(nbrs[i]) != 1, index[i])):  # path ends first
+        if start in seen:
+            continue
+        if len(nbrs[start]) == 2:  # every node of this component has two neighbours: a cycle
+            return None
+        order, prev, cur = [start], None, start
+        seen.add(start)
+        while True:
+            nxt = [j for j in nbrs[cur] if j != prev]
+            if not nxt:
+                break
+            prev, cur = cur, nxt[0]
+            order.append(cur)
+            seen.add(cur)
+        orders.append(order)
+    orders.sort(key=lambda o: min(index[i] for i in o))
+    return orders
+
+
+def _line(orders: list[list[int]], r_node: float) -> tuple[float, float, dict[int, tuple[float, float]]]:
+    """Positions of a line layout: the paths one after another (a free slot between two),
+    ``PER_ROW`` slots a row, every other row right to left so a path never jumps."""
+    slots: list[int | None] = []
+    for k, order in enumerate(orders):
+        if k:
+            slots.append(None)
+        slots.extend(order)
+    step = 2 * r_node + 34
+    per_row = min(PER_ROW, len(slots))
+    rows = -(-len(slots) // per_row)
+    pad = r_node + 24
+    width, height = 2 * pad + step * (per_row - 1), 2 * pad + step * 0.8 * (rows - 1)
+    pos = {}
+    for k, node in enumerate(slots):
+        row, col = divmod(k, per_row)
+        if row % 2:
+            col = per_row - 1 - col
+        if node is not None:
+            pos[node] = (pad + step * col, pad + step * 0.8 * row)
+    return width, height, pos
+
+
 def _edge_path(p, q, r0: float, r1: float, bend: float) -> str:
     (x0, y0), (x1, y1) = p, q
     dx, dy = x1 - x0, y1 - y0
@@ -155,20 +219,30 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
          dash: str | None, colour_of, label_of=None, sub_of=None, radius_of=None,
          hidden: set[int] = frozenset(), focus: set[int] = frozenset(),
          arcs: Sequence[tuple[int, int, str]] = (), edge_colour: str = "#555",
-         kind: str = "") -> str:
-    """One graph panel. ``arcs`` are (first, last, colour) runs of layout positions."""
+         kind: str = "", layout_edges: np.ndarray | None = None) -> str:
+    """One graph panel. ``arcs`` are (first, last, colour) runs of layout positions.
+    ``layout_edges`` (default ``edges``) decide the layout, so that the three agent graphs
+    of one scenario put every agent at the same place."""
     label_of = label_of or (lambda i: str(i))
     longest = max((len(label_of(i)) for i in nodes), default=1)
     r_node = max(NODE_R, 3.3 * longest + 4)
-    size, pts, R = _circle(len(nodes), r_node)
-    if radius_of is not None:
-        r_node = max(radius_of(i) for i in nodes) if nodes else r_node
-        size, pts, R = _circle(len(nodes), r_node * 1.1)
-    pos = {i: pts[k] for k, i in enumerate(nodes)}
+    if radius_of is not None and nodes:
+        r_node = max(radius_of(i) for i in nodes)
+    # A graph whose links form paths (a chain, a platoon) is drawn as lines; any other on a circle.
+    orders = path_orders(nodes, layout_edges if layout_edges is not None else edges)
+    if orders is not None:
+        size, H, pos = _line(orders, r_node * (1.1 if radius_of is not None else 1.0))
+        arcs = ()  # cluster bands follow the circle; in a line the node colours show the clusters
+        layout = "line"
+    else:
+        size, pts, R = _circle(len(nodes), r_node * (1.1 if radius_of is not None else 1.0))
+        pos = {i: pts[k] for k, i in enumerate(nodes)}
+        H = size
+        layout = "circle"
     rad = {i: (radius_of(i) if radius_of else r_node) for i in nodes}
-    H = size
     plain_title = title.replace("^{", "").replace("}", "")
-    o = [f'<svg class="graph-svg" id="{uid}" data-graph="{escape(kind)}" viewBox="0 0 {num(size)} {num(H)}" '
+    o = [f'<svg class="graph-svg" id="{uid}" data-graph="{escape(kind)}" data-layout="{layout}" '
+         f'viewBox="0 0 {num(size)} {num(H)}" '
          f'width="{num(size)}" height="{num(H)}" role="img" aria-label="{escape(plain_title)}">',
          f'<defs><marker id="arr-{uid}" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="8" '
          f'markerHeight="8" markerUnits="userSpaceOnUse" orient="auto">'
@@ -252,8 +326,9 @@ def graphs_section(m: ReportData, uid) -> str:
     colour = lambda i: palette(m.cluster_of.get(i, 9))  # noqa: E731
     arcs = _cluster_arcs(m, view.nodes)
     nodes = np.asarray(view.nodes, dtype=np.int64)
+    union = np.concatenate([_induced(m.edges[k], nodes) for k in ("task", "communication", "coupling")])
     common = dict(colour_of=colour, hidden=view.hidden, focus=view.focus if view.partial else set(),
-                  arcs=arcs)
+                  arcs=arcs, layout_edges=union)
     panels = [
         ("graph-task", "Task dependency G<sup>t</sup>",
          draw(uid(), "Task dependency G^{t}", view.nodes, _induced(m.edges["task"], nodes),
@@ -278,7 +353,7 @@ def graphs_section(m: ReportData, uid) -> str:
     cl_svg = draw(
         uid(), ctitle, cv.nodes, _induced(m.edges["cluster"], np.asarray(cv.nodes, dtype=np.int64)),
         directed=True, dash="2.5 3", kind="cluster", edge_colour="#a23b3b",
-        colour_of=palette, label_of=lambda k: str(k),
+        colour_of=palette, label_of=lambda k: str(k + 1),  # I_1, I_2, ... as the CLI numbers them
         sub_of=lambda k: (_members_text(clusters[k]) if sizes[k] <= 6 else f"{sizes[k]:,} agents"),
         radius_of=lambda k: 13 + 13 * math.sqrt(sizes[k] / biggest) if biggest else 14,
         hidden=cv.hidden, focus=cv.focus if cv.partial else set())
@@ -310,7 +385,7 @@ def _cluster_legend(m: ReportData) -> str:
     items = []
     for k, members in enumerate(clusters[:12]):
         items.append(f'<span class="chip"><i style="background:{palette(k)}"></i>'
-                     f'I<sub>{k}</sub> = {escape(_members_text(list(members), 8))} '
+                     f'I<sub>{k + 1}</sub> = {escape(_members_text(list(members), 8))} '
                      f'<span class="muted">({len(members):,})</span></span>')
     more = f'<span class="muted">… and {len(clusters) - 12:,} more clusters</span>' if len(clusters) > 12 else ""
     return f'<div class="legend-row">{"".join(items)}{more}</div>'

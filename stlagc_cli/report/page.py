@@ -8,6 +8,7 @@ from html import escape
 from importlib import resources
 
 from .. import __version__
+from ..wording import plural
 from .graphs_view import graphs_section
 from .report_data import ReportData, as_float
 from .plots import agent_card, plane_plot
@@ -39,6 +40,14 @@ def _int(v) -> str:
         return f"{int(v):,}"
     except (TypeError, ValueError):
         return "\u2014"
+
+
+def _count(v, noun: str) -> str:
+    """``3 agents``, ``1 cluster``; a dash for a missing count."""
+    try:
+        return plural(int(v), noun, grouped=True)
+    except (TypeError, ValueError):
+        return f"\u2014 {noun}s"
 
 
 def _agent_link(m: ReportData, aid) -> str:
@@ -80,8 +89,8 @@ def summary_section(m: ReportData) -> str:
     ok_badge = ('<span class="badge ok">check passed</span>' if ok else
                 '<span class="badge bad">check failed</span>' if ok is not None else "")
     o.append(f'<div class="card" id="card-system"><h3>System</h3>'
-             f'<div class="big">{_int(s.get("agents", m.n_agents))} agents</div>'
-             f'<p>{_int(s.get("clusters", len(c.get("clusters") or [])))} clusters · '
+             f'<div class="big">{_count(s.get("agents", m.n_agents), "agent")}</div>'
+             f'<p>{_count(s.get("clusters", len(c.get("clusters") or [])), "cluster")} · '
              f'{len(m.edges["task"]):,} task, {len(m.edges["communication"]):,} communication, '
              f'{len(m.edges["coupling"]):,} coupling edges</p><p>{ok_badge}</p></div>')
     label, sat = th.get("label"), th.get("satisfaction")
@@ -98,7 +107,9 @@ def summary_section(m: ReportData) -> str:
                  f'<div class="big {"ok" if allok else "bad"}">{_int(v.get("satisfied"))} / {_int(v.get("total"))}</div>'
                  f'<p>tasks satisfied{"" if allok else " — <strong>not all</strong>"}</p><dl class="kv"><dt>min robustness</dt><dd>'
                  f'{_fmt(v.get("min_robustness"))} ({_agent_link(m, v.get("min_robustness_agent"))})</dd>'
-                 f'<dt>min funnel margin</dt><dd>{_fmt(v.get("min_funnel_margin"))}</dd>'
+                 f'<dt>min funnel margin</dt><dd>{_fmt(v.get("min_funnel_margin"))}'
+                 + (f' ({_agent_link(m, m.min_margin_agent())})' if m.min_margin_agent() is not None else "")
+                 + '</dd>'
                  f'<dt>horizon · samples</dt><dd>{_fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl></div>')
         sv = v.get("solver") or {}
         st = str(sv.get("status", ""))
@@ -126,40 +137,18 @@ def summary_section(m: ReportData) -> str:
     return "".join(o)
 
 
-def warnings_block(m: ReportData) -> str:
-    items: list[str] = []
-    for w in (m.verdict or {}).get("warnings") or []:
-        items.append(escape(str(w)))
-    if m.verdict_by_id:
-        bad = [i for i, a in m.verdict_by_id.items() if not a.get("satisfied")]
-        if bad:
-            items.append(f'<strong>{len(bad):,} task{"s" if len(bad) != 1 else ""} not satisfied</strong>: agents '
-                         f'{escape(_ids_text(bad))}.')
-        left = [i for i, a in m.verdict_by_id.items() if a.get("left_funnel_at") is not None]
-        if left:
-            items.append(f'{len(left):,} agent{"s" if len(left) != 1 else ""} left the prescribed region: '
-                         f'{escape(_ids_text(left))}.')
-    relaxed = m.relaxed_ids()
-    if relaxed:
-        lab = (m.check.get("theorem") or {}).get("label") or "theorem"
-        items.append(f'<strong>{len(relaxed):,} relaxed funnel{"s" if len(relaxed) != 1 else ""}</strong> '
-                     f'(agents {escape(_ids_text(relaxed))}): parameters outside the intervals of eqs. '
-                     f'<code>funnelpara1</code>–<code>funnelpara2</code>, so outside the hypotheses of '
-                     f'<code>{escape(lab)}</code>; satisfaction rests on the simulation and the STL monitor. '
-                     f'<a href="#funnels">Funnel table</a>.')
-    for cnd in m.check.get("conditions") or []:
-        st = cnd.get("status")
-        if st in ("violated", "relaxed"):
-            items.append(f'<span class="badge {"bad" if st == "violated" else "warn"}">{escape(st)}</span> '
-                         f'{escape(str(cnd.get("title", "")))}: {escape(str(cnd.get("details", "")))}')
-    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+def _diagnostic_items(m: ReportData, severity: str) -> list[str]:
+    """One item per code of the check's diagnostics of ``severity``, with all locations."""
+    groups: dict[str, list[dict]] = defaultdict(list)
     for d in m.warning_diagnostics():
-        groups[(str(d.get("severity")), str(d.get("code")))].append(d)
-    for (sev, code), ds in sorted(groups.items(), key=lambda kv: (kv[0][0] != "error", kv[0][1])):
+        if (str(d.get("severity", "")).lower() == "error") == (severity == "error"):
+            groups[str(d.get("code"))].append(d)
+    items = []
+    cls = "bad" if severity == "error" else "warn"
+    for code, ds in sorted(groups.items()):
         first = ds[0]
         loc = f' <code>{escape(str(first.get("file", "")))}:{first.get("line", "")}</code>' if first.get("file") else ""
-        cls = "bad" if sev == "error" else "warn"
-        text = (f'<span class="badge {cls}">{escape(sev)}</span> <code>{escape(code)}</code>'
+        text = (f'<span class="badge {cls}">{escape(str(first.get("severity")))}</span> <code>{escape(code)}</code>'
                 f'{" × " + format(len(ds), ",") if len(ds) > 1 else ""}: {escape(str(first.get("message", "")))}{loc}')
         if len(ds) > 1:
             lines = [f'{d.get("file", "")}:{d.get("line", "")}:{d.get("column", "")}: {d.get("message", "")}'
@@ -168,10 +157,54 @@ def warnings_block(m: ReportData) -> str:
                 lines.append(f"... and {len(ds) - GROUP_LIST_MAX:,} more")
             text += (f'<details><summary>all {len(ds):,}</summary><pre>{escape(chr(10).join(lines))}</pre></details>')
         items.append(text)
-    if not items:
-        return '<div class="warnings none" id="warnings"><h3>Warnings</h3><p>None.</p></div>'
-    lis = "".join(f"<li>{i}</li>" for i in items)
-    return f'<div class="warnings" id="warnings"><h3>Warnings ({len(items)})</h3><ul>{lis}</ul></div>'
+    return items
+
+
+def warnings_block(m: ReportData) -> str:
+    """Two boxes: errors (red: error diagnostics, violated conditions, tasks not satisfied)
+    and warnings (yellow). A run's warning that repeats a check diagnostic is listed once."""
+    errors: list[str] = []
+    items: list[str] = []
+    diag_messages = {str(d.get("message")) for d in m.warning_diagnostics()}
+    for w in (m.verdict or {}).get("warnings") or []:
+        if str(w) not in diag_messages:  # verdict.json repeats the check's warnings
+            items.append(escape(str(w)))
+    if m.verdict_by_id:
+        bad = [i for i, a in m.verdict_by_id.items() if not a.get("satisfied")]
+        if bad:
+            errors.append(f'<strong>{plural(len(bad), "task", grouped=True)} not satisfied</strong>: '
+                          f'{"agent" if len(bad) == 1 else "agents"} {escape(_ids_text(bad))}.')
+        left = [i for i, a in m.verdict_by_id.items() if a.get("left_funnel_at") is not None]
+        if left:
+            items.append(f'{plural(len(left), "agent", grouped=True)} left the prescribed region: '
+                         f'{escape(_ids_text(left))}.')
+    relaxed = m.relaxed_ids()
+    if relaxed:
+        lab = (m.check.get("theorem") or {}).get("label") or "theorem"
+        items.append(f'<strong>{plural(len(relaxed), "relaxed funnel", grouped=True)}</strong> '
+                     f'({"agent" if len(relaxed) == 1 else "agents"} {escape(_ids_text(relaxed))}): parameters '
+                     f'outside the intervals of eqs. '
+                     f'<code>funnelpara1</code>–<code>funnelpara2</code>, so outside the hypotheses of '
+                     f'<code>{escape(lab)}</code>; satisfaction rests on the simulation and the STL monitor. '
+                     f'<a href="#funnels">Funnel table</a>.')
+    for cnd in m.check.get("conditions") or []:
+        st = cnd.get("status")
+        if st in ("violated", "relaxed"):
+            text = (f'<span class="badge {"bad" if st == "violated" else "warn"}">{escape(st)}</span> '
+                    f'{escape(str(cnd.get("title", "")))}: {escape(str(cnd.get("details", "")))}')
+            (errors if st == "violated" else items).append(text)
+    errors += _diagnostic_items(m, "error")
+    items += _diagnostic_items(m, "warning")
+    o = []
+    if errors:
+        lis = "".join(f"<li>{i}</li>" for i in errors)
+        o.append(f'<div class="warnings errors" id="errors"><h3>Errors ({len(errors)})</h3><ul>{lis}</ul></div>')
+    if items:
+        lis = "".join(f"<li>{i}</li>" for i in items)
+        o.append(f'<div class="warnings" id="warnings"><h3>Warnings ({len(items)})</h3><ul>{lis}</ul></div>')
+    elif not errors:
+        o.append('<div class="warnings none" id="warnings"><h3>Warnings</h3><p>None.</p></div>')
+    return "".join(o)
 
 
 def tables_sections(m: ReportData) -> str:
@@ -189,26 +222,41 @@ def tables_sections(m: ReportData) -> str:
     o.append('<section id="agents"><h2>Agents</h2>')
     if m.verdict_by_id:
         o.append('<p class="note">Per-agent verdicts, worst robustness first. Robustness \u03c1<sup>\u03c6</sup> is '
-                 'the exact STL robustness of the task on the simulated trajectory; the funnel margin is the '
-                 'smallest distance of \u03c1<sup>\u03c8</sup> to the bounds of its prescribed region. '
-                 'Click a header to sort.</p>')
+                 'the exact STL robustness of the task on the simulated trajectory; the funnel margin is '
+                 f'{FUNNEL_MARGIN_TEXT}. Click a header to sort; an agent id opens its plots.</p>')
     else:
         o.append('<p class="note">No verdict: agents of the scenario, their clusters and tasks.</p>')
+    if len(m.focus) < m.n_agents:
+        o.append(f'<p class="note">Plotted: {len(m.focus):,} of {m.n_agents:,} agents (their ids are links; '
+                 f'the others link to <a href="#plot-other">how to plot them</a>). {HOW_TO_PLOT}</p>')
     o.append(js_table("table-agents", "agents", agents_table_json(m)))
     o.append("</section>")
     return "".join(o)
 
 
+FUNNEL_MARGIN_TEXT = ("min over the run of min(\u03c1<sup>\u03c8</sup> \u2212 lower, upper \u2212 "
+                      "\u03c1<sup>\u03c8</sup>), in robustness units (not divided by \u03b3): the smallest distance "
+                      "of the smooth robustness \u03c1<sup>\u03c8</sup> to the bounds \u03c1<sub>max</sub> "
+                      "\u2212 \u03b3(t) and \u03c1<sub>max</sub> of its prescribed region")
+HOW_TO_PLOT = ("To plot any other agent, add it to the focus: <code>stlagc report SOURCE --focus ID</code> "
+               "(repeatable; SOURCE is the scenario or the results directory), or list it in the scenario "
+               "under <code>report: {focus: [ID, ...]}</code>.")
+
+
 def plots_section(m: ReportData, uid) -> str:
     o = ['<section id="plots"><h2>Plots</h2>']
-    why = []
-    if m.user_focus:
-        why.append("the requested focus agents " + ", ".join(str(i) for i in m.user_focus))
-    rest = [i for i in m.focus if i not in m.user_focus]
-    if rest:
-        why.append(("the agents with the smallest robustness: " if m.verdict_by_id else "the first agents: ")
-                   + ", ".join(str(i) for i in rest))
-    o.append(f'<p class="note">Shown: {"; ".join(why)}. In the prescribed-region plots the dashed lines are '
+    groups: dict[str, list[int]] = defaultdict(list)
+    for i in m.focus:
+        groups[m.why.get(i, "focus")].append(i)
+    names = {"focus": "the requested focus agents", "smallest robustness": "the agents with the smallest robustness",
+             "smallest funnel margin": "the agents with the smallest funnel margin",
+             "first agents": "the first agents", "every agent": "every other agent"}
+    why = [f"{names.get(k, k)}: {', '.join(str(i) for i in ids)}" for k, ids in groups.items()]
+    every = len(m.focus) >= m.n_agents
+    o.append(f'<p class="note" id="plot-other">Shown: {"; ".join(why)}'
+             + (" (every agent of the scenario)." if every else f' ({len(m.focus):,} of {m.n_agents:,} agents). '
+                                                                + HOW_TO_PLOT)
+             + '</p><p class="note">In the prescribed-region plots the dashed lines are '
              f'\u03c1<sub>max</sub> and \u03c1<sub>max</sub> \u2212 \u03b3(t), the dotted line is the level r, '
              f'and the solid line is \u03c1<sup>\u03c8</sup>(x(t)).'
              + ("" if m.has_traj else " No trajectory: only the funnel bounds, from the parameters.") + "</p>")
@@ -241,7 +289,7 @@ def assemble(m: ReportData) -> str:
         f'<meta name="generator" content="stlagc {escape(__version__)}">'
         f"<title>stlagc report — {escape(name)}</title><style>{asset('style.css')}</style></head>"
         f'<body><header class="top"><h1>{escape(name)}</h1><div class="sub">stlagc report · '
-        f'<code>{escape(str(sc.get("file", "")))}</code> · {m.n_agents:,} agents</div>'
+        f'<code>{escape(str(sc.get("file", "")))}</code> · {plural(m.n_agents, "agent", grouped=True)}</div>'
         f'<nav class="toc">{nav}</nav></header><main>{"".join(body)}</main>'
         f'<footer>stlagc {escape(__version__)} · one self-contained file: no scripts, fonts or images '
         'from any other host.</footer>'

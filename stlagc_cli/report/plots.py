@@ -81,7 +81,7 @@ def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
     v = m.verdict_by_id.get(aid) or {}
     left = v.get("left_funnel_at")
     if left is not None and math.isfinite(as_float(left)):
-        ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left funnel", text_at="top")
+        ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left its funnel", text_at="top")
     return ax.render()
 
 
@@ -95,7 +95,7 @@ def state_plot(m: ReportData, aid: int, uid: str) -> str:
     names = [n for n, _c in cols]
     ax = Axes(uid=uid, title=f"State x_{{{aid}}}", xlabel="t",
               ylabel=names[0] if len(names) == 1 else "state", legend_rows=1)
-    task = (m.by_id[aid].get("task") or "")
+    task = m.task_text(aid)
     for k, (lo, hi) in enumerate(scalar_targets(task, names)):
         ax.hspan(lo, hi, color=TARGET, opacity=0.16, label="target region" if k == 0 else None)
     xs = m.x_cols([c for _n, c in cols])
@@ -117,31 +117,38 @@ def input_plot(m: ReportData, aid: int, uid: str) -> str:
     return ax.render()
 
 
+def _shown(v, digits: int) -> str:
+    """A verdict number for people: a dash when it is missing (an unverified task)."""
+    x = as_float(v)
+    return f"{x:.{digits}g}" if math.isfinite(x) else "\u2014"
+
+
 def agent_card(m: ReportData, aid: int, uid) -> str:
     a = m.by_id[aid]
     v = m.verdict_by_id.get(aid)
     f = m.funnel_by_id.get(aid) or {}
-    bits = [f'cluster {m.cluster_of.get(aid, "?")}', escape(str(a.get("family", "")))]
+    cluster = m.cluster_of.get(aid)
+    bits = [f'cluster I<sub>{cluster + 1}</sub>' if cluster is not None else "cluster ?",
+            escape(str(a.get("family", "")))]
     badge = ""
     if v is not None:
         ok = bool(v.get("satisfied"))
         badge = (f'<span class="badge {"ok" if ok else "bad"}">{"satisfied" if ok else "violated"}</span>')
-        bits.append(f'\u03c1<sup>\u03c6</sup> = {as_float(v.get("robustness")):.4g}')
-        bits.append(f'funnel margin {as_float(v.get("funnel_margin")):.3g}')
+        bits.append(f'\u03c1<sup>\u03c6</sup> = {_shown(v.get("robustness"), 4)}')
+        bits.append(f'funnel margin {_shown(v.get("funnel_margin"), 3)}')
     if f.get("relaxed"):
         bits.append('<span class="badge warn">relaxed funnel</span>')
-    why = ""
-    if aid in m.user_focus:
-        why = '<span class="tag">focus</span>'
-    elif v is not None:
-        why = '<span class="tag">smallest robustness</span>'
+    why = f'<span class="tag">{escape(m.why[aid])}</span>' if aid in m.why else ""
     plots = [funnel_plot(m, aid, uid()), state_plot(m, aid, uid()), input_plot(m, aid, uid())]
     kinds = ["funnel", "state", "input"]
     figs = "".join(f'<figure class="plot" data-plot="{k}" data-agent="{aid}">{p}</figure>'
                    for k, p in zip(kinds, plots) if p)
     return (f'<article class="agent-card" id="agent-{aid}"><header><h3>Agent {aid} {badge} {why}</h3>'
             f'<p class="meta">{" · ".join(b for b in bits if b)}</p>'
-            f'<code class="task">{escape(str(a.get("task", "")))}</code></header>'
+            f'<code class="task">{escape(m.task_text(aid))}</code>'
+            + (f'<p class="rule muted small">rule as written: <code>{escape(m.rule_text(aid))}</code></p>'
+               if m.rule_text(aid) and m.rule_text(aid) != m.task_text(aid) else "")
+            + '</header>'
             f'<div class="plot-row">{figs}</div></article>')
 
 
@@ -195,7 +202,7 @@ def plane_plot(m: ReportData, uid: str) -> str:
         ax.segments([(*end[a], *end[b]) for a, b in pairs], label=lab + " (start, end)", **style)
     goals_done = set()
     for k, aid in enumerate(ids):
-        for gx, gy, r in planar_goals(m.by_id[aid].get("task") or ""):
+        for gx, gy, r in planar_goals(m.task_text(aid)):
             if (gx, gy, r) in goals_done:
                 continue
             goals_done.add((gx, gy, r))

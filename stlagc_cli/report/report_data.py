@@ -2,8 +2,8 @@
 indexed by agent id, with the focus agents chosen.
 
 Agent ids are opaque integers (the shipped scenarios number agents from 1 as the paper
-does); cluster numbers are the indices of ``check["clusters"]``. Nothing here assumes
-either starts at 0.
+does); ``cluster_of`` holds the index into ``check["clusters"]`` (0-based), and the page
+shows cluster ``k`` as ``I_{k+1}``, numbered from 1 as ``stlagc check`` prints them.
 """
 
 from __future__ import annotations
@@ -15,7 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-DEFAULT_WORST = 4
+from ..diagnostics import UsageError, error
+
+DEFAULT_WORST = 4     # plotted by default: this many worst by robustness, and as many by funnel margin
+ALL_PLOTTED_MAX = 12  # up to this many agents, every agent is plotted
+
+
+class FocusError(UsageError, ValueError):
+    """A focus id that is not an agent of the scenario (a usage error, exit 2)."""
 HEADING = re.compile(r"^(theta|psi|yaw|heading|orientation)(\[\d+\])?$", re.IGNORECASE)
 
 
@@ -58,6 +65,7 @@ class ReportData:
     edges: dict[str, np.ndarray] = field(default_factory=dict)
     focus: list[int] = field(default_factory=list)
     user_focus: list[int] = field(default_factory=list)
+    why: dict[int, str] = field(default_factory=dict)  # agent id -> why it is plotted
 
     # ---- construction ----------------------------------------------------
     @classmethod
@@ -87,30 +95,49 @@ class ReportData:
             i = int(i)
             if i not in m.by_id:
                 known = ", ".join(str(a) for a in list(m.by_id)[:8])
-                raise ValueError(f"focus agent {i} is not an agent of the scenario (ids: {known}, ...)")
+                raise FocusError(error("unknown-agent", f"focus agent {i} is not an agent of the scenario",
+                                       hint=f"agent ids: {known}{', ...' if len(m.by_id) > 8 else ''}"))
             if i not in m.user_focus:
                 m.user_focus.append(i)
         m.focus = m._choose_focus()
         return m
 
     def _choose_focus(self) -> list[int]:
+        """The agents plotted: the user's focus, then the ``DEFAULT_WORST`` worst by robustness
+        and the ``DEFAULT_WORST`` worst by funnel margin (so the agent of either summary
+        minimum always has plots), and, up to ``ALL_PLOTTED_MAX`` agents, every other one.
+        ``why`` records each card's reason."""
         chosen = list(self.user_focus)
-        for i in self.worst(DEFAULT_WORST + len(chosen)):
-            if len(chosen) >= len(self.user_focus) + DEFAULT_WORST:
-                break
-            if i not in chosen:
-                chosen.append(i)
+        self.why = {i: "focus" for i in chosen}
+        by_rob = "smallest robustness" if self.verdict_by_id else "first agents"
+        for reason, ids in ((by_rob, self.worst(DEFAULT_WORST)),
+                            ("smallest funnel margin", self.worst(DEFAULT_WORST, "funnel_margin"))):
+            for i in ids:
+                if i not in self.why:
+                    chosen.append(i)
+                    self.why[i] = reason
+        if self.n_agents <= ALL_PLOTTED_MAX:
+            for a in self.agents:
+                i = int(a["id"])
+                if i not in self.why:
+                    chosen.append(i)
+                    self.why[i] = "every agent"
         return chosen
 
-    def worst(self, k: int) -> list[int]:
-        """The ``k`` agents with the smallest robustness (verdict), else the first ``k``."""
+    def worst(self, k: int, key: str = "robustness") -> list[int]:
+        """The ``k`` agents with the smallest ``key`` of the verdict (``robustness`` or
+        ``funnel_margin``; agents without a finite value never), else the first ``k``."""
         if self.verdict_by_id:
             ids = np.fromiter(self.verdict_by_id.keys(), dtype=np.int64)
-            rob = np.array([as_float(a.get("robustness")) for a in self.verdict_by_id.values()])
-            rob = np.where(np.isfinite(rob), rob, np.inf)
-            order = np.lexsort((ids, rob))[:k]
-            return [int(ids[o]) for o in order if int(ids[o]) in self.by_id]
-        return [int(a["id"]) for a in self.agents[:k]]
+            val = np.array([as_float(a.get(key)) for a in self.verdict_by_id.values()])
+            finite = np.isfinite(val)
+            order = np.lexsort((ids[finite], val[finite]))[:k]
+            return [int(i) for i in ids[finite][order] if int(i) in self.by_id]
+        return [int(a["id"]) for a in self.agents[:k]] if key == "robustness" else []
+
+    def min_margin_agent(self) -> int | None:
+        worst = self.worst(1, "funnel_margin") if self.verdict_by_id else []
+        return worst[0] if worst else None
 
     # ---- per-agent access ------------------------------------------------------
     @property
@@ -181,6 +208,15 @@ class ReportData:
         return np.asarray(self.traj[key][:, self.col_of[aid]], dtype=float)
 
     # ---- summaries ---------------------------------------------------------------
+    def task_text(self, aid: int) -> str:
+        """The agent's task instantiated for it (``x[4] - x[3]``), else the rule as written."""
+        a = self.by_id.get(aid) or {}
+        return str(a.get("task_instance") or a.get("task") or "")
+
+    def rule_text(self, aid: int) -> str:
+        """The task rule as written in the scenario (``x[i] - x[i-1]``)."""
+        return str((self.by_id.get(aid) or {}).get("task") or "")
+
     def relaxed_ids(self) -> list[int]:
         return [i for i, f in self.funnel_by_id.items() if f.get("relaxed")]
 

@@ -385,7 +385,10 @@ class Axes:
             if op.kind == "vline" and op.data.get("text") and xlo <= op.data["x"] <= xhi:
                 px = float(X(op.data["x"]))
                 ty = top + 11 if op.data.get("text_at") == "top" else top + ph - 5
-                o.append(f'<text x="{num(px + 3)}" y="{num(ty)}" font-size="{FONT - 1}" '
+                # A label that would run past the frame's right edge goes on the line's left.
+                fits = px + 3 + text_width(op.data["text"], FONT - 1) <= left + pw
+                anchor = "" if fits else ' text-anchor="end"'
+                o.append(f'<text x="{num(px + 3 if fits else px - 3)}" y="{num(ty)}" font-size="{FONT - 1}"{anchor} '
                          f'fill="{op.data["color"]}">{text_markup(op.data["text"], FONT - 1)}</text>')
         # legend
         for r, row in enumerate(legend):

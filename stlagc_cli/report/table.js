@@ -65,7 +65,7 @@
     (this.spec.toggles || []).forEach(function (t, k) {
       h.push('<label class="tbl-toggle"><input type="checkbox" data-toggle="' + k + '"> ' + esc(t.label) + "</label>");
     });
-    h.push('<span class="tbl-count" aria-live="polite"></span></div>');
+    h.push('<span class="tbl-count" aria-live="polite"></span><span class="tbl-problem bad" role="status"></span></div>');
     h.push('<div class="tbl-scroll"><table class="data"><thead><tr>');
     this.cols.forEach(function (c) {
       var cls = c.type === "str" ? "" : ' class="numcol"';
@@ -84,6 +84,7 @@
     this.root.innerHTML = h.join("");
     this.tbody = this.root.querySelector("tbody");
     this.count = this.root.querySelector(".tbl-count");
+    this.problem = this.root.querySelector(".tbl-problem");
     this.pageLabel = this.root.querySelector(".tbl-page");
     var timer = null, input = this.root.querySelector(".tbl-filter");
     input.addEventListener("input", function () {
@@ -141,14 +142,20 @@
   };
   Table.prototype.predicate = function () {
     var self = this, tests = [], words = [];
+    this.problems = [];  /* filter tokens that were ignored, and why: shown beside the row count */
     (this.query || "").trim().split(/\s+/).forEach(function (tok) {
       if (!tok) return;
       var m = tok.match(/^([A-Za-z_][\w]*)(<=|>=|!=|<|>|=|:)(.+)$/);  // column filter, e.g. rho<0
-      if (m && self.byKey[m[1]]) {
+      if (m && !self.byKey[m[1]]) {
+        self.problems.push("unknown column \u201c" + m[1] + "\u201d (columns: " +
+          self.cols.map(function (c) { return c.key; }).join(", ") + ")");
+        return;
+      }
+      if (m) {
         var col = self.data[m[1]], op = m[2], ty = self.byKey[m[1]].type, raw = m[3];
         if (ty === "str") { tests.push(function (i) { return String(col[i]).toLowerCase().indexOf(raw.toLowerCase()) >= 0; }); return; }
         var val = raw === "true" ? 1 : raw === "false" ? 0 : parseFloat(raw);
-        if (isNaN(val)) return;
+        if (isNaN(val)) { self.problems.push("\u201c" + raw + "\u201d is not a number (column " + m[1] + ")"); return; }
         tests.push(function (i) {
           var x = col[i]; if (x === null) return op === "!=";
           return op === "<" ? x < val : op === ">" ? x > val : op === "<=" ? x <= val : op === ">=" ? x >= val :
@@ -199,6 +206,9 @@
         num(v) + (iv ? ' <span class="iv">\u2208 ' + ivText(iv) + "</span>" : "") + "</td>";
     }
     if (c.link && this.cards[v]) return '<td class="numcol"><a href="#agent-' + v + '">' + v + "</a></td>";
+    if (c.link && v !== null) /* not plotted: say how to plot it */
+      return '<td class="numcol"><a class="noplot" href="#plot-other" title="not plotted: add --focus ' + v +
+        '">' + v + "</a></td>";
     var neg = c.key === "robustness" || c.key === "funnel_margin" ? (v !== null && v <= 0 ? " neg" : "") : "";
     return '<td class="numcol' + neg + '">' + (c.type === "int" ? (v === null ? "\u2014" : v) : num(v)) + "</td>";
   };
@@ -216,7 +226,11 @@
     if (!h.length) h.push('<tr><td class="empty" colspan="' + this.cols.length + '">no matching rows</td></tr>');
     this.tbody.innerHTML = h.join("");
     this.count.textContent = (v.length ? (a + 1) + "\u2013" + b + " of " : "0 of ") + v.length.toLocaleString("en") +
-      (v.length !== this.n ? " (filtered from " + this.n.toLocaleString("en") + ")" : "") + " rows";
+      (v.length !== this.n ? " (filtered from " + this.n.toLocaleString("en") + ")" : "") +
+      (v.length === 1 ? " row" : " rows");
+    var problems = this.problems || [];
+    this.problem.textContent = problems.length ? "ignored: " + problems.join("; ") : "";
+    this.root.setAttribute("data-filter-problems", String(problems.length));
     this.pageLabel.textContent = "page " + (this.page + 1) + " of " + pages.toLocaleString("en");
     this.root.setAttribute("data-rows-shown", String(b - a));
     this.root.setAttribute("data-rows-matching", String(v.length));

@@ -16,6 +16,7 @@ import numpy as np
 
 from .report_data import ReportData, as_float
 
+TABLE_INSTANCES_MAX = 20000  # above this, the agents table lists task rules, the plots each agent's task
 STATUS_CLASS = {"ok": "ok", "violated": "bad", "relaxed": "warn", "not-applicable": "na"}
 FUNNEL_KEYS = (("t_star", "t*"), ("rho_max", "ρ_max"), ("r", "r"), ("gamma_0", "γ_0"),
                ("gamma_inf", "γ_∞"), ("l", "l"))
@@ -100,7 +101,8 @@ def agents_table_json(m: ReportData) -> str:
     cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
     data: dict[str, str] = {"id": _json_ints(ids)}
     cols.append(dict(key="cluster", label="Cluster", type="int"))
-    data["cluster"] = "[" + ",".join(str(m.cluster_of[i]) if i in m.cluster_of else "null" for i in ids) + "]"
+    # Clusters are numbered from 1, as the CLI prints I_1, I_2, ... (m.cluster_of is an index).
+    data["cluster"] = "[" + ",".join(str(m.cluster_of[i] + 1) if i in m.cluster_of else "null" for i in ids) + "]"
     fams = [str(a.get("family", "")) for a in agents]
     if len(set(fams)) > 1 or (fams and fams[0]):
         cols.append(dict(key="family", label="Family", type="str"))
@@ -125,9 +127,12 @@ def agents_table_json(m: ReportData) -> str:
         sort = dict(key="robustness", dir=1)
         toggles.append(dict(key="satisfied", value=0, label="only violated tasks"))
     cols.append(dict(key="task", label="Task φ_i", type="str", code=True))
-    data["task"] = _json_strs([str(a.get("task", "")) for a in agents])
+    if len(agents) <= TABLE_INSTANCES_MAX:  # each agent's own task: one distinct string per agent
+        data["task"] = _json_strs([m.task_text(i) for i in ids])
+    else:  # the rule as written, dictionary-encoded: the table of 10^5 agents stays a few MB
+        data["task"] = _json_strs([m.rule_text(i) for i in ids])
     cards = sorted(m.focus)
-    example = "robustness<0.2  cluster=1" if m.verdict_by_id else "cluster=0  family:room"
+    example = "robustness<0.2  cluster=1" if m.verdict_by_id else "cluster=1  family:room"
     return script_json(_columns_json(cols, data, dict(rows=len(ids), sort=sort, toggles=toggles,
                                                       cards=cards, page=25, example=example)))
 
