@@ -7,6 +7,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -147,3 +148,81 @@ def test_plural():
     assert plural(1, "family") == "1 family" and plural(2, "family") == "2 families"
     assert plural(3, "task dependency") == "3 task dependencies" and plural(2, "key") == "2 keys"
     assert plural(2, "agent", "robots") == "2 robots"
+
+
+# ------------------------------------------------------------------ instantiated tasks
+def test_task_instances_substitute_and_wrap_the_index():
+    from stlagc_cli.compiler.task_instances import task_instances
+    from stlagc_cli.language.parser import parse_task
+    from stlagc_cli.language.source import TextOrigin
+
+    r = check(SPECS / "rooms.yaml", {"N": 8})
+    inst = task_instances(r.plan)
+    ids = r.plan.layout.agent_ids().tolist()
+    by_id = {ids[a]: text for a, text in inst.items()}
+    assert by_id[1] == "F[0, 5] G[10, 20] abs(T[1] - T[7]) <= 2 and abs(T[1] - T[3]) <= 2 and abs(T[1] - 23) <= 0.5"
+    assert by_id[3] == "F[0, 5] G[10, 20] abs(T[3] - T[5]) <= 2"
+    assert by_id[6] == "F[0, 5] G[10, 20] abs(T[6] - T[8]) <= 2"     # i + 2 = 8: no wrap needed
+    assert by_id[8] == "F[0, 25] abs(T[8] - 29) <= 0.5"
+    for text in by_id.values():  # each instance is a task of the grammar again
+        parse_task(text, TextOrigin("<instance>", ((1, 1),), text))
+
+
+def test_task_instances_of_an_own_component_and_of_a_ring(tmp_path):
+    from stlagc_cli.compiler.task_instances import task_instances
+
+    p = write(tmp_path, """scenario: {name: ring}
+agents:
+  - name: a
+    ids: 1..4
+    ring: true
+    state: {x: 1}
+    dynamics: {model: single_integrator}
+    initial: {x: 0}
+    task: "G[0,5] (abs(x - x[i+1]) <= 1 + i)"
+communication: [[1, 2], [2, 3], [3, 4], [4, 1]]
+""")
+    r = check(p)
+    texts = [task_instances(r.plan)[a] for a in range(4)]
+    assert texts[0] == "G[0, 5] abs(x[1] - x[2]) <= 1 + 1"
+    assert texts[3] == "G[0, 5] abs(x[4] - x[1]) <= 1 + 4"   # ring: agent 5 is agent 1
+
+
+# ------------------------------------------------------------------ funnel margin: one definition
+def test_funnel_margin_is_in_robustness_units_gamma_times_the_normalised_one():
+    from stlagc_cli.outputs.results_dir import make_verdict, sampled_funnel_margin
+    from stlagc_cli.simulation.integrate import simulate
+
+    r = check(SPECS / "example1.yaml")
+    sim = simulate(r.plan, r.funnels)
+    v = make_verdict(r, sim)
+    f = r.funnels
+    gamma = f.gamma(sim.t)                                  # (K, A)
+    e = (sim.rho_smooth - f.values["rho_max"]) / gamma      # eq. eq:epsilon's normalised error
+    by_hand = (gamma * np.minimum(e + 1.0, -e)).min(axis=0)
+    got = np.array([a["funnel_margin"] for a in v["agents"]])
+    np.testing.assert_allclose(got, by_hand, rtol=1e-9, atol=1e-12)
+    assert v["summary"]["min_funnel_margin"] == pytest.approx(by_hand.min(), rel=1e-12)
+    normalised = np.minimum(e + 1.0, -e).min()
+    assert not np.isclose(v["summary"]["min_funnel_margin"], normalised)  # the other units are not reported
+    rho = np.array([[1.0, 2.0], [1.5, 0.5]])
+    np.testing.assert_allclose(sampled_funnel_margin(rho, rho - [[0.5, 1.0], [0.1, 0.2]], rho + 0.3),
+                                  [0.1, 0.2])
+    assert np.isnan(sampled_funnel_margin(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)))).all()
+
+
+# ------------------------------------------------------------------ plot labels
+def test_vline_label_near_the_right_edge_stays_inside_the_frame():
+    import re
+
+    from stlagc_cli.report.svg import Axes
+
+    ax = Axes(uid="p1", title="t")
+    ax.line(np.array([0.0, 10.0]), np.array([0.0, 1.0]), color="#000")
+    ax.vline(9.9, color="#f00", text="left its funnel", text_at="top")
+    ax.vline(1.0, color="#00f", text="t*")
+    svg = ax.render()
+    right = re.search(r'<text x="([\d.]+)" y="[\d.]+" font-size="[\d.]+" text-anchor="end" fill="#f00">', svg)
+    assert right, svg[-800:]
+    left = re.search(r'<text x="[\d.]+" y="[\d.]+" font-size="[\d.]+" fill="#00f">', svg)
+    assert left

@@ -2,8 +2,14 @@
 
 The verdict is independent of the funnels: each task's STL robustness is computed from
 the sampled trajectory with the exact semantics of Sec. II-A (``stlagc_cli.monitor.temporal_robustness``);
-satisfied means robustness > 0. The funnel margin (distance of the smooth robustness to
-the nearer funnel bound, minimised over the run) is reported beside it.
+satisfied means robustness > 0. The funnel margin is reported beside it, with the one
+definition every output uses (README, "Funnel margin"): in robustness units,
+
+    margin_a = min_k min(rho_a(t_k) - (rho_max,a - gamma_a(t_k)),  rho_max,a - rho_a(t_k))
+
+over the samples ``t_k``, ``rho`` the smooth robustness the controller tracks; equal to
+``gamma_a(t_k) * min(e + 1, -e)`` with the normalised error ``e = (rho - rho_max)/gamma``
+of eq. ``eq:epsilon``, whose unscaled minimum only serves the integrator as a stop event.
 
 Files are written to a temporary name and renamed into place, and ``verdict.json`` is
 removed first and written last, so an interrupted run never leaves a directory that
@@ -75,16 +81,32 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
 
 
 def funnel_margin(sim: SimulationResult, chunk: int = 4096) -> np.ndarray:
-    """Per agent, the smallest distance of the smooth robustness to either funnel bound
-    over the run, ``(A,)``; computed a block of agents at a time to keep memory flat."""
-    A = sim.rho_smooth.shape[1]
-    if not len(sim.t):
+    """Per agent, the funnel margin of the run (module docstring), ``(A,)``."""
+    return sampled_funnel_margin(sim.rho_smooth, sim.lower, sim.upper, chunk)
+
+
+def sampled_funnel_margin(rho: np.ndarray, lower: np.ndarray, upper: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """The funnel margin of each agent, in robustness units: ``min_k min(rho - lower, upper - rho)``.
+
+    Parameters
+    ----------
+    rho : (K, A) smooth robustness of each agent's psi at the samples
+    lower, upper : (K, A) the funnel bounds ``rho_max - gamma(t)`` and ``rho_max``
+    chunk : agents per block (memory stays flat for 10^6 agents)
+
+    Returns
+    -------
+    (A,) the smallest distance to either bound over the samples; NaN when ``K == 0``.
+    Self-contained (numpy only), so that an emitted program can copy it.
+    """
+    K, A = rho.shape
+    if not K:
         return np.full(A, np.nan)
     out = np.empty(A)
     for lo in range(0, A, chunk):
         s = slice(lo, lo + chunk)
-        rho = sim.rho_smooth[:, s]
-        out[s] = np.minimum(rho - sim.lower[:, s], sim.upper[:, s] - rho).min(axis=0)
+        r = rho[:, s]
+        out[s] = np.minimum(r - lower[:, s], upper[:, s] - r).min(axis=0)
     return out
 
 

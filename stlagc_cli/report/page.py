@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from collections import defaultdict
 from html import escape
 from importlib import resources
@@ -107,7 +108,8 @@ def summary_section(m: ReportData) -> str:
                  f'<div class="big {"ok" if allok else "bad"}">{_int(v.get("satisfied"))} / {_int(v.get("total"))}</div>'
                  f'<p>tasks satisfied{"" if allok else " — <strong>not all</strong>"}</p><dl class="kv"><dt>min robustness</dt><dd>'
                  f'{_fmt(v.get("min_robustness"))} ({_agent_link(m, v.get("min_robustness_agent"))})</dd>'
-                 f'<dt>min funnel margin</dt><dd>{_fmt(v.get("min_funnel_margin"))}'
+                 f'<dt title="{escape(re.sub("<[^>]+>", "", FUNNEL_MARGIN_TEXT))}">min funnel margin</dt>'
+                 f'<dd>{_fmt(v.get("min_funnel_margin"))}'
                  + (f' ({_agent_link(m, m.min_margin_agent())})' if m.min_margin_agent() is not None else "")
                  + '</dd>'
                  f'<dt>horizon · samples</dt><dd>{_fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl></div>')
