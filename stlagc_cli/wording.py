@@ -20,3 +20,13 @@ def plural(n: int, noun: str, many: str | None = None, *, grouped: bool = False)
     else:
         word = noun + "s"
     return f"{n:,} {word}" if grouped else f"{n} {word}"
+
+
+def counted(n: int, noun: str, verb: str, verb_many: str) -> str:
+    """``counted(1, "dependency", "has", "have") == "1 dependency has"``; ``"3 dependencies have"``."""
+    return f"{plural(n, noun)} {verb if n == 1 else verb_many}"
+
+
+def all_counted(n: int, noun: str, verb: str, verb_many: str) -> str:
+    """``"the 1 coupling runs"``, ``"all 3 couplings run"``: a count that covers everything."""
+    return ("the " if n == 1 else "all ") + counted(n, noun, verb, verb_many)

@@ -25,7 +25,7 @@ from ..diagnostics import Collector
 from ..expr.lowered import AFFINE, CONCAVE, CONST
 from .graphs import Graphs
 from ..compiler.plan import Plan
-from ..wording import plural
+from ..wording import all_counted, counted, plural
 from .predicates import GroupAnalysis
 
 MAX_LISTED = 10
@@ -81,8 +81,8 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
     missing = g.task[~np.isin(key(g.task), key(comm))] if len(g.task) else g.task
     if len(missing) == 0:
         rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
-                              "ok", ("the 1 dependency has" if len(g.task) == 1 else f"all {len(g.task)} dependencies have")
-                              + f" a link ({plural(len(comm), 'link')})"))
+                              "ok", f"{all_counted(len(g.task), 'dependency', 'has', 'have')} a link "
+                                    f"({plural(len(comm), 'link')})"))
     else:
         group, _ = plan.task_of_agent()
         for i, j in missing[:MAX_LISTED].tolist():
@@ -93,14 +93,13 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
                                    "'communication' (Assumption assump:communication)")
         more = len(missing) - MAX_LISTED
         rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
-                              "violated", (f"{len(missing)} dependencies have" if len(missing) != 1 else "1 dependency has") + " no link" +
+                              "violated", f"{counted(len(missing), 'dependency', 'has', 'have')} no link" +
                               (f" (first {MAX_LISTED} listed)" if more > 0 else "")))
     # Sec. III-A: no coupling inside a cluster --------------------------------------------
     if len(g.intra_cluster_coupling) == 0:
         rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster", "ok",
                               f"{plural(g.n_clusters, 'cluster')}; "
-                              + ("the 1 coupling runs" if len(g.coupling) == 1 else f"all {len(g.coupling)} couplings run")
-                              + " between clusters"))
+                              f"{all_counted(len(g.coupling), 'coupling', 'runs', 'run')} between clusters"))
     else:
         for j, i in g.intra_cluster_coupling[:MAX_LISTED].tolist():
             fam = plan.families[[f.layout.name for f in plan.families].index(plan.layout.agent_family(i).name)]
@@ -116,7 +115,8 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
                      "the cluster interconnection graph is acyclic: Theorem thm:main_dag applies and weak "
                      "satisfaction of the local contracts suffices")
         rows.append(Condition("cluster-graph", "thm:main_dag", "Cluster interconnection graph", "ok",
-                              f"acyclic ({plural(len(g.cluster_edges), 'edge')} between {plural(g.n_clusters, 'cluster')})"))
+                              f"acyclic ({plural(len(g.cluster_edges), 'edge')} between "
+                              f"{plural(g.n_clusters, 'cluster')})"))
     else:
         cyc = " -> ".join(str(k + 1) for k in g.cluster_cycle)
         th = Theorem("thm:main", "uniform strong",
@@ -228,7 +228,8 @@ def check_predicates(plan: Plan, analyses: list[GroupAnalysis], col: Collector) 
                           "violated" if n_bad else "ok", f"{plural(n_bad, 'non-concave predicate')}"))
     rows.append(Condition("ill-posed", "assmprho1", "Predicates are well posed (ii)",
                           "warning" if n_ill else "ok",
-                          f"{plural(n_ill, 'task')} with unbounded super-level sets" if n_ill else "all super-level sets bounded"))
+                          f"{plural(n_ill, 'task')} with unbounded super-level sets" if n_ill
+                          else "all super-level sets bounded"))
     rows.append(Condition("unsatisfiable", "assmprho2", "rho_opt > 0", "violated" if n_unsat else "ok",
                           f"{plural(n_unsat, 'unsatisfiable task')}" if n_unsat else "every task is satisfiable"))
     return rows

@@ -28,6 +28,8 @@ def build_report(check: dict, verdict: dict | None, trajectory: Mapping[str, np.
     ``check`` is the ``stlagc check --json`` document; ``verdict`` (``verdict.json``) and
     ``trajectory`` (the arrays of ``trajectory.npz``) may be None for a report of the check
     alone. ``focus`` lists agent ids to plot in addition to the four with the smallest
-    robustness. Raises ValueError for a focus id that is not an agent of the scenario.
+    robustness and the four with the smallest funnel margin (every agent up to 12).
+    Raises :class:`~stlagc_cli.report.report_data.FocusError` (a UsageError and a
+    ValueError) for a focus id that is not an agent of the scenario.
     """
     return assemble(ReportData.build(check, verdict, trajectory, focus))

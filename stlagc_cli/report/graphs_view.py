@@ -5,10 +5,11 @@ Layout is deterministic and chosen from the graph: when the links of the three a
 together form paths (a chain, a platoon), the agents sit on lines in path order (snaking
 over rows of ``PER_ROW``); otherwise they sit on one circle ordered by (cluster, id), each
 cluster an arc (drawn as a faint band in its colour). Either way the same agent is at the
-same place in all three agent graphs; the cluster graph chooses its own layout the same way. Directed edges get arrowheads; a reciprocal pair is drawn as two
-arcs. Past ``FULL_MAX`` agents a panel shows a neighbourhood (the focus agents and their
-1-hop neighbours in all three graphs) instead of a hairball; the cluster graph is drawn
-whole up to ``FULL_MAX`` clusters.
+same place in all three agent graphs; the cluster graph chooses its own layout the same
+way. Directed edges get arrowheads; a reciprocal pair is drawn as two arcs. Past
+``FULL_MAX`` agents a panel shows a neighbourhood (the focus agents and their 1-hop
+neighbours in all three graphs) instead of a hairball; the cluster graph is drawn whole up
+to ``FULL_MAX`` clusters.
 """
 
 from __future__ import annotations
