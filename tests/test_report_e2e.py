@@ -152,7 +152,7 @@ agents:
     assert res.exit_code == 1, res.output
     text = html.read_text(encoding="utf-8")
     errors = re.search(r'<div class="warnings errors" id="errors">(.*?)</div>', text, re.S).group(1)
-    assert "empty-funnel-interval" in errors and "rho_max in" not in errors
+    assert "empty-funnel-interval" in errors and "1 agent without a valid funnel" in errors  # violated condition
     assert 'id="warnings"' not in text or "empty-funnel-interval" not in re.search(
         r'<div class="warnings" id="warnings">(.*?)</div>', text, re.S).group(1)
     assert ">1 agent<" in text and "1 cluster ·" in text and "· 1 agent</div>" in text
