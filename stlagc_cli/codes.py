@@ -55,6 +55,7 @@ STAGES = {
 }
 
 _COMMAND_LINE = "raised for a command-line argument, never for the contents of a scenario file"
+_RESULTS_DIR = "raised for a results directory that stlagc report reads, never for a scenario file"
 
 _ENTRIES = (
     # ---------------------------------------------------------------- input
@@ -299,6 +300,21 @@ _ENTRIES = (
         Theorem theorem: satisfaction of these tasks is established by the simulation and the
         independent STL monitor, not by the theorem."""),
     # ---------------------------------------------------------------- command line and outputs
+    Code("not-a-results-dir", "error", "command", "'report DIR' on a folder that holds no results", (), """
+        'stlagc report DIR' reads the results directory that 'stlagc simulate SPEC.yaml --out DIR'
+        writes (check.json, then trajectory.npz and verdict.json). The folder given has no
+        check.json: run the simulation first, or pass the scenario file itself.""",
+         no_golden=_RESULTS_DIR),
+    Code("bad-results-file", "error", "command", "a results file that cannot be read", (), """
+        A file of the results directory is not what 'stlagc simulate' writes: not valid JSON
+        (the message points at its line and column), not a numpy archive, or truncated. Rerun
+        'stlagc simulate SPEC.yaml --out DIR' to write the directory anew.""",
+         no_golden=_RESULTS_DIR),
+    Code("set-with-results", "error", "command", "--set given with a results directory", (), """
+        Parameters were fixed when the results were computed; 'stlagc report DIR' only reads
+        them. Pass '--set' to 'stlagc simulate' (or to 'stlagc report SPEC.yaml', which runs
+        the simulation itself). A usage error (exit code 2).""",
+         no_golden=_COMMAND_LINE),
     Code("bad-set", "error", "command", "a malformed --set argument", (), """
         '--set' takes NAME=NUMBER, e.g. '--set N=100000'. A usage error (exit code 2).""",
          no_golden=_COMMAND_LINE),

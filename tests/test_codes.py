@@ -167,6 +167,27 @@ def _file_unwritable() -> set[str]:
     return set(re.findall(r"\[([a-z-]+)\]$", result.output, flags=re.M))
 
 
+def _results_dir_codes(setup, sets=None) -> set[str]:
+    import tempfile
+
+    from stlagc_cli.report import load_results
+    with tempfile.TemporaryDirectory() as d:
+        setup(Path(d))
+        return _codes_raised(lambda: load_results(d, sets=sets))
+
+
+def _not_a_results_dir() -> set[str]:
+    return _results_dir_codes(lambda d: None)
+
+
+def _bad_results_file() -> set[str]:
+    return _results_dir_codes(lambda d: (d / "check.json").write_text('{"summary": ', encoding="utf-8"))
+
+
+def _set_with_results() -> set[str]:
+    return _results_dir_codes(lambda d: (d / "check.json").write_text("{}", encoding="utf-8"), sets=["N=1"])
+
+
 #: Every code the registry exempts from tests/golden, with a test that triggers it.
 EXEMPT_TRIGGERS = {
     "bad-set": _bad_set,
@@ -175,6 +196,9 @@ EXEMPT_TRIGGERS = {
     "emit-ill-formed": _emit_ill_formed,
     "emit-unsupported": _emit_unsupported,
     "file-unwritable": _file_unwritable,
+    "not-a-results-dir": _not_a_results_dir,
+    "bad-results-file": _bad_results_file,
+    "set-with-results": _set_with_results,
 }
 
 
