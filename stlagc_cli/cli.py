@@ -28,20 +28,14 @@ JsonOption = typer.Option(False, "--json", help="machine-readable output on stdo
 
 
 def _fail(exc: StlagcError, path: str | None, as_json: bool) -> None:
-    from .pipeline import load_error_sources
+    from .outputs.check_output import failure_json, failure_text
 
     usage = isinstance(exc, UsageError) or any(d.code in ("file-not-found", "file-unreadable") for d in exc.diagnostics)
-    code = 2 if usage else 1
-    n_err = sum(d.severity is Severity.ERROR for d in exc.diagnostics)
-    n_warn = len(exc.diagnostics) - n_err
     if as_json:
-        print(json.dumps({"diagnostics": [d.to_json() for d in exc.diagnostics],
-                          "summary": {"ok": False, "errors": n_err, "warnings": n_warn}}, indent=1))
+        print(json.dumps(failure_json(exc.diagnostics), indent=1))
     else:
-        sources = load_error_sources(path) if path else {}
-        typer.echo(render_all(exc.diagnostics, sources), err=True)
-        typer.echo(f"FAILED: {n_err} error(s)" + (f", {n_warn} warning(s)" if n_warn else ""), err=True)
-    raise typer.Exit(code)
+        typer.echo(failure_text(exc.diagnostics, path), err=True)
+    raise typer.Exit(2 if usage else 1)
 
 
 def _run(path: str | None, as_json: bool, body) -> None:
@@ -63,10 +57,20 @@ def _run(path: str | None, as_json: bool, body) -> None:
         raise typer.Exit(3)
 
 
-def _check(spec: str, sets: list[str] | None):
-    from .pipeline import check, parse_sets
+def _sets(items: list[str] | None) -> dict[str, float]:
+    from .language.overrides import parse_sets
 
-    return check(spec, parse_sets(sets or []))
+    return parse_sets(items or [])
+
+
+def _print_check_failure(result, as_json: bool) -> None:
+    """A scenario that failed its checks, for a command that needs it well-formed."""
+    from .outputs.check_output import text, to_json
+
+    if as_json:
+        print(json.dumps(to_json(result), indent=1))
+    else:
+        typer.echo(text(result), err=True)
 
 
 @app.command("check")
@@ -76,8 +80,9 @@ def check_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
 
     def body():
         from .outputs.check_output import text, to_json
+        from .pipeline import check
 
-        result = _check(spec, set_)
+        result = check(spec, _sets(set_))
         if json_:
             print(json.dumps(to_json(result), indent=1))
         else:
@@ -98,53 +103,23 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     """Compile, simulate the closed loop, verify every task; write verdict.json and trajectory.npz."""
 
     def body():
-        from .outputs.results_dir import write_results
-        from .simulation.integrate import simulate
-        from .outputs.check_output import text as check_text
+        from .outputs.results_dir import verdict_text
+        from .run import RunOptions, run
 
-        result = _check(spec, set_)
-        if not result.ok:
-            if not json_:
-                typer.echo(check_text(result), err=True)
-            else:
-                from .outputs.check_output import to_json
-                print(json.dumps(to_json(result), indent=1))
+        options = RunOptions(simulation={"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol},
+                             out=out, csv=csv, progress=not json_ and sys.stderr.isatty())
+        result = run(spec, _sets(set_), options)
+        if result.verdict is None:
+            _print_check_failure(result.check, json_)
             raise typer.Exit(1)
-        options = _sim_options(result, horizon, solver, rtol, atol)
-        sim = simulate(result.plan, result.funnels, options=options, progress=not json_ and sys.stderr.isatty())
-        verdict = write_results(out, result, sim, csv=csv)
-        s = verdict["summary"]
         if json_:
-            print(json.dumps(verdict["summary"], indent=1))
+            print(json.dumps(result.verdict["summary"], indent=1))
         else:
-            st = s["solver"]
-            typer.echo(f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
-                       f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']}); smallest funnel margin "
-                       f"{s['min_funnel_margin'] if s['min_funnel_margin'] is None else round(s['min_funnel_margin'], 6)}")
-            typer.echo(f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
-                       f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s")
-            if s.get("unverified"):
-                typer.echo(f"{s['unverified']} task(s) not verified: their time windows reach past the end of "
-                           f"the run (t = {_g(s['end_time'])})")
-            for e in verdict["events"]:
-                typer.echo(f"event: {e}")
-            for w in verdict["warnings"]:
-                typer.echo(f"warning: {w}")
+            typer.echo(verdict_text(result.verdict))
             typer.echo(f"results written to {out}/")
-        raise typer.Exit(0 if s["all_satisfied"] else 1)
+        raise typer.Exit(0 if result.success else 1)
 
     _run(spec, json_, body)
-
-
-def _g(v) -> str:
-    """A JSON number (or "inf"/None) for people."""
-    return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
-
-
-def _sim_options(result, horizon, solver, rtol, atol):
-    from .language.scenario import simulation_options
-
-    return simulation_options(result.plan.options.simulation, horizon=horizon, solver=solver, rtol=rtol, atol=atol)
 
 
 @app.command("report")
@@ -156,30 +131,13 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
     """Write one self-contained HTML report (opens offline)."""
 
     def body():
-        from .report import build_report, load_results, write_report
+        from .run import make_report
 
-        if Path(source).is_dir():
-            check_json, verdict, traj = load_results(source)
-        else:
-            from .outputs.results_dir import make_verdict, trajectory_arrays
-            from .simulation.integrate import simulate
-            from .outputs.check_output import to_json
+        report = make_report(source, output, _sets(set_), simulate=simulate_first, progress=sys.stderr.isatty())
+        typer.echo(f"report written to {output} ({report.size / 1e6:.2f} MB)")
+        raise typer.Exit(0 if report.success else 1)
 
-            result = _check(source, set_)
-            check_json = to_json(result)
-            verdict = traj = None
-            if result.ok and simulate_first:
-                sim = simulate(result.plan, result.funnels, progress=sys.stderr.isatty())
-                verdict = make_verdict(result, sim)
-                traj = trajectory_arrays(result, sim)
-        focus = check_json.get("report_focus") or []
-        html = build_report(check_json, verdict, traj, focus=focus)
-        write_report(output, html)
-        typer.echo(f"report written to {output} ({len(html.encode()) / 1e6:.2f} MB)")
-        ok = check_json["summary"]["ok"] and (verdict is None or verdict["summary"]["all_satisfied"])
-        raise typer.Exit(0 if ok else 1)
-
-    _run(source if not Path(source).is_dir() else None, False, body)
+    _run(source, False, body)
 
 
 @app.command("compile")
@@ -195,23 +153,14 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     """
 
     def body():
-        from .emit import emit_program
+        from .run import compile_program
 
-        result = _check(spec, set_)
-        if not result.ok:
-            from .outputs.check_output import text
-            typer.echo(text(result), err=True)
+        program = compile_program(spec, emit, _sets(set_),
+                                  {"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol})
+        if program.path is None:
+            _print_check_failure(program.check, False)
             raise typer.Exit(1)
-        source = emit_program(result, _sim_options(result, horizon, solver, rtol, atol))
-        tmp = emit.with_name(f".{emit.name}.tmp")
-        try:
-            tmp.write_text(source, encoding="utf-8")
-            os.replace(tmp, emit)
-        except OSError as exc:
-            from .diagnostics import error
-            tmp.unlink(missing_ok=True)
-            raise UsageError(error("file-unwritable", f"cannot write {emit}: {exc.strerror or exc}"))
-        typer.echo(f"wrote {emit} ({len(source.encode()) / 1e3:.0f} kB); run it with: python {emit}")
+        typer.echo(f"wrote {emit} ({program.size / 1e3:.0f} kB); run it with: python {emit}")
 
     _run(spec, False, body)
 

@@ -1,38 +1,41 @@
-"""The ``check`` pipeline: an ordered tuple of typed stages, each owning one module.
+"""The ``check`` pipeline: an ordered tuple of typed stages, each one call into the module that owns it.
 
-    load (source) -> validate (scenario) -> compile (compiler) -> graphs -> conditions
-      -> predicates -> synthesis
+    load (language) -> compile (compiler) -> graphs -> conditions -> predicates -> synthesis (analysis)
 
-Front-end stages (load, validate, compile) raise :class:`StlagcError` with every
-diagnostic of the stage; analysis stages collect into one :class:`Collector` so that a
-user sees a missing link and an empty funnel interval in the same run.
+:data:`STAGES` lists them in order; :func:`check` runs them one after the other on one
+:class:`Checking` value, each stage returning it with the fields it computes filled in,
+and times each under its name (``CheckResult.timings``, the ``timings`` of ``check.json``).
+Front-end stages (load, compile) raise :class:`StlagcError` with every diagnostic of the
+stage; analysis stages collect into one :class:`Collector` so that a user sees a missing
+link and an empty funnel interval in the same run.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
 from .analysis import psi_robustness as robustness
-from .compiler.compile import compile_scenario, members_only
 from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_predicates
-from .diagnostics import Collector, Diagnostic, Severity, StlagcError
+from .analysis.funnel_overrides import funnel_overrides
 from .analysis.graphs import Graphs, build_graphs
-from .compiler.plan import Plan
 from .analysis.predicates import GroupAnalysis, analyse_group
+from .analysis.synthesis import Funnels, synthesise
+from .compiler.compile import compile_scenario
+from .compiler.plan import Plan
+from .diagnostics import Collector, Diagnostic, Severity, StlagcError
 from .language.scenario import Scenario, apply_overrides, validate
-from .compiler.selectors import parse_ids
-from .compiler.lowering import Scope
 from .language.source import Document, load_document
-from .analysis.synthesis import PARAMS, Funnels, synthesise
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class CheckResult:
+    """Everything ``stlagc check`` found; ``ok`` when no diagnostic is an error."""
+
     plan: Plan
     graphs: Graphs
     analyses: tuple[GroupAnalysis, ...]
@@ -49,10 +52,6 @@ class CheckResult:
         return not any(d.severity is Severity.ERROR for d in self.diagnostics)
 
     @property
-    def success(self) -> bool:
-        return self.ok
-
-    @property
     def message(self) -> str:
         errors = [d for d in self.diagnostics if d.severity is Severity.ERROR]
         if not errors:
@@ -60,95 +59,57 @@ class CheckResult:
         return f"{len(errors)} error(s); first: {errors[0].message}"
 
 
-def parse_sets(items: list[str]) -> dict[str, float]:
-    """``["N=100", "alpha=0.1"]`` -> ``{"N": 100.0, ...}``; a malformed item is a usage error."""
-    from .diagnostics import UsageError, error
+@dataclasses.dataclass(frozen=True, eq=False)
+class Checking:
+    """The value that flows through :data:`STAGES`: the input, then each stage's output.
 
-    out = {}
-    for item in items:
-        name, eq, value = item.partition("=")
-        try:
-            if not eq or not name.strip():
-                raise ValueError
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise UsageError(error("bad-set", f"--set expects NAME=NUMBER, got '{item}'",
-                                   hint="for example --set N=100000"))
-    return out
+    A field is None (or empty) until the stage that computes it has run; ``diagnostics``
+    collects the analysis stages' findings (the front end raises instead).
+    """
 
-
-def load(path: str | Path, sets: dict[str, float] | None = None) -> tuple[Document, Scenario]:
-    doc = load_document(path)
-    if sets:
-        apply_overrides(doc, sets)
-    return doc, validate(doc)
-
-
-def _overrides(doc: Document, scenario: Scenario, plan: Plan, col: Collector):
-    A = plan.layout.n_agents
-    arrays: dict[str, np.ndarray] = {}
-    spans: dict = {}
-    for k, (spec, fam) in enumerate(zip(scenario.agents, plan.layout.families)):
-        if spec.funnel is None:
-            continue
-        items = spec.funnel if isinstance(spec.funnel, list) else [spec.funnel]
-        for n, ov in enumerate(items):
-            base = ("agents", k, "funnel") + ((n,) if isinstance(spec.funnel, list) else ())
-            if ov.for_ is None:
-                ids = fam.ids
-            else:
-                scope = Scope(plan.layout, plan.parameters, None, np.zeros(1, np.int64), {}, False, "a selector")
-                value = ov.for_
-                origin = doc.origin_of(base + ("for",)) if isinstance(value, str) else None
-                if origin is None:
-                    from .language.source import TextOrigin
-                    span = doc.span_of(base + ("for",))
-                    origin = TextOrigin(span.file, ((span.line, span.column),), str(value))
-                ids = parse_ids(origin, scope, col)
-                if ids is None:
-                    continue
-                if not members_only(col, ids, fam, "funnel override", doc.span_of(base + ("for",))):
-                    continue
-            agents = plan.layout.agent_index(ids)
-            for name in PARAMS:
-                v = getattr(ov, name)
-                if v is None:
-                    continue
-                arr = arrays.setdefault(name, np.full(A, np.nan))
-                arr[agents[agents >= 0]] = float(v)
-                spans[name] = doc.span_of(base + (name,))
-    return arrays, spans
+    path: str | Path
+    sets: Mapping[str, float] | None
+    diagnostics: Collector
+    doc: Document | None = None
+    scenario: Scenario | None = None
+    plan: Plan | None = None
+    graphs: Graphs | None = None
+    conditions: tuple[Condition, ...] = ()
+    theorem: Theorem | None = None
+    analyses: tuple[GroupAnalysis, ...] = ()
+    rho0: np.ndarray | None = None  # (A,) smooth robustness of psi at x0, inf for agents without a task
+    rho0_exact: np.ndarray | None = None  # (A,) exact robustness at x0
+    rho_opt: np.ndarray | None = None  # (A,) supremum of the smooth robustness
+    funnels: Funnels | None = None
 
 
-def _stage(timings: dict, name: str, fn: Callable, *args):
-    t0 = time.perf_counter()
-    out = fn(*args)
-    timings[name] = time.perf_counter() - t0
-    return out
+def _load(s: Checking) -> Checking:
+    doc = load_document(s.path)
+    if s.sets:
+        apply_overrides(doc, dict(s.sets))
+    return dataclasses.replace(s, doc=doc, scenario=validate(doc))
 
 
-def check(path: str | Path, sets: dict[str, float] | None = None) -> CheckResult:
-    """Run every stage of ``stlagc check``; front-end errors raise, analysis errors are collected."""
-    timings: dict[str, float] = {}
-    doc, scenario = _stage(timings, "load", load, path, sets)
-    plan = _stage(timings, "compile", compile_scenario, doc, scenario)
-    return analyse(plan, doc, scenario, timings)
+def _compile(s: Checking) -> Checking:
+    plan = compile_scenario(s.doc, s.scenario)
+    s.diagnostics.extend(plan.warnings)
+    return dataclasses.replace(s, plan=plan)
 
 
-def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None = None) -> CheckResult:
-    timings = {} if timings is None else timings
-    col = Collector()
-    col.extend(plan.warnings)
-    graphs = _stage(timings, "graphs", build_graphs, plan)
-    t0 = time.perf_counter()
-    rows, theorem = check_graphs(plan, graphs, col)
-    rows.append(check_inputs(plan, col))
-    timings["conditions"] = time.perf_counter() - t0
-    opts = plan.options
-    t0 = time.perf_counter()
+def _graphs(s: Checking) -> Checking:
+    return dataclasses.replace(s, graphs=build_graphs(s.plan))
+
+
+def _conditions(s: Checking) -> Checking:
+    rows, theorem = check_graphs(s.plan, s.graphs, s.diagnostics)
+    rows.append(check_inputs(s.plan, s.diagnostics))
+    return dataclasses.replace(s, conditions=tuple(rows), theorem=theorem)
+
+
+def _predicates(s: Checking) -> Checking:
+    plan, opts = s.plan, s.plan.options
     analyses = tuple(analyse_group(t, plan.x0, opts.soft_min, opts.smoothing) for t in plan.tasks)
-    rows.extend(check_predicates(plan, list(analyses), col))
-    timings["predicates"] = time.perf_counter() - t0
+    rows = check_predicates(plan, list(analyses), s.diagnostics)
     A = plan.layout.n_agents
     rho0 = np.full(A, np.inf)
     rho0_exact = np.full(A, np.inf)
@@ -157,10 +118,15 @@ def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None 
         rho0[t.agents] = robustness.smooth(t, plan.x0, opts.soft_min, opts.smoothing)
         rho0_exact[t.agents] = robustness.exact(t, plan.x0)
         rho_opt[t.agents] = an.rho_opt_smooth
-    t0 = time.perf_counter()
-    overrides, spans = _overrides(doc, scenario, plan, col)
-    funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col)
-    timings["synthesis"] = time.perf_counter() - t0
+    return dataclasses.replace(s, analyses=analyses, conditions=s.conditions + tuple(rows), rho0=rho0,
+                               rho0_exact=rho0_exact, rho_opt=rho_opt)
+
+
+def _synthesis(s: Checking) -> Checking:
+    plan, col, rho0 = s.plan, s.diagnostics, s.rho0
+    overrides, spans = funnel_overrides(s.doc, s.scenario, plan, col)
+    funnels = synthesise(plan, rho0, s.rho_opt, overrides, spans, col)
+    theorem = s.theorem
     n_relaxed = int(funnels.relaxed.sum())
     if n_relaxed:
         group, _ = plan.task_of_agent()
@@ -175,31 +141,56 @@ def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None 
                         "hypotheses of Theorem theorem", t.span,
                         hint="satisfaction of these tasks is then established by the simulation and the STL monitor, "
                              "not by the theorem")
-        rows.append(Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)", "relaxed",
-                              f"{n_relaxed} agents use the documented relaxation rho_max > rho_opt"))
+        row = Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)", "relaxed",
+                        f"{n_relaxed} agents use the documented relaxation rho_max > rho_opt")
     else:
-        rows.append(Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)",
-                              "violated" if funnels.failed.any() else "ok",
-                              "every funnel parameter lies in its interval" if not funnels.failed.any()
-                              else f"{int(funnels.failed.sum())} agents without a valid funnel"))
+        row = Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)",
+                        "violated" if funnels.failed.any() else "ok",
+                        "every funnel parameter lies in its interval" if not funnels.failed.any()
+                        else f"{int(funnels.failed.sum())} agents without a valid funnel")
     if n_relaxed and theorem.label:
         theorem = Theorem(theorem.label, theorem.satisfaction,
                           theorem.text + f"; {n_relaxed} relaxed funnels are outside Theorem theorem")
-    return CheckResult(plan, graphs, analyses, funnels, tuple(rows), theorem, tuple(col.items), rho0_exact,
-                       timings, doc.text)
+    return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem)
 
 
-def source_texts(result_or_doc) -> dict[str, str]:
-    if isinstance(result_or_doc, CheckResult):
-        return {result_or_doc.plan.file: result_or_doc.source_text}
-    return {}
+Stage = Callable[[Checking], Checking]
+
+#: ``(name, stage)`` in the order they run; the name keys ``CheckResult.timings``.
+STAGES: tuple[tuple[str, Stage], ...] = (
+    ("load", _load),  # YAML with spans, --set overrides, the scenario's models
+    ("compile", _compile),  # the frozen plan
+    ("graphs", _graphs),  # G^t, G^c, G^a and the clusters (Sec. II-C, III-A)
+    ("conditions", _conditions),  # the assumptions on the graphs and inputs; which theorem applies
+    ("predicates", _predicates),  # concavity, well-posedness, rho(x0), rho_opt
+    ("synthesis", _synthesis),  # the funnel parameters in their intervals (eqs. funnelpara1-2)
+)
 
 
-def load_error_sources(path: str | Path) -> dict[str, str]:
-    try:
-        return {str(path): Path(path).read_text(encoding="utf-8")}
-    except (OSError, UnicodeDecodeError):
-        return {}
+def check(path: str | Path, sets: Mapping[str, float] | None = None) -> CheckResult:
+    """Run every stage of ``stlagc check`` on the scenario at ``path``.
+
+    Parameters
+    ----------
+    path : the scenario YAML file.
+    sets : parameter overrides ``{name: value}`` (``--set``); an unknown name is a
+        :class:`~stlagc_cli.diagnostics.UsageError`.
+
+    Raises
+    ------
+    StlagcError
+        For the front end's errors (unreadable file, bad YAML, unknown keys, tasks outside
+        the fragment, ...). The analysis stages' errors are in ``result.diagnostics`` instead,
+        with ``result.ok`` false.
+    """
+    timings: dict[str, float] = {}
+    s = Checking(path, sets, Collector())
+    for name, stage in STAGES:
+        t0 = time.perf_counter()
+        s = stage(s)
+        timings[name] = time.perf_counter() - t0
+    return CheckResult(s.plan, s.graphs, s.analyses, s.funnels, s.conditions, s.theorem,
+                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text)
 
 
-__all__ = ["CheckResult", "check", "analyse", "load", "parse_sets", "StlagcError"]
+__all__ = ["CheckResult", "Checking", "STAGES", "check", "StlagcError"]

@@ -130,7 +130,7 @@ def write(tmp_path, text: str, name="s.yaml") -> Path:
 # ----------------------------------------------------------------------------- Example eg2
 def test_example1_graphs_match_example_eg2(example1):
     r = example1
-    assert r.ok and r.success
+    assert r.ok
     assert ids_of(r, range(3)) == [1, 2, 3]
     # phi_1 = G[0,10](||x_1 - x_2|| <= 3) reads agent 2; phi_2, phi_3 are non-collaborative
     assert edge_set(r, r.graphs.task) == {(1, 2)}

@@ -82,7 +82,7 @@ MIXED = textwrap.dedent("""\
 # (case name, spec, --set, perturbation of x0 passed with --x0 or None); robots first: it is the slowest.
 CASES = [
     ("robots", SPECS / "robots.yaml", {}, None),
-    ("rooms20", SPECS / "rooms.yaml", pipeline.parse_sets(["N=20"]), None),
+    ("rooms20", SPECS / "rooms.yaml", {"N": 20.0}, None),
     ("example1", SPECS / "example1.yaml", {}, None),
     ("example1-x0", SPECS / "example1.yaml", {}, 0.05),
     ("mixed", None, {}, None),

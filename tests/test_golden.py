@@ -40,7 +40,8 @@ from pathlib import Path
 import pytest
 
 from stlagc_cli.diagnostics import Diagnostic, Severity, StlagcError, render_all
-from stlagc_cli.pipeline import check, load_error_sources
+from stlagc_cli.outputs.check_output import error_sources
+from stlagc_cli.pipeline import check
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 UPDATE = os.environ.get("STLAGC_UPDATE_GOLDEN", "") not in ("", "0")
@@ -73,7 +74,7 @@ def _run(path: str, sets: dict[str, float]) -> tuple[tuple[Diagnostic, ...], str
         diagnostics = check(path, sets).diagnostics
     except StlagcError as exc:
         diagnostics = exc.diagnostics
-    return diagnostics, render_all(diagnostics, load_error_sources(path)) + "\n"
+    return diagnostics, render_all(diagnostics, error_sources(path)) + "\n"
 
 
 def _actual(diagnostics, expected: set[tuple]) -> set[tuple]:

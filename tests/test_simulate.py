@@ -150,8 +150,9 @@ def test_cli_json_summary_and_silent_progress(tmp_path, monkeypatch):
             return True
 
     import stlagc_cli.cli as cli_mod
+    import stlagc_cli.run as run_mod
 
-    monkeypatch.setattr(simulate_mod, "simulate", spy)
+    monkeypatch.setattr(run_mod, "simulate", spy)
     monkeypatch.setattr(cli_mod, "sys", types.SimpleNamespace(stderr=TTY()))
     res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(tmp_path / "a"), "--json"])
     assert res.exit_code == 0, res.output
@@ -284,7 +285,7 @@ def test_no_verdict_json_after_a_failed_write(tmp_path, monkeypatch, example1, v
     out = tmp_path / "res"
     write_results(out, example1.result, example1.sim)  # a complete earlier run in the same directory
     assert (out / "verdict.json").is_file()
-    monkeypatch.setattr(results_mod, "_atomic_write_bytes", _failing_write(results_mod._atomic_write_bytes, victim))
+    monkeypatch.setattr(results_mod, "write_atomic", _failing_write(results_mod.write_atomic, victim))
     with pytest.raises(OSError, match="disk full"):
         write_results(out, example1.result, example1.sim)
     assert not (out / "verdict.json").exists()

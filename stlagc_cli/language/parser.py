@@ -34,7 +34,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 from .ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Expr, Interval, Name,
                   Not, Num, Phi, Predicate, Psi, StateRef, TrueF, Unary, Vector)
 from ..diagnostics import UNKNOWN_SPAN, Diagnostic, Span, StlagcError, error
-from .grammar import grammar_text
+from .grammar import cached_parser
 from .source import TextOrigin
 
 __all__ = ["parse_task", "parse_expr"]
@@ -46,8 +46,9 @@ _OUTSIDE = "is outside the STL fragment of eqs. syntax1-syntax2: " + FRAGMENT
 
 @functools.lru_cache(maxsize=1)
 def _lark() -> Lark:
-    return Lark(grammar_text("stl.lark"), parser="lalr", lexer="contextual", propagate_positions=True,
-                start=["task", "expr"], maybe_placeholders=False)
+    """The LALR parser of ``grammar/stl.lark``: built once per machine, then loaded (``grammar.py``)."""
+    return cached_parser("stl.lark", parser="lalr", lexer="contextual", propagate_positions=True,
+                         start=["task", "expr"], maybe_placeholders=False)
 
 
 def parse_task(text: str, origin: TextOrigin) -> Phi:

@@ -1,12 +1,15 @@
-"""What ``stlagc check`` shows: a JSON document with everything, and a readable text summary."""
+"""What ``stlagc check`` shows: a JSON document with everything, and a readable text summary;
+and what any command shows when it fails with diagnostics."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
-from ..diagnostics import Severity, render_all
+from ..diagnostics import Diagnostic, Severity, render_all
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
 from ..analysis.synthesis import PARAMS
@@ -148,3 +151,29 @@ def text(result: CheckResult) -> str:
     lines += ["", f"{'ok' if result.ok else 'FAILED'}: {n_err} error(s), {n_warn} warning(s); "
                   f"checked in {sum(result.timings.values()):.2f} s"]
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- a failed command
+def failure_json(diagnostics: Sequence[Diagnostic]) -> dict:
+    """The ``--json`` document of a command that raised: its diagnostics and a summary."""
+    n_err = sum(d.severity is Severity.ERROR for d in diagnostics)
+    return {"diagnostics": [d.to_json() for d in diagnostics],
+            "summary": {"ok": False, "errors": n_err, "warnings": len(diagnostics) - n_err}}
+
+
+def failure_text(diagnostics: Sequence[Diagnostic], path: str | Path | None) -> str:
+    """The diagnostics of a command that raised, with excerpts of ``path`` (the scenario,
+    when it can be read), and the ``FAILED:`` line."""
+    n_err = sum(d.severity is Severity.ERROR for d in diagnostics)
+    n_warn = len(diagnostics) - n_err
+    sources = error_sources(path) if path else {}
+    return (render_all(diagnostics, sources) + "\n"
+            + f"FAILED: {n_err} error(s)" + (f", {n_warn} warning(s)" if n_warn else ""))
+
+
+def error_sources(path: str | Path) -> dict[str, str]:
+    """``{path: text}`` for rendering diagnostics with source lines; empty when unreadable."""
+    try:
+        return {str(path): Path(path).read_text(encoding="utf-8")}
+    except (OSError, UnicodeDecodeError):
+        return {}

@@ -5,7 +5,7 @@ the sampled trajectory with the exact semantics of Sec. II-A (``stlagc_cli.monit
 satisfied means robustness > 0. The funnel margin (distance of the smooth robustness to
 the nearer funnel bound, minimised over the run) is reported beside it.
 
-Files are written to a temporary name and renamed into place, and ``verdict.json`` is
+Every file is written all or nothing (``stlagc_cli.atomic``), and ``verdict.json`` is
 removed first and written last, so an interrupted run never leaves a directory that
 looks complete.
 """
@@ -13,7 +13,6 @@ looks complete.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +20,7 @@ import numpy as np
 from ..monitor import temporal_robustness as verify
 from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
+from ..atomic import write_atomic
 from .check_output import _num, to_json
 
 VERDICT, TRAJECTORY, CHECK, CSV = "verdict.json", "trajectory.npz", "check.json", "trajectory.csv"
@@ -74,6 +74,29 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
             "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)}
 
 
+def verdict_text(verdict: dict) -> str:
+    """What ``stlagc simulate`` prints about a verdict: satisfied tasks, solver, events, warnings."""
+    s = verdict["summary"]
+    st = s["solver"]
+    margin = s["min_funnel_margin"]
+    lines = [f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
+             f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']}); smallest funnel margin "
+             f"{margin if margin is None else round(margin, 6)}",
+             f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
+             f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s"]
+    if s.get("unverified"):
+        lines.append(f"{s['unverified']} task(s) not verified: their time windows reach past the end of "
+                     f"the run (t = {_g(s['end_time'])})")
+    lines += [f"event: {e}" for e in verdict["events"]]
+    lines += [f"warning: {w}" for w in verdict["warnings"]]
+    return "\n".join(lines)
+
+
+def _g(v) -> str:
+    """A JSON number (or "inf"/None) for people."""
+    return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
+
+
 def funnel_margin(sim: SimulationResult, chunk: int = 4096) -> np.ndarray:
     """Per agent, the smallest distance of the smooth robustness to either funnel bound
     over the run, ``(A,)``; computed a block of agents at a time to keep memory flat."""
@@ -88,21 +111,8 @@ def funnel_margin(sim: SimulationResult, chunk: int = 4096) -> np.ndarray:
     return out
 
 
-def _atomic_write_bytes(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)  # no half-written file left behind, hidden or not
-        raise
-
-
 def write_json(path: Path, data: dict) -> None:
-    _atomic_write_bytes(path, lambda fh: fh.write(json.dumps(data, indent=1, allow_nan=False).encode()))
+    write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=1, allow_nan=False).encode()))
 
 
 def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, np.ndarray]:
@@ -119,11 +129,11 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
     (out / VERDICT).unlink(missing_ok=True)
     verdict = make_verdict(result, sim)
     arrays = trajectory_arrays(result, sim)
-    _atomic_write_bytes(out / TRAJECTORY, lambda fh: np.savez(fh, **arrays))
+    write_atomic(out / TRAJECTORY, lambda fh: np.savez(fh, **arrays))
     if csv:
         header = ["t"] + _column_names(result)
         table = np.column_stack([sim.t, sim.x])
-        _atomic_write_bytes(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
+        write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
                                                              comments="", fmt="%.10g"))
     write_json(out / CHECK, to_json(result))
     write_json(out / VERDICT, verdict)

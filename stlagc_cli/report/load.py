@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from ..atomic import write_text_atomic
 
 CHECK, VERDICT, TRAJECTORY = "check.json", "verdict.json", "trajectory.npz"
 
@@ -84,23 +84,6 @@ def load_results(directory: str | Path) -> tuple[dict, dict | None, dict[str, np
 
 
 def write_report(path: str | Path, html: str) -> None:
-    """Write ``html`` to ``path`` atomically: a temporary file beside it, then os.replace."""
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(html)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    """Write ``html`` to ``path`` (UTF-8) all or nothing; missing directories are created."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, html)

@@ -1,0 +1,268 @@
+"""Running a scenario end to end: check -> simulate -> verdict -> results directory, and what
+the commands make of a run (the HTML report, the standalone program).
+
+This is the library the command line is a thin layer over (``stlagc simulate`` calls
+:func:`run`, ``stlagc report`` :func:`make_report`, ``stlagc compile`` :func:`compile_program`),
+and the entry point for Python callers::
+
+    from stlagc_cli.run import RunOptions, run
+
+    result = run("specs/robots.yaml", {"k": 0.5}, RunOptions(simulation={"rtol": 1e-8}))
+    if not result.success:
+        print(result.message)
+    result.verdict["summary"]["min_robustness"], result.simulation.x  # (K, n) states
+
+A user mistake raises :class:`~stlagc_cli.diagnostics.StlagcError` carrying located
+diagnostics (a :class:`~stlagc_cli.diagnostics.UsageError` for a bad option, an unknown
+``--set`` name, a missing or unwritable file); a scenario that is well-formed but fails
+its checks, or a run whose tasks are not all satisfied, is a result with ``success`` false.
+To simulate one checked scenario many times, check once (:func:`stlagc_cli.pipeline.check`)
+and call :func:`run_checked` with each run's options.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .diagnostics import StlagcError, UsageError, error
+from .language.scenario import SimulationOptions, simulation_options
+from .outputs.results_dir import make_verdict, trajectory_arrays, write_results
+from .pipeline import CheckResult, check
+from .simulation.integrate import SimulationResult, simulate
+
+__all__ = ["RunOptions", "RunResult", "run", "run_checked", "ReportResult", "make_report",
+           "ProgramResult", "compile_program"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunOptions:
+    """What :func:`run` does beyond the check, and where it writes.
+
+    Attributes
+    ----------
+    simulate : run the closed loop and verify every task (False: check only).
+    simulation : overrides of the scenario's ``options.simulation`` by field name
+        (``horizon``, ``solver``, ``rtol``, ``atol``, ...; a None value keeps the
+        scenario's), validated like the scenario's own: a bad value is a usage error.
+    out : the results directory to write (``check.json``, ``trajectory.npz``, then
+        ``verdict.json``); None writes nothing.
+    csv : also write ``trajectory.csv`` into ``out``.
+    progress : draw a progress bar on stderr during a long simulation.
+    """
+
+    simulate: bool = True
+    simulation: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    out: str | Path | None = None
+    csv: bool = False
+    progress: bool = False
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunResult:
+    """One run of a scenario.
+
+    Attributes
+    ----------
+    check : what the check found (graphs, conditions, funnels, diagnostics).
+    simulation : the sampled closed loop; None when the check failed or no simulation
+        was asked for.
+    verdict : the document of ``verdict.json`` (per-agent exact STL robustness, funnel
+        margins, solver statistics); None when not simulated.
+    results_dir : where the results were written, or None.
+    """
+
+    check: CheckResult
+    simulation: SimulationResult | None = None
+    verdict: dict | None = None
+    results_dir: Path | None = None
+
+    @property
+    def success(self) -> bool:
+        """The check passed and, when simulated, every task is satisfied."""
+        return self.check.ok and (self.verdict is None or bool(self.verdict["summary"]["all_satisfied"]))
+
+    @property
+    def message(self) -> str:
+        if not self.check.ok or self.verdict is None:
+            return self.check.message
+        s = self.verdict["summary"]
+        text = f"{s['satisfied']} of {s['total']} tasks satisfied"
+        return text if self.simulation is None or self.simulation.success else f"{text}; {self.simulation.message}"
+
+    def trajectory(self) -> dict[str, np.ndarray] | None:
+        """The arrays of ``trajectory.npz`` (``t`` (K,), ``x`` (K, n), ``u`` (K, m), ...), or None."""
+        return None if self.simulation is None else trajectory_arrays(self.check, self.simulation)
+
+
+def run(spec: str | Path, sets: Mapping[str, float] | None = None, options: RunOptions | None = None) -> RunResult:
+    """Check the scenario at ``spec`` and, when it is well-formed, simulate and verify it.
+
+    Parameters
+    ----------
+    spec : the scenario YAML file.
+    sets : parameter overrides ``{name: value}`` (``--set NAME=VALUE``).
+    options : what to run and where to write; default: simulate, write nothing.
+
+    Returns
+    -------
+    RunResult
+        ``success`` is true when the check passed and every task is satisfied.
+
+    Raises
+    ------
+    StlagcError
+        The front end's errors (see :func:`stlagc_cli.pipeline.check`), a bad simulation
+        option, or a results directory that cannot be written (``file-unwritable``).
+    """
+    return run_checked(check(spec, sets), options)
+
+
+def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunResult:
+    """:func:`run` for a scenario already checked: simulate, verify and write the results.
+
+    Nothing is simulated when ``result.ok`` is false or ``options.simulate`` is false. The
+    check result is not modified, so one result serves any number of runs.
+    """
+    options = options or RunOptions()
+    if not result.ok or not options.simulate:
+        return RunResult(result)
+    sim_options = resolve_simulation_options(result, options.simulation)
+    sim = simulate(result.plan, result.funnels, options=sim_options, progress=options.progress)
+    if options.out is None:
+        return RunResult(result, sim, make_verdict(result, sim))
+    out = Path(options.out)
+    try:
+        verdict = write_results(out, result, sim, csv=options.csv)
+    except OSError as exc:
+        raise _unwritable(out, exc) from exc
+    return RunResult(result, sim, verdict, out)
+
+
+def resolve_simulation_options(result: CheckResult, overrides: Mapping[str, Any] | None = None) -> SimulationOptions:
+    """The scenario's simulation options with ``overrides`` (None values keep the scenario's)."""
+    return simulation_options(result.plan.options.simulation, **dict(overrides or {}))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ReportResult:
+    """An HTML report written by :func:`make_report`.
+
+    Attributes
+    ----------
+    path : the file written.
+    size : its size in bytes.
+    check : the ``check.json`` document it shows.
+    verdict : the ``verdict.json`` document it shows, or None (not simulated).
+    run : the run made for it (a scenario source), or None (a results directory).
+    """
+
+    path: Path
+    size: int
+    check: dict
+    verdict: dict | None
+    run: RunResult | None
+
+    @property
+    def success(self) -> bool:
+        """The check passed and, when there is a verdict, every task is satisfied."""
+        return bool(self.check["summary"]["ok"]) and (self.verdict is None or bool(self.verdict["summary"]["all_satisfied"]))
+
+    @property
+    def message(self) -> str:
+        if self.run is not None:
+            return self.run.message
+        if self.verdict is None:
+            return "scenario well-formed" if self.success else "the scenario failed its checks"
+        s = self.verdict["summary"]
+        return f"{s['satisfied']} of {s['total']} tasks satisfied"
+
+
+def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float] | None = None, *,
+                simulate: bool = True, progress: bool = False) -> ReportResult:
+    """Write the self-contained HTML report of ``source`` to ``output``.
+
+    Parameters
+    ----------
+    source : a scenario YAML file (checked, and simulated when ``simulate``), or a results
+        directory written by :func:`run` / ``stlagc simulate`` (read as it is).
+    output : the HTML file to create or replace (written all or nothing).
+    sets : parameter overrides, for a scenario source.
+    simulate : for a scenario source: simulate it, so that the report shows the run.
+    progress : draw a progress bar on stderr during a long simulation.
+    """
+    from .outputs.check_output import to_json
+    from .report import build_report, load_results, write_report  # only this command needs the report
+
+    run_result = None
+    if Path(source).is_dir():
+        try:
+            check_json, verdict, traj = load_results(source)
+        except FileNotFoundError as exc:
+            raise UsageError(error("file-not-found", str(exc))) from exc
+    else:
+        run_result = run(source, sets, RunOptions(simulate=simulate, progress=progress))
+        check_json, verdict, traj = to_json(run_result.check), run_result.verdict, run_result.trajectory()
+    html = build_report(check_json, verdict, traj, focus=check_json.get("report_focus") or [])
+    path = Path(output)
+    try:
+        write_report(path, html)
+    except OSError as exc:
+        raise _unwritable(path, exc) from exc
+    return ReportResult(path, len(html.encode()), check_json, verdict, run_result)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ProgramResult:
+    """A standalone program written by :func:`compile_program`.
+
+    Attributes
+    ----------
+    check : what the check found.
+    path : the program written, or None when the check failed (nothing is written).
+    size : its size in bytes (0 when not written).
+    """
+
+    check: CheckResult
+    path: Path | None
+    size: int = 0
+
+    @property
+    def success(self) -> bool:
+        return self.path is not None
+
+    @property
+    def message(self) -> str:
+        return f"wrote {self.path}" if self.path is not None else self.check.message
+
+
+def compile_program(spec: str | Path, target: str | Path, sets: Mapping[str, float] | None = None,
+                    simulation: Mapping[str, Any] | None = None) -> ProgramResult:
+    """Check ``spec`` and write the standalone program that reproduces its simulation to ``target``.
+
+    ``simulation`` overrides the scenario's simulation options as in :class:`RunOptions`;
+    the program then reproduces ``run`` with the same overrides. Raises
+    :class:`StlagcError` for what the program cannot reproduce (``emit-unsupported``) or
+    a target that cannot be written (``file-unwritable``).
+    """
+    from .atomic import write_text_atomic
+    from .emit import emit_program  # only this command needs the code generator
+
+    result = check(spec, sets)
+    if not result.ok:
+        return ProgramResult(result, None)
+    source = emit_program(result, resolve_simulation_options(result, simulation))
+    path = Path(target)
+    try:
+        write_text_atomic(path, source)
+    except OSError as exc:
+        raise _unwritable(path, exc) from exc
+    return ProgramResult(result, path, len(source.encode()))
+
+
+def _unwritable(path: Path, exc: OSError) -> StlagcError:
+    return UsageError(error("file-unwritable", f"cannot write {path}: {exc.strerror or exc}"))
