@@ -25,15 +25,19 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from .diagnostics import StlagcError, UsageError, error
-from .language.scenario import SimulationOptions, simulation_options
-from .outputs.results_dir import make_verdict, trajectory_arrays, write_results
-from .pipeline import CheckResult, check
-from .simulation.integrate import SimulationResult, simulate
+
+# The stages are imported by the function that first needs them, not here: ``stlagc report
+# DIR`` reads a results directory and must not pay for importing the checker and the
+# simulator (scipy), about 0.7 s of CPU.
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .language.scenario import SimulationOptions
+    from .pipeline import CheckResult
+    from .simulation.integrate import SimulationResult
 
 __all__ = ["RunOptions", "RunResult", "run", "run_checked", "ReportResult", "make_report",
            "ProgramResult", "compile_program"]
@@ -92,10 +96,14 @@ class RunResult:
             return self.check.message
         s = self.verdict["summary"]
         text = f"{s['satisfied']} of {s['total']} tasks satisfied"
-        return text if self.simulation is None or self.simulation.success else f"{text}; {self.simulation.message}"
+        if s.get("unverified"):
+            text += f"; {s['unverified']} not verified (their windows reach past t = {s['end_time']})"
+        return text if self.simulation.success else f"{text}; {self.simulation.message}"
 
     def trajectory(self) -> dict[str, np.ndarray] | None:
         """The arrays of ``trajectory.npz`` (``t`` (K,), ``x`` (K, n), ``u`` (K, m), ...), or None."""
+        from .outputs.results_dir import trajectory_arrays
+
         return None if self.simulation is None else trajectory_arrays(self.check, self.simulation)
 
 
@@ -119,6 +127,8 @@ def run(spec: str | Path, sets: Mapping[str, float] | None = None, options: RunO
         The front end's errors (see :func:`stlagc_cli.pipeline.check`), a bad simulation
         option, or a results directory that cannot be written (``file-unwritable``).
     """
+    from .pipeline import check
+
     return run_checked(check(spec, sets), options)
 
 
@@ -128,6 +138,9 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     Nothing is simulated when ``result.ok`` is false or ``options.simulate`` is false. The
     check result is not modified, so one result serves any number of runs.
     """
+    from .outputs.results_dir import make_verdict, write_results
+    from .simulation.integrate import simulate
+
     options = options or RunOptions()
     if not result.ok or not options.simulate:
         return RunResult(result)
@@ -145,6 +158,8 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
 
 def resolve_simulation_options(result: CheckResult, overrides: Mapping[str, Any] | None = None) -> SimulationOptions:
     """The scenario's simulation options with ``overrides`` (None values keep the scenario's)."""
+    from .language.scenario import simulation_options
+
     return simulation_options(result.plan.options.simulation, **dict(overrides or {}))
 
 
@@ -195,8 +210,7 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
     simulate : for a scenario source: simulate it, so that the report shows the run.
     progress : draw a progress bar on stderr during a long simulation.
     """
-    from .outputs.check_output import to_json
-    from .report import build_report, load_results, write_report  # only this command needs the report
+    from .report import build_report, load_results, write_report
 
     run_result = None
     if Path(source).is_dir():
@@ -205,6 +219,8 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
         except FileNotFoundError as exc:
             raise UsageError(error("file-not-found", str(exc))) from exc
     else:
+        from .outputs.check_output import to_json
+
         run_result = run(source, sets, RunOptions(simulate=simulate, progress=progress))
         check_json, verdict, traj = to_json(run_result.check), run_result.verdict, run_result.trajectory()
     html = build_report(check_json, verdict, traj, focus=check_json.get("report_focus") or [])
@@ -250,7 +266,8 @@ def compile_program(spec: str | Path, target: str | Path, sets: Mapping[str, flo
     a target that cannot be written (``file-unwritable``).
     """
     from .atomic import write_text_atomic
-    from .emit import emit_program  # only this command needs the code generator
+    from .emit import emit_program
+    from .pipeline import check
 
     result = check(spec, sets)
     if not result.ok:

@@ -150,9 +150,8 @@ def test_cli_json_summary_and_silent_progress(tmp_path, monkeypatch):
             return True
 
     import stlagc_cli.cli as cli_mod
-    import stlagc_cli.run as run_mod
 
-    monkeypatch.setattr(run_mod, "simulate", spy)
+    monkeypatch.setattr(simulate_mod, "simulate", spy)
     monkeypatch.setattr(cli_mod, "sys", types.SimpleNamespace(stderr=TTY()))
     res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(tmp_path / "a"), "--json"])
     assert res.exit_code == 0, res.output

@@ -22,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy import optimize
 
 from ..expr.lowered import AFFINE, CONCAVE, CONST, Const, Leaf, Node, Op, convex_atoms, curvature, evaluate, gradient
 from ..compiler.plan import TaskGroup
@@ -231,6 +230,8 @@ def _ascend(prob: MemberProblem, z0: np.ndarray, stages, vec) -> tuple[np.ndarra
                 best[0], best[1] = w.copy(), v
             return -v, -g
 
+        from scipy import optimize  # here: closed-form tasks (every shipped spec) never pay its import
+
         res = optimize.minimize(neg, z, jac=True, method="BFGS", options={"maxiter": 500, "gtol": 1e-10})
         return best[0], best[1], bool(res.success)
 
@@ -262,6 +263,8 @@ def _maximise(prob: MemberProblem, z0: np.ndarray, eta: float, smoothing: float,
         return prob.values(w[:q], 0.0, vec) - w[q]
 
     def epigraph(z):
+        from scipy import optimize  # here: closed-form tasks never pay its import (see _ascend)
+
         at = float(prob.values(z, 0.0, vec).min())
         ex = optimize.minimize(lambda w: -w[q], np.concatenate([z, [at]]), method="SLSQP",
                                constraints=[{"type": "ineq", "fun": cons}], options={"maxiter": 300, "ftol": 1e-12})
