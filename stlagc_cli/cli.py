@@ -17,7 +17,7 @@ from typing import Optional
 
 import typer
 
-from .diagnostics import Severity, StlagcError, UsageError, render_all
+from .diagnostics import StlagcError, UsageError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Compile multi-agent STL scenarios into distributed funnel controllers "

@@ -53,6 +53,9 @@ class RunOptions:
     simulation : overrides of the scenario's ``options.simulation`` by field name
         (``horizon``, ``solver``, ``rtol``, ``atol``, ...; a None value keeps the
         scenario's), validated like the scenario's own: a bad value is a usage error.
+    x0 : ``(n,)`` initial state laid out as ``plan.layout``; None: the scenario's. The
+        funnels stay those synthesised for the scenario's initial state (a sampled start
+        may lie outside the guarantee's domain; the verdict says whether the tasks hold).
     out : the results directory to write (``check.json``, ``trajectory.npz``, then
         ``verdict.json``); None writes nothing.
     csv : also write ``trajectory.csv`` into ``out``.
@@ -61,6 +64,7 @@ class RunOptions:
 
     simulate: bool = True
     simulation: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    x0: np.ndarray | None = None
     out: str | Path | None = None
     csv: bool = False
     progress: bool = False
@@ -145,7 +149,7 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     if not result.ok or not options.simulate:
         return RunResult(result)
     sim_options = resolve_simulation_options(result, options.simulation)
-    sim = simulate(result.plan, result.funnels, options=sim_options, progress=options.progress)
+    sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress)
     if options.out is None:
         return RunResult(result, sim, make_verdict(result, sim))
     out = Path(options.out)

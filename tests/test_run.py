@@ -126,3 +126,15 @@ def test_a_funnel_exit_is_in_the_message():
     res = run(Path(__file__).resolve().parent / "data" / "narrow_funnel.yaml")
     assert not res.success and not res.simulation.success
     assert res.message.endswith(res.simulation.message) and "agent 1 left its funnel at t = " in res.message
+
+
+def test_initial_state_override(example1):
+    """A sampled start (issue 12's sweeps) without re-checking: the scenario's own x0 gives the
+    nominal trajectory bit for bit, another one starts there."""
+    x0 = example1.plan.x0
+    same = run_checked(example1, RunOptions(x0=x0.copy()))
+    np.testing.assert_array_equal(same.simulation.x, run_checked(example1).simulation.x)
+    moved = run_checked(example1, RunOptions(x0=x0 + 0.05))
+    np.testing.assert_array_equal(moved.simulation.x[0], x0 + 0.05)
+    assert not np.array_equal(moved.simulation.x[-1], same.simulation.x[-1])
+    assert example1.plan.x0 is x0 and np.array_equal(example1.plan.x0, x0)  # the plan is untouched

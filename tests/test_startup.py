@@ -29,7 +29,10 @@ TEXTS = [("task", "G[0,10] (norm(x[1] - x[2]) <= 3)"), ("task", "F[0,5] G[10,20]
 
 def _outcome(parser: Lark, start: str, text: str):
     try:
-        return ("tree", parser.parse(text, start=start))
+        tree = parser.parse(text, start=start)
+        # positions too: every diagnostic's span comes from them (propagate_positions)
+        return ("tree", tree, [(t.data, t.meta.line, t.meta.column, t.meta.end_line, t.meta.end_column)
+                               for t in tree.iter_subtrees() if not t.meta.empty])
     except UnexpectedInput as exc:
         ip = parser.parse_interactive(text, start=start)
         fed = []

@@ -134,7 +134,7 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
         header = ["t"] + _column_names(result)
         table = np.column_stack([sim.t, sim.x])
         write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
-                                                             comments="", fmt="%.10g"))
+                                                      comments="", fmt="%.10g"))
     write_json(out / CHECK, to_json(result))
     write_json(out / VERDICT, verdict)
     return verdict

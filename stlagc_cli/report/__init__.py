@@ -1,7 +1,7 @@
 """``stlagc report``: one self-contained HTML page (inline SVG plots, embedded JSON tables,
 vanilla JS; no request to any other host).
 
-Public API, used by the CLI::
+Public API, used by ``stlagc_cli.run.make_report``::
 
     html = build_report(check, verdict, trajectory, focus=[1, 2])
     write_report("report.html", html)
