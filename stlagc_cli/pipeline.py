@@ -1,4 +1,4 @@
-"""The ``check`` pipeline: an ordered tuple of typed stages, each one call into the module that owns it.
+"""The ``check`` pipeline: an ordered tuple of typed stages, each calling the module that owns its job.
 
     load (language) -> compile (compiler) -> graphs -> conditions -> predicates -> synthesis (analysis)
 

@@ -7,9 +7,8 @@ and the entry point for Python callers::
 
     from stlagc_cli.run import RunOptions, run
 
-    result = run("specs/robots.yaml", {"k": 0.5}, RunOptions(simulation={"rtol": 1e-8}))
-    if not result.success:
-        print(result.message)
+    result = run("specs/example1.yaml", {"k": 0.002}, RunOptions(simulation={"rtol": 1e-8}))
+    print(result.success, result.message)  # True 3 of 3 tasks satisfied
     result.verdict["summary"]["min_robustness"], result.simulation.x  # (K, n) states
 
 A user mistake raises :class:`~stlagc_cli.diagnostics.StlagcError` carrying located
@@ -39,8 +38,8 @@ if TYPE_CHECKING:
     from .pipeline import CheckResult
     from .simulation.integrate import SimulationResult
 
-__all__ = ["RunOptions", "RunResult", "run", "run_checked", "ReportResult", "make_report",
-           "ProgramResult", "compile_program"]
+__all__ = ["RunOptions", "RunResult", "run", "run_checked", "resolve_simulation_options", "ReportResult",
+           "make_report", "ProgramResult", "compile_program"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

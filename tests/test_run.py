@@ -138,3 +138,14 @@ def test_initial_state_override(example1):
     np.testing.assert_array_equal(moved.simulation.x[0], x0 + 0.05)
     assert not np.array_equal(moved.simulation.x[-1], same.simulation.x[-1])
     assert example1.plan.x0 is x0 and np.array_equal(example1.plan.x0, x0)  # the plan is untouched
+
+
+def test_the_module_docstring_example(monkeypatch, capsys):
+    import stlagc_cli.run as run_mod
+
+    doc = run_mod.__doc__
+    block = doc[doc.index("::\n") + 3:doc.index("\n\nA user mistake")]
+    code = "\n".join(line[4:] for line in block.splitlines())
+    monkeypatch.chdir(ROOT)
+    exec(compile(code, "stlagc_cli.run docstring", "exec"), {})  # the package's own example, not a scenario
+    assert capsys.readouterr().out == "True 3 of 3 tasks satisfied\n"
