@@ -133,7 +133,8 @@ def _codes_raised(fn) -> set[str]:
 
 
 def _bad_set() -> set[str]:
-    return _codes_raised(lambda: pipeline.parse_sets(["N"]))
+    from stlagc_cli.language.overrides import parse_sets
+    return _codes_raised(lambda: parse_sets(["N"]))
 
 
 def _bad_option() -> set[str]:

@@ -290,7 +290,7 @@ def test_no_verdict_json_after_a_failed_write(tmp_path, monkeypatch, example1, v
     out = tmp_path / "res"
     write_results(out, example1.result, example1.sim)  # a complete earlier run in the same directory
     assert (out / "verdict.json").is_file()
-    monkeypatch.setattr(results_mod, "_atomic_write_bytes", _failing_write(results_mod._atomic_write_bytes, victim))
+    monkeypatch.setattr(results_mod, "write_atomic", _failing_write(results_mod.write_atomic, victim))
     with pytest.raises(OSError, match="disk full"):
         write_results(out, example1.result, example1.sim)
     assert not (out / "verdict.json").exists()
