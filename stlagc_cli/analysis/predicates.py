@@ -149,7 +149,7 @@ def _leaves_inside_atoms(node: Node, inside: bool = False) -> bool:
         return inside
     if isinstance(node, Const):
         return True
-    now = inside or node.op in ("abs", "norm")
+    now = inside or (node.rules is not None and node.rules[0].convex_atom)  # abs, norm (ops.OPS)
     return all(_leaves_inside_atoms(a, now) for a in node.args)
 
 

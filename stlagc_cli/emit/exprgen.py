@@ -5,7 +5,9 @@ value (mirroring ``exprs.evaluate``) and, on request, for the reverse-mode adjoi
 (mirroring ``exprs.gradient`` and ``exprs._adjoints`` step by step, in the same order). The emitted program must
 reproduce the library's trajectory to 1e-6, and BDF amplifies round-off through its step
 size control, so the goal is the *same floating-point operations in the same order*, not
-merely the same mathematics.
+merely the same mathematics: every statement is the numpy source template of the
+operator's rule in :data:`stlagc_cli.expr.ops.OPS`, the very text the library's numpy path
+runs, and the traced values are the library's own (``lowered._apply``/``_adjoints``).
 
 Every statement is also carried out here on the plan's initial state (a concrete trace):
 its value fixes the array shapes the emitted code is specialised to (``x`` of shape
@@ -21,10 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..diagnostics import StlagcError, error
-from ..expr.lowered import Const, Leaf, Node, Op, _apply, _bcast, is_constant
+from ..expr.lowered import Const, Leaf, Node, Op, _apply, _bcast, _rule
 from .data import ArrayTable, num
-
-_FUNCS = {"sin", "cos", "tan", "exp", "log", "sqrt"}
 
 
 class Block:
@@ -93,8 +93,7 @@ class ExprGen:
         self.b.add(f"{name} = {code}")
         return name, value
 
-    def _sq(self) -> str:
-        return f"{self.smooth_name} * {self.smooth_name}"
+    let = _let  # the structural rules of the operator table emit through this
 
     @staticmethod
     def _bcast_src(src: str, value, a_size: int, out_size: int) -> tuple[str, object]:
@@ -125,38 +124,18 @@ class ExprGen:
     def _op(self, node: Op) -> tuple[str, object]:
         args = [self.value(a) for a in node.args]
         srcs, vals = [s for s, _ in args], [v for _, v in args]
-        op, s = node.op, node.size
+        if node.rules is None:
+            raise unsupported(f"the expression operation '{node.op}' has no emitter")
+        rule = _rule(node, self.smooth)
         with np.errstate(all="ignore"):
             value = _apply(node, vals, self.smooth)
-        if op == "vec":
-            return self._let(f"_vec({', '.join(srcs)})", value)
-        if op == "item":
-            return self._let(f"{srcs[0]}[..., {int(float(vals[1]))}]", value)
-        if op in ("add", "sub", "mul", "div", "pow", "min", "max"):
-            a, _ = self._bcast_src(srcs[0], vals[0], node.args[0].size, s)
-            b, _ = self._bcast_src(srcs[1], vals[1], node.args[1].size, s)
-            sym = {"add": "+", "sub": "-", "mul": "*", "div": "/"}.get(op)
-            if sym:
-                return self._let(f"{a} {sym} {b}", value)
-            fn = {"pow": "np.power", "min": "np.minimum", "max": "np.maximum"}[op]
-            return self._let(f"{fn}({a}, {b})", value)
-        (a,) = srcs
-        if op == "neg":
-            return self._let(f"-{a}", value)
-        if op == "abs" or (op == "norm" and node.args[0].size == 1):
-            if self.smooth > 0:
-                return self._let(f"np.sqrt({a} * {a} + {self._sq()})", value)
-            return self._let(f"np.abs({a})", value)
-        if op == "norm":
-            extra = f" + {self._sq()}" if self.smooth > 0 else ""
-            return self._let(f"np.sqrt(np.sum({a} * {a}, axis=-1){extra})", value)
-        if op == "deg":
-            return self._let(f"{a} * (180.0 / np.pi)", value)
-        if op == "rad":
-            return self._let(f"{a} * (np.pi / 180.0)", value)
-        if op in _FUNCS:
-            return self._let(f"np.{op}({a})", value)
-        raise unsupported(f"the expression operation '{op}' has no emitter")
+        if rule.structural is not None:
+            return self._let(rule.structural["emit_value"](srcs, vals), value)
+        names = {"d": self.smooth_name, "a": srcs[0]}
+        if rule.arity == 2:
+            names["a"] = self._bcast_src(srcs[0], vals[0], node.args[0].size, node.size)[0]
+            names["b"] = self._bcast_src(srcs[1], vals[1], node.args[1].size, node.size)[0]
+        return self._let(rule.value.format(**names), value)
 
     # ------------------------------------------------------------------ gradient
     def gradient(self, node: Node) -> tuple[tuple[str, object], list[tuple[str, np.ndarray] | None]]:
@@ -204,97 +183,35 @@ class ExprGen:
             self._backward_op(node, op, args, vals, osrc, out, asrc, av)
 
     def _backward_op(self, node, op, args, vals, osrc, out, asrc, av) -> None:
-        let = self._let
-        if op == "vec":
-            for k, a in enumerate(args):
-                if not is_constant(a):
-                    self._backward(a, let(f"{asrc}[..., {k}]", av[..., k], "a"))
+        """The rule's adjoint templates, each operand's subtree finished before the next."""
+        rule = _rule(node, self.smooth)
+        if rule.structural is not None:
+            for k, adj in rule.structural["emit_adjoints"](self, node, asrc, av, vals, osrc, out):
+                self._backward(args[k], adj)
             return
-        if op == "item":
-            r = int(float(vals[1][1]))
-            src0, v0 = vals[0]
-            full = np.zeros(np.shape(v0))
-            full[..., r] = av
-            name = self.b.fresh("a")
-            self.b.add(f"{name} = np.zeros(np.shape({src0}))")
-            self.b.add(f"{name}[..., {r}] = {asrc}")
-            self._backward(args[0], (name, full))
+        need = tuple(not a.constant for a in args)
+        if not any(need):
             return
-        if op in ("add", "sub", "mul", "div", "pow", "min", "max"):
-            a_src, a = self._bcast_src(vals[0][0], vals[0][1], args[0].size, node.size)
-            b_src, b = self._bcast_src(vals[1][0], vals[1][1], args[1].size, node.size)
-            need_a, need_b = not is_constant(args[0]), not is_constant(args[1])
-            if op in ("min", "max"):
-                cmp = "<=" if op == "min" else ">="
-                pick = let(f"{a_src} {cmp} {b_src}", (a <= b) if op == "min" else (a >= b), "k")
-            if need_a:
-                if op in ("add", "sub"):
-                    da = (asrc, av)
-                elif op == "mul":
-                    da = let(f"{asrc} * {b_src}", av * b, "a")
-                elif op == "div":
-                    da = let(f"{asrc} / {b_src}", av / b, "a")
-                elif op == "pow":
-                    da = let(f"{asrc} * {b_src} * np.power({a_src}, {b_src} - 1)", av * b * np.power(a, b - 1), "a")
-                else:
-                    da = let(f"{asrc} * {pick[0]}", av * pick[1], "a")
-                self._backward(args[0], self._reduce_to(da, node.size, args[0].size, vals[0][1]))
-            if need_b:
-                if op == "add":
-                    db = (asrc, av)
-                elif op == "sub":
-                    db = let(f"-{asrc}", -av, "a")
-                elif op == "mul":
-                    db = let(f"{asrc} * {a_src}", av * a, "a")
-                elif op == "div":
-                    db = let(f"-{asrc} * {a_src} / ({b_src} * {b_src})", -av * a / (b * b), "a")
-                elif op == "pow":
-                    db = let(f"{asrc} * np.asarray({osrc}) * np.log(np.where({a_src} > 0, {a_src}, 1.0))",
-                             av * np.asarray(out) * np.log(np.where(a > 0, a, 1.0)), "a")
-                else:
-                    db = let(f"{asrc} * (~{pick[0]})", av * (~pick[1]), "a")
-                self._backward(args[1], self._reduce_to(db, node.size, args[1].size, vals[1][1]))
-            return
-        ((x_src, x),) = vals
-        (arg,) = args
-        if is_constant(arg):
-            return
-        if op == "neg":
-            da = let(f"-{asrc}", -av, "a")
-        elif op == "abs" or (op == "norm" and arg.size == 1):
-            if self.smooth > 0:
-                s2 = self.smooth * self.smooth
-                da = let(f"{asrc} * ({x_src} / np.sqrt({x_src} * {x_src} + {self._sq()}))",
-                         av * (x / np.sqrt(x * x + s2)), "a")
-            else:
-                da = let(f"{asrc} * np.sign({x_src})", av * np.sign(x), "a")
-        elif op == "norm":
-            n = np.asarray(out)[..., None]
-            nn = let(f"np.asarray({osrc})[..., None]", n, "n")[0]
-            safe = np.where(n > 0, n, 1.0)
-            sname = let(f"np.where({nn} > 0, {nn}, 1.0)", safe, "n")[0]
-            da = let(f"{asrc}[..., None] * np.where({nn} > 0, {x_src} / {sname}, 0.0)",
-                     av[..., None] * np.where(n > 0, x / safe, 0.0), "a")
-        elif op == "deg":
-            da = let(f"{asrc} * (180.0 / np.pi)", av * (180.0 / np.pi), "a")
-        elif op == "rad":
-            da = let(f"{asrc} * (np.pi / 180.0)", av * (np.pi / 180.0), "a")
-        elif op == "sin":
-            da = let(f"{asrc} * np.cos({x_src})", av * np.cos(x), "a")
-        elif op == "cos":
-            da = let(f"-{asrc} * np.sin({x_src})", -av * np.sin(x), "a")
-        elif op == "tan":
-            da = let(f"{asrc} / np.cos({x_src}) ** 2", av / np.cos(x) ** 2, "a")
-        elif op == "exp":
-            da = let(f"{asrc} * {osrc}", av * out, "a")
-        elif op == "log":
-            da = let(f"{asrc} / {x_src}", av / x, "a")
-        elif op == "sqrt":
-            da = let(f"{asrc} * 0.5 / np.where({osrc} > 0, {osrc}, np.inf)",
-                     av * 0.5 / np.where(out > 0, out, np.inf), "a")
+        names = {"g": asrc, "out": osrc, "d": self.smooth_name, "a": vals[0][0]}
+        # the traced adjoints are the library's own rule on the traced values (before the
+        # sum over broadcast axes, which _reduce_to emits)
+        if rule.arity == 2:
+            names["a"] = self._bcast_src(vals[0][0], vals[0][1], args[0].size, node.size)[0]
+            names["b"] = self._bcast_src(vals[1][0], vals[1][1], args[1].size, node.size)[0]
+            traced = rule.np_adjoint(av, _bcast(vals[0][1], args[0].size, node.size),
+                                     _bcast(vals[1][1], args[1].size, node.size), out, self.smooth, need)
         else:
-            raise unsupported(f"the expression operation '{op}' has no emitted gradient")
-        self._backward(arg, da)
+            traced = (rule.np_adjoint(av, vals[0][1], out, self.smooth),)
+        for let_name, template in rule.lets:
+            names[let_name] = self._let(template.format(**names), None, "k")[0]
+        for k, needed in enumerate(need):
+            if not needed:
+                continue
+            src = rule.adjoints[k].format(**names)
+            if src != asrc:  # a pass-through adjoint needs no statement
+                src = self._let(src, None, "a")[0]
+            adj = (src, np.asarray(traced[k]))
+            self._backward(args[k], self._reduce_to(adj, node.size, args[k].size, vals[k][1]))
 
 
 def same(a, b) -> bool:

@@ -24,13 +24,15 @@ the numpy path: :func:`prepare` returns None, or evaluation raises
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import operator
 from itertools import repeat
 
 import numpy as np
 
-from .lowered import Const, Leaf, Op, _tape, is_constant
+from .lowered import Const, Leaf, Op, _tape
+from .ops import Rule
 from ..compiler.plan import TaskGroup
 
 #: numpy reduces fewer than 8 elements left to right, more pairwise: stay below.
@@ -39,10 +41,8 @@ _DEG = 180.0 / np.pi
 _RAD = np.pi / 180.0
 _NAN = float("nan")
 _INF = float("inf")
-_UFUNC = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log}
-_BINARY = {"add": operator.add, "sub": operator.sub, "mul": operator.mul, "div": operator.truediv}
 
-# One tape entry: (kind, payload, arg positions, op, size, arg sizes, constant args)
+# One tape entry: (kind, payload, arg positions, rule, size, arg sizes, constant args)
 _LEAF, _CONST, _OP = 0, 1, 2
 
 
@@ -62,27 +62,30 @@ def clip(v: float, lo: float, hi: float) -> float:
     return minimum(maximum(v, lo), hi)
 
 
-_BINARY.update({"min": minimum, "max": maximum})
-_UNARY_OPS = {"vec", "item", "neg", "abs", "norm", "deg", "rad", "sqrt"}
-
-
-def _map2(f, a, b):
-    """``f`` elementwise with numpy's broadcasting of a scalar against a vector."""
-    if type(a) is tuple:
-        return tuple(map(f, a, b)) if type(b) is tuple else tuple(f(p, b) for p in a)
-    return tuple(f(a, q) for q in b) if type(b) is tuple else f(a, b)
-
-
-def _map1(f, a):
-    return tuple(map(f, a)) if type(a) is tuple else f(a)
-
-
 def _total(v):
     """``np.sum(v, axis=-1)`` for fewer than 8 components: left to right."""
     s = v[0]
     for p in v[1:]:
         s += p
     return s
+
+
+def _sqrt(s: float) -> float:
+    """``np.sqrt``: IEEE sqrt is correctly rounded in both; NaN below zero, as numpy."""
+    return math.sqrt(s) if s >= 0 else _NAN
+
+
+def _sign(s: float) -> float:
+    return 1.0 if s > 0 else -1.0 if s < 0 else s  # np.sign: 0 at 0, NaN at NaN
+
+
+def _square(s: float) -> float:
+    return s * s
+
+
+#: what the float templates of :data:`stlagc_cli.expr.ops.OPS` may call
+_NAMESPACE = {"np": np, "_minimum": minimum, "_maximum": maximum, "_total": _total, "_sqrt": _sqrt,
+              "_sign": _sign, "_square": _square, "_mul": operator.mul, "_DEG": _DEG, "_RAD": _RAD, "_INF": _INF}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -145,13 +148,14 @@ def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> Scala
             if value is None:
                 return None
             tape.append((_CONST, value, (), None, nd.size, (), ()))
-        elif isinstance(nd, Op) and (nd.op in _BINARY or nd.op in _UFUNC or nd.op in _UNARY_OPS):
-            # pow is in none of them: np.power's result for a broadcast and a contiguous
+        elif isinstance(nd, Op) and nd.rules is not None:
+            rule = nd.rules[1] if smooth > 0 else nd.rules[0]
+            # pow has no float form: np.power's result for a broadcast and a contiguous
             # operand differs by one ulp (SIMD or not), so no float evaluation matches both.
-            if nd.op == "vec" and any(a.size != 1 for a in nd.args):
+            if not rule.on_float_path or (nd.op == "vec" and any(a.size != 1 for a in nd.args)):
                 return None
-            tape.append((_OP, None, args, nd.op, nd.size, tuple(a.size for a in nd.args),
-                         tuple(is_constant(a) for a in nd.args)))
+            tape.append((_OP, None, args, rule, nd.size, tuple(a.size for a in nd.args),
+                         tuple(a.constant for a in nd.args)))
         else:
             return None
     fixed = tuple(e[1] if e[0] == _CONST else None for e in tape)
@@ -196,32 +200,6 @@ def value(lit: ScalarLiteral, leaves: list):
 
 
 # --------------------------------------------------------------------------- forward
-def _apply(entry, vals: list, smooth: float):
-    """Mirror of ``exprs._apply`` on floats / tuples."""
-    _, _, args, op, size, sizes, _ = entry
-    if op in _BINARY:
-        return _map2(_BINARY[op], vals[args[0]], vals[args[1]])
-    if op == "vec":
-        return tuple(vals[i] for i in args)
-    if op == "item":
-        return vals[args[0]][int(vals[args[1]])]
-    a = vals[args[0]]
-    if op == "neg":
-        return _map1(operator.neg, a)
-    if op == "abs" or (op == "norm" and sizes[0] == 1):
-        return _map1(lambda s: float(np.sqrt(s * s + smooth * smooth)), a) if smooth > 0 else _map1(abs, a)
-    if op == "norm":
-        return float(np.sqrt(_total(tuple(p * p for p in a)) + smooth * smooth))
-    if op == "deg":
-        return _map1(lambda s: s * _DEG, a)
-    if op == "rad":
-        return _map1(lambda s: s * _RAD, a)
-    if op == "sqrt":
-        return _map1(lambda s: float(np.sqrt(s)), a)
-    f = _UFUNC[op]
-    return _map1(lambda s: float(f(s)), a)
-
-
 def _forward(lit: ScalarLiteral, leaves: list) -> list:
     vals = list(lit.template)
     for k, slot in lit.leaf_at:
@@ -231,43 +209,43 @@ def _forward(lit: ScalarLiteral, leaves: list) -> list:
     return vals
 
 
+def _scalar_case(entry) -> bool:
+    """Every value involved is a float (or the rule takes whole tuples): the template is
+    compiled with the tape positions in place, no per-component loop."""
+    _, _, args, rule, size, sizes, _ = entry
+    return rule.float_whole or (size == 1 and all(z == 1 for z in sizes))
+
+
+@functools.lru_cache(maxsize=None)  # keyed by the table's templates: bounded by the table
+def _compiled(params: str, body: str, factory: str):
+    """``factory`` of ``lambda params: body`` (one of the table's float templates, with the
+    tape positions or the components as names)."""
+    scope: dict = {}
+    source = f"def make({factory}):\n    return lambda {params}: {body}\n"
+    exec(compile(source, "<stlagc float op>", "exec"), _NAMESPACE, scope)  # noqa: S102 - the table's own text
+    return scope["make"]
+
+
 def _forward_fn(entry, k: int, smooth: float, fixed: tuple):
-    """A closure computing tape entry ``k`` from the values before it: ``_apply``, with the
-    dispatch done once (``fixed`` holds the constants). The common cases are spelled out;
-    the rest call ``_apply``."""
-    _, _, args, op, size, sizes, _ = entry
-    if op in _BINARY and size == 1:
-        f, i, j = _BINARY[op], args[0], args[1]
-        return lambda v: f(v[i], v[j])
-    if op in _BINARY:  # vectors, a scalar operand broadcast (numpy's _bcast)
-        f, i, j = _BINARY[op], args[0], args[1]
-        if sizes[0] == sizes[1] == size:
-            return lambda v: tuple(map(f, v[i], v[j]))
-        if sizes[0] == 1:
-            return lambda v: tuple(map(f, repeat(v[i], size), v[j]))
-        return lambda v: tuple(map(f, v[i], repeat(v[j], size)))
-    if op == "item" and fixed[args[1]] is not None:
-        i, r = args[0], int(fixed[args[1]])
-        return lambda v: v[i][r]
-    if size == 1 and len(args) == 1 and sizes[0] == 1:
-        i = args[0]
-        if op == "neg":
-            return lambda v: -v[i]
-        if op == "deg":
-            return lambda v: v[i] * _DEG
-        if op == "rad":
-            return lambda v: v[i] * _RAD
-        if op in ("abs", "norm") and smooth == 0:
-            return lambda v: abs(v[i])
-    if op == "norm" and sizes[0] > 1:
-        i, ss = args[0], smooth * smooth
-        return lambda v: _sqrt(_total(tuple(map(operator.mul, v[i], v[i]))) + ss)
-    return lambda v: _apply(entry, v, smooth)
+    """A closure computing tape entry ``k`` from the values before it, from the table's
+    float template (``fixed`` holds the constants)."""
+    _, _, args, rule, size, sizes, _ = entry
+    if rule.structural is not None:
+        return rule.structural["float_forward"](args, fixed)
+    if _scalar_case(entry):
+        names = {"a": "v[i]", "b": "v[j]", "d": "d"}
+        make = _compiled("v", rule.float_value.format(**names), "i, j, d")
+        return make(args[0], args[-1], smooth)
+    # vectors: the template once per component, unrolled, a scalar operand broadcast
+    # (numpy's _bcast); components are computed in order, as numpy does
+    comps = ", ".join(rule.float_value.format(a=_part("v[i]", sizes[0], c), b=_part("v[j]", sizes[-1], c), d="d")
+                      for c in range(size))
+    return _compiled("v", f"({comps},)", "i, j, d")(args[0], args[-1], smooth)
 
 
-def _sqrt(s: float) -> float:
-    """``np.sqrt``: IEEE sqrt is correctly rounded in both; NaN below zero, as numpy."""
-    return math.sqrt(s) if s >= 0 else _NAN
+def _part(name: str, size: int, c: int) -> str:
+    """Component ``c`` of a value of ``size`` components (a scalar is every component)."""
+    return f"{name}[{c}]" if size > 1 else name
 
 
 # --------------------------------------------------------------------------- reverse
@@ -275,131 +253,34 @@ def _reduce_to(adj, size_from: int, size_to: int):
     return _total(adj) if size_to == 1 and size_from > 1 else adj
 
 
-def _adjoints(entry, adj, vals: list, out, smooth: float) -> list:
-    """Mirror of ``exprs._adjoints``: ``[(operand index, adjoint)]`` for non-constant operands."""
-    _, _, args, op, size, sizes, const = entry
-    if op == "vec":
-        return [(k, adj[k]) for k in range(len(args)) if not const[k]]
-    if op == "item":
-        v = vals[args[0]]
-        i = int(vals[args[1]]) % len(v)
-        return [(0, tuple(adj if k == i else 0.0 for k in range(len(v))))]
-    if op in _BINARY:
-        a, b = vals[args[0]], vals[args[1]]
-        mul = operator.mul
-        db = None
-        if op == "add":
-            da = db = adj
-        elif op == "sub":
-            da, db = adj, _map1(operator.neg, adj)
-        elif op == "mul":
-            da, db = _map2(mul, adj, b), _map2(mul, adj, a)
-        elif op == "div":
-            da = _map2(operator.truediv, adj, b)
-            db = _map2(operator.truediv, _map2(mul, _map1(operator.neg, adj), a), _map2(mul, b, b))
-        else:
-            pick = _map2(operator.le if op == "min" else operator.ge, a, b)
-            da = _map2(lambda g, p: g * (1.0 if p else 0.0), adj, pick)
-            db = _map2(lambda g, p: g * (0.0 if p else 1.0), adj, pick)
-        res = []
-        if not const[0]:
-            res.append((0, _reduce_to(da, size, sizes[0])))
-        if db is not None and not const[1]:
-            res.append((1, _reduce_to(db, size, sizes[1])))
-        return res
-    if const[0]:
-        return []
-    a = vals[args[0]]
-    if op == "neg":
-        da = _map1(operator.neg, adj)
-    elif op == "abs" or (op == "norm" and sizes[0] == 1):
-        if smooth > 0:
-            da = _map2(lambda g, s: g * (s / float(np.sqrt(s * s + smooth * smooth))), adj, a)
-        else:
-            da = _map2(lambda g, s: g * _sign(s), adj, a)
-    elif op == "norm":
-        da = tuple(adj * (p / out if out > 0 else 0.0) for p in a)
-    elif op == "deg":
-        da = _map1(lambda g: g * _DEG, adj)
-    elif op == "rad":
-        da = _map1(lambda g: g * _RAD, adj)
-    elif op == "sin":
-        da = _map2(lambda g, s: g * float(np.cos(s)), adj, a)
-    elif op == "cos":
-        da = _map2(lambda g, s: -g * float(np.sin(s)), adj, a)
-    elif op == "tan":
-        da = _map2(lambda g, s: g / _square(float(np.cos(s))), adj, a)
-    elif op == "exp":
-        da = _map2(operator.mul, adj, out)
-    elif op == "log":
-        da = _map2(operator.truediv, adj, a)
-    else:  # sqrt
-        da = _map2(lambda g, s: g * 0.5 / (s if s > 0 else _INF), adj, out)
-    return [(0, da)]
-
-
-def _sign(s: float) -> float:
-    return 1.0 if s > 0 else -1.0 if s < 0 else s  # np.sign: 0 at 0, NaN at NaN
-
-
-def _square(s: float) -> float:
-    return s * s
-
-
 def _child_fn(entry, k: int, j: int, smooth: float):
-    """A closure ``(parent adjoint, values) -> adjoint of operand j`` of tape entry ``k``:
-    ``_adjoints`` with the dispatch done once (common scalar cases spelled out)."""
-    _, _, args, op, size, sizes, _ = entry
-    i0 = args[0]
-    i1 = args[1] if len(args) > 1 else None
-    same = len(args) == 2 and sizes[0] == sizes[1] == size
-    if op == "add" and same:
+    """A closure ``(parent adjoint, values) -> adjoint of operand j`` of tape entry ``k``,
+    from the table's float adjoint template."""
+    _, _, args, rule, size, sizes, _ = entry
+    if rule.structural is not None:
+        return rule.structural["float_adjoint"](j, args)
+    template = rule.float_adjoints[j]
+    i0, i1 = args[0], args[-1]
+    if _scalar_case(entry):
+        names = {"g": "g", "a": "v[i]", "b": "v[j]", "out": "v[k]", "d": "d"}
+        return _compiled("g, v", template.format(**names), "i, j, k, d")(i0, i1, k, smooth)
+    if template == "{g}" and sizes[j] == size:  # the adjoint passes through
         return lambda g, v: g
-    if op == "sub" and same:
-        if j == 0:
-            return lambda g, v: g
-        return (lambda g, v: -g) if size == 1 else (lambda g, v: tuple(map(operator.neg, g)))
-    if size == 1 and op == "mul" and same:
-        return (lambda g, v: g * v[i1]) if j == 0 else (lambda g, v: g * v[i0])
-    if size == 1 and op == "div" and same:
-        return (lambda g, v: g / v[i1]) if j == 0 else (lambda g, v: -g * v[i0] / (v[i1] * v[i1]))
-    if size == 1 and len(args) == 1 and sizes[0] == 1:
-        if op == "neg":
-            return lambda g, v: -g
-        if op == "deg":
-            return lambda g, v: g * _DEG
-        if op == "rad":
-            return lambda g, v: g * _RAD
-        if op in ("abs", "norm") and smooth == 0:
-            return lambda g, v: g * _sign(v[i0])
-    if op == "norm" and sizes[0] > 1:
-        def norm_adjoint(g, v):
-            n = v[k]
-            if n > 0:
-                return tuple(map(g.__mul__, map(n.__rtruediv__, v[i0])))  # g * (p / n)
-            return (g * 0.0,) * len(v[i0])
-        return norm_adjoint
-
-    def generic(g, v):
-        for pos, da in _adjoints(entry, g, v, v[k], smooth):
-            if pos == j:
-                return da
-        raise AssertionError("operand without an adjoint")  # pragma: no cover
-    return generic
+    # vectors: unrolled per component as the forward pass; the adjoint reaching a vector
+    # node is a tuple (the root is a scalar literal), summed left to right for a scalar
+    # operand (numpy's _reduce_to)
+    comps = [template.format(g=f"g[{c}]", a=_part("v[i]", sizes[0], c), b=_part("v[j]", sizes[-1], c),
+                             out=f"v[k][{c}]", d="d") for c in range(size)]
+    body = " + ".join(f"({e})" for e in comps) if sizes[j] == 1 else f"({', '.join(comps)},)"
+    return _compiled("g, v", body, "i, j, k, d")(i0, i1, k, smooth)
 
 
 def _operands_with_adjoints(entry, tape) -> list[int]:
-    """Which operands ``_adjoints`` returns for this entry (static: constness only), minus
-    constant operands, which the reverse pass skips."""
-    _, _, args, op, size, sizes, const = entry
-    if op == "item":
-        out = [0]
-    elif op in _BINARY:
-        out = [j for j in (0, 1) if not const[j]]
-    elif op == "vec":
-        out = [j for j in range(len(args)) if not const[j]]
-    else:
-        out = [] if const[0] else [0]
+    """The operands that receive an adjoint (static: constness only), minus constant
+    operands, which the reverse pass skips."""
+    _, _, args, rule, size, sizes, const = entry
+    grad = rule.structural.get("grad_operands") if rule.structural is not None else None
+    out = [j for j in (range(len(args)) if grad is None else grad) if not const[j]]
     return [j for j in out if tape[args[j]][0] != _CONST]
 
 

@@ -18,50 +18,73 @@ controller of eq. ``controller`` needs, as sparse (column, value) pairs.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from typing import Union
 
 import numpy as np
 
 from ..diagnostics import UNKNOWN_SPAN, Span
+from .ops import AFFINE, CONCAVE, CONST, CONVEX, UNKNOWN, OPS, Rule, resolve  # noqa: F401 - re-exported
+
+
+class _Cached:
+    """Per-node caches (the tape of :func:`_tape`) live in the node's ``__dict__``, so they
+    die with the node: a process that compiles many plans keeps no old plan alive. They are
+    left out of pickles (a plan stays a plain value) and rebuilt on demand."""
+
+    def __getstate__(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def __setstate__(self, state: dict) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+        self.__post_init__()
+
+    def __post_init__(self) -> None:
+        pass
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Const:
+class Const(_Cached):
     value: np.ndarray | float  # scalar, (M,), (k,) or (M, k)
     size: int = 1
     span: Span = UNKNOWN_SPAN
 
+    constant = True  # reads no leaf (a class attribute, not a field)
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Leaf:
+class Leaf(_Cached):
     slot: int  # index into the owning LoweredFunction's ``cols`` list
     size: int = 1
     span: Span = UNKNOWN_SPAN
 
+    constant = False
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Op:
-    op: str  # neg, add, sub, mul, div, pow, norm, abs, sin, ... min, max, vec
+class Op(_Cached):
+    """An operator node; what ``op`` means is its :data:`stlagc_cli.expr.ops.OPS` rule.
+
+    ``constant`` (reads no leaf) and ``rules`` (the exact and the smoothed rule, see
+    :func:`stlagc_cli.expr.ops.resolve`) are derived once, at construction: the reverse pass
+    asks them of every node at every evaluation."""
+
+    op: str  # a key of ops.OPS: neg, add, sub, mul, div, pow, norm, abs, sin, ... min, max, vec, item
     args: tuple[Node, ...]
     size: int = 1
     span: Span = UNKNOWN_SPAN
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "constant", all(a.constant for a in self.args))
+        object.__setattr__(self, "rules", resolve(self.op, tuple(a.size for a in self.args)))
+
 
 Node = Union[Const, Leaf, Op]
 
-UNARY = {"neg", "abs", "norm", "sin", "cos", "tan", "exp", "log", "sqrt", "deg", "rad", "sabs", "snorm"}
 
-
-@functools.lru_cache(maxsize=None)
 def is_constant(node: Node) -> bool:
-    """True when ``node`` reads no leaf. Memoised per node: the reverse pass asks it of every
-    operand at every evaluation (nodes hash by identity; they live as long as the plan)."""
-    if isinstance(node, Const):
-        return True
-    if isinstance(node, Leaf):
-        return False
-    return all(is_constant(a) for a in node.args)
+    """True when ``node`` reads no leaf (decided when the node was built)."""
+    return node.constant
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -85,42 +108,22 @@ def evaluate(node: Node, leaves: list[np.ndarray], smooth: float = 0.0):
     return _apply(node, [evaluate(a, leaves, smooth) for a in node.args], smooth)
 
 
+def _rule(node: Op, smooth: float) -> Rule:
+    rules = node.rules
+    if rules is None:  # pragma: no cover - lowering only builds operators of the table
+        raise ValueError(f"unknown expression operator {node.op!r}")
+    return rules[1] if smooth > 0 else rules[0]
+
+
 def _apply(node: Op, vals: list, smooth: float):
-    op, s = node.op, node.size
-    if op == "vec":
-        parts = [np.asarray(v, dtype=float) for v in vals]
-        shape = np.broadcast_shapes(*(p.shape for p in parts))
-        return np.stack([np.broadcast_to(p, shape) for p in parts], axis=-1)
-    if op == "item":
-        return vals[0][..., int(vals[1])]
-    if op in ("add", "sub", "mul", "div", "pow", "min", "max"):
-        a = _bcast(vals[0], node.args[0].size, s)
-        b = _bcast(vals[1], node.args[1].size, s)
-        if op == "add":
-            return a + b
-        if op == "sub":
-            return a - b
-        if op == "mul":
-            return a * b
-        if op == "div":
-            return a / b
-        if op == "pow":
-            return np.power(a, b)
-        return np.minimum(a, b) if op == "min" else np.maximum(a, b)
-    (a,) = vals
-    if op == "neg":
-        return -a
-    if op == "abs":
-        return np.sqrt(a * a + smooth * smooth) if smooth > 0 else np.abs(a)
-    if op == "norm":
-        if node.args[0].size == 1:
-            return np.sqrt(a * a + smooth * smooth) if smooth > 0 else np.abs(a)
-        return np.sqrt(np.sum(a * a, axis=-1) + smooth * smooth)
-    if op == "deg":
-        return a * (180.0 / np.pi)
-    if op == "rad":
-        return a * (np.pi / 180.0)
-    return getattr(np, {"sin": "sin", "cos": "cos", "tan": "tan", "exp": "exp", "log": "log", "sqrt": "sqrt"}[op])(a)
+    """The value of one operator node from its operands' values (the table's numpy rule)."""
+    rule = _rule(node, smooth)
+    if rule.structural is not None:
+        return rule.np_value(vals)
+    if rule.arity == 2:
+        s = node.size
+        return rule.np_value(_bcast(vals[0], node.args[0].size, s), _bcast(vals[1], node.args[1].size, s), smooth)
+    return rule.np_value(vals[0], smooth)
 
 
 # --------------------------------------------------------------------------- gradients
@@ -180,14 +183,24 @@ def _tape_values(nodes, args_of, leaves, smooth: float) -> list:
     return vals
 
 
-@functools.lru_cache(maxsize=None)
 def _tape(root: Node) -> tuple[tuple[Node, ...], tuple[tuple[int, ...], ...]]:
     """Post-order list of the distinct nodes under ``root`` (root last) and, per entry, the
     tape positions of its operands (empty for leaves and constants).
 
     Distinct means structurally: ``p - p[j]`` written twice in one coupling term is one
     entry, computed once. Equal subtrees have equal values, so this changes no number; the
-    reverse pass still visits an entry once per use, in the tree's order."""
+    reverse pass still visits an entry once per use, in the tree's order.
+
+    Memoised on the root itself (its ``__dict__``), so the tape lives exactly as long as the
+    tree: no process-wide cache keeps old plans alive."""
+    tape = root.__dict__.get("_tape")
+    if tape is None:
+        tape = _build_tape(root)
+        object.__setattr__(root, "_tape", tape)
+    return tape
+
+
+def _build_tape(root: Node) -> tuple[tuple[Node, ...], tuple[tuple[int, ...], ...]]:
     pos: dict[int, int] = {}
     by_structure: dict[tuple, int] = {}
     nodes: list[Node] = []
@@ -234,165 +247,44 @@ def _reduce_to(adj: np.ndarray, size_from: int, size_to: int, like) -> np.ndarra
 
 def _adjoints(node: Op, adj: np.ndarray, vals: list, out, smooth: float) -> list[tuple[int, np.ndarray]]:
     """The adjoints ``node`` passes to its non-constant operands, ``[(operand index, adj)]``."""
-    op, args = node.op, node.args
-    if op == "vec":
-        return [(k, adj[..., k]) for k, a in enumerate(args) if not is_constant(a)]
-    if op == "item":
-        full = np.zeros(np.shape(vals[0]))
-        full[..., int(vals[1])] = adj
-        return [(0, full)]
-    if op in ("add", "sub", "mul", "div", "pow", "min", "max"):
+    rule = _rule(node, smooth)
+    if rule.structural is not None:
+        return rule.np_adjoint(node, adj, vals, out)
+    args = node.args
+    if rule.arity == 2:
         a = _bcast(vals[0], args[0].size, node.size)
         b = _bcast(vals[1], args[1].size, node.size)
-        if op == "add":
-            da, db = adj, adj
-        elif op == "sub":
-            da, db = adj, -adj
-        elif op == "mul":
-            da, db = adj * b, adj * a
-        elif op == "div":
-            da, db = adj / b, -adj * a / (b * b)
-        elif op == "pow":
-            da = adj * b * np.power(a, b - 1)
-            db = adj * np.asarray(out) * np.log(np.where(a > 0, a, 1.0)) if not is_constant(args[1]) else None
-        else:
-            pick = (a <= b) if op == "min" else (a >= b)
-            da, db = adj * pick, adj * (~pick)
+        need = (not args[0].constant, not args[1].constant)
+        da, db = rule.np_adjoint(adj, a, b, out, smooth, need)
         res = []
-        if not is_constant(args[0]):
+        if need[0]:
             res.append((0, _reduce_to(np.asarray(da), node.size, args[0].size, vals[0])))
-        if db is not None and not is_constant(args[1]):
+        if need[1]:
             res.append((1, _reduce_to(np.asarray(db), node.size, args[1].size, vals[1])))
         return res
-    (a,) = vals
-    (arg,) = args
-    if is_constant(arg):
+    if args[0].constant:
         return []
-    if op == "neg":
-        da = -adj
-    elif op == "abs" or (op == "norm" and arg.size == 1):
-        da = adj * (a / np.sqrt(a * a + smooth * smooth) if smooth > 0 else np.sign(a))
-    elif op == "norm":
-        n = np.asarray(out)[..., None]
-        safe = np.where(n > 0, n, 1.0)
-        da = adj[..., None] * np.where(n > 0, a / safe, 0.0)
-    elif op == "deg":
-        da = adj * (180.0 / np.pi)
-    elif op == "rad":
-        da = adj * (np.pi / 180.0)
-    elif op == "sin":
-        da = adj * np.cos(a)
-    elif op == "cos":
-        da = -adj * np.sin(a)
-    elif op == "tan":
-        da = adj / np.cos(a) ** 2
-    elif op == "exp":
-        da = adj * out
-    elif op == "log":
-        da = adj / a
-    elif op == "sqrt":
-        da = adj * 0.5 / np.where(out > 0, out, np.inf)
-    else:  # pragma: no cover - lowering only emits the ops above
-        raise ValueError(op)
-    return [(0, da)]
+    return [(0, rule.np_adjoint(adj, vals[0], out, smooth))]
 
 
 # --------------------------------------------------------------------------- curvature
-CONST, AFFINE, CONVEX, CONCAVE, UNKNOWN = "constant", "affine", "convex", "concave", "unknown"
-
-
-def _sign_of(node: Node) -> int:
-    """+1 / -1 / 0 when a constant node is >= 0 / <= 0 for every member, else 2 (mixed)."""
-    v = np.asarray(evaluate(node, []), dtype=float)
-    if np.all(v >= 0):
-        return 1
-    if np.all(v <= 0):
-        return -1
-    return 2
-
-
-def _scale(c: str, sign: int) -> str:
-    if c in (CONST, AFFINE):
-        return c
-    if sign == 1:
-        return c
-    if sign == -1:
-        return {CONVEX: CONCAVE, CONCAVE: CONVEX}.get(c, UNKNOWN)
-    return UNKNOWN
-
-
-def _add(a: str, b: str) -> str:
-    if a == CONST:
-        return b
-    if b == CONST:
-        return a
-    if a == AFFINE:
-        return b
-    if b == AFFINE:
-        return a
-    return a if a == b and a in (CONVEX, CONCAVE) else UNKNOWN
+def _constant_value(node: Node) -> np.ndarray:
+    return np.asarray(evaluate(node, []), dtype=float)
 
 
 def curvature(node: Node) -> tuple[str, Span | None]:
-    """Disciplined-convex curvature of ``node`` and, if unknown/offending, the span to blame."""
+    """Disciplined-convex curvature of ``node`` and, if unknown/offending, the span to blame
+    (the table's curvature rule of each operator, composed bottom-up)."""
     if isinstance(node, Const):
         return CONST, None
     if isinstance(node, Leaf):
         return AFFINE, None
-    op, args = node.op, node.args
-    cs = [curvature(a) for a in args]
-    kinds = [c for c, _ in cs]
+    cs = [curvature(a) for a in node.args]
+    kinds = tuple(c for c, _ in cs)
     blame = next((s for c, s in cs if s is not None), None)
     if all(k == CONST for k in kinds):
         return CONST, None
-    if op == "vec":
-        if all(k in (CONST, AFFINE) for k in kinds):
-            return AFFINE, None
-        if all(k in (CONST, AFFINE, CONVEX) for k in kinds):
-            return CONVEX, None
-        if all(k in (CONST, AFFINE, CONCAVE) for k in kinds):
-            return CONCAVE, None
-        return UNKNOWN, blame or node.span
-    if op == "add":
-        out = _add(kinds[0], kinds[1])
-    elif op == "sub":
-        out = _add(kinds[0], _scale(kinds[1], -1))
-    elif op == "neg":
-        out = _scale(kinds[0], -1)
-    elif op in ("deg", "rad", "item"):
-        out = kinds[0]
-    elif op == "mul":
-        if kinds[0] == CONST:
-            out = _scale(kinds[1], _sign_of(args[0]))
-        elif kinds[1] == CONST:
-            out = _scale(kinds[0], _sign_of(args[1]))
-        else:
-            out = UNKNOWN
-    elif op == "div":
-        out = _scale(kinds[0], _sign_of(args[1])) if kinds[1] == CONST else UNKNOWN
-    elif op in ("abs", "norm"):
-        out = CONVEX if kinds[0] == AFFINE else UNKNOWN
-    elif op == "pow":
-        if kinds[1] == CONST and kinds[0] == AFFINE:
-            p = np.asarray(evaluate(args[1], []), dtype=float)
-            if np.all(p == 1):
-                out = AFFINE
-            elif np.all((p >= 1) & (np.mod(p, 2) == 0)):
-                out = CONVEX
-            else:
-                out = UNKNOWN
-        else:
-            out = UNKNOWN
-    elif op == "exp":
-        out = CONVEX if kinds[0] in (AFFINE, CONVEX) else UNKNOWN
-    elif op in ("log", "sqrt"):
-        out = CONCAVE if kinds[0] in (AFFINE, CONCAVE) else UNKNOWN
-    elif op == "min":
-        out = CONCAVE if all(k in (CONST, AFFINE, CONCAVE) for k in kinds) else UNKNOWN
-    elif op == "max":
-        out = CONVEX if all(k in (CONST, AFFINE, CONVEX) for k in kinds) else UNKNOWN
-    else:  # sin, cos, tan of a non-constant
-        out = UNKNOWN
+    out = node.rules[0].curvature(kinds, node.args, _constant_value) if node.rules else UNKNOWN
     if out == UNKNOWN:
         return UNKNOWN, blame or node.span
     return out, blame
@@ -402,7 +294,7 @@ def convex_atoms(node: Node) -> list[Op]:
     """The ``abs``/``norm`` nodes of a tree (their arguments are the affine maps that bound it)."""
     out: list[Op] = []
     if isinstance(node, Op):
-        if node.op in ("abs", "norm"):
+        if node.rules is not None and node.rules[0].convex_atom:
             out.append(node)
         for a in node.args:
             out.extend(convex_atoms(a))
