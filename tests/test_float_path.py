@@ -45,7 +45,7 @@ def _leaf(slot):
 
 
 UNARY = ["neg", "abs", "deg", "rad", "sin", "cos", "tan", "exp", "log", "sqrt"]
-BINARY = ["add", "sub", "mul", "div", "min", "max"]  # pow: see test_pow_keeps_the_numpy_path
+BINARY = ["add", "sub", "mul", "div", "min", "max", "atan2"]  # pow: see test_pow_keeps_the_numpy_path
 
 
 @st.composite

@@ -105,7 +105,7 @@ def lower(expr: ast.Expr, scope: Scope, leaves: LeafTable, col: Collector) -> No
     if isinstance(expr, ast.Call):
         args = [lower(a, scope, leaves, col) for a in expr.args]
         f = expr.func
-        if f in ("min", "max"):
+        if ast.FUNCTIONS.get(f) == 2:  # min, max, atan2: scalars
             if any(a.size != 1 for a in args):
                 col.error("shape-mismatch", f"{f}() takes scalars", expr.span)
                 return _nan(expr.span)

@@ -339,6 +339,11 @@ _RULES = (
     _binary("max", _pointwise(CONVEX), "np.maximum({a}, {b})", ("{g} * {pick}", "{g} * (~{pick})"),
             "_maximum({a}, {b})", ("{g} * (1.0 if {a} >= {b} else 0.0)", "{g} * (0.0 if {a} >= {b} else 1.0)"),
             lets=(("pick", "{a} >= {b}"),)),
+    # atan2(y, x): the angle of (x, y); d/dy = x / (x^2 + y^2), d/dx = -y / (x^2 + y^2)
+    _binary("atan2", _unknown, "np.arctan2({a}, {b})",
+            ("{g} * {b} / ({a} * {a} + {b} * {b})", "-{g} * {a} / ({a} * {a} + {b} * {b})"),
+            "float(np.arctan2({a}, {b}))",
+            ("{g} * {b} / ({a} * {a} + {b} * {b})", "-{g} * {a} / ({a} * {a} + {b} * {b})")),
     _unary("abs", _convex_of_affine, "np.abs({a})", "{g} * np.sign({a})", "abs({a})", "{g} * _sign({a})",
            smoothed=_ABS_SMOOTH, convex_atom=True),
     _unary("norm", _convex_of_affine, "np.sqrt(np.sum({a} * {a}, axis=-1))", _NORM_ADJOINT,

@@ -102,6 +102,7 @@ FUNCTIONS: dict[str, int] = {
     "sqrt": 1,
     "min": 2,
     "max": 2,
+    "atan2": 2,  # atan2(y, x)
 }
 
 
