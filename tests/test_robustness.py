@@ -178,15 +178,16 @@ def _fd(node, leaves, delta, slot, idx, h):
     return (fp - fm) / (2 * h)
 
 
-def _kinks_far(node, leaves, h):
-    """min/max: the two arguments must not cross within the finite-difference step."""
+def _kinks_far(node, leaves, h, delta):
+    """min/max: the two arguments must not cross within the finite-difference step (with
+    the smoothing the gradient is taken at: max(exp(0.2 x), |x|) ties at x = 0 for delta = 1)."""
     if isinstance(node, Op):
         if node.op in ("min", "max"):
-            a = np.asarray(evaluate(node.args[0], leaves, 0.1), float)
-            b = np.asarray(evaluate(node.args[1], leaves, 0.1), float)
+            a = np.asarray(evaluate(node.args[0], leaves, delta), float)
+            b = np.asarray(evaluate(node.args[1], leaves, delta), float)
             if np.any(np.abs(a - b) < 1e-3):
                 return False
-        return all(_kinks_far(x, leaves, h) for x in node.args)
+        return all(_kinks_far(x, leaves, h, delta) for x in node.args)
     return True
 
 
@@ -196,7 +197,7 @@ def _kinks_far(node, leaves, h):
 def test_reverse_mode_gradient_matches_central_differences(node, leaves, delta):
     leaves = [np.array(v) for v in leaves]
     h = 1e-6
-    assume(_kinks_far(node, leaves, h))
+    assume(_kinks_far(node, leaves, h, delta))
     value, grads = gradient(node, leaves, delta)
     value = np.broadcast_to(value, (M,))
     assert np.all(np.isfinite(value))

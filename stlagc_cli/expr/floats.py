@@ -14,6 +14,10 @@ therefore identical to those of :func:`stlagc_cli.analysis.psi_robustness.smooth
 path never changes a trajectory, and the batched Jacobian (numpy) agrees with the
 single-state vector field (floats) exactly.
 
+What each operator computes on floats is its float template in the operator table
+(:data:`stlagc_cli.expr.ops.OPS`), compiled here per tape entry with the tape positions in
+place (vectors unrolled component by component), so a tape entry costs one closure call.
+
 Anything outside that envelope (a division by zero, which numpy turns into ``inf`` and
 Python into an exception; a vector of 8 or more components, which numpy sums pairwise;
 ``pow``, whose numpy result depends on the operands' memory layout by one ulp) is left to
@@ -27,12 +31,10 @@ import dataclasses
 import functools
 import math
 import operator
-from itertools import repeat
 
 import numpy as np
 
 from .lowered import Const, Leaf, Op, _tape
-from .ops import Rule
 from ..compiler.plan import TaskGroup
 
 #: numpy reduces fewer than 8 elements left to right, more pairwise: stay below.
@@ -216,7 +218,7 @@ def _scalar_case(entry) -> bool:
     return rule.float_whole or (size == 1 and all(z == 1 for z in sizes))
 
 
-@functools.lru_cache(maxsize=None)  # keyed by the table's templates: bounded by the table
+@functools.lru_cache(maxsize=None)  # keyed by source text: bounded by the table's templates x sizes (< 8)
 def _compiled(params: str, body: str, factory: str):
     """``factory`` of ``lambda params: body`` (one of the table's float templates, with the
     tape positions or the components as names)."""

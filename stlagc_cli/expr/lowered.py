@@ -10,6 +10,9 @@ or ``(K, n)`` evaluates all members at once: leaf values are ``x[..., cols]``.
 Shapes: a scalar node has value shape ``(..., M)`` for ``M`` members; a vector node of
 size ``k`` has ``(..., M, k)``.
 
+What each operator computes (value, adjoints, curvature) is its rule in the operator
+table, :data:`stlagc_cli.expr.ops.OPS`; this module is the numpy backend of that table.
+
 :func:`gradient` is reverse-mode differentiation over the lowered tree and returns, for
 every leaf, ``d value / d leaf`` of the leaf's shape: the exact ``drho/dx`` the
 controller of eq. ``controller`` needs, as sparse (column, value) pairs.
@@ -167,7 +170,7 @@ def gradient(node: Node, leaves: list[np.ndarray], smooth: float = 0.0) -> tuple
 def evaluate_taped(node: Node, leaves: list[np.ndarray], smooth: float = 0.0):
     """:func:`evaluate` over the node's memoised tape: no recursion, each shared node once,
     the same values. For the hot paths (coupling, robustness, models) whose nodes live as
-    long as the plan; transient nodes use :func:`evaluate` (the tape cache would keep them)."""
+    long as the plan; a node evaluated once is cheaper with :func:`evaluate` (no tape built)."""
     return _tape_values(*_tape(node), leaves, smooth)[-1]
 
 
