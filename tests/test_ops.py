@@ -136,3 +136,19 @@ def test_atan2_in_a_task_is_parsed_lowered_and_judged_not_concave(tmp_path):
 
 def test_atan2_of_a_vector_is_a_shape_mismatch(tmp_path):
     assert "shape-mismatch" in _codes(_scenario_with("G[0,10] (atan2(x[3], 1) <= 1.4)", tmp_path))
+
+
+def test_every_rule_is_complete_and_covered_by_the_float_path_property_test():
+    """A new operator needs all its parts, and the random-tree test of test_float_path must
+    draw it (or say why not), so the bitwise claim covers every entry of the table."""
+    from test_float_path import BINARY, UNARY
+
+    for name, rule in OPS.items():
+        if rule.structural is not None:
+            continue
+        assert len(rule.adjoints) == rule.arity, name
+        assert rule.float_value is None or len(rule.float_adjoints) == rule.arity, name
+        for variant in (rule, rule.smoothed or rule):
+            assert "{a}" in variant.value and all("{g}" in t for t in variant.adjoints), name
+    drawn = set(UNARY) | set(BINARY) | {"norm", "item", "vec"}
+    assert set(OPS) - drawn == {"pow"}  # pow keeps the numpy path: test_pow_keeps_the_numpy_path
