@@ -112,6 +112,7 @@ FUNCTIONS: dict[str, int] = {
     "sqrt": 1,
     "min": 2,
     "max": 2,
+    "atan2": 2,  # atan2(y, x)
 }
 
 
