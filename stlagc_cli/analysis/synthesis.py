@@ -28,7 +28,11 @@ interval of ``rho_max`` is empty (the paper's own room tasks ``phi_i``, i = 3..N
 ``rho(x0) = rho_opt = 2``). Then ``rho_max = rho_opt + margin`` and ``r`` is kept below
 ``rho_opt``; this is outside Theorem ``theorem``'s hypotheses and reported as such.
 
-Everything is vectorised over agents.
+Layout: one function per line of eqs. ``funnelpara1``-``funnelpara2`` gives that
+parameter's interval from the values already fixed (``t_star_interval``,
+``rho_max_interval``, ``r_interval``, ``gamma_0_interval``, ``gamma_inf_interval``,
+``l_interval``); one step per parameter (``_fix_t_star`` ...) applies the policy, the
+user's overrides and the diagnostics. Everything is vectorised over agents.
 """
 
 from __future__ import annotations
@@ -38,11 +42,42 @@ import dataclasses
 import numpy as np
 
 from ..diagnostics import Collector
-from ..compiler.plan import FG_KIND, G_KIND, TRUE_KIND, Plan, TaskGroup
+from ..compiler.plan import FG_KIND, G_KIND, TRUE_KIND, AgentTasks, Plan, TaskGroup
 from ..language.scenario import FunnelPolicy
 
 PARAMS = ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")
 TOL = 1e-12
+
+
+def format_interval(lo: float, hi: float, lo_closed: bool, hi_closed: bool) -> str:
+    """``(lo, hi]`` and the like; a closed interval of one point is ``{lo}`` (t* of ``G[a,b]``)."""
+    if lo_closed and hi_closed and lo == hi:
+        return f"{{{lo:.6g}}}"
+    return f"{'[' if lo_closed else '('}{lo:.6g}, {hi:.6g}{']' if hi_closed else ')'}"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Interval:
+    """One parameter's interval for every agent: bounds and closedness, arrays of shape ``(A,)``."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    lo_closed: np.ndarray
+    hi_closed: np.ndarray
+
+    @classmethod
+    def of(cls, lo, hi, lo_closed, hi_closed) -> Interval:
+        """Scalars broadcast to the agents' shape (that of the array bound)."""
+        shape = np.broadcast_shapes(np.shape(lo), np.shape(hi))
+        return cls(*(np.broadcast_to(v, shape) for v in (lo, hi, lo_closed, hi_closed)))
+
+    def contains(self, v: np.ndarray) -> np.ndarray:
+        """``(A,)`` bool: ``v`` inside, with a relative tolerance ``TOL`` at the closed ends."""
+        scale = TOL * np.maximum(1.0, np.abs(v))
+        # lo + 0 * scale: an infinite v (scale inf) compares with NaN, so it is never inside an open end
+        ok_lo = np.where(self.lo_closed, v >= self.lo - scale, v > self.lo + 0 * scale)
+        ok_hi = np.where(self.hi_closed, v <= self.hi + scale, v < self.hi)
+        return ok_lo & ok_hi
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -69,28 +104,192 @@ class Funnels:
         v = self.values
         return (v["gamma_0"] - v["gamma_inf"]) * np.exp(-v["l"] * t) + v["gamma_inf"]
 
-    def gamma_dot(self, t: np.ndarray | float) -> np.ndarray:
-        t = np.asarray(t, float)[..., None]
-        v = self.values
-        return -v["l"] * (v["gamma_0"] - v["gamma_inf"]) * np.exp(-v["l"] * t)
-
     def interval_text(self, name: str, a: int) -> str:
-        lo, hi = self.lo[name][a], self.hi[name][a]
-        left = "[" if self.lo_closed[name][a] else "("
-        right = "]" if self.hi_closed[name][a] else ")"
-        if name == "t_star" and lo == hi:
-            return f"{{{lo:.6g}}}"
-        return f"{left}{lo:.6g}, {hi:.6g}{right}"
+        return format_interval(self.lo[name][a], self.hi[name][a], self.lo_closed[name][a], self.hi_closed[name][a])
 
     def record(self, a: int) -> dict:
         return {name: float(self.values[name][a]) for name in PARAMS}
 
 
-def _inside(v, lo, hi, lo_closed, hi_closed) -> np.ndarray:
-    scale = TOL * np.maximum(1.0, np.abs(v))
-    ok_lo = np.where(lo_closed, v >= lo - scale, v > lo + 0 * scale)
-    ok_hi = np.where(hi_closed, v <= hi + scale, v < hi)
-    return ok_lo & ok_hi
+# ------------------------------------------------------------------------- the paper's intervals
+def t_star_interval(kind: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Interval:
+    """The time ``t*`` by which the funnel's lower bound reaches ``r``, eq. ``funnelpara1``.
+
+    Parameters
+    ----------
+    kind : (A,) int
+        ``G_KIND``, ``F_KIND`` or ``FG_KIND`` (any other kind is treated as ``F``).
+    a, b, c : (A,) float
+        Outer interval ``[a, b]`` and the inner one's start ``c`` of ``F[a,b] G[c,d]``
+        (time units of the scenario).
+
+    Returns
+    -------
+    Interval
+        ``{a}`` for ``G[a,b]``, ``[a, b]`` for ``F[a,b]``, ``[a+c, b+c]`` for ``F[a,b] G[c,d]``.
+    """
+    lo = np.where(kind == G_KIND, a, np.where(kind == FG_KIND, a + c, a))
+    hi = np.where(kind == G_KIND, a, np.where(kind == FG_KIND, b + c, b))
+    return Interval.of(lo, hi, True, True)
+
+
+def rho_max_interval(rho0: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) -> Interval:
+    """The funnel's upper bound ``rho_max``, eq. ``para:rhomax``.
+
+    Parameters
+    ----------
+    rho0, rho_opt : (A,) float
+        Smooth robustness of psi at ``x0`` and its supremum ``rho_opt``.
+    relaxed : (A,) bool
+        Agents under the opt-in relaxation (``rho(x0) = rho_opt``, outside Theorem ``theorem``).
+
+    Returns
+    -------
+    Interval
+        ``(max(0, rho(x0)), rho_opt)``; ``(rho_opt, inf)`` for relaxed agents.
+    """
+    floor = np.maximum(0.0, rho0)
+    return Interval.of(np.where(relaxed, rho_opt, floor), np.where(relaxed, np.inf, rho_opt), False, False)
+
+
+def rho_max_is_empty(rho0: np.ndarray, rho_opt: np.ndarray) -> np.ndarray:
+    """``(A,)`` bool: the interval of eq. ``para:rhomax`` is empty, ``max(0, rho(x0)) >= rho_opt``
+    (up to a relative ``TOL``)."""
+    return np.maximum(0.0, rho0) >= rho_opt - TOL * np.maximum(1, np.abs(rho_opt))
+
+
+def r_interval(rho_max: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) -> Interval:
+    """The robustness ``r`` the funnel guarantees at ``t*``, eqs. ``funnelpara1``-``funnelpara2``
+    (third line).
+
+    Parameters
+    ----------
+    rho_max, rho_opt : (A,) float
+    relaxed : (A,) bool
+        Relaxed agents keep ``r`` below ``rho_opt`` (their ``rho_max`` lies above it).
+
+    Returns
+    -------
+    Interval
+        ``(0, rho_max)``; ``(0, min(rho_max, rho_opt))`` for relaxed agents.
+    """
+    return Interval.of(0.0, np.where(relaxed, np.minimum(rho_max, rho_opt), rho_max), False, False)
+
+
+def gamma_0_interval(rho0: np.ndarray, rho_max: np.ndarray, r: np.ndarray, due_at_zero: np.ndarray) -> Interval:
+    """The funnel's initial width ``gamma_0``, eqs. ``funnelpara1``-``funnelpara2`` (fourth line).
+
+    Parameters
+    ----------
+    rho0, rho_max, r : (A,) float
+    due_at_zero : (A,) bool
+        ``t* = 0``: the task must hold from the start.
+
+    Returns
+    -------
+    Interval
+        ``(rho_max - rho(x0), inf)`` if ``t* > 0``, ``(rho_max - rho(x0), rho_max - r]`` if ``t* = 0``.
+    """
+    return Interval.of(rho_max - rho0, np.where(due_at_zero, rho_max - r, np.inf), False, due_at_zero)
+
+
+def gamma_inf_interval(gamma_0: np.ndarray, rho_max: np.ndarray, r: np.ndarray) -> Interval:
+    """The funnel's final width ``gamma_inf``, eqs. ``funnelpara1``-``funnelpara2`` (fifth line).
+
+    Parameters
+    ----------
+    gamma_0, rho_max, r : (A,) float
+
+    Returns
+    -------
+    Interval
+        ``(0, min(gamma_0, rho_max - r)]``.
+    """
+    return Interval.of(0.0, np.minimum(gamma_0, rho_max - r), False, True)
+
+
+def needs_decay(rho_max: np.ndarray, gamma_0: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``(A,)`` bool: ``rho_max - gamma_0 < r``, so the funnel must narrow by ``t*`` (the second
+    case of eq. ``funnelpara2``); up to a relative ``TOL``."""
+    return (rho_max - gamma_0) < r - TOL * np.maximum(1.0, np.abs(r))
+
+
+def l_interval(t_star: np.ndarray, rho_max: np.ndarray, r: np.ndarray, gamma_0: np.ndarray,
+               gamma_inf: np.ndarray) -> Interval:
+    """The funnel's decay rate ``l`` (1 / time unit), eq. ``funnelpara2``.
+
+    The paper gives the single value at which ``rho_max - gamma(t)`` reaches ``r`` exactly
+    at ``t*``; any larger ``l`` reaches it sooner, so that value is the interval's lower end.
+
+    Parameters
+    ----------
+    t_star, rho_max, r, gamma_0, gamma_inf : (A,) float
+
+    Returns
+    -------
+    Interval
+        ``[0, inf)`` if ``rho_max - gamma_0 >= r``, else
+        ``[-ln((r + gamma_inf - rho_max) / (gamma_inf - gamma_0)) / t*, inf)``; the lower end is
+        ``inf`` (an empty interval) where that value is not finite: ``t* = 0``, or
+        ``gamma_inf = rho_max - r``.
+    """
+    needs = needs_decay(rho_max, gamma_0, r)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = (r + gamma_inf - rho_max) / (gamma_inf - gamma_0)
+        l_min = np.where(needs, -np.log(ratio) / np.where(t_star > 0, t_star, np.nan), 0.0)
+    # gamma_inf at (or within rounding of) rho_max - r makes l infinite in exact arithmetic;
+    # r + gamma_inf - rho_max then rounds to +-1e-17 instead of 0 and gave a spurious finite l.
+    at_cap = gamma_inf >= (rho_max - r) - TOL * np.maximum(1.0, np.abs(rho_max - r))
+    l_min = np.where(needs & at_cap, np.inf, l_min)
+    return Interval.of(np.where(np.isfinite(l_min), l_min, np.inf), np.inf, True, False)
+
+
+# ------------------------------------------------------------------------- choosing the values
+class _Choices:
+    """The values fixed so far (policy default, or the user's override if given), their
+    intervals, and the agents that failed; problems go to ``col``, one per task rule."""
+
+    def __init__(self, plan: Plan, tasks: AgentTasks, overrides: dict[str, np.ndarray], override_spans: dict,
+                 col: Collector):
+        A = plan.layout.n_agents
+        self.plan, self.tasks, self.col = plan, tasks, col
+        self.overrides, self.override_spans = overrides, override_spans
+        self.active = tasks.kind != TRUE_KIND
+        self.values = {p: np.full(A, np.nan) for p in PARAMS}
+        self.lo = {p: np.full(A, np.nan) for p in PARAMS}
+        self.hi = {p: np.full(A, np.nan) for p in PARAMS}
+        self.lo_closed = {p: np.zeros(A, bool) for p in PARAMS}
+        self.hi_closed = {p: np.zeros(A, bool) for p in PARAMS}
+        self.failed = np.zeros(A, bool)
+
+    def choose(self, name: str, interval: Interval, default: np.ndarray) -> np.ndarray:
+        """Fix parameter ``name``: the policy's ``default``, or the user's value, checked against ``interval``."""
+        self.lo[name][:], self.hi[name][:] = interval.lo, interval.hi
+        self.lo_closed[name][:], self.hi_closed[name][:] = interval.lo_closed, interval.hi_closed
+        ov = self.overrides.get(name)
+        chosen = default.copy()
+        if ov is not None:
+            given = ~np.isnan(ov) & self.active
+            chosen[given] = ov[given]
+            iv = interval
+            self.reject("override-out-of-interval", given & ~interval.contains(ov),
+                        lambda i: f"override {name} = {ov[i]:.6g} for agent {_id(self.plan, i)} lies outside its "
+                                  f"interval {format_interval(iv.lo[i], iv.hi[i], iv.lo_closed[i], iv.hi_closed[i])}",
+                        "values must satisfy eqs. funnelpara1-funnelpara2; remove the override to let the policy "
+                        "choose", self.override_spans.get(name))
+        self.values[name][:] = chosen
+        return chosen
+
+    def reject(self, code: str, mask: np.ndarray, message, hint: str, span=None) -> None:
+        """Mark the agents in ``mask`` failed, with one diagnostic per task rule they belong to."""
+        _report(self.col, self.plan, code, mask, self.tasks.group, message, hint, span)
+        self.failed |= mask
+
+    def funnels(self, rho0: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) -> Funnels:
+        for p in PARAMS:
+            self.values[p][~self.active] = np.nan
+        return Funnels(self.active, self.values, self.lo, self.hi, self.lo_closed, self.hi_closed, rho0, rho_opt,
+                       relaxed, self.failed & self.active)
 
 
 def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict[str, np.ndarray],
@@ -99,139 +298,97 @@ def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dic
     # Agents with a `true` task carry inf bounds (inf - inf = nan): masked out below, and
     # not worth a RuntimeWarning on the user's terminal.
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _synthesise(plan, rho0, rho_opt, overrides, override_spans, col)
+        ch = _Choices(plan, plan.agent_tasks(), overrides, override_spans, col)
+        policy: FunnelPolicy = plan.options.funnel
+        t_star = _fix_t_star(ch, policy)
+        rho_max, relaxed = _fix_rho_max(ch, policy, rho0, rho_opt)
+        due_at_zero = ch.active & (t_star <= 0)
+        r = _fix_r(ch, policy, rho0, rho_opt, rho_max, relaxed, due_at_zero)
+        gamma_0 = _fix_gamma_0(ch, policy, rho0, rho_max, r, due_at_zero)
+        gamma_inf_iv = gamma_inf_interval(gamma_0, rho_max, r)  # the policy: the fraction policy.gamma_inf of its upper end
+        gamma_inf = ch.choose("gamma_inf", gamma_inf_iv, policy.gamma_inf * gamma_inf_iv.hi)
+        _fix_l(ch, t_star, rho_max, r, gamma_0, gamma_inf)
+        return ch.funnels(rho0, rho_opt, relaxed)
 
 
-def _synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict[str, np.ndarray],
-                override_spans: dict, col: Collector) -> Funnels:
-    A = plan.layout.n_agents
-    policy: FunnelPolicy = plan.options.funnel
-    kind = np.full(A, TRUE_KIND)
-    a = np.zeros(A)
-    b = np.zeros(A)
-    c = np.zeros(A)
-    d = np.zeros(A)
-    group_of = np.full(A, -1)
-    for k, t in enumerate(plan.tasks):
-        kind[t.agents], a[t.agents], b[t.agents], c[t.agents], d[t.agents] = t.kind, t.a, t.b, t.c, t.d
-        group_of[t.agents] = k
-    active = kind != TRUE_KIND
-    nan = lambda: np.full(A, np.nan)  # noqa: E731
-    val = {p: nan() for p in PARAMS}
-    lo = {p: nan() for p in PARAMS}
-    hi = {p: nan() for p in PARAMS}
-    loc = {p: np.zeros(A, bool) for p in PARAMS}
-    hic = {p: np.zeros(A, bool) for p in PARAMS}
-    failed = np.zeros(A, bool)
+def _fix_t_star(ch: _Choices, policy: FunnelPolicy) -> np.ndarray:
+    """The policy's ``t*`` is the fraction ``policy.t_star`` of the way through its interval."""
+    iv = t_star_interval(ch.tasks.kind, ch.tasks.a, ch.tasks.b, ch.tasks.c)
+    return ch.choose("t_star", iv, iv.lo + policy.t_star * (iv.hi - iv.lo))
 
-    def choose(name, default, lo_v, hi_v, lo_c, hi_c):
-        # Bounds may be given as scalars; broadcast so that per-agent messages can index them.
-        lo_v, hi_v = np.broadcast_to(lo_v, (A,)), np.broadcast_to(hi_v, (A,))
-        lo_c, hi_c = np.broadcast_to(lo_c, (A,)), np.broadcast_to(hi_c, (A,))
-        lo[name][:], hi[name][:], loc[name][:], hic[name][:] = lo_v, hi_v, lo_c, hi_c
-        ov = overrides.get(name)
-        chosen = default.copy()
-        if ov is not None:
-            given = ~np.isnan(ov) & active
-            chosen[given] = ov[given]
-            bad = given & ~_inside(ov, lo_v, hi_v, lo_c, hi_c)
-            _report(col, plan, "override-out-of-interval", bad, group_of,
-                    lambda i: f"override {name} = {ov[i]:.6g} for agent {_id(plan, i)} lies outside its interval "
-                              f"{_itext(lo_v[i], hi_v[i], lo_c[i], hi_c[i])}",
-                    "values must satisfy eqs. funnelpara1-funnelpara2; remove the override to let the policy choose",
-                    override_spans.get(name))
-            failed[bad] = True
-        val[name][:] = chosen
-        return chosen
 
-    # t*
-    t_lo = np.where(kind == G_KIND, a, np.where(kind == FG_KIND, a + c, a))
-    t_hi = np.where(kind == G_KIND, a, np.where(kind == FG_KIND, b + c, b))
-    t_star = choose("t_star", t_lo + policy.t_star * (t_hi - t_lo), t_lo, t_hi, True, True)
-
-    # rho_max (eq. para:rhomax)
-    r_lo = np.maximum(0.0, rho0)
-    unsat = active & ~(rho_opt > 0)
-    empty = active & ~unsat & (r_lo >= rho_opt - TOL * np.maximum(1, np.abs(rho_opt)))
+def _fix_rho_max(ch: _Choices, policy: FunnelPolicy, rho0: np.ndarray, rho_opt: np.ndarray):
+    """``rho_max`` (and which agents are relaxed); agents with an empty interval fail."""
+    plan, active = ch.plan, ch.active
+    unsat = active & ~(rho_opt > 0)  # Assumption assmprho2 (i), reported by the conditions
+    empty = active & ~unsat & rho_max_is_empty(rho0, rho_opt)
     relax = policy.relax_rho_max
     relaxed = empty & (relax is not None) & (rho0 >= rho_opt - 1e-6 * np.maximum(1, np.abs(rho_opt)))
-    hopeless = empty & ~relaxed
-    finite = np.isfinite(rho_opt)
-    default = np.where(finite, r_lo + policy.rho_max * (rho_opt - r_lo), np.where(r_lo > 0, 2 * r_lo, 1.0))
+    floor = np.maximum(0.0, rho0)
+    default = np.where(np.isfinite(rho_opt), floor + policy.rho_max * (rho_opt - floor),
+                       np.where(floor > 0, 2 * floor, 1.0))
     if relax is not None:
         default = np.where(relaxed, rho_opt + relax, default)
-    rho_max = choose("rho_max", default, np.where(relaxed, rho_opt, r_lo), np.where(relaxed, np.inf, rho_opt),
-                     False, False)
-    _report(col, plan, "empty-funnel-interval", hopeless, group_of,
-            lambda i: f"agent {_id(plan, i)}: rho_max must lie in (max(0, rho(x0)), rho_opt) = "
-                      f"({r_lo[i]:.6g}, {rho_opt[i]:.6g}), which is empty: rho(x0) = {rho0[i]:.6g} "
-                      f"{'equals' if abs(rho0[i] - rho_opt[i]) < 1e-6 else 'is not below'} rho_opt = {rho_opt[i]:.6g} "
-                      "(eq. para:rhomax)",
-            "the task is already optimally satisfied at t = 0, so no funnel of Remark remark:funneldesign exists; "
-            "opt into the documented relaxation with options.funnel.relax_rho_max: 0.05 (reported as outside "
-            "Theorem theorem)")
-    failed |= hopeless | unsat
+    rho_max = ch.choose("rho_max", rho_max_interval(rho0, rho_opt, relaxed), default)
+    ch.reject("empty-funnel-interval", empty & ~relaxed,
+              lambda i: f"agent {_id(plan, i)}: rho_max must lie in (max(0, rho(x0)), rho_opt) = "
+                        f"({floor[i]:.6g}, {rho_opt[i]:.6g}), which is empty: rho(x0) = {rho0[i]:.6g} "
+                        f"{'equals' if abs(rho0[i] - rho_opt[i]) < 1e-6 else 'is not below'} rho_opt = "
+                        f"{rho_opt[i]:.6g} (eq. para:rhomax)",
+              "the task is already optimally satisfied at t = 0, so no funnel of Remark remark:funneldesign exists; "
+              "opt into the documented relaxation with options.funnel.relax_rho_max: 0.05 (reported as outside "
+              "Theorem theorem)")
+    ch.failed |= unsat
+    return rho_max, relaxed
 
-    # r
-    cap = np.where(relaxed, np.minimum(rho_max, rho_opt), rho_max)
-    r_default = policy.r * cap
-    at_zero = active & (t_star <= 0)
-    r_default = np.where(at_zero, policy.r * np.minimum(cap, np.maximum(rho0, 0.0)), r_default)
-    r = choose("r", r_default, 0.0, cap, False, False)
-    g_violated = at_zero & ~failed & (rho0 <= 0)
-    _report(col, plan, "empty-funnel-interval", g_violated, group_of,
-            lambda i: f"agent {_id(plan, i)}: its task must hold from t = 0 (t* = 0) but rho(x0) = {rho0[i]:.6g} <= 0, "
-                      "so gamma_0 in (rho_max - rho(x0), rho_max - r] is empty",
-            "start the agent inside its target set, or delay the task (G[a,b] with a > 0)")
-    failed |= g_violated
 
-    # gamma_0
-    g0_lo = rho_max - rho0
-    g0_hi = np.where(at_zero, rho_max - r, np.inf)
-    g0_default = np.where(at_zero, rho_max - r,
-                          np.maximum(2.0 * (rho_max - rho0), policy.gamma_0_min_width * (rho_max - r)))
-    gamma_0 = choose("gamma_0", g0_default, g0_lo, g0_hi, False, at_zero)
-    g0_empty = at_zero & ~failed & (r >= rho0)
-    _report(col, plan, "empty-funnel-interval", g0_empty, group_of,
-            lambda i: f"agent {_id(plan, i)}: gamma_0 in (rho_max - rho(x0), rho_max - r] = "
-                      f"({g0_lo[i]:.6g}, {g0_hi[i]:.6g}] is empty because r = {r[i]:.6g} >= rho(x0) = {rho0[i]:.6g}",
-            "choose r below rho(x0) for a task that must hold from t = 0")
-    failed |= g0_empty
+def _fix_r(ch: _Choices, policy: FunnelPolicy, rho0, rho_opt, rho_max, relaxed, due_at_zero) -> np.ndarray:
+    """The policy's ``r`` is ``policy.r`` times its upper end (times ``rho(x0)`` if that is lower
+    and the task is due at t = 0, so that ``gamma_0``'s interval is not empty)."""
+    iv = r_interval(rho_max, rho_opt, relaxed)
+    default = np.where(due_at_zero, policy.r * np.minimum(iv.hi, np.maximum(rho0, 0.0)), policy.r * iv.hi)
+    r = ch.choose("r", iv, default)
+    plan = ch.plan
+    ch.reject("empty-funnel-interval", due_at_zero & ~ch.failed & (rho0 <= 0),
+              lambda i: f"agent {_id(plan, i)}: its task must hold from t = 0 (t* = 0) but rho(x0) = {rho0[i]:.6g} "
+                        "<= 0, so gamma_0 in (rho_max - rho(x0), rho_max - r] is empty",
+              "start the agent inside its target set, or delay the task (G[a,b] with a > 0)")
+    return r
 
-    # gamma_inf
-    gi_hi = np.minimum(gamma_0, rho_max - r)
-    gamma_inf = choose("gamma_inf", policy.gamma_inf * gi_hi, 0.0, gi_hi, False, True)
 
-    # l
-    needs = (rho_max - gamma_0) < r - TOL * np.maximum(1.0, np.abs(r))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = (r + gamma_inf - rho_max) / (gamma_inf - gamma_0)
-        l_min = np.where(needs, -np.log(ratio) / np.where(t_star > 0, t_star, np.nan), 0.0)
-    # gamma_inf at (or within rounding of) rho_max - r makes l infinite in exact arithmetic;
-    # r + gamma_inf - rho_max then rounds to +-1e-17 instead of 0 and gave a spurious finite l.
-    at_cap = gamma_inf >= (rho_max - r) - TOL * np.maximum(1.0, np.abs(rho_max - r))
-    l_min = np.where(needs & at_cap, np.inf, l_min)
-    horizon = np.where(kind == FG_KIND, b + d, b)
-    l_default = np.where(needs, l_min, 1.0 / np.maximum(horizon, 1.0))
-    inf_l = active & needs & ~(np.isfinite(l_min)) & ~failed
-    _report(col, plan, "empty-funnel-interval", inf_l, group_of,
-            lambda i: f"agent {_id(plan, i)}: gamma_inf = {gamma_inf[i]:.6g} equals rho_max - r = "
-                      f"{rho_max[i] - r[i]:.6g}, so the decay rate l of eq. funnelpara2 is infinite",
-            "take gamma_inf strictly below rho_max - r")
-    failed |= inf_l
-    choose("l", np.where(np.isfinite(l_default), l_default, 0.0), np.where(np.isfinite(l_min), l_min, np.inf),
-           np.inf, True, False)
-    for p in PARAMS:
-        val[p][~active] = np.nan
-    return Funnels(active, val, lo, hi, loc, hic, rho0, rho_opt, relaxed, failed & active)
+def _fix_gamma_0(ch: _Choices, policy: FunnelPolicy, rho0, rho_max, r, due_at_zero) -> np.ndarray:
+    """The policy's ``gamma_0`` puts ``rho(x0)`` mid-funnel (zero initial effort), at least
+    ``policy.gamma_0_min_width (rho_max - r)`` wide; ``rho_max - r`` if the task is due at t = 0."""
+    iv = gamma_0_interval(rho0, rho_max, r, due_at_zero)
+    default = np.where(due_at_zero, rho_max - r,
+                       np.maximum(2.0 * (rho_max - rho0), policy.gamma_0_min_width * (rho_max - r)))
+    gamma_0 = ch.choose("gamma_0", iv, default)
+    plan = ch.plan
+    ch.reject("empty-funnel-interval", due_at_zero & ~ch.failed & (r >= rho0),
+              lambda i: f"agent {_id(plan, i)}: gamma_0 in (rho_max - rho(x0), rho_max - r] = "
+                        f"({iv.lo[i]:.6g}, {iv.hi[i]:.6g}] is empty because r = {r[i]:.6g} >= rho(x0) = "
+                        f"{rho0[i]:.6g}",
+              "choose r below rho(x0) for a task that must hold from t = 0")
+    return gamma_0
+
+
+def _fix_l(ch: _Choices, t_star, rho_max, r, gamma_0, gamma_inf) -> np.ndarray:
+    """The policy's ``l`` is the paper's (the lower end) where the funnel must narrow, else
+    ``1 / horizon`` (at most 1); an infinite lower end fails."""
+    iv = l_interval(t_star, rho_max, r, gamma_0, gamma_inf)
+    needs = needs_decay(rho_max, gamma_0, r)
+    tasks, plan = ch.tasks, ch.plan
+    horizon = np.where(tasks.kind == FG_KIND, tasks.b + tasks.d, tasks.b)
+    default = np.where(needs, iv.lo, 1.0 / np.maximum(horizon, 1.0))
+    ch.reject("empty-funnel-interval", ch.active & needs & ~np.isfinite(iv.lo) & ~ch.failed,
+              lambda i: f"agent {_id(plan, i)}: gamma_inf = {gamma_inf[i]:.6g} equals rho_max - r = "
+                        f"{rho_max[i] - r[i]:.6g}, so the decay rate l of eq. funnelpara2 is infinite",
+              "take gamma_inf strictly below rho_max - r")
+    return ch.choose("l", iv, np.where(np.isfinite(default), default, 0.0))
 
 
 def _id(plan: Plan, a: int) -> int:
     return int(plan.layout.agent_ids()[a]) if plan.layout.n_agents < 10**7 else a
-
-
-def _itext(lo, hi, lo_c, hi_c) -> str:
-    return f"{'[' if lo_c else '('}{lo:.6g}, {hi:.6g}{']' if hi_c else ')'}"
 
 
 def _report(col: Collector, plan: Plan, code: str, mask: np.ndarray, group_of: np.ndarray, message, hint: str,
@@ -239,18 +396,9 @@ def _report(col: Collector, plan: Plan, code: str, mask: np.ndarray, group_of: n
     """One diagnostic per task rule: the first offending agent, and how many share the problem."""
     if not mask.any():
         return
-    ids = plan.layout.agent_ids()
     for k in np.unique(group_of[mask]):
         members = np.flatnonzero(mask & (group_of == k))
         group: TaskGroup = plan.tasks[k]
         first = int(members[0])
         extra = f" ({len(members)} of {group.size} agents of this task rule)" if len(members) > 1 else ""
         col.error(code, message(first) + extra, span or group.span, hint=hint)
-    del ids
-
-
-def lower_bound_at_t_star(f: Funnels) -> np.ndarray:
-    """``rho_max - gamma(t*)`` for every agent (>= r by construction)."""
-    v = f.values
-    g = (v["gamma_0"] - v["gamma_inf"]) * np.exp(-v["l"] * v["t_star"]) + v["gamma_inf"]
-    return v["rho_max"] - g

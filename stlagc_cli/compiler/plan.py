@@ -52,6 +52,22 @@ class TaskGroup:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
+class AgentTasks:
+    """Every agent's task shape, gathered from the task groups; arrays of shape ``(A,)``.
+
+    ``kind`` is ``TRUE_KIND`` (and every bound 0) for an agent no task rule covers;
+    ``group`` is its task group index, -1 for none.
+    """
+
+    kind: np.ndarray
+    a: np.ndarray  # outer interval [a, b] (time units of the scenario)
+    b: np.ndarray
+    c: np.ndarray  # inner interval [c, d] of F[a,b] G[c,d]; 0 otherwise
+    d: np.ndarray
+    group: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
 class CouplingTerm:
     """``h`` contribution to component row ``rows`` (local offset) of members ``agents``."""
 
@@ -95,3 +111,14 @@ class Plan:
             group[t.agents] = k
             pos[t.agents] = np.arange(t.size)
         return group, pos
+
+    def agent_tasks(self) -> AgentTasks:
+        """Every agent's task kind and interval bounds (the synthesis and the monitor read these)."""
+        A = self.layout.n_agents
+        kind = np.full(A, TRUE_KIND)
+        group = np.full(A, -1)
+        a, b, c, d = (np.zeros(A) for _ in range(4))
+        for k, t in enumerate(self.tasks):
+            kind[t.agents], a[t.agents], b[t.agents], c[t.agents], d[t.agents] = t.kind, t.a, t.b, t.c, t.d
+            group[t.agents] = k
+        return AgentTasks(kind, a, b, c, d, group)
