@@ -22,7 +22,7 @@ import dataclasses
 import numpy as np
 
 from ..diagnostics import Collector
-from ..expr.lowered import AFFINE, CONCAVE, CONST
+from ..expr.lowered import AFFINE, CONCAVE, CONST, Leaf
 from .graphs import Graphs
 from ..compiler.plan import Plan
 from .predicates import GroupAnalysis
@@ -143,8 +143,6 @@ def _literal_reading(plan: Plan, t, i: int, j: int) -> str:
     cols_of_j = plan.layout.agent_slices()[j]
     m = int(np.flatnonzero(t.agents == i)[0])
     for lit, text in zip(t.literals, t.literal_texts):
-        from ..expr.lowered import Leaf
-
         def leaves(n):
             if isinstance(n, Leaf):
                 yield n

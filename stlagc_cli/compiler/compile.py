@@ -14,7 +14,7 @@ import numpy as np
 
 from ..language import ast
 from ..diagnostics import Collector, Span, StlagcError
-from ..expr.lowered import Const, Node
+from ..expr.lowered import Const, Node, Op
 from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, eval_index, lower
 from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom
@@ -22,8 +22,8 @@ from ..language.parser import parse_expr, parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
 from ..language.printer import format_expr
 from ..language.scenario import Family, Scenario
-from .selectors import parse_ids
-from ..language.source import Document, TextOrigin
+from .selectors import members_only, parse_ids, rule_ids, value_origin  # noqa: F401  (members_only: pipeline imports it from here)
+from ..language.source import Document
 
 
 class _Ctx:
@@ -32,15 +32,10 @@ class _Ctx:
         self.sc = scenario
         self.params = dict(scenario.parameters)
         self.col = Collector()
-
-    def origin(self, path: tuple, value) -> TextOrigin:
-        if isinstance(value, str):
-            return self.doc.origin_of(path)
-        span = self.doc.span_of(path)
-        return TextOrigin(span.file, ((span.line, span.column),), str(value))
+        self.layout: Layout | None = None  # set once the families are laid out
 
     def expr(self, path: tuple, value) -> ast.Expr | None:
-        origin = self.origin(path, value)
+        origin = value_origin(self.doc, path, value)
         if isinstance(value, bool):
             self.col.error("wrong-type", "expected a number or an expression", self.doc.span_of(path))
             return None
@@ -53,9 +48,20 @@ class _Ctx:
             self.col.extend(exc.diagnostics)
             return None
 
-    def selector(self, path: tuple, value, layout: Layout) -> np.ndarray | None:
-        scope = Scope(layout, self.params, None, np.zeros(1, np.int64), {}, False, "an index selector")
-        return parse_ids(self.origin(path, value), scope, self.col)
+    def lowered(self, path: tuple, value, scope: Scope, leaves: LeafTable) -> Node:
+        """The YAML value at ``path`` parsed and lowered in ``scope``; NaN after a diagnostic."""
+        e = self.expr(path, value)
+        return lower(e, scope, leaves, self.col) if e is not None else Const(np.nan)
+
+    def agent_id(self, path: tuple, value, what: str) -> np.ndarray | None:
+        """The YAML value at ``path`` as one agent id (shape ``(1,)``), from parameters only."""
+        e = self.expr(path, value)
+        return eval_index(e, Scope.parameters_only(self.layout, self.params, what), self.col) if e is not None \
+            else None
+
+    def rule_ids(self, path: tuple, selector, fam: FamilyLayout, what: str) -> np.ndarray | None:
+        """The ids of ``fam``'s members a rule with ``for: selector`` (at ``path``) covers."""
+        return rule_ids(self.doc, path, selector, fam, self.layout, self.params, what, self.col)
 
 
 # ------------------------------------------------------------------------- layout
@@ -66,7 +72,8 @@ def _layout(ctx: _Ctx) -> Layout | None:
     empty = Layout((), 0, 0, 0)
     for k, fam in enumerate(ctx.sc.agents):
         path = ("agents", k, "ids")
-        ids = ctx.selector(path, fam.ids, empty)
+        scope = Scope.parameters_only(empty, ctx.params, "an index selector")  # no agents yet
+        ids = parse_ids(value_origin(ctx.doc, path, fam.ids), scope, ctx.col)
         if ids is None:
             continue
         if ids.size == 0 or np.any(np.diff(ids) != 1):
@@ -114,8 +121,8 @@ def _n_input(ctx: _Ctx, k: int, fam: Family, n: int) -> int:
 
 # ------------------------------------------------------------------------- models
 def _param_values(ctx: _Ctx, k: int, fam: FamilyLayout, values: dict, names, defaults: dict) -> dict:
-    scope = Scope(ctx.layout, ctx.params, None, np.arange(fam.count), {"i": fam.ids}, False,
-                  f"a parameter of '{fam.name}'s dynamics")
+    scope = Scope.of_members(ctx.layout, ctx.params, fam, np.arange(fam.count),
+                             f"a parameter of '{fam.name}'s dynamics", allow_state=False)
     out = {}
     for name in values:
         if name not in names:
@@ -134,23 +141,18 @@ def _param_values(ctx: _Ctx, k: int, fam: FamilyLayout, values: dict, names, def
                           hint=f"add it under dynamics.params, or as a scenario parameter '{name}'")
             out[name] = np.nan
             continue
-        e = ctx.expr(("agents", k, "dynamics", "params", name), values[name])
-        if e is None:
-            out[name] = np.nan
-            continue
-        node = lower(e, scope, LeafTable(), ctx.col)
+        node = ctx.lowered(("agents", k, "dynamics", "params", name), values[name], scope, LeafTable())
         v = np.asarray(node.value, float) if isinstance(node, Const) else np.nan
         out[name] = float(v) if np.ndim(v) == 0 else np.broadcast_to(v, (fam.count,)).copy()
     return out
 
 
 def _matrix(ctx: _Ctx, path: tuple, rows, fam: FamilyLayout) -> np.ndarray:
-    scope = Scope(ctx.layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "a matrix entry")
+    scope = Scope.parameters_only(ctx.layout, ctx.params, "a matrix entry")
     out = np.zeros((len(rows), len(rows[0]) if rows else 0))
     for r, row in enumerate(rows):
         for c, v in enumerate(row):
-            e = ctx.expr(path + (r, c), v)
-            node = lower(e, scope, LeafTable(), ctx.col) if e is not None else None
+            node = ctx.lowered(path + (r, c), v, scope, LeafTable())
             out[r, c] = float(np.asarray(node.value)) if isinstance(node, Const) and np.ndim(node.value) == 0 else np.nan
     return out
 
@@ -196,15 +198,12 @@ def _expression_model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
         ctx.col.error("missing-key", "an expression model needs 'f' (per component) and 'g' (n rows of m entries)",
                       ctx.doc.span_of(path))
         return None
-    scope = Scope(ctx.layout, ctx.params, fam, np.arange(fam.count), {"i": fam.ids}, True,
-                  f"the dynamics of '{fam.name}'")
+    scope = Scope.of_members(ctx.layout, ctx.params, fam, np.arange(fam.count), f"the dynamics of '{fam.name}'")
     leaves = LeafTable()
     f_nodes: list[Node] = [Const(0.0)] * fam.n_state
     for name, value in d.f.items():
-        comp = fam.component(name)
+        comp = _state_component(ctx, fam, name, path + ("f", name), "f: ")
         if comp is None:
-            ctx.col.error("unknown-state", f"f: '{name}' is not a state component of '{fam.name}'",
-                          ctx.doc.key_span(path + ("f", name)))
             continue
         for r, node in enumerate(_component_nodes(ctx, path + ("f", name), value, comp.size, scope, leaves)):
             f_nodes[comp.offset + r] = node
@@ -212,13 +211,8 @@ def _expression_model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
     if len(d.g) != fam.n_state or any(len(row) != m for row in d.g):
         ctx.col.error("model-state", f"g must have {fam.n_state} rows of {m} entries", ctx.doc.span_of(path + ("g",)))
         return None
-    g_nodes = []
-    for r, row in enumerate(d.g):
-        g_row = []
-        for c, v in enumerate(row):
-            e = ctx.expr(path + ("g", r, c), v)
-            g_row.append(lower(e, scope, leaves, ctx.col) if e is not None else Const(np.nan))
-        g_nodes.append(tuple(g_row))
+    g_nodes = [tuple(ctx.lowered(path + ("g", r, c), v, scope, leaves) for c, v in enumerate(row))
+               for r, row in enumerate(d.g)]
     own = (fam.x_offset, fam.x_offset + fam.count * fam.n_state)
     local = []
     for cols in leaves.cols:
@@ -229,16 +223,21 @@ def _expression_model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
     return ExpressionModel(fam.n_state, m, tuple(f_nodes), tuple(g_nodes), tuple(local))
 
 
+def _state_component(ctx: _Ctx, fam: FamilyLayout, name: str, key_path: tuple, where: str = "") -> Component | None:
+    """Component ``name`` of ``fam``; ``None``, with an ``unknown-state`` error at the key, if it has none."""
+    comp = fam.component(name)
+    if comp is None:
+        ctx.col.error("unknown-state", f"{where}'{name}' is not a state component of '{fam.name}'",
+                      ctx.doc.key_span(key_path), hint=f"components: {', '.join(c.name for c in fam.components)}")
+    return comp
+
+
 def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
     if isinstance(value, list):
         if len(value) != size:
             ctx.col.error("shape-mismatch", f"expected {size} entries", ctx.doc.span_of(path))
             return []
-        out = []
-        for r, v in enumerate(value):
-            e = ctx.expr(path + (r,), v)
-            out.append(lower(e, scope, leaves, ctx.col) if e is not None else Const(np.nan))
-        return out
+        return [ctx.lowered(path + (r,), v, scope, leaves) for r, v in enumerate(value)]
     e = ctx.expr(path, value)
     if e is None:
         return []
@@ -249,7 +248,6 @@ def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
         return []
     if size == 1:
         return [node]
-    from ..expr.lowered import Op
     if isinstance(node, Op) and node.op == "vec":
         return list(node.args)
     return [_component(node, r) for r in range(size)]
@@ -257,7 +255,6 @@ def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
 
 def _component(node: Node, r: int) -> Node:
     """Component ``r`` of a vector node, as a scalar node."""
-    from ..expr.lowered import Op
     return Op("item", (node, Const(float(r))), 1, node.span)
 
 
@@ -276,28 +273,20 @@ def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray)
             ctx.col.error("wrong-type", "each initial-state case is a mapping {for: ..., component: value}",
                           ctx.doc.span_of(base))
             continue
-        if "for" in case:
-            ids = ctx.selector(base + ("for",), case["for"], ctx.layout)
-            if ids is None:
-                continue
-            if not members_only(ctx.col, ids, fam, "initial state", ctx.doc.span_of(base + ("for",))):
-                continue
-        elif case_k is not None and len(spec.initial) > 1:
+        if "for" not in case and case_k is not None and len(spec.initial) > 1:
             ctx.col.error("missing-key", "with several initial-state cases each needs 'for'", ctx.doc.span_of(base))
             continue
-        else:
-            ids = fam.ids
+        ids = ctx.rule_ids(base + ("for",), case.get("for"), fam, "initial state")
+        if ids is None:
+            continue
         pos = ids - fam.first_id
         covered[pos] += 1
-        scope = Scope(ctx.layout, ctx.params, fam, pos, {"i": ids}, False, "an initial state")
+        scope = Scope.of_members(ctx.layout, ctx.params, fam, pos, "an initial state", allow_state=False)
         for name, value in case.items():
             if name == "for":
                 continue
-            comp = fam.component(name)
+            comp = _state_component(ctx, fam, name, base + (name,))
             if comp is None:
-                ctx.col.error("unknown-state", f"'{name}' is not a state component of '{fam.name}'",
-                              ctx.doc.key_span(base + (name,)),
-                              hint=f"components: {', '.join(c.name for c in fam.components)}")
                 continue
             nodes = _component_nodes(ctx, base + (name,), value, comp.size, scope, LeafTable())
             cols = fam.columns(name, pos)
@@ -380,7 +369,6 @@ def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
             ctx.col.error("vector-predicate", "a predicate compares two scalars; wrap vectors in norm(...)",
                           pred.span)
             continue
-        from ..expr.lowered import Op
         p = Op("sub", (rhs, lhs), 1, pred.span) if pred.op in ("<=", "<") else Op("sub", (lhs, rhs), 1, pred.span)
         if isinstance(lit, ast.Not):
             p = Op("neg", (p,), 1, lit.span)
@@ -397,7 +385,7 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
         ctx.col.error("conflicting-keys", "write either 'task' or 'tasks', not both", ctx.doc.key_span(("agents", k, "tasks")))
         return []
     if spec.task is not None:
-        rules.append((("agents", k, "task"), spec.task, None))
+        rules.append((("agents", k, "task"), spec.task, (None, None)))
     for t, case in enumerate(spec.tasks or []):
         rules.append((("agents", k, "tasks", t, "task"), case.task, (("agents", k, "tasks", t, "for"), case.for_)))
     if not rules:
@@ -406,15 +394,10 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
         return []
     covered = np.zeros(fam.count, dtype=int)
     groups = []
-    for path, text, sel in rules:
-        if sel is None:
-            ids = fam.ids
-        else:
-            ids = ctx.selector(sel[0], sel[1], ctx.layout)
-            if ids is None:
-                continue
-            if not members_only(ctx.col, ids, fam, "task", ctx.doc.span_of(sel[0])):
-                continue
+    for path, text, (sel_path, selector) in rules:
+        ids = ctx.rule_ids(sel_path, selector, fam, "task")
+        if ids is None:
+            continue
         pos = ids - fam.first_id
         covered[pos] += 1
         try:
@@ -422,7 +405,7 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
         except StlagcError as exc:
             ctx.col.extend(exc.diagnostics)
             continue
-        scope = Scope(ctx.layout, ctx.params, fam, pos, {"i": ids}, True, "a task")
+        scope = Scope.of_members(ctx.layout, ctx.params, fam, pos, "a task")
         kind, outer, inner, psi = _temporal(phi)
         a, b = _interval(ctx, outer, scope)
         c, d = _interval(ctx, inner, scope)
@@ -436,17 +419,6 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
     return groups
 
 
-def members_only(col: Collector, ids: np.ndarray, fam: FamilyLayout, what: str, span: Span) -> bool:
-    """False, with an ``index-out-of-range`` error at ``span``, when a ``for:`` selector picks
-    ids outside the family it is written under (a rule never reaches another family)."""
-    outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
-    if outside.size:
-        col.error("index-out-of-range", f"{what} for id {outside[0]}, which is not in '{fam.name}' "
-                  f"({fam.first_id}..{fam.last_id})", span, hint="write the rule under the family the agent belongs to")
-        return False
-    return True
-
-
 # ------------------------------------------------------------------------- coupling
 def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[CouplingTerm, ...]:
     if spec.coupling is None:
@@ -455,21 +427,15 @@ def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[Coupl
     terms: list[CouplingTerm] = []
     for n, rule in enumerate(rules):
         path = ("agents", k, "coupling") + ((n,) if isinstance(spec.coupling, list) else ())
-        if rule.for_ is None:
-            ids = fam.ids
-        else:
-            ids = ctx.selector(path + ("for",), rule.for_, ctx.layout)
-            if ids is None:
-                continue
-            if not members_only(ctx.col, ids, fam, "coupling", ctx.doc.span_of(path + ("for",))):
-                continue
+        ids = ctx.rule_ids(path + ("for",), rule.for_, fam, "coupling")
+        if ids is None:
+            continue
         terms.extend(_coupling_rule(ctx, path, rule, fam, ids - fam.first_id))
     return tuple(terms)
 
 
 def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndarray) -> list[CouplingTerm]:
-    ids = fam.first_id + pos
-    base = Scope(ctx.layout, ctx.params, fam, pos, {"i": ids}, False, "a neighbour index")
+    base = Scope.of_members(ctx.layout, ctx.params, fam, pos, "a neighbour index", allow_state=False)
     neighbour_ids: list[tuple[np.ndarray | None, Span]] = []
     if rule.neighbours is None:
         neighbour_ids.append((None, ctx.doc.span_of(path)))
@@ -483,14 +449,11 @@ def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndar
                 neighbour_ids.append((fam.wrap(j), e.span))
     terms = []
     for name, value in rule.terms.items():
-        comp = fam.component(name)
+        comp = _state_component(ctx, fam, name, path + ("terms", name), "coupling: ")
         if comp is None:
-            ctx.col.error("unknown-state", f"coupling: '{name}' is not a state component of '{fam.name}'",
-                          ctx.doc.key_span(path + ("terms", name)))
             continue
         for j_ids, j_span in neighbour_ids:
-            index_vars = {"i": ids} | ({} if j_ids is None else {"j": j_ids})
-            scope = Scope(ctx.layout, ctx.params, fam, pos, index_vars, True, "a coupling term")
+            scope = Scope.of_members(ctx.layout, ctx.params, fam, pos, "a coupling term", j=j_ids)
             leaves = LeafTable()
             nodes = _component_nodes(ctx, path + ("terms", name), value, comp.size, scope, leaves)
             for r, node in enumerate(nodes):
@@ -507,12 +470,7 @@ def _id_ranges(layout: Layout) -> str:
 def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
     pairs: list[np.ndarray] = []
     for n, (a, b) in enumerate(ctx.sc.communication):
-        ends = []
-        for side, v in enumerate((a, b)):
-            e = ctx.expr(("communication", n, side), v)
-            scope = Scope(ctx.layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "a communication link")
-            ids = eval_index(e, scope, ctx.col) if e is not None else None
-            ends.append(ids)
+        ends = [ctx.agent_id(("communication", n, side), v, "a communication link") for side, v in enumerate((a, b))]
         if ends[0] is None or ends[1] is None:
             continue
         idx = ctx.layout.agent_index(np.array([ends[0][0], ends[1][0]]))
@@ -529,8 +487,8 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
             e = ctx.expr(path, v)
             if e is None:
                 continue
-            scope = Scope(ctx.layout, ctx.params, fam, np.arange(fam.count), {"i": fam.ids}, False,
-                          "a communication rule")
+            scope = Scope.of_members(ctx.layout, ctx.params, fam, np.arange(fam.count), "a communication rule",
+                                     allow_state=False)
             ids = eval_index(e, scope, ctx.col)
             if ids is None:
                 continue
@@ -571,9 +529,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     comm = _communication(ctx, with_spec)
     focus = []
     for n, v in enumerate(scenario.report.focus):
-        e = ctx.expr(("report", "focus", n), v)
-        scope = Scope(layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "report.focus")
-        ids = eval_index(e, scope, ctx.col) if e is not None else None
+        ids = ctx.agent_id(("report", "focus", n), v, "report.focus")
         if ids is None:
             continue
         if layout.agent_index(ids)[0] < 0:

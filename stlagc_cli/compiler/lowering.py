@@ -22,7 +22,7 @@ from .layout import FamilyLayout, Layout
 CONSTANTS = {"pi": np.pi, "e": np.e}
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True, eq=False)
 class Scope:
     """What names mean while lowering one expression for ``M`` members of a family."""
 
@@ -33,6 +33,20 @@ class Scope:
     index_vars: dict[str, np.ndarray]  # 'i' -> ids (M,), maybe 'j'
     allow_state: bool = True
     what: str = "expression"
+
+    @classmethod
+    def parameters_only(cls, layout: Layout, params: dict[str, float], what: str) -> Scope:
+        """One value that may read parameters and constants only (no ``i``, no state):
+        an index selector's bounds, a matrix entry, a communication link's end."""
+        return cls(layout, params, None, np.zeros(1, np.int64), {}, False, what)
+
+    @classmethod
+    def of_members(cls, layout: Layout, params: dict[str, float], family: FamilyLayout, positions: np.ndarray,
+                   what: str, allow_state: bool = True, j: np.ndarray | None = None) -> Scope:
+        """The members of ``family`` at ``positions`` (shape ``(M,)``): ``i`` is each member's id
+        and, inside a coupling sum, ``j`` its neighbour's id (shape ``(M,)``)."""
+        index_vars = {"i": family.first_id + positions} | ({} if j is None else {"j": j})
+        return cls(layout, params, family, positions, index_vars, allow_state, what)
 
     @property
     def members(self) -> int:

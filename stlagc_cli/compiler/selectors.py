@@ -1,7 +1,9 @@
 """Index selectors: which members of a family a rule applies to.
 
 ``for: 3``, ``for: "1..N"``, ``for: "3..N-2"``, ``for: "1..N by 2"``, ``for: "1, 2, N-1"``.
-Bounds are expressions of the parameters; ranges are inclusive.
+Bounds are expressions of the parameters; ranges are inclusive. A rule written under a
+family (an initial state, a task, a coupling, a funnel override) covers every member
+without ``for:``, else the members its selector picks (:func:`rule_ids`).
 """
 
 from __future__ import annotations
@@ -10,9 +12,11 @@ import re
 
 import numpy as np
 
-from ..diagnostics import Collector
+from ..diagnostics import Collector, Span, StlagcError
+from ..language.parser import parse_expr
+from .layout import FamilyLayout, Layout
 from .lowering import Scope, eval_index
-from ..language.source import TextOrigin
+from ..language.source import Document, TextOrigin
 
 _RANGE = re.compile(r"\.\.")
 _BY = re.compile(r"\bby\b")
@@ -34,12 +38,9 @@ def _parts(text: str) -> list[tuple[int, int]]:
 
 def parse_ids(origin: TextOrigin, scope: Scope, col: Collector) -> np.ndarray | None:
     """Evaluate a selector to a sorted array of ids (``None`` after a diagnostic)."""
-    from ..language.parser import parse_expr
-    from ..diagnostics import StlagcError
-
     text = origin.text
     ids: list[np.ndarray] = []
-    one = Scope(scope.layout, scope.params, None, np.zeros(1, np.int64), {}, False, "an index selector")
+    one = Scope.parameters_only(scope.layout, scope.params, "an index selector")
 
     def value(a: int, b: int) -> int | None:
         while a < b and text[a].isspace():
@@ -80,3 +81,40 @@ def parse_ids(origin: TextOrigin, scope: Scope, col: Collector) -> np.ndarray | 
     if not ids:
         return None
     return np.unique(np.concatenate(ids))
+
+
+def value_origin(doc: Document, path: tuple, value) -> TextOrigin:
+    """The text of the scalar YAML value at ``path``: a string's own characters, or a
+    number printed at the number's position (so diagnostics point into the file)."""
+    if isinstance(value, str):
+        return doc.origin_of(path)
+    span = doc.span_of(path)
+    return TextOrigin(span.file, ((span.line, span.column),), str(value))
+
+
+def members_only(col: Collector, ids: np.ndarray, fam: FamilyLayout, what: str, span: Span) -> bool:
+    """False, with an ``index-out-of-range`` error at ``span``, when a ``for:`` selector picks
+    ids outside the family it is written under (a rule never reaches another family)."""
+    outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
+    if outside.size:
+        col.error("index-out-of-range", f"{what} for id {outside[0]}, which is not in '{fam.name}' "
+                  f"({fam.first_id}..{fam.last_id})", span, hint="write the rule under the family the agent belongs to")
+        return False
+    return True
+
+
+def rule_ids(doc: Document, path: tuple, selector, fam: FamilyLayout, layout: Layout, params: dict[str, float],
+             what: str, col: Collector) -> np.ndarray | None:
+    """The ids of the members of ``fam`` that a rule covers, sorted, shape ``(M,)``.
+
+    ``selector`` is the rule's ``for:`` value, at ``path`` in ``doc``; ``None`` (no ``for:``)
+    covers the whole family. ``None`` is returned after a diagnostic: a malformed selector,
+    or one that picks ids outside ``fam`` (``what`` names the rule in that message).
+    """
+    if selector is None:
+        return fam.ids
+    scope = Scope.parameters_only(layout, params, "an index selector")
+    ids = parse_ids(value_origin(doc, path, selector), scope, col)
+    if ids is None or not members_only(col, ids, fam, what, doc.span_of(path)):
+        return None
+    return ids

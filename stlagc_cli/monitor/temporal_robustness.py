@@ -204,10 +204,6 @@ class TemporalSpec:
         """Agents of several specs, in order."""
         return cls(*(np.concatenate([getattr(s, f) for s in specs]) for f in ("kind", "a", "b", "c", "d")))
 
-    def describe(self, i: int) -> str:
-        """Human-readable task shape of agent ``i``, e.g. ``'F[0,5]G[10,20]'``."""
-        return _describe(self.kind[i], self.a[i], self.b[i], self.c[i], self.d[i])
-
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class RobustnessResult:
