@@ -16,7 +16,7 @@ import pytest
 
 from funnel_reference import PARAMS, intervals, l_paper, needs_no_decay, softmin, t_star_interval
 from stlagc_cli.analysis import predicates
-from stlagc_cli.diagnostics import Severity
+from stlagc_cli.diagnostics import Severity, StlagcError
 from stlagc_cli.pipeline import check
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
@@ -605,3 +605,52 @@ def test_rho_opt_of_two_discs_by_concave_maximisation(tmp_path_factory, xy, k1, 
     sampled = [softmin([r1 - np.linalg.norm(p - c1), r2 - np.linalg.norm(p - c2)], eta) for p in pts]
     assert max(sampled) <= an.rho_opt_smooth[0] + 1e-7
     assert an.well_posed.all()
+
+
+# ----------------------------------------------------------------------------- for: selectors
+TWO_FAMILIES = """
+scenario: {{name: t}}
+agents:
+  - name: a
+    ids: 1..2
+    state: {{x: 1}}
+    dynamics: {{model: single_integrator}}
+    initial: {initial}
+    tasks: {tasks}
+    coupling: {coupling}
+  - name: b
+    ids: 3
+    state: {{x: 1}}
+    dynamics: {{model: single_integrator}}
+    initial: {{x: 0}}
+    task: "F[0,5] (x[3] >= 1)"
+"""
+GOOD = dict(initial="[{for: 1, x: 0}, {for: 2, x: 0}]",
+            tasks='[{for: "1..2", task: "F[0,5] (x >= 1)"}]',
+            coupling='{for: 2, neighbours: [1], terms: {x: "0.1*(x[j] - x)"}}')
+
+
+def _compile_errors(path, code: str) -> list:
+    with pytest.raises(StlagcError) as exc:
+        check(path)
+    return [d for d in exc.value.diagnostics if d.code == code]
+
+
+@pytest.mark.parametrize("rule, value, what", [
+    ("initial", "[{for: 1, x: 0}, {for: 3, x: 0}]", "initial state"),
+    ("tasks", '[{for: "1..3", task: "F[0,5] (x >= 1)"}]', "task"),
+    ("coupling", '{for: "2, 3", neighbours: [1], terms: {x: "0.1*(x[j] - x)"}}', "coupling"),
+])
+def test_a_for_selector_never_reaches_another_family(tmp_path, rule, value, what):
+    assert check(write(tmp_path, TWO_FAMILIES.format(**GOOD))).ok
+    text = TWO_FAMILIES.format(**(GOOD | {rule: value}))
+    (d,) = _compile_errors(write(tmp_path, text), "index-out-of-range")
+    assert d.message == f"{what} for id 3, which is not in 'a' (1..2)"
+    assert d.span.line == next(n for n, line in enumerate(text.splitlines(), 1) if line.startswith(f"    {rule}:"))
+    assert d.hint == "write the rule under the family the agent belongs to"
+
+
+def test_an_unknown_component_in_a_coupling_term_lists_the_components(tmp_path):
+    (d,) = _compile_errors(write(tmp_path, TWO_FAMILIES.format(**(GOOD | {"coupling": '{terms: {y: "0.1"}}'}))),
+                           "unknown-state")
+    assert d.message == "coupling: 'y' is not a state component of 'a'" and d.hint == "components: x"

@@ -10,6 +10,7 @@ scenario and test scenario at random states, and on whole runs; and the solver s
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import glob
 import os
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import BDF
 
@@ -100,38 +101,66 @@ def _same(a, b) -> bool:
     return a.shape == b.shape and bool(np.all((a == b) | (np.isnan(a) & np.isnan(b))))
 
 
-@settings(max_examples=int(os.environ.get("STLAGC_FLOAT_EXAMPLES", "300")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(tree=trees, x=states, smooth=st.sampled_from([0.0, 0.1]), which=st.sampled_from([0, 1]))
-def test_float_tape_is_the_numpy_tape_bit_for_bit(tree, x, smooth, which):
-    node = tree[which]
-    with np.errstate(all="ignore"):
-        try:
-            want = exprs.evaluate(node, _numpy_leaves(x), smooth)
-        except ArithmeticError:  # constants alone (Python floats) divided by zero
-            return
-        lit = scalar._prepare_literal(node, COLS, smooth)
-        assert lit is not None, _show(node)  # every op the lowering emits but pow has a float form
-        leaves = [x[0], (x[1], x[2]), x[3]]
-        try:
-            got = scalar.value(lit, leaves)
-        except ArithmeticError:  # a division by zero: the numpy path decides (inf / nan)
-            return
-        assert _same(want, got), (_show(node), x, want, got)
-        if node.size != 1:
-            return
-        try:
-            want_v, want_g = exprs.gradient(node, _numpy_leaves(x), smooth)
-        except ArithmeticError:
-            return
-        try:
-            got_v, got_g = scalar.gradient(lit, leaves)
-        except ArithmeticError:
-            return
+COMPARED = "compared bit for bit"
+NUMPY_RAISES = "numpy path raises: an unfolded constant-only subtree (the lowering folds these)"
+FLOAT_DECLINES = "float path declines (ArithmeticError): the caller runs the numpy path instead"
+FLOAT_DECLINES_GRADIENT = "float path declines the gradient (ArithmeticError): the numpy path runs instead"
+NUMPY_GRADIENT_RAISES = "numpy gradient raises: an unfolded constant-only subtree"
+
+
+def _compare_tapes(node, x, smooth) -> str:
+    """Assert the float tape's value (and, for a scalar, gradient) is the numpy tape's, bit
+    for bit; return :data:`COMPARED`, or why there was nothing to compare."""
+    try:
+        want = exprs.evaluate(node, _numpy_leaves(x), smooth)
+    except ArithmeticError:  # constants alone (Python floats) divided by zero
+        return NUMPY_RAISES
+    lit = scalar._prepare_literal(node, COLS, smooth)
+    assert lit is not None, _show(node)  # every op the lowering emits but pow has a float form
+    leaves = [x[0], (x[1], x[2]), x[3]]
+    try:
+        got = scalar.value(lit, leaves)
+    except ArithmeticError:  # a division by zero, an overflow: numpy's inf / nan decide
+        return FLOAT_DECLINES
+    assert _same(want, got), (_show(node), x, want, got)
+    if node.size != 1:
+        return COMPARED
+    try:
+        want_v, want_g = exprs.gradient(node, _numpy_leaves(x), smooth)
+    except ArithmeticError:
+        return NUMPY_GRADIENT_RAISES
+    try:
+        got_v, got_g = scalar.gradient(lit, leaves)
+    except ArithmeticError:
+        return FLOAT_DECLINES_GRADIENT
     assert _same(want_v, got_v)
     for slot, (w, g) in enumerate(zip(want_g, got_g)):
         assert (w is None) == (g is None), slot
         if w is not None:
             assert _same(w, g), (slot, _show(node), x, w, g)
+    return COMPARED
+
+
+def test_float_tape_is_the_numpy_tape_bit_for_bit():
+    """Random trees and states: every example the float path evaluates agrees bitwise; the
+    examples it declines (the controller then uses the numpy path) are rejected with
+    ``assume``, counted by ``event``, and must stay a minority (measured: ~15%)."""
+    outcomes: collections.Counter[str] = collections.Counter()
+
+    @settings(max_examples=int(os.environ.get("STLAGC_FLOAT_EXAMPLES", "300")), deadline=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(tree=trees, x=states, smooth=st.sampled_from([0.0, 0.1]), which=st.sampled_from([0, 1]))
+    def compare(tree, x, smooth, which):
+        with np.errstate(all="ignore"):
+            outcome = _compare_tapes(tree[which], x, smooth)
+        outcomes[outcome] += 1
+        event(outcome)
+        assume(outcome == COMPARED)
+
+    compare()
+    total = sum(outcomes.values())
+    if total >= 100:  # too few examples (STLAGC_FLOAT_EXAMPLES) say nothing about a rate
+        assert outcomes[COMPARED] >= 0.6 * total, dict(outcomes)
 
 
 def test_pow_keeps_the_numpy_path():
@@ -184,7 +213,7 @@ def test_vector_field_on_floats_is_the_numpy_one(path, sets):
                 a = getattr(fast, name)(t, x) if name == "__call__" else getattr(fast, name)(x, t)
                 b = getattr(slow, name)(t, x) if name == "__call__" else getattr(slow, name)(x, t)
                 np.testing.assert_array_equal(a, b, err_msg=name)
-            assert fast.funnel_margin(t, x) == slow.funnel_margin(t, x) or np.isnan(slow.funnel_margin(t, x))
+            np.testing.assert_array_equal(fast.funnel_margin(t, x), slow.funnel_margin(t, x))  # NaN == NaN here
 
 
 def test_the_robots_run_on_floats():
@@ -225,4 +254,17 @@ def test_lean_bdf_is_scipys_bdf(monkeypatch):
 def test_float_task_groups_need_one_member():
     res = check(ROOT / "specs" / "rooms.yaml", {"N": 20.0})
     assert all(scalar.prepare(t) is None for t in res.plan.tasks if t.size > 1)
-    assert dataclasses.is_dataclass(scalar.ScalarTask)
+
+
+def test_a_one_member_group_reads_its_own_columns():
+    """The robots' groups have one member each: prepared, reading exactly the group's state
+    columns, and frozen (the controller shares it across calls)."""
+    res = check(ROOT / "specs" / "robots.yaml", {})
+    x = [float(k) for k in range(res.plan.layout.n_state)]
+    for t in res.plan.tasks:
+        task = scalar.prepare(t)
+        assert task is not None, t.text
+        for leaf, cols in zip(task.leaves(x), t.cols):
+            assert np.array_equal(np.atleast_1d(leaf), np.atleast_1d(cols[0]).astype(float)), (t.text, leaf, cols)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        task.cols = ()

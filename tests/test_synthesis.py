@@ -234,7 +234,12 @@ def verify_agent(case: Case, result, ag: AgentSpec, check_policy: bool = True) -
         assert lo == pytest.approx(iv[p].lo, rel=1e-9, abs=1e-12), (p, lo, iv[p])
         assert hi == pytest.approx(iv[p].hi, rel=1e-9, abs=1e-12) or hi == iv[p].hi == math.inf, (p, hi, iv[p])
         assert (bool(f.lo_closed[p][i]), bool(f.hi_closed[p][i])) == (iv[p].lo_closed, iv[p].hi_closed), p
-        assert f.interval_text(p, i)  # renders
+        text = f.interval_text(p, i)
+        if iv[p].lo_closed and iv[p].hi_closed and iv[p].lo == iv[p].hi:
+            assert text == f"{{{iv[p].lo:.6g}}}", (p, text)  # t* of G[a,b]: the point {a}
+        else:
+            assert text == (("[" if iv[p].lo_closed else "(") + f"{f.lo[p][i]:.6g}, {f.hi[p][i]:.6g}"
+                            + ("]" if iv[p].hi_closed else ")")), (p, text)
     # what the funnel must deliver (Sec. III-C and Remark remark:funneldesign)
     assert 0 < v["r"] < v["rho_max"] < rho_opt
     assert v["gamma_0"] >= v["gamma_inf"] > 0 and v["l"] >= 0
@@ -291,7 +296,7 @@ def test_random_tasks_synthesise_inside_the_papers_intervals(case):
 
 
 @st.composite
-def override_cases(draw, name: str):
+def override_cases(draw):
     case = draw(cases(n_max=2))
     case.policy = {}  # defaults: every task below is feasible by construction
     for ag in case.agents:
@@ -304,13 +309,16 @@ def override_cases(draw, name: str):
             for lit in ag.literals:
                 lit.radius = max(lit.radius, 2.0)
     target = draw(st.sampled_from(case.agents))
-    mode = draw(st.sampled_from(["inside", "outside", "lo", "hi"]))
-    frac = draw(st.integers(1, 9)) / 10
-    return case, target, name, mode, frac
+    return case, target
+
+
+def modes(hi: float) -> list[str]:
+    """Where an override may be put: inside, outside, on the lower end, on a finite upper end."""
+    return ["inside", "outside", "lo"] + (["hi"] if math.isfinite(hi) else [])
 
 
 def pick(lo, hi, lo_closed, hi_closed, mode, frac):
-    """A value and whether eqs. funnelpara1-funnelpara2 accept it; None if the mode does not apply."""
+    """A value and whether eqs. funnelpara1-funnelpara2 accept it."""
     span = (hi - lo) if math.isfinite(hi) else max(1.0, abs(lo))
     if mode == "inside":
         return (lo if lo == hi else lo + frac * span), True
@@ -318,23 +326,25 @@ def pick(lo, hi, lo_closed, hi_closed, mode, frac):
         return (hi + frac * span + 0.1) if math.isfinite(hi) and frac > 0.5 else (lo - frac * span - 0.1), False
     if mode == "lo":
         return lo, lo_closed
-    return (hi, hi_closed) if math.isfinite(hi) else None
+    assert mode == "hi" and math.isfinite(hi), (mode, hi)
+    return hi, hi_closed
 
 
 @pytest.mark.parametrize("name", PARAMS)
 @settings(max_examples=25, **SETTINGS)
 @given(data=st.data())
 def test_overrides_inside_accepted_outside_rejected(name, data):
-    case, target, name, mode, frac = data.draw(override_cases(name))
+    case, target = data.draw(override_cases())
     base = case.run()
     assert base.ok, [d.message for d in base.diagnostics]
     i = int(base.plan.layout.agent_index(np.array([target.ident]))[0])
     f = base.funnels
-    chosen = pick(float(f.lo[name][i]), float(f.hi[name][i]), bool(f.lo_closed[name][i]), bool(f.hi_closed[name][i]),
-                  mode, frac)
-    if chosen is None:
-        return
-    value, accepted = chosen
+    lo, hi = float(f.lo[name][i]), float(f.hi[name][i])
+    # drawn once the interval is known, so that no example is thrown away (an infinite
+    # upper end has no value to put there)
+    mode = data.draw(st.sampled_from(modes(hi)), label="mode")
+    frac = data.draw(st.integers(1, 9), label="frac") / 10
+    value, accepted = pick(lo, hi, bool(f.lo_closed[name][i]), bool(f.hi_closed[name][i]), mode, frac)
     event(f"{name} {mode}: {'accept' if accepted else 'reject'}")
     result = case.run([(target.ident, name, value)])
     codes = error_codes(result)
@@ -343,22 +353,23 @@ def test_overrides_inside_accepted_outside_rejected(name, data):
         d = next(d for d in result.diagnostics if d.code == "override-out-of-interval")
         assert f"override {name} =" in d.message and f"agent {target.ident}" in d.message
         assert result.funnels.failed[i] and not result.ok
-        return
-    assert "override-out-of-interval" not in codes, [d.message for d in result.diagnostics]
-    got = values_of(result, i)
-    assert got[name] == value  # taken as given
-    for p in PARAMS[:PARAMS.index(name)]:  # parameters fixed before it are unchanged
-        assert got[p] == values_of(base, i)[p]
-    why = infeasibility(case, target, got)
-    if why is not None:
-        assert codes == [why] and result.funnels.failed[i]
-        return
-    assert result.ok, [d.message for d in result.diagnostics]
-    verify_agent(case, result, target, check_policy=False)
-    for ag in case.agents:  # other agents are untouched
-        if ag is not target:
-            j = int(result.plan.layout.agent_index(np.array([ag.ident]))[0])
-            assert values_of(result, j) == values_of(base, j)
+    else:
+        assert "override-out-of-interval" not in codes, [d.message for d in result.diagnostics]
+        got = values_of(result, i)
+        assert got[name] == value  # taken as given
+        for p in PARAMS[:PARAMS.index(name)]:  # parameters fixed before it are unchanged
+            assert got[p] == values_of(base, i)[p]
+        why = infeasibility(case, target, got)
+        event(f"accepted {name}: {why or 'feasible'}")
+        if why is not None:  # a later interval is empty given this value: said so, not ignored
+            assert codes == [why] and result.funnels.failed[i]
+        else:
+            assert result.ok, [d.message for d in result.diagnostics]
+            verify_agent(case, result, target, check_policy=False)
+            for ag in case.agents:  # other agents are untouched
+                if ag is not target:
+                    j = int(result.plan.layout.agent_index(np.array([ag.ident]))[0])
+                    assert values_of(result, j) == values_of(base, j)
 
 
 def test_open_and_closed_ends_by_hand(tmp_path):
@@ -374,7 +385,8 @@ def test_open_and_closed_ends_by_hand(tmp_path):
     rho01, rho02 = 1.0, 1.0 - 5.0
     # t* = a exactly for G; any other value is rejected
     assert "override-out-of-interval" not in error_codes(case.run([(1, "t_star", 0.0)]))
-    assert "override-out-of-interval" in error_codes(case.run([(1, "t_star", 0.5)]))
+    (d,) = [d for d in case.run([(1, "t_star", 0.5)]).diagnostics if d.code == "override-out-of-interval"]
+    assert d.message.endswith("lies outside its interval {0}"), d.message  # the point {a}, as in eq. funnelpara1
     # t* in [a, b] for F: both ends closed
     for t in (2.0, 6.0):
         assert case.run([(2, "t_star", t)]).ok
@@ -441,3 +453,54 @@ def test_gamma_inf_at_rho_max_minus_r_is_never_a_finite_l():
     assert r.ok
     got = values_of(r, 0)
     assert math.isfinite(got["l"]) and got["l"] == pytest.approx(l_paper(got), rel=1e-9)
+
+
+# ---------------------------------------------------------------------- each equation by name
+def test_each_interval_function_by_hand():
+    """Known answers of the per-equation functions (three agents: G, F, F G)."""
+    from stlagc_cli.analysis import synthesis as syn
+    from stlagc_cli.compiler.plan import F_KIND, FG_KIND, G_KIND
+
+    kind = np.array([G_KIND, F_KIND, FG_KIND])
+    a, b, c = np.array([1.0, 2.0, 5.0]), np.array([4.0, 6.0, 10.0]), np.array([0.0, 0.0, 10.0])
+    iv = syn.t_star_interval(kind, a, b, c)  # eq. funnelpara1: {a}, [a, b], [a+c, b+c]
+    np.testing.assert_array_equal(iv.lo, [1.0, 2.0, 15.0])
+    np.testing.assert_array_equal(iv.hi, [1.0, 6.0, 20.0])
+    assert iv.lo_closed.all() and iv.hi_closed.all()
+    assert [syn.format_interval(*(getattr(iv, f)[k] for f in ("lo", "hi", "lo_closed", "hi_closed")))
+            for k in range(3)] == ["{1}", "[2, 6]", "[15, 20]"]
+    rho0, rho_opt = np.array([-1.0, 0.5, 2.0]), np.array([1.0, 1.0, 2.0])
+    np.testing.assert_array_equal(syn.rho_max_is_empty(rho0, rho_opt), [False, False, True])
+    iv = syn.rho_max_interval(rho0, rho_opt, relaxed=np.array([False, False, True]))  # eq. para:rhomax
+    np.testing.assert_array_equal(iv.lo, [0.0, 0.5, 2.0])
+    np.testing.assert_array_equal(iv.hi, [1.0, 1.0, np.inf])
+    assert not iv.lo_closed.any() and not iv.hi_closed.any()
+    rho_max, r = np.array([0.8, 0.9, 2.1]), np.array([0.2, 0.3, 0.5])
+    np.testing.assert_array_equal(syn.r_interval(rho_max, rho_opt, np.array([False, False, True])).hi, [0.8, 0.9, 2.0])
+    iv = syn.gamma_0_interval(rho0, rho_max, r, due_at_zero=np.array([True, False, False]))
+    np.testing.assert_array_equal(iv.lo, rho_max - rho0)
+    np.testing.assert_array_equal(iv.hi, [0.8 - 0.2, np.inf, np.inf])
+    np.testing.assert_array_equal(iv.hi_closed, [True, False, False])
+    gamma_0 = np.array([0.6, 1.2, 3.0])
+    iv = syn.gamma_inf_interval(gamma_0, rho_max, r)
+    np.testing.assert_array_equal(iv.hi, np.minimum(gamma_0, rho_max - r))
+    assert not iv.lo_closed.any() and iv.hi_closed.all()
+    # eq. funnelpara2: agent 0 needs no decay (rho_max - gamma_0 = 0.2 >= r); agent 1 does, and
+    # its l makes rho_max - gamma(t*) = r; agent 2 has gamma_inf = rho_max - r: l infinite
+    t_star, gamma_inf = np.array([1.0, 4.0, 15.0]), np.array([0.3, 0.5, 1.6])
+    np.testing.assert_array_equal(syn.needs_decay(rho_max, gamma_0, r), [False, True, True])
+    iv = syn.l_interval(t_star, rho_max, r, gamma_0, gamma_inf)
+    assert iv.lo[0] == 0.0 and iv.lo[2] == np.inf and np.all(iv.hi == np.inf)
+    gamma_at_t_star = (gamma_0[1] - gamma_inf[1]) * np.exp(-iv.lo[1] * t_star[1]) + gamma_inf[1]
+    assert rho_max[1] - gamma_at_t_star == pytest.approx(r[1], rel=1e-12)
+    assert iv.lo_closed.all() and not iv.hi_closed.any()
+
+
+def test_interval_contains_honours_open_and_closed_ends():
+    from stlagc_cli.analysis.synthesis import Interval
+
+    iv = Interval.of(np.array([0.0, 0.0]), 1.0, np.array([True, False]), np.array([False, True]))
+    assert iv.contains(np.array([0.0, 0.0])).tolist() == [True, False]  # [0, 1) vs (0, 1]
+    assert iv.contains(np.array([1.0, 1.0])).tolist() == [False, True]
+    assert iv.contains(np.array([np.nan, np.inf])).tolist() == [False, False]
+
