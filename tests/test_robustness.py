@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -196,11 +196,16 @@ def _kinks_far(node, leaves, h):
 def test_reverse_mode_gradient_matches_central_differences(node, leaves, delta):
     leaves = [np.array(v) for v in leaves]
     h = 1e-6
-    assume(_kinks_far(node, leaves, h))
+    far = _kinks_far(node, leaves, h)
+    event("rejected: a kink within h of the state" if not far else "kinks far from the state")
+    assume(far)
     value, grads = gradient(node, leaves, delta)
     value = np.broadcast_to(value, (M,))
     assert np.all(np.isfinite(value))
-    assume(np.all(np.abs(value) < 1e6))
+    moderate = bool(np.all(np.abs(value) < 1e6))
+    if not moderate:
+        event("rejected: |value| >= 1e6 (difference quotients meaningless)")
+    assume(moderate)
     assert np.allclose(value, np.broadcast_to(evaluate(node, leaves, delta), (M,)))
     for slot, shape in enumerate(SLOTS):
         g = grads[slot]
@@ -214,7 +219,10 @@ def test_reverse_mode_gradient_matches_central_differences(node, leaves, delta):
             roundoff = 1e-15 * (1 + np.abs(value).max()) / h
             # the difference quotient itself must be trustworthy: a function such as
             # sin(exp(11 x)) turns by a radian within h, and then h and 2h disagree
-            assume(abs(fd[m] - _fd(node, leaves, delta, slot, idx, 2 * h)[m]) <= 1e-6 * scale + 10 * roundoff)
+            resolved = abs(fd[m] - _fd(node, leaves, delta, slot, idx, 2 * h)[m]) <= 1e-6 * scale + 10 * roundoff
+            if not resolved:
+                event("rejected: the difference quotient is unresolved (h and 2h disagree)")
+            assume(resolved)
             assert abs(got - fd[m]) <= 1e-5 * scale + 10 * roundoff, (slot, idx, got, fd[m])
             others = np.delete(fd, m)
             assert np.all(np.abs(others) <= 1e-6 * (1 + np.abs(value).max()))
