@@ -74,9 +74,10 @@ class Interval:
     def contains(self, v: np.ndarray) -> np.ndarray:
         """``(A,)`` bool: ``v`` inside, with a relative tolerance ``TOL`` at the closed ends."""
         scale = TOL * np.maximum(1.0, np.abs(v))
-        # lo + 0 * scale: an infinite v (scale inf) compares with NaN, so it is never inside an open end
-        ok_lo = np.where(self.lo_closed, v >= self.lo - scale, v > self.lo + 0 * scale)
-        ok_hi = np.where(self.hi_closed, v <= self.hi + scale, v < self.hi)
+        with np.errstate(invalid="ignore"):
+            # lo + 0 * scale: an infinite v (scale inf) compares with NaN, so it is never inside an open end
+            ok_lo = np.where(self.lo_closed, v >= self.lo - scale, v > self.lo + 0 * scale)
+            ok_hi = np.where(self.hi_closed, v <= self.hi + scale, v < self.hi)
         return ok_lo & ok_hi
 
 

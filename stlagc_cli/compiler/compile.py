@@ -3,7 +3,9 @@
 Each family is compiled once per template: a task rule, an initial-state rule or a
 coupling term is parsed once and lowered for all the members it covers in one numpy
 pass (``stlagc_cli.compiler.lowering``), never once per agent. All problems of the stage are
-collected and raised together.
+collected and raised together. The shared state is a :class:`~.context.Context`; a
+family's ``dynamics:`` entry is compiled by :mod:`.family_dynamics`, ``for:`` selectors
+are resolved by :mod:`.selectors`.
 """
 
 from __future__ import annotations
@@ -13,59 +15,22 @@ import dataclasses
 import numpy as np
 
 from ..language import ast
-from ..diagnostics import Collector, Span, StlagcError
-from ..expr.lowered import Const, Node, Op
+from ..diagnostics import Span, StlagcError
+from ..expr.lowered import Const, Op
+from .context import Context, component_nodes, state_component
+from .family_dynamics import compile_model, input_count
 from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, eval_index, lower
-from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom
-from ..language.parser import parse_expr, parse_task
+from ..language.parser import parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
 from ..language.printer import format_expr
 from ..language.scenario import Family, Scenario
-from .selectors import members_only, parse_ids, rule_ids, value_origin  # noqa: F401  (members_only: pipeline imports it from here)
+from .selectors import members_only, parse_ids, value_origin  # noqa: F401  (members_only: pipeline imports it from here)
 from ..language.source import Document
 
 
-class _Ctx:
-    def __init__(self, doc: Document, scenario: Scenario):
-        self.doc = doc
-        self.sc = scenario
-        self.params = dict(scenario.parameters)
-        self.col = Collector()
-        self.layout: Layout | None = None  # set once the families are laid out
-
-    def expr(self, path: tuple, value) -> ast.Expr | None:
-        origin = value_origin(self.doc, path, value)
-        if isinstance(value, bool):
-            self.col.error("wrong-type", "expected a number or an expression", self.doc.span_of(path))
-            return None
-        if isinstance(value, (int, float)):
-            return ast.Num(float(value), origin.whole) if value >= 0 else \
-                ast.Unary("-", ast.Num(float(-value), origin.whole), origin.whole)
-        try:
-            return parse_expr(str(value), origin)
-        except StlagcError as exc:
-            self.col.extend(exc.diagnostics)
-            return None
-
-    def lowered(self, path: tuple, value, scope: Scope, leaves: LeafTable) -> Node:
-        """The YAML value at ``path`` parsed and lowered in ``scope``; NaN after a diagnostic."""
-        e = self.expr(path, value)
-        return lower(e, scope, leaves, self.col) if e is not None else Const(np.nan)
-
-    def agent_id(self, path: tuple, value, what: str) -> np.ndarray | None:
-        """The YAML value at ``path`` as one agent id (shape ``(1,)``), from parameters only."""
-        e = self.expr(path, value)
-        return eval_index(e, Scope.parameters_only(self.layout, self.params, what), self.col) if e is not None \
-            else None
-
-    def rule_ids(self, path: tuple, selector, fam: FamilyLayout, what: str) -> np.ndarray | None:
-        """The ids of ``fam``'s members a rule with ``for: selector`` (at ``path``) covers."""
-        return rule_ids(self.doc, path, selector, fam, self.layout, self.params, what, self.col)
-
-
 # ------------------------------------------------------------------------- layout
-def _layout(ctx: _Ctx) -> Layout | None:
+def _layout(ctx: Context) -> Layout | None:
     families: list[FamilyLayout] = []
     x_off = u_off = a_off = 0
     owner: list[tuple[int, int, str]] = []
@@ -90,7 +55,7 @@ def _layout(ctx: _Ctx) -> Layout | None:
         for name, size in fam.state.items():
             comps.append(Component(name, size, off))
             off += size
-        n_input = _n_input(ctx, k, fam, off)
+        n_input = input_count(fam, off)
         for attr in ("position", "heading"):
             comp = getattr(fam, attr)
             if comp is not None and comp not in fam.state:
@@ -106,158 +71,6 @@ def _layout(ctx: _Ctx) -> Layout | None:
     return Layout(tuple(families), x_off, u_off, a_off)
 
 
-def _n_input(ctx: _Ctx, k: int, fam: Family, n: int) -> int:
-    d = fam.dynamics
-    if d.model == "thermal_room":
-        return 1
-    if d.model == "omni_robot":
-        return 3
-    if d.model == "single_integrator":
-        return n
-    if d.model == "linear":
-        return len(d.B[0]) if d.B else 1
-    return d.inputs or (len(d.g[0]) if d.g else 1)
-
-
-# ------------------------------------------------------------------------- models
-def _param_values(ctx: _Ctx, k: int, fam: FamilyLayout, values: dict, names, defaults: dict) -> dict:
-    scope = Scope.of_members(ctx.layout, ctx.params, fam, np.arange(fam.count),
-                             f"a parameter of '{fam.name}'s dynamics", allow_state=False)
-    out = {}
-    for name in values:
-        if name not in names:
-            ctx.col.error("unknown-key", f"model parameter '{name}' is not one of: {', '.join(names)}",
-                          ctx.doc.key_span(("agents", k, "dynamics", "params", name)))
-    for name in names:
-        if name not in values:
-            if name in defaults:
-                out[name] = defaults[name]
-                continue
-            if name in ctx.params:
-                out[name] = ctx.params[name]
-                continue
-            ctx.col.error("missing-key", f"dynamics of '{fam.name}' needs parameter '{name}'",
-                          ctx.doc.span_of(("agents", k, "dynamics")),
-                          hint=f"add it under dynamics.params, or as a scenario parameter '{name}'")
-            out[name] = np.nan
-            continue
-        node = ctx.lowered(("agents", k, "dynamics", "params", name), values[name], scope, LeafTable())
-        v = np.asarray(node.value, float) if isinstance(node, Const) else np.nan
-        out[name] = float(v) if np.ndim(v) == 0 else np.broadcast_to(v, (fam.count,)).copy()
-    return out
-
-
-def _matrix(ctx: _Ctx, path: tuple, rows, fam: FamilyLayout) -> np.ndarray:
-    scope = Scope.parameters_only(ctx.layout, ctx.params, "a matrix entry")
-    out = np.zeros((len(rows), len(rows[0]) if rows else 0))
-    for r, row in enumerate(rows):
-        for c, v in enumerate(row):
-            node = ctx.lowered(path + (r, c), v, scope, LeafTable())
-            out[r, c] = float(np.asarray(node.value)) if isinstance(node, Const) and np.ndim(node.value) == 0 else np.nan
-    return out
-
-
-def _model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
-    d = spec.dynamics
-    path = ("agents", k, "dynamics")
-    if d.model == "thermal_room":
-        if fam.n_state != 1:
-            ctx.col.error("model-state", "thermal_room needs exactly one scalar state (the temperature)",
-                          ctx.doc.span_of(("agents", k, "state")))
-        return ThermalRoom(**_param_values(ctx, k, fam, d.params, ThermalRoom.PARAMS, {}))
-    if d.model == "omni_robot":
-        comps = [c for c in fam.components]
-        pos = next((c for c in comps if c.size == 2), None)
-        head = next((c for c in comps if c.size == 1), None)
-        if fam.n_state != 3 or pos is None or head is None:
-            ctx.col.error("model-state", "omni_robot needs a position of size 2 and a heading of size 1",
-                          ctx.doc.span_of(("agents", k, "state")), hint="state: {p: 2, theta: 1}")
-            return None
-        vals = _param_values(ctx, k, fam, d.params, OmniRobot.PARAMS, {"wheel_radius": 0.02, "body_radius": 0.2})
-        return OmniRobot(vals["wheel_radius"], vals["body_radius"], pos.offset, head.offset)
-    if d.model == "single_integrator":
-        vals = _param_values(ctx, k, fam, d.params, SingleIntegrator.PARAMS, {"gain": 1.0})
-        return SingleIntegrator(fam.n_state, vals["gain"])
-    if d.model == "linear":
-        if d.A is None or d.B is None:
-            ctx.col.error("missing-key", "a linear model needs matrices A (n x n) and B (n x m)", ctx.doc.span_of(path))
-            return None
-        A, B = _matrix(ctx, path + ("A",), d.A, fam), _matrix(ctx, path + ("B",), d.B, fam)
-        if A.shape != (fam.n_state, fam.n_state) or B.shape[0] != fam.n_state:
-            ctx.col.error("model-state", f"A must be {fam.n_state}x{fam.n_state} and B {fam.n_state}x m; "
-                          f"got {A.shape} and {B.shape}", ctx.doc.span_of(path))
-            return None
-        return Linear(A, B)
-    return _expression_model(ctx, k, spec, fam)
-
-
-def _expression_model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
-    d = spec.dynamics
-    path = ("agents", k, "dynamics")
-    if d.f is None or d.g is None:
-        ctx.col.error("missing-key", "an expression model needs 'f' (per component) and 'g' (n rows of m entries)",
-                      ctx.doc.span_of(path))
-        return None
-    scope = Scope.of_members(ctx.layout, ctx.params, fam, np.arange(fam.count), f"the dynamics of '{fam.name}'")
-    leaves = LeafTable()
-    f_nodes: list[Node] = [Const(0.0)] * fam.n_state
-    for name, value in d.f.items():
-        comp = _state_component(ctx, fam, name, path + ("f", name), "f: ")
-        if comp is None:
-            continue
-        for r, node in enumerate(_component_nodes(ctx, path + ("f", name), value, comp.size, scope, leaves)):
-            f_nodes[comp.offset + r] = node
-    m = d.inputs or len(d.g[0])
-    if len(d.g) != fam.n_state or any(len(row) != m for row in d.g):
-        ctx.col.error("model-state", f"g must have {fam.n_state} rows of {m} entries", ctx.doc.span_of(path + ("g",)))
-        return None
-    g_nodes = [tuple(ctx.lowered(path + ("g", r, c), v, scope, leaves) for c, v in enumerate(row))
-               for r, row in enumerate(d.g)]
-    own = (fam.x_offset, fam.x_offset + fam.count * fam.n_state)
-    local = []
-    for cols in leaves.cols:
-        if np.any((cols < own[0]) | (cols >= own[1])):
-            ctx.col.error("coupling-in-f", f"f and g of '{fam.name}' may read only the agent's own state",
-                          ctx.doc.span_of(path), hint="put terms that read other agents under 'coupling'")
-        local.append(cols - fam.x_offset)
-    return ExpressionModel(fam.n_state, m, tuple(f_nodes), tuple(g_nodes), tuple(local))
-
-
-def _state_component(ctx: _Ctx, fam: FamilyLayout, name: str, key_path: tuple, where: str = "") -> Component | None:
-    """Component ``name`` of ``fam``; ``None``, with an ``unknown-state`` error at the key, if it has none."""
-    comp = fam.component(name)
-    if comp is None:
-        ctx.col.error("unknown-state", f"{where}'{name}' is not a state component of '{fam.name}'",
-                      ctx.doc.key_span(key_path), hint=f"components: {', '.join(c.name for c in fam.components)}")
-    return comp
-
-
-def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
-    if isinstance(value, list):
-        if len(value) != size:
-            ctx.col.error("shape-mismatch", f"expected {size} entries", ctx.doc.span_of(path))
-            return []
-        return [ctx.lowered(path + (r,), v, scope, leaves) for r, v in enumerate(value)]
-    e = ctx.expr(path, value)
-    if e is None:
-        return []
-    node = lower(e, scope, leaves, ctx.col)
-    if node.size != size:
-        ctx.col.error("shape-mismatch", f"expression has size {node.size}, the component has size {size}",
-                      ctx.doc.span_of(path))
-        return []
-    if size == 1:
-        return [node]
-    if isinstance(node, Op) and node.op == "vec":
-        return list(node.args)
-    return [_component(node, r) for r in range(size)]
-
-
-def _component(node: Node, r: int) -> Node:
-    """Component ``r`` of a vector node, as a scalar node."""
-    return Op("item", (node, Const(float(r))), 1, node.span)
-
-
 # ------------------------------------------------------------------------- initial states
 def _cases(value) -> list[tuple[int | None, dict]]:
     if isinstance(value, list):
@@ -265,7 +78,7 @@ def _cases(value) -> list[tuple[int | None, dict]]:
     return [(None, value)]
 
 
-def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray) -> None:
+def _initial(ctx: Context, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray) -> None:
     covered = np.zeros(fam.count, dtype=int)
     for case_k, case in _cases(spec.initial):
         base = ("agents", k, "initial") + ((case_k,) if case_k is not None else ())
@@ -285,10 +98,10 @@ def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray)
         for name, value in case.items():
             if name == "for":
                 continue
-            comp = _state_component(ctx, fam, name, base + (name,))
+            comp = state_component(ctx, fam, name, base + (name,))
             if comp is None:
                 continue
-            nodes = _component_nodes(ctx, base + (name,), value, comp.size, scope, LeafTable())
+            nodes = component_nodes(ctx, base + (name,), value, comp.size, scope, LeafTable())
             cols = fam.columns(name, pos)
             for r, node in enumerate(nodes):
                 if isinstance(node, Const):
@@ -308,7 +121,7 @@ def _bare(what: str) -> str:
     return what
 
 
-def _coverage(ctx: _Ctx, covered: np.ndarray, fam: FamilyLayout, path: tuple, what: str) -> None:
+def _coverage(ctx: Context, covered: np.ndarray, fam: FamilyLayout, path: tuple, what: str) -> None:
     none = np.flatnonzero(covered == 0)
     many = np.flatnonzero(covered > 1)
     if none.size:
@@ -329,7 +142,7 @@ def _temporal(phi: ast.Phi):
     return FG_KIND, phi.outer, phi.inner, phi.body
 
 
-def _interval(ctx: _Ctx, iv: ast.Interval | None, scope: Scope) -> tuple[np.ndarray, np.ndarray]:
+def _interval(ctx: Context, iv: ast.Interval | None, scope: Scope) -> tuple[np.ndarray, np.ndarray]:
     M = scope.members
     if iv is None:
         return np.zeros(M), np.zeros(M)
@@ -359,7 +172,7 @@ def _interval(ctx: _Ctx, iv: ast.Interval | None, scope: Scope) -> tuple[np.ndar
     return lo, hi
 
 
-def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
+def _literals(ctx: Context, psi: ast.Psi, scope: Scope, leaves: LeafTable):
     nodes, spans, texts = [], [], []
     for lit in ast.predicates(psi):
         pred = lit.predicate if isinstance(lit, ast.Not) else lit
@@ -379,7 +192,7 @@ def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
     return nodes, spans, texts
 
 
-def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup]:
+def _tasks(ctx: Context, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup]:
     rules: list[tuple[tuple, str, object]] = []
     if spec.task is not None and spec.tasks is not None:
         ctx.col.error("conflicting-keys", "write either 'task' or 'tasks', not both", ctx.doc.key_span(("agents", k, "tasks")))
@@ -420,7 +233,7 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
 
 
 # ------------------------------------------------------------------------- coupling
-def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[CouplingTerm, ...]:
+def _coupling(ctx: Context, k: int, spec: Family, fam: FamilyLayout) -> tuple[CouplingTerm, ...]:
     if spec.coupling is None:
         return ()
     rules = spec.coupling if isinstance(spec.coupling, list) else [spec.coupling]
@@ -434,7 +247,7 @@ def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[Coupl
     return tuple(terms)
 
 
-def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndarray) -> list[CouplingTerm]:
+def _coupling_rule(ctx: Context, path: tuple, rule, fam: FamilyLayout, pos: np.ndarray) -> list[CouplingTerm]:
     base = Scope.of_members(ctx.layout, ctx.params, fam, pos, "a neighbour index", allow_state=False)
     neighbour_ids: list[tuple[np.ndarray | None, Span]] = []
     if rule.neighbours is None:
@@ -449,13 +262,13 @@ def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndar
                 neighbour_ids.append((fam.wrap(j), e.span))
     terms = []
     for name, value in rule.terms.items():
-        comp = _state_component(ctx, fam, name, path + ("terms", name), "coupling: ")
+        comp = state_component(ctx, fam, name, path + ("terms", name), "coupling: ")
         if comp is None:
             continue
         for j_ids, j_span in neighbour_ids:
             scope = Scope.of_members(ctx.layout, ctx.params, fam, pos, "a coupling term", j=j_ids)
             leaves = LeafTable()
-            nodes = _component_nodes(ctx, path + ("terms", name), value, comp.size, scope, leaves)
+            nodes = component_nodes(ctx, path + ("terms", name), value, comp.size, scope, leaves)
             for r, node in enumerate(nodes):
                 terms.append(CouplingTerm(fam.agent_offset + pos, (comp.offset + r,), node, tuple(leaves.cols), j_span))
     return terms
@@ -467,7 +280,7 @@ def _id_ranges(layout: Layout) -> str:
 
 
 # ------------------------------------------------------------------------- communication
-def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
+def _communication(ctx: Context, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
     pairs: list[np.ndarray] = []
     for n, (a, b) in enumerate(ctx.sc.communication):
         ends = [ctx.agent_id(("communication", n, side), v, "a communication link") for side, v in enumerate((a, b))]
@@ -512,7 +325,7 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
 # ------------------------------------------------------------------------- entry point
 def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     """Lower every family, task, coupling term, initial state and link of the scenario."""
-    ctx = _Ctx(doc, scenario)
+    ctx = Context(doc, scenario)
     layout = _layout(ctx)
     ctx.col.raise_if_errors()
     ctx.layout = layout
@@ -520,7 +333,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     fam_plans, tasks, with_spec = [], [], []
     for k, (spec, fam) in enumerate(zip(scenario.agents, layout.families)):
         with_spec.append((k, spec, fam))
-        model = _model(ctx, k, spec, fam)
+        model = compile_model(ctx, k, spec, fam)
         coupling = _coupling(ctx, k, spec, fam)
         fam_plans.append(FamilyPlan(fam, model, coupling, ctx.doc.span_of(("agents", k)),
                                     ctx.doc.key_span(("agents", k, "dynamics"))))
