@@ -272,8 +272,8 @@ class _Choices:
         if ov is not None:
             given = ~np.isnan(ov) & self.active
             chosen[given] = ov[given]
-            iv = interval
-            self.reject("override-out-of-interval", given & ~interval.contains(ov),
+            iv = interval  # short, for the message below
+            self.reject("override-out-of-interval", given & ~iv.contains(ov),
                         lambda i: f"override {name} = {ov[i]:.6g} for agent {_id(self.plan, i)} lies outside its "
                                   f"interval {format_interval(iv.lo[i], iv.hi[i], iv.lo_closed[i], iv.hi_closed[i])}",
                         "values must satisfy eqs. funnelpara1-funnelpara2; remove the override to let the policy "
