@@ -66,7 +66,7 @@ def _codes_in_source() -> dict[str, set[str]]:
 
     Calls recognised: ``error("code", ...)``, ``warning(...)``, ``<obj>.error(...)``,
     ``<obj>.warning(...)``, ``self._err("code", ...)`` (errors) and
-    ``_report(col, plan, "code", ...)`` (synthesis, errors).
+    ``_report(col, plan, "code", ...)`` and ``ch.reject("code", ...)`` (synthesis, errors).
     """
     found: dict[str, set[str]] = {}
     for path in PACKAGE.rglob("*.py"):
@@ -74,7 +74,7 @@ def _codes_in_source() -> dict[str, set[str]]:
             if not isinstance(node, ast.Call):
                 continue
             name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", None)
-            position = {"error": 0, "warning": 0, "_err": 0, "_report": 2}.get(name)
+            position = {"error": 0, "warning": 0, "_err": 0, "_report": 2, "reject": 0}.get(name)
             if position is None or len(node.args) <= position:
                 continue
             arg = node.args[position]

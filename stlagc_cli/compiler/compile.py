@@ -3,7 +3,9 @@
 Each family is compiled once per template: a task rule, an initial-state rule or a
 coupling term is parsed once and lowered for all the members it covers in one numpy
 pass (``stlagc_cli.compiler.lowering``), never once per agent. All problems of the stage are
-collected and raised together.
+collected and raised together. The shared state is a :class:`~.context.Context`; a
+family's ``dynamics:`` entry is compiled by :mod:`.family_dynamics`, ``for:`` selectors
+are resolved by :mod:`.selectors`.
 """
 
 from __future__ import annotations
@@ -13,61 +15,31 @@ import dataclasses
 import numpy as np
 
 from ..language import ast
-from ..diagnostics import Collector, Span, StlagcError
-from ..expr.lowered import Const, Node
+from ..diagnostics import Span, StlagcError
+from ..expr.lowered import Const, Op
+from .context import Context, component_nodes, state_component
+from .family_dynamics import compile_model, input_count
 from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, eval_index, lower
-from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom, Unicycle
-from ..language.parser import parse_expr, parse_task
+from ..language.parser import parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
 from ..language.printer import format_expr
 from ..language.scenario import Family, Scenario
-from .selectors import parse_ids
+from .selectors import members_only, parse_ids, value_origin  # noqa: F401  (members_only: pipeline imports it from here)
+from ..language.source import Document
 from .steering import unsteered_reads
-from ..language.source import Document, TextOrigin
-
-
-class _Ctx:
-    def __init__(self, doc: Document, scenario: Scenario):
-        self.doc = doc
-        self.sc = scenario
-        self.params = dict(scenario.parameters)
-        self.col = Collector()
-
-    def origin(self, path: tuple, value) -> TextOrigin:
-        if isinstance(value, str):
-            return self.doc.origin_of(path)
-        span = self.doc.span_of(path)
-        return TextOrigin(span.file, ((span.line, span.column),), str(value))
-
-    def expr(self, path: tuple, value) -> ast.Expr | None:
-        origin = self.origin(path, value)
-        if isinstance(value, bool):
-            self.col.error("wrong-type", "expected a number or an expression", self.doc.span_of(path))
-            return None
-        if isinstance(value, (int, float)):
-            return ast.Num(float(value), origin.whole) if value >= 0 else \
-                ast.Unary("-", ast.Num(float(-value), origin.whole), origin.whole)
-        try:
-            return parse_expr(str(value), origin)
-        except StlagcError as exc:
-            self.col.extend(exc.diagnostics)
-            return None
-
-    def selector(self, path: tuple, value, layout: Layout) -> np.ndarray | None:
-        scope = Scope(layout, self.params, None, np.zeros(1, np.int64), {}, False, "an index selector")
-        return parse_ids(self.origin(path, value), scope, self.col)
 
 
 # ------------------------------------------------------------------------- layout
-def _layout(ctx: _Ctx) -> Layout | None:
+def _layout(ctx: Context) -> Layout | None:
     families: list[FamilyLayout] = []
     x_off = u_off = a_off = 0
     owner: list[tuple[int, int, str]] = []
     empty = Layout((), 0, 0, 0)
     for k, fam in enumerate(ctx.sc.agents):
         path = ("agents", k, "ids")
-        ids = ctx.selector(path, fam.ids, empty)
+        scope = Scope.parameters_only(empty, ctx.params, "an index selector")  # no agents yet
+        ids = parse_ids(value_origin(ctx.doc, path, fam.ids), scope, ctx.col)
         if ids is None:
             continue
         if ids.size == 0 or np.any(np.diff(ids) != 1):
@@ -88,7 +60,7 @@ def _layout(ctx: _Ctx) -> Layout | None:
         for name, size in fam.state.items():
             comps.append(Component(name, size, off))
             off += size
-        n_input = _n_input(ctx, k, fam, off)
+        n_input = input_count(fam, off)
         for attr in ("position", "heading"):
             comp = getattr(fam, attr)
             if comp is not None and comp not in fam.state:
@@ -104,190 +76,6 @@ def _layout(ctx: _Ctx) -> Layout | None:
     return Layout(tuple(families), x_off, u_off, a_off)
 
 
-def _n_input(ctx: _Ctx, k: int, fam: Family, n: int) -> int:
-    d = fam.dynamics
-    if d.model == "thermal_room":
-        return 1
-    if d.model == "omni_robot":
-        return 3
-    if d.model == "unicycle":
-        return 2
-    if d.model == "single_integrator":
-        return n
-    if d.model == "linear":
-        return len(d.B[0]) if d.B else 1
-    return d.inputs or (len(d.g[0]) if d.g else 1)
-
-
-# ------------------------------------------------------------------------- models
-def _param_values(ctx: _Ctx, k: int, fam: FamilyLayout, values: dict, names, defaults: dict) -> dict:
-    scope = Scope(ctx.layout, ctx.params, None, np.arange(fam.count), {"i": fam.ids}, False,
-                  f"a parameter of '{fam.name}'s dynamics")
-    out = {}
-    for name in values:
-        if name not in names:
-            ctx.col.error("unknown-key", f"model parameter '{name}' is not one of: {', '.join(names)}",
-                          ctx.doc.key_span(("agents", k, "dynamics", "params", name)))
-    for name in names:
-        if name not in values:
-            if name in defaults:
-                out[name] = defaults[name]
-                continue
-            if name in ctx.params:
-                out[name] = ctx.params[name]
-                continue
-            ctx.col.error("missing-key", f"dynamics of '{fam.name}' needs parameter '{name}'",
-                          ctx.doc.span_of(("agents", k, "dynamics")),
-                          hint=f"add it under dynamics.params, or as a scenario parameter '{name}'")
-            out[name] = np.nan
-            continue
-        e = ctx.expr(("agents", k, "dynamics", "params", name), values[name])
-        if e is None:
-            out[name] = np.nan
-            continue
-        node = lower(e, scope, LeafTable(), ctx.col)
-        v = np.asarray(node.value, float) if isinstance(node, Const) else np.nan
-        out[name] = float(v) if np.ndim(v) == 0 else np.broadcast_to(v, (fam.count,)).copy()
-    return out
-
-
-def _matrix(ctx: _Ctx, path: tuple, rows, fam: FamilyLayout) -> np.ndarray:
-    scope = Scope(ctx.layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "a matrix entry")
-    out = np.zeros((len(rows), len(rows[0]) if rows else 0))
-    for r, row in enumerate(rows):
-        for c, v in enumerate(row):
-            e = ctx.expr(path + (r, c), v)
-            node = lower(e, scope, LeafTable(), ctx.col) if e is not None else None
-            out[r, c] = float(np.asarray(node.value)) if isinstance(node, Const) and np.ndim(node.value) == 0 else np.nan
-    return out
-
-
-def _model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
-    d = spec.dynamics
-    path = ("agents", k, "dynamics")
-    if d.model == "thermal_room":
-        if fam.n_state != 1:
-            ctx.col.error("model-state", "thermal_room needs exactly one scalar state (the temperature)",
-                          ctx.doc.span_of(("agents", k, "state")))
-        return ThermalRoom(**_param_values(ctx, k, fam, d.params, ThermalRoom.PARAMS, {}))
-    if d.model == "omni_robot":
-        comps = [c for c in fam.components]
-        pos = next((c for c in comps if c.size == 2), None)
-        head = next((c for c in comps if c.size == 1), None)
-        if fam.n_state != 3 or pos is None or head is None:
-            ctx.col.error("model-state", "omni_robot needs a position of size 2 and a heading of size 1",
-                          ctx.doc.span_of(("agents", k, "state")), hint="state: {p: 2, theta: 1}")
-            return None
-        vals = _param_values(ctx, k, fam, d.params, OmniRobot.PARAMS, {"wheel_radius": 0.02, "body_radius": 0.2})
-        return OmniRobot(vals["wheel_radius"], vals["body_radius"], pos.offset, head.offset)
-    if d.model == "unicycle":
-        return _unicycle(ctx, k, spec, fam)
-    if d.model == "single_integrator":
-        vals = _param_values(ctx, k, fam, d.params, SingleIntegrator.PARAMS, {"gain": 1.0})
-        return SingleIntegrator(fam.n_state, vals["gain"])
-    if d.model == "linear":
-        if d.A is None or d.B is None:
-            ctx.col.error("missing-key", "a linear model needs matrices A (n x n) and B (n x m)", ctx.doc.span_of(path))
-            return None
-        A, B = _matrix(ctx, path + ("A",), d.A, fam), _matrix(ctx, path + ("B",), d.B, fam)
-        if A.shape != (fam.n_state, fam.n_state) or B.shape[0] != fam.n_state:
-            ctx.col.error("model-state", f"A must be {fam.n_state}x{fam.n_state} and B {fam.n_state}x m; "
-                          f"got {A.shape} and {B.shape}", ctx.doc.span_of(path))
-            return None
-        return Linear(A, B)
-    return _expression_model(ctx, k, spec, fam)
-
-
-def _unicycle(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> Unicycle | None:
-    """The look-ahead point is the family's ``position`` (else its size-2 component), the
-    heading its ``heading`` (else its scalar component)."""
-    pos = fam.component(spec.position) if spec.position else next((c for c in fam.components if c.size == 2), None)
-    head = fam.component(spec.heading) if spec.heading else next((c for c in fam.components if c.size == 1), None)
-    if fam.n_state != 3 or pos is None or pos.size != 2 or head is None or head.size != 1:
-        ctx.col.error("model-state", "unicycle needs a look-ahead point of size 2 and a heading of size 1",
-                      ctx.doc.span_of(("agents", k, "state")), hint="state: {q: 2, theta: 1}")
-        return None
-    vals = _param_values(ctx, k, fam, spec.dynamics.params, Unicycle.PARAMS, {})
-    d = np.asarray(vals["lookahead"], float)
-    if not np.all(np.isfinite(d)) and not ctx.col.errors:
-        ctx.col.error("non-finite", "unicycle: lookahead must be a finite distance",
-                      ctx.doc.span_of(("agents", k, "dynamics")))
-        return None
-    return Unicycle(vals["lookahead"], pos.offset, head.offset)
-
-
-def _expression_model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
-    d = spec.dynamics
-    path = ("agents", k, "dynamics")
-    if d.f is None or d.g is None:
-        ctx.col.error("missing-key", "an expression model needs 'f' (per component) and 'g' (n rows of m entries)",
-                      ctx.doc.span_of(path))
-        return None
-    scope = Scope(ctx.layout, ctx.params, fam, np.arange(fam.count), {"i": fam.ids}, True,
-                  f"the dynamics of '{fam.name}'")
-    leaves = LeafTable()
-    f_nodes: list[Node] = [Const(0.0)] * fam.n_state
-    for name, value in d.f.items():
-        comp = fam.component(name)
-        if comp is None:
-            ctx.col.error("unknown-state", f"f: '{name}' is not a state component of '{fam.name}'",
-                          ctx.doc.key_span(path + ("f", name)))
-            continue
-        for r, node in enumerate(_component_nodes(ctx, path + ("f", name), value, comp.size, scope, leaves)):
-            f_nodes[comp.offset + r] = node
-    m = d.inputs or len(d.g[0])
-    if len(d.g) != fam.n_state or any(len(row) != m for row in d.g):
-        ctx.col.error("model-state", f"g must have {fam.n_state} rows of {m} entries", ctx.doc.span_of(path + ("g",)))
-        return None
-    g_nodes = []
-    for r, row in enumerate(d.g):
-        g_row = []
-        for c, v in enumerate(row):
-            e = ctx.expr(path + ("g", r, c), v)
-            g_row.append(lower(e, scope, leaves, ctx.col) if e is not None else Const(np.nan))
-        g_nodes.append(tuple(g_row))
-    own = (fam.x_offset, fam.x_offset + fam.count * fam.n_state)
-    local = []
-    for cols in leaves.cols:
-        if np.any((cols < own[0]) | (cols >= own[1])):
-            ctx.col.error("coupling-in-f", f"f and g of '{fam.name}' may read only the agent's own state",
-                          ctx.doc.span_of(path), hint="put terms that read other agents under 'coupling'")
-        local.append(cols - fam.x_offset)
-    return ExpressionModel(fam.n_state, m, tuple(f_nodes), tuple(g_nodes), tuple(local))
-
-
-def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
-    if isinstance(value, list):
-        if len(value) != size:
-            ctx.col.error("shape-mismatch", f"expected {size} entries", ctx.doc.span_of(path))
-            return []
-        out = []
-        for r, v in enumerate(value):
-            e = ctx.expr(path + (r,), v)
-            out.append(lower(e, scope, leaves, ctx.col) if e is not None else Const(np.nan))
-        return out
-    e = ctx.expr(path, value)
-    if e is None:
-        return []
-    node = lower(e, scope, leaves, ctx.col)
-    if node.size != size:
-        ctx.col.error("shape-mismatch", f"expression has size {node.size}, the component has size {size}",
-                      ctx.doc.span_of(path))
-        return []
-    if size == 1:
-        return [node]
-    from ..expr.lowered import Op
-    if isinstance(node, Op) and node.op == "vec":
-        return list(node.args)
-    return [_component(node, r) for r in range(size)]
-
-
-def _component(node: Node, r: int) -> Node:
-    """Component ``r`` of a vector node, as a scalar node."""
-    from ..expr.lowered import Op
-    return Op("item", (node, Const(float(r))), 1, node.span)
-
-
 # ------------------------------------------------------------------------- initial states
 def _cases(value) -> list[tuple[int | None, dict]]:
     if isinstance(value, list):
@@ -295,7 +83,7 @@ def _cases(value) -> list[tuple[int | None, dict]]:
     return [(None, value)]
 
 
-def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray) -> None:
+def _initial(ctx: Context, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray) -> None:
     covered = np.zeros(fam.count, dtype=int)
     for case_k, case in _cases(spec.initial):
         base = ("agents", k, "initial") + ((case_k,) if case_k is not None else ())
@@ -303,30 +91,22 @@ def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray)
             ctx.col.error("wrong-type", "each initial-state case is a mapping {for: ..., component: value}",
                           ctx.doc.span_of(base))
             continue
-        if "for" in case:
-            ids = ctx.selector(base + ("for",), case["for"], ctx.layout)
-            if ids is None:
-                continue
-            if not members_only(ctx.col, ids, fam, "initial state", ctx.doc.span_of(base + ("for",))):
-                continue
-        elif case_k is not None and len(spec.initial) > 1:
+        if "for" not in case and case_k is not None and len(spec.initial) > 1:
             ctx.col.error("missing-key", "with several initial-state cases each needs 'for'", ctx.doc.span_of(base))
             continue
-        else:
-            ids = fam.ids
+        ids = ctx.rule_ids(base + ("for",), case.get("for"), fam, "initial state")
+        if ids is None:
+            continue
         pos = ids - fam.first_id
         covered[pos] += 1
-        scope = Scope(ctx.layout, ctx.params, fam, pos, {"i": ids}, False, "an initial state")
+        scope = Scope.of_members(ctx.layout, ctx.params, fam, pos, "an initial state", allow_state=False)
         for name, value in case.items():
             if name == "for":
                 continue
-            comp = fam.component(name)
+            comp = state_component(ctx, fam, name, base + (name,))
             if comp is None:
-                ctx.col.error("unknown-state", f"'{name}' is not a state component of '{fam.name}'",
-                              ctx.doc.key_span(base + (name,)),
-                              hint=f"components: {', '.join(c.name for c in fam.components)}")
                 continue
-            nodes = _component_nodes(ctx, base + (name,), value, comp.size, scope, LeafTable())
+            nodes = component_nodes(ctx, base + (name,), value, comp.size, scope, LeafTable())
             cols = fam.columns(name, pos)
             for r, node in enumerate(nodes):
                 if isinstance(node, Const):
@@ -346,7 +126,7 @@ def _bare(what: str) -> str:
     return what
 
 
-def _coverage(ctx: _Ctx, covered: np.ndarray, fam: FamilyLayout, path: tuple, what: str) -> None:
+def _coverage(ctx: Context, covered: np.ndarray, fam: FamilyLayout, path: tuple, what: str) -> None:
     none = np.flatnonzero(covered == 0)
     many = np.flatnonzero(covered > 1)
     if none.size:
@@ -367,7 +147,7 @@ def _temporal(phi: ast.Phi):
     return FG_KIND, phi.outer, phi.inner, phi.body
 
 
-def _interval(ctx: _Ctx, iv: ast.Interval | None, scope: Scope) -> tuple[np.ndarray, np.ndarray]:
+def _interval(ctx: Context, iv: ast.Interval | None, scope: Scope) -> tuple[np.ndarray, np.ndarray]:
     M = scope.members
     if iv is None:
         return np.zeros(M), np.zeros(M)
@@ -397,7 +177,7 @@ def _interval(ctx: _Ctx, iv: ast.Interval | None, scope: Scope) -> tuple[np.ndar
     return lo, hi
 
 
-def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
+def _literals(ctx: Context, psi: ast.Psi, scope: Scope, leaves: LeafTable):
     nodes, spans, texts = [], [], []
     for lit in ast.predicates(psi):
         pred = lit.predicate if isinstance(lit, ast.Not) else lit
@@ -407,7 +187,6 @@ def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
             ctx.col.error("vector-predicate", "a predicate compares two scalars; wrap vectors in norm(...)",
                           pred.span)
             continue
-        from ..expr.lowered import Op
         p = Op("sub", (rhs, lhs), 1, pred.span) if pred.op in ("<=", "<") else Op("sub", (lhs, rhs), 1, pred.span)
         if isinstance(lit, ast.Not):
             p = Op("neg", (p,), 1, lit.span)
@@ -418,13 +197,13 @@ def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
     return nodes, spans, texts
 
 
-def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup]:
+def _tasks(ctx: Context, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup]:
     rules: list[tuple[tuple, str, object]] = []
     if spec.task is not None and spec.tasks is not None:
         ctx.col.error("conflicting-keys", "write either 'task' or 'tasks', not both", ctx.doc.key_span(("agents", k, "tasks")))
         return []
     if spec.task is not None:
-        rules.append((("agents", k, "task"), spec.task, None))
+        rules.append((("agents", k, "task"), spec.task, (None, None)))
     for t, case in enumerate(spec.tasks or []):
         rules.append((("agents", k, "tasks", t, "task"), case.task, (("agents", k, "tasks", t, "for"), case.for_)))
     if not rules:
@@ -433,15 +212,10 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
         return []
     covered = np.zeros(fam.count, dtype=int)
     groups = []
-    for path, text, sel in rules:
-        if sel is None:
-            ids = fam.ids
-        else:
-            ids = ctx.selector(sel[0], sel[1], ctx.layout)
-            if ids is None:
-                continue
-            if not members_only(ctx.col, ids, fam, "task", ctx.doc.span_of(sel[0])):
-                continue
+    for path, text, (sel_path, selector) in rules:
+        ids = ctx.rule_ids(sel_path, selector, fam, "task")
+        if ids is None:
+            continue
         pos = ids - fam.first_id
         covered[pos] += 1
         try:
@@ -449,7 +223,7 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
         except StlagcError as exc:
             ctx.col.extend(exc.diagnostics)
             continue
-        scope = Scope(ctx.layout, ctx.params, fam, pos, {"i": ids}, True, "a task")
+        scope = Scope.of_members(ctx.layout, ctx.params, fam, pos, "a task")
         kind, outer, inner, psi = _temporal(phi)
         a, b = _interval(ctx, outer, scope)
         c, d = _interval(ctx, inner, scope)
@@ -463,41 +237,24 @@ def _tasks(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup
     return groups
 
 
-def members_only(col: Collector, ids: np.ndarray, fam: FamilyLayout, what: str, span: Span) -> bool:
-    """False, with an ``index-out-of-range`` error at ``span``, when a ``for:`` selector picks
-    ids outside the family it is written under (a rule never reaches another family)."""
-    outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
-    if outside.size:
-        col.error("index-out-of-range", f"{what} for id {outside[0]}, which is not in '{fam.name}' "
-                  f"({fam.first_id}..{fam.last_id})", span, hint="write the rule under the family the agent belongs to")
-        return False
-    return True
-
-
 # ------------------------------------------------------------------------- coupling
-def _coupling(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout) -> tuple[CouplingTerm, ...]:
+def _coupling(ctx: Context, k: int, spec: Family, fam: FamilyLayout) -> tuple[CouplingTerm, ...]:
     if spec.coupling is None:
         return ()
     rules = spec.coupling if isinstance(spec.coupling, list) else [spec.coupling]
     terms: list[CouplingTerm] = []
     for n, rule in enumerate(rules):
         path = ("agents", k, "coupling") + ((n,) if isinstance(spec.coupling, list) else ())
-        if rule.for_ is None:
-            ids = fam.ids
-        else:
-            ids = ctx.selector(path + ("for",), rule.for_, ctx.layout)
-            if ids is None:
-                continue
-            if not members_only(ctx.col, ids, fam, "coupling", ctx.doc.span_of(path + ("for",))):
-                continue
+        ids = ctx.rule_ids(path + ("for",), rule.for_, fam, "coupling")
+        if ids is None:
+            continue
         terms.extend(_coupling_rule(ctx, path, rule, fam, ids - fam.first_id, spec.chain))
     return tuple(terms)
 
 
-def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndarray,
+def _coupling_rule(ctx: Context, path: tuple, rule, fam: FamilyLayout, pos: np.ndarray,
                    chain: bool = False) -> list[CouplingTerm]:
-    ids = fam.first_id + pos
-    base = Scope(ctx.layout, ctx.params, fam, pos, {"i": ids}, False, "a neighbour index")
+    base = Scope.of_members(ctx.layout, ctx.params, fam, pos, "a neighbour index", allow_state=False)
     neighbour_ids: list[tuple[np.ndarray | None, Span]] = []
     if rule.neighbours is None:
         neighbour_ids.append((None, ctx.doc.span_of(path)))
@@ -511,10 +268,8 @@ def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndar
                 neighbour_ids.append((fam.wrap(j), e.span))
     terms = []
     for name, value in rule.terms.items():
-        comp = fam.component(name)
+        comp = state_component(ctx, fam, name, path + ("terms", name), "coupling: ")
         if comp is None:
-            ctx.col.error("unknown-state", f"coupling: '{name}' is not a state component of '{fam.name}'",
-                          ctx.doc.key_span(path + ("terms", name)))
             continue
         for j_ids, j_span in neighbour_ids:
             at = pos
@@ -523,10 +278,9 @@ def _coupling_rule(ctx: _Ctx, path: tuple, rule, fam: FamilyLayout, pos: np.ndar
                 at, j_ids = pos[present], j_ids[present]
                 if not at.size:
                     continue
-            index_vars = {"i": fam.first_id + at} | ({} if j_ids is None else {"j": j_ids})
-            scope = Scope(ctx.layout, ctx.params, fam, at, index_vars, True, "a coupling term")
+            scope = Scope.of_members(ctx.layout, ctx.params, fam, at, "a coupling term", j=j_ids)
             leaves = LeafTable()
-            nodes = _component_nodes(ctx, path + ("terms", name), value, comp.size, scope, leaves)
+            nodes = component_nodes(ctx, path + ("terms", name), value, comp.size, scope, leaves)
             for r, node in enumerate(nodes):
                 terms.append(CouplingTerm(fam.agent_offset + at, (comp.offset + r,), node, tuple(leaves.cols), j_span))
     return terms
@@ -542,15 +296,10 @@ CHAIN_HINT = ("mark the family 'ring: true' to wrap indices around (a ring), or 
               "neighbours past its ends (an open chain, such as a platoon)")
 
 
-def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
+def _communication(ctx: Context, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
     pairs: list[np.ndarray] = []
     for n, (a, b) in enumerate(ctx.sc.communication):
-        ends = []
-        for side, v in enumerate((a, b)):
-            e = ctx.expr(("communication", n, side), v)
-            scope = Scope(ctx.layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "a communication link")
-            ids = eval_index(e, scope, ctx.col) if e is not None else None
-            ends.append(ids)
+        ends = [ctx.agent_id(("communication", n, side), v, "a communication link") for side, v in enumerate((a, b))]
         if ends[0] is None or ends[1] is None:
             continue
         idx = ctx.layout.agent_index(np.array([ends[0][0], ends[1][0]]))
@@ -567,8 +316,8 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
             e = ctx.expr(path, v)
             if e is None:
                 continue
-            scope = Scope(ctx.layout, ctx.params, fam, np.arange(fam.count), {"i": fam.ids}, False,
-                          "a communication rule")
+            scope = Scope.of_members(ctx.layout, ctx.params, fam, np.arange(fam.count), "a communication rule",
+                                     allow_state=False)
             ids = eval_index(e, scope, ctx.col)
             if ids is None:
                 continue
@@ -594,7 +343,7 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
 # ------------------------------------------------------------------------- entry point
 def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     """Lower every family, task, coupling term, initial state and link of the scenario."""
-    ctx = _Ctx(doc, scenario)
+    ctx = Context(doc, scenario)
     layout = _layout(ctx)
     ctx.col.raise_if_errors()
     ctx.layout = layout
@@ -602,7 +351,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     fam_plans, tasks, with_spec = [], [], []
     for k, (spec, fam) in enumerate(zip(scenario.agents, layout.families)):
         with_spec.append((k, spec, fam))
-        model = _model(ctx, k, spec, fam)
+        model = compile_model(ctx, k, spec, fam)
         coupling = _coupling(ctx, k, spec, fam)
         fam_plans.append(FamilyPlan(fam, model, coupling, ctx.doc.span_of(("agents", k)),
                                     ctx.doc.key_span(("agents", k, "dynamics"))))
@@ -612,9 +361,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     comm = _communication(ctx, with_spec)
     focus = []
     for n, v in enumerate(scenario.report.focus):
-        e = ctx.expr(("report", "focus", n), v)
-        scope = Scope(layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "report.focus")
-        ids = eval_index(e, scope, ctx.col) if e is not None else None
+        ids = ctx.agent_id(("report", "focus", n), v, "report.focus")
         if ids is None:
             continue
         if layout.agent_index(ids)[0] < 0:
