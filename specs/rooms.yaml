@@ -32,6 +32,8 @@ parameters:
   T_e: -20          # environment temperature [deg C]
   T_h: 55           # heater temperature [deg C]
 
+requires: ["N >= 5"]   # the tasks name rooms 1, 2, N-1, N and i+2 for i = 3..N-2
+
 options:
   smoothing: 0.05
   funnel: {relax_rho_max: 0.05}

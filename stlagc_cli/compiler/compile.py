@@ -22,6 +22,8 @@ from ..language.parser import parse_expr, parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
 from ..language.printer import format_expr
 from ..language.scenario import Family, Scenario
+from .budget import DEFAULT_SAMPLES, refuse_if_too_large
+from .requirements import check_requirements
 from .selectors import parse_ids
 from ..language.source import Document, TextOrigin
 
@@ -146,6 +148,11 @@ def _param_values(ctx: _Ctx, k: int, fam: FamilyLayout, values: dict, names, def
 
 def _matrix(ctx: _Ctx, path: tuple, rows, fam: FamilyLayout) -> np.ndarray:
     scope = Scope(ctx.layout, ctx.params, None, np.zeros(1, np.int64), {}, False, "a matrix entry")
+    ragged = next((r for r, row in enumerate(rows) if len(row) != len(rows[0])), None)
+    if ragged is not None:
+        ctx.col.error("shape-mismatch", f"row {ragged + 1} has {len(rows[ragged])} entries, row 1 has {len(rows[0])}",
+                      ctx.doc.span_of(path + (ragged,)), hint="every row of a matrix has the same length")
+        return np.full((len(rows), len(rows[0])), np.nan)
     out = np.zeros((len(rows), len(rows[0]) if rows else 0))
     for r, row in enumerate(rows):
         for c, v in enumerate(row):
@@ -237,7 +244,12 @@ def _component_nodes(ctx, path, value, size, scope, leaves) -> list[Node]:
         out = []
         for r, v in enumerate(value):
             e = ctx.expr(path + (r,), v)
-            out.append(lower(e, scope, leaves, ctx.col) if e is not None else Const(np.nan))
+            node = lower(e, scope, leaves, ctx.col) if e is not None else Const(np.nan)
+            if node.size != 1:
+                ctx.col.error("shape-mismatch", f"entry {r + 1} has size {node.size}; each entry is a scalar",
+                              ctx.doc.span_of(path + (r,)))
+                node = Const(np.nan)
+            out.append(node)
         return out
     e = ctx.expr(path, value)
     if e is None:
@@ -374,11 +386,16 @@ def _literals(ctx: _Ctx, psi: ast.Psi, scope: Scope, leaves: LeafTable):
     nodes, spans, texts = [], [], []
     for lit in ast.predicates(psi):
         pred = lit.predicate if isinstance(lit, ast.Not) else lit
+        before = len(ctx.col.errors)
         lhs = lower(pred.lhs, scope, leaves, ctx.col)
         rhs = lower(pred.rhs, scope, leaves, ctx.col)
         if lhs.size != 1 or rhs.size != 1:
             ctx.col.error("vector-predicate", "a predicate compares two scalars; wrap vectors in norm(...)",
                           pred.span)
+            continue
+        if isinstance(lhs, Const) and isinstance(rhs, Const) and len(ctx.col.errors) == before:
+            ctx.col.error("constant-predicate", "this predicate reads no agent state, so it is always true or "
+                          "always false", pred.span, hint="a task without a requirement is written 'G[0,10] true'")
             continue
         from ..expr.lowered import Op
         p = Op("sub", (rhs, lhs), 1, pred.span) if pred.op in ("<=", "<") else Op("sub", (lhs, rhs), 1, pred.span)
@@ -516,6 +533,10 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
         if ends[0] is None or ends[1] is None:
             continue
         idx = ctx.layout.agent_index(np.array([ends[0][0], ends[1][0]]))
+        if ends[0][0] == ends[1][0]:
+            ctx.col.error("self-link", f"communication link from agent {int(ends[0][0])} to itself",
+                          ctx.doc.span_of(("communication", n)), hint="a link joins two different agents")
+            continue
         if np.any(idx < 0):
             side = int(np.flatnonzero(idx < 0)[0])  # point at the end that names no agent
             ctx.col.error("unknown-agent", f"communication link names agent {int(ends[side][0])}, which does not "
@@ -542,6 +563,12 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
                               "which does not exist", ctx.doc.span_of(path),
                               hint="mark the family 'ring: true' to wrap indices around")
                 continue
+            own = np.flatnonzero(other == fam.agent_offset + np.arange(fam.count))
+            if own.size:
+                ctx.col.error("self-link", f"agent {fam.first_id + own[0]} would talk to itself"
+                              + (f" (the ring has {fam.count} member{'s' * (fam.count != 1)})" if fam.ring else ""),
+                              ctx.doc.span_of(path), hint="a link joins two different agents")
+                continue
             pairs.append(np.stack([fam.agent_offset + np.arange(fam.count), other], axis=1))
     if not pairs:
         return np.zeros((0, 2), np.int64)
@@ -555,9 +582,14 @@ def _communication(ctx: _Ctx, layouts: list[tuple[int, Family, FamilyLayout]]) -
 def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     """Lower every family, task, coupling term, initial state and link of the scenario."""
     ctx = _Ctx(doc, scenario)
+    check_requirements(doc, scenario.requires, ctx.params, Layout((), 0, 0, 0), ctx.col)
+    ctx.col.raise_if_errors()
     layout = _layout(ctx)
     ctx.col.raise_if_errors()
     ctx.layout = layout
+    biggest = int(np.argmax([f.count * f.n_state for f in layout.families]))
+    refuse_if_too_large("the scenario", layout.n_agents, layout.n_state, layout.n_input, DEFAULT_SAMPLES,
+                        ctx.doc.span_of(("agents", biggest, "state")))
     x0 = np.full(layout.n_state, np.nan)
     fam_plans, tasks, with_spec = [], [], []
     for k, (spec, fam) in enumerate(zip(scenario.agents, layout.families)):

@@ -20,6 +20,8 @@ from ..expr.lowered import Const, Leaf, Node, Op, evaluate, is_constant
 from .layout import FamilyLayout, Layout
 
 CONSTANTS = {"pi": np.pi, "e": np.e}
+#: Largest agent id or index an expression may evaluate to (exact in a float, far inside int64).
+MAX_INDEX = 2 ** 53
 
 
 @dataclasses.dataclass
@@ -174,6 +176,11 @@ def eval_index(expr: ast.Expr, scope: Scope, col: Collector) -> np.ndarray | Non
     bad = np.flatnonzero(~np.isfinite(value) | (np.abs(value - rounded) > 1e-9))
     if bad.size:
         col.error("non-integer-index", f"agent index evaluates to {value[bad[0]]:g}, not an integer", expr.span)
+        return None
+    huge = np.flatnonzero(np.abs(rounded) > MAX_INDEX)  # would overflow int64 (and no family is this large)
+    if huge.size:
+        col.error("index-out-of-range", f"agent index evaluates to {value[huge[0]]:g}, beyond any family "
+                  f"(at most {MAX_INDEX:.0e})", expr.span)
         return None
     return rounded.astype(np.int64)
 

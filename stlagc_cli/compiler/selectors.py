@@ -11,6 +11,7 @@ import re
 import numpy as np
 
 from ..diagnostics import Collector
+from .budget import DEFAULT_SAMPLES, refuse_if_too_large
 from .lowering import Scope, eval_index
 from ..language.source import TextOrigin
 
@@ -76,6 +77,13 @@ def parse_ids(origin: TextOrigin, scope: Scope, col: Collector) -> np.ndarray | 
         if step <= 0:
             col.error("bad-selector", f"step must be positive, got {step}", origin.span(a, b))
             continue
+        if hi < lo:
+            col.error("empty-selector", f"'{piece.strip()}' is the range {lo}..{hi}, which selects no agent",
+                      origin.span(a, b), hint="a range runs upwards, 'lo..hi' with lo <= hi"
+                      + ("; check the value of the parameters it uses" if any(c.isalpha() for c in piece) else ""))
+            continue
+        # One estimate before allocating: a range of 10^12 ids must not reach np.arange.
+        refuse_if_too_large(f"'{piece.strip()}'", (hi - lo) // step + 1, 0, 0, DEFAULT_SAMPLES, origin.span(a, b))
         ids.append(np.arange(lo, hi + 1, step, dtype=np.int64))
     if not ids:
         return None

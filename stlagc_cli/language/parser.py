@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from typing import Any
 
-from lark import Lark, Token, Transformer, v_args
+from lark import Lark, Token, Transformer, Tree, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from .ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Expr, Interval, Name,
@@ -50,10 +51,19 @@ def _lark() -> Lark:
                 start=["task", "expr"], maybe_placeholders=False)
 
 
+#: Deepest nesting of an expression (operators, calls, brackets; a chain of 'and' counts once).
+#: The AST is walked recursively after parsing (lowering, curvature, printing, code
+#: generation), so deeper input is refused here, at its location, instead of exhausting
+#: Python's recursion limit somewhere later.
+MAX_DEPTH = 100
+#: Lark nodes that do not nest: a conjunction chain is flattened, an argument list is a list.
+_FLAT = {"conjunction", "args"}
+
+
 def parse_task(text: str, origin: TextOrigin) -> Phi:
     """Parse an STL task of the fragment; raise :class:`StlagcError` with every diagnostic found."""
     diags: list[Diagnostic] = []
-    node = _Builder(origin, diags).transform(_parse(text, origin, "task"))
+    node = _build(_Builder(origin, diags), _parse(text, origin, "task"))
     phi = _Validator(diags).phi(node)
     if diags or phi is None:
         raise StlagcError(diags)
@@ -63,7 +73,7 @@ def parse_task(text: str, origin: TextOrigin) -> Phi:
 def parse_expr(text: str, origin: TextOrigin) -> Expr:
     """Parse an arithmetic expression (dynamics, coupling terms, index rules, ...)."""
     diags: list[Diagnostic] = []
-    expr = _Builder(origin, diags).transform(_parse(text, origin, "expr"))
+    expr = _build(_Builder(origin, diags), _parse(text, origin, "expr"))
     if diags:
         raise StlagcError(diags)
     return expr
@@ -157,9 +167,50 @@ def _syntax_diagnostic(exc: UnexpectedInput, text: str, origin: TextOrigin, star
 
 def _parse(text: str, origin: TextOrigin, start: str) -> Any:
     try:
-        return _lark().parse(text, start=start)
+        tree = _lark().parse(text, start=start)
     except (UnexpectedCharacters, UnexpectedToken, UnexpectedEOF) as exc:
         raise StlagcError(_syntax_diagnostic(exc, text, origin, start)) from None
+    _check_depth(tree, origin)
+    return tree
+
+
+def _check_depth(tree: Any, origin: TextOrigin) -> None:
+    """Refuse a tree that nests deeper than :data:`MAX_DEPTH` (walked iteratively)."""
+    stack = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if not isinstance(node, Tree):
+            continue
+        depth += node.data not in _FLAT
+        if depth > MAX_DEPTH:
+            span = UNKNOWN_SPAN if node.meta.empty else origin.span(node.meta.start_pos, node.meta.end_pos)
+            raise StlagcError(error("too-deep", f"this expression nests deeper than {MAX_DEPTH} levels "
+                                    "(operators, calls and brackets inside one another)", span,
+                                    hint="split it: a long sum or product of many terms can be written with "
+                                         "parameters, and a conjunction 'a and b and ...' may be as long as needed"))
+        stack.extend((child, depth) for child in node.children)
+
+
+def _build(builder: "_Builder", tree: Any) -> Any:
+    """``builder.transform(tree)`` without recursion: a post-order walk with an explicit stack
+    (lark's Transformer recurses once per level, and a chain of 500 'and' is 500 levels)."""
+    results: list[Any] = []
+    stack: list[tuple[Any, bool]] = [(tree, False)]
+    while stack:
+        node, done = stack.pop()
+        if not isinstance(node, Tree):
+            results.append(node)
+            continue
+        if not done:
+            stack.append((node, True))
+            stack.extend((child, False) for child in reversed(node.children))
+            continue
+        n = len(node.children)
+        children = results[len(results) - n:] if n else []
+        del results[len(results) - n:]
+        method = getattr(builder, node.data, None)
+        results.append(method(node.meta, children) if method is not None else Tree(node.data, children, node.meta))
+    return results[0]
 
 
 # ---------------------------------------------------------------- tree -> AST
@@ -210,7 +261,12 @@ class _Builder(Transformer):
 
     # expressions
     def number(self, meta, c):
-        return Num(float(c[0]), self._span(meta))
+        value = float(c[0])
+        if not math.isfinite(value):
+            self.diags.append(error("non-finite", f"the number {str(c[0])[:24]}{'...' * (len(c[0]) > 24)} is too "
+                                    "large for a floating-point number (at most about 1.8e308)", self._span(meta)))
+            value = 0.0  # placeholder; an error is raised for the whole text
+        return Num(value, self._span(meta))
 
     def name(self, meta, c):
         return Name(str(c[0]), self._span(meta))
@@ -378,14 +434,25 @@ class _Validator:
 
 
 def _flatten(node: Any) -> list:
-    if isinstance(node, _Binary) and node.kind == "and":
-        return _flatten(node.left) + _flatten(node.right)
-    return [node]
+    """The operands of a chain of 'and', left to right (iterative: a chain may be long)."""
+    out, stack = [], [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, _Binary) and n.kind == "and":
+            stack.extend((n.right, n.left))
+        else:
+            out.append(n)
+    return out
 
 
 def _has_temporal(node: Any) -> bool:
-    if isinstance(node, _Temporal) or (isinstance(node, _Binary) and node.kind == "until"):
-        return True
-    if isinstance(node, _Binary):
-        return _has_temporal(node.left) or _has_temporal(node.right)
-    return isinstance(node, _Negation) and _has_temporal(node.operand)
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, _Temporal) or (isinstance(n, _Binary) and n.kind == "until"):
+            return True
+        if isinstance(n, _Binary):
+            stack.extend((n.left, n.right))
+        elif isinstance(n, _Negation):
+            stack.append(n.operand)
+    return False

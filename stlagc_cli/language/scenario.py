@@ -16,14 +16,39 @@ Layout (see ``specs/*.yaml`` for complete examples)::
 
 from __future__ import annotations
 
-from typing import Any, Literal, Union
+import difflib
+import math
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, \
+    model_validator
 
 from ..diagnostics import Collector, StlagcError, UsageError, error
 from .source import Document
 
-Scalar = Union[float, int, str]  # a number or an expression string
+#: Largest integer a scenario may write: beyond 2**53 a float no longer holds every integer.
+MAX_INTEGER = 2 ** 53
+
+
+def _plain_number(value: Any) -> Any:
+    """Refuse what YAML or pydantic would quietly turn into a number: true/false (read as 1/0),
+    inf/nan, and integers too large for a float (a 401-digit literal)."""
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, not {str(value).lower()}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"must be a finite number, not {value}")
+    if isinstance(value, int) and abs(value) > MAX_INTEGER:
+        raise ValueError(f"the integer {str(value)[:20]}{'...' if len(str(value)) > 20 else ''} is too large "
+                         f"(at most 2^53 = {MAX_INTEGER})")
+    return value
+
+
+#: A finite float: the one number type of the scenario's models (no bool, inf, nan).
+Finite = Annotated[float, BeforeValidator(_plain_number), AllowInfNan(False)]
+#: A non-negative integer of a plain size or count (no bool, no float).
+Count = Annotated[int, BeforeValidator(_plain_number)]
+#: A finite number or an expression string (parsed later by our grammar).
+Scalar = Annotated[Union[float, int, str], BeforeValidator(_plain_number)]
 
 
 class Strict(BaseModel):
@@ -45,12 +70,12 @@ class FunnelPolicy(Strict):
     ``gamma_0_min_width*(rho_max - r)`` wide.
     """
 
-    t_star: float = Field(0.5, ge=0.0, le=1.0)
-    rho_max: float = Field(0.9, gt=0.0, lt=1.0)
-    r: float = Field(0.3, gt=0.0, lt=1.0)
-    gamma_inf: float = Field(0.9, gt=0.0, lt=1.0)
-    gamma_0_min_width: float = Field(1.5, gt=0.0)
-    relax_rho_max: float | None = Field(
+    t_star: Finite = Field(0.5, ge=0.0, le=1.0)
+    rho_max: Finite = Field(0.9, gt=0.0, lt=1.0)
+    r: Finite = Field(0.3, gt=0.0, lt=1.0)
+    gamma_inf: Finite = Field(0.9, gt=0.0, lt=1.0)
+    gamma_0_min_width: Finite = Field(1.5, gt=0.0)
+    relax_rho_max: Finite | None = Field(
         None,
         gt=0.0,
         description="opt-in relaxation: when rho(x0) >= rho_opt, take rho_max = rho_opt + this "
@@ -59,20 +84,30 @@ class FunnelPolicy(Strict):
 
 
 class SimulationOptions(Strict):
-    horizon: float | None = Field(None, gt=0.0)
-    margin: float = Field(5.0, ge=0.0, description="added to the longest task horizon")
+    horizon: Finite | None = Field(None, gt=0.0)
+    margin: Finite = Field(5.0, ge=0.0, description="added to the longest task horizon")
     solver: Literal["BDF", "Radau", "LSODA", "RK45", "DOP853"] = "BDF"
-    rtol: float = Field(1e-6, gt=0.0)
-    atol: float = Field(1e-8, gt=0.0)
-    newton_tol: float | None = Field(
+    rtol: Finite = Field(1e-6, gt=0.0)
+    atol: Finite = Field(1e-8, gt=0.0)
+    newton_tol: Finite | None = Field(
         None, gt=0.0, lt=1.0,
         description="BDF: when Newton's iteration stops, in units of the local error tolerance; "
         "null (default) keeps scipy's min(0.03, sqrt(rtol)). 0.01-0.03 saves ~20 % of the "
         "evaluations of a smooth run, but a run leaving its funnel can then crawl along the "
         "edge (BENCHMARKS.md)")
-    resolution: float | None = Field(None, gt=0.0, description="verdict sampling step (default horizon/400)")
-    saturation: tuple[float, float] | None = None
+    resolution: Finite | None = Field(None, gt=0.0, description="verdict sampling step (default horizon/400)")
+    saturation: tuple[Finite, Finite] | None = None
     jacobian: Literal["coloured", "sparse-fd", "none"] = "coloured"
+    max_steps: Count = Field(
+        25_000, ge=1, description="stop a run that takes more solver steps than this (one that crawls along "
+        "a funnel edge, say) with a diagnostic instead of running for minutes")
+
+    @field_validator("saturation")
+    @classmethod
+    def _limits_ordered(cls, v: tuple[float, float] | None) -> tuple[float, float] | None:
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"the lower limit must be below the upper one, got [{v[0]:g}, {v[1]:g}]")
+        return v
 
 
 def simulation_options(base: SimulationOptions, **overrides) -> SimulationOptions:
@@ -85,12 +120,13 @@ def simulation_options(base: SimulationOptions, **overrides) -> SimulationOption
         err = exc.errors()[0]
         name = ".".join(str(p) for p in err["loc"])
         allowed = {"solver": "BDF, Radau, LSODA, RK45 or DOP853"}.get(name, "see 'stlagc simulate --help'")
-        raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {err['msg']}", hint=allowed)) from None
+        raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {_describe(err)[1]}",
+                               hint=allowed)) from None
 
 
 class Options(Strict):
-    soft_min: float = Field(10.0, gt=0.0, description="eta of the soft-min for conjunctions (Sec. II-A)")
-    smoothing: float = Field(0.0, ge=0.0, description="delta: |s| -> sqrt(s^2+delta^2) in predicates")
+    soft_min: Finite = Field(10.0, gt=0.0, description="eta of the soft-min for conjunctions (Sec. II-A)")
+    smoothing: Finite = Field(0.0, ge=0.0, description="delta: |s| -> sqrt(s^2+delta^2) in predicates")
     funnel: FunnelPolicy = FunnelPolicy()
     simulation: SimulationOptions = SimulationOptions()
 
@@ -102,12 +138,12 @@ class TaskCase(Strict):
 
 class FunnelOverride(Strict):
     for_: Scalar | None = Field(None, alias="for")
-    t_star: float | None = None
-    rho_max: float | None = None
-    r: float | None = None
-    gamma_0: float | None = None
-    gamma_inf: float | None = None
-    l: float | None = None
+    t_star: Finite | None = None
+    rho_max: Finite | None = None
+    r: Finite | None = None
+    gamma_0: Finite | None = None
+    gamma_inf: Finite | None = None
+    l: Finite | None = None
 
 
 class Coupling(Strict):
@@ -130,14 +166,14 @@ class Dynamics(Strict):
     B: list[list[Scalar]] | None = None
     f: dict[str, Scalar | list[Scalar]] | None = None
     g: list[list[Scalar]] | None = None
-    inputs: int | None = Field(None, ge=1)
+    inputs: Count | None = Field(None, ge=1)
 
 
 class Family(Strict):
     name: str
     ids: Scalar = Field(description="'1..N' for a family, or a single id such as 3")
     ring: bool = False
-    state: dict[str, int]
+    state: dict[str, Count]
     dynamics: Dynamics
     coupling: Coupling | list[Coupling] | None = None
     initial: dict[str, Scalar | list[Scalar]] | list[dict[str, Any]]
@@ -163,28 +199,72 @@ class Report(Strict):
 
 class Scenario(Strict):
     scenario: Meta
-    parameters: dict[str, float] = {}
+    parameters: dict[str, Finite] = {}
     options: Options = Options()
     agents: list[Family] = Field(min_length=1)
     communication: list[tuple[Scalar, Scalar]] = []
     report: Report = Report()
+    requires: list[str] = Field([], description="conditions on the parameters, e.g. 'N >= 5' "
+                                "(stlagc_cli.compiler.requirements)")
 
 
 # ----------------------------------------------------------------------------- loading
-def _loc_path(loc: tuple) -> tuple:
-    """pydantic locations include union-branch tags; keep only real keys and indices."""
-    out = []
+def _loc_path(loc: tuple, data: Any) -> tuple:
+    """The data path of a pydantic location: pydantic inserts union-branch tags (``float``,
+    ``list[...]``, ``function-after[...]``); keep only the parts that are keys or indices of
+    the data itself (a user's key may look like a tag: ``"x[1]"``)."""
+    out: list = []
+    node = data
     for part in loc:
-        if isinstance(part, int) or (isinstance(part, str) and not any(c in part for c in "[]()") and part not in _UNION_TAGS):
-            out.append(part)
-    return tuple("for" if p == "for_" else p for p in out)
+        key = "for" if part == "for_" else part
+        if isinstance(node, dict) and key in node:
+            out.append(key)
+            node = node[key]
+        elif isinstance(node, list) and isinstance(key, int) and 0 <= key < len(node):
+            out.append(key)
+            node = node[key]
+    return tuple(out)
 
 
-_UNION_TAGS = {"float", "int", "str", "list", "dict", "FunnelOverride", "function-after", "tuple"}
+#: What each pydantic type error expected, in our words.
+_EXPECTED = {
+    "float_type": "a number", "float_parsing": "a number", "int_type": "an integer", "int_parsing": "an integer",
+    "int_from_float": "an integer", "string_type": "a string", "dict_type": "a mapping", "model_type": "a mapping",
+    "model_attributes_type": "a mapping", "list_type": "a list", "tuple_type": "a list", "bool_type": "true or false",
+    "bool_parsing": "true or false", "none_required": "nothing (null)",
+}
+_BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+
+
+def _describe(err: dict) -> tuple[str, str]:
+    """``(code, message)`` for one pydantic error, without pydantic's jargon."""
+    kind, ctx = err["type"], err.get("ctx") or {}
+    if kind in _BOUNDS:
+        bound = next(iter(ctx.values()), "?")
+        return "out-of-range", f"must be {_BOUNDS[kind]} {bound}, got {err.get('input')!r}"
+    if kind == "finite_number":
+        return "non-finite", f"must be a finite number, not {err.get('input')!r}"
+    if kind == "value_error":
+        message = str(ctx.get("error", err["msg"]))
+        code = "non-finite" if "finite number" in message else "out-of-range" if "too large" in message or \
+            "lower limit" in message else "wrong-type"
+        return code, message
+    if kind in ("too_long", "too_short"):
+        if err.get("loc", ("",))[0] == "communication":
+            return "wrong-type", f"a link is a pair of agent ids [a, b], got {len(err.get('input') or [])} items"
+        if kind == "too_short" and ctx.get("min_length") == 1:
+            return "wrong-type", "needs at least one entry"
+        n = len(err.get("input") or [])
+        return "wrong-type", f"expected exactly {ctx.get('max_length', ctx.get('min_length'))} items, got {n}"
+    if kind == "literal_error":
+        return "wrong-type", f"must be one of {ctx.get('expected', '?')}, got {err.get('input')!r}"
+    if kind in _EXPECTED:
+        return "wrong-type", f"expected {_EXPECTED[kind]}"
+    return "wrong-type", err["msg"]  # pragma: no cover - a pydantic error kind the models do not produce
 
 
 def apply_overrides(doc: Document, overrides: dict[str, float]) -> None:
-    """Apply ``--set NAME=VALUE``; an unknown parameter is a usage error."""
+    """Apply ``--set NAME=VALUE``; an unknown parameter or a non-finite value is a usage error."""
     params = doc.data.get("parameters") if isinstance(doc.data, dict) else None
     col = Collector()
     for name, value in overrides.items():
@@ -192,13 +272,20 @@ def apply_overrides(doc: Document, overrides: dict[str, float]) -> None:
             known = ", ".join(sorted(params)) if isinstance(params, dict) and params else "none"
             col.error("unknown-parameter", f"--set {name}: the scenario has no parameter '{name}'",
                       doc.key_span(("parameters",)), hint=f"parameters of this scenario: {known}")
+        elif not math.isfinite(value):
+            col.error("bad-set", f"--set {name}={value}: a parameter must be a finite number",
+                      hint="for example --set N=100000")
         else:
             params[name] = value
     col.raise_if_errors(UsageError)
 
 
 def validate(doc: Document) -> Scenario:
-    """Validate the composed YAML against :class:`Scenario`, all errors at once."""
+    """Validate the composed YAML against :class:`Scenario`, all errors at once.
+
+    Codes: ``unknown-key`` (with the nearest allowed key as a hint), ``missing-key``,
+    ``wrong-type``, ``out-of-range`` (a bound of the field) and ``non-finite`` (inf, nan).
+    """
     if not isinstance(doc.data, dict):
         got = type(doc.data).__name__ if doc.data is not None else "nothing"
         col = Collector()
@@ -209,34 +296,67 @@ def validate(doc: Document) -> Scenario:
     try:
         return Scenario.model_validate(doc.data)
     except ValidationError as exc:
-        col = Collector()
-        seen: set[tuple] = set()
-        for err in exc.errors():
-            path = _loc_path(err["loc"])
-            kind = err["type"]
-            if kind == "extra_forbidden":
-                key = path[-1]
-                parent = path[:-1]
-                allowed = _allowed_keys(parent, doc)
-                dedupe = ("extra",) + path
-                if dedupe in seen:
-                    continue
-                seen.add(dedupe)
-                col.error("unknown-key", f"unknown key '{key}'", doc.key_span(path),
-                          hint=f"allowed here: {allowed}" if allowed else None)
-            elif kind == "missing":
-                if ("missing",) + path in seen:
-                    continue
-                seen.add(("missing",) + path)
-                col.error("missing-key", f"missing required key '{path[-1]}'", doc.span_of(path[:-1]))
-            else:
-                if ("type",) + path in seen:
-                    continue
-                seen.add(("type",) + path)
-                where = ".".join(str(p) for p in path) or "scenario"
-                col.error("wrong-type", f"{where}: {err['msg']}", doc.span_of(path),
-                          hint=f"got {err.get('input')!r}" if not isinstance(err.get("input"), (dict, list)) else None)
-        raise StlagcError(col.items)
+        errors = exc.errors()
+    col = Collector()
+    seen: set[tuple] = set()
+    extra = {(_loc_path(e["loc"], doc.data)) for e in errors if e["type"] == "extra_forbidden"}
+    near_missing: set[tuple] = set()  # a missing key explained by a misspelt one next to it
+    for path in sorted(extra, key=str):
+        if not path or not isinstance(path[-1], str):
+            continue
+        allowed = _allowed_names(path[:-1])
+        for e in errors:
+            missing = _loc_path(e["loc"][:-1], doc.data) + (("for" if e["loc"][-1] == "for_" else e["loc"][-1]),)
+            if e["type"] == "missing" and missing[:-1] == path[:-1] and \
+                    difflib.get_close_matches(path[-1], [missing[-1]], n=1, cutoff=0.6):
+                near_missing.add(missing)
+        del allowed
+    by_path: dict[tuple, list[tuple[str, str, Any]]] = {}
+    for err in errors:
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            path = _loc_path(err["loc"], doc.data)
+            if ("extra",) + path in seen or not path:
+                continue
+            seen.add(("extra",) + path)
+            key = path[-1]
+            allowed = _allowed_names(path[:-1])
+            close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
+            hint = (f"did you mean '{close[0]}'? " if close else "") + \
+                (f"allowed here: {', '.join(allowed)}" if allowed else "")
+            col.error("unknown-key", f"unknown key '{key}'", doc.key_span(path), hint=hint or None)
+        elif kind == "missing":
+            parent = _loc_path(err["loc"][:-1], doc.data)
+            name = "for" if err["loc"][-1] == "for_" else err["loc"][-1]
+            if ("missing",) + parent + (name,) in seen or parent + (name,) in near_missing:
+                continue
+            seen.add(("missing",) + parent + (name,))
+            col.error("missing-key", f"missing required key '{name}'", doc.span_of(parent))
+        else:
+            by_path.setdefault(_loc_path(err["loc"], doc.data), []).append(
+                (*_describe(err), err.get("input"), kind in _EXPECTED))
+    for path, found in by_path.items():
+        # Several errors at one path, or at a path and below it, come from the branches of a
+        # union: a branch that got further (a model's field) explains the mistake; if none did,
+        # one message names every kind the union accepts ("a number or a string").
+        kinds = [f for f in found if f[3]]
+        if len(kinds) == len(found) and any(p[:len(path)] == path and len(p) > len(path) for p in by_path):
+            continue
+        code, message, value, _ = found[0]
+        if len(found) > 1 and len(kinds) == len(found):
+            message = "expected " + " or ".join(dict.fromkeys(m[len("expected "):] for _, m, _, _ in kinds))
+        elif len(found) > 1:
+            code, message, value, _ = next(f for f in found if not f[3])
+        where = ".".join(str(p) for p in path) or "scenario"
+        shown = value if not isinstance(value, (dict, list)) else None
+        col.error(code, f"{where}: {message}", doc.span_of(path),
+                  hint=f"got {shown!r}" if shown is not None and repr(shown) not in message else None)
+    raise StlagcError(col.items)
+
+
+def _allowed_names(parent: tuple) -> list[str]:
+    text = _allowed_keys(parent, None)
+    return [k for k in text.split(", ") if k]
 
 
 def _allowed_keys(parent: tuple, doc: Document) -> str:

@@ -10,6 +10,7 @@ the exact character in the YAML file.
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 from typing import Any
 
@@ -104,6 +105,83 @@ class Document:
         return node
 
 
+# ----------------------------------------------------------------------------- plain-data loader
+#: Deepest nesting of YAML collections a scenario may use (the shipped specs use 5); deeper input
+#: would exhaust Python's recursion in the composer, so it is refused with its location.
+MAX_YAML_DEPTH = 64
+#: Most nodes that aliases may expand to, in all (a "billion laughs" document expands to 10^9).
+MAX_ALIAS_EXPANSION = 100_000
+#: Characters YAML forbids in a stream (PyYAML reports them at 1:1, with a newline in the text).
+_NON_PRINTABLE = re.compile("[^\x09\x0A\x0D\x20-\x7E\x85\xA0-\uD7FF\uE000-\uFFFD\U00010000-\U0010ffff]")
+
+
+def _plain_resolvers() -> dict:
+    """SafeLoader's implicit resolvers minus timestamps, ``=`` and merge keys (``<<``):
+    a scenario is numbers, strings, booleans, nulls, lists and mappings, nothing else."""
+    dropped = {"tag:yaml.org,2002:timestamp", "tag:yaml.org,2002:value", "tag:yaml.org,2002:merge"}
+    return {first: [(tag, rx) for tag, rx in items if tag not in dropped]
+            for first, items in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+
+
+class PlainDataError(Exception):
+    """A YAML construct beyond plain data, raised at ``mark`` (converted to a diagnostic)."""
+
+    def __init__(self, code: str, message: str, mark, hint: str | None = None):
+        super().__init__(message)
+        self.code, self.message, self.mark, self.hint = code, message, mark, hint
+
+
+class PlainLoader(yaml.SafeLoader):
+    """A SafeLoader that composes only plain data: no explicit tags (``!!python/...``,
+    ``!include``, ``!!int "one"``), no recursive aliases, bounded alias expansion and
+    nesting depth. Keys are checked when the nodes are turned into Python values."""
+
+    yaml_implicit_resolvers = _plain_resolvers()
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+        self._open_anchors: set[str] = set()
+        self._sizes: dict[int, int] = {}  # id(node) -> number of nodes it expands to
+        self._expanded = 0
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            node = self.anchors.get(event.anchor)
+            if event.anchor in self._open_anchors:
+                raise PlainDataError("yaml-alias", f"alias '*{event.anchor}' refers to the value that contains it "
+                                     "(a recursive structure)", event.start_mark,
+                                     hint="a scenario is a tree of plain data; copy the value instead")
+            if node is not None:
+                self._expanded += self._sizes.get(id(node), 1)
+                if self._expanded > MAX_ALIAS_EXPANSION:
+                    raise PlainDataError("yaml-alias", f"aliases expand to more than {MAX_ALIAS_EXPANSION:,} values",
+                                         event.start_mark, hint="a scenario this large needs no aliases: use "
+                                         "an indexed family ('ids: 1..N') and 'for:' selectors")
+            return super().compose_node(parent, index)
+        tag = getattr(event, "tag", None)
+        if tag is not None:
+            shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+            raise PlainDataError("yaml-tag", f"YAML tag '{shown}' is not allowed: a scenario is plain data",
+                                 event.start_mark, hint="remove the tag; numbers, strings, true/false, lists and "
+                                 "mappings need none")
+        anchor = getattr(event, "anchor", None)
+        self._depth += 1
+        if self._depth > MAX_YAML_DEPTH:
+            raise PlainDataError("yaml-depth", f"the YAML nests deeper than {MAX_YAML_DEPTH} levels",
+                                 event.start_mark, hint="a scenario needs a few levels; check the brackets")
+        if anchor is not None:
+            self._open_anchors.add(anchor)
+        node = super().compose_node(parent, index)
+        self._open_anchors.discard(anchor)
+        self._depth -= 1
+        children = node.value if isinstance(node, yaml.SequenceNode) else \
+            [n for kv in node.value for n in kv] if isinstance(node, yaml.MappingNode) else ()
+        self._sizes[id(node)] = 1 + sum(self._sizes.get(id(c), 1) for c in children)
+        return node
+
+
 def _mark_span(file: str, node: yaml.Node) -> Span:
     s, e = node.start_mark, node.end_mark
     return Span(file, s.line + 1, s.column + 1, e.line + 1, e.column + 1)
@@ -140,57 +218,131 @@ def _scalar_origin(file: str, raw_lines: list[str], node: yaml.ScalarNode) -> Te
     return TextOrigin(file, tuple(out), value)
 
 
+def _decode(file: str, raw: bytes) -> str:
+    """UTF-8 text of the file; anything else is a located ``[invalid-encoding]`` error (exit 1)."""
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff") or raw[:4] in (b"\x00\x00\xfe\xff", b"\xff\xfe\x00\x00"):
+        raise StlagcError(error("invalid-encoding", "the file is UTF-16 or UTF-32 (it starts with a byte-order "
+                                "mark); scenarios are UTF-8", Span.point(file, 1, 1),
+                                hint="save the file as UTF-8"))
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        good = raw[:exc.start].decode("utf-8-sig", errors="replace")
+        line = good.count("\n") + 1
+        column = len(good) - (good.rfind("\n") + 1) + 1
+        raise StlagcError(error("invalid-encoding", f"byte 0x{raw[exc.start]:02x} is not valid UTF-8 "
+                                f"({exc.reason})", Span.point(file, line, column),
+                                hint="save the file as UTF-8")) from None
+
+
+def _check_characters(file: str, text: str) -> None:
+    """Control characters (NUL, ...) are refused where they are, before YAML sees them."""
+    m = _NON_PRINTABLE.search(text)
+    if m is None:
+        return
+    line = text.count("\n", 0, m.start()) + 1
+    column = m.start() - (text.rfind("\n", 0, m.start()) + 1) + 1
+    raise StlagcError(error("yaml-syntax", f"control character U+{ord(m.group()):04X} is not allowed in a "
+                            "YAML file", Span.point(file, line, column),
+                            hint="delete it; write tabs as spaces and other characters as text"))
+
+
+def _yaml_error(file: str, exc: yaml.MarkedYAMLError) -> StlagcError:
+    mark = exc.problem_mark or exc.context_mark
+    line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
+    problem = " ".join((exc.problem or str(exc)).split())  # one line: '[code]' stays on the first
+    ctx = f" ({exc.context})" if exc.context else ""
+    hint = "check indentation and that every 'key: value' pair has a space after the colon"
+    cm = exc.context_mark
+    if exc.context == "while scanning a quoted scalar" and cm is not None:
+        # The end of the file is where the scanner noticed; the quote that is never closed is the mistake.
+        return StlagcError(error("yaml-syntax", "invalid YAML: this quoted string is never closed "
+                                 f"({problem} at line {line})", Span.point(file, cm.line + 1, cm.column + 1),
+                                 hint="add the closing quote (inside \"...\" write a quote as \\\")"))
+    if exc.context and cm is not None and exc.problem_mark is not None and \
+            (cm.line, cm.column) != (exc.problem_mark.line, exc.problem_mark.column):
+        words = [w for w in exc.context.split() if w not in ("while", "parsing", "scanning")]
+        if words and words[0] in ("a", "an", "the"):
+            words = words[1:]
+        hint = f"the {' '.join(words)} started at line {cm.line + 1}, column {cm.column + 1}; " + hint
+    return StlagcError(error("yaml-syntax", f"invalid YAML: {problem}{ctx}", Span.point(file, line, col), hint=hint))
+
+
+def _compose(file: str, text: str) -> yaml.Node | None:
+    loader = PlainLoader(text)
+    try:
+        return loader.get_single_node()
+    except PlainDataError as exc:
+        raise StlagcError(error(exc.code, exc.message, Span.point(file, exc.mark.line + 1, exc.mark.column + 1),
+                                hint=exc.hint)) from None
+    except yaml.MarkedYAMLError as exc:
+        raise _yaml_error(file, exc) from None
+    except yaml.YAMLError as exc:
+        raise StlagcError(error("yaml-syntax", "invalid YAML: " + " ".join(str(exc).split()),
+                                Span.point(file, 1, 1))) from None
+    finally:
+        loader.dispose()
+
+
+def _scalar_value(file: str, node: yaml.ScalarNode) -> Any:
+    """The Python value of a plain, implicitly typed scalar (the loader refused explicit tags)."""
+    try:
+        return PlainLoader("").construct_object(node, deep=True)
+    except (yaml.YAMLError, ValueError, TypeError, AttributeError, OverflowError) as exc:
+        s = node.start_mark  # pragma: no cover - implicit resolution yields only constructible scalars
+        raise StlagcError(error("yaml-syntax", f"invalid YAML value {node.value!r}: {exc}",
+                                Span.point(file, s.line + 1, s.column + 1))) from None
+
+
 def load_document(path: str | Path, text: str | None = None) -> Document:
-    """Read and compose a YAML file; broken YAML raises :class:`StlagcError` ``[yaml-syntax]``."""
+    """Read and compose a YAML file of plain data; broken YAML raises :class:`StlagcError`.
+
+    Codes: ``[yaml-syntax]`` (broken YAML, control characters), ``[invalid-encoding]`` (not
+    UTF-8), ``[yaml-tag]``, ``[yaml-alias]``, ``[yaml-depth]``, ``[yaml-key]`` (a mapping or
+    list as a key) and ``[duplicate-key]`` (at the second occurrence).
+    """
     file = str(path)
     if text is None:
         try:
-            text = Path(path).read_text(encoding="utf-8")
+            raw = Path(path).read_bytes()
         except FileNotFoundError:
             raise StlagcError(error("file-not-found", "no such file or directory", Span(file, 0, 0, 0, 0),
                                     hint="check the path; it is relative to the current directory"))
         except IsADirectoryError:
             raise StlagcError(error("file-unreadable", "is a directory, not a scenario file", Span(file, 0, 0, 0, 0)))
-        except (OSError, UnicodeDecodeError) as exc:
+        except OSError as exc:
             raise StlagcError(error("file-unreadable", f"cannot read the file: {exc}", Span(file, 0, 0, 0, 0)))
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
-        problem = exc.problem or str(exc)
-        ctx = f" ({exc.context})" if exc.context else ""
-        hint = "check indentation and that every 'key: value' pair has a space after the colon"
-        cm = exc.context_mark
-        if exc.context and cm is not None and exc.problem_mark is not None and \
-                (cm.line, cm.column) != (exc.problem_mark.line, exc.problem_mark.column):
-            words = [w for w in exc.context.split() if w not in ("while", "parsing", "scanning")]
-            if words and words[0] in ("a", "an", "the"):
-                words = words[1:]
-            hint = f"the {' '.join(words)} started at line {cm.line + 1}, column {cm.column + 1}; " + hint
-        raise StlagcError(error("yaml-syntax", f"invalid YAML: {problem}{ctx}", Span.point(file, line, col),
-                                hint=hint))
-    except yaml.YAMLError as exc:
-        raise StlagcError(error("yaml-syntax", f"invalid YAML: {exc}", Span.point(file, 1, 1)))
+        text = _decode(file, raw)
+    _check_characters(file, text)
+    root = _compose(file, text)
     raw_lines = text.splitlines()
     spans: dict[PathKey, Span] = {}
     origins: dict[PathKey, TextOrigin] = {}
-    constructor = yaml.SafeLoader("")
 
     def build(node: yaml.Node, path: PathKey) -> Any:
         spans[path] = _mark_span(file, node)
         if isinstance(node, yaml.MappingNode):
             out: dict[Any, Any] = {}
+            first: dict[Any, yaml.Node] = {}
             for key_node, value_node in node.value:
-                key = constructor.construct_object(key_node, deep=True)
-                if isinstance(key, list):
-                    key = tuple(key)
+                if not isinstance(key_node, yaml.ScalarNode):
+                    kind = "mapping" if isinstance(key_node, yaml.MappingNode) else "list"
+                    raise StlagcError(error("yaml-key", f"a key must be a name or a number, not a {kind}",
+                                            _mark_span(file, key_node),
+                                            hint="write 'name: value'; '? ' introduces a complex key"))
+                key = _scalar_value(file, key_node)
+                if key in first:
+                    s = first[key].start_mark
+                    raise StlagcError(error("duplicate-key", f"duplicate key '{key}' (first at line {s.line + 1}, "
+                                            f"column {s.column + 1})", _mark_span(file, key_node),
+                                            hint="a key may appear once per mapping; merge the two entries"))
+                first[key] = key_node
                 spans[("<key>",) + path + (key,)] = _mark_span(file, key_node)
                 out[key] = build(value_node, path + (key,))
             return out
         if isinstance(node, yaml.SequenceNode):
             return [build(item, path + (k,)) for k, item in enumerate(node.value)]
-        value = constructor.construct_object(node, deep=True)
+        value = _scalar_value(file, node)
         if isinstance(value, str):
             origins[path] = _scalar_origin(file, raw_lines, node)
         return value

@@ -115,7 +115,13 @@ def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, n
 def write_results(directory: str | Path, result: CheckResult, sim: SimulationResult, *, csv: bool = False) -> dict:
     """Write check.json, trajectory.npz (and trajectory.csv), then verdict.json; return the verdict."""
     out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # --out names an existing file, or a folder that cannot be made: a usage error
+        from ..diagnostics import UsageError, error
+        raise UsageError(error("file-unwritable", f"cannot write the results directory {out}: "
+                               f"{'a file of that name exists' if out.is_file() else exc.strerror or exc}",
+                               hint="--out names a directory; choose another name or remove the file")) from None
     (out / VERDICT).unlink(missing_ok=True)
     verdict = make_verdict(result, sim)
     arrays = trajectory_arrays(result, sim)

@@ -26,6 +26,8 @@ from ..monitor import temporal_robustness as verify
 from .controller import ClosedLoop
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
+from ..compiler.budget import refuse_if_too_large
+from ..diagnostics import Span
 from ..language.scenario import SimulationOptions
 from ..analysis.synthesis import Funnels
 
@@ -83,6 +85,9 @@ def sample_grid(plan: Plan, options: SimulationOptions) -> tuple[float, float, n
     # A horizon shorter than the tasks is allowed (a partial run): the verdict then marks
     # the windows that reach past the data; only end points inside the run are samples.
     ends = [e for e in verify.task_endpoints(temporal_spec(plan)) if e <= horizon]
+    refuse_if_too_large("the samples of the run", plan.layout.n_agents, plan.layout.n_state, plan.layout.n_input,
+                        horizon / resolution + 1 + len(ends), Span(plan.file, 0, 0, 0, 0),
+                        hint="choose a coarser simulation.resolution (default: horizon / 400)")
     return horizon, resolution, verify.sample_times(horizon, resolution, ends)
 
 
@@ -141,13 +146,17 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         events.append("the initial state is outside a funnel: the synthesis did not hold")
     margin = _stop_margin(loop, x0)
     t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
-                                           options.rtol, options.atol, kwargs)
+                                           options.rtol, options.atol, kwargs, options.max_steps)
     wall = time.perf_counter() - t0
     bar.close()
     success = solver.status == "finished" and stop is None
     message = "the integration reached the horizon" if success else (solver.status if stop is None else "")
     if solver.status == "failed":
         message = f"the solver failed at t = {solver.t:.6g}"
+        events.append(message)
+    if solver.status == "step budget":  # a crawling run (along a funnel edge, say): stop, do not take minutes
+        message = (f"stopped at t = {solver.t:.6g} of {horizon:g} after {steps:,} solver steps "
+                   "(simulation.max_steps): the run crawls; the tasks whose windows it did not reach are unverified")
         events.append(message)
     left: list[tuple[int, float]] = []
     if stop is not None:
@@ -223,14 +232,15 @@ class LeanBDF(BDF):
 _SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
 
 
-def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs):
+def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs, max_steps=None):
     """Step ``solver_class`` by hand from 0 to ``horizon``: count steps, sample ``t_eval``
     from each step's interpolant into one preallocated (K, n) array, and stop at the first
     time ``margin(t, x) <= 0`` (a funnel exit, located by Brent's method on the interpolant).
 
     Self-contained on purpose (numpy and ``_root`` only): ``stlagc compile --emit`` copies
     this very function into the standalone program. Returns ``(t, x, stop, steps, solver)``
-    with ``stop = (t_exit, x_exit)`` or None.
+    with ``stop = (t_exit, x_exit)`` or None. After ``max_steps`` steps (None: no limit) the
+    solver's status becomes ``"step budget"`` and the samples so far are returned.
     """
     solver = solver_class(fun, 0.0, x0, horizon, rtol=rtol, atol=atol, **kwargs)
     start = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
@@ -239,6 +249,9 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
     ts[0], xs[0] = 0.0, x0
     k, row, steps = start, 1, 0
     while solver.status == "running":
+        if max_steps is not None and steps >= max_steps:
+            solver.status = "step budget"
+            break
         t_old = solver.t
         solver.step()
         steps += 1
