@@ -125,6 +125,12 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     "utf16": (BASE.encode("utf-16"), [], 1, "invalid-encoding", "1:1"),
     "link_of_three": (ROBOTS.replace("  - [1, 2]\n", "  - [1, 2, 3]\n"), [], 1, "wrong-type", None),
     "misspelt_for": (ROOMS.replace("- for: N-1", "- fro: N-1"), [], 1, "unknown-key", None),
+    "misspelt_for_in_initial": (ROOMS.replace("- {for: 2, T: 25.5}", "- {fro: 2, T: 25.5}"), [], 1, "unknown-key",
+                                "50:10"),
+    "folded_task_location": (BASE.replace(TASK, ">\n      F[0,10]\n      (x[1] >= 1) or (x[1] <= 3)"), [], 1,
+                             "fragment-disjunction", "10:19"),
+    "literal_block_extra_indent": (BASE.replace(TASK, "|\n      F[0,10]\n        (x[1] >= 1) or (x[1] <= 3)"), [], 1,
+                                   "fragment-disjunction", "10:21"),
 }
 
 
@@ -206,3 +212,14 @@ def test_crawling_run_stops_at_the_step_budget(tmp_path: Path) -> None:
     assert result.exit_code == 1, result.output
     assert "2,000 solver steps (simulation.max_steps)" in result.output, result.output
     assert "Traceback" not in result.output and not caught
+
+
+def test_square_is_convex_so_its_upper_bound_is_concave(tmp_path: Path) -> None:
+    """``x[1]*x[1] <= 4`` (super-level set [-2, 2]) is concave: accepted, with rho_opt = 4."""
+    from stlagc_cli.pipeline import check
+
+    path = _write(tmp_path, "square", task("F[0,10] (x[1]*x[1] <= 4)").replace("initial: {x: 0}", "initial: {x: 1}"))
+    result = check(path)
+    assert result.ok, result.message
+    assert result.analyses[0].curvatures[0].curvature == "concave"
+    assert abs(result.analyses[0].rho_opt_exact[0] - 4.0) < 1e-6

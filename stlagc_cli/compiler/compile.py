@@ -9,6 +9,7 @@ collected and raised together.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 
 import numpy as np
 
@@ -295,7 +296,14 @@ def _initial(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarray)
             if not members_only(ctx.col, ids, fam, "initial state", ctx.doc.span_of(base + ("for",))):
                 continue
         elif case_k is not None and len(spec.initial) > 1:
-            ctx.col.error("missing-key", "with several initial-state cases each needs 'for'", ctx.doc.span_of(base))
+            typo = next((key for key in case if isinstance(key, str) and fam.component(key) is None
+                         and difflib.get_close_matches(key, ["for"], n=1, cutoff=0.6)), None)
+            if typo is not None:  # 'fro: 1' is a misspelt selector, not a missing one
+                ctx.col.error("unknown-key", f"unknown key '{typo}'", ctx.doc.key_span(base + (typo,)),
+                              hint="did you mean 'for'? each initial-state case is {for: ..., component: value}")
+            else:
+                ctx.col.error("missing-key", "with several initial-state cases each needs 'for'",
+                              ctx.doc.span_of(base))
             continue
         else:
             ids = fam.ids

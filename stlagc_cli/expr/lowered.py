@@ -333,6 +333,17 @@ def _add(a: str, b: str) -> str:
     return a if a == b and a in (CONVEX, CONCAVE) else UNKNOWN
 
 
+def _same(a: Node, b: Node) -> bool:
+    """Whether two trees compute the same thing (same operators, leaf slots and constants)."""
+    if isinstance(a, Leaf) and isinstance(b, Leaf):
+        return a.slot == b.slot and a.size == b.size
+    if isinstance(a, Const) and isinstance(b, Const):
+        return np.array_equal(np.asarray(a.value), np.asarray(b.value))
+    if isinstance(a, Op) and isinstance(b, Op):
+        return a.op == b.op and len(a.args) == len(b.args) and all(_same(x, y) for x, y in zip(a.args, b.args))
+    return False
+
+
 def curvature(node: Node) -> tuple[str, Span | None]:
     """Disciplined-convex curvature of ``node`` and, if unknown/offending, the span to blame."""
     if isinstance(node, Const):
@@ -366,6 +377,8 @@ def curvature(node: Node) -> tuple[str, Span | None]:
             out = _scale(kinds[1], _sign_of(args[0]))
         elif kinds[1] == CONST:
             out = _scale(kinds[0], _sign_of(args[1]))
+        elif kinds[0] == AFFINE and _same(args[0], args[1]) and node.size == 1:
+            out = CONVEX  # a square, a*a: 'x[1]*x[1] <= 4' is a concave predicate
         else:
             out = UNKNOWN
     elif op == "div":

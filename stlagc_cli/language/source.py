@@ -32,6 +32,9 @@ class TextOrigin:
     file: str
     lines: tuple[tuple[int, int], ...]
     text: str
+    #: Where every character (and the end) sits, for text YAML folded or re-indented
+    #: (block scalars): ``points[k]`` is the (line, column) of ``text[k]``. None: use ``lines``.
+    points: tuple[tuple[int, int], ...] | None = None
 
     @staticmethod
     def synthetic(text: str, file: str = "<string>") -> TextOrigin:
@@ -40,6 +43,8 @@ class TextOrigin:
 
     def position(self, offset: int) -> tuple[int, int]:
         offset = max(0, min(offset, len(self.text)))
+        if self.points is not None:
+            return self.points[offset]
         k = self.text.count("\n", 0, offset)
         line_start = self.text.rfind("\n", 0, offset) + 1
         k = min(k, len(self.lines) - 1)
@@ -56,6 +61,9 @@ class TextOrigin:
     def sub(self, start: int, end: int) -> TextOrigin:
         """The origin of ``text[start:end]`` (for parsing a piece of a value on its own)."""
         piece = self.text[start:end]
+        if self.points is not None:
+            start, end = max(0, min(start, len(self.text))), max(0, min(end, len(self.text)))
+            return TextOrigin(self.file, (self.points[start],), piece, self.points[start:end + 1])
         first = self.position(start)
         rest = [self.lines[min(k, len(self.lines) - 1)]
                 for k in range(self.text.count("\n", 0, start) + 1, self.text.count("\n", 0, end) + 1)]
@@ -187,12 +195,43 @@ def _mark_span(file: str, node: yaml.Node) -> Span:
     return Span(file, s.line + 1, s.column + 1, e.line + 1, e.column + 1)
 
 
+def _block_points(raw_lines: list[str], first_line: int, value: str) -> tuple[tuple[int, int], ...] | None:
+    """The file position of every character of a block scalar's value (``|`` or ``>``).
+
+    Folding turns a line break into a space and both styles drop the block's indentation,
+    so the value's characters are matched, in order, with the file's non-blank characters
+    from ``first_line`` (0-based) on; whitespace in the value sits just after the character
+    before it. None if the two do not match (then the per-line approximation is used).
+    """
+    points: list[tuple[int, int]] = []
+    line, col = first_line, 0
+    last = (first_line + 1, 1)
+    for ch in value:
+        if ch.isspace():
+            points.append((last[0], last[1] + 1) if points else last)
+            continue
+        while line < len(raw_lines) and (col >= len(raw_lines[line]) or raw_lines[line][col].isspace()):
+            col += 1
+            if col >= len(raw_lines[line]):
+                line, col = line + 1, 0
+        if line >= len(raw_lines) or raw_lines[line][col] != ch:
+            return None
+        last = (line + 1, col + 1)
+        points.append(last)
+        col += 1
+    points.append((last[0], last[1] + 1))
+    return tuple(points)
+
+
 def _scalar_origin(file: str, raw_lines: list[str], node: yaml.ScalarNode) -> TextOrigin:
     """Map a string scalar's characters to file positions (best effort for folded styles)."""
     value: str = node.value
     s = node.start_mark
     style = node.style
     if style in ("|", ">"):
+        points = _block_points(raw_lines, s.line + 1, value)
+        if points is not None:
+            return TextOrigin(file, (points[0],), value, points)
         # Block scalar: content starts on the next line, at its indentation.
         out: list[tuple[int, int]] = []
         file_line = s.line + 1  # 0-based index of the first content line
