@@ -107,6 +107,10 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     "N_1e30": (ROOMS.replace("N: 1000", "N: 1e30"), [], 1, "index-out-of-range", None),
     "set_N_inf": (ROOMS, ["--set", "N=inf"], 2, "bad-set", None),
     "wheel_radius_inf": (ROBOTS.replace("wheel_radius: 0.02", "wheel_radius: .inf"), [], 1, "non-finite", None),
+    "wheel_radius_1e308": (ROBOTS.replace("wheel_radius: 0.02", "wheel_radius: 1.0e+308"), [], 1, "out-of-range",
+                           None),
+    "body_radius_zero": (ROBOTS.replace("body_radius: 0.2", "body_radius: 0"), [], 1, "out-of-range", None),
+    "literal_1e200": (task("F[0,10] (x[1] >= -1e200)"), [], 1, "out-of-range", "8:30"),
     # shapes
     "ragged_matrix": (BASE.replace("dynamics: {model: single_integrator}",
                                    "dynamics: {model: linear, A: [[0], [0, 0]], B: [[1]]}"), [], 1, "shape-mismatch",

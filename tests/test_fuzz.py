@@ -13,6 +13,7 @@ derandomized examples.
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import time
@@ -90,14 +91,14 @@ def mutants(draw) -> tuple[str, str]:
         parent, key = _parent(data, path), path[-1]
         action = draw(st.sampled_from(["replace", "replace", "replace", "delete", "rename", "repeat"]))
         if action == "replace":
-            parent[key] = draw(VALUES)
+            parent[key] = copy.deepcopy(draw(VALUES))  # never share (and so mutate) a sampled constant
         elif action == "delete":
             del parent[key]
         elif action == "rename" and isinstance(parent, dict):
             new = draw(st.sampled_from([str(key)[:-1], str(key) + "s", str(key).upper(), "x[1]", "for", "agents"]))
             parent[new or "k"] = parent.pop(key)
         elif action == "repeat" and isinstance(parent, list):
-            parent.insert(key, parent[key])
+            parent.insert(key, copy.deepcopy(parent[key]))
     text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
     if draw(st.booleans()) and draw(st.booleans()):  # raw text damage on top: a YAML-level mutant
         cut = draw(st.integers(0, len(text)))

@@ -180,6 +180,14 @@ def _model(ctx: _Ctx, k: int, spec: Family, fam: FamilyLayout):
                           ctx.doc.span_of(("agents", k, "state")), hint="state: {p: 2, theta: 1}")
             return None
         vals = _param_values(ctx, k, fam, d.params, OmniRobot.PARAMS, {"wheel_radius": 0.02, "body_radius": 0.2})
+        for name in OmniRobot.PARAMS:  # B is invertible, and g g^T positive definite, only for R, L > 0
+            if np.any(~(np.asarray(vals[name], float) > 0)) and not ctx.col.errors:
+                where = ("agents", k, "dynamics", "params", name)
+                ctx.col.error("out-of-range", f"omni_robot: {name} must be > 0, got "
+                              f"{np.min(np.asarray(vals[name], float)):g}",
+                              ctx.doc.span_of(where) if name in d.params else ctx.doc.span_of(path),
+                              hint="the wheel radius R and body radius L are lengths (Sec. V-B: 0.02 m and 0.2 m)")
+                return None
         return OmniRobot(vals["wheel_radius"], vals["body_radius"], pos.offset, head.offset)
     if d.model == "single_integrator":
         vals = _param_values(ctx, k, fam, d.params, SingleIntegrator.PARAMS, {"gain": 1.0})

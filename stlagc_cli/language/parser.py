@@ -56,6 +56,10 @@ def _lark() -> Lark:
 #: generation), so deeper input is refused here, at its location, instead of exhausting
 #: Python's recursion limit somewhere later.
 MAX_DEPTH = 100
+#: Largest magnitude of a number in a scenario (a literal here, a YAML number in the models):
+#: far beyond any physical quantity, and small enough that squares and products of a few
+#: such numbers (norms, g g^T) stay finite instead of overflowing with a RuntimeWarning.
+MAX_MAGNITUDE = 1e100
 #: Lark nodes that do not nest: a conjunction chain is flattened, an argument list is a list.
 _FLAT = {"conjunction", "args"}
 
@@ -262,6 +266,11 @@ class _Builder(Transformer):
     # expressions
     def number(self, meta, c):
         value = float(c[0])
+        if math.isfinite(value) and value > MAX_MAGNITUDE:
+            self.diags.append(error("out-of-range", f"the number {str(c[0])[:24]}{'...' * (len(c[0]) > 24)} is "
+                                    f"beyond {MAX_MAGNITUDE:g}, the largest magnitude a scenario may use",
+                                    self._span(meta)))
+            value = 0.0
         if not math.isfinite(value):
             self.diags.append(error("non-finite", f"the number {str(c[0])[:24]}{'...' * (len(c[0]) > 24)} is too "
                                     "large for a floating-point number (at most about 1.8e308)", self._span(meta)))

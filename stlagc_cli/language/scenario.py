@@ -24,6 +24,7 @@ from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field,
     model_validator
 
 from ..diagnostics import Collector, StlagcError, UsageError, error
+from .parser import MAX_MAGNITUDE
 from .source import Document
 
 #: Largest integer a scenario may write: beyond 2**53 a float no longer holds every integer.
@@ -37,6 +38,8 @@ def _plain_number(value: Any) -> Any:
         raise ValueError(f"expected a number, not {str(value).lower()}")
     if isinstance(value, float) and not math.isfinite(value):
         raise ValueError(f"must be a finite number, not {value}")
+    if isinstance(value, float) and abs(value) > MAX_MAGNITUDE:
+        raise ValueError(f"{value:g} is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
     if isinstance(value, int) and abs(value) > MAX_INTEGER:
         raise ValueError(f"the integer {str(value)[:20]}{'...' if len(str(value)) > 20 else ''} is too large "
                          f"(at most 2^53 = {MAX_INTEGER})")
@@ -87,7 +90,7 @@ class SimulationOptions(Strict):
     horizon: Finite | None = Field(None, gt=0.0)
     margin: Finite = Field(5.0, ge=0.0, description="added to the longest task horizon")
     solver: Literal["BDF", "Radau", "LSODA", "RK45", "DOP853"] = "BDF"
-    rtol: Finite = Field(1e-6, gt=0.0)
+    rtol: Finite = Field(1e-6, ge=1e-13, lt=1.0, description="below 100 machine epsilons scipy would warn and raise it")
     atol: Finite = Field(1e-8, gt=0.0)
     newton_tol: Finite | None = Field(
         None, gt=0.0, lt=1.0,
@@ -176,7 +179,7 @@ class Family(Strict):
     state: dict[str, Count]
     dynamics: Dynamics
     coupling: Coupling | list[Coupling] | None = None
-    initial: dict[str, Scalar | list[Scalar]] | list[dict[str, Any]]
+    initial: dict[str, Scalar | list[Scalar]] | list[dict[str, Scalar | list[Scalar]]]
     task: str | None = None
     tasks: list[TaskCase] | None = None
     communicates_with: list[Scalar] = []
@@ -300,17 +303,14 @@ def validate(doc: Document) -> Scenario:
     col = Collector()
     seen: set[tuple] = set()
     extra = {(_loc_path(e["loc"], doc.data)) for e in errors if e["type"] == "extra_forbidden"}
-    near_missing: set[tuple] = set()  # a missing key explained by a misspelt one next to it
-    for path in sorted(extra, key=str):
-        if not path or not isinstance(path[-1], str):
+    near_missing: set[tuple] = set()  # a missing key explained by a misspelt one next to it ('fro' for 'for')
+    for e in errors:
+        if e["type"] != "missing":
             continue
-        allowed = _allowed_names(path[:-1])
-        for e in errors:
-            missing = _loc_path(e["loc"][:-1], doc.data) + (("for" if e["loc"][-1] == "for_" else e["loc"][-1]),)
-            if e["type"] == "missing" and missing[:-1] == path[:-1] and \
-                    difflib.get_close_matches(path[-1], [missing[-1]], n=1, cutoff=0.6):
-                near_missing.add(missing)
-        del allowed
+        missing = _loc_path(e["loc"][:-1], doc.data) + ("for" if e["loc"][-1] == "for_" else e["loc"][-1],)
+        if any(p[:-1] == missing[:-1] and isinstance(p[-1], str) and
+               difflib.get_close_matches(p[-1], [str(missing[-1])], n=1, cutoff=0.6) for p in extra if p):
+            near_missing.add(missing)
     by_path: dict[tuple, list[tuple[str, str, Any]]] = {}
     for err in errors:
         kind = err["type"]
@@ -344,7 +344,10 @@ def validate(doc: Document) -> Scenario:
             continue
         code, message, value, _ = found[0]
         if len(found) > 1 and len(kinds) == len(found):
-            message = "expected " + " or ".join(dict.fromkeys(m[len("expected "):] for _, m, _, _ in kinds))
+            names = list(dict.fromkeys(m[len("expected "):] for _, m, _, _ in kinds))
+            if "a number" in names and "an integer" in names:  # Union[float, int]: one kind to a user
+                names.remove("an integer")
+            message = "expected " + " or ".join(names)
         elif len(found) > 1:
             code, message, value, _ = next(f for f in found if not f[3])
         where = ".".join(str(p) for p in path) or "scenario"

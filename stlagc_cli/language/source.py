@@ -5,6 +5,11 @@ path of every value (``("agents", 0, "task")``) to its :class:`Span`, and for st
 values a :class:`TextOrigin` that maps a character offset inside the string back to a
 file line and column, so that a syntax error inside an STL formula gets a caret under
 the exact character in the YAML file.
+
+A scenario is plain data (:class:`PlainLoader`): UTF-8 text without control characters,
+no explicit tags, no timestamps or merge keys, scalar keys only, each key once per
+mapping, aliases neither recursive nor expanding past :data:`MAX_ALIAS_EXPANSION` values,
+nesting at most :data:`MAX_YAML_DEPTH` deep. Each violation is one located diagnostic.
 """
 
 from __future__ import annotations
