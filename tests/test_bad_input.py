@@ -121,6 +121,8 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     "constant_predicate": (task("F[0,10] (1 <= 2)"), [], 1, "constant-predicate", "8:21"),
     # links
     "self_link": (ROBOTS.replace("  - [1, 2]\n", "  - [1, 2]\n  - [2, 2]\n"), [], 1, "self-link", None),
+    "one_member_ring": (BASE.replace("ids: 1", "ids: 1\n    ring: true\n    communicates_with: [\"i+1\"]"), [], 1,
+                        "self-link", "6:25"),
     # locations and messages
     "unterminated_quote": (BASE.replace(TASK, TASK[:-1]) + "\n\n\n\n\n", [], 1, "yaml-syntax", "8:11"),
     "control_character": (BASE.replace("x[1] >= 1", "x[1] >= \x01 1"), [], 1, "yaml-syntax", "8:29"),

@@ -13,7 +13,7 @@ from stlagc_cli.language import parser as parser_module
 from stlagc_cli.language.ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Interval, Name,
                             Not, Num, Predicate, StateRef, TrueF, Unary, Vector, predicates)
 from stlagc_cli.diagnostics import StlagcError
-from stlagc_cli.language.parser import parse_expr, parse_task
+from stlagc_cli.language.parser import MAX_MAGNITUDE, parse_expr, parse_task
 from stlagc_cli.language.printer import format_expr, format_psi, format_task
 from stlagc_cli.language.grammar import grammar_text
 from stlagc_cli.language.source import TextOrigin
@@ -359,8 +359,8 @@ def test_format_task_and_psi():
 # ---------------------------------------------------------------- round trip property
 KEYWORDS = {"G", "F", "U", "always", "eventually", "until", "and", "or", "not", "true", "implies", "mod"}
 names = st.from_regex(r"[A-Za-z_][A-Za-z0-9_]{0,4}", fullmatch=True).filter(lambda s: s not in KEYWORDS)
-numbers = st.one_of(st.integers(0, 10**6).map(float),
-                    st.floats(min_value=0, max_value=1e300, allow_nan=False, allow_infinity=False))
+numbers = st.one_of(st.integers(0, 10**6).map(float),  # a scenario's numbers stay within MAX_MAGNITUDE
+                    st.floats(min_value=0, max_value=MAX_MAGNITUDE, allow_nan=False, allow_infinity=False))
 index_exprs = st.recursive(
     st.one_of(st.integers(0, 20).map(lambda n: N(n)), st.just(i)),
     lambda inner: st.builds(Binary, st.sampled_from(["+", "-", "*", "mod"]), inner, inner), max_leaves=4)
