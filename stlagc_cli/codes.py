@@ -69,6 +69,31 @@ _ENTRIES = (
         The YAML parser stopped at the marked position (an unclosed quote or bracket, a tab used
         for indentation, a key without a value, ...). Nothing of the scenario is read until the
         file parses. Quote STL tasks and expressions that contain ':', '#', '[' or '{'."""),
+    Code("invalid-encoding", "error", "input", "the file is not valid UTF-8 text", (), """
+        A scenario file is UTF-8. The message gives the line and column of the first byte that
+        is not UTF-8 (a file saved as Latin-1 or UTF-16 by an editor, say); re-save the file as
+        UTF-8.""", no_golden="the golden cases are read as UTF-8 text; tests/test_bad_input.py writes the bytes"),
+    Code("yaml-tag", "error", "input", "a YAML tag: a scenario is plain data", (), """
+        Tags such as '!!python/name:...', '!include' or '!!int' ask the YAML loader to build
+        objects or run code. A scenario is data only: numbers, strings, lists and mappings.
+        No tag is ever constructed; write the value itself."""),
+    Code("yaml-key", "error", "input", "a mapping key that is not a plain scalar", (), """
+        YAML allows lists and mappings as keys ('? {x: 1}'); a scenario's keys are names.
+        Write the key as a plain string."""),
+    Code("yaml-alias", "error", "input", "a recursive or exploding YAML alias", (), """
+        Aliases ('*name') repeat an anchored value. An alias inside the value it refers to
+        never ends, and nested aliases can expand exponentially (the 'billion laughs');
+        expansion is bounded, and past the bound the file is refused."""),
+    Code("yaml-depth", "error", "input", "the YAML nests too deeply", (), """
+        Lists and mappings nested hundreds of levels deep are refused before anything is
+        built: no scenario needs them, and they would exhaust the stack."""),
+    Code("duplicate-key", "error", "input", "a key given twice in one mapping", (), """
+        YAML readers silently keep the last of two equal keys, which would drop a whole family
+        under a second 'agents:' without a word. The second occurrence is an error; merge the
+        two entries."""),
+    Code("out-of-range", "error", "input", "a number outside the range its key allows", (), """
+        The key takes numbers in a range (a tolerance > 0, a fraction in (0, 1), a radius > 0);
+        the message says which. The scenario format documents each range."""),
     Code("wrong-type", "error", "input", "a value has the wrong type for its key", (), """
         The scenario format (stlagc_cli/language/scenario.py) expects another kind of value
         here: a number where a string was given, a mapping where a list was given, a value out
@@ -167,6 +192,33 @@ _ENTRIES = (
         steers its look-ahead point, not its heading) gives d rho / d x no effect through g
         on the others. A task that reads an unsteered component can then not be enforced.
         Write the task on the steered components (for a unicycle, its look-ahead point)."""),
+    Code("too-deep", "error", "task", "an expression or task nested too deeply", (), """
+        Parentheses, unary signs or function calls nested past the parser's limit are refused
+        with this error rather than exhausting the stack. Long chains of 'and' and long sums
+        are not nesting; write deeply nested expressions more flatly."""),
+    Code("too-large", "error", "compile", "the scenario would not fit in memory", (), """
+        Before allocating, the compiler estimates the memory of the run: agents x states x
+        samples (trajectory, inputs, robustness, funnel bounds). A scenario past what the machine
+        can hold is refused with the estimate; lower N, the state sizes, or the number of
+        samples (options.simulation.resolution)."""),
+    Code("empty-selector", "error", "compile", "a 'for:' selector or id range that selects nobody", (), """
+        A range such as '3..2' or 'for: 3..N-2' with N < 5 selects no agent, so the rule
+        would silently apply to nobody. Fix the bounds, or the parameters they use."""),
+    Code("unmet-requirement", "error", "compile", "a 'requires:' condition of the scenario does not hold", (), """
+        A scenario may state what its parameters need ('requires: ["N >= 5"]': the rooms need
+        five rooms for their five kinds of task). The condition is false for the values given
+        (with --set, say)."""),
+    Code("bad-requirement", "error", "compile", "a 'requires:' entry that is not a comparison", (), """
+        Each entry of 'requires:' is a comparison of the parameters, such as 'N >= 5' or
+        'alpha < 0.1'."""),
+    Code("constant-predicate", "error", "compile", "a predicate that reads no agent state", (), """
+        A predicate such as '1 <= 2' is always true or always false: it gives the controller
+        nothing to steer and no robustness to monitor. A task without a requirement is written
+        'G[0,10] true'."""),
+    Code("self-link", "error", "compile", "a communication link from an agent to itself", ("assump:communication",), """
+        Links join two different agents (Assumption assump:communication). '[2, 2]', or a
+        'communicates_with' rule that lands on the agent itself (a one-member ring), is a
+        mistake."""),
     Code("unknown-name", "error", "compile", "a name that is no parameter, index variable or state", (), """
         Names in expressions are the scenario's parameters, the index variables (i; j in a
         coupling term with neighbours) and state components (written with an index: 'x[i]').
@@ -228,10 +280,6 @@ _ENTRIES = (
     Code("missing-task", "error", "compile", "a family without a task", (), """
         The method gives every agent one task phi_i (Sec. II-C). For an agent that only moves,
         write 'task: G[0,10] true'."""),
-    Code("bad-initial", "error", "compile", "an initial state that is not a finite number", (), """
-        An initial state x_i(0) is inf or NaN (e.g. YAML '.inf'). The synthesis needs
-        rho(x(0)) and the integrator a finite start."""),
-    # ---------------------------------------------------------------- conditions
     Code("task-cycle", "error", "conditions", "the task dependency graph G^t has a directed cycle",
          ("assmp:task",), """
         Assumption assmp:task needs G^t, with an edge i -> j when agent i's task reads agent j,

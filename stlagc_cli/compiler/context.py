@@ -76,7 +76,15 @@ def component_nodes(ctx: Context, path: tuple, value, size: int, scope: Scope, l
         if len(value) != size:
             ctx.col.error("shape-mismatch", f"expected {size} entries", ctx.doc.span_of(path))
             return []
-        return [ctx.lowered(path + (r,), v, scope, leaves) for r, v in enumerate(value)]
+        out = []
+        for r, v in enumerate(value):
+            node = ctx.lowered(path + (r,), v, scope, leaves)
+            if node.size != 1:
+                ctx.col.error("shape-mismatch", f"entry {r + 1} has size {node.size}; each entry is a scalar",
+                              ctx.doc.span_of(path + (r,)))
+                node = Const(np.nan)
+            out.append(node)
+        return out
     e = ctx.expr(path, value)
     if e is None:
         return []

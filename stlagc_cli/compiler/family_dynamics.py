@@ -60,6 +60,11 @@ def _param_values(ctx: Context, k: int, fam: FamilyLayout, values: dict, names, 
 
 def _matrix(ctx: Context, path: tuple, rows, fam: FamilyLayout) -> np.ndarray:
     scope = Scope.parameters_only(ctx.layout, ctx.params, "a matrix entry")
+    ragged = next((r for r, row in enumerate(rows) if len(row) != len(rows[0])), None)
+    if ragged is not None:
+        ctx.col.error("shape-mismatch", f"row {ragged + 1} has {len(rows[ragged])} entries, row 1 has {len(rows[0])}",
+                      ctx.doc.span_of(path + (ragged,)), hint="every row of a matrix has the same length")
+        return np.full((len(rows), len(rows[0])), np.nan)
     out = np.zeros((len(rows), len(rows[0]) if rows else 0))
     for r, row in enumerate(rows):
         for c, v in enumerate(row):
@@ -85,6 +90,14 @@ def compile_model(ctx: Context, k: int, spec: Family, fam: FamilyLayout):
                           ctx.doc.span_of(("agents", k, "state")), hint="state: {p: 2, theta: 1}")
             return None
         vals = _param_values(ctx, k, fam, d.params, OmniRobot.PARAMS, {"wheel_radius": 0.02, "body_radius": 0.2})
+        for name in OmniRobot.PARAMS:  # B is invertible, and g g^T positive definite, only for R, L > 0
+            if np.any(~(np.asarray(vals[name], float) > 0)) and not ctx.col.errors:
+                where = ("agents", k, "dynamics", "params", name)
+                ctx.col.error("out-of-range", f"omni_robot: {name} must be > 0, got "
+                              f"{np.min(np.asarray(vals[name], float)):g}",
+                              ctx.doc.span_of(where) if name in d.params else ctx.doc.span_of(path),
+                              hint="the wheel radius R and body radius L are lengths (Sec. V-B: 0.02 m and 0.2 m)")
+                return None
         return OmniRobot(vals["wheel_radius"], vals["body_radius"], pos.offset, head.offset)
     if d.model == "unicycle":
         return _unicycle(ctx, k, spec, fam)

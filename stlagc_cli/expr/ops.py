@@ -104,11 +104,24 @@ def _pointwise(target: str) -> Curvature:
     return rule
 
 
+def same_tree(a, b) -> bool:
+    """Whether two lowered trees compute the same thing (same operators, leaf slots, constants)."""
+    if hasattr(a, "slot") and hasattr(b, "slot"):  # leaves
+        return a.slot == b.slot and a.size == b.size
+    if hasattr(a, "op") and hasattr(b, "op"):
+        return a.op == b.op and len(a.args) == len(b.args) and all(same_tree(x, y) for x, y in zip(a.args, b.args))
+    if hasattr(a, "value") and hasattr(b, "value"):  # constants
+        return np.array_equal(np.asarray(a.value), np.asarray(b.value))
+    return False
+
+
 def _mul(kinds, args, value_of) -> str:
     if kinds[0] == CONST:
         return scale(kinds[1], sign_of(value_of(args[0])))
     if kinds[1] == CONST:
         return scale(kinds[0], sign_of(value_of(args[1])))
+    if kinds[0] == AFFINE and args[0].size == 1 and same_tree(args[0], args[1]):
+        return CONVEX  # a square a*a: 'x[1]*x[1] <= 4' is a concave predicate
     return UNKNOWN
 
 
