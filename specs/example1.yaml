@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../stlagc_cli/language/scenario.schema.json
 # Example eg2 of the paper (Sec. III-A, Fig. fig:toynet): three agents, two clusters.
 #
 #   phi_1 = G[0,10] (||x_1 - x_2|| <= 3)        collaborative: agent 1 reads agent 2

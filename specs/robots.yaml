@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../stlagc_cli/language/scenario.schema.json
 # Sec. V-B of the paper: five omnidirectional robots (three wheels each).
 #
 # Dynamics (model omni_robot): x_dot_i = A_i (B_i^T)^-1 R_i u_i - f_i(x), with state

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../stlagc_cli/language/scenario.schema.json
 # Sec. V-A of the paper: temperature regulation of a circular building with N rooms.
 #
 # Room i:  T_dot_i = a T_i + d (T_{i-1} + T_{i+1}) + alpha_h T_h nu_i + alpha_e T_e

@@ -151,161 +151,20 @@ def rtamt_robustness(
 # ---------------------------------------------------------------------------------------
 # Translating a compiled task into an rtamt formula over raw state columns
 #
-# Used by tests/test_simulate.py on real closed-loop trajectories. The translation walks
-# the task's *parsed* AST (``TaskGroup.phi``), not the compiler's lowered expressions, and
-# resolves state references itself (indices evaluated with ``i`` = the agent's id and the
-# scenario's parameters, ring families wrapped), so rtamt recomputes the predicates, the
-# conjunctions (exact ``min``) and the temporal operators from the raw states. rtamt
-# quirks handled here: unary minus applies only to literals (we write ``(0 - e)``), and
-# there is no ``sin``/``cos`` (a task using them raises ``NotImplementedError``).
-
-_DEG = repr(180.0 / np.pi)
-_RAD = repr(np.pi / 180.0)
-_CMP = {"<=": "<=", "<": "<", ">=": ">=", ">": ">"}
-
-
-def _num(v: float) -> str:
-    v = float(v)
-    return repr(v) if v >= 0 else f"(0 - {repr(-v)})"
-
-
-class _Translator:
-    def __init__(self, plan, member_id: int):
-        self.plan = plan
-        self.i = int(member_id)
-        self.columns: dict[str, int] = {}
-        layout = plan.layout
-        self.own = next(f for f in layout.families if f.first_id <= self.i <= f.last_id)
-
-    # index arithmetic (ids, interval bounds): plain numbers
-    def value(self, e) -> float:
-        from stlagc_cli.language import ast
-
-        if isinstance(e, ast.Num):
-            return float(e.value)
-        if isinstance(e, ast.Name):
-            if e.name == "i":
-                return float(self.i)
-            if e.name == "pi":
-                return float(np.pi)
-            return float(self.plan.parameters[e.name])
-        if isinstance(e, ast.Unary):
-            v = self.value(e.operand)
-            return -v if e.op == "-" else v
-        if isinstance(e, ast.Binary):
-            a, b = self.value(e.left), self.value(e.right)
-            ops = {"+": a + b, "-": a - b, "*": a * b, "/": a / b if b else np.nan, "^": a**b,
-                   "mod": a % b if b else np.nan}
-            return ops[e.op]
-        raise NotImplementedError(f"not a number: {e!r}")
-
-    def state(self, component: str, agent_id: int) -> list[str]:
-        fams = [f for f in self.plan.layout.families if f.component(component) is not None]
-        fam = next((f for f in fams if f.first_id <= agent_id <= f.last_id), None)
-        if fam is None:  # a ring index outside the range: wrap it in the family that owns the component
-            fam = next(f for f in fams if f.ring)
-            agent_id = int(fam.wrap(np.array([agent_id]))[0])
-        comp = fam.component(component)
-        base = fam.x_offset + (agent_id - fam.first_id) * fam.n_state + comp.offset
-        names = []
-        for k in range(comp.size):
-            name = f"{component}{agent_id}_{k}"
-            self.columns[name] = base + k
-            names.append(name)
-        return names
-
-    # expressions: a list of rtamt terms, one per vector component
-    def expr(self, e) -> list[str]:
-        from stlagc_cli.language import ast
-
-        if isinstance(e, ast.Num):
-            return [_num(e.value)]
-        if isinstance(e, ast.Name):
-            if self.own.component(e.name) is not None:
-                return self.state(e.name, self.i)
-            return [_num(self.value(e))]
-        if isinstance(e, ast.StateRef):
-            return self.state(e.component, int(round(self.value(e.index))))
-        if isinstance(e, ast.Vector):
-            out = []
-            for item in e.items:
-                out.extend(self.expr(item))
-            return out
-        if isinstance(e, ast.Unary):
-            return [f"(0 - {c})" if e.op == "-" else c for c in self.expr(e.operand)]
-        if isinstance(e, ast.Binary):
-            a, b = self.expr(e.left), self.expr(e.right)
-            if e.op == "^":
-                p = self.value(e.right)
-                if len(a) != 1 or p != 2:
-                    raise NotImplementedError("only scalar squares translate to rtamt")
-                return [f"({a[0]})*({a[0]})"]
-            if len(a) != len(b):
-                a = a * len(b) if len(a) == 1 else a
-                b = b * len(a) if len(b) == 1 else b
-            return [f"({x} {e.op} {y})" for x, y in zip(a, b)]
-        if isinstance(e, ast.Call):
-            args = [self.expr(a) for a in e.args]
-            (v,) = args if len(args) == 1 else (None,)
-            if e.func == "norm":
-                return [f"abs({v[0]})"] if len(v) == 1 else ["sqrt(" + " + ".join(f"({c})*({c})" for c in v) + ")"]
-            if e.func in ("abs", "sqrt", "exp"):
-                return [f"{e.func}({c})" for c in v]
-            if e.func == "deg":
-                return [f"(({c}) * {_DEG})" for c in v]
-            if e.func == "rad":
-                return [f"(({c}) * {_RAD})" for c in v]
-            raise NotImplementedError(f"rtamt has no '{e.func}'")
-        raise NotImplementedError(f"cannot translate {e!r}")
-
-    def psi(self, p) -> str:
-        from stlagc_cli.language import ast
-
-        if isinstance(p, ast.And):
-            return " and ".join(f"({self.psi(q)})" for q in p.operands)
-        if isinstance(p, ast.Not):
-            return f"not ({self.psi(p.predicate)})"
-        if isinstance(p, ast.Predicate):
-            (lhs,), (rhs,) = self.expr(p.lhs), self.expr(p.rhs)
-            return f"({lhs}) {_CMP[p.op]} ({rhs})"
-        raise NotImplementedError(f"cannot translate {p!r}")
-
-    def interval(self, iv) -> str:
-        return f"[{self.value(iv.lo)!r},{self.value(iv.hi)!r}]"
-
-    def phi(self, f) -> str:
-        from stlagc_cli.language import ast
-
-        if isinstance(f, ast.Always):
-            return f"always{self.interval(f.interval)}({self.psi(f.body)})"
-        if isinstance(f, ast.Eventually):
-            return f"eventually{self.interval(f.interval)}({self.psi(f.body)})"
-        if isinstance(f, ast.EventuallyAlways):
-            return (f"eventually{self.interval(f.outer)}(always{self.interval(f.inner)}"
-                    f"({self.psi(f.body)}))")
-        raise NotImplementedError(f"cannot translate {f!r}")
+# The translation is the library's own exporter (``stlagc export --to rtamt``,
+# ``stlagc_cli.outputs.export``): it walks the task's *parsed* AST (``TaskGroup.phi``), not
+# the compiler's lowered expressions, and resolves state references itself, so rtamt
+# recomputes the predicates, the conjunctions (exact ``min``) and the temporal operators
+# from the raw states, and a test that compares rtamt's number with our monitor's checks
+# the export and the monitor at once.
 
 
 def task_formula(plan, task, member_id: int) -> tuple[str, dict[str, int]]:
-    """rtamt formula of agent ``member_id``'s task, and its variables' state columns.
+    """rtamt formula of agent ``member_id``'s task, and its variables' state columns."""
+    from stlagc_cli.outputs.export import rtamt_task
 
-    Parameters
-    ----------
-    plan : stlagc_cli.compiler.plan.Plan
-    task : stlagc_cli.compiler.plan.TaskGroup
-        The task rule covering the agent (its ``phi`` is the parsed, un-lowered formula).
-    member_id : int
-        The agent's id (the value of ``i`` in the rule).
-
-    Returns
-    -------
-    formula : str
-        e.g. ``'eventually[0.0,5.0](always[10.0,20.0]((abs((T3_0 - T5_0))) <= (2.0)))'``.
-    columns : dict str -> int
-        Every variable of ``formula`` and the column of the global state ``x`` it reads.
-    """
-    tr = _Translator(plan, member_id)
-    return tr.phi(task.phi), tr.columns
+    exported = rtamt_task(plan, task, member_id)
+    return exported.formula, exported.signals
 
 
 def plan_robustness(plan, t: np.ndarray, x: np.ndarray, agent_ids=None, **kw) -> dict[int, float]:
