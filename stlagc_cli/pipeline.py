@@ -135,6 +135,27 @@ def check(path: str | Path, sets: dict[str, float] | None = None) -> CheckResult
     return analyse(plan, doc, scenario, timings)
 
 
+def check_text(text: str, file: str, sets: dict[str, float] | None = None) -> CheckResult:
+    """:func:`check` of a scenario given as text (``file`` names it in diagnostics)."""
+    timings: dict[str, float] = {}
+    doc = load_document(file, text)
+    if sets:
+        apply_overrides(doc, sets)
+    scenario = validate(doc)
+    plan = _stage(timings, "compile", compile_scenario, doc, scenario)
+    return analyse(plan, doc, scenario, timings)
+
+
+def reanalyse(result: CheckResult, x0: np.ndarray) -> CheckResult:
+    """The analysis stages again (conditions, predicates, funnels) from another initial state,
+    as a user re-tuning the controller for a new deployment would; the plan is otherwise the same."""
+    doc = load_document(result.plan.file, result.source_text)
+    apply_overrides(doc, {k: v for k, v in result.plan.parameters.items()
+                          if isinstance(doc.data.get("parameters"), dict) and k in doc.data["parameters"]})
+    scenario = validate(doc)
+    return analyse(dataclasses.replace(result.plan, x0=np.asarray(x0, float).copy()), doc, scenario)
+
+
 def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None = None) -> CheckResult:
     timings = {} if timings is None else timings
     col = Collector()

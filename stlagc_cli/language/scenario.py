@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..diagnostics import Collector, StlagcError, UsageError, error
 from .source import Document
+from .sweep import Sweep
 
 Scalar = Union[float, int, str]  # a number or an expression string
 
@@ -168,6 +169,7 @@ class Scenario(Strict):
     agents: list[Family] = Field(min_length=1)
     communication: list[tuple[Scalar, Scalar]] = []
     report: Report = Report()
+    sweep: Sweep | None = Field(None, description="a Monte-Carlo / falsification campaign (stlagc sweep)")
 
 
 # ----------------------------------------------------------------------------- loading
@@ -180,7 +182,8 @@ def _loc_path(loc: tuple) -> tuple:
     return tuple("for" if p == "for_" else p for p in out)
 
 
-_UNION_TAGS = {"float", "int", "str", "list", "dict", "FunnelOverride", "function-after", "tuple"}
+_UNION_TAGS = {"float", "int", "str", "list", "dict", "FunnelOverride", "function-after", "tuple", "Uniform", "Normal",
+               "Offset", "OffsetNormal", "Relative", "SampledSaturation"}
 
 
 def apply_overrides(doc: Document, overrides: dict[str, float]) -> None:

@@ -1,0 +1,214 @@
+"""A campaign's design: the ``sweep:`` section resolved against the compiled plan.
+
+Every sampled quantity is one *dimension*: an initial-state column, a plant parameter, or
+an input limit, with its nominal value and its distribution. Sample ``k`` draws all of
+them, in dimension order, from ``numpy.random.default_rng(SeedSequence(seed,
+spawn_key=(k,)))``, so its values depend on (seed, k) alone, never on how many workers
+ran or in which order. The same dimensions span the bounded box the falsifier searches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..compiler.plan import Plan
+from ..compiler.selectors import parse_ids
+from ..compiler.lowering import Scope
+from ..diagnostics import Collector
+from ..language.source import Document, TextOrigin
+from ..language.sweep import Normal, Offset, OffsetNormal, Relative, SampledSaturation, Sweep, Uniform
+
+FIXED, UNIFORM, NORMAL = 0, 1, 2
+#: A normal distribution's falsification box: mean +- this many standard deviations.
+NORMAL_BOX = 3.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Dimension:
+    """One sampled quantity.
+
+    ``kind`` is ``"x0"`` (``target`` a state column), ``"plant"`` (a parameter name) or
+    ``"saturation"`` (``0`` lower, ``1`` upper limit). Values are drawn as ``lo + (hi - lo) U``
+    (uniform) or ``mean + std Z`` (normal: ``lo`` mean, ``hi`` std), absolute values.
+    """
+
+    name: str
+    kind: str
+    target: int | str
+    nominal: float
+    law: int
+    lo: float
+    hi: float
+
+    def box(self) -> tuple[float, float]:
+        if self.law == NORMAL:
+            return self.lo - NORMAL_BOX * self.hi, self.lo + NORMAL_BOX * self.hi
+        return self.lo, self.hi
+
+
+@dataclasses.dataclass(frozen=True)
+class DisturbanceDesign:
+    columns: np.ndarray  # (c,) state columns w(t) enters
+    bound: float
+    kind: str
+    hold: float
+    period: float
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Design:
+    """The resolved campaign: plain data, picklable, shipped to every worker with the plan."""
+
+    samples: int
+    seed: int
+    batch: int | None
+    dimensions: tuple[Dimension, ...]
+    resynthesise: bool
+    disturbance: DisturbanceDesign | None
+    saturation: tuple[float, float] | None  # fixed limits (sampled ones are dimensions)
+    falsify: object | None  # language.sweep.Falsify
+
+    @property
+    def plant_parameters(self) -> tuple[Dimension, ...]:
+        return tuple(d for d in self.dimensions if d.kind == "plant")
+
+    def draw(self, index: int) -> np.ndarray:
+        """The values of sample ``index``, shape ``(D,)``, reproducible from (seed, index)."""
+        rng = sample_rng(self.seed, index)
+        z = rng.random(len(self.dimensions))
+        n = rng.standard_normal(len(self.dimensions))
+        out = np.empty(len(self.dimensions))
+        for k, d in enumerate(self.dimensions):
+            out[k] = d.lo if d.law == FIXED else d.lo + (d.hi - d.lo) * z[k] if d.law == UNIFORM else d.lo + d.hi * n[k]
+        return out
+
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` of the search box, shape ``(D,)`` each."""
+        b = np.array([d.box() for d in self.dimensions], float).reshape(-1, 2)
+        return b[:, 0], b[:, 1]
+
+
+def sample_rng(seed: int, index: int, stream: int = 0) -> np.random.Generator:
+    """Sample ``index``'s generator (``stream`` 1 draws its disturbance)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(index), int(stream))))
+
+
+def _law(value, nominal: float) -> tuple[int, float, float]:
+    if isinstance(value, (int, float)):
+        return FIXED, float(value), float(value)
+    if isinstance(value, Uniform):
+        return UNIFORM, *map(float, value.uniform)
+    if isinstance(value, Normal):
+        return NORMAL, *map(float, value.normal)
+    if isinstance(value, Offset):
+        return UNIFORM, nominal + value.offset[0], nominal + value.offset[1]
+    if isinstance(value, OffsetNormal):
+        return NORMAL, nominal, float(value.offset_normal)
+    if isinstance(value, Relative):
+        a, b = nominal * (1 - value.relative), nominal * (1 + value.relative)
+        return UNIFORM, min(a, b), max(a, b)
+    raise TypeError(f"not a distribution: {value!r}")
+
+
+def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
+    """Resolve ``sweep`` against ``plan``; every mistake is a located diagnostic, all raised at once."""
+    col = Collector()
+    layout = plan.layout
+    dims: list[Dimension] = []
+    names = {f.name: f for f in layout.families}
+    for k, rule in enumerate(sweep.initial):
+        base = ("sweep", "initial", k)
+        fam = names.get(rule.family)
+        if fam is None:
+            col.error("unknown-family", f"sweep.initial names family '{rule.family}', which the scenario does not have",
+                      doc.span_of(base + ("family",)), hint=f"families: {', '.join(names)}")
+            continue
+        if rule.for_ is None:
+            ids = fam.ids
+        else:
+            value = rule.for_
+            origin = doc.origin_of(base + ("for",)) if isinstance(value, str) else None
+            if origin is None:
+                span = doc.span_of(base + ("for",))
+                origin = TextOrigin(span.file, ((span.line, span.column),), str(value))
+            scope = Scope(layout, plan.parameters, None, np.zeros(1, np.int64), {}, False, "a selector")
+            ids = parse_ids(origin, scope, col)
+            if ids is None:
+                continue
+            outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
+            if outside.size:
+                col.error("index-out-of-range", f"sweep.initial selects id {outside[0]}, which is not in "
+                          f"'{fam.name}' ({fam.first_id}..{fam.last_id})", doc.span_of(base + ("for",)))
+                continue
+        pos = ids - fam.first_id
+        for comp_name, value in (rule.model_extra or {}).items():
+            comp = fam.component(comp_name)
+            if comp is None:
+                col.error("unknown-state", f"'{comp_name}' is not a state component of '{fam.name}'",
+                          doc.key_span(base + (comp_name,)),
+                          hint=f"components: {', '.join(c.name for c in fam.components)}")
+                continue
+            law = _distribution(doc, base + (comp_name,), value, col)
+            if law is None:
+                continue
+            cols = fam.columns(comp_name, pos)
+            for m, agent_id in enumerate(ids):
+                for r in range(comp.size):
+                    c = int(cols[m, r])
+                    kind, lo, hi = _law(law, float(plan.x0[c]))
+                    label = f"{comp_name}[{agent_id}]" + (f"[{r}]" if comp.size > 1 else "")
+                    dims.append(Dimension(f"x0:{label}", "x0", c, float(plan.x0[c]), kind, lo, hi))
+    for name, value in sweep.plant.items():
+        if name not in plan.parameters:
+            col.error("unknown-parameter", f"sweep.plant names parameter '{name}', which the scenario does not have",
+                      doc.key_span(("sweep", "plant", name)),
+                      hint=f"parameters: {', '.join(plan.parameters) or 'none'}")
+            continue
+        kind, lo, hi = _law(value, float(plan.parameters[name]))
+        dims.append(Dimension(f"plant:{name}", "plant", name, float(plan.parameters[name]), kind, lo, hi))
+    fixed_sat = None
+    if isinstance(sweep.saturation, SampledSaturation):
+        for end, value in ((0, sweep.saturation.lower), (1, sweep.saturation.upper)):
+            kind, lo, hi = _law(value, 0.0)
+            dims.append(Dimension(f"saturation:{'lower' if end == 0 else 'upper'}", "saturation", end, math.nan,
+                                  kind, lo, hi))
+    elif sweep.saturation is not None:
+        lo, hi = sweep.saturation
+        if not lo < hi:
+            col.error("bad-saturation", f"sweep.saturation [{lo}, {hi}] needs lower < upper",
+                      doc.span_of(("sweep", "saturation")))
+        fixed_sat = (float(lo), float(hi))
+    dist = None
+    if sweep.disturbance is not None:
+        dspec = sweep.disturbance
+        fams = [f for f in layout.families if f.component(dspec.state) is not None]
+        if not fams:
+            col.error("unknown-state", f"sweep.disturbance acts on '{dspec.state}', which no family has",
+                      doc.span_of(("sweep", "disturbance", "state")))
+        else:
+            cols = np.concatenate([f.columns(dspec.state, np.arange(f.count)).ravel() for f in fams])
+            dist = DisturbanceDesign(np.sort(cols), dspec.bound, dspec.kind, dspec.hold, dspec.period)
+    if sweep.falsify is not None and not any(d.law != FIXED for d in dims):
+        col.error("empty-search", "sweep.falsify has nothing to search: no sampled initial state, plant parameter "
+                  "or input limit", doc.span_of(("sweep", "falsify")),
+                  hint="declare a distribution under sweep.initial, sweep.plant or sweep.saturation")
+    col.raise_if_errors()
+    return Design(sweep.samples, sweep.seed, sweep.batch, tuple(dims), sweep.resynthesise, dist, fixed_sat,
+                  sweep.falsify)
+
+
+def _distribution(doc: Document, path: tuple, value, col: Collector):
+    from pydantic import TypeAdapter, ValidationError
+
+    from ..language.sweep import Distribution
+
+    try:
+        return TypeAdapter(Distribution).validate_python(value)
+    except ValidationError:
+        col.error("wrong-type", "expected a distribution: a number, {uniform: [lo, hi]}, {normal: [mean, std]}, "
+                  "{offset: [lo, hi]}, {offset_normal: std} or {relative: f}", doc.span_of(path))
+        return None
+

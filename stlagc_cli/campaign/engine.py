@@ -1,0 +1,206 @@
+"""Running a campaign on Dask: batches of samples, one Parquet file per finished batch.
+
+* Without ``scheduler`` an in-process ``LocalCluster`` starts one single-threaded worker
+  process per core; with it, the campaign is submitted to that running Dask cluster
+  (``dask scheduler`` + ``dask worker`` processes) unchanged.
+* The context (checked plan, funnels, design) is scattered to the workers once; a task is
+  a batch of sample indices, sized so that scheduling costs little next to simulating.
+* Every finished batch is written by the client as ``DIR/batches/batch-NNNNNN.parquet``
+  (temporary name, fsync, rename), so ``resume`` continues an interrupted campaign without
+  redoing or duplicating a sample: a batch is either on disk whole or not at all. A batch
+  whose worker dies is recomputed by Dask elsewhere; the client writes it once.
+* At the end ``DIR/runs.parquet`` (one row per sample, in sample order) and
+  ``DIR/summary.json`` are written; ``summary.json`` last, so its presence means complete.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from ..outputs.atomic import write_atomic
+from .sample import Context, run_sample
+
+BATCHES = "batches"
+RUNS, SUMMARY = "runs.parquet", "summary.json"
+
+
+def run_batch(ctx: Context, indices: list[int]) -> list[dict]:
+    """A Dask task: simulate the samples ``indices`` (values from (seed, index))."""
+    return [run_sample(ctx, k) for k in indices]
+
+
+def batch_size(design_batch: int | None, samples: int, workers: int) -> int:
+    """Samples per task: the design's, or about four tasks per worker (at most 50 samples each),
+    so that the last tasks balance across workers while scheduling stays negligible."""
+    if design_batch:
+        return int(design_batch)
+    return max(1, min(50, math.ceil(samples / (4 * max(1, workers)))))
+
+
+def batch_path(directory: Path, b: int) -> Path:
+    return directory / BATCHES / f"batch-{b:06d}.parquet"
+
+
+def done_batches(directory: Path) -> set[int]:
+    folder = directory / BATCHES
+    if not folder.is_dir():
+        return set()
+    return {int(p.stem.split("-")[1]) for p in folder.glob("batch-*.parquet")}
+
+
+def write_rows(path: Path, rows: list[dict]) -> None:
+    """Rows as one Parquet file, atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pylist(rows)
+    write_atomic(path, lambda f: pq.write_table(table, f))
+
+
+def read_rows(paths: Iterable[Path]):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tables = [pq.read_table(p) for p in sorted(paths)]
+    return pa.concat_tables(tables, promote_options="default") if tables else None
+
+
+@dataclasses.dataclass
+class Progress:
+    """A one-line progress bar on a terminal: samples done, violations so far, ETA."""
+
+    total: int
+    enabled: bool
+    done: int = 0
+    violations: int = 0
+    start: float = dataclasses.field(default_factory=time.perf_counter)
+
+    def update(self, rows: list[dict]) -> None:
+        self.done += len(rows)
+        self.violations += sum(not r.get("all_satisfied") for r in rows)
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed / self.done * (self.total - self.done) if self.done else math.nan
+        frac = self.done / self.total if self.total else 1.0
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\rsweep [{bar:<30}] {self.done}/{self.total} samples, {self.violations} violations, "
+                         f"ETA {eta:5.0f} s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _client(scheduler: str | None, workers: int | None):
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout="30s"), None
+    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None = None, workers: int | None = None,
+                 resume: bool = False, progress: bool = False,
+                 on_batch: Callable[[int, list[dict]], None] | None = None) -> dict:
+    """Run every sample of ``ctx.design`` that is not on disk yet; return the summary.
+
+    Parameters
+    ----------
+    ctx : Context
+    directory : path
+        The campaign directory (created). Without ``resume`` it must hold no batches.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``); default a LocalCluster.
+    workers : int, optional
+        LocalCluster worker processes (default: one per core).
+    resume : bool
+        Continue a campaign whose batches are partly on disk.
+    """
+    from distributed import as_completed
+
+    from .summary import write_summary
+
+    directory = Path(directory)
+    (directory / BATCHES).mkdir(parents=True, exist_ok=True)
+    design = ctx.design
+    done = done_batches(directory)
+    if done and not resume:
+        from ..diagnostics import UsageError, error
+
+        raise UsageError(error("campaign-exists", f"{directory} already holds {len(done)} finished batch(es) of a "
+                               "campaign", hint="pass --resume to continue it, or choose another --out"))
+    (directory / SUMMARY).unlink(missing_ok=True)
+    client, cluster = _client(scheduler, workers)
+    bar = Progress(design.samples, progress)
+    try:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        size = _resumed_batch(directory) or batch_size(design.batch, design.samples, n_workers)
+        batches = [list(range(lo, min(lo + size, design.samples))) for lo in range(0, design.samples, size)]
+        _write_manifest(directory, ctx, size)
+        todo = [b for b in range(len(batches)) if b not in done]
+        bar.done = sum(len(batches[b]) for b in done if b < len(batches))
+        shipped = client.scatter(ctx, broadcast=True)
+        futures = {client.submit(run_batch, shipped, batches[b], key=f"stlagc-batch-{b}-{design.seed}",
+                                 retries=2, pure=False): b for b in todo}
+        for fut in as_completed(futures):
+            b = futures[fut]
+            rows = fut.result()
+            write_rows(batch_path(directory, b), rows)
+            bar.update(rows)
+            if on_batch is not None:
+                on_batch(b, rows)
+    finally:  # Ctrl-C or a failure: whole batches stay on disk, and nothing claims completeness
+
+        bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    table = read_rows(batch_path(directory, b) for b in range(len(batches)))
+    table = table.sort_by("sample")
+    import pyarrow.parquet as pq
+
+    write_atomic(directory / RUNS, lambda f: pq.write_table(table, f))
+    return write_summary(directory, ctx, table)
+
+
+def _resumed_batch(directory: Path) -> int | None:
+    """A resumed campaign keeps its batch size, whatever the number of workers now."""
+    path = directory / "campaign.json"
+    return int(json.loads(path.read_text())["batch"]) if path.exists() else None
+
+
+def _write_manifest(directory: Path, ctx: Context, size: int) -> None:
+    """What the batches on disk were computed for, so ``resume`` refuses another campaign."""
+    design = ctx.design
+    manifest = {"scenario": ctx.source[0], "seed": design.seed, "samples": design.samples, "batch": size,
+                "dimensions": [d.name for d in design.dimensions]}
+    path = directory / "campaign.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old != manifest:
+            from ..diagnostics import UsageError, error
+
+            raise UsageError(error("campaign-mismatch", f"{directory} holds batches of another campaign "
+                                   f"(seed {old.get('seed')}, {old.get('samples')} samples, batch {old.get('batch')})",
+                                   hint="resume with the same scenario, seed, samples and batch size, or use a "
+                                        "new --out"))
+        return
+    write_atomic(path, lambda f: f.write(json.dumps(manifest, indent=1).encode()))
+
+
+def sequential(ctx: Context, indices: Iterable[int]) -> list[dict]:
+    """The same samples in this process, one after another (the benchmark's baseline)."""
+    return [run_sample(ctx, k) for k in indices]
+

@@ -1,0 +1,191 @@
+"""One campaign sample: a pure function of (campaign context, sample index, sampled values).
+
+The context is built once from the checked scenario and shipped to every worker; a
+sample only substitutes what it draws (initial states, plant parameters, input limits,
+a disturbance) and runs the same closed loop ``stlagc simulate`` runs. A row records the
+outcome, the values drawn and whether the sample lies inside the guarantee's domain.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from ..analysis import psi_robustness
+from ..language.scenario import SimulationOptions
+from ..outputs.results_dir import make_verdict
+from ..pipeline import CheckResult
+from .design import Design
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Context:
+    """What every worker needs, computed once on the client (picklable).
+
+    Attributes
+    ----------
+    result : CheckResult
+        The nominal scenario, checked: the controller's plan and funnels.
+    design : Design
+    options : SimulationOptions
+    source : tuple[str, str]
+        ``(file name, text)`` of the scenario, to compile the plant with sampled parameters.
+    """
+
+    result: CheckResult
+    design: Design
+    options: SimulationOptions
+    source: tuple[str, str]
+
+
+def _checked(ctx: Context, parameters: dict[str, float]) -> CheckResult:
+    """The scenario compiled and checked with sampled parameter values (the perturbed plant)."""
+    from ..pipeline import check_text
+
+    return check_text(ctx.source[1], ctx.source[0], parameters)
+
+
+def _with_x0(result: CheckResult, x0: np.ndarray) -> CheckResult:
+    """The scenario re-analysed (graphs, conditions, funnels) from another initial state."""
+    from ..pipeline import reanalyse
+
+    return reanalyse(result, x0)
+
+
+def inside_funnels(result: CheckResult, x0: np.ndarray) -> bool:
+    """Whether every active funnel contains ``rho(x0)`` at t = 0 (the funnels' initial condition)."""
+    plan, f = result.plan, result.funnels
+    v = f.values
+    for task in plan.tasks:
+        act = f.active[task.agents]
+        if not act.any():
+            continue
+        rho = psi_robustness.smooth(task, x0, plan.options.soft_min, plan.options.smoothing)
+        a = task.agents
+        with np.errstate(invalid="ignore"):
+            ok = (v["rho_max"][a] - v["gamma_0"][a] < rho) & (rho < v["rho_max"][a])
+        if not ok[act].all():
+            return False
+    return True
+
+
+def peak_inputs(result: CheckResult, u: np.ndarray) -> np.ndarray:
+    """Per agent, the largest Euclidean norm of its input over the samples, shape ``(A,)``."""
+    slices = result.plan.layout.input_slices()
+    out = np.zeros(len(slices))
+    if not len(u):
+        return out
+    sq = u * u
+    for a, (lo, hi) in enumerate(slices):
+        if hi > lo:
+            out[a] = float(np.sqrt(sq[:, lo:hi].sum(axis=1)).max())
+    return out
+
+
+def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> dict:
+    """Simulate sample ``index`` (its values drawn from (seed, index) unless given) and verify it."""
+    from ..simulation.integrate import simulate
+
+    t0 = time.perf_counter()
+    design = ctx.design
+    values = design.draw(index) if values is None else np.asarray(values, float)
+    nominal = ctx.result
+    plant_params = {d.target: float(v) for d, v in zip(design.dimensions, values) if d.kind == "plant"}
+    sat = list(design.saturation) if design.saturation is not None else None
+    for d, v in zip(design.dimensions, values):
+        if d.kind == "saturation":
+            sat = sat or [-math.inf, math.inf]
+            sat[int(d.target)] = float(v)
+    controller = nominal
+    plant = None
+    row: dict = {"sample": int(index)}
+    try:
+        if plant_params:
+            perturbed = _checked(ctx, plant_params)
+            if design.resynthesise:
+                controller = perturbed  # re-tuned for this deployment: controller and plant agree
+            else:
+                plant = perturbed.plan  # the controller keeps the nominal funnels and gains
+        x0 = controller.plan.x0.copy()
+        for d, v in zip(design.dimensions, values):
+            if d.kind == "x0":
+                x0[int(d.target)] = float(v)
+        if design.resynthesise and any(d.kind == "x0" for d in design.dimensions):
+            controller = _with_x0(controller, x0)
+        options = ctx.options if sat is None else ctx.options.model_copy(update={"saturation": tuple(sat)})
+        inside = bool(controller.ok and plant is None and design.disturbance is None and sat is None
+                      and inside_funnels(controller, x0))
+        extra = {}
+        if plant is not None:
+            extra["plant"] = plant
+        if design.disturbance is not None:
+            extra["disturbance"] = disturbance_function(design, index)
+        if not controller.ok:
+            raise _Refused(controller.message)
+        sim = simulate(controller.plan, controller.funnels, x0=x0, options=options, **extra)
+        verdict = make_verdict(controller, sim)
+        s = verdict["summary"]
+        exits = sorted(sim.left_funnel, key=lambda e: e[1])
+        row.update({
+            "satisfied": s["satisfied"], "total": s["total"], "all_satisfied": s["all_satisfied"],
+            "min_robustness": _f(s["min_robustness"]), "min_robustness_agent": _i(s["min_robustness_agent"]),
+            "min_funnel_margin": _f(s["min_funnel_margin"]),
+            "first_exit_time": exits[0][1] if exits else math.nan,
+            "first_exit_agent": int(exits[0][0]) if exits else -1,
+            "peak_input": float(peak_inputs(controller, sim.u).max(initial=0.0)),
+            "steps": int(sim.stats["steps"]), "rhs_evaluations": int(sim.stats["rhs_evaluations"]),
+            "status": "ok" if sim.success else "stopped", "message": sim.message,
+            "inside_domain": inside,
+        })
+    except _Refused as exc:
+        row.update(_failed_row(nominal, f"the perturbed scenario fails check: {exc}"))
+    row["violation_inside_domain"] = bool(row.get("inside_domain") and not row.get("all_satisfied"))
+    row["wall_time_s"] = time.perf_counter() - t0
+    for d, v in zip(design.dimensions, values):
+        row[d.name] = float(v)
+    return row
+
+
+class _Refused(Exception):
+    pass
+
+
+def _failed_row(result: CheckResult, message: str) -> dict:
+    return {"satisfied": 0, "total": int(result.plan.layout.n_agents), "all_satisfied": False,
+            "min_robustness": math.nan, "min_robustness_agent": -1, "min_funnel_margin": math.nan,
+            "first_exit_time": math.nan, "first_exit_agent": -1, "peak_input": math.nan, "steps": 0,
+            "rhs_evaluations": 0, "status": "refused", "message": message, "inside_domain": False}
+
+
+def disturbance_function(design: Design, index: int):
+    """Sample ``index``'s ``w(t)``: ``(columns, callable t -> (c,) values)``, bounded by the design's bound."""
+    from .design import sample_rng
+
+    dist = design.disturbance
+    rng = sample_rng(design.seed, index, stream=1)
+    c = len(dist.columns)
+    if dist.kind == "sinusoid":
+        phase = rng.uniform(0.0, 2 * math.pi, c)
+        amp = dist.bound
+        omega = 2 * math.pi / dist.period
+
+        def w(t: float) -> np.ndarray:
+            return amp * np.sin(omega * t + phase)
+    else:
+        levels = rng.uniform(-dist.bound, dist.bound, (4096, c))
+        hold = dist.hold
+
+        def w(t: float) -> np.ndarray:
+            return levels[min(int(t // hold), len(levels) - 1)]
+    return dist.columns, w
+
+
+def _f(v) -> float:
+    return math.nan if v is None or isinstance(v, str) else float(v)
+
+
+def _i(v) -> int:
+    return -1 if v is None else int(v)

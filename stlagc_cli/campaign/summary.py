@@ -1,0 +1,86 @@
+"""``DIR/summary.json``: the satisfaction rate with its 95 % interval, the guarantee's domain, the worst samples."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..outputs.atomic import write_atomic
+
+Z95 = 1.959963984540054  # the 97.5 % quantile of the standard normal
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (95 % by default).
+
+    Parameters
+    ----------
+    successes, n : int
+        Satisfied samples and samples, ``0 <= successes <= n``.
+
+    Returns
+    -------
+    (lo, hi) : tuple of float
+        ``(0, 1)`` when ``n = 0``. Unlike the normal approximation it stays inside
+        ``[0, 1]`` and is not degenerate at 0 or n successes.
+    """
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _num(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def summarise(table, source: str, dimensions: list[str], worst: int = 10) -> dict:
+    """The summary of a campaign table (a pyarrow Table of sample rows)."""
+    cols = table.to_pydict()
+    n = len(cols["sample"])
+    ok = np.array(cols["all_satisfied"], bool)
+    inside = np.array(cols["inside_domain"], bool)
+    rob = np.array([math.nan if v is None else v for v in cols["min_robustness"]], float)
+    lo, hi = wilson_interval(int(ok.sum()), n)
+    order = np.argsort(np.where(np.isnan(rob), -np.inf, rob), kind="stable")[:worst]
+    worst_rows = []
+    for k in order.tolist():
+        worst_rows.append({"sample": int(cols["sample"][k]), "min_robustness": _num(rob[k]),
+                           "agent": int(cols["min_robustness_agent"][k]), "satisfied": bool(ok[k]),
+                           "inside_domain": bool(inside[k]), "message": cols["message"][k],
+                           "values": {d: _num(cols[d][k]) for d in dimensions},
+                           "reproduce": f"stlagc sweep {source} --sample {int(cols['sample'][k])} -o sample.yaml "
+                                        "&& stlagc simulate sample.yaml --out sample"})
+    vi = int((inside & ~ok).sum())
+    in_lo, in_hi = wilson_interval(int((ok & inside).sum()), int(inside.sum()))
+    return {
+        "samples": n, "satisfied": int(ok.sum()), "satisfaction_rate": ok.mean() if n else None,
+        "confidence_95": [lo, hi], "confidence_method": "Wilson score interval",
+        "inside_domain": int(inside.sum()), "outside_domain": int((~inside).sum()),
+        "satisfaction_rate_inside_domain": float(ok[inside].mean()) if inside.any() else None,
+        "confidence_95_inside_domain": [in_lo, in_hi],
+        "violations_inside_domain": vi,
+        "alarm": (f"{vi} sample(s) violate a task inside the guarantee's domain: Theorem theorem says this cannot "
+                  "happen while its assumptions hold; one of them failed (see the samples' messages)") if vi else None,
+        "min_robustness": _num(np.nanmin(rob)) if np.isfinite(rob).any() else None,
+        "worst": worst_rows,
+        "wall_time_s": float(np.sum(cols["wall_time_s"])),
+    }
+
+
+def write_summary(directory: Path, ctx, table, falsification: dict | None = None) -> dict:
+    summary = summarise(table, ctx.source[0], [d.name for d in ctx.design.dimensions])
+    summary["scenario"] = ctx.source[0]
+    summary["seed"] = ctx.design.seed
+    summary["dimensions"] = [d.name for d in ctx.design.dimensions]
+    if falsification is not None:
+        summary["falsification"] = falsification
+    write_atomic(directory / "summary.json", lambda f: f.write(json.dumps(summary, indent=1).encode()))
+    return summary
