@@ -170,3 +170,25 @@ def test_an_interrupted_campaign_resumes_without_redoing_or_duplicating(ctx, ref
     run_campaign(ctx, tmp_path, workers=1, resume=True, on_batch=lambda b, rows: redone.append(b))
     assert not set(redone) & first
     _same_table(reference, pq.read_table(tmp_path / RUNS))
+
+
+def test_the_falsifier_spends_its_budget_and_keeps_the_worst(ctx):
+    import dataclasses
+
+    from stlagc_cli.campaign.falsify import falsify, local_evaluator, objective
+    from stlagc_cli.language.sweep import Falsify
+
+    design = dataclasses.replace(ctx.design, falsify=Falsify(budget=10, population=5, sigma0=0.5))
+    c = dataclasses.replace(ctx, design=design)
+    out = falsify(c, local_evaluator(c))
+    assert out["evaluations"] == 10 == len(out["rows"]) == len(out["curve"])
+    assert all(b <= a for a, b in zip(out["curve"], out["curve"][1:]))
+    scores = [objective(r, "robustness") for r in out["rows"]]
+    assert out["best_objective"] == min(scores) == out["curve"][-1]
+    # candidates stay inside the declared box, and the search is reproducible from the seed
+    lo, hi = design.box()
+    for r in out["rows"]:
+        v = np.array([r[d.name] for d in design.dimensions])
+        assert np.all(v >= lo - 1e-12) and np.all(v <= hi + 1e-12)
+    again = falsify(c, local_evaluator(c))
+    assert again["curve"] == out["curve"]

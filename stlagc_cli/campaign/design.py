@@ -51,6 +51,7 @@ class Dimension:
 
 @dataclasses.dataclass(frozen=True)
 class DisturbanceDesign:
+    state: str  # the state component it acts on, in every family that has it
     columns: np.ndarray  # (c,) state columns w(t) enters
     bound: float
     kind: str
@@ -190,7 +191,7 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
                       doc.span_of(("sweep", "disturbance", "state")))
         else:
             cols = np.concatenate([f.columns(dspec.state, np.arange(f.count)).ravel() for f in fams])
-            dist = DisturbanceDesign(np.sort(cols), dspec.bound, dspec.kind, dspec.hold, dspec.period)
+            dist = DisturbanceDesign(dspec.state, np.sort(cols), dspec.bound, dspec.kind, dspec.hold, dspec.period)
     if sweep.falsify is not None and not any(d.law != FIXED for d in dims):
         col.error("empty-search", "sweep.falsify has nothing to search: no sampled initial state, plant parameter "
                   "or input limit", doc.span_of(("sweep", "falsify")),

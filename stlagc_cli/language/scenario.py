@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..diagnostics import Collector, StlagcError, UsageError, error
 from .source import Document
-from .sweep import Sweep
+from .sweep import Deployment, Sweep
 
 Scalar = Union[float, int, str]  # a number or an expression string
 
@@ -170,6 +170,7 @@ class Scenario(Strict):
     communication: list[tuple[Scalar, Scalar]] = []
     report: Report = Report()
     sweep: Sweep | None = Field(None, description="a Monte-Carlo / falsification campaign (stlagc sweep)")
+    deployment: Deployment | None = Field(None, description="the plant differs from the controller's model")
 
 
 # ----------------------------------------------------------------------------- loading

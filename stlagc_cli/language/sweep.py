@@ -115,3 +115,26 @@ class Sweep(_Strict):
     disturbance: Disturbance | None = None
     saturation: tuple[float, float] | SampledSaturation | None = None
     falsify: Falsify | None = None
+
+
+class DisturbanceDraw(Disturbance):
+    """A disturbance as one sample drew it: the same ``w(t)`` from (seed, sample)."""
+
+    seed: int = Field(ge=0)
+    sample: int = Field(ge=0)
+
+
+class Deployment(_Strict):
+    """Reality differing from the model the controller is synthesised on (``stlagc simulate`` honours it).
+
+    The controller (funnels, gains, its model of ``g``) is synthesised from the scenario as
+    written; the simulated plant starts from ``initial`` (rules as under ``sweep.initial``,
+    with numbers), has the parameter values ``parameters`` in its dynamics and couplings, is
+    pushed by ``disturbance`` and limited by ``saturation``. All of it is outside the
+    hypotheses of Theorem ``theorem``; the verdict then rests on the simulation and the monitor.
+    """
+
+    initial: list[InitialRule] = []
+    parameters: dict[str, float] = {}
+    disturbance: DisturbanceDraw | None = None
+    saturation: tuple[float, float] | None = None
