@@ -28,6 +28,7 @@ import dataclasses
 
 import numpy as np
 
+from ..monitor.blame import Blame, assign_blame, first_broken
 from .conditions import Theorem
 from .graphs import Graphs
 from .synthesis import Funnels
@@ -174,3 +175,45 @@ def build_contracts(agent_ids: np.ndarray, graphs: Graphs, funnels: Funnels, the
     return Contracts(np.asarray(agent_ids), graphs.cluster_of, act.copy(), masked("rho_max"), masked("gamma_0"),
                      masked("gamma_inf"), masked("l"), funnels.rho0.copy(), ptr, sources.astype(np.int64),
                      theorem.satisfaction, theorem.label)
+
+
+def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarray, lower: np.ndarray,
+                      upper: np.ndarray) -> Blame:
+    """Monitor every guarantee on a sampled run and blame each first failure.
+
+    Parameters
+    ----------
+    contracts : Contracts
+    t : np.ndarray, shape (K,)
+    rho_smooth, lower, upper : np.ndarray, shape (K, A)
+        The smooth robustness the funnel constrains and the funnel's bounds.
+
+    Returns
+    -------
+    Blame
+        ``broken`` (first time each guarantee failed), ``blamed`` (the neighbour whose
+        earlier failure broke the agent's assumption, or -1), ``chain(a)``.
+    """
+    broken = np.full(contracts.n_agents, np.inf)
+    step = max(1, (1 << 22) // max(1, contracts.n_agents))  # about 4 M booleans at a time
+    for lo in range(0, len(t), step):
+        s = slice(lo, lo + step)
+        with np.errstate(invalid="ignore"):
+            inside = (lower[s] < rho_smooth[s]) & (rho_smooth[s] < upper[s])
+        inside |= ~contracts.guarantees
+        broken = first_broken(t[s], inside, broken)
+    return assign_blame(broken, contracts.assumes_ptr, contracts.assumes)
+
+
+def blame_records(contracts: Contracts, blame) -> list[dict]:
+    """Per broken guarantee: the agent, when, whether it broke its own contract, and the chain back."""
+    out = []
+    ids = contracts.agent_ids
+    for a in np.flatnonzero(np.isfinite(blame.broken)).tolist():
+        chain = blame.chain(a)
+        out.append({"agent": int(ids[a]), "broken_at": float(blame.broken[a]),
+                    "cause": "own" if blame.broke_own(a) else "assumption",
+                    "neighbour": None if blame.blamed[a] < 0 else int(ids[blame.blamed[a]]),
+                    "chain": [{"agent": int(ids[c]), "broken_at": float(blame.broken[c])} for c in chain],
+                    "first_broken": int(ids[chain[-1]])})
+    return sorted(out, key=lambda r: (r["broken_at"], r["agent"]))
