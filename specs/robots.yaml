@@ -19,6 +19,7 @@ scenario:
 parameters:
   k: 0.1            # coupling gain k_i
   eps: 0.00001      # the paper's regularisation in the coupling denominator
+  R: 0.02           # wheel radius [m] (a parameter, so that a campaign can perturb the plant's)
 
 options:
   soft_min: 10      # eta of the soft-min for the conjunctions (Sec. II-A)
@@ -31,7 +32,7 @@ agents:
     heading: theta
     dynamics:
       model: omni_robot
-      params: {wheel_radius: 0.02, body_radius: 0.2}
+      params: {wheel_radius: R, body_radius: 0.2}
     coupling:
       - {for: 2, neighbours: [4],    terms: {p: "-k*(p - p[j])/(norm(p - p[j]) + eps)"}}
       - {for: 3, neighbours: [4, 5], terms: {p: "-k*(p - p[j])/(norm(p - p[j]) + eps)"}}
@@ -63,3 +64,17 @@ communication:      # the solid lines of Fig. fig:robotnetwork: exactly the task
 
 report:
   focus: [1, 2, 3, 4, 5]
+
+# stlagc sweep specs/robots.yaml --out DIR: what happens when reality differs from the model.
+# The controller is synthesised on the nominal scenario above; each sample's plant starts
+# within 0.25 m of the paper's positions, has a wheel radius within +-10 % of R and is pushed
+# by a bounded, piecewise-constant disturbance on the positions.
+sweep:
+  samples: 200
+  seed: 1
+  initial:
+    - {family: robot, p: {offset: [-0.25, 0.25]}}
+  plant:
+    R: {relative: 0.1}
+  disturbance: {state: p, bound: 0.01, kind: piecewise_constant, hold: 2.0}
+  falsify: {budget: 60, objective: robustness}

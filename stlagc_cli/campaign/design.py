@@ -14,11 +14,10 @@ import math
 
 import numpy as np
 
+from ..compiler.deployment import state_rules
 from ..compiler.plan import Plan
-from ..compiler.selectors import parse_ids
-from ..compiler.lowering import Scope
 from ..diagnostics import Collector
-from ..language.source import Document, TextOrigin
+from ..language.source import Document
 from ..language.sweep import Normal, Offset, OffsetNormal, Relative, SampledSaturation, Sweep, Uniform
 
 FIXED, UNIFORM, NORMAL = 0, 1, 2
@@ -119,49 +118,17 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
     col = Collector()
     layout = plan.layout
     dims: list[Dimension] = []
-    names = {f.name: f for f in layout.families}
-    for k, rule in enumerate(sweep.initial):
-        base = ("sweep", "initial", k)
-        fam = names.get(rule.family)
-        if fam is None:
-            col.error("unknown-family", f"sweep.initial names family '{rule.family}', which the scenario does not have",
-                      doc.span_of(base + ("family",)), hint=f"families: {', '.join(names)}")
+    for target in state_rules(doc, sweep.initial, ("sweep", "initial"), layout, plan.parameters, col):
+        law = _distribution(doc, target.path, target.value, col)
+        if law is None:
             continue
-        if rule.for_ is None:
-            ids = fam.ids
-        else:
-            value = rule.for_
-            origin = doc.origin_of(base + ("for",)) if isinstance(value, str) else None
-            if origin is None:
-                span = doc.span_of(base + ("for",))
-                origin = TextOrigin(span.file, ((span.line, span.column),), str(value))
-            scope = Scope(layout, plan.parameters, None, np.zeros(1, np.int64), {}, False, "a selector")
-            ids = parse_ids(origin, scope, col)
-            if ids is None:
-                continue
-            outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
-            if outside.size:
-                col.error("index-out-of-range", f"sweep.initial selects id {outside[0]}, which is not in "
-                          f"'{fam.name}' ({fam.first_id}..{fam.last_id})", doc.span_of(base + ("for",)))
-                continue
-        pos = ids - fam.first_id
-        for comp_name, value in (rule.model_extra or {}).items():
-            comp = fam.component(comp_name)
-            if comp is None:
-                col.error("unknown-state", f"'{comp_name}' is not a state component of '{fam.name}'",
-                          doc.key_span(base + (comp_name,)),
-                          hint=f"components: {', '.join(c.name for c in fam.components)}")
-                continue
-            law = _distribution(doc, base + (comp_name,), value, col)
-            if law is None:
-                continue
-            cols = fam.columns(comp_name, pos)
-            for m, agent_id in enumerate(ids):
-                for r in range(comp.size):
-                    c = int(cols[m, r])
-                    kind, lo, hi = _law(law, float(plan.x0[c]))
-                    label = f"{comp_name}[{agent_id}]" + (f"[{r}]" if comp.size > 1 else "")
-                    dims.append(Dimension(f"x0:{label}", "x0", c, float(plan.x0[c]), kind, lo, hi))
+        comp = target.component
+        for m, agent_id in enumerate(target.ids):
+            for r in range(comp.size):
+                c = int(target.columns[m, r])
+                kind, lo, hi = _law(law, float(plan.x0[c]))
+                label = f"{comp.name}[{agent_id}]" + (f"[{r}]" if comp.size > 1 else "")
+                dims.append(Dimension(f"x0:{label}", "x0", c, float(plan.x0[c]), kind, lo, hi))
     for name, value in sweep.plant.items():
         if name not in plan.parameters:
             col.error("unknown-parameter", f"sweep.plant names parameter '{name}', which the scenario does not have",

@@ -18,6 +18,8 @@ from ..analysis import psi_robustness
 from ..language.scenario import SimulationOptions
 from ..outputs.results_dir import make_verdict
 from ..pipeline import CheckResult
+from ..compiler.deployment import DeploymentPlan
+from ..language.sweep import DisturbanceDraw
 from .design import Design
 
 
@@ -118,14 +120,11 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
         options = ctx.options if sat is None else ctx.options.model_copy(update={"saturation": tuple(sat)})
         inside = bool(controller.ok and plant is None and design.disturbance is None and sat is None
                       and inside_funnels(controller, x0))
-        extra = {}
-        if plant is not None:
-            extra["plant"] = plant
-        if design.disturbance is not None:
-            extra["disturbance"] = disturbance_function(design, index)
         if not controller.ok:
             raise _Refused(controller.message)
-        sim = simulate(controller.plan, controller.funnels, x0=x0, options=options, **extra)
+        deployment = _deployment(design, index, x0, plant_params if plant is not None else {}, sat)
+        sim = simulate(controller.plan, controller.funnels, x0=x0, options=options, deployment=deployment,
+                       plant=plant)
         verdict = make_verdict(controller, sim)
         s = verdict["summary"]
         exits = sorted(sim.left_funnel, key=lambda e: e[1])
@@ -153,34 +152,25 @@ class _Refused(Exception):
     pass
 
 
+def _deployment(design: Design, index: int, x0: np.ndarray, parameters: dict, sat) -> DeploymentPlan | None:
+    """What sample ``index`` changes about the plant, as ``stlagc simulate`` reads a ``deployment:``."""
+    dist = None
+    cols = np.zeros(0, np.int64)
+    if design.disturbance is not None:
+        d = design.disturbance
+        dist = DisturbanceDraw(state=d.state, bound=d.bound, kind=d.kind, hold=d.hold, period=d.period,
+                               seed=design.seed, sample=int(index))
+        cols = d.columns
+    if not parameters and dist is None:
+        return None
+    return DeploymentPlan(x0, parameters, dist, cols, None if sat is None else tuple(sat))
+
+
 def _failed_row(result: CheckResult, message: str) -> dict:
     return {"satisfied": 0, "total": int(result.plan.layout.n_agents), "all_satisfied": False,
             "min_robustness": math.nan, "min_robustness_agent": -1, "min_funnel_margin": math.nan,
             "first_exit_time": math.nan, "first_exit_agent": -1, "peak_input": math.nan, "steps": 0,
             "rhs_evaluations": 0, "status": "refused", "message": message, "inside_domain": False}
-
-
-def disturbance_function(design: Design, index: int):
-    """Sample ``index``'s ``w(t)``: ``(columns, callable t -> (c,) values)``, bounded by the design's bound."""
-    from .design import sample_rng
-
-    dist = design.disturbance
-    rng = sample_rng(design.seed, index, stream=1)
-    c = len(dist.columns)
-    if dist.kind == "sinusoid":
-        phase = rng.uniform(0.0, 2 * math.pi, c)
-        amp = dist.bound
-        omega = 2 * math.pi / dist.period
-
-        def w(t: float) -> np.ndarray:
-            return amp * np.sin(omega * t + phase)
-    else:
-        levels = rng.uniform(-dist.bound, dist.bound, (4096, c))
-        hold = dist.hold
-
-        def w(t: float) -> np.ndarray:
-            return levels[min(int(t // hold), len(levels) - 1)]
-    return dist.columns, w
 
 
 def _f(v) -> float:

@@ -229,13 +229,28 @@ class ClosedLoop:
             G.append(self._per_block(fam.model.g, fam, X))
             f = self._per_block(fam.model.f, fam, X)
             xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += f.reshape(x.shape[:-1] + (-1,))
-        u = self.inputs(x, t, G)
+        return self._add_input(xdot, x, self.inputs(x, t, G), G)
+
+    def _add_input(self, xdot: np.ndarray, x: np.ndarray, u: np.ndarray, G: list[np.ndarray]) -> np.ndarray:
         for k, fam in enumerate(self.plan.families):
             L = fam.layout
             U = self._block(fam, u, L.n_input, L.u_offset)
             gu = apply(G[k], U)
             xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += gu.reshape(x.shape[:-1] + (-1,))
         return xdot
+
+    def open_loop(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``f(x) + g(x) u + h(x)`` for a given input ``u``: this loop's plant driven by another controller
+        (a deployment whose plant differs from the controller's model)."""
+        G = []
+        xdot = self.coupling(x)
+        for fam in self.plan.families:
+            L = fam.layout
+            X = self._block(fam, x, L.n_state, L.x_offset)
+            G.append(self._per_block(fam.model.g, fam, X))
+            xdot[..., L.x_offset:L.x_offset + L.count * L.n_state] += \
+                self._per_block(fam.model.f, fam, X).reshape(x.shape[:-1] + (-1,))
+        return self._add_input(xdot, x, u, G)
 
     def input_measures(self, x: np.ndarray) -> list[np.ndarray]:
         """Per family, the model's signed measure of ``g`` (``Model.input_margin``, ``(M,)``):

@@ -23,7 +23,9 @@ from scipy.optimize import brentq
 
 from ..analysis import psi_robustness as robustness
 from ..monitor import temporal_robustness as verify
+from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
+from .deployment import DeployedLoop, disturbance_signal
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
 from ..language.scenario import SimulationOptions
@@ -114,12 +116,30 @@ class _Progress:
 
 
 def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options: SimulationOptions | None = None,
-             *, progress: bool = False) -> SimulationResult:
-    """Run the closed loop of eq. ``controller`` from ``x0`` (default: the scenario's) and sample it."""
+             *, progress: bool = False, deployment: DeploymentPlan | None = None,
+             plant: Plan | None = None) -> SimulationResult:
+    """Run the closed loop of eq. ``controller`` from ``x0`` (default: the scenario's) and sample it.
+
+    With ``deployment`` the plant differs from the controller's model (``stlagc_cli.simulation.deployment``):
+    it starts from ``deployment.x0`` (unless ``x0`` is given), has the dynamics of ``plant``
+    (the scenario compiled with ``deployment.parameters``), is pushed by the disturbance and
+    limited by ``deployment.saturation``; the controller is the one of ``plan`` and ``funnels``.
+    """
     options = options or plan.options.simulation
-    x0 = plan.x0.copy() if x0 is None else np.asarray(x0, float)
+    if deployment is not None and deployment.saturation is not None:
+        options = options.model_copy(update={"saturation": deployment.saturation})
+    if x0 is None:
+        x0 = (deployment.x0 if deployment is not None else plan.x0).copy()
+    x0 = np.asarray(x0, float)
     loop = ClosedLoop(plan, funnels, options.saturation)
     horizon, resolution, t_eval = sample_grid(plan, options)
+    if plant is not None or (deployment is not None and deployment.disturbance is not None):
+        dist = None
+        if deployment is not None and deployment.disturbance is not None:
+            d = deployment.disturbance
+            dist = (deployment.disturbance_columns, disturbance_signal(
+                d.kind, d.bound, d.hold, d.period, d.seed, d.sample, len(deployment.disturbance_columns), horizon))
+        loop = DeployedLoop(loop, ClosedLoop(plant, funnels, None) if plant is not None else None, dist)
     bar = _Progress(horizon, progress)
 
     def rhs(t, x):
