@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../stlagc_cli/language/scenario.schema.json
 # A platoon of four unicycles (differential-drive ground robots): the leader drives into a
 # box, each follower keeps station behind the one ahead of it. Our own scenario, not the
 # paper's; it shows the unicycle model, a component of a vector state inside a task

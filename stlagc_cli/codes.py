@@ -51,6 +51,7 @@ STAGES = {
     "compile": "compiling families, expressions, selectors and initial states",
     "conditions": "the paper's conditions on graphs, dynamics and predicates",
     "synthesis": "funnel synthesis, eqs. funnelpara1-funnelpara2",
+    "campaign": "deployments and campaigns: the deployment: and sweep: sections, stlagc sweep",
     "command": "command-line arguments and outputs",
 }
 
@@ -363,6 +364,34 @@ _ENTRIES = (
         them. Pass '--set' to 'stlagc simulate' (or to 'stlagc report SPEC.yaml', which runs
         the simulation itself). A usage error (exit code 2).""",
          no_golden=_COMMAND_LINE),
+    Code("unknown-family", "error", "campaign", "a sweep or deployment rule names no family", (), """
+        The rules under 'sweep.initial' and 'deployment.initial' say which family they sample or
+        move ('family: robot'), then which members ('for:') and which state components. The
+        family named is not one of the scenario's 'agents:' entries; the hint lists them."""),
+    Code("bad-saturation", "error", "campaign", "input limits [lower, upper] with lower >= upper", (), """
+        'saturation: [lo, hi]' clips every input to [lo, hi] (outside the guarantee of Theorem
+        theorem); it needs lo < hi."""),
+    Code("empty-search", "error", "campaign", "sweep.falsify with nothing to search", (), """
+        The CMA-ES falsifier searches the box that the sweep's distributions declare (initial
+        states, plant parameters, input limits). With only fixed values there is nothing to
+        search: declare a distribution, or drop 'falsify'."""),
+    Code("no-sweep", "error", "campaign", "'stlagc sweep' on a scenario without a sweep: section", (), """
+        A campaign is declared in the scenario ('sweep: {samples, seed, initial, plant, ...}',
+        see the README) so that it is versioned with the scenario and validated like the rest.""",
+         no_golden="raised by the stlagc sweep command, never by stlagc check (a scenario needs no campaign)"),
+    Code("campaign-exists", "error", "campaign", "the campaign directory already holds batches", (), """
+        'stlagc sweep --out DIR' found finished batches of a campaign in DIR. Continue it with
+        '--resume' (nothing is redone or duplicated), or choose another directory. A usage
+        error (exit code 2).""", no_golden=_COMMAND_LINE),
+    Code("campaign-mismatch", "error", "campaign", "--resume on a directory of another campaign", (), """
+        The batches in DIR were computed for another scenario, seed, sample count or batch size
+        (DIR/campaign.json says which); resuming would mix two campaigns. Use the same scenario
+        and sweep section, or a new directory. A usage error (exit code 2).""", no_golden=_COMMAND_LINE),
+    Code("export-unsupported", "error", "command", "a task that rtamt's STL cannot express", (), """
+        'stlagc export --to rtamt' writes every task in rtamt's syntax; rtamt's STL has + - * /,
+        abs, sqrt, exp, pow and comparisons, but no sin, cos, tan, log, min, max or atan2 of
+        signals. Rewrite the predicate with those, or export the typed AST with --to json.""",
+         no_golden="raised by stlagc export, never by stlagc check: the task is valid for stlagc itself"),
     Code("bad-set", "error", "command", "a malformed --set argument", (), """
         '--set' takes NAME=NUMBER, e.g. '--set N=100000'. A usage error (exit code 2).""",
          no_golden=_COMMAND_LINE),

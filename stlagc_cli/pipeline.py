@@ -26,7 +26,9 @@ from .analysis.graphs import Graphs, build_graphs
 from .analysis.predicates import GroupAnalysis, analyse_group
 from .analysis.synthesis import Funnels, synthesise
 from .compiler.compile import compile_scenario
+from .compiler.deployment import DeploymentPlan, resolve_deployment
 from .compiler.plan import Plan
+from .campaign.design import Design
 from .diagnostics import Collector, Diagnostic, Severity, StlagcError
 from .language.scenario import Scenario, apply_overrides, validate
 from .language.source import Document, load_document
@@ -47,6 +49,8 @@ class CheckResult:
     rho0_exact: np.ndarray
     timings: dict[str, float]
     source_text: str
+    deployment: DeploymentPlan | None = None  # where the plant differs from the model (``deployment:``)
+    design: Design | None = None  # the campaign of the ``sweep:`` section, resolved
 
     @property
     def ok(self) -> bool:
@@ -71,6 +75,8 @@ class Checking:
     path: str | Path
     sets: Mapping[str, float] | None
     diagnostics: Collector
+    text: str | None = None  # the scenario's text, when it is not read from ``path``
+    x0: np.ndarray | None = None  # an initial state replacing the scenario's (after compile)
     doc: Document | None = None
     scenario: Scenario | None = None
     plan: Plan | None = None
@@ -82,10 +88,12 @@ class Checking:
     rho0_exact: np.ndarray | None = None  # (A,) exact robustness at x0
     rho_opt: np.ndarray | None = None  # (A,) supremum of the smooth robustness
     funnels: Funnels | None = None
+    deployment: DeploymentPlan | None = None
+    design: Design | None = None
 
 
 def _load(s: Checking) -> Checking:
-    doc = load_document(s.path)
+    doc = load_document(s.path, s.text)
     if s.sets:
         apply_overrides(doc, dict(s.sets))
     return dataclasses.replace(s, doc=doc, scenario=validate(doc))
@@ -94,6 +102,8 @@ def _load(s: Checking) -> Checking:
 def _compile(s: Checking) -> Checking:
     plan = compile_scenario(s.doc, s.scenario)
     s.diagnostics.extend(plan.warnings)
+    if s.x0 is not None:  # another deployment's initial state: the analysis re-tunes the controller for it
+        plan = dataclasses.replace(plan, x0=np.asarray(s.x0, float).copy())
     return dataclasses.replace(s, plan=plan)
 
 
@@ -156,6 +166,22 @@ def _synthesis(s: Checking) -> Checking:
     return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem)
 
 
+def _deployment(s: Checking) -> Checking:
+    """The ``deployment:`` and ``sweep:`` sections resolved against the plan (their mistakes are
+    located errors like any other; a campaign's design is checked here, not first in ``sweep``)."""
+    from .campaign.design import design_of
+
+    deployment = design = None
+    try:
+        if s.scenario.deployment is not None:
+            deployment = resolve_deployment(s.doc, s.scenario.deployment, s.plan)
+        if s.scenario.sweep is not None:
+            design = design_of(s.doc, s.scenario.sweep, s.plan)
+    except StlagcError as exc:
+        s.diagnostics.extend(exc.diagnostics)
+    return dataclasses.replace(s, deployment=deployment, design=design)
+
+
 Stage = Callable[[Checking], Checking]
 
 #: ``(name, stage)`` in the order they run; the name keys ``CheckResult.timings``.
@@ -166,10 +192,12 @@ STAGES: tuple[tuple[str, Stage], ...] = (
     ("conditions", _conditions),  # the assumptions on the graphs and inputs; which theorem applies
     ("predicates", _predicates),  # concavity, well-posedness, rho(x0), rho_opt
     ("synthesis", _synthesis),  # the funnel parameters in their intervals (eqs. funnelpara1-2)
+    ("deployment", _deployment),  # the plant's differences (deployment:) and the campaign (sweep:)
 )
 
 
-def check(path: str | Path, sets: Mapping[str, float] | None = None) -> CheckResult:
+def check(path: str | Path, sets: Mapping[str, float] | None = None, *, text: str | None = None,
+          x0: np.ndarray | None = None) -> CheckResult:
     """Run every stage of ``stlagc check`` on the scenario at ``path``.
 
     Parameters
@@ -177,6 +205,10 @@ def check(path: str | Path, sets: Mapping[str, float] | None = None) -> CheckRes
     path : the scenario YAML file.
     sets : parameter overrides ``{name: value}`` (``--set``); an unknown name is a
         :class:`~stlagc_cli.diagnostics.UsageError`.
+    text : the scenario's text, when it does not come from the file ``path`` (``path`` then
+        only names it in diagnostics): a campaign's workers check the plant this way.
+    x0 : an initial state of shape ``(n,)`` replacing the scenario's, for the analysis
+        stages (funnels synthesised for it, as a user re-tuning per deployment would).
 
     Raises
     ------
@@ -186,13 +218,23 @@ def check(path: str | Path, sets: Mapping[str, float] | None = None) -> CheckRes
         with ``result.ok`` false.
     """
     timings: dict[str, float] = {}
-    s = Checking(path, sets, Collector())
+    s = Checking(path, sets, Collector(), text, x0)
     for name, stage in STAGES:
         t0 = time.perf_counter()
         s = stage(s)
         timings[name] = time.perf_counter() - t0
     return CheckResult(s.plan, s.graphs, s.analyses, s.funnels, s.conditions, s.theorem,
-                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text)
+                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text, s.deployment, s.design)
 
 
-__all__ = ["CheckResult", "Checking", "STAGES", "check", "StlagcError"]
+def check_text(text: str, file: str, sets: Mapping[str, float] | None = None) -> CheckResult:
+    """:func:`check` of a scenario given as text (``file`` names it in diagnostics)."""
+    return check(file, sets, text=text)
+
+
+def reanalyse(result: CheckResult, x0: np.ndarray) -> CheckResult:
+    """``result``'s scenario checked again from the initial state ``x0`` (same parameters)."""
+    return check(result.plan.file, result.plan.parameters, text=result.source_text, x0=x0)
+
+
+__all__ = ["CheckResult", "Checking", "STAGES", "check", "check_text", "reanalyse", "StlagcError"]

@@ -148,7 +148,8 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     if not result.ok or not options.simulate:
         return RunResult(result)
     sim_options = resolve_simulation_options(result, options.simulation)
-    sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress)
+    sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
+                   deployment=result.deployment, plant=deployed_plant(result))
     if options.out is None:
         return RunResult(result, sim, make_verdict(result, sim))
     out = Path(options.out)
@@ -157,6 +158,20 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     except OSError as exc:
         raise _unwritable(out, exc) from exc
     return RunResult(result, sim, verdict, out)
+
+
+def deployed_plant(result: CheckResult):
+    """The plant's plan when the scenario's ``deployment:`` changes parameters, else None: the
+    scenario compiled again with those values (the controller keeps ``result``'s plan)."""
+    dep = result.deployment
+    if dep is None or not dep.parameters:
+        return None
+    from .pipeline import check_text
+
+    plant = check_text(result.source_text, result.plan.file, dict(result.plan.parameters) | dep.parameters)
+    if not plant.ok:
+        raise StlagcError([d for d in plant.diagnostics if d.severity.value == "error"])
+    return plant.plan
 
 
 def resolve_simulation_options(result: CheckResult, overrides: Mapping[str, Any] | None = None) -> SimulationOptions:

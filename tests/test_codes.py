@@ -197,6 +197,38 @@ def _invalid_encoding() -> set[str]:
         return _codes_raised(lambda: pipeline.check(bad))
 
 
+def _no_sweep() -> set[str]:
+    from stlagc_cli.campaign import prepare
+    return _codes_raised(lambda: prepare(ROOT / "specs" / "example1.yaml"))
+
+
+def _campaign_codes(code: str) -> set[str]:
+    import tempfile
+
+    from stlagc_cli.campaign import prepare
+    from stlagc_cli.campaign.engine import BATCHES, run_campaign
+    ctx = prepare(ROOT / "tests" / "data" / "sweep_example1.yaml")
+    with tempfile.TemporaryDirectory() as d:
+        (Path(d) / BATCHES).mkdir()
+        (Path(d) / BATCHES / "batch-000000.parquet").write_bytes(b"")  # a finished batch, as far as resume knows
+        if code == "campaign-mismatch":
+            (Path(d) / "campaign.json").write_text('{"seed": 99}', encoding="utf-8")
+        return _codes_raised(lambda: run_campaign(ctx, d, workers=1, resume=code == "campaign-mismatch"))
+
+
+def _export_unsupported() -> set[str]:
+    import tempfile
+
+    from stlagc_cli.outputs.export import rtamt_text
+    text = (ROOT / "specs" / "example1.yaml").read_text(encoding="utf-8")
+    with tempfile.TemporaryDirectory() as d:
+        spec = Path(d) / "sin.yaml"
+        spec.write_text(text.replace("F[5,10] (norm(x[2] - [50, 20]) <= 5)",
+                                     "F[5,10] (0.1*sin(norm(x[2])) + norm(x[2] - [50, 20]) <= 5)"), encoding="utf-8")
+        result = pipeline.check(spec)
+    return _codes_raised(lambda: rtamt_text(result.plan))
+
+
 #: Every code the registry exempts from tests/golden, with a test that triggers it.
 EXEMPT_TRIGGERS = {
     "bad-set": _bad_set,
@@ -209,6 +241,10 @@ EXEMPT_TRIGGERS = {
     "bad-results-file": _bad_results_file,
     "set-with-results": _set_with_results,
     "invalid-encoding": _invalid_encoding,
+    "no-sweep": _no_sweep,
+    "campaign-exists": lambda: _campaign_codes("campaign-exists"),
+    "campaign-mismatch": lambda: _campaign_codes("campaign-mismatch"),
+    "export-unsupported": _export_unsupported,
 }
 
 

@@ -26,6 +26,7 @@ from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field,
 from ..diagnostics import Collector, StlagcError, UsageError, error
 from .parser import MAX_MAGNITUDE
 from .source import Document
+from .sweep import Deployment, Sweep
 
 #: Largest integer a scenario may write: beyond 2**53 a float no longer holds every integer.
 MAX_INTEGER = 2 ** 53
@@ -211,6 +212,8 @@ class Scenario(Strict):
     report: Report = Report()
     requires: list[str] = Field([], description="conditions on the parameters, e.g. 'N >= 5' "
                                 "(stlagc_cli.compiler.requirements)")
+    sweep: Sweep | None = Field(None, description="a Monte-Carlo / falsification campaign (stlagc sweep)")
+    deployment: Deployment | None = Field(None, description="the plant differs from the controller's model")
 
 
 # ----------------------------------------------------------------------------- loading

@@ -64,6 +64,13 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
     warnings = [d.message for d in result.diagnostics if d.severity.value == "warning"]
     if sim.stats.get("saturation") is not None:
         warnings.append("input saturation is on: outside the guarantee of Theorem theorem")
+    dep = result.deployment
+    if dep is not None:
+        what = [w for w, on in (("its parameters", bool(dep.parameters)), ("a disturbance", dep.disturbance is not None),
+                                ("its initial state", not np.array_equal(dep.x0, plan.x0))) if on]
+        if what:
+            warnings.append("the deployment's plant differs from the controller's model (" + ", ".join(what) +
+                            "): outside the hypotheses of Theorem theorem; the verdict rests on the simulation")
     summary = {
         "satisfied": int(satisfied.sum()), "total": int(L.n_agents), "all_satisfied": bool(satisfied.all()),
         "min_robustness": _num(finite[worst]) if worst is not None else None,

@@ -184,6 +184,12 @@ class ClosedLoop:
                 pass
         return kernel.vector_field(self.families, self.groups, self.coupling, self.m, self.saturation, t, x)
 
+    def open_loop(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``f(x) + g(x) u + h(x)`` for a given input ``u``: this loop's plant driven by another
+        controller (a deployment whose plant differs from the controller's model)."""
+        xdot, G = kernel.drift(self.families, self.coupling, x)
+        return kernel.add_input(self.families, xdot, G, u, x)
+
     def input_measures(self, x: np.ndarray) -> list[np.ndarray]:
         """Per family, the model's signed measure of ``g`` (``Model.input_margin``, ``(M,)``):
         zero, or a change of sign, where ``g g^T`` loses rank (Assumption ``assmp:lipschitz``)."""

@@ -155,8 +155,8 @@ def family_inputs(families, x, grad, n_input, saturation, G=None):
     return u
 
 
-def vector_field(families, groups, coupling, n_input, saturation, t, x):
-    """``x_dot = f(x) + g(x) u(x, t) + h(x)`` (eq. ``eqn:subsys``) with ``u`` of eq. ``controller``."""
+def drift(families, coupling, x):
+    """``(f(x) + h(x), G)``: the drift of eq. ``eqn:subsys`` and every family's ``g(x)``."""
     G = []
     xdot = coupling(x)
     for fam in families:
@@ -164,12 +164,23 @@ def vector_field(families, groups, coupling, n_input, saturation, t, x):
         G.append(fam.per_block(fam.g, X))
         f = fam.per_block(fam.f, X)
         xdot[..., fam.x_offset:fam.x_offset + fam.count * fam.n_state] += f.reshape(x.shape[:-1] + (-1,))
-    u = family_inputs(families, x, weighted_gradient(groups, x, t), n_input, saturation, G)
+    return xdot, G
+
+
+def add_input(families, xdot, G, u, x):
+    """``xdot + g(x) u``, family by family (``G`` from :func:`drift`)."""
     for k, fam in enumerate(families):
         U = u[..., fam.u_offset:fam.u_offset + fam.count * fam.n_input].reshape(x.shape[:-1] + (fam.count, fam.n_input))
         gu = apply(G[k], U)
         xdot[..., fam.x_offset:fam.x_offset + fam.count * fam.n_state] += gu.reshape(x.shape[:-1] + (-1,))
     return xdot
+
+
+def vector_field(families, groups, coupling, n_input, saturation, t, x):
+    """``x_dot = f(x) + g(x) u(x, t) + h(x)`` (eq. ``eqn:subsys``) with ``u`` of eq. ``controller``."""
+    xdot, G = drift(families, coupling, x)
+    u = family_inputs(families, x, weighted_gradient(groups, x, t), n_input, saturation, G)
+    return add_input(families, xdot, G, u, x)
 
 
 def input_measures(families, x):
@@ -276,5 +287,5 @@ def input_samples(inputs, t, X, n_input):
 #: What ``stlagc compile --emit`` copies into the standalone program, in this order
 #: (``EDGE`` is written as its value).
 COPIED = (GroupFunnel, FamilyBlock, scatter_add, transpose_apply, apply, modulated_errors, weighted_gradient,
-          family_inputs, vector_field, input_measures, funnel_margin, stop_margin, leavers, singular,
+          family_inputs, drift, add_input, vector_field, input_measures, funnel_margin, stop_margin, leavers, singular,
           initial_events, run_outcome, input_samples)
