@@ -9,3 +9,15 @@ The pipeline, one folder per stage (``ARCHITECTURE.md``; the stages in ``stlagc_
 """
 
 __version__ = "0.1.0"
+
+__all__ = ["load", "Scenario", "to_xarray", "__version__"]
+
+
+def __getattr__(name: str):
+    # The Python API (stlagc_cli.api) loads on first use, so that `stlagc --version` and the
+    # command line's start-up do not import the whole pipeline.
+    if name in ("load", "Scenario", "to_xarray"):
+        from . import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'stlagc_cli' has no attribute {name!r}")

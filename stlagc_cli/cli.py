@@ -23,6 +23,20 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
                   help="Compile multi-agent STL scenarios into distributed funnel controllers "
                        "(assume-guarantee contracts, closed-form prescribed-performance feedback).")
 
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"stlagc {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit")) -> None:
+    """Compile multi-agent STL scenarios into distributed funnel controllers."""
+
+
 SetOption = typer.Option(None, "--set", metavar="NAME=VALUE", help="override a scenario parameter (repeatable)")
 JsonOption = typer.Option(False, "--json", help="machine-readable output on stdout")
 
@@ -74,22 +88,99 @@ def _print_check_failure(result, as_json: bool) -> None:
 
 
 @app.command("check")
-def check_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+def check_cmd(specs: list[str] = typer.Argument(..., help="scenario YAML file(s)"),
               set_: Optional[list[str]] = SetOption, json_: bool = JsonOption) -> None:
-    """Parse, build the graphs, check the paper's conditions and synthesise the funnels."""
+    """Parse, build the graphs, check the paper's conditions and synthesise the funnels.
+
+    With several files: one summary line each (diagnostics on stderr) and a combined exit
+    code: 0 when every scenario is well-formed, 2 when any had a usage error, else 1.
+    """
+    if len(specs) > 1:
+        _check_many(specs, set_, json_)
 
     def body():
         from .outputs.check_output import text, to_json
         from .pipeline import check
 
-        result = check(spec, _sets(set_))
+        result = check(specs[0], _sets(set_))
         if json_:
             print(json.dumps(to_json(result), indent=1))
         else:
             typer.echo(text(result))
         raise typer.Exit(0 if result.ok else 1)
 
-    _run(spec, json_, body)
+    _run(specs[0], json_, body)
+
+
+def _check_many(specs: list[str], set_: list[str] | None, as_json: bool) -> None:
+    from .outputs.check_output import check_line, failure_json, failure_text, to_json
+    from .pipeline import check
+
+    codes, documents = [], {}
+    for spec in specs:
+        try:
+            result = check(spec, _sets(set_))
+        except StlagcError as exc:
+            usage = isinstance(exc, UsageError) or any(d.code in ("file-not-found", "file-unreadable")
+                                                       for d in exc.diagnostics)
+            codes.append(2 if usage else 1)
+            if as_json:
+                documents[spec] = failure_json(exc.diagnostics)
+            else:
+                typer.echo(failure_text(exc.diagnostics, spec), err=True)
+                typer.echo(f"{spec}: FAILED ({len(exc.diagnostics)} diagnostic(s) above)")
+            continue
+        codes.append(0 if result.ok else 1)
+        if as_json:
+            documents[spec] = to_json(result)
+        else:
+            errors = [d for d in result.diagnostics if d.severity.value == "error"]
+            if errors:
+                typer.echo(failure_text(errors, spec), err=True)
+            typer.echo(check_line(spec, result))
+    if as_json:
+        print(json.dumps(documents, indent=1))
+    raise typer.Exit(2 if 2 in codes else 1 if 1 in codes else 0)
+
+
+@app.command("export")
+def export_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+               to: str = typer.Option("rtamt", "--to", help="rtamt (one rtamt specification per agent) or json "
+                                                            "(the typed AST of every task rule)"),
+               output: Optional[Path] = typer.Option(None, "-o", "--output", help="file to write (default: stdout)"),
+               set_: Optional[list[str]] = SetOption) -> None:
+    """Write every agent's task for other STL tools: rtamt's syntax, or the typed AST as JSON."""
+
+    def body():
+        from .run import export_tasks
+
+        text = export_tasks(spec, to, _sets(set_))
+        if output is None:
+            typer.echo(text, nl=False)
+        else:
+            from .atomic import write_text_atomic
+            write_text_atomic(output, text)
+            typer.echo(f"wrote {output}", err=True)
+
+    _run(spec, False, body)
+
+
+@app.command("schema")
+def schema_cmd(output: Optional[Path] = typer.Option(None, "-o", "--output",
+                                                     help="file to write (default: stdout)")) -> None:
+    """Print the JSON Schema of the scenario format (the wheel ships it; specs name it in a modeline)."""
+
+    def body():
+        from .language.schema import schema_text
+
+        text = schema_text()
+        if output is None:
+            typer.echo(text, nl=False)
+        else:
+            from .atomic import write_text_atomic
+            write_text_atomic(output, text)
+
+    _run(None, False, body)
 
 
 @app.command("simulate")

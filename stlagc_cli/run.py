@@ -103,6 +103,12 @@ class RunResult:
             text += f"; {s['unverified']} not verified (their windows reach past t = {s['end_time']})"
         return text if self.simulation.success else f"{text}; {self.simulation.message}"
 
+    def to_xarray(self):
+        """The sampled run as an ``xarray.Dataset`` (dims time, column, input, agent): :func:`stlagc_cli.api.to_xarray`."""
+        from .api import to_xarray
+
+        return to_xarray(self)
+
     def trajectory(self) -> dict[str, np.ndarray] | None:
         """The arrays of ``trajectory.npz`` (``t`` (K,), ``x`` (K, n), ``u`` (K, m), ...), or None."""
         from .outputs.results_dir import trajectory_arrays
@@ -299,3 +305,29 @@ def compile_program(spec: str | Path, target: str | Path, sets: Mapping[str, flo
 
 def _unwritable(path: Path, exc: OSError) -> StlagcError:
     return UsageError(error("file-unwritable", f"cannot write {path}: {exc.strerror or exc}"))
+
+
+def export_tasks(spec: str | Path, to: str, sets: Mapping[str, float] | None = None) -> str:
+    """Every agent's task of the scenario at ``spec``, for other STL tools.
+
+    Parameters
+    ----------
+    spec : the scenario YAML file (checked first; its tasks must parse and compile).
+    to : ``"rtamt"`` (one rtamt specification per agent, signals declared, every
+        sub-formula parenthesised) or ``"json"`` (the typed AST of every task rule).
+
+    Raises
+    ------
+    StlagcError
+        The front end's errors; ``export-unsupported`` at a task rtamt cannot express;
+        a :class:`UsageError` for an unknown ``to``.
+    """
+    import json
+
+    from .outputs.export import rtamt_text, to_json
+    from .pipeline import check
+
+    if to not in ("rtamt", "json"):
+        raise UsageError(error("bad-option", f"--to {to!r}: not a format", hint="--to rtamt or --to json"))
+    plan = check(spec, sets).plan
+    return rtamt_text(plan) if to == "rtamt" else json.dumps(to_json(plan), indent=1) + "\n"

@@ -194,6 +194,18 @@ def failure_json(diagnostics: Sequence[Diagnostic]) -> dict:
             "summary": {"ok": False, "errors": n_err, "warnings": len(diagnostics) - n_err}}
 
 
+def check_line(path: str | Path, result: CheckResult) -> str:
+    """One line per scenario for ``stlagc check a.yaml b.yaml ...``."""
+    plan = result.plan
+    errors = sum(d.severity is Severity.ERROR for d in result.diagnostics)
+    warnings = len(result.diagnostics) - errors
+    head = f"{path}: {'ok' if result.ok else 'FAILED'}: {plural(plan.layout.n_agents, 'agent')}, " \
+           f"{plural(result.graphs.n_clusters, 'cluster')}"
+    theorem = f"Theorem {result.theorem.label}" if result.theorem.label else "no theorem applies"
+    counts = (f"; {plural(errors, 'error')}" if errors else "") + (f", {plural(warnings, 'warning')}" if warnings else "")
+    return f"{head}; {theorem}{counts}"
+
+
 def failure_text(diagnostics: Sequence[Diagnostic], path: str | Path | None) -> str:
     """The diagnostics of a command that raised, with excerpts of ``path`` (the scenario,
     when it can be read), and the ``FAILED:`` line."""

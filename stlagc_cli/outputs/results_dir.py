@@ -166,7 +166,7 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
     arrays = trajectory_arrays(result, sim)
     write_atomic(out / TRAJECTORY, lambda fh: np.savez(fh, **arrays))
     if csv:
-        header = ["t"] + _column_names(result)
+        header = ["t"] + column_names(result)
         table = np.column_stack([sim.t, sim.x])
         write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
                                                       comments="", fmt="%.10g"))
@@ -175,7 +175,8 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
     return verdict
 
 
-def _column_names(result: CheckResult) -> list[str]:
+def column_names(result: CheckResult) -> list[str]:
+    """The name of every state column: ``<family><id>.<component>`` (``robot1.p[0]``)."""
     out = []
     for fam in result.plan.layout.families:
         names = fam.state_names()
