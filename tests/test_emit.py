@@ -187,6 +187,18 @@ def test_summary_is_printed(runs):
     assert "smallest funnel margin" in out and "wrote " in out
 
 
+def test_the_printed_funnel_margin_is_the_verdicts(runs):
+    """One definition of the funnel margin (robustness units; the README's): the program's
+    line and verdict.json's min_funnel_margin agree."""
+    from stlagc_cli.outputs.results_dir import make_verdict
+
+    run = runs["rooms20"]
+    line = next(l for l in run.proc.stdout.splitlines() if l.startswith("smallest funnel margin "))
+    printed = float(line.rsplit(" ", 1)[1])
+    want = make_verdict(run.result, run.reference)["summary"]["min_funnel_margin"]
+    assert abs(printed - want) <= 1e-5 * max(1.0, abs(want)), (printed, want)  # %.6g on the line
+
+
 def test_the_closed_loop_is_the_librarys_source(runs):
     """No statement twice: each copied function or class is the library's text, defined once."""
     import inspect

@@ -96,14 +96,14 @@ def main(argv=None):
     t, X, U, events, stats = simulate(x0)
     np.savez(args.out, t=t, x=X, u=U)
     if not args.quiet:
-        margins = [margin_of_funnels(tk, xk) for tk, xk in zip(t, X)]
+        margin = sampled_margin(GROUPS, t, X)
         print(f"{SCENARIO}: {N_AGENTS} agents, {N_STATE} states, {N_INPUT} inputs; "
               f"{SOLVER} rtol={RTOL:g} atol={ATOL:g}, horizon {HORIZON:g}")
         print(f"{'reached the horizon' if stats['success'] else 'stopped'} at t = {t[-1]:.6g}: "
               f"{len(t)} samples, {stats['steps']} steps, {stats['rhs_evaluations']} RHS evaluations, "
               f"{stats['jacobian_evaluations']} Jacobians, {stats['wall_time_s']:.2f} s")
-        if margins:
-            print(f"smallest funnel margin min(e + 1, -e) over the samples: {min(margins):.6g}")
+        if np.isfinite(margin):  # robustness units, as verdict.json's min_funnel_margin
+            print(f"smallest funnel margin {margin:.6g}")
         for e in events:
             print(f"event: {e}")
         print(f"wrote {args.out} (t {t.shape}, x {X.shape}, u {U.shape})")

@@ -198,6 +198,23 @@ def funnel_margin(groups, t, x):
     return worst
 
 
+def sampled_margin(groups, t, X):
+    """The run's funnel margin in robustness units, the verdict's ``min_funnel_margin``:
+    ``min over samples and active agents of min(rho - (rho_max - gamma(t)), rho_max - rho)``
+    on the smooth robustness (``t`` (K,), ``X`` (K, n)); ``inf`` without a funnel or a sample.
+    :func:`funnel_margin` is the integrator's normalised stop test, not this."""
+    worst = np.inf
+    for gf in groups:
+        if not len(t):
+            break
+        rho = gf.rho(X)
+        lower = gf.rho_max - gf.gamma(np.asarray(t, float)[:, None])
+        m = np.minimum(rho - lower, gf.rho_max - rho)[:, gf.active]
+        if m.size:
+            worst = min(worst, float(m.min()))
+    return worst
+
+
 def stop_margin(measures, margin_of_funnels, x0):
     """The function whose first zero ends the run: the funnel margin (eq. ``goalineq``,
     ``margin_of_funnels(t, x)``), and for models whose ``g`` can degenerate, ``g``'s signed
@@ -287,5 +304,5 @@ def input_samples(inputs, t, X, n_input):
 #: What ``stlagc compile --emit`` copies into the standalone program, in this order
 #: (``EDGE`` is written as its value).
 COPIED = (GroupFunnel, FamilyBlock, scatter_add, transpose_apply, apply, modulated_errors, weighted_gradient,
-          family_inputs, drift, add_input, vector_field, input_measures, funnel_margin, stop_margin, leavers, singular,
-          initial_events, run_outcome, input_samples)
+          family_inputs, drift, add_input, vector_field, input_measures, funnel_margin, sampled_margin, stop_margin,
+          leavers, singular, initial_events, run_outcome, input_samples)
