@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from .pipeline import CheckResult
+from .outputs.results_dir import to_xarray
 from .run import RunOptions, RunResult
 
 __all__ = ["Scenario", "load", "to_xarray"]
@@ -146,31 +147,3 @@ def load(source: str | Path | Mapping, sets: Mapping[str, float] | None = None, 
 
         return Scenario(name, yaml.safe_dump(dict(source), sort_keys=False), overrides)
     return Scenario(str(source), None, overrides)
-
-
-def to_xarray(run: RunResult):
-    """The sampled run as an ``xarray.Dataset`` with named dimensions.
-
-    Dimensions ``time`` (K samples), ``column`` (n state columns, named ``<family><id>.<component>``),
-    ``input`` (m input columns) and ``agent`` (A agents, by id). Variables ``x`` (time, column),
-    ``u`` (time, input), ``rho_psi`` (exact robustness of psi), ``rho_smooth``, ``funnel_lower``,
-    ``funnel_upper`` (time, agent); attributes: scenario name, solver statistics.
-    """
-    try:
-        import xarray as xr
-    except ImportError as exc:  # an optional dependency: say how to get it
-        raise ImportError("to_xarray needs xarray: pip install xarray") from exc
-    from .outputs.results_dir import column_names
-
-    sim, plan = run.simulation, run.check.plan
-    if sim is None:
-        raise ValueError("this run was not simulated (its check failed, or simulate was off)")
-    L = plan.layout
-    ids = L.agent_ids()
-    return xr.Dataset(
-        {"x": (("time", "column"), sim.x), "u": (("time", "input"), sim.u),
-         "rho_psi": (("time", "agent"), sim.rho_exact), "rho_smooth": (("time", "agent"), sim.rho_smooth),
-         "funnel_lower": (("time", "agent"), np.asarray(sim.lower)),
-         "funnel_upper": (("time", "agent"), np.asarray(sim.upper))},
-        coords={"time": sim.t, "column": column_names(run.check), "input": np.arange(L.n_input), "agent": ids},
-        attrs={"scenario": plan.name, "steps": int(sim.stats["steps"]), "success": int(sim.success)})

@@ -264,7 +264,7 @@ def explain_cmd(code: Optional[str] = typer.Argument(None, help="a diagnostic co
     """Explain a diagnostic code: what it means, the paper's condition, how to fix it (no CODE: list all)."""
 
     def body():
-        from .codes import explain_or_list
+        from .diagnostics import explain_or_list
 
         typer.echo(explain_or_list(code))
 

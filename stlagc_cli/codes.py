@@ -25,8 +25,7 @@ import difflib
 import textwrap
 from typing import Literal
 
-__all__ = ["Code", "CODES", "STAGES", "UnregisteredCodeError", "check_code", "explain", "explain_or_list",
-           "listing", "markdown_table", "near_matches"]
+__all__ = ["Code", "CODES", "STAGES", "UnregisteredCodeError", "check_code", "explain", "listing", "markdown_table", "near_matches"]
 
 
 class UnregisteredCodeError(LookupError):
@@ -462,25 +461,6 @@ def explain(name: str) -> str | None:
     lines.append(f"stage: {STAGES[code.stage]}")
     lines += ["", textwrap.dedent(code.explanation).strip("\n")]
     return "\n".join(lines)
-
-
-def explain_or_list(name: str | None) -> str:
-    """``stlagc explain [NAME]``: the explanation, or the listing when ``name`` is None.
-
-    An unknown ``name`` raises a :class:`~stlagc_cli.diagnostics.UsageError` (code
-    ``unknown-code``, exit 2) whose hint suggests the nearest codes.
-    """
-    if name is None:
-        return listing()
-    text = explain(name)
-    if text is not None:
-        return text
-    from .diagnostics import UsageError, error  # diagnostics imports this module: import at call time
-
-    near = near_matches(name)
-    hint = (f"did you mean {' or '.join(repr(c) for c in near)}? " if near else "") + \
-        "'stlagc explain' lists every code"
-    raise UsageError(error("unknown-code", f"no diagnostic code '{name}'", hint=hint))
 
 
 def listing() -> str:

@@ -181,3 +181,22 @@ def render_all(diagnostics: Iterable[Diagnostic], sources: dict[str, str] | None
     lines = [render(d, sources) for d in diagnostics]
     note = explain_footer(diagnostics) if footer else None
     return "\n".join(lines + ([note] if note else []))
+
+
+def explain_or_list(name: str | None) -> str:
+    """``stlagc explain [NAME]``: the explanation, or the listing when ``name`` is None.
+
+    An unknown ``name`` raises a :class:`~stlagc_cli.diagnostics.UsageError` (code
+    ``unknown-code``, exit 2) whose hint suggests the nearest codes.
+    """
+    from .codes import explain, listing, near_matches
+
+    if name is None:
+        return listing()
+    text = explain(name)
+    if text is not None:
+        return text
+    near = near_matches(name)
+    hint = (f"did you mean {' or '.join(repr(c) for c in near)}? " if near else "") + \
+        "'stlagc explain' lists every code"
+    raise UsageError(error("unknown-code", f"no diagnostic code '{name}'", hint=hint))

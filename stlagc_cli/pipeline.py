@@ -28,7 +28,7 @@ from .analysis.synthesis import Funnels, synthesise
 from .compiler.compile import compile_scenario
 from .compiler.deployment import DeploymentPlan, resolve_deployment
 from .compiler.plan import Plan
-from .campaign.design import Design
+from .compiler.sweep_design import Design, design_of
 from .diagnostics import Collector, Diagnostic, Severity, StlagcError
 from .language.scenario import Scenario, apply_overrides, validate
 from .language.source import Document, load_document
@@ -169,7 +169,7 @@ def _synthesis(s: Checking) -> Checking:
 def _deployment(s: Checking) -> Checking:
     """The ``deployment:`` and ``sweep:`` sections resolved against the plan (their mistakes are
     located errors like any other; a campaign's design is checked here, not first in ``sweep``)."""
-    from .campaign.design import design_of
+
 
     deployment = design = None
     try:

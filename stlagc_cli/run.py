@@ -104,8 +104,8 @@ class RunResult:
         return text if self.simulation.success else f"{text}; {self.simulation.message}"
 
     def to_xarray(self):
-        """The sampled run as an ``xarray.Dataset`` (dims time, column, input, agent): :func:`stlagc_cli.api.to_xarray`."""
-        from .api import to_xarray
+        """The sampled run as an ``xarray.Dataset`` (dims time, column, input, agent): :func:`stlagc_cli.outputs.results_dir.to_xarray`."""
+        from .outputs.results_dir import to_xarray
 
         return to_xarray(self)
 

@@ -20,7 +20,7 @@ pytest.importorskip("distributed")
 pq = pytest.importorskip("pyarrow.parquet")
 
 from stlagc_cli.campaign import prepare  # noqa: E402
-from stlagc_cli.campaign.design import sample_rng  # noqa: E402
+from stlagc_cli.compiler.sweep_design import sample_rng  # noqa: E402
 from stlagc_cli.campaign.engine import RUNS, done_batches, run_campaign, sequential  # noqa: E402
 from stlagc_cli.campaign.summary import wilson_interval  # noqa: E402
 

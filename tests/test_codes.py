@@ -30,9 +30,10 @@ from typer.testing import CliRunner
 
 from stlagc_cli import pipeline
 from stlagc_cli.cli import app
-from stlagc_cli.codes import CODES, STAGES, UnregisteredCodeError, explain, explain_or_list, listing, \
+from stlagc_cli.codes import CODES, STAGES, UnregisteredCodeError, explain, listing, \
     markdown_table, near_matches
-from stlagc_cli.diagnostics import Diagnostic, Severity, StlagcError, UsageError, error, render_all, warning
+from stlagc_cli.diagnostics import Diagnostic, Severity, StlagcError, UsageError, error, explain_or_list, render_all, \
+    warning
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "stlagc_cli"

@@ -3,7 +3,7 @@
     ctx = prepare("specs/robots.yaml")                 # check once, with the design resolved
     summary = run_campaign(ctx, "out/")                # LocalCluster, or scheduler="tcp://..."
 
-Modules: ``design`` (the section resolved against the plan, per-sample randomness),
+Modules: ``stlagc_cli.compiler.sweep_design`` (the section resolved against the plan, per-sample randomness),
 ``sample`` (one sample, a pure function), ``engine`` (Dask, batches, Parquet, resume),
 ``falsify`` (CMA-ES), ``summary`` (rates with Wilson intervals), ``scenario_out``
 (a sample written back as a scenario that ``stlagc simulate`` reproduces).
@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # the pipeline imports .design, so nothing here may import the pipeline at import time
+if TYPE_CHECKING:  # imported lazily: the command line starts fast
     from .sample import Context
 
 

@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 
-from .design import FIXED
+from ..compiler.sweep_design import FIXED
 from .sample import Context, run_sample
 
 #: The value a candidate the scenario refuses (its perturbed check fails) is scored with:

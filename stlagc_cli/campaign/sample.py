@@ -20,7 +20,7 @@ from ..outputs.results_dir import make_verdict
 from ..pipeline import CheckResult
 from ..compiler.deployment import DeploymentPlan
 from ..language.sweep import DisturbanceDraw
-from .design import Design
+from ..compiler.sweep_design import Design
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -31,11 +31,14 @@ import dataclasses
 import functools
 import math
 import operator
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .lowered import Const, Leaf, Op, _tape
-from ..compiler.plan import TaskGroup
+
+if TYPE_CHECKING:  # a task group of the plan; the IR itself sits below the compiler
+    from ..compiler.plan import TaskGroup
 
 #: numpy reduces fewer than 8 elements left to right, more pairwise: stay below.
 MAX_COMPONENTS = 8

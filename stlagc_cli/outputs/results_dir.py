@@ -183,3 +183,30 @@ def column_names(result: CheckResult) -> list[str]:
         for i in fam.ids:
             out.extend(f"{fam.name}{i}.{n}" for n in names)
     return out
+
+
+def to_xarray(run):
+    """The sampled run as an ``xarray.Dataset`` with named dimensions.
+
+    Dimensions ``time`` (K samples), ``column`` (n state columns, named ``<family><id>.<component>``),
+    ``input`` (m input columns) and ``agent`` (A agents, by id). Variables ``x`` (time, column),
+    ``u`` (time, input), ``rho_psi`` (exact robustness of psi), ``rho_smooth``, ``funnel_lower``,
+    ``funnel_upper`` (time, agent); attributes: scenario name, solver statistics.
+    """
+    try:
+        import xarray as xr
+    except ImportError as exc:  # an optional dependency: say how to get it
+        raise ImportError("to_xarray needs xarray: pip install xarray") from exc
+
+    sim, plan = run.simulation, run.check.plan
+    if sim is None:
+        raise ValueError("this run was not simulated (its check failed, or simulate was off)")
+    L = plan.layout
+    ids = L.agent_ids()
+    return xr.Dataset(
+        {"x": (("time", "column"), sim.x), "u": (("time", "input"), sim.u),
+         "rho_psi": (("time", "agent"), sim.rho_exact), "rho_smooth": (("time", "agent"), sim.rho_smooth),
+         "funnel_lower": (("time", "agent"), np.asarray(sim.lower)),
+         "funnel_upper": (("time", "agent"), np.asarray(sim.upper))},
+        coords={"time": sim.t, "column": column_names(run.check), "input": np.arange(L.n_input), "agent": ids},
+        attrs={"scenario": plan.name, "steps": int(sim.stats["steps"]), "success": int(sim.success)})

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from ..compiler.deployment import state_rules
-from ..compiler.plan import Plan
+from .deployment import state_rules
+from .plan import Plan
 from ..diagnostics import Collector
 from ..language.source import Document
 from ..language.sweep import Normal, Offset, OffsetNormal, Relative, SampledSaturation, Sweep, Uniform
