@@ -99,17 +99,18 @@ class Layout:
 
     def agent_slices(self) -> np.ndarray:
         """``(A, 2)`` start/stop of every agent's state columns."""
-        out = []
-        for f in self.families:
-            starts = f.x_offset + np.arange(f.count, dtype=np.int64) * f.n_state
-            out.append(np.stack([starts, starts + f.n_state], axis=1))
-        return np.concatenate(out)
+        return self._slices("x_offset", "n_state")
 
     def input_slices(self) -> np.ndarray:
+        """``(A, 2)`` start/stop of every agent's input columns."""
+        return self._slices("u_offset", "n_input")
+
+    def _slices(self, offset: str, width: str) -> np.ndarray:
         out = []
         for f in self.families:
-            starts = f.u_offset + np.arange(f.count, dtype=np.int64) * f.n_input
-            out.append(np.stack([starts, starts + f.n_input], axis=1))
+            w = getattr(f, width)
+            starts = getattr(f, offset) + np.arange(f.count, dtype=np.int64) * w
+            out.append(np.stack([starts, starts + w], axis=1))
         return np.concatenate(out)
 
     def agent_family(self, agent: int) -> FamilyLayout:

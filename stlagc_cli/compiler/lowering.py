@@ -179,22 +179,33 @@ def _lower_name(expr: ast.Name, scope: Scope, leaves: LeafTable, col: Collector)
     return _nan(expr.span)
 
 
-def eval_index(expr: ast.Expr, scope: Scope, col: Collector) -> np.ndarray | None:
-    """Evaluate an index expression for every member; ``None`` (and a diagnostic) if invalid."""
+def _integers(expr: ast.Expr, scope: Scope, col: Collector, what: str, name: str):
+    """``(value, rounded)`` of an integer-valued expression of ``i`` and the parameters for every
+    member (``(M,)`` each); None, with a diagnostic at ``expr``, when it reads a state, is not a
+    scalar, or is not an integer."""
     before = len(col.errors)
-    idx_scope = dataclasses.replace(scope, allow_state=False, what="an index expression")
-    node = lower(expr, idx_scope, LeafTable(), col)
+    node = lower(expr, dataclasses.replace(scope, allow_state=False, what=what), LeafTable(), col)
     if len(col.errors) > before:
         return None
     if not isinstance(node, Const) or node.size != 1:
-        col.error("bad-index", "an agent index must be a scalar expression of i and parameters", expr.span)
+        col.error("bad-index", f"{'an' if name[0] in 'aeiou' else 'a'} {name} must be a scalar expression of i and "
+                  "parameters", expr.span)
         return None
     value = np.broadcast_to(np.asarray(node.value, dtype=float), (scope.members,))
     rounded = np.rint(value)
     bad = np.flatnonzero(~np.isfinite(value) | (np.abs(value - rounded) > 1e-9))
     if bad.size:
-        col.error("non-integer-index", f"agent index evaluates to {value[bad[0]]:g}, not an integer", expr.span)
+        col.error("non-integer-index", f"{name} evaluates to {value[bad[0]]:g}, not an integer", expr.span)
         return None
+    return value, rounded
+
+
+def eval_index(expr: ast.Expr, scope: Scope, col: Collector) -> np.ndarray | None:
+    """Evaluate an index expression for every member; ``None`` (and a diagnostic) if invalid."""
+    found = _integers(expr, scope, col, "an index expression", "agent index")
+    if found is None:
+        return None
+    value, rounded = found
     huge = np.flatnonzero(np.abs(rounded) > MAX_INDEX)  # would overflow int64 (and no family is this large)
     if huge.size:
         col.error("index-out-of-range", f"agent index evaluates to {value[huge[0]]:g}, beyond any family "
@@ -278,19 +289,10 @@ def _item_index(item: ast.Expr, ref: str, size: int, scope: Scope, col: Collecto
         col.error("component-of-scalar", f"'{component}' is a scalar state component: it has no entries to index",
                   item.span, hint=f"write '{ref}' with the agent index only")
         return None
-    before = len(col.errors)
-    node = lower(item, dataclasses.replace(scope, allow_state=False, what="a component index"), LeafTable(), col)
-    if len(col.errors) > before:
+    found = _integers(item, scope, col, "a component index", "component index")
+    if found is None:
         return None
-    if not isinstance(node, Const) or node.size != 1:
-        col.error("bad-index", "a component index must be a scalar expression of i and parameters", item.span)
-        return None
-    value = np.broadcast_to(np.asarray(node.value, dtype=float), (scope.members,))
-    rounded = np.rint(value)
-    bad = np.flatnonzero(~np.isfinite(value) | (np.abs(value - rounded) > 1e-9))
-    if bad.size:
-        col.error("non-integer-index", f"component index evaluates to {value[bad[0]]:g}, not an integer", item.span)
-        return None
+    value, rounded = found
     out = np.flatnonzero((rounded < 0) | (rounded >= size))
     if out.size:
         col.error("component-out-of-range", f"entry {rounded[out[0]]:g} of '{component}' does not exist: "
