@@ -14,6 +14,11 @@
 scenario:
   name: robots
   description: Sec. V-B - five omnidirectional robots, clusters {1,2,3} and {4,5}
+  departures:
+    - paper: "sec: case"
+      note: "the coupling enters with the minus sign printed in the dynamics (x_dot = ... - f_i(x)), which
+        pulls robot i towards its adversarial neighbours, although the text calls f_i a collision-avoidance
+        term; the spec keeps the printed sign"
 
 parameters:
   k: 0.1            # coupling gain k_i

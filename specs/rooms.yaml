@@ -20,9 +20,23 @@
 # * relax_rho_max: the initial temperatures give rho(x0) = rho_opt for phi_i, i = 3..N-2, so
 #   the interval of rho_max in eq. para:rhomax is empty. We opt into rho_max = rho_opt + 0.05,
 #   outside Theorem theorem's hypotheses; satisfaction then rests on simulation + STL monitor.
+#
+# Where this spec departs from the paper's text is listed under scenario.departures: check
+# prints each entry as a note and the report shows it.
 scenario:
   name: rooms
   description: Sec. V-A - circular building, N rooms, odd/even clusters
+  departures:
+    - paper: roomi
+      note: "neighbouring rooms exchange heat with d = 0.8 alpha (the per-room model, eq. roomi), while the
+        paper's global matrix A of eq. room has alpha off the diagonal; the spec follows eq. roomi"
+    - paper: room
+      note: "the heater valve nu_i is stated in [0, 1], but the controller of eq. controller ignores the
+        bound and the spec leaves nu_i unbounded (it goes below 0 and above 1 at N = 1000); clipping it
+        (options.simulation.saturation) is outside Theorem theorem"
+    - paper: "sec: case"
+      note: "N must be even: the tasks phi_i read room i+2 around the ring, so an odd N joins the odd and
+        even rooms into one cluster instead of the paper's two"
 
 parameters:
   N: 1000

@@ -118,8 +118,10 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
             print(json.dumps(verdict["summary"], indent=1))
         else:
             st = s["solver"]
+            smallest = ("not verified (no task's window fits in the run)" if s["min_robustness"] is None else
+                        f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']})")
             typer.echo(f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
-                       f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']}); smallest funnel margin "
+                       f"{smallest}; smallest funnel margin "
                        f"{s['min_funnel_margin'] if s['min_funnel_margin'] is None else round(s['min_funnel_margin'], 6)}")
             typer.echo(f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
                        f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s")

@@ -5,7 +5,8 @@ construction refuses a code that is not registered here or a severity other than
 registered one (:class:`UnregisteredCodeError`, a bug in stlagc, not a user mistake), so a
 typo'd code cannot ship. Each entry says
 
-- ``severity``: ``error`` or ``warning`` (a code always has the same one);
+- ``severity``: ``error``, ``warning`` or ``note`` (a code always has the same one; a note
+  informs and never changes the exit code);
 - ``summary``: one line, shown by ``stlagc explain`` and in README.md's table;
 - ``paper``: the ``\\label``s of the paper (DESIGN.md) that the check enforces;
 - ``explanation``: what it means, why the method needs it, how to fix it
@@ -36,7 +37,7 @@ class UnregisteredCodeError(LookupError):
 @dataclasses.dataclass(frozen=True, slots=True)
 class Code:
     name: str
-    severity: Literal["error", "warning"]
+    severity: Literal["error", "warning", "note"]
     stage: str  # a key of STAGES: where in the pipeline the code is raised
     summary: str
     paper: tuple[str, ...]
@@ -240,6 +241,17 @@ _ENTRIES = (
         row rank, so m_i >= n_i): the controller u_i = -g_i^T (...) of eq. controller must be
         able to push rho in every direction of x_i. It is checked at every initial state; the
         hint says where the model loses rank (e.g. a room at the heater's temperature)."""),
+    Code("singular-input-region", "warning", "conditions", "g g^T is singular somewhere in a funnel's region",
+         ("assmp:lipschitz", "goalineq"), """
+        Assumption assmp:lipschitz asks g g^T > 0 for every state, not only at x0. The funnel of
+        eq. goalineq keeps rho_i >= rho_max - gamma_0, so agent i stays in {x : every literal
+        of its task >= rho_max - gamma_0}. Where that set bounds the agent's own (scalar) state,
+        stlagc computes the interval and samples g's measure on it: this warning says the
+        interval contains a state where g loses rank (a room at the heater temperature T_h, an
+        expression model g = cos(th) at th = pi/2). If the closed loop approaches it, the input
+        grows without bound and the run stops there. Narrow the funnel (a smaller gamma_0),
+        or change the task or the model. The condition row says for how many agents the region
+        is not computable (tasks that bound only differences of states)."""),
     Code("non-concave", "error", "conditions", "a predicate's robustness is not concave",
          ("assmprho1",), """
         Assumption assmprho1 (i): rho^psi must be concave, because the controller of eq.
@@ -260,6 +272,32 @@ _ENTRIES = (
         each other (e.g. 'x <= 1 and x >= 2'), or the soft-min (options.soft_min, eta) or the
         smoothing (options.smoothing, delta) lowers the smooth rho_opt below 0: a larger eta
         or a smaller delta brings it closer to the exact value."""),
+    Code("own-state-unused", "error", "conditions", "a task does not read its own agent's state",
+         ("assmprho2", "controller"), """
+        Assumption assmprho2 (ii) needs d rho_i / d x_i != 0. The controller of eq. controller
+        gives agent i the input u_i = -g_i^T sum_j (d rho_j / d x_i) J_j eps_j: its own
+        robustness rho_i moves with u_i only through x_i. A task of agent i that reads other
+        agents only (e.g. agent 1 given '|x[2] - 3| <= 0.5') can therefore not be steered by
+        agent i, and the closed loop fails. Give the task to an agent whose state it reads, or
+        make it read the agent's own state."""),
+    Code("flat-at-start", "warning", "conditions", "d rho_i / d x_i = 0 at the initial state (e.g. on a kink)",
+         ("assmprho2",), """
+        Assumption assmprho2 (ii) (d rho_i / d x_i != 0) fails at x0: typically the initial
+        state sits on the kink of |s| or ||s|| (the paper's rooms start at T_i = T_{i+2} for
+        phi_i = ... |T_i - T_{i+2}| <= 2), where the smoothed gradient the controller uses is
+        exactly 0 and the exact one does not exist. The agent's own input is 0 at t = 0, and
+        which side of the kink it leaves to is decided by round-off. The verdict does not hinge
+        on that, but the trajectory does: it converges only at a tight tolerance (rtol <= 1e-8
+        on the rooms). Simulate with --rtol 1e-8 when the trajectory matters, or start the
+        agents off the kink."""),
+    Code("paper-departure", "note", "conditions", "the scenario declares where it departs from the paper's text",
+         (), """
+        A note, not a finding: the scenario lists under 'scenario.departures' (entries
+        {paper: LABEL, note: TEXT}) where it differs from what the paper prints (a constant the
+        paper states two ways, an input range its controller ignores, a restriction on a
+        parameter). check prints each as a note at its entry, check --json lists it among the
+        diagnostics and the report shows it, so that nobody mistakes the scenario for the
+        paper's letter. The results hold for the scenario as written."""),
     # ---------------------------------------------------------------- synthesis
     Code("empty-funnel-interval", "error", "synthesis", "a funnel parameter's interval is empty",
          ("funnelpara1", "para:rhomax", "funnelpara2", "remark:funneldesign"), """

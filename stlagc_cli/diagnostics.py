@@ -85,6 +85,10 @@ def warning(code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None
     return Diagnostic(code, message, span, Severity.WARNING, hint)
 
 
+def note(code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None = None) -> Diagnostic:
+    return Diagnostic(code, message, span, Severity.NOTE, hint)
+
+
 class StlagcError(Exception):
     """Root of every error stlagc raises for a user mistake; carries all diagnostics of a stage."""
 
@@ -121,6 +125,9 @@ class Collector:
 
     def warning(self, code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None = None) -> None:
         self.add(warning(code, message, span, hint))
+
+    def note(self, code: str, message: str, span: Span = UNKNOWN_SPAN, hint: str | None = None) -> None:
+        self.add(note(code, message, span, hint))
 
     @property
     def errors(self) -> list[Diagnostic]:

@@ -19,7 +19,9 @@ import numpy as np
 
 from .analysis import psi_robustness as robustness
 from .compiler.compile import compile_scenario, members_only
-from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_predicates
+from .analysis.departures import departure_notes
+from .analysis.input_region import check_input_region
+from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_own_gradient, check_predicates
 from .diagnostics import Collector, Diagnostic, Severity, StlagcError
 from .analysis.graphs import Graphs, build_graphs
 from .compiler.plan import Plan
@@ -139,6 +141,7 @@ def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None 
     timings = {} if timings is None else timings
     col = Collector()
     col.extend(plan.warnings)
+    departure_notes(doc, scenario, col)
     graphs = _stage(timings, "graphs", build_graphs, plan)
     t0 = time.perf_counter()
     rows, theorem = check_graphs(plan, graphs, col)
@@ -161,6 +164,8 @@ def analyse(plan: Plan, doc: Document, scenario: Scenario, timings: dict | None 
     overrides, spans = _overrides(doc, scenario, plan, col)
     funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col)
     timings["synthesis"] = time.perf_counter() - t0
+    rows.append(check_own_gradient(plan, col, funnels.failed))  # both need the funnels: after synthesis
+    rows.append(check_input_region(plan, funnels, col))
     n_relaxed = int(funnels.relaxed.sum())
     if n_relaxed:
         group, _ = plan.task_of_agent()

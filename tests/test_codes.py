@@ -54,7 +54,7 @@ PAPER_LABELS = {
 def test_entry_is_well_formed(name: str) -> None:
     code = CODES[name]
     assert code.name == name and re.fullmatch(r"[a-z]+(-[a-z]+)*", name), name
-    assert code.severity in ("error", "warning") and code.stage in STAGES
+    assert code.severity in ("error", "warning", "note") and code.stage in STAGES
     assert code.summary and "\n" not in code.summary and not code.summary.endswith(".")
     assert set(code.paper) <= PAPER_LABELS, set(code.paper) - PAPER_LABELS
     assert len(code.explanation.split()) >= 12, "an explanation says what, why and how to fix"
@@ -64,8 +64,8 @@ def test_entry_is_well_formed(name: str) -> None:
 def _codes_in_source() -> dict[str, set[str]]:
     """Code literal -> severities it is raised with, from the package's source (AST scan).
 
-    Calls recognised: ``error("code", ...)``, ``warning(...)``, ``<obj>.error(...)``,
-    ``<obj>.warning(...)``, ``self._err("code", ...)`` (errors) and
+    Calls recognised: ``error("code", ...)``, ``warning(...)``, ``note(...)``, ``<obj>.error(...)``,
+    ``<obj>.warning(...)``, ``<obj>.note(...)``, ``self._err("code", ...)`` (errors) and
     ``_report(col, plan, "code", ...)`` (synthesis, errors).
     """
     found: dict[str, set[str]] = {}
@@ -74,12 +74,12 @@ def _codes_in_source() -> dict[str, set[str]]:
             if not isinstance(node, ast.Call):
                 continue
             name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", None)
-            position = {"error": 0, "warning": 0, "_err": 0, "_report": 2}.get(name)
+            position = {"error": 0, "warning": 0, "note": 0, "_err": 0, "_report": 2}.get(name)
             if position is None or len(node.args) <= position:
                 continue
             arg = node.args[position]
             if isinstance(arg, ast.Constant) and isinstance(arg.value, str) and re.fullmatch(r"[a-z-]+", arg.value):
-                found.setdefault(arg.value, set()).add("warning" if name == "warning" else "error")
+                found.setdefault(arg.value, set()).add(name if name in ("warning", "note") else "error")
     return found
 
 

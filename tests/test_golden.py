@@ -127,13 +127,20 @@ def test_no_stale_golden_outputs() -> None:
     assert not stale, f"stale golden outputs: {stale}"
 
 
+#: Codes that another always brings along: an agent relaxed at rho(x0) = rho_opt starts at a
+#: maximiser of rho, where the gradient vanishes (Assumption assmprho2 (ii) fails at x0).
+IMPLIED = {"funnel-relaxed": {"flat-at-start"}}
+
+
 def test_every_case_has_one_code() -> None:
-    """One diagnostic code per file keeps a failing case easy to read."""
+    """One diagnostic code per file keeps a failing case easy to read (plus the codes it implies)."""
     for name in CASES:
         if name in NO_SCENARIO:
             continue
         expected, _ = _annotations((GOLDEN / f"{name}.yaml").read_text(encoding="utf-8"))
-        assert len({code for _, _, code, _ in expected}) == 1, name
+        codes = {code for _, _, code, _ in expected}
+        codes -= {c for k in codes for c in IMPLIED.get(k, ())}
+        assert len(codes) == 1, name
 
 
 def _covered() -> dict[str, set[tuple[str, Severity]]]:

@@ -12,6 +12,8 @@ singular-input         Assumption assmp:lipschitz  g g^T positive definite (at x
 non-concave            Assumption assmprho1 (i)    every predicate concave
 ill-posed              Assumption assmprho1 (ii)   bounded super-level sets
 unsatisfiable          Assumption assmprho2 (i)    rho_opt > 0
+own-state-unused       Assumption assmprho2 (ii)   every task reads its own agent's state
+flat-at-start          Assumption assmprho2 (ii)   d rho_i/d x_i != 0 at x0 (a warning)
 =====================  ==========================  =====================================
 """
 
@@ -25,6 +27,7 @@ from ..diagnostics import Collector
 from ..expr.lowered import AFFINE, CONCAVE, CONST
 from .graphs import Graphs
 from ..compiler.plan import Plan
+from .own_gradient import analyse_own_gradient
 from .predicates import GroupAnalysis
 
 MAX_LISTED = 10
@@ -228,3 +231,58 @@ def check_predicates(plan: Plan, analyses: list[GroupAnalysis], col: Collector) 
     rows.append(Condition("unsatisfiable", "assmprho2", "rho_opt > 0", "violated" if n_unsat else "ok",
                           f"{n_unsat} unsatisfiable tasks" if n_unsat else "every task is satisfiable"))
     return rows
+
+
+OWN_UNUSED_WHY = ("Assumption assmprho2 (ii) needs d rho_i/d x_i != 0: agent i's input u_i = -g_i^T (...) of eq. "
+                  "controller moves its robustness only through its own state, so with a task that does not read "
+                  "x_i nothing agent i does can move rho_i")
+
+
+def check_own_gradient(plan: Plan, col: Collector, failed: np.ndarray | None = None) -> Condition:
+    """Assumption assmprho2 (ii): every task reads its agent's state, and its gradient there is not 0 at x0.
+
+    ``failed`` (``(A,)`` bool, from the synthesis): agents without a funnel, whose flatness at
+    x0 is moot (``empty-funnel-interval`` already says they start at the optimum).
+    """
+    ids = _ids(plan)
+    n_unused = n_flat = n_kink = 0
+    for t in plan.tasks:
+        own = analyse_own_gradient(plan, t)
+        unused = np.flatnonzero(~own.reads_own)
+        if unused.size:
+            n_unused += unused.size
+            a = ids[t.agents[unused[0]]]
+            col.error("own-state-unused", f"the task of agent {a} does not read agent {a}'s own state" +
+                      (f" ({unused.size} of {t.size} agents of this rule)" if t.size > 1 else ""), t.span,
+                      hint=OWN_UNUSED_WHY + "; give the task to an agent whose state it reads, or make it read "
+                           "the agent's own state (e.g. x[i])")
+        flat_mask = own.flat if failed is None else own.flat & ~failed[t.agents]
+        flat = np.flatnonzero(flat_mask)
+        if flat.size:
+            n_flat += flat.size
+            kink = np.flatnonzero(own.on_kink & flat_mask)
+            n_kink += kink.size
+            a = ids[t.agents[flat[0]]]
+            who = (f"{flat.size} of {t.size} agents of this rule (first: agent {a}) start" if t.size > 1
+                   else f"agent {a} starts")
+            if kink.size:
+                lit = t.literal_texts[int(own.kink_literal[kink[0]])]
+                why = (f"the initial state sits on the kink of '{lit}' (the argument of its |.| or norm is 0), "
+                       "where the smoothed gradient is exactly 0 and the exact one does not exist")
+            else:
+                why = "the initial state is a stationary point of the robustness"
+            col.warning("flat-at-start", f"{who} with d rho_i/d x_i = 0 (Assumption assmprho2 (ii) fails at x0): "
+                        + why, t.span,
+                        hint="their own input is 0 at t = 0 and which way each leaves the kink is decided by "
+                             "round-off: the verdict does not hinge on it, but the trajectory is not converged at "
+                             "the default tolerance; simulate with --rtol 1e-8 (or less) to converge it, or start "
+                             "the agents off the kink")
+    title = "Each task's robustness moves with its own state (ii)"
+    if n_unused:
+        return Condition("own-state-unused", "assmprho2", title, "violated",
+                         f"{n_unused} tasks do not read their agent's state")
+    if n_flat:
+        return Condition("flat-at-start", "assmprho2", title, "warning",
+                         f"d rho_i/d x_i = 0 at x0 for {n_flat} agents ({n_kink} on a kink)")
+    return Condition("own-state-unused", "assmprho2", title, "ok",
+                     "every task reads its agent's state, with a nonzero gradient at x0")

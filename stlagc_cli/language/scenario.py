@@ -6,7 +6,7 @@ and column of the offending value through the :class:`~stlagc_cli.language.sourc
 
 Layout (see ``specs/*.yaml`` for complete examples)::
 
-    scenario:    {name, description}
+    scenario:    {name, description, departures: [{paper, note}, ...]}
     parameters:  {N: 1000, alpha: 0.05, ...}        # numbers; --set NAME=VALUE overrides
     options:     {soft_min, smoothing, funnel: {...}, simulation: {...}}
     agents:      [family, ...]                       # indexed families or single agents
@@ -30,9 +30,17 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
+class Departure(Strict):
+    """Where the scenario departs from the paper's text: ``check`` prints it as a note."""
+
+    paper: str = Field(description="the paper's \\label (or section) the scenario departs from")
+    note: str = Field(min_length=1, description="what differs, and why")
+
+
 class Meta(Strict):
     name: str
     description: str = ""
+    departures: list[Departure] = Field([], description="where the scenario departs from the paper's text")
 
 
 class FunnelPolicy(Strict):

@@ -441,8 +441,8 @@ def temporal_robustness(
             members = np.arange(A) if members is None else members
             empty[members] = True
             problems.append(
-                f"{members.size} agent(s) with task {_describe(*rows[g])} (first: agent "
-                f"{int(members[0])}): {plan.error}"
+                f"{members.size} agent(s) with task {_describe(*rows[g])} (first: agent index "
+                f"{int(members[0])}, 0-based): {plan.error}"
             )
 
     # Each group's agents, in order, in column blocks whose working arrays (rows read x
@@ -468,7 +468,7 @@ def temporal_robustness(
     bad_nan = np.isnan(rob) & ~empty
     if np.any(bad_nan):
         i = np.flatnonzero(bad_nan)
-        problems.append(f"{i.size} agent(s) read nan from values (first: agent {int(i[0])})")
+        problems.append(f"{i.size} agent(s) read nan from values (first: agent index {int(i[0])}, 0-based)")
     argtime = np.full(A, np.nan)
     ok = argk >= 0
     argtime[ok] = t[argk[ok]]

@@ -90,7 +90,8 @@ def to_json(result: CheckResult) -> dict:
         "timings": result.timings,
         "summary": {"agents": plan.layout.n_agents, "clusters": g.n_clusters, "ok": result.ok,
                     "errors": sum(d.severity is Severity.ERROR for d in result.diagnostics),
-                    "warnings": sum(d.severity is not Severity.ERROR for d in result.diagnostics)},
+                    "warnings": sum(d.severity is Severity.WARNING for d in result.diagnostics),
+                    "notes": sum(d.severity is Severity.NOTE for d in result.diagnostics)},
     }
 
 
@@ -144,7 +145,8 @@ def text(result: CheckResult) -> str:
     if diags:
         lines += ["", diags]
     n_err = sum(d.severity is Severity.ERROR for d in result.diagnostics)
-    n_warn = len(result.diagnostics) - n_err
-    lines += ["", f"{'ok' if result.ok else 'FAILED'}: {n_err} error(s), {n_warn} warning(s); "
-                  f"checked in {sum(result.timings.values()):.2f} s"]
+    n_warn = sum(d.severity is Severity.WARNING for d in result.diagnostics)
+    n_note = len(result.diagnostics) - n_err - n_warn
+    lines += ["", f"{'ok' if result.ok else 'FAILED'}: {n_err} error(s), {n_warn} warning(s)"
+                  + (f", {n_note} note(s)" if n_note else "") + f"; checked in {sum(result.timings.values()):.2f} s"]
     return "\n".join(lines)

@@ -125,9 +125,13 @@ def agent_card(m: ReportData, aid: int, uid) -> str:
     badge = ""
     if v is not None:
         ok = bool(v.get("satisfied"))
-        badge = (f'<span class="badge {"ok" if ok else "bad"}">{"satisfied" if ok else "violated"}</span>')
-        bits.append(f'\u03c1<sup>\u03c6</sup> = {as_float(v.get("robustness")):.4g}')
-        bits.append(f'funnel margin {as_float(v.get("funnel_margin")):.3g}')
+        unverified = v.get("robustness") is None  # the task's window reaches past the end of the run
+        badge = (f'<span class="badge {"ok" if ok else "warn" if unverified else "bad"}">'
+                 f'{"satisfied" if ok else "not verified" if unverified else "violated"}</span>')
+        bits.append("\u03c1<sup>\u03c6</sup> not verified (the run ended before the task's window)" if unverified
+                    else f'\u03c1<sup>\u03c6</sup> = {as_float(v.get("robustness")):.4g}')
+        if v.get("funnel_margin") is not None:
+            bits.append(f'funnel margin {as_float(v.get("funnel_margin")):.3g}')
     if f.get("relaxed"):
         bits.append('<span class="badge warn">relaxed funnel</span>')
     why = ""

@@ -155,8 +155,12 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         singular = _singular(loop, plan, x0, xe)
         who = _leavers(loop, plan, te, xe) if not singular else []
         left = [(a, te) for a in who]
+        # A funnel exit next to a singular g has that cause (the input grows without bound there).
+        near = dict(_singular(loop, plan, x0, xe, tol=1e-3)) if who else {}
         for agent_id in who:
-            events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
+            cause = (f", next to a state where g g^T is singular (for this model: {near[agent_id]}): Assumption assmp:lipschitz "
+                     "fails there and the controller loses its authority" if agent_id in near else "")
+            events.append(f"agent {agent_id} left its funnel at t = {te:.6g}{cause}")
         for agent_id, where in singular:
             events.append(f"agent {agent_id}: g g^T became singular at t = {te:.6g} ({where}); Assumption "
                           "assmp:lipschitz fails there and the controller loses its authority")
@@ -291,13 +295,14 @@ def _stop_margin(loop: ClosedLoop, x0: np.ndarray):
     return margin
 
 
-def _singular(loop: ClosedLoop, plan: Plan, x0: np.ndarray, x: np.ndarray) -> list[tuple[int, str]]:
-    """Agents whose ``g`` measure has reached zero (or changed sign) since ``x0``."""
+def _singular(loop: ClosedLoop, plan: Plan, x0: np.ndarray, x: np.ndarray,
+              tol: float = 1e-9) -> list[tuple[int, str]]:
+    """Agents whose ``g`` measure has reached ``tol`` of its value at ``x0`` (or changed sign)."""
     ids = plan.layout.agent_ids()
     out = []
     for fam, m0, m in zip(plan.families, loop.input_measures(x0), loop.input_measures(x)):
         with np.errstate(invalid="ignore"):
-            bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= 1e-9 * np.abs(m0)))
+            bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= tol * np.abs(m0)))
         out.extend((int(ids[fam.layout.agent_offset + k]), fam.model.singular_where()) for k in bad[:10])
     return out[:10]
 
