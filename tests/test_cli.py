@@ -75,7 +75,7 @@ def test_check_json() -> None:
     doc = json.loads(res.stdout)
     assert JSON_KEYS <= set(doc), sorted(JSON_KEYS - set(doc))
     assert doc["summary"] == {"agents": 3, "clusters": 2, "ok": True, "errors": 0,
-                              "warnings": doc["summary"]["warnings"]}
+                              "warnings": doc["summary"]["warnings"], "notes": 0}
     assert doc["clusters"] == [[1, 2], [3]]
     assert doc["graphs"]["task"] == [[1, 2]]
     assert doc["theorem"]["label"] == "thm:main_dag" and doc["theorem"]["satisfaction"] == "weak"

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compiler.dynamics import ExpressionModel
 from ..compiler.plan import Plan
 from ..diagnostics import Collector
 from ..expr.lowered import Leaf
@@ -65,6 +66,25 @@ def _own_interval(plan: Plan, group, own_lit: np.ndarray, level: np.ndarray, col
     return ends[0], ends[1]
 
 
+def _margin(model, X0: np.ndarray, pos: np.ndarray, values: np.ndarray | None) -> np.ndarray:
+    """``model.input_margin`` of members ``pos`` of the family block ``X0`` (``(count, 1)``),
+    their state replaced by ``values`` (``(len(pos),)``) when given: ``(len(pos),)``.
+
+    An expression model reads its leaves by column of the whole block, so it is evaluated on
+    the whole block; the library's models act row by row, so on the members' rows only
+    (the rooms' 10^5-member block is never re-evaluated per sample).
+    """
+    if isinstance(model, ExpressionModel):
+        X = X0.copy()
+        if values is not None:
+            X[pos, 0] = values
+        return np.asarray(model.input_margin(X), float)[pos]
+    X = X0[pos].copy()
+    if values is not None:
+        X[:, 0] = values
+    return np.asarray(model.input_margin(X), float)
+
+
 def _slots(node, out: set) -> set:
     """The leaf slots a lowered tree reads."""
     if isinstance(node, Leaf):
@@ -86,7 +106,7 @@ def check_input_region(plan: Plan, funnels: Funnels, col: Collector) -> Conditio
         L = fam.layout
         X0 = plan.x0[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
         pos = t.agents - L.agent_offset
-        m0 = np.asarray(fam.model.input_margin(X0[pos]), float)
+        m0 = _margin(fam.model, X0, pos, None)
         varies = np.isfinite(m0)
         if not varies.any():
             continue
@@ -122,10 +142,8 @@ def check_input_region(plan: Plan, funnels: Funnels, col: Collector) -> Conditio
         start = plan.x0[cols[k]]
         where = np.full(k.size, np.nan)  # the singular sample nearest x0
         for j in range(Z.shape[1]):
-            X = X0[pos[k]].copy()
-            X[:, 0] = Z[:, j]
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                rel = np.asarray(fam.model.input_margin(X), float) / ref
+                rel = _margin(fam.model, X0, pos[k], Z[:, j]) / ref
             hit = ~(rel > 1e-9)  # zero, sign change or nan
             nearer = hit & ~(np.abs(where - start) <= np.abs(Z[:, j] - start))
             where = np.where(nearer, Z[:, j], where)
