@@ -191,11 +191,40 @@ def test_room_region_property(tmp_path, c, w, offset):
     assert ("singular-input-region" in _codes(res)) == (lo < 55 < hi), (lo, hi)
 
 
+MULTI = """\
+    scenario: {{name: multi}}
+    agents:
+      - name: a
+        ids: 1
+        state: {{p: 1, th: 1}}
+        dynamics:
+          model: expression
+          f: {{p: "0", th: "0"}}
+          g: [["1", "0"], ["0", "cos(th)"]]
+        initial: {{p: {p0}, th: {th0}}}
+        task: "F[0,5] (norm([p[1] - 1, th[1] - {target}]) <= 0.2)"
+    """
+
+
+def test_region_with_several_components_is_sampled(tmp_path):
+    """g = diag(1, cos th): singular on the line th = pi/2, which the disc around th = 2 crosses."""
+    res = check(_write(tmp_path, MULTI.format(p0=0, th0=0, target=2)))
+    warn = [d for d in res.diagnostics if d.code == "singular-input-region"]
+    assert len(warn) == 1 and "sampled on 20 rays" in warn[0].message, res.diagnostics
+    th = float(re.search(r"th = ([0-9.]+)", warn[0].message).group(1))
+    assert th == pytest.approx(np.pi / 2, abs=1e-3)
+    # a start next to a target at th = 0.5: the region (radius ~0.2 + gamma_0 - rho_max) stays below pi/2
+    res = check(_write(tmp_path, MULTI.format(p0=0.9, th0=0.5, target=0.5)))
+    assert "singular-input-region" not in _codes(res)
+    row = next(c for c in res.conditions if c.code == "singular-input-region")
+    assert row.status == "ok" and "1 with several state components, sampled on rays" in row.details
+
+
 def test_region_not_computable_for_relative_tasks():
     res = check(SPECS / "rooms.yaml", {"N": 20})
     row = next(c for c in res.conditions if c.code == "singular-input-region")
     assert row.status == "ok" and "4 bounded funnel regions" in row.details
-    assert "not computable for 16 agents" in row.details
+    assert "not computable for 16 agents whose tasks bound only differences" in row.details
 
 
 def test_constant_g_needs_no_region():

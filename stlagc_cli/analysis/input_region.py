@@ -6,17 +6,19 @@ from gamma_0), and the exact robustness is at least the smooth one, so agent ``i
 
     R_i = {x : P_l(x) >= rho_max_i - gamma_0_i for every literal l of its task}.
 
-Where that set bounds the agent's own state it is computable: for an agent with one state
-component and literals that read only that component ("own" literals; concave, so each
-super-level set is an interval containing ``x0``, which starts inside its funnel), the
-interval ``[lo, hi]`` is found by doubling then bisection, vectorised over the members of a
-task rule. ``g``'s signed measure (``Model.input_margin``: ``g`` itself for a scalar ``g``,
-``det g`` or the smallest eigenvalue of ``g g^T`` otherwise) is then sampled on the interval
-(``SAMPLES`` points plus both ends): a zero or a sign change relative to ``x0`` means the
-funnel allows a state where the controller loses its authority. Not computable (and said so):
-agents whose task bounds only differences with other agents' states (the rooms' phi_i), and
-agents with several state components whose ``g`` depends on the state. Models whose ``g g^T``
-does not depend on the state (``input_margin`` = inf) need nothing beyond x0.
+Where that set bounds the agent's own state it is computable. The literals that read only
+the agent's own state ("own" literals) are concave, so their common super-level set is
+convex, and it contains ``x0`` (which starts inside its funnel): along a ray from ``x0`` its
+boundary is found by doubling then bisection, vectorised over the members of a task rule.
+One state component: the two rays give the interval exactly. Several: ``+-e_k`` and
+``EXTRA_RAYS`` fixed random directions, a sample of the region (said so in the output).
+``g``'s signed measure (``Model.input_margin``: ``g`` itself for a scalar ``g``, ``det g`` or
+the smallest eigenvalue of ``g g^T`` otherwise) is sampled along every ray (``SAMPLES``
+points), and the first zero or sign change relative to ``x0`` is located by bisection: the
+funnel allows a state where the controller loses its authority. Not computable (and said
+so): agents whose task bounds only differences with other agents' states (the rooms'
+phi_i), or leaves a direction unbounded. Models whose ``g g^T`` does not depend on the
+state (``input_margin`` = inf) need nothing beyond the check at x0.
 """
 
 from __future__ import annotations
@@ -32,43 +34,54 @@ from .own_gradient import own_columns
 from .psi_robustness import literal_values
 from .synthesis import Funnels
 
-SAMPLES = 256  # points of g's measure sampled on each interval (plus both ends)
+SAMPLES = 256  # points of g's measure sampled on each ray (plus both ends)
 FAR = 1e6  # doubling stops here: beyond it a side counts as unbounded
 BISECTIONS = 60
+EXTRA_RAYS = 16  # for several state components: random directions besides the +-axes (fixed seed)
 
 
-def _own_interval(plan: Plan, group, own_lit: np.ndarray, level: np.ndarray, cols: np.ndarray):
-    """``(lo, hi)`` per member: the interval of its own (scalar) state where every own literal
-    is >= ``level``; +-inf on a side no literal bounds within ``FAR``."""
+def rays(n: int) -> np.ndarray:
+    """``(D, n)`` unit directions from x0: +-e_k, and for n > 1 ``EXTRA_RAYS`` fixed random ones
+    (seeded: the same scenario always gets the same answer)."""
+    eye = np.eye(n)
+    if n == 1:
+        return np.vstack([-eye, eye])
+    extra = np.random.default_rng(20261215).standard_normal((EXTRA_RAYS, n))
+    return np.vstack([-eye, eye, extra / np.linalg.norm(extra, axis=1, keepdims=True)])
+
+
+def _ray_lengths(plan: Plan, group, own_lit: np.ndarray, level: np.ndarray, cols: np.ndarray,
+                 D: np.ndarray) -> np.ndarray:
+    """``(D, M)``: how far from ``x0`` along each direction of ``D`` (``(D, n)``) every own
+    literal stays >= ``level`` (``cols``: ``(M, n)`` own columns); inf beyond ``FAR``. The set
+    is convex (concave literals) and contains ``x0`` (it starts inside its funnel), so
+    doubling then bisection finds its boundary; all rays are one batch of states."""
     x0 = plan.x0
-    start = x0[cols]
+    start = x0[cols]  # (M, n)
 
-    def inside(z: np.ndarray) -> np.ndarray:
-        x = x0.copy()
-        x[cols] = z
+    def inside(s: np.ndarray) -> np.ndarray:  # s: (D, M)
+        x = np.repeat(x0[None, :], len(D), axis=0)
+        x[:, cols] = start[None] + s[:, :, None] * D[:, None, :]
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            P = literal_values(group, x)  # (L, M)
-        return np.all(np.where(own_lit, P >= level, True), axis=0)
+            P = literal_values(group, x)  # (L, D, M)
+        return np.all(np.where(own_lit[:, None, :], P >= level, True), axis=0)
 
-    ends = []
-    for sign in (-1.0, 1.0):
-        step = np.ones_like(start)
-        done = ~inside(start + sign * step)
-        while not done.all() and step.max() < FAR:
-            step = np.where(done, step, 2 * step)
-            done |= ~inside(start + sign * step)
-        a, b = np.zeros_like(start), step  # a inside, b outside (where done)
-        for _ in range(BISECTIONS):
-            mid = 0.5 * (a + b)
-            ok = inside(start + sign * mid)
-            a, b = np.where(ok, mid, a), np.where(ok, b, mid)
-        ends.append(np.where(done, start + sign * a, sign * np.inf))
-    return ends[0], ends[1]
+    step = np.ones((len(D), len(start)))
+    done = ~inside(step)
+    while not done.all() and step.max() < FAR:
+        step = np.where(done, step, 2 * step)
+        done |= ~inside(step)
+    a, b = np.zeros_like(step), step  # a inside, b outside (where done)
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (a + b)
+        ok = inside(mid)
+        a, b = np.where(ok, mid, a), np.where(ok, b, mid)
+    return np.where(done, a, np.inf)
 
 
 def _margin(model, X0: np.ndarray, pos: np.ndarray, values: np.ndarray | None) -> np.ndarray:
-    """``model.input_margin`` of members ``pos`` of the family block ``X0`` (``(count, 1)``),
-    their state replaced by ``values`` (``(len(pos),)``) when given: ``(len(pos),)``.
+    """``model.input_margin`` of members ``pos`` of the family block ``X0`` (``(count, n)``),
+    their states replaced by ``values`` (``(len(pos), n)``) when given: ``(len(pos),)``.
 
     An expression model reads its leaves by column of the whole block, so it is evaluated on
     the whole block; the library's models act row by row, so on the members' rows only
@@ -77,11 +90,9 @@ def _margin(model, X0: np.ndarray, pos: np.ndarray, values: np.ndarray | None) -
     if isinstance(model, ExpressionModel):
         X = X0.copy()
         if values is not None:
-            X[pos, 0] = values
+            X[pos] = values
         return np.asarray(model.input_margin(X), float)[pos]
-    X = X0[pos].copy()
-    if values is not None:
-        X[:, 0] = values
+    X = X0[pos].copy() if values is None else np.asarray(values, float)
     return np.asarray(model.input_margin(X), float)
 
 
@@ -97,7 +108,9 @@ def _slots(node, out: set) -> set:
 def check_input_region(plan: Plan, funnels: Funnels, col: Collector) -> Condition:
     """Assumption assmp:lipschitz on each agent's funnel region where it is computable."""
     ids = plan.layout.agent_ids()
-    n_checked = n_unknown = n_bad = 0
+    n_checked = n_bad = 0
+    n_sampled = 0  # regions of several state components: sampled on rays from x0
+    n_relative = n_far = 0  # not computable: no literal bounds the own state alone / unbounded
     constant = True
     for t in plan.tasks:
         if not t.literals:
@@ -111,54 +124,80 @@ def check_input_region(plan: Plan, funnels: Funnels, col: Collector) -> Conditio
         if not varies.any():
             continue
         constant = False
-        if L.n_state != 1:
-            n_unknown += int(varies.sum())
-            continue
         own = own_columns(plan, t)
         own_lit = np.zeros((len(t.literals), t.size), bool)
-        # A literal is "own" for a member when every leaf it reads is the member's own state:
-        # the literals share the leaf slots, so this is decided per member over all slots the
-        # literal reads.
+        # A literal is "own" for a member when every leaf it reads is the member's own state.
         for l, p in enumerate(t.literals):
             used = _slots(p, set())
             own_lit[l] = np.all([own[s] if own[s].ndim == 1 else own[s].all(axis=1) for s in used], axis=0) \
                 if used else False
         bounded = own_lit.any(axis=0) & varies & funnels.active[t.agents]
-        n_unknown += int((varies & ~bounded).sum())
+        n_relative += int((varies & ~bounded & funnels.active[t.agents]).sum())
         if not bounded.any():
             continue
         level = (funnels.values["rho_max"] - funnels.values["gamma_0"])[t.agents]
-        cols = plan.layout.agent_slices()[t.agents, 0]
-        lo, hi = _own_interval(plan, t, own_lit, level, cols)
-        finite = bounded & np.isfinite(lo) & np.isfinite(hi)
-        n_unknown += int((bounded & ~finite).sum())
+        n = L.n_state
+        cols = plan.layout.agent_slices()[t.agents, 0][:, None] + np.arange(n)[None, :]  # (M, n)
+        D = rays(n)
+        lengths = _ray_lengths(plan, t, own_lit, level, cols, D)  # (D, M)
+        finite = bounded & np.isfinite(lengths).all(axis=0)
+        n_far += int((bounded & ~finite).sum())
         k = np.flatnonzero(finite)
         if not k.size:
             continue
         n_checked += k.size
-        s = np.linspace(0.0, 1.0, SAMPLES + 2)
-        Z = lo[k, None] + (hi[k] - lo[k])[:, None] * s[None, :]  # (K, S)
+        n_sampled += k.size if n > 1 else 0
+        start = plan.x0[cols[k]]  # (K, n)
         ref = np.where(m0[k] != 0, m0[k], 1.0)
-        start = plan.x0[cols[k]]
-        where = np.full(k.size, np.nan)  # the singular sample nearest x0
-        for j in range(Z.shape[1]):
+        def rel_at(step: np.ndarray, ray: np.ndarray) -> np.ndarray:  # g's measure relative to x0
+            Z = start + (step * lengths[ray, k])[:, None] * D[ray]
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                rel = _margin(fam.model, X0, pos[k], Z[:, j]) / ref
-            hit = ~(rel > 1e-9)  # zero, sign change or nan
-            nearer = hit & ~(np.abs(where - start) <= np.abs(Z[:, j] - start))
-            where = np.where(nearer, Z[:, j], where)
-        worst = np.where(np.isnan(where), 1.0, 0.0)
-        bad = np.flatnonzero(worst <= 1e-9)
+                return _margin(fam.model, X0, pos[k], Z) / ref
+
+        grid = np.linspace(0.0, 1.0, SAMPLES + 2)[1:]
+        hit_step, hit_ray = np.full(k.size, np.inf), np.zeros(k.size, np.int64)
+        if isinstance(fam.model, ExpressionModel):  # evaluated on the whole block: one call per sample
+            for j in range(len(grid)):  # nearest first: the first hit is kept
+                for r in range(len(D)):
+                    hit = ~(rel_at(np.full(k.size, grid[j]), np.full(k.size, r)) > 1e-9) & ~np.isfinite(hit_step)
+                    hit_step[hit], hit_ray[hit] = grid[j], r  # a zero, a sign change or nan
+        else:  # the library's models act row by row: every sample of every ray in one call
+            Z = (start[:, None, None, :] + (grid[None, :, None, None] * lengths[:, k].T[:, None, :, None])
+                 * D[None, None, :, :])  # (K, S, D, n)
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                rel = np.asarray(fam.model.input_margin(Z.reshape(-1, n)), float).reshape(Z.shape[:3]) \
+                    / ref[:, None, None]
+            hit = ~(rel > 1e-9).reshape(k.size, -1)  # (K, S*D), nearest sample first
+            first = np.argmax(hit, axis=1)
+            any_hit = hit.any(axis=1)
+            hit_step[any_hit] = grid[first[any_hit] // len(D)]
+            hit_ray[any_hit] = first[any_hit] % len(D)
+        bad = np.flatnonzero(np.isfinite(hit_step))
         if not bad.size:
             continue
+        # Bisect between the last regular sample and the hit: where g becomes singular.
+        lo_s, hi_s = np.where(np.isfinite(hit_step), hit_step - grid[0], 0.0), np.where(
+            np.isfinite(hit_step), hit_step, 0.0)
+        for _ in range(BISECTIONS):
+            mid = 0.5 * (lo_s + hi_s)
+            ok = rel_at(mid, hit_ray) > 1e-9
+            lo_s, hi_s = np.where(ok, mid, lo_s), np.where(ok, hi_s, mid)
+        where = start + (hi_s * lengths[hit_ray, k])[:, None] * D[hit_ray]
         n_bad += bad.size
         b = int(bad[0])
         a = int(t.agents[k[b]])
-        name = L.state_names()[0]
+        names = L.state_names()
+        if n == 1:
+            lo, hi = start[b, 0] - lengths[0, k[b]], start[b, 0] + lengths[1, k[b]]
+            region = f"allows {names[0]} in [{lo:.4g}, {hi:.4g}]"
+            at = f"near {names[0]} = {where[b, 0]:.4g}"
+        else:
+            region = f"allows states up to {lengths[:, k[b]].max():.4g} from x0 (sampled on {len(D)} rays)"
+            at = "near " + ", ".join(f"{nm} = {v:.4g}" for nm, v in zip(names, where[b]))
         col.warning("singular-input-region",
-                    f"the funnel of agent {ids[a]} allows {name} in [{lo[k[b]]:.4g}, {hi[k[b]]:.4g}], which contains "
-                    f"a state where g g^T is singular (near {name} = {where[b]:.4g}; for this model: "
-                    f"{fam.model.singular_where()})" + (f" ({bad.size} agents of this rule)" if bad.size > 1 else ""),
+                    f"the funnel of agent {ids[a]} {region}, which contains a state where g g^T is singular "
+                    f"({at}; for this model: {fam.model.singular_where()})"
+                    + (f" ({bad.size} agents of this rule)" if bad.size > 1 else ""),
                     t.span,
                     hint="Assumption assmp:lipschitz needs g g^T > 0 wherever the closed loop can go; the region "
                          "is {rho >= rho_max - gamma_0} of eq. goalineq. If the run approaches that state the input "
@@ -168,10 +207,12 @@ def check_input_region(plan: Plan, funnels: Funnels, col: Collector) -> Conditio
     if constant:
         return Condition("singular-input-region", "assmp:lipschitz", title, "ok",
                          "g g^T does not depend on the state: the check at x0 covers the whole region")
-    unknown = f"; not computable for {n_unknown} agents (their tasks do not bound their own state alone, " \
-              "or the state has several components)" if n_unknown else ""
+    why = [f"{n} agents {text}" for n, text in ((n_relative, "whose tasks bound only differences with other "
+                                                 "agents' states"), (n_far, "whose regions are unbounded")) if n]
+    sampled = f" ({n_sampled} with several state components, sampled on rays from x0)" if n_sampled else ""
+    unknown = f"; not computable for {'; '.join(why)}" if why else ""
     if n_bad:
         return Condition("singular-input-region", "assmp:lipschitz", title, "warning",
-                         f"{n_bad} of {n_checked} bounded funnel regions reach a singular g{unknown}")
+                         f"{n_bad} of {n_checked} bounded funnel regions{sampled} reach a singular g{unknown}")
     return Condition("singular-input-region", "assmp:lipschitz", title, "ok" if n_checked else "not-applicable",
-                     f"no singular g in the {n_checked} bounded funnel regions{unknown}")
+                     f"no singular g in the {n_checked} bounded funnel regions{sampled}{unknown}")
