@@ -56,6 +56,7 @@ STAGES = {
 }
 
 _COMMAND_LINE = "raised for a command-line argument, never for the contents of a scenario file"
+_RESULTS_DIR = "raised for a results directory that stlagc report reads, never for a scenario file"
 
 _ENTRIES = (
     # ---------------------------------------------------------------- input
@@ -153,6 +154,20 @@ _ENTRIES = (
         A reference such as 'p[3]' names a component declared under the agent's 'state:'. The
         component is unknown in the scenario, or the agent referenced (its family) does not
         have it. The hint lists the components."""),
+    Code("component-of-scalar", "error", "compile", "an entry index on a scalar state component", (), """
+        'p[1][0]' selects entry 0 (0-based, as numpy) of the vector state component p of agent 1.
+        A scalar component such as 'theta' has no entries: write 'theta[1]' without the second
+        index."""),
+    Code("component-out-of-range", "error", "compile", "an entry index outside a vector state component", (), """
+        'p[1][k]' needs 0 <= k < the size of p declared under 'state:' (entries are 0-based, as
+        in numpy: a planar position p: 2 has entries 0 and 1). The message names the size."""),
+    Code("unsteered-state", "error", "conditions", "a task reads a state component the inputs do not steer",
+         ("assmprho2", "assmp:lipschitz"), """
+        The controller of eq. controller moves a task's robustness through the agent's input,
+        u = -g^T (d rho / d x) ...; a model that steers only some components (a unicycle
+        steers its look-ahead point, not its heading) gives d rho / d x no effect through g
+        on the others. A task that reads an unsteered component can then not be enforced.
+        Write the task on the steered components (for a unicycle, its look-ahead point)."""),
     Code("unknown-name", "error", "compile", "a name that is no parameter, index variable or state", (), """
         Names in expressions are the scenario's parameters, the index variables (i; j in a
         coupling term with neighbours) and state components (written with an index: 'x[i]').
@@ -323,6 +338,21 @@ _ENTRIES = (
         Theorem theorem: satisfaction of these tasks is established by the simulation and the
         independent STL monitor, not by the theorem."""),
     # ---------------------------------------------------------------- command line and outputs
+    Code("not-a-results-dir", "error", "command", "'report DIR' on a folder that holds no results", (), """
+        'stlagc report DIR' reads the results directory that 'stlagc simulate SPEC.yaml --out DIR'
+        writes (check.json, then trajectory.npz and verdict.json). The folder given has no
+        check.json: run the simulation first, or pass the scenario file itself.""",
+         no_golden=_RESULTS_DIR),
+    Code("bad-results-file", "error", "command", "a results file that cannot be read", (), """
+        A file of the results directory is not what 'stlagc simulate' writes: not valid JSON
+        (the message points at its line and column), not a numpy archive, or truncated. Rerun
+        'stlagc simulate SPEC.yaml --out DIR' to write the directory anew.""",
+         no_golden=_RESULTS_DIR),
+    Code("set-with-results", "error", "command", "--set given with a results directory", (), """
+        Parameters were fixed when the results were computed; 'stlagc report DIR' only reads
+        them. Pass '--set' to 'stlagc simulate' (or to 'stlagc report SPEC.yaml', which runs
+        the simulation itself). A usage error (exit code 2).""",
+         no_golden=_COMMAND_LINE),
     Code("bad-set", "error", "command", "a malformed --set argument", (), """
         '--set' takes NAME=NUMBER, e.g. '--set N=100000'. A usage error (exit code 2).""",
          no_golden=_COMMAND_LINE),

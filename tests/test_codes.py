@@ -66,7 +66,7 @@ def _codes_in_source() -> dict[str, set[str]]:
 
     Calls recognised: ``error("code", ...)``, ``warning(...)``, ``note(...)``, ``<obj>.error(...)``,
     ``<obj>.warning(...)``, ``<obj>.note(...)``, ``self._err("code", ...)`` (errors) and
-    ``_report(col, plan, "code", ...)`` (synthesis, errors).
+    ``_report(col, plan, "code", ...)`` and ``ch.reject("code", ...)`` (synthesis, errors).
     """
     found: dict[str, set[str]] = {}
     for path in PACKAGE.rglob("*.py"):
@@ -74,7 +74,7 @@ def _codes_in_source() -> dict[str, set[str]]:
             if not isinstance(node, ast.Call):
                 continue
             name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", None)
-            position = {"error": 0, "warning": 0, "note": 0, "_err": 0, "_report": 2}.get(name)
+            position = {"error": 0, "warning": 0, "note": 0, "_err": 0, "_report": 2, "reject": 0}.get(name)
             if position is None or len(node.args) <= position:
                 continue
             arg = node.args[position]
@@ -133,7 +133,8 @@ def _codes_raised(fn) -> set[str]:
 
 
 def _bad_set() -> set[str]:
-    return _codes_raised(lambda: pipeline.parse_sets(["N"]))
+    from stlagc_cli.language.overrides import parse_sets
+    return _codes_raised(lambda: parse_sets(["N"]))
 
 
 def _bad_option() -> set[str]:
@@ -167,6 +168,27 @@ def _file_unwritable() -> set[str]:
     return set(re.findall(r"\[([a-z-]+)\]$", result.output, flags=re.M))
 
 
+def _results_dir_codes(setup, sets=None) -> set[str]:
+    import tempfile
+
+    from stlagc_cli.report import load_results
+    with tempfile.TemporaryDirectory() as d:
+        setup(Path(d))
+        return _codes_raised(lambda: load_results(d, sets=sets))
+
+
+def _not_a_results_dir() -> set[str]:
+    return _results_dir_codes(lambda d: None)
+
+
+def _bad_results_file() -> set[str]:
+    return _results_dir_codes(lambda d: (d / "check.json").write_text('{"summary": ', encoding="utf-8"))
+
+
+def _set_with_results() -> set[str]:
+    return _results_dir_codes(lambda d: (d / "check.json").write_text("{}", encoding="utf-8"), sets=["N=1"])
+
+
 #: Every code the registry exempts from tests/golden, with a test that triggers it.
 EXEMPT_TRIGGERS = {
     "bad-set": _bad_set,
@@ -175,6 +197,9 @@ EXEMPT_TRIGGERS = {
     "emit-ill-formed": _emit_ill_formed,
     "emit-unsupported": _emit_unsupported,
     "file-unwritable": _file_unwritable,
+    "not-a-results-dir": _not_a_results_dir,
+    "bad-results-file": _bad_results_file,
+    "set-with-results": _set_with_results,
 }
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..compiler.plan import Plan, TaskGroup
 from ..expr.lowered import convex_atoms, evaluate
-from .psi_robustness import leaf_values, smooth_with_gradient
+from .psi_robustness import Smoothing, leaf_values, smooth_with_gradient
 
 #: Own-gradient norms at or below this fraction of the member's whole gradient norm (or of 1)
 #: count as zero: a kink of the smoothed |s| gives exactly 0, round-off gives ~1e-16.
@@ -60,10 +60,9 @@ def analyse_own_gradient(plan: Plan, group: TaskGroup) -> OwnGradient:
     reads_own = np.zeros(M, bool)
     for mask in own:
         reads_own |= mask if mask.ndim == 1 else mask.any(axis=1)
-    opts = plan.options
     x0 = plan.x0
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        _, grads = smooth_with_gradient(group, x0, opts.soft_min, opts.smoothing)
+        _, grads = smooth_with_gradient(group, x0, Smoothing.of(plan.options))
     # d rho / d x_i summed per own column (a column may sit in several slots), then its norm;
     # the member's own columns are x_offset + 0..n_state-1 of its agent.
     lo = plan.layout.agent_slices()[group.agents, 0]

@@ -31,10 +31,10 @@ from typing import Any
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from .ast import (FUNCTIONS, Always, And, Binary, Call, Eventually, EventuallyAlways, Expr, Interval, Name,
+from .ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Expr, Interval, Name,
                   Not, Num, Phi, Predicate, Psi, StateRef, TrueF, Unary, Vector)
 from ..diagnostics import UNKNOWN_SPAN, Diagnostic, Span, StlagcError, error
-from .grammar import grammar_text
+from .grammar import cached_parser
 from .source import TextOrigin
 
 __all__ = ["parse_task", "parse_expr"]
@@ -46,8 +46,9 @@ _OUTSIDE = "is outside the STL fragment of eqs. syntax1-syntax2: " + FRAGMENT
 
 @functools.lru_cache(maxsize=1)
 def _lark() -> Lark:
-    return Lark(grammar_text("stl.lark"), parser="lalr", lexer="contextual", propagate_positions=True,
-                start=["task", "expr"], maybe_placeholders=False)
+    """The LALR parser of ``grammar/stl.lark``: built once per machine, then loaded (``grammar.py``)."""
+    return cached_parser("stl.lark", parser="lalr", lexer="contextual", propagate_positions=True,
+                         start=["task", "expr"], maybe_placeholders=False)
 
 
 def parse_task(text: str, origin: TextOrigin) -> Phi:
@@ -217,6 +218,9 @@ class _Builder(Transformer):
 
     def stateref(self, meta, c):
         return StateRef(str(c[0]), c[1], self._span(meta))
+
+    def componentref(self, meta, c):
+        return ComponentRef(c[0], c[1], self._span(meta))
 
     def args(self, meta, c):
         return tuple(c)

@@ -27,6 +27,17 @@ _ABS = re.compile(rf"(?:abs\(|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\(
 _NORM = re.compile(rf"(?:norm\(|\|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\[\s*({_NUM})\s*[,;]\s*({_NUM})\s*\]\s*(?:\)|\|\|)\s*<=?\s*({_NUM})")
 
 
+_ENTRY = re.compile(r"(.+)\[(\d+)\]")
+
+
+def component_label(name: str, agent: int | str) -> str:
+    """A state column's label in the task syntax, so it never reads as an agent reference:
+    entry 0 of ``p`` (named ``p[0]`` in check.json) of agent 3 is ``p[3][0]``, a scalar ``T``
+    is ``T[3]``; ``agent`` may be ``"i"`` for a plot of several agents."""
+    entry = _ENTRY.fullmatch(name)
+    return f"{entry.group(1)}[{agent}][{entry.group(2)}]" if entry else f"{name}[{agent}]"
+
+
 def _base(name: str) -> str:
     return re.sub(r"\[.*$", "", name).split(".")[-1]
 
@@ -81,7 +92,7 @@ def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
     v = m.verdict_by_id.get(aid) or {}
     left = v.get("left_funnel_at")
     if left is not None and math.isfinite(as_float(left)):
-        ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left funnel", text_at="top")
+        ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left its funnel", text_at="top")
     return ax.render()
 
 
@@ -94,13 +105,13 @@ def state_plot(m: ReportData, aid: int, uid: str) -> str:
     t = m.t()
     names = [n for n, _c in cols]
     ax = Axes(uid=uid, title=f"State x_{{{aid}}}", xlabel="t",
-              ylabel=names[0] if len(names) == 1 else "state", legend_rows=1)
-    task = (m.by_id[aid].get("task") or "")
+              ylabel=component_label(names[0], aid) if len(names) == 1 else "state", legend_rows=1)
+    task = m.task_text(aid)
     for k, (lo, hi) in enumerate(scalar_targets(task, names)):
         ax.hspan(lo, hi, color=TARGET, opacity=0.16, label="target region" if k == 0 else None)
     xs = m.x_cols([c for _n, c in cols])
     for k, name in enumerate(names):
-        ax.line(t, xs[:, k], color=palette(k), width=1.6, label=name)
+        ax.line(t, xs[:, k], color=palette(k), width=1.6, label=component_label(name, aid))
     return ax.render()
 
 
@@ -113,15 +124,23 @@ def input_plot(m: ReportData, aid: int, uid: str) -> str:
     ax = Axes(uid=uid, title=f"Input u_{{{aid}}}", xlabel="t", ylabel="u", legend_rows=1)
     for k in range(u.shape[1]):
         ax.line(t, u[:, k], color=palette(k + 3), width=1.5,
-                label=f"u[{k}]" if u.shape[1] > 1 else None)
+                label=f"u[{aid}][{k}]" if u.shape[1] > 1 else None)
     return ax.render()
+
+
+def _shown(v, digits: int) -> str:
+    """A verdict number for people: a dash when it is missing (an unverified task)."""
+    x = as_float(v)
+    return f"{x:.{digits}g}" if math.isfinite(x) else "\u2014"
 
 
 def agent_card(m: ReportData, aid: int, uid) -> str:
     a = m.by_id[aid]
     v = m.verdict_by_id.get(aid)
     f = m.funnel_by_id.get(aid) or {}
-    bits = [f'cluster {m.cluster_of.get(aid, "?")}', escape(str(a.get("family", "")))]
+    cluster = m.cluster_of.get(aid)
+    bits = [f'cluster I<sub>{cluster + 1}</sub>' if cluster is not None else "cluster ?",
+            escape(str(a.get("family", "")))]
     badge = ""
     if v is not None:
         ok = bool(v.get("satisfied"))
@@ -129,23 +148,21 @@ def agent_card(m: ReportData, aid: int, uid) -> str:
         badge = (f'<span class="badge {"ok" if ok else "warn" if unverified else "bad"}">'
                  f'{"satisfied" if ok else "not verified" if unverified else "violated"}</span>')
         bits.append("\u03c1<sup>\u03c6</sup> not verified (the run ended before the task's window)" if unverified
-                    else f'\u03c1<sup>\u03c6</sup> = {as_float(v.get("robustness")):.4g}')
-        if v.get("funnel_margin") is not None:
-            bits.append(f'funnel margin {as_float(v.get("funnel_margin")):.3g}')
+                    else f'\u03c1<sup>\u03c6</sup> = {_shown(v.get("robustness"), 4)}')
+        bits.append(f'funnel margin {_shown(v.get("funnel_margin"), 3)}')
     if f.get("relaxed"):
         bits.append('<span class="badge warn">relaxed funnel</span>')
-    why = ""
-    if aid in m.user_focus:
-        why = '<span class="tag">focus</span>'
-    elif v is not None:
-        why = '<span class="tag">smallest robustness</span>'
+    why = f'<span class="tag">{escape(m.why[aid])}</span>' if aid in m.why else ""
     plots = [funnel_plot(m, aid, uid()), state_plot(m, aid, uid()), input_plot(m, aid, uid())]
     kinds = ["funnel", "state", "input"]
     figs = "".join(f'<figure class="plot" data-plot="{k}" data-agent="{aid}">{p}</figure>'
                    for k, p in zip(kinds, plots) if p)
     return (f'<article class="agent-card" id="agent-{aid}"><header><h3>Agent {aid} {badge} {why}</h3>'
             f'<p class="meta">{" · ".join(b for b in bits if b)}</p>'
-            f'<code class="task">{escape(str(a.get("task", "")))}</code></header>'
+            f'<code class="task">{escape(m.task_text(aid))}</code>'
+            + (f'<p class="rule muted small">rule as written: <code>{escape(m.rule_text(aid))}</code></p>'
+               if m.rule_text(aid) and m.rule_text(aid) != m.task_text(aid) else "")
+            + '</header>'
             f'<div class="plot-row">{figs}</div></article>')
 
 
@@ -175,7 +192,10 @@ def plane_plot(m: ReportData, uid: str) -> str:
     if not ids:
         return ""
     t = m.t()
-    ax = Axes(uid=uid, width=760, height=520, equal=True, xlabel="p[0]", ylabel="p[1]",
+    names = {n for i in ids for n, c in m.state_columns(i) if c in m.position_columns(i)}
+    # one position component across the agents: 'q[i][0]', as a task would write it
+    xlabel, ylabel = [component_label(n, "i") for n in sorted(names)] if len(names) == 2 else ["x", "y"]
+    ax = Axes(uid=uid, width=760, height=520, equal=True, xlabel=xlabel, ylabel=ylabel,
               title="Robots on the plane" + ("" if len(ids) == sum(
                   1 for a in m.agents if a.get("planar")) else f" ({len(ids)} agents near the focus)"))
     start, end = {}, {}
@@ -199,7 +219,7 @@ def plane_plot(m: ReportData, uid: str) -> str:
         ax.segments([(*end[a], *end[b]) for a, b in pairs], label=lab + " (start, end)", **style)
     goals_done = set()
     for k, aid in enumerate(ids):
-        for gx, gy, r in planar_goals(m.by_id[aid].get("task") or ""):
+        for gx, gy, r in planar_goals(m.task_text(aid)):
             if (gx, gy, r) in goals_done:
                 continue
             goals_done.add((gx, gy, r))
