@@ -8,6 +8,7 @@ on the page comes from the pipeline (check, simulation, verdict).
 from __future__ import annotations
 
 import json
+from html import escape as html_escape
 import re
 from pathlib import Path
 
@@ -132,7 +133,9 @@ def test_real_rooms_report_polish(rooms_run):
     assert 'id="errors"' not in text
     warnings = re.search(r'<div class="warnings" id="warnings">(.*?)</div>', summary, re.S).group(1)
     for d in check["diagnostics"]:
-        assert warnings.count(d["message"].replace(">", "&gt;")) == 1, d["message"]
+        if d["severity"] == "note":  # paper departures: in the diagnostics table, not among the warnings
+            continue
+        assert warnings.count(html_escape(d["message"])) == 1, d["message"]
     assert "1 clusters" not in text and "1 agents" not in text
 
 
