@@ -74,7 +74,8 @@ def _codes_in_source() -> dict[str, set[str]]:
             if not isinstance(node, ast.Call):
                 continue
             name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", None)
-            position = {"error": 0, "warning": 0, "note": 0, "_err": 0, "_report": 2, "reject": 0}.get(name)
+            position = {"error": 0, "warning": 0, "note": 0, "_err": 0, "_report": 2, "reject": 0,
+                        "PlainDataError": 0}.get(name)
             if position is None or len(node.args) <= position:
                 continue
             arg = node.args[position]
@@ -189,6 +190,14 @@ def _set_with_results() -> set[str]:
     return _results_dir_codes(lambda d: (d / "check.json").write_text("{}", encoding="utf-8"), sets=["N=1"])
 
 
+def _invalid_encoding() -> set[str]:
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        bad = Path(d) / "latin1.yaml"
+        bad.write_bytes((ROOT / "specs" / "example1.yaml").read_bytes().replace(b"name: example1", b"name: caf\xe9"))
+        return _codes_raised(lambda: pipeline.check(bad))
+
+
 #: Every code the registry exempts from tests/golden, with a test that triggers it.
 EXEMPT_TRIGGERS = {
     "bad-set": _bad_set,
@@ -200,6 +209,7 @@ EXEMPT_TRIGGERS = {
     "not-a-results-dir": _not_a_results_dir,
     "bad-results-file": _bad_results_file,
     "set-with-results": _set_with_results,
+    "invalid-encoding": _invalid_encoding,
 }
 
 

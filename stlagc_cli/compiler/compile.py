@@ -11,6 +11,7 @@ are resolved by :mod:`.selectors`.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 
 import numpy as np
 
@@ -27,6 +28,8 @@ from ..language.printer import format_expr
 from ..language.scenario import Family, Scenario
 from .selectors import members_only, parse_ids, value_origin  # noqa: F401  (members_only: pipeline imports it from here)
 from ..language.source import Document
+from .budget import DEFAULT_SAMPLES, refuse_if_too_large
+from .requirements import check_requirements
 from .steering import unsteered_reads
 
 
@@ -92,7 +95,14 @@ def _initial(ctx: Context, k: int, spec: Family, fam: FamilyLayout, x0: np.ndarr
                           ctx.doc.span_of(base))
             continue
         if "for" not in case and case_k is not None and len(spec.initial) > 1:
-            ctx.col.error("missing-key", "with several initial-state cases each needs 'for'", ctx.doc.span_of(base))
+            typo = next((key for key in case if isinstance(key, str) and fam.component(key) is None
+                         and difflib.get_close_matches(key, ["for"], n=1, cutoff=0.6)), None)
+            if typo is not None:  # 'fro: 1' is a misspelt selector, not a missing one
+                ctx.col.error("unknown-key", f"unknown key '{typo}'", ctx.doc.key_span(base + (typo,)),
+                              hint="did you mean 'for'? each initial-state case is {for: ..., component: value}")
+            else:
+                ctx.col.error("missing-key", "with several initial-state cases each needs 'for'",
+                              ctx.doc.span_of(base))
             continue
         ids = ctx.rule_ids(base + ("for",), case.get("for"), fam, "initial state")
         if ids is None:
@@ -181,11 +191,16 @@ def _literals(ctx: Context, psi: ast.Psi, scope: Scope, leaves: LeafTable):
     nodes, spans, texts = [], [], []
     for lit in ast.predicates(psi):
         pred = lit.predicate if isinstance(lit, ast.Not) else lit
+        before = len(ctx.col.errors)
         lhs = lower(pred.lhs, scope, leaves, ctx.col)
         rhs = lower(pred.rhs, scope, leaves, ctx.col)
         if lhs.size != 1 or rhs.size != 1:
             ctx.col.error("vector-predicate", "a predicate compares two scalars; wrap vectors in norm(...)",
                           pred.span)
+            continue
+        if isinstance(lhs, Const) and isinstance(rhs, Const) and len(ctx.col.errors) == before:
+            ctx.col.error("constant-predicate", "this predicate reads no agent state, so it is always true or "
+                          "always false", pred.span, hint="a task without a requirement is written 'G[0,10] true'")
             continue
         p = Op("sub", (rhs, lhs), 1, pred.span) if pred.op in ("<=", "<") else Op("sub", (lhs, rhs), 1, pred.span)
         if isinstance(lit, ast.Not):
@@ -303,6 +318,10 @@ def _communication(ctx: Context, layouts: list[tuple[int, Family, FamilyLayout]]
         if ends[0] is None or ends[1] is None:
             continue
         idx = ctx.layout.agent_index(np.array([ends[0][0], ends[1][0]]))
+        if ends[0][0] == ends[1][0]:
+            ctx.col.error("self-link", f"communication link from agent {int(ends[0][0])} to itself",
+                          ctx.doc.span_of(("communication", n)), hint="a link joins two different agents")
+            continue
         if np.any(idx < 0):
             side = int(np.flatnonzero(idx < 0)[0])  # point at the end that names no agent
             ctx.col.error("unknown-agent", f"communication link names agent {int(ends[side][0])}, which does not "
@@ -331,6 +350,12 @@ def _communication(ctx: Context, layouts: list[tuple[int, Family, FamilyLayout]]
                 ctx.col.error("index-out-of-range", f"agent {fam.first_id + bad[0]} would talk to agent {ids[bad[0]]}, "
                               "which does not exist", ctx.doc.span_of(path), hint=CHAIN_HINT)
                 continue
+            own = np.flatnonzero(other == members)
+            if own.size:
+                ctx.col.error("self-link", f"agent {ctx.layout.agent_ids()[members[own[0]]]} would talk to itself"
+                              + (f" (the ring has {fam.count} member{'s' * (fam.count != 1)})" if fam.ring else ""),
+                              ctx.doc.span_of(path), hint="a link joins two different agents")
+                continue
             pairs.append(np.stack([members, other], axis=1))
     if not pairs:
         return np.zeros((0, 2), np.int64)
@@ -344,9 +369,14 @@ def _communication(ctx: Context, layouts: list[tuple[int, Family, FamilyLayout]]
 def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     """Lower every family, task, coupling term, initial state and link of the scenario."""
     ctx = Context(doc, scenario)
+    check_requirements(doc, scenario.requires, ctx.params, Layout((), 0, 0, 0), ctx.col)
+    ctx.col.raise_if_errors()
     layout = _layout(ctx)
     ctx.col.raise_if_errors()
     ctx.layout = layout
+    biggest = int(np.argmax([f.count * f.n_state for f in layout.families]))
+    refuse_if_too_large("the scenario", layout.n_agents, layout.n_state, layout.n_input, DEFAULT_SAMPLES,
+                        ctx.doc.span_of(("agents", biggest, "state")))
     x0 = np.full(layout.n_state, np.nan)
     fam_plans, tasks, with_spec = [], [], []
     for k, (spec, fam) in enumerate(zip(scenario.agents, layout.families)):
@@ -373,7 +403,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     if not ctx.col.errors and np.any(~np.isfinite(x0)):
         bad = int(np.flatnonzero(~np.isfinite(x0))[0])
         agent = int(layout.column_agents()[bad])
-        ctx.col.error("bad-initial", f"initial state of agent {int(layout.agent_ids()[agent])} is not a finite number",
+        ctx.col.error("non-finite", f"initial state of agent {int(layout.agent_ids()[agent])} is not a finite number",
                       ctx.doc.span_of(("agents",)))
     ctx.col.raise_if_errors()
     return Plan(scenario.scenario.name, doc.file, scenario.scenario.description, dict(ctx.params), scenario.options,

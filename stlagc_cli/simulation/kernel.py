@@ -237,7 +237,7 @@ def initial_events(margin_of_funnels, x0):
     return []
 
 
-def run_outcome(solver, stop, events, families, groups, agent_ids, x0):
+def run_outcome(solver, stop, events, families, groups, agent_ids, x0, steps=0):
     """``(success, message, left)`` of a run that ended with ``solver`` and ``stop``
     (``(t_exit, x_exit)`` or None); appends the run's events to ``events``; ``left`` holds
     ``(agent id, t_exit)`` of the agents that left their funnels."""
@@ -245,6 +245,10 @@ def run_outcome(solver, stop, events, families, groups, agent_ids, x0):
     message = "the integration reached the horizon" if success else (solver.status if stop is None else "")
     if solver.status == "failed":
         message = f"the solver failed at t = {solver.t:.6g}"
+        events.append(message)
+    if solver.status == "step budget":  # a crawling run (along a funnel edge, say): stop, do not take minutes
+        message = (f"stopped at t = {solver.t:.6g} after {steps:,} solver steps (simulation.max_steps): the run "
+                   "crawls; the tasks whose windows it did not reach are unverified")
         events.append(message)
     left = []
     if stop is not None:
