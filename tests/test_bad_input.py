@@ -36,6 +36,13 @@ agents:
 TASK = '"F[0,10] (x[1] >= 1)"'
 
 
+def line_of(text: str, needle: str, column: int) -> str:
+    """``"line:column"`` of the first line of ``text`` holding ``needle`` (so that a comment or
+    a note added to a shipped spec does not break the expected location)."""
+    line = next(n for n, ln in enumerate(text.splitlines(), start=1) if needle in ln)
+    return f"{line}:{column}"
+
+
 def task(text: str) -> str:
     return BASE.replace(TASK, f'"{text}"')
 
@@ -68,11 +75,11 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     "abs_nested_2000": (task("F[0,10] (" + "abs(" * 2000 + "x[1]" + ")" * 2000 + " <= 1)"), [], 1, "too-deep", None),
     "yaml_nested_10000": (initial("{x: " + "[" * 10000 + "]" * 10000 + "}"), [], 1, "yaml-depth", None),
     # sizes
-    "N_1e12": (ROOMS.replace("N: 1000", "N: 1e12"), [], 1, "too-large", "43:10"),
-    "set_N_1e12": (ROOMS, ["--set", "N=1e12"], 1, "too-large", "43:10"),
+    "N_1e12": (ROOMS.replace("N: 1000", "N: 1e12"), [], 1, "too-large", line_of(ROOMS, "ids: 1..N", 10)),
+    "set_N_1e12": (ROOMS, ["--set", "N=1e12"], 1, "too-large", line_of(ROOMS, "ids: 1..N", 10)),
     "state_size_1e11": (BASE.replace("state: {x: 1}", "state: {x: 100000000000}"), [], 1, "too-large", None),
     # empty selections
-    "empty_range": (ROOMS.replace('for: "3..N-2"', 'for: "3..2"'), [], 1, "empty-selector", "59:15"),
+    "empty_range": (ROOMS.replace('for: "3..N-2"', 'for: "3..2"'), [], 1, "empty-selector", line_of(ROOMS, 'for: "3..N-2"', 15)),
     "rooms_N4": (ROOMS, ["--set", "N=4"], 1, "unmet-requirement", None),
     "rooms_N3": (ROOMS, ["--set", "N=3"], 1, "unmet-requirement", None),
     "rooms_N2": (ROOMS, ["--set", "N=2"], 1, "unmet-requirement", None),
@@ -132,7 +139,7 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     "link_of_three": (ROBOTS.replace("  - [1, 2]\n", "  - [1, 2, 3]\n"), [], 1, "wrong-type", None),
     "misspelt_for": (ROOMS.replace("- for: N-1", "- fro: N-1"), [], 1, "unknown-key", None),
     "misspelt_for_in_initial": (ROOMS.replace("- {for: 2, T: 25.5}", "- {fro: 2, T: 25.5}"), [], 1, "unknown-key",
-                                "50:10"),
+                                line_of(ROOMS, "- {for: 2, T: 25.5}", 10)),
     "folded_task_location": (BASE.replace(TASK, ">\n      F[0,10]\n      (x[1] >= 1) or (x[1] <= 3)"), [], 1,
                              "fragment-disjunction", "10:19"),
     "literal_block_extra_indent": (BASE.replace(TASK, "|\n      F[0,10]\n        (x[1] >= 1) or (x[1] <= 3)"), [], 1,
