@@ -1,6 +1,7 @@
 """The ``check`` pipeline: an ordered tuple of typed stages, each calling the module that owns its job.
 
-    load (language) -> compile (compiler) -> graphs -> conditions -> predicates -> synthesis (analysis)
+    load (language) -> compile (compiler) -> graphs -> conditions -> predicates -> synthesis
+      -> assumptions (analysis)
 
 :data:`STAGES` lists them in order; :func:`check` runs them one after the other on one
 :class:`Checking` value, each stage returning it with the fields it computes filled in,
@@ -20,9 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import psi_robustness as robustness
-from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_predicates
+from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_own_gradient, check_predicates
+from .analysis.departures import departure_notes
 from .analysis.funnel_overrides import funnel_overrides
 from .analysis.graphs import Graphs, build_graphs
+from .analysis.input_region import check_input_region
 from .analysis.predicates import GroupAnalysis, analyse_group
 from .analysis.synthesis import Funnels, synthesise
 from .compiler.compile import compile_scenario
@@ -104,6 +107,7 @@ def _compile(s: Checking) -> Checking:
     s.diagnostics.extend(plan.warnings)
     if s.x0 is not None:  # another deployment's initial state: the analysis re-tunes the controller for it
         plan = dataclasses.replace(plan, x0=np.asarray(s.x0, float).copy())
+    departure_notes(s.doc, s.scenario, s.diagnostics)  # where the spec departs from the paper's text
     return dataclasses.replace(s, plan=plan)
 
 
@@ -166,11 +170,17 @@ def _synthesis(s: Checking) -> Checking:
     return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem)
 
 
+def _assumptions(s: Checking) -> Checking:
+    """Assumptions that need the funnels: assmprho2 (ii) at x0 (moot for agents without a
+    funnel) and assmp:lipschitz over each funnel's region."""
+    rows = (check_own_gradient(s.plan, s.diagnostics, s.funnels.failed),
+            check_input_region(s.plan, s.funnels, s.diagnostics))
+    return dataclasses.replace(s, conditions=s.conditions + rows)
+
+
 def _deployment(s: Checking) -> Checking:
     """The ``deployment:`` and ``sweep:`` sections resolved against the plan (their mistakes are
     located errors like any other; a campaign's design is checked here, not first in ``sweep``)."""
-
-
     deployment = design = None
     try:
         if s.scenario.deployment is not None:
@@ -192,6 +202,7 @@ STAGES: tuple[tuple[str, Stage], ...] = (
     ("conditions", _conditions),  # the assumptions on the graphs and inputs; which theorem applies
     ("predicates", _predicates),  # concavity, well-posedness, rho(x0), rho_opt
     ("synthesis", _synthesis),  # the funnel parameters in their intervals (eqs. funnelpara1-2)
+    ("assumptions", _assumptions),  # d rho_i/d x_i != 0 at x0; g g^T > 0 on the funnels' regions
     ("deployment", _deployment),  # the plant's differences (deployment:) and the campaign (sweep:)
 )
 

@@ -92,8 +92,10 @@ def verdict_text(verdict: dict) -> str:
     s = verdict["summary"]
     st = s["solver"]
     margin = s["min_funnel_margin"]
+    smallest = ("not verified (no task's window fits in the run)" if s["min_robustness"] is None else
+                f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']})")
     lines = [f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
-             f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']}); smallest funnel margin "
+             f"{smallest}; smallest funnel margin "
              f"{margin if margin is None else round(margin, 6)}",
              f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
              f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s"]

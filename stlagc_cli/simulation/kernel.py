@@ -247,13 +247,13 @@ def leavers(groups, agent_ids, t, x):
     return sorted(out)[:10]
 
 
-def singular(families, agent_ids, x0, x):
-    """``(agent id, where)`` of the agents whose ``g`` measure has reached zero (or changed
-    sign) since ``x0`` (at most 10)."""
+def singular(families, agent_ids, x0, x, tol=1e-9):
+    """``(agent id, where)`` of the agents whose ``g`` measure has reached ``tol`` of its value
+    at ``x0`` (or changed sign) (at most 10)."""
     out = []
     for fam, m0, m in zip(families, input_measures(families, x0), input_measures(families, x)):
         with np.errstate(invalid="ignore"):
-            bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= 1e-9 * np.abs(m0)))
+            bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= tol * np.abs(m0)))
         out.extend((int(agent_ids[fam.agent_offset + k]), fam.singular_where) for k in bad[:10])
     return out[:10]
 
@@ -284,8 +284,12 @@ def run_outcome(solver, stop, events, families, groups, agent_ids, x0, steps=0):
         stuck = singular(families, agent_ids, x0, xe)
         who = leavers(groups, agent_ids, te, xe) if not stuck else []
         left = [(a, te) for a in who]
+        # A funnel exit next to a singular g has that cause (the input grows without bound there).
+        near = dict(singular(families, agent_ids, x0, xe, tol=1e-3)) if who else {}
         for agent_id in who:
-            events.append(f"agent {agent_id} left its funnel at t = {te:.6g}")
+            cause = (f", next to a state where g g^T is singular (for this model: {near[agent_id]}): Assumption "
+                     "assmp:lipschitz fails there and the controller loses its authority" if agent_id in near else "")
+            events.append(f"agent {agent_id} left its funnel at t = {te:.6g}{cause}")
         for agent_id, where in stuck:
             events.append(f"agent {agent_id}: g g^T became singular at t = {te:.6g} ({where}); Assumption "
                           "assmp:lipschitz fails there and the controller loses its authority")
