@@ -75,7 +75,9 @@ def _print_check_failure(result, as_json: bool) -> None:
 
 @app.command("check")
 def check_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
-              set_: Optional[list[str]] = SetOption, json_: bool = JsonOption) -> None:
+              set_: Optional[list[str]] = SetOption, json_: bool = JsonOption,
+              contracts: bool = typer.Option(False, "--contracts",
+                                             help="also print every cluster's assume-guarantee contracts")) -> None:
     """Parse, build the graphs, check the paper's conditions and synthesise the funnels."""
 
     def body():
@@ -86,7 +88,7 @@ def check_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
         if json_:
             print(json.dumps(to_json(result), indent=1))
         else:
-            typer.echo(text(result))
+            typer.echo(text(result, contracts=contracts))
         raise typer.Exit(0 if result.ok else 1)
 
     _run(spec, json_, body)
@@ -99,14 +101,19 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                  horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
                  solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
                  rtol: Optional[float] = typer.Option(None), atol: Optional[float] = typer.Option(None),
-                 csv: bool = typer.Option(False, "--csv", help="also write trajectory.csv")) -> None:
+                 csv: bool = typer.Option(False, "--csv", help="also write trajectory.csv"),
+                 continue_past_exits: bool = typer.Option(
+                     False, "--continue-past-exits",
+                     help="do not stop at a funnel exit (on_funnel_exit: continue; outside the theorem): run on to "
+                          "see the cascade of broken contracts and who is to blame")) -> None:
     """Compile, simulate the closed loop, verify every task; write verdict.json and trajectory.npz."""
 
     def body():
         from .outputs.results_dir import verdict_text
         from .run import RunOptions, run
 
-        options = RunOptions(simulation={"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol},
+        options = RunOptions(simulation={"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol,
+                                         "on_funnel_exit": "continue" if continue_past_exits else None},
                              out=out, csv=csv, progress=not json_ and sys.stderr.isatty())
         result = run(spec, _sets(set_), options)
         if result.verdict is None:

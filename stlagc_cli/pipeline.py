@@ -1,6 +1,7 @@
 """The ``check`` pipeline: an ordered tuple of typed stages, each calling the module that owns its job.
 
-    load (language) -> compile (compiler) -> graphs -> conditions -> predicates -> synthesis (analysis)
+    load (language) -> compile (compiler) -> graphs -> conditions -> predicates -> synthesis
+    -> contracts (analysis) -> deployment
 
 :data:`STAGES` lists them in order; :func:`check` runs them one after the other on one
 :class:`Checking` value, each stage returning it with the fields it computes filled in,
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import psi_robustness as robustness
+from .analysis.contracts import Contracts, build_contracts
 from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_predicates
 from .analysis.funnel_overrides import funnel_overrides
 from .analysis.graphs import Graphs, build_graphs
@@ -51,6 +53,7 @@ class CheckResult:
     source_text: str
     deployment: DeploymentPlan | None = None  # where the plant differs from the model (``deployment:``)
     design: Design | None = None  # the campaign of the ``sweep:`` section, resolved
+    contracts: Contracts | None = None  # every agent's assume-guarantee contract (Sec. subsec:stl_to_agc)
 
     @property
     def ok(self) -> bool:
@@ -90,6 +93,7 @@ class Checking:
     funnels: Funnels | None = None
     deployment: DeploymentPlan | None = None
     design: Design | None = None
+    contracts: Contracts | None = None
 
 
 def _load(s: Checking) -> Checking:
@@ -166,6 +170,12 @@ def _synthesis(s: Checking) -> Checking:
     return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem)
 
 
+def _contracts(s: Checking) -> Checking:
+    """Every agent's contract (its guarantee is its funnel, its assumption its adversarial
+    neighbours' guarantees), in terms of the synthesised funnels and the theorem that applies."""
+    return dataclasses.replace(s, contracts=build_contracts(s.plan.layout.agent_ids(), s.graphs, s.funnels, s.theorem))
+
+
 def _deployment(s: Checking) -> Checking:
     """The ``deployment:`` and ``sweep:`` sections resolved against the plan (their mistakes are
     located errors like any other; a campaign's design is checked here, not first in ``sweep``)."""
@@ -192,6 +202,7 @@ STAGES: tuple[tuple[str, Stage], ...] = (
     ("conditions", _conditions),  # the assumptions on the graphs and inputs; which theorem applies
     ("predicates", _predicates),  # concavity, well-posedness, rho(x0), rho_opt
     ("synthesis", _synthesis),  # the funnel parameters in their intervals (eqs. funnelpara1-2)
+    ("contracts", _contracts),  # the assume-guarantee contracts (Sec. subsec:stl_to_agc)
     ("deployment", _deployment),  # the plant's differences (deployment:) and the campaign (sweep:)
 )
 
@@ -224,7 +235,8 @@ def check(path: str | Path, sets: Mapping[str, float] | None = None, *, text: st
         s = stage(s)
         timings[name] = time.perf_counter() - t0
     return CheckResult(s.plan, s.graphs, s.analyses, s.funnels, s.conditions, s.theorem,
-                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text, s.deployment, s.design)
+                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text, s.deployment, s.design,
+                       s.contracts)
 
 
 def check_text(text: str, file: str, sets: Mapping[str, float] | None = None) -> CheckResult:

@@ -67,7 +67,7 @@ def test_check_shipped_spec(spec: str) -> None:
 
 
 JSON_KEYS = {"scenario", "parameters", "options", "agents", "graphs", "clusters", "cluster_graph", "theorem",
-             "conditions", "funnels", "tasks", "diagnostics", "report_focus", "timings", "summary"}
+             "conditions", "funnels", "contracts", "tasks", "diagnostics", "report_focus", "timings", "summary"}
 
 
 def test_check_json() -> None:

@@ -21,7 +21,7 @@ from stlagc_cli.report import build_report, load_results, write_report
 from stlagc_cli.report.graphs_view import VIEW_MAX
 from stlagc_cli.report.svg import MAX_POINTS, decimate, nice_ticks, path_d
 
-SECTIONS = ("summary", "graphs", "conditions", "funnels", "agents", "plots")
+SECTIONS = ("summary", "graphs", "conditions", "funnels", "contracts", "agents", "plots")
 JSON_SCRIPT = re.compile(r'<script type="application/json" id="([^"]+)">(.*?)</script>', re.S)
 SVG = re.compile(r"<svg\b.*?</svg>", re.S)
 

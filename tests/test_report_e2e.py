@@ -18,7 +18,7 @@ from conftest_report_helpers import ARTIFACTS, full_screenshot, open_report
 from stlagc_cli.cli import app
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
-SECTIONS = ["summary", "graphs", "conditions", "funnels", "agents", "plots"]
+SECTIONS = ["summary", "graphs", "conditions", "funnels", "contracts", "agents", "plots"]
 
 
 def _cli(*args: str):

@@ -31,7 +31,7 @@ def example1():
 
 def test_stages_in_order_and_timed(example1):
     names = [name for name, _ in STAGES]
-    assert names == ["load", "compile", "graphs", "conditions", "predicates", "synthesis", "deployment"]
+    assert names == ["load", "compile", "graphs", "conditions", "predicates", "synthesis", "contracts", "deployment"]
     assert list(example1.timings) == names and all(v >= 0 for v in example1.timings.values())
 
 

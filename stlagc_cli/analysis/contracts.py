@@ -25,10 +25,11 @@ Theorem ``theorem`` provides uniform strong satisfaction for the controller of e
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
-from ..monitor.blame import Blame, assign_blame, first_broken
+from ..monitor.blame import Blame, assign_blame, first_exits
 from .conditions import Theorem
 from .graphs import Graphs
 from .synthesis import Funnels
@@ -47,6 +48,9 @@ class Contracts:
         Whether the agent has a funnel, i.e. a non-trivial ``G_i``.
     rho_max, gamma_0, gamma_inf, l : np.ndarray, shape (A,)
         The funnel of ``G_i`` (NaN for agents without one).
+    r : np.ndarray, shape (A,)
+        The level the funnel keeps ``rho_i`` above after ``t*`` (``gamma_inf < rho_max - r``):
+        what makes ``G_i`` imply the agent's task (NaN without a funnel).
     rho0 : np.ndarray, shape (A,)
         ``rho_i`` (smooth) at the initial state.
     assumes_ptr, assumes : np.ndarray
@@ -65,6 +69,7 @@ class Contracts:
     gamma_0: np.ndarray
     gamma_inf: np.ndarray
     l: np.ndarray
+    r: np.ndarray
     rho0: np.ndarray
     assumes_ptr: np.ndarray
     assumes: np.ndarray
@@ -107,43 +112,88 @@ class Contracts:
         return "the paper's conditions do not hold, so no compositionality theorem applies"
 
     def guarantee_text(self, a: int) -> str:
+        """``G_a`` in words: the funnel's bounds at t = 0 and as t -> inf, and gamma(t)."""
         if not self.guarantees[a]:
             return "none (task 'true'): the agent guarantees nothing and is not controlled"
-        g0, gi, l, rm = (float(v[a]) for v in (self.gamma_0, self.gamma_inf, self.l, self.rho_max))
-        return (f"{rm - g0:.6g} -> {rm - gi:.6g} (rate {l:.6g}) < rho_{int(self.agent_ids[a])}(x(t)) < {rm:.6g}: "
-                f"-gamma(t) + {rm:.6g} < rho < {rm:.6g}, gamma(t) = ({g0:.6g} - {gi:.6g}) exp(-{l:.6g} t) + {gi:.6g}")
+        g0, gi, l, rm, r = (float(v[a]) for v in (self.gamma_0, self.gamma_inf, self.l, self.rho_max, self.r))
+        rho = f"rho_{int(self.agent_ids[a])}"
+        return (f"{rm - g0:.4g} < {rho} < {rm:.4g} at t = 0, narrowing to {rm - gi:.4g} < {rho} < {rm:.4g}: "
+                f"rho_max - gamma(t) < {rho} < rho_max, gamma(t) = ({g0:.4g} - {gi:.4g}) exp(-{l:.4g} t) + {gi:.4g}, "
+                f"r = {r:.4g}")
 
     def assumption_text(self, a: int) -> str:
+        """``A_a^a`` in words: which agents' guarantees it assumes (vacuous for agents without a task)."""
         nb = self.neighbours(a)
         if len(nb) == 0:
             return "none: no other agent's state enters h_i (A_i^a is vacuous)"
         ids = self.agent_ids[nb]
         vacuous = ids[~self.guarantees[nb]]
-        text = "agents " + ", ".join(str(int(j)) for j in ids) + " stay inside their funnels (G_j)"
+        listed = ", ".join(str(int(j)) for j in ids[:8]) + (f", ... ({len(ids) - 8} more)" if len(ids) > 8 else "")
+        text = (f"agent {listed} stays inside its funnel (G_{int(ids[0])})" if len(ids) == 1
+                else f"agents {listed} stay inside their funnels (G_j)")
         if len(vacuous):
-            text += "; " + ", ".join(str(int(j)) for j in vacuous) + " have no task: vacuous"
+            text += "; " + ", ".join(str(int(j)) for j in vacuous[:8]) + " have no task: vacuous"
         return text
 
     def record(self, a: int) -> dict:
         """One agent's contract as JSON-ready data."""
-        nb = self.neighbours(a)
-        out: dict = {"id": int(self.agent_ids[a]), "cluster": int(self.cluster_of[a]) + 1,
-                     "assumes": [int(j) for j in self.agent_ids[nb]]}
-        if self.guarantees[a]:
-            out["guarantee"] = {"rho_max": float(self.rho_max[a]), "gamma_0": float(self.gamma_0[a]),
-                                "gamma_inf": float(self.gamma_inf[a]), "l": float(self.l[a]),
-                                "starts_inside": bool(self.starts_inside()[a])}
-        else:
-            out["guarantee"] = None
+        return self.records(np.array([a]))[0]
+
+    def records(self, agents: np.ndarray | None = None) -> list[dict]:
+        """The contracts of ``agents`` (default: all) as JSON-ready records, built column by
+        column (10^6 agents: no per-agent numpy call)::
+
+            {"id": 3, "cluster": 2, "assumes": [2],
+             "guarantee": {"rho_max", "gamma_0", "gamma_inf", "l", "r"} or None, "starts_inside": bool}
+        """
+        agents = np.arange(self.n_agents) if agents is None else np.asarray(agents, np.int64)
+        ids = self.agent_ids[agents].tolist()
+        clusters = (self.cluster_of[agents] + 1).tolist()
+        has = self.guarantees[agents].tolist()
+        inside = self.starts_inside()[agents].tolist()
+        cols = [_finite_list(v[agents]) for v in (self.rho_max, self.gamma_0, self.gamma_inf, self.l, self.r)]
+        nb_ids = self.agent_ids[self.assumes].tolist()
+        lo, hi = self.assumes_ptr[agents].tolist(), self.assumes_ptr[agents + 1].tolist()
+        out = []
+        for k in range(len(ids)):
+            g = (dict(zip(("rho_max", "gamma_0", "gamma_inf", "l", "r"), (c[k] for c in cols))) if has[k] else None)
+            out.append({"id": ids[k], "cluster": clusters[k], "assumes": nb_ids[lo[k]:hi[k]], "guarantee": g,
+                        "starts_inside": inside[k]})
+        return out
+
+    def cluster_dependencies(self) -> list[list[int]]:
+        """Per cluster (0-based), the sorted clusters (0-based) whose agents its assumptions name."""
+        n = int(self.cluster_of.max()) + 1 if self.n_agents else 0
+        owner = np.repeat(np.arange(self.n_agents), np.diff(self.assumes_ptr))
+        pairs = np.unique(np.stack([self.cluster_of[owner], self.cluster_of[self.assumes]], axis=1), axis=0) \
+            if len(self.assumes) else np.zeros((0, 2), np.int64)
+        out: list[list[int]] = [[] for _ in range(n)]
+        for k, j in pairs.tolist():
+            if k != j:
+                out[k].append(j)
         return out
 
     def to_json(self) -> dict:
-        """The contracts section of ``check --json``."""
+        """The contracts section of ``check --json``: what every contract says, the theorem's
+        compatibility and composition argument, then one record per agent (``agents``, the
+        only per-agent part: a columnar store can take it as it is)."""
         return {"theorem": self.theorem, "satisfaction": self.satisfaction,
-                "guarantee": "-gamma_i(t) + rho_max_i < rho_i(x(t)) < rho_max_i for all t >= 0 (eq. goalineq)",
+                "guarantee": "-gamma_i(t) + rho_max_i < rho_i(x(t)) < rho_max_i for all t >= 0 (eq. goalineq), "
+                             "gamma_i(t) = (gamma_0 - gamma_inf) exp(-l t) + gamma_inf; gamma_inf < rho_max - r "
+                             "makes it imply the task",
                 "assumption": "G_j holds for every adversarial neighbour j in N_i^a (agents whose states enter h_i)",
                 "compatibility": self.compatibility(), "composition": self.composition(),
-                "agents": [self.record(a) for a in range(self.n_agents)]}
+                "starting_outside": int((~self.starts_inside()).sum()),
+                "cluster_dependencies": [[j + 1 for j in d] for d in self.cluster_dependencies()],
+                "agents": self.records()}
+
+
+def _finite_list(v: np.ndarray) -> list:
+    """Floats for JSON: NaN (no funnel, a failed synthesis) is None."""
+    values = v.tolist()
+    if np.isfinite(v).all():
+        return values
+    return [x if math.isfinite(x) else None for x in values]
 
 
 def build_contracts(agent_ids: np.ndarray, graphs: Graphs, funnels: Funnels, theorem: Theorem) -> Contracts:
@@ -173,12 +223,12 @@ def build_contracts(agent_ids: np.ndarray, graphs: Graphs, funnels: Funnels, the
         return np.where(act, v[name], nan)
 
     return Contracts(np.asarray(agent_ids), graphs.cluster_of, act.copy(), masked("rho_max"), masked("gamma_0"),
-                     masked("gamma_inf"), masked("l"), funnels.rho0.copy(), ptr, sources.astype(np.int64),
+                     masked("gamma_inf"), masked("l"), masked("r"), funnels.rho0.copy(), ptr, sources.astype(np.int64),
                      theorem.satisfaction, theorem.label)
 
 
 def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarray, lower: np.ndarray,
-                      upper: np.ndarray) -> Blame:
+                      upper: np.ndarray, exits: np.ndarray | None = None) -> Blame:
     """Monitor every guarantee on a sampled run and blame each first failure.
 
     Parameters
@@ -187,6 +237,9 @@ def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarra
     t : np.ndarray, shape (K,)
     rho_smooth, lower, upper : np.ndarray, shape (K, A)
         The smooth robustness the funnel constrains and the funnel's bounds.
+    exits : np.ndarray, shape (A,), optional
+        Exit times the integrator located between samples (``inf``: none); the earlier of
+        those and the first sample outside counts.
 
     Returns
     -------
@@ -194,14 +247,9 @@ def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarra
         ``broken`` (first time each guarantee failed), ``blamed`` (the neighbour whose
         earlier failure broke the agent's assumption, or -1), ``chain(a)``.
     """
-    broken = np.full(contracts.n_agents, np.inf)
-    step = max(1, (1 << 22) // max(1, contracts.n_agents))  # about 4 M booleans at a time
-    for lo in range(0, len(t), step):
-        s = slice(lo, lo + step)
-        with np.errstate(invalid="ignore"):
-            inside = (lower[s] < rho_smooth[s]) & (rho_smooth[s] < upper[s])
-        inside |= ~contracts.guarantees
-        broken = first_broken(t[s], inside, broken)
+    broken = first_exits(t, rho_smooth, lower, upper, contracts.guarantees)
+    if exits is not None:
+        broken = np.minimum(broken, exits)
     return assign_blame(broken, contracts.assumes_ptr, contracts.assumes)
 
 

@@ -184,7 +184,9 @@ def _header(result, options, horizon, t_eval, smoothing: Smoothing) -> str:
         "#   funnel parameters t*, rho_max, r, gamma_0, gamma_inf, l: synthesised per eqs. funnelpara1-funnelpara2",
         f"# with scipy's {options.solver} (rtol {options.rtol!r}, atol {options.atol!r}) from t = 0 to {horizon!r}, "
         f"sampled at {len(t_eval)} times,",
-        f"# using {jac}; a funnel exit stops the run (located by Brent's method).",
+        f"# using {jac}; "
+        + ("a funnel exit stops the run (located by Brent's method)." if options.on_funnel_exit != "continue" else
+           "a funnel exit does not stop the run (on_funnel_exit: continue)."),
         "# It reproduces `stlagc simulate`'s trajectory (same arithmetic, same steps).",
         "#",
         "# Usage:  python THIS.py [--out trajectory.npz] [--x0 x0.npy] [--quiet]",
@@ -218,6 +220,9 @@ def _settings(result, options, horizon, smoothing: Smoothing) -> str:
         f"JACOBIAN = {options.jacobian!r}",
         f"DENSE_JACOBIAN = {dense_jacobian(options.solver, L.n_state)}  # dense LU for a small system, else sparse",
         f"SATURATION = {sat}" + ("  # clipping u: outside Theorem theorem" if options.saturation else ""),
+        f"FUNNEL_EXITS_STOP = {options.on_funnel_exit != 'continue'}"
+        + ("" if options.on_funnel_exit != "continue" else
+           "  # on_funnel_exit: continue: e held just inside the edge, outside Theorem theorem"),
         f"ETA = {num(smoothing.eta)}  # soft-min sharpness (Sec. II-A)",
         f"DELTA = {num(smoothing.delta)}  # |s| -> sqrt(s^2 + DELTA^2) in the predicates (0: exact)",
     ])

@@ -13,7 +13,7 @@ compares the emitted program's trajectory with ``simulate`` to 1e-6.
 
 It reads the generated names: ``N_STATE``, ``N_INPUT``, ``X0``, ``T_EVAL``, ``HORIZON``,
 ``SOLVER``, ``SOLVER_CLASS``, ``RTOL``, ``ATOL``, ``NEWTON_TOL``, ``DENSE_JACOBIAN``,
-``SATURATION``, ``JACOBIAN``, ``FAMILIES``, ``GROUPS``,
+``SATURATION``, ``FUNNEL_EXITS_STOP``, ``JACOBIAN``, ``FAMILIES``, ``GROUPS``,
 ``PATTERN_ROWS``/``PATTERN_COLS``/``COLOUR``, ``AGENT_IDS`` and ``coupling``.
 """
 
@@ -73,8 +73,8 @@ def simulate(x0):
     kwargs, jac = solver_arguments(SOLVER, JACOBIAN, NEWTON_TOL, coloured, pattern)
     start = time.perf_counter()
     events = initial_events(margin_of_funnels, x0)
-    t, X, stop, steps, solver = _integrate(closed_loop, stop_margin(measures, margin_of_funnels, x0), x0, HORIZON,
-                                           T_EVAL, SOLVER_CLASS, RTOL, ATOL, kwargs)
+    stop_at = stop_margin(measures, margin_of_funnels, x0, FUNNEL_EXITS_STOP)
+    t, X, stop, steps, solver = _integrate(closed_loop, stop_at, x0, HORIZON, T_EVAL, SOLVER_CLASS, RTOL, ATOL, kwargs)
     wall = time.perf_counter() - start
     success, message, _ = run_outcome(solver, stop, events, FAMILIES, GROUPS, AGENT_IDS, x0)
     U = input_samples(inputs, t, X, N_INPUT)

@@ -105,6 +105,10 @@ class SimulationOptions(Strict):
     max_steps: Count = Field(
         25_000, ge=1, description="stop a run that takes more solver steps than this (one that crawls along "
         "a funnel edge, say) with a diagnostic instead of running for minutes")
+    on_funnel_exit: Literal["stop", "continue"] = Field(
+        "stop", description="stop: a funnel exit ends the run (the theorem's guarantee is gone); continue: run on "
+        "to the horizon with the normalised error held just inside the funnel's edge, outside Theorem theorem, so "
+        "that a cascade of broken contracts can be observed and blamed (only a singular g g^T then stops the run)")
 
     @field_validator("saturation")
     @classmethod

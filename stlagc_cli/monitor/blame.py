@@ -45,6 +45,34 @@ def first_broken(t: np.ndarray, inside: np.ndarray, start: np.ndarray | None = N
     return out
 
 
+def first_exits(t: np.ndarray, rho: np.ndarray, lower: np.ndarray, upper: np.ndarray, watched: np.ndarray,
+                start: np.ndarray | None = None) -> np.ndarray:
+    """First sample time at which each watched agent is outside its funnel, ``(A,)`` (``inf``: never).
+
+    Parameters
+    ----------
+    t : np.ndarray, shape (K,)
+    rho, lower, upper : np.ndarray, shape (K, A)
+        The smooth robustness and the funnel's bounds; the guarantee holds while
+        ``lower < rho < upper`` (eq. ``goalineq``).
+    watched : np.ndarray of bool, shape (A,)
+        Agents with a funnel (the others never fail).
+    start : np.ndarray, shape (A,), optional
+        Exit times already known (e.g. located by the integrator); kept where finite.
+
+    Processed in blocks of samples, about 4 M booleans at a time, whatever ``A`` is.
+    """
+    out = np.full(rho.shape[1], np.inf) if start is None else np.asarray(start, float).copy()
+    step = max(1, (1 << 22) // max(1, rho.shape[1]))
+    for lo in range(0, len(t), step):
+        s = slice(lo, lo + step)
+        with np.errstate(invalid="ignore"):
+            inside = (lower[s] < rho[s]) & (rho[s] < upper[s])
+        inside |= ~watched
+        out = first_broken(t[s], inside, out)
+    return out
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Blame:
     """Who broke which contract first.

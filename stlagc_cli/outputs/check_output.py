@@ -89,6 +89,7 @@ def to_json(result: CheckResult) -> dict:
         "theorem": result.theorem.to_json(),
         "conditions": [c.to_json() for c in result.conditions],
         "funnels": funnel_records(result),
+        "contracts": result.contracts.to_json() if result.contracts is not None else None,
         "tasks": [{"family": t.family, "text": t.text, "ids": [int(t.ids[0]), int(t.ids[-1])], "count": t.size,
                    "kind": KIND_NAMES[t.kind], "line": t.span.line,
                    "rho_opt_method": an.rho_opt_method} for t, an in zip(plan.tasks, result.analyses)],
@@ -148,7 +149,8 @@ def _flag(f: Funnels, name: str, a: int) -> str:
     return " OUTSIDE" if (below or above) and not f.relaxed[a] else ""
 
 
-def text(result: CheckResult) -> str:
+def text(result: CheckResult, contracts: bool = False) -> str:
+    """The text summary; ``contracts``: with every cluster's contracts (``check --contracts``)."""
     plan, g, f = result.plan, result.graphs, result.funnels
     lines = [f"scenario {plan.name}: {plural(plan.layout.n_agents, 'agent')} in "
              f"{plural(len(plan.layout.families), 'family')}, {plural(len(plan.tasks), 'task rule')}",
@@ -176,6 +178,10 @@ def text(result: CheckResult) -> str:
     if len(shown) < len(active):
         lines.append(f"  ... {plural(len(active) - len(shown), 'more agent')} (first and last of every task rule "
                      "shown; --json lists all)")
+    if contracts and result.contracts is not None:
+        from .contracts_text import contracts_text
+
+        lines += ["", contracts_text(result.contracts)]
     diags = render_all(result.diagnostics, {plan.file: result.source_text})
     if diags:
         lines += ["", diags]

@@ -28,6 +28,7 @@ from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
 from .check_output import _num, to_json
+from .contract_verdict import add_contracts, blame_lines
 
 VERDICT, TRAJECTORY, CHECK, CSV = "verdict.json", "trajectory.npz", "check.json", "trajectory.csv"
 
@@ -83,8 +84,9 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
                          "resolution": sim.stats.get("resolution"), "message": rob.message},
         "simulation_complete": bool(sim.success),
     }
-    return {"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
-            "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)}
+    return add_contracts({"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
+                          "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)},
+                         result, sim, robustness)
 
 
 def verdict_text(verdict: dict) -> str:
@@ -100,6 +102,7 @@ def verdict_text(verdict: dict) -> str:
     if s.get("unverified"):
         lines.append(f"{s['unverified']} task(s) not verified: their time windows reach past the end of "
                      f"the run (t = {_g(s['end_time'])})")
+    lines += blame_lines(verdict.get("contracts"))
     lines += [f"event: {e}" for e in verdict["events"]]
     lines += [f"warning: {w}" for w in verdict["warnings"]]
     return "\n".join(lines)

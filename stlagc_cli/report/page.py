@@ -10,6 +10,7 @@ from importlib import resources
 
 from .. import __version__
 from ..wording import plural
+from .contracts_view import contracts_section
 from .graphs_view import graphs_section
 from .report_data import ReportData, as_float
 from .plots import agent_card, plane_plot
@@ -19,7 +20,7 @@ from .tables import (agents_table_json, conditions_table, diagnostics_table, fun
 CSP = ("default-src 'none'; style-src 'unsafe-inline'; script-src 'unsafe-inline'; "
        "img-src data:; font-src 'none'; connect-src 'none'; form-action 'none'; base-uri 'none'")
 SECTIONS = (("summary", "Summary"), ("graphs", "Graphs"), ("conditions", "Conditions"),
-            ("funnels", "Funnel parameters"), ("agents", "Agents"), ("plots", "Plots"))
+            ("funnels", "Funnel parameters"), ("contracts", "Contracts"), ("agents", "Agents"), ("plots", "Plots"))
 GROUP_LIST_MAX = 2000
 
 
@@ -221,6 +222,7 @@ def tables_sections(m: ReportData) -> str:
     else:
         o.append('<p class="note" id="table-funnels">No funnel parameters (synthesis did not run).</p>')
     o.append("</section>")
+    o.append(contracts_section(m))
     o.append('<section id="agents"><h2>Agents</h2>')
     if m.verdict_by_id:
         o.append('<p class="note">Per-agent verdicts, worst robustness first. Robustness \u03c1<sup>\u03c6</sup> is '

@@ -7,7 +7,11 @@ rooms), so the default solver is BDF with the graph-coloured Jacobian of
 steps x n is kept, so memory stays ``K x n``.
 
 A funnel exit is a terminal event: the run stops there and reports
-"agent i left its funnel at t = ..." instead of integrating into NaNs. The stopping
+"agent i left its funnel at t = ..." instead of integrating into NaNs. With
+``options.simulation.on_funnel_exit: continue`` it is not: the controller holds the
+normalised error just inside the edge (``kernel.EDGE``), outside Theorem ``theorem``, the
+run goes on to the horizon (only a singular ``g g^T`` stops it), and the exits are read
+from the samples afterwards, so that a cascade of broken contracts can be seen and blamed. The stopping
 rule and the events are :mod:`stlagc_cli.simulation.kernel`'s (the emitted program copies
 them, with :func:`solver_arguments`, :class:`LeanBDF`, :func:`_integrate` and :func:`_root`).
 """
@@ -25,6 +29,7 @@ from scipy.optimize import brentq
 
 from ..analysis import psi_robustness as robustness
 from ..monitor import temporal_robustness as verify
+from ..monitor.blame import first_exits
 from . import kernel
 from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
@@ -166,7 +171,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
                                    lambda: sparsity(plan))
     t0 = time.perf_counter()
     events = kernel.initial_events(loop.funnel_margin, x0)
-    margin = kernel.stop_margin(loop.input_measures, loop.funnel_margin, x0)
+    continuing = options.on_funnel_exit == "continue"
+    margin = kernel.stop_margin(loop.input_measures, loop.funnel_margin, x0, not continuing)
     t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                            options.rtol, options.atol, kwargs, options.max_steps)
     wall = time.perf_counter() - t0
@@ -185,15 +191,35 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A))
     lower = funnels.gamma(t)
     np.subtract(upper, lower, out=lower)
+    if continuing:
+        left = _sampled_exits(t, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
+        if left and success:
+            message += f"; {len(left)} agent(s) left their funnels (on_funnel_exit: continue, outside Theorem theorem)"
     stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
              "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
              "status": "ok" if success else "stopped", "message": message,
              "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
-             "saturation": list(options.saturation) if options.saturation is not None else None}
+             "saturation": list(options.saturation) if options.saturation is not None else None,
+             "on_funnel_exit": options.on_funnel_exit}
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
                             tuple(left))
+
+
+def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
+    """``(agent id, time)`` of every agent's first sample outside its funnel, in time order; the
+    first ``listed`` are also added to ``events`` (a run that continued past its exits)."""
+    exits = first_exits(t, rho, lower, upper, active)
+    who = np.flatnonzero(np.isfinite(exits))
+    who = who[np.lexsort((who, exits[who]))]
+    left = [(int(agent_ids[a]), float(exits[a])) for a in who]
+    for agent_id, te in left[:listed]:
+        events.append(f"agent {agent_id} left its funnel at t = {te:.6g} (the run continued: on_funnel_exit: "
+                      "continue, outside Theorem theorem)")
+    if len(left) > listed:
+        events.append(f"... and {len(left) - listed} more agents left their funnels")
+    return left
 
 
 def solver_arguments(solver, jacobian, newton_tol, coloured, pattern):

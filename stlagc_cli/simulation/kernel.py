@@ -198,21 +198,26 @@ def funnel_margin(groups, t, x):
     return worst
 
 
-def stop_margin(measures, margin_of_funnels, x0):
+def stop_margin(measures, margin_of_funnels, x0, funnel_exits_stop=True):
     """The function whose first zero ends the run: the funnel margin (eq. ``goalineq``,
-    ``margin_of_funnels(t, x)``), and for models whose ``g`` can degenerate, ``g``'s signed
-    measure (``measures(x)``) relative to its value at ``x0``. The continuous closed loop
-    cannot cross a state where ``g g^T`` is singular (e.g. a room at the heater
-    temperature), but an implicit step can jump over it."""
+    ``margin_of_funnels(t, x)``; only when ``funnel_exits_stop``), and for models whose ``g``
+    can degenerate, ``g``'s signed measure (``measures(x)``) relative to its value at ``x0``.
+    The continuous closed loop cannot cross a state where ``g g^T`` is singular (e.g. a room
+    at the heater temperature), but an implicit step can jump over it.
+
+    With ``funnel_exits_stop`` false (``on_funnel_exit: continue``) a funnel exit does not
+    stop the run: the controller holds the normalised error ``e`` at ``-1 + EDGE`` or
+    ``-EDGE`` (:func:`weighted_gradient`), outside Theorem ``theorem``, and only a singular
+    ``g`` stops it (``inf``: nothing does)."""
     ref = [np.where(m0 != 0, m0, 1.0) for m0 in measures(x0)]
     watched = [k for k, r in enumerate(ref) if np.isfinite(r).any()]
     if not watched:
-        return margin_of_funnels
+        return margin_of_funnels if funnel_exits_stop else (lambda t, x: np.inf)
 
     def margin(t, x):
         m = measures(x)
         worst = min(float(np.min(m[k] / ref[k])) for k in watched if m[k].size)
-        return min(margin_of_funnels(t, x), worst)
+        return min(margin_of_funnels(t, x), worst) if funnel_exits_stop else worst
 
     return margin
 
