@@ -94,6 +94,8 @@ CASES = [
     # the same room with a looser Newton tolerance (options.simulation.newton_tol, carried
     # into the program): an implicit step now lands on the funnel's edge first
     ("heater-exit", None, {}, None),
+    # on_funnel_exit: continue, carried into the program: saturated inputs, three funnel exits, no stop
+    ("cascade", Path(__file__).resolve().parent / "data" / "cascade.yaml", {}, None),
 ]
 HEATER = (Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml").read_text(encoding="utf-8")
 HEATER_EXIT = HEATER + "\noptions:\n  simulation: {newton_tol: 0.003}\n"

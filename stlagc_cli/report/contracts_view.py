@@ -64,10 +64,12 @@ def _broken_cell(b: dict | None) -> str:
 
 
 def contracts_section(m: ReportData) -> str:
-    """The HTML of the Contracts section (empty text when ``check.json`` has no contracts)."""
+    """The HTML of the Contracts section (a note when ``check.json`` has no contracts)."""
     c = m.check.get("contracts")
-    if not c:
-        return ""
+    if not c:  # a check.json written before contracts were part of it
+        return ('<section id="contracts"><h2>Contracts</h2><p class="note">This <code>check.json</code> has no '
+                "contracts section: run <code>stlagc check</code> or <code>stlagc simulate</code> again to see "
+                "them.</p></section>")
     vc = (m.verdict or {}).get("contracts") if m.verdict else None
     o = ['<section id="contracts"><h2>Contracts</h2>',
          '<p class="note">Every agent i has the assume-guarantee contract of Sec. <code>subsec:stl_to_agc</code>: '
