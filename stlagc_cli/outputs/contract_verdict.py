@@ -18,6 +18,7 @@ import numpy as np
 
 from ..analysis.contracts import Contracts, monitor_contracts
 from ..monitor.blame import Blame
+from .check_output import _num
 
 MAX_LISTED = 1000  # violations and broken guarantees written out; the counts cover all
 LINES_SHOWN = 3  # violations shown in the text summary
@@ -64,7 +65,7 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
         violated = np.flatnonzero(robustness <= 0)
     violations = []
     for a in violated[:MAX_LISTED].tolist():
-        rec = {"agent": int(ids[a]), "robustness": float(robustness[a])}
+        rec = {"agent": int(ids[a]), "robustness": _num(robustness[a])}
         if np.isfinite(blame.broken[a]):
             chain = blame.chain(a)
             rec |= {"guarantee_broken_at": float(blame.broken[a]),
@@ -79,7 +80,7 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
     first = _link(contracts, blame, int(broken[0])) if len(broken) else None
     return {"monitored": "G_i: rho_max_i - gamma_i(t) < rho_i(x(t)) < rho_max_i on the samples (smooth robustness)",
             "on_funnel_exit": on_funnel_exit,
-            "broken": int(len(broken)), "broke_own": int(sum(blame.broke_own(a) for a in broken[:MAX_LISTED].tolist())),
+            "broken": int(len(broken)), "broke_own": int(np.count_nonzero(np.isfinite(blame.broken) & (blame.blamed < 0))),
             "first_broken": first,
             "violations": violations, "violations_total": int(len(violated)),
             "guarantees_broken": [_link(contracts, blame, a) | {
@@ -90,6 +91,10 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
 def blame_summary(section: dict) -> dict:
     """The few fields of the contracts section that go into the verdict's ``summary``."""
     return {"contracts_broken": section["broken"], "first_broken_contract": section["first_broken"]}
+
+
+def _g(v) -> str:
+    return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
 
 
 def blame_lines(section: dict | None) -> list[str]:
@@ -105,11 +110,11 @@ def blame_lines(section: dict | None) -> list[str]:
              f"({'it broke its own contract' if f['cause'] == 'own' else 'its assumption had failed'})"]
     for v in section["violations"][:LINES_SHOWN]:
         if not v["chain"]:
-            lines.append(f"  task of agent {v['agent']} violated (robustness {v['robustness']:.4g}) with its "
+            lines.append(f"  task of agent {v['agent']} violated (robustness {_g(v['robustness'])}) with its "
                          "guarantee held")
             continue
         steps = " <- ".join(f"agent {c['agent']} (t = {c['broken_at']:.4g})" for c in v["chain"])
-        lines.append(f"  task of agent {v['agent']} violated (robustness {v['robustness']:.4g}): {steps}; "
+        lines.append(f"  task of agent {v['agent']} violated (robustness {_g(v['robustness'])}): {steps}; "
                      f"blame: agent {v['first_broken']['agent']}")
     more = section["violations_total"] - min(LINES_SHOWN, len(section["violations"]))
     if more > 0:
