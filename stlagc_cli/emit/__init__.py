@@ -191,7 +191,10 @@ def _header(result, options, horizon, t_eval, smoothing: Smoothing) -> str:
         "#",
         "# Usage:  python THIS.py [--out trajectory.npz] [--x0 x0.npy] [--quiet]",
         "# Writes t (K,), x (K, n), u (K, m) like trajectory.npz of `stlagc simulate`; exit 0 when",
-        "# the horizon is reached inside every funnel. Needs only numpy and scipy.",
+        "# the horizon is reached inside every funnel. Needs only numpy and scipy."
+        if options.on_funnel_exit != "continue" else
+        "# the horizon is reached (funnel exits do not stop the run: see the smallest margin). Needs only\n"
+        "# numpy and scipy.",
     ]
     return "\n".join(lines)
 
