@@ -341,6 +341,16 @@ _ENTRIES = (
         the same interval of eqs. funnelpara1-funnelpara2, computed from the values fixed
         before it; the message prints the interval. Move the value inside, or remove the
         override and let the policy choose."""),
+    Code("small-headroom", "warning", "synthesis", "rho(x0) starts just below rho_max: the funnel's gain explodes",
+         ("eq:epsilon", "eq:J", "para:rhomax"), """
+        The headroom rho_max - rho(x0) is below about 1 % of the funnel's scale rho_max - r
+        (the gain J of eq. eq:J at t = 0 exceeds 100 / (rho_max - r)); it is at most
+        rho_opt - rho(x0), so this happens to an agent that starts almost optimally. Such an
+        agent either gets a kick at t = 0+ (eps J grows like ln(gamma_0/headroom)/headroom:
+        13,681 for an agent 5e-4 from its target under policy: fraction) or, with gamma_0
+        near 2 (rho_max - rho(x0)) as policy: bounded picks, a narrow funnel for the whole run
+        (gamma_inf <= gamma_0): a stiff loop, sensitive to disturbances. The message gives the
+        input at t = 0+. Start the agent farther from the optimum or loosen the predicate."""),
     Code("funnel-relaxed", "warning", "synthesis", "rho_max set above rho_opt by the opted-in relaxation",
          ("para:rhomax", "theorem"), """
         The scenario opted into options.funnel.relax_rho_max and an agent starts at rho(x0) =

@@ -24,7 +24,8 @@ from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs,
 from .analysis.funnel_overrides import funnel_overrides
 from .analysis.graphs import Graphs, build_graphs
 from .analysis.predicates import GroupAnalysis, analyse_group
-from .analysis.synthesis import Funnels, synthesise
+from .analysis.inputs import bounded_funnels, report_small_headroom
+from .analysis.synthesis import Funnels
 from .compiler.compile import compile_scenario
 from .compiler.deployment import DeploymentPlan, resolve_deployment
 from .compiler.plan import Plan
@@ -51,6 +52,7 @@ class CheckResult:
     source_text: str
     deployment: DeploymentPlan | None = None  # where the plant differs from the model (``deployment:``)
     design: Design | None = None  # the campaign of the ``sweep:`` section, resolved
+    inputs_at_start: np.ndarray | None = None  # (m,) u(x0, 0+) of eq. controller (analysis/inputs.py)
 
     @property
     def ok(self) -> bool:
@@ -90,6 +92,7 @@ class Checking:
     funnels: Funnels | None = None
     deployment: DeploymentPlan | None = None
     design: Design | None = None
+    inputs_at_start: np.ndarray | None = None  # (m,) u(x0, 0+), unsaturated
 
 
 def _load(s: Checking) -> Checking:
@@ -137,7 +140,8 @@ def _predicates(s: Checking) -> Checking:
 def _synthesis(s: Checking) -> Checking:
     plan, col, rho0 = s.plan, s.diagnostics, s.rho0
     overrides, spans = funnel_overrides(s.doc, s.scenario, plan, col)
-    funnels = synthesise(plan, rho0, s.rho_opt, overrides, spans, col)
+    funnels, u0 = bounded_funnels(plan, rho0, s.rho_opt, overrides, spans, col)  # options.funnel.policy
+    report_small_headroom(plan, funnels, u0, col)
     theorem = s.theorem
     n_relaxed = int(funnels.relaxed.sum())
     if n_relaxed:
@@ -163,7 +167,8 @@ def _synthesis(s: Checking) -> Checking:
     if n_relaxed and theorem.label:
         theorem = Theorem(theorem.label, theorem.satisfaction,
                           theorem.text + f"; {n_relaxed} relaxed funnels are outside Theorem theorem")
-    return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem)
+    return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem,
+                               inputs_at_start=u0)
 
 
 def _deployment(s: Checking) -> Checking:
@@ -224,7 +229,8 @@ def check(path: str | Path, sets: Mapping[str, float] | None = None, *, text: st
         s = stage(s)
         timings[name] = time.perf_counter() - t0
     return CheckResult(s.plan, s.graphs, s.analyses, s.funnels, s.conditions, s.theorem,
-                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text, s.deployment, s.design)
+                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text, s.deployment, s.design,
+                       s.inputs_at_start)
 
 
 def check_text(text: str, file: str, sets: Mapping[str, float] | None = None) -> CheckResult:

@@ -21,7 +21,11 @@ same interval; a value the policy picks lies inside by construction (tested).
 The default policy ("wide", DESIGN.md: narrow funnels made the room chain fail) puts
 ``rho(x0)`` in the middle of the funnel at t = 0 (zero initial effort) with
 ``gamma_0`` at least ``1.5 (rho_max - r)``, takes ``gamma_inf`` at 0.9 of its upper end and a
-modest ``r = 0.3 rho_max``.
+modest ``r = 0.3 rho_max``. Under ``policy: bounded`` (the default since issue 9) that width is
+narrowed for the agents whose input at t = 0+ would exceed ``max_initial_input`` (rho(x0)
+close to the upper bound): a second pass caps their gain ``|eps J|`` at t = 0
+(:func:`bounded_gamma_0`, ``gain_cap``; the pass is ``analysis/inputs.py``). An agent 5e-4
+from its target got ``|u(0)| = 13,681`` under ``policy: fraction``.
 
 Relaxation (opt-in, ``options.funnel.relax_rho_max``): when ``rho(x0) >= rho_opt`` the
 interval of ``rho_max`` is empty (the paper's own room tasks ``phi_i``, i = 3..N-2:
@@ -254,6 +258,56 @@ def l_interval(t_star: np.ndarray, rho_max: np.ndarray, r: np.ndarray, gamma_0: 
     return Interval.of(np.where(np.isfinite(l_min), l_min, np.inf), np.inf, True, False)
 
 
+# ------------------------------------------------------------------------- the gain at t = 0+
+def initial_gain(headroom: np.ndarray, gamma_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(eps, J)`` of eqs. ``eq:epsilon``-``eq:J`` at t = 0 for ``rho_max - rho(x0) = headroom``.
+
+    With ``nu = headroom / gamma_0`` (the normalised headroom, ``e = -nu``):
+    ``eps = ln((1 - nu) / nu)`` and ``J = 1 / (gamma_0 nu (1 - nu)) = 1 / (headroom (1 - nu))``
+    (1 / robustness unit). An agent's own term of eq. ``controller`` is ``-g^T d rho/dx J eps``:
+    ``nu = 1/2`` gives zero initial effort, ``nu -> 0`` (rho(x0) at the upper bound) an
+    input that grows like ``ln(gamma_0 / headroom) / headroom``.
+
+    Parameters
+    ----------
+    headroom, gamma_0 : (A,) float
+        ``rho_max - rho(x0)`` and ``gamma_0`` (robustness units), ``0 < headroom < gamma_0``.
+    """
+    nu = headroom / gamma_0
+    return np.log((1.0 - nu) / nu), 1.0 / (headroom * (1.0 - nu))
+
+
+def bounded_gamma_0(headroom: np.ndarray, max_gain: np.ndarray) -> np.ndarray:
+    """The widest ``gamma_0`` with ``|eps J| <= max_gain`` at t = 0 (the bounded policy).
+
+    ``eps J = f(nu) / headroom`` with ``f(nu) = ln((1 - nu)/nu) / (1 - nu)``, decreasing from
+    ``inf`` at ``nu -> 0`` to 0 at ``nu = 1/2``; the answer is ``headroom / nu*`` with
+    ``f(nu*) = max_gain headroom``, found by bisection on ``(0, 1/2]`` (60 halvings,
+    vectorised over agents), rounded towards ``nu = 1/2`` so the bound holds.
+
+    Parameters
+    ----------
+    headroom : (A,) float
+        ``rho_max - rho(x0) > 0`` (robustness units).
+    max_gain : (A,) float
+        The cap on ``|eps J|`` (1 / robustness unit); ``inf`` for no cap.
+
+    Returns
+    -------
+    (A,) float
+        ``headroom / nu*`` in ``[2 headroom, inf)``; ``inf`` where ``max_gain`` is not finite.
+    """
+    target = max_gain * headroom
+    lo = np.zeros(np.shape(target))  # f(lo) > target (f(0+) = inf)
+    hi = np.full(np.shape(target), 0.5)  # f(1/2) = 0 <= target
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        above = np.log((1.0 - mid) / mid) / (1.0 - mid) > target
+        lo = np.where(above, mid, lo)
+        hi = np.where(above, hi, mid)
+    return np.where(np.isfinite(target), headroom / hi, np.inf)
+
+
 # ------------------------------------------------------------------------- choosing the values
 class _Choices:
     """The values fixed so far (policy default, or the user's override if given), their
@@ -303,8 +357,11 @@ class _Choices:
 
 
 def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict[str, np.ndarray],
-               override_spans: dict, col: Collector) -> Funnels:
-    """Pick every agent's funnel; problems are added to ``col`` (one diagnostic per task rule)."""
+               override_spans: dict, col: Collector, gain_cap: np.ndarray | None = None) -> Funnels:
+    """Pick every agent's funnel; problems are added to ``col`` (one diagnostic per task rule).
+
+    ``gain_cap`` ``(A,)``: the largest ``|eps J|`` at t = 0 per agent (``inf``: none), the
+    bounded policy's second pass (:func:`stlagc_cli.analysis.inputs.bounded_funnels`)."""
     # Agents with a `true` task carry inf bounds (inf - inf = nan): masked out below, and
     # not worth a RuntimeWarning on the user's terminal.
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
@@ -314,7 +371,7 @@ def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dic
         rho_max, relaxed = _fix_rho_max(ch, policy, rho0, rho_opt)
         due_at_zero = ch.active & (t_star <= 0)
         r = _fix_r(ch, policy, rho0, rho_opt, rho_max, relaxed, due_at_zero)
-        gamma_0 = _fix_gamma_0(ch, policy, rho0, rho_max, r, due_at_zero)
+        gamma_0 = _fix_gamma_0(ch, policy, rho0, rho_max, r, due_at_zero, gain_cap)
         gamma_inf_iv = gamma_inf_interval(gamma_0, rho_max, r)  # the policy: the fraction policy.gamma_inf of its upper end
         gamma_inf = ch.choose("gamma_inf", gamma_inf_iv, policy.gamma_inf * gamma_inf_iv.hi)
         _fix_l(ch, t_star, rho_max, r, gamma_0, gamma_inf)
@@ -366,12 +423,16 @@ def _fix_r(ch: _Choices, policy: FunnelPolicy, rho0, rho_opt, rho_max, relaxed, 
     return r
 
 
-def _fix_gamma_0(ch: _Choices, policy: FunnelPolicy, rho0, rho_max, r, due_at_zero) -> np.ndarray:
+def _fix_gamma_0(ch: _Choices, policy: FunnelPolicy, rho0, rho_max, r, due_at_zero, gain_cap=None) -> np.ndarray:
     """The policy's ``gamma_0`` puts ``rho(x0)`` mid-funnel (zero initial effort), at least
-    ``policy.gamma_0_min_width (rho_max - r)`` wide; ``rho_max - r`` if the task is due at t = 0."""
+    ``policy.gamma_0_min_width (rho_max - r)`` wide; ``rho_max - r`` if the task is due at t = 0.
+    ``gain_cap`` ``(A,)`` (the bounded policy) caps it by :func:`bounded_gamma_0`."""
     iv = gamma_0_interval(rho0, rho_max, r, due_at_zero)
     default = np.where(due_at_zero, rho_max - r,
                        np.maximum(2.0 * (rho_max - rho0), policy.gamma_0_min_width * (rho_max - r)))
+    if gain_cap is not None:  # the bounded policy's second pass (analysis/inputs.py)
+        # headroom / nu with nu in (0, 1/2]: at least 2 headroom, inside (headroom, ...) whatever the cap
+        default = np.minimum(default, bounded_gamma_0(rho_max - rho0, gain_cap))
     gamma_0 = ch.choose("gamma_0", iv, default)
     plan = ch.plan
     ch.reject("empty-funnel-interval", due_at_zero & ~ch.failed & (r >= rho0),

@@ -72,7 +72,21 @@ class FunnelPolicy(Strict):
     t* = 0), ``gamma_inf = gamma_inf*min(gamma_0, rho_max - r)``. ``gamma_0`` puts rho(x0)
     in the middle of the funnel at t = 0 (zero initial effort) and at least
     ``gamma_0_min_width*(rho_max - r)`` wide.
+
+    ``policy: bounded`` (the default) then narrows ``gamma_0`` for the agents whose input at
+    t = 0+ (eq. ``controller`` evaluated at x0 with the width above) would exceed
+    ``max_initial_input`` in Euclidean norm: those sit close to the funnel's upper bound (a
+    small headroom ``rho_max - rho(x0)``), and a ``gamma_0`` nearer ``2 (rho_max - rho(x0))``
+    (zero initial effort) lowers the gain ``eps J`` of eqs. ``eq:epsilon``-``eq:J`` in
+    proportion (``analysis/inputs.py``). ``policy: fraction`` keeps the width.
     """
+
+    policy: Literal["bounded", "fraction"] = Field(
+        "bounded", description="bounded (default): narrow gamma_0 where the input at t = 0+ would exceed "
+        "max_initial_input; fraction: the fractions alone (the policy before issue 9)")
+    max_initial_input: Finite = Field(
+        50.0, gt=0.0, description="bounded policy: the largest Euclidean norm of an agent's input at t = 0+ "
+        "(the input's units) that the policy lets the width gamma_0_min_width cause")
 
     t_star: Finite = Field(0.5, ge=0.0, le=1.0)
     rho_max: Finite = Field(0.9, gt=0.0, lt=1.0)

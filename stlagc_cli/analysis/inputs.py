@@ -1,0 +1,129 @@
+"""The inputs the controller demands at t = 0+, and the bounded funnel policy built on them.
+
+``stlagc check`` evaluates the library's controller (eq. ``controller``, one vectorised call
+of :meth:`~stlagc_cli.simulation.controller.ClosedLoop.inputs` at ``(x0, 0)``) and reports
+each agent's input (``input_at_start``), so that a kick is seen before the run.
+
+Why a kick happens (``../shared/DESIGN.md``, "Zero initial effort is a parameter choice"):
+with ``nu = (rho_max - rho(x0)) / gamma_0`` (the normalised headroom) an agent's own term is
+``-g^T d rho/dx eps J`` with ``eps J = ln((1 - nu)/nu) / (headroom (1 - nu))``
+(:func:`~stlagc_cli.analysis.synthesis.initial_gain`): zero at ``nu = 1/2``, and growing like
+``ln(gamma_0/headroom) / headroom`` when rho(x0) sits just below ``rho_max`` (an agent
+starting almost at ``rho_opt``, whose headroom is at most ``rho_opt - rho(x0)``).
+
+The bounded policy (``options.funnel.policy: bounded``, the default) is two passes of the
+synthesis: the first with the fraction policy's widths; where an agent's input at t = 0+
+then exceeds ``max_initial_input`` (Euclidean norm), its gain ``|eps J|`` at t = 0 is capped
+at ``|eps J| * max_initial_input / |u_i(0+)|`` and the second pass takes the widest
+``gamma_0`` within that cap (:func:`~stlagc_cli.analysis.synthesis.bounded_gamma_0`, never
+narrower than ``2 (rho_max - rho(x0))``, zero initial effort). The input is linear in the
+agent's own gain, so the cap is exact for an agent whose input reads only its own task; the
+terms of other tasks reading it (collaborative tasks) are left as they are, and the check
+reports the input of the second pass, whatever it is.
+
+``small-headroom`` warns where the gain ``J`` at t = 0 exceeds :data:`SMALL_HEADROOM_GAIN`
+over the funnel's scale ``rho_max - r``: whatever ``gamma_0``, such an agent either gets a
+kick or a narrow funnel for the whole run (``gamma_inf <= gamma_0``), a stiff loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compiler.plan import Plan
+from ..diagnostics import Collector
+from .synthesis import Funnels, initial_gain, synthesise
+
+#: ``J(t=0) (rho_max - r)`` above this is a small headroom: ``rho_max - rho(x0)`` below about
+#: 1 % of the funnel's scale.
+SMALL_HEADROOM_GAIN = 100.0
+
+
+def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
+    """``u(x0, 0+)`` of eq. ``controller``, ``(m,)`` laid out family by family (unsaturated: the
+    input the controller demands); None when some active agent has no valid funnel."""
+    if (funnels.failed & funnels.active).any():
+        return None
+    from ..simulation.controller import ClosedLoop  # the simulation layer builds on the analysis
+
+    with np.errstate(all="ignore"):
+        return np.asarray(ClosedLoop(plan, funnels).inputs(np.asarray(plan.x0, float), 0.0), float)
+
+
+def input_norms(plan: Plan, u: np.ndarray) -> np.ndarray:
+    """Per agent the Euclidean norm of its input block, ``(A,)`` (0 for an agent without input);
+    ``u`` is ``(m,)`` or samples ``(K, m)`` (then ``(K, A)``)."""
+    out = np.zeros(u.shape[:-1] + (plan.layout.n_agents,))
+    for fam in plan.layout.families:
+        if fam.n_input == 0:
+            continue
+        block = u[..., fam.u_offset:fam.u_offset + fam.count * fam.n_input]
+        block = block.reshape(u.shape[:-1] + (fam.count, fam.n_input))
+        out[..., fam.agent_offset:fam.agent_offset + fam.count] = np.sqrt(np.sum(block * block, axis=-1))
+    return out
+
+
+def gain_caps(funnels: Funnels, norms: np.ndarray, max_input: float) -> np.ndarray:
+    """The bounded policy's cap on ``|eps J|`` at t = 0 per agent, ``(A,)``: ``inf`` where the
+    input at t = 0+ is within ``max_input`` (or not finite), else the first pass's gain scaled
+    by ``max_input / |u_i(0+)|``."""
+    v = funnels.values
+    with np.errstate(all="ignore"):
+        eps, J = initial_gain(v["rho_max"] - funnels.rho0, v["gamma_0"])
+        gain = np.abs(eps * J)
+        over = funnels.active & np.isfinite(norms) & (norms > max_input) & np.isfinite(gain) & (gain > 0)
+        return np.where(over, gain * max_input / np.where(over, norms, 1.0), np.inf)
+
+
+def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict, spans: dict,
+                    col: Collector) -> tuple[Funnels, np.ndarray | None]:
+    """The synthesis under ``options.funnel.policy`` and the inputs at t = 0+ of its funnels.
+
+    ``fraction``: one pass. ``bounded``: a first pass (its diagnostics discarded), the inputs at
+    t = 0+, and where one exceeds ``max_initial_input`` a second pass with :func:`gain_caps`.
+    """
+    policy = plan.options.funnel
+    if policy.policy != "bounded":
+        funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col)
+        return funnels, inputs_at_start(plan, funnels)
+    first = Collector()
+    funnels = synthesise(plan, rho0, rho_opt, overrides, spans, first)
+    u0 = inputs_at_start(plan, funnels)
+    caps = None if u0 is None else gain_caps(funnels, input_norms(plan, u0), policy.max_initial_input)
+    if caps is None or not np.isfinite(caps).any():
+        col.extend(first.items)
+        return funnels, u0
+    funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col, gain_cap=caps)
+    return funnels, inputs_at_start(plan, funnels)
+
+
+def report_small_headroom(plan: Plan, funnels: Funnels, u0: np.ndarray | None, col: Collector) -> np.ndarray:
+    """Warn (``small-headroom``) once per task rule about the agents whose gain ``J`` at t = 0
+    exceeds ``SMALL_HEADROOM_GAIN / (rho_max - r)``; returns that mask ``(A,)``."""
+    v = funnels.values
+    with np.errstate(all="ignore"):
+        headroom = v["rho_max"] - funnels.rho0
+        width = v["rho_max"] - v["r"]
+        _, J = initial_gain(headroom, v["gamma_0"])
+        small = funnels.active & ~funnels.failed & np.isfinite(J) & (J * width > SMALL_HEADROOM_GAIN)
+    if not small.any():
+        return small
+    ids = plan.layout.agent_ids()
+    norms = input_norms(plan, u0) if u0 is not None else None
+    for t in plan.tasks:
+        members = t.agents[small[t.agents]]
+        if not len(members):
+            continue
+        a = int(members[0])
+        kick = f"; its input at t = 0+ is {norms[a]:.4g}" if norms is not None else ""
+        extra = f" ({len(members)} of {t.size} agents of this task rule)" if len(members) > 1 else ""
+        col.warning("small-headroom",
+                    f"agent {int(ids[a])}: rho_max - rho(x0) = {headroom[a]:.3g} is {100 * headroom[a] / width[a]:.2g} % "
+                    f"of the funnel's scale rho_max - r = {width[a]:.4g}, so the gain J = {J[a]:.4g} at t = 0 "
+                    f"(eq. eq:J){kick}{extra}",
+                    t.span,
+                    hint="the agent starts almost at rho_opt (headroom at most rho_opt - rho(x0) = "
+                         f"{funnels.rho_opt[a] - funnels.rho0[a]:.3g}): it gets a kick at t = 0+ or, with a narrow "
+                         "gamma_0 (policy: bounded), a narrow funnel for the whole run; start it farther from the "
+                         "optimum, or loosen the predicate")
+    return small
