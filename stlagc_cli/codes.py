@@ -343,8 +343,8 @@ _ENTRIES = (
         override and let the policy choose."""),
     Code("small-headroom", "warning", "synthesis", "rho(x0) starts just below rho_max: the funnel's gain explodes",
          ("eq:epsilon", "eq:J", "para:rhomax"), """
-        The headroom rho_max - rho(x0) is below about 1 % of the funnel's scale rho_max - r
-        (the gain J of eq. eq:J at t = 0 exceeds 100 / (rho_max - r)); it is at most
+        The headroom rho_max - rho(x0) is below 1 % of the funnel's scale rho_max - r, so the
+        gain J of eq. eq:J at t = 0 exceeds 1 / headroom whatever gamma_0; the headroom is at most
         rho_opt - rho(x0), so this happens to an agent that starts almost optimally. Such an
         agent either gets a kick at t = 0+ (eps J grows like ln(gamma_0/headroom)/headroom:
         13,681 for an agent 5e-4 from its target under policy: fraction) or, with gamma_0

@@ -114,7 +114,8 @@ class Case:
         lines = ["scenario: {name: random}", "options:", f"  soft_min: {yfloat(self.eta)}",
                  f"  smoothing: {yfloat(self.delta)}"]
         if self.policy:
-            lines.append("  funnel: {" + ", ".join(f"{k}: {yfloat(v)}" for k, v in self.policy.items()) + "}")
+            lines.append("  funnel: {" + ", ".join(f"{k}: {v if isinstance(v, str) else yfloat(v)}"
+                                                    for k, v in self.policy.items()) + "}")
         lines += ["agents:", "  - name: a", f"    ids: 1..{n}", f"    state: {{x: {self.dim}}}",
                   "    dynamics: {model: single_integrator}", "    initial:"]
         lines += [f"      - {{for: {ag.ident}, x: {fmt_x(ag.x0)}}}" for ag in self.agents]
@@ -167,7 +168,8 @@ def cases(draw, n_max: int = 3):
         frac = st.integers(1, 19).map(lambda k: k / 20)
         policy = draw(st.fixed_dictionaries({}, optional={
             "t_star": st.integers(0, 20).map(lambda k: k / 20), "rho_max": frac, "r": frac, "gamma_inf": frac,
-            "gamma_0_min_width": st.sampled_from([0.3, 1.0, 1.5, 3.0])}))
+            "gamma_0_min_width": st.sampled_from([0.3, 1.0, 1.5, 3.0]),
+            "policy": st.sampled_from(["bounded", "fraction"]), "max_initial_input": st.sampled_from([1.0, 50.0])}))
     n = draw(st.integers(1, n_max))
     agents = []
     for ident in range(1, n + 1):
@@ -259,15 +261,39 @@ def verify_agent(case: Case, result, ag: AgentSpec, check_policy: bool = True) -
         cap = v["rho_max"] if v["t_star"] > 0 else min(v["rho_max"], rho0)
         assert v["r"] == pytest.approx(case.pol("r", 0.3) * cap, rel=1e-9)
         if v["t_star"] > 0:
-            assert v["gamma_0"] == pytest.approx(max(2 * (v["rho_max"] - f.rho0[i]),
-                                                     case.pol("gamma_0_min_width", 1.5) * (v["rho_max"] - v["r"])),
-                                                 rel=1e-9)
+            headroom = v["rho_max"] - f.rho0[i]
+            wide = max(2 * headroom, case.pol("gamma_0_min_width", 1.5) * (v["rho_max"] - v["r"]))
+            if case.pol("policy", "bounded") == "fraction" or v["gamma_0"] == pytest.approx(wide, rel=1e-9):
+                assert v["gamma_0"] == pytest.approx(wide, rel=1e-9)
+            else:  # the bounded policy narrowed it, towards zero initial effort (2 headroom)
+                event("bounded policy narrowed gamma_0")
+                assert 2 * headroom * (1 - 1e-12) <= v["gamma_0"] < wide
+                if alone(case, ag):  # its input is its own task's term alone: the bound is exact
+                    sl = result.plan.layout.input_slices()[i]
+                    u0 = np.linalg.norm(result.inputs_at_start[sl[0]:sl[1]])
+                    assert u0 <= case.pol("max_initial_input", 50.0) * (1 + 1e-6), u0
         assert v["gamma_inf"] == pytest.approx(
             case.pol("gamma_inf", 0.9) * min(v["gamma_0"], v["rho_max"] - v["r"]), rel=1e-9)
         if not needs_no_decay(v):  # the policy takes the paper's l (the lower end)
             assert v["l"] == pytest.approx(l_paper(v), rel=1e-9)
             assert lb(v["t_star"]) == pytest.approx(v["r"], rel=1e-7)
     return v
+
+
+def alone(case: Case, ag: AgentSpec) -> bool:
+    """The agent's input reads only its own task: no relative literal, and no task reads it."""
+    reads = any(lit.kind == "rel" for lit in ag.literals)
+    read = any(lit.kind == "rel" and lit.other == ag.ident for other in case.agents for lit in other.literals)
+    return not reads and not read
+
+
+def small_headroom_expected(case: Case, result) -> bool:
+    """``small-headroom`` (stlagc_cli.analysis.inputs): some valid funnel has
+    ``rho_max - rho(x0) < 0.01 (rho_max - r)``."""
+    f = result.funnels
+    ok = f.active & ~f.failed
+    v = f.values
+    return bool((ok & (v["rho_max"] - f.rho0 < 0.01 * (v["rho_max"] - v["r"]))).any())
 
 
 def error_codes(result) -> list[str]:
@@ -282,7 +308,8 @@ def test_random_tasks_synthesise_inside_the_papers_intervals(case):
     why = {ag.ident: infeasibility(case, ag) for ag in case.agents}
     expected_errors = {w for w in why.values() if w}
     assert set(error_codes(result)) == expected_errors, [d.message for d in result.diagnostics]
-    assert [d.code for d in result.diagnostics if d.severity is not Severity.ERROR] == []
+    warnings = {d.code for d in result.diagnostics if d.severity is not Severity.ERROR}
+    assert warnings == ({"small-headroom"} if small_headroom_expected(case, result) else set())
     assert result.theorem.label == "thm:main_dag"  # no couplings: the cluster graph has no edge
     for ag in case.agents:
         i = int(result.plan.layout.agent_index(np.array([ag.ident]))[0])

@@ -21,9 +21,11 @@ agent's own gain, so the cap is exact for an agent whose input reads only its ow
 terms of other tasks reading it (collaborative tasks) are left as they are, and the check
 reports the input of the second pass, whatever it is.
 
-``small-headroom`` warns where the gain ``J`` at t = 0 exceeds :data:`SMALL_HEADROOM_GAIN`
-over the funnel's scale ``rho_max - r``: whatever ``gamma_0``, such an agent either gets a
-kick or a narrow funnel for the whole run (``gamma_inf <= gamma_0``), a stiff loop.
+``small-headroom`` warns where ``rho_max - rho(x0)`` is below :data:`SMALL_HEADROOM` of the
+funnel's scale ``rho_max - r``. The gain ``J`` at t = 0 is then above ``1 / headroom`` (it is
+``1 / (headroom (1 - nu))``) whatever ``gamma_0``: such an agent either gets a kick or a
+narrow funnel for the whole run (``gamma_inf <= gamma_0``), a stiff loop. The test reads the
+headroom, not ``gamma_0``, so that both policies warn about the same agents.
 """
 
 from __future__ import annotations
@@ -34,9 +36,8 @@ from ..compiler.plan import Plan
 from ..diagnostics import Collector
 from .synthesis import Funnels, initial_gain, synthesise
 
-#: ``J(t=0) (rho_max - r)`` above this is a small headroom: ``rho_max - rho(x0)`` below about
-#: 1 % of the funnel's scale.
-SMALL_HEADROOM_GAIN = 100.0
+#: ``rho_max - rho(x0)`` below this fraction of ``rho_max - r`` is a small headroom.
+SMALL_HEADROOM = 0.01
 
 
 def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
@@ -98,14 +99,14 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
 
 
 def report_small_headroom(plan: Plan, funnels: Funnels, u0: np.ndarray | None, col: Collector) -> np.ndarray:
-    """Warn (``small-headroom``) once per task rule about the agents whose gain ``J`` at t = 0
-    exceeds ``SMALL_HEADROOM_GAIN / (rho_max - r)``; returns that mask ``(A,)``."""
+    """Warn (``small-headroom``) once per task rule about the agents whose headroom
+    ``rho_max - rho(x0)`` is below ``SMALL_HEADROOM (rho_max - r)``; returns that mask ``(A,)``."""
     v = funnels.values
     with np.errstate(all="ignore"):
         headroom = v["rho_max"] - funnels.rho0
         width = v["rho_max"] - v["r"]
         _, J = initial_gain(headroom, v["gamma_0"])
-        small = funnels.active & ~funnels.failed & np.isfinite(J) & (J * width > SMALL_HEADROOM_GAIN)
+        small = funnels.active & ~funnels.failed & (headroom < SMALL_HEADROOM * width)
     if not small.any():
         return small
     ids = plan.layout.agent_ids()

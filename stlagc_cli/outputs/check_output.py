@@ -13,10 +13,12 @@ from ..diagnostics import Diagnostic, Severity, render_all
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
 from ..compiler.task_instances import task_instances
+from ..analysis.inputs import input_norms
 from ..analysis.synthesis import PARAMS, Funnels
 from ..wording import plural
 
 MAX_AGENTS_LISTED = 12
+LARGEST_INPUTS_LISTED = 3  # the text summary's "inputs at t = 0+" lines
 
 
 def _num(v) -> float | str | None:
@@ -37,6 +39,8 @@ def agent_records(result: CheckResult) -> list[dict]:
     slices = L.agent_slices()
     group, _ = plan.task_of_agent()
     instances = task_instances(plan)
+    u0 = result.inputs_at_start
+    u_slices = L.input_slices()
     out = []
     for fam in L.families:
         names = fam.state_names()
@@ -46,7 +50,9 @@ def agent_records(result: CheckResult) -> list[dict]:
             rec = {"id": int(ids[a]), "family": fam.name, "state": names, "slice": [int(slices[a, 0]), int(slices[a, 1])],
                    "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
                    "task_instance": instances.get(a),
-                   "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2}
+                   "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2,
+                   # u(x0, 0+) of eq. controller, unsaturated (analysis/inputs.py); null without valid funnels
+                   "input_at_start": None if u0 is None else [_num(v) for v in u0[u_slices[a, 0]:u_slices[a, 1]]]}
             if rec["planar"]:
                 c0 = int(slices[a, 0]) + pos_comp.offset
                 rec["position"] = [c0, c0 + 1]
@@ -94,11 +100,45 @@ def to_json(result: CheckResult) -> dict:
                    "rho_opt_method": an.rho_opt_method} for t, an in zip(plan.tasks, result.analyses)],
         "diagnostics": [d.to_json() for d in result.diagnostics],
         "report_focus": list(plan.focus),
+        "input_at_start": _largest_input_record(result),
         "timings": result.timings,
         "summary": {"agents": plan.layout.n_agents, "clusters": g.n_clusters, "ok": result.ok,
                     "errors": sum(d.severity is Severity.ERROR for d in result.diagnostics),
                     "warnings": sum(d.severity is not Severity.ERROR for d in result.diagnostics)},
     }
+
+
+def _largest_inputs(result: CheckResult, count: int) -> list[tuple[int, float]]:
+    """``(agent index, |u_i(0+)|)`` of the ``count`` largest inputs at t = 0+, largest first."""
+    if result.inputs_at_start is None:
+        return []
+    norms = input_norms(result.plan, result.inputs_at_start)
+    order = np.argsort(-np.where(np.isnan(norms), np.inf, norms), kind="stable")[:count]
+    return [(int(a), float(norms[a])) for a in order]
+
+
+def _largest_input_record(result: CheckResult) -> dict | None:
+    """The summary of the inputs at t = 0+: the largest Euclidean norm and its agent."""
+    top = _largest_inputs(result, 1)
+    if not top:
+        return None
+    a, norm = top[0]
+    return {"max_norm": _num(norm), "agent": int(result.plan.layout.agent_ids()[a]),
+            "policy": result.plan.options.funnel.policy}
+
+
+def _inputs_text(result: CheckResult) -> list[str]:
+    top = _largest_inputs(result, LARGEST_INPUTS_LISTED)
+    if not top:
+        return []
+    ids, L = result.plan.layout.agent_ids(), result.plan.layout
+    sl = L.input_slices()
+    cells = []
+    for a, norm in top:
+        u = result.inputs_at_start[sl[a, 0]:sl[a, 1]]
+        comps = ", ".join(f"{v + 0.0:.4g}" for v in u)  # + 0.0: no "-0"
+        cells.append(f"agent {ids[a]}: |u| = {norm:.4g}" + (f" (u = [{comps}])" if 1 < len(u) <= 4 else ""))
+    return ["", f"inputs at t = 0+ (largest; policy {result.plan.options.funnel.policy}): " + "; ".join(cells)]
 
 
 def _cluster_text(result: CheckResult) -> str:
@@ -176,6 +216,7 @@ def text(result: CheckResult) -> str:
     if len(shown) < len(active):
         lines.append(f"  ... {plural(len(active) - len(shown), 'more agent')} (first and last of every task rule "
                      "shown; --json lists all)")
+    lines += _inputs_text(result)
     diags = render_all(result.diagnostics, {plan.file: result.source_text})
     if diags:
         lines += ["", diags]

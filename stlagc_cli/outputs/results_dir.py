@@ -27,6 +27,7 @@ from ..monitor import temporal_robustness as verify
 from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
+from ..analysis.inputs import input_norms
 from .check_output import _num, to_json
 
 VERDICT, TRAJECTORY, CHECK, CSV = "verdict.json", "trajectory.npz", "check.json", "trajectory.csv"
@@ -83,8 +84,26 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
                          "resolution": sim.stats.get("resolution"), "message": rob.message},
         "simulation_complete": bool(sim.success),
     }
-    return {"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
-            "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)}
+    verdict = {"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
+               "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)}
+    add_peak_inputs(verdict, plan, sim.u)
+    return verdict
+
+
+def add_peak_inputs(verdict: dict, plan, u: np.ndarray) -> None:
+    """Per agent ``peak_input``, the largest Euclidean norm of ``u_i`` over the samples ``u``
+    ``(K, m)`` (null without samples; 0 for an agent without input), and the largest of
+    all in the summary (``max_peak_input``, ``max_peak_input_agent``)."""
+    peak = np.full(plan.layout.n_agents, np.nan)
+    if len(u):
+        with np.errstate(invalid="ignore"):
+            peak = np.max(input_norms(plan, np.asarray(u, float)), axis=0)
+    for rec, p in zip(verdict["agents"], peak):
+        rec["peak_input"] = _num(p)
+    finite = np.isfinite(peak)
+    top = int(np.argmax(np.where(finite, peak, -np.inf))) if finite.any() else None
+    verdict["summary"]["max_peak_input"] = _num(peak[top]) if top is not None else None
+    verdict["summary"]["max_peak_input_agent"] = int(plan.layout.agent_ids()[top]) if top is not None else None
 
 
 def verdict_text(verdict: dict) -> str:
@@ -94,7 +113,9 @@ def verdict_text(verdict: dict) -> str:
     margin = s["min_funnel_margin"]
     lines = [f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
              f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']}); smallest funnel margin "
-             f"{margin if margin is None else round(margin, 6)}",
+             f"{margin if margin is None else round(margin, 6)}"
+             + (f"; largest input {_g(s['max_peak_input'])} (agent {s['max_peak_input_agent']})"
+                if s.get("max_peak_input") is not None else ""),
              f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
              f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s"]
     if s.get("unverified"):
