@@ -351,6 +351,14 @@ _ENTRIES = (
         near 2 (rho_max - rho(x0)) as policy: bounded picks, a narrow funnel for the whole run
         (gamma_inf <= gamma_0): a stiff loop, sensitive to disturbances. The message gives the
         input at t = 0+. Start the agent farther from the optimum or loosen the predicate."""),
+    Code("input-limit-at-start", "warning", "synthesis", "the controller demands an input beyond its family's limits at t = 0+",
+         ("controller", "theorem"), """
+        A family's 'inputs:' entry bounds its members' inputs, and the input eq. controller
+        demands at the initial state (check's input_at_start) already lies outside them.
+        stlagc simulate saturates it (a C^1 soft clip, options.simulation.input_smoothing),
+        which is outside the hypotheses of Theorem theorem: the funnel guarantee no longer
+        holds, and the verdict rests on the simulation and the STL monitor. Widen the limits,
+        start closer to the task, or choose wider funnels (options.funnel)."""),
     Code("funnel-relaxed", "warning", "synthesis", "rho_max set above rho_opt by the opted-in relaxation",
          ("para:rhomax", "theorem"), """
         The scenario opted into options.funnel.relax_rho_max and an agent starts at rho(x0) =
@@ -378,6 +386,11 @@ _ENTRIES = (
         The rules under 'sweep.initial' and 'deployment.initial' say which family they sample or
         move ('family: robot'), then which members ('for:') and which state components. The
         family named is not one of the scenario's 'agents:' entries; the hint lists them."""),
+    Code("bad-input-limits", "error", "compile", "a family's inputs: entry does not fit its model", (), """
+        'inputs: {lower: [...], upper: [...]}' gives one limit per input component of the
+        family's model (either list may be omitted: unbounded on that side), 'inputs: {norm: b}'
+        a bound on each member's Euclidean input norm; not both. The message says what does
+        not fit: a list of the wrong length, lower >= upper, or a model without inputs."""),
     Code("bad-saturation", "error", "campaign", "input limits [lower, upper] with lower >= upper", (), """
         'saturation: [lo, hi]' clips every input to [lo, hi] (outside the guarantee of Theorem
         theorem); it needs lo < hi."""),

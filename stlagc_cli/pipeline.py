@@ -24,7 +24,7 @@ from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs,
 from .analysis.funnel_overrides import funnel_overrides
 from .analysis.graphs import Graphs, build_graphs
 from .analysis.predicates import GroupAnalysis, analyse_group
-from .analysis.inputs import bounded_funnels, report_small_headroom
+from .analysis.inputs import bounded_funnels, report_limits_at_start, report_small_headroom
 from .analysis.synthesis import Funnels
 from .compiler.compile import compile_scenario
 from .compiler.deployment import DeploymentPlan, resolve_deployment
@@ -142,6 +142,7 @@ def _synthesis(s: Checking) -> Checking:
     overrides, spans = funnel_overrides(s.doc, s.scenario, plan, col)
     funnels, u0 = bounded_funnels(plan, rho0, s.rho_opt, overrides, spans, col)  # options.funnel.policy
     report_small_headroom(plan, funnels, u0, col)
+    report_limits_at_start(plan, u0, col)
     theorem = s.theorem
     n_relaxed = int(funnels.relaxed.sum())
     if n_relaxed:

@@ -48,7 +48,7 @@ def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
     from ..simulation.controller import ClosedLoop  # the simulation layer builds on the analysis
 
     with np.errstate(all="ignore"):
-        return np.asarray(ClosedLoop(plan, funnels).inputs(np.asarray(plan.x0, float), 0.0), float)
+        return np.asarray(ClosedLoop(plan, funnels, limits=False).inputs(np.asarray(plan.x0, float), 0.0), float)
 
 
 def input_norms(plan: Plan, u: np.ndarray) -> np.ndarray:
@@ -128,3 +128,67 @@ def report_small_headroom(plan: Plan, funnels: Funnels, u0: np.ndarray | None, c
                          "gamma_0 (policy: bounded), a narrow funnel for the whole run; start it farther from the "
                          "optimum, or loosen the predicate")
     return small
+
+
+# ------------------------------------------------------------------------- the families' limits
+def report_limits_at_start(plan: Plan, u0: np.ndarray | None, col: Collector) -> None:
+    """Warn (``input-limit-at-start``) once per family whose members demand an input beyond
+    their ``inputs:`` limits at t = 0+ (``u0`` unsaturated, ``(m,)``)."""
+    if u0 is None:
+        return
+    ids = plan.layout.agent_ids()
+    for fam in plan.families:
+        lim, L = fam.limits, fam.layout
+        if lim is None or L.n_input == 0:
+            continue
+        block = u0[L.u_offset:L.u_offset + L.count * L.n_input].reshape(L.count, L.n_input)
+        norm = np.sqrt(np.sum(block * block, axis=1))
+        over = np.any((block < lim.lower) | (block > lim.upper), axis=1) | (norm > lim.norm)
+        if not over.any():
+            continue
+        m = int(np.flatnonzero(over)[0])
+        u = ", ".join(f"{v + 0.0:.4g}" for v in block[m])
+        limits = (f"|u| <= {lim.norm:g}" if np.isfinite(lim.norm) else
+                  " x ".join(f"[{lo:g}, {hi:g}]" for lo, hi in zip(lim.lower, lim.upper)))
+        col.warning("input-limit-at-start",
+                    f"{int(over.sum())} of {L.count} agents of family '{L.name}' demand an input beyond their limits "
+                    f"at t = 0+ (first: agent {int(ids[L.agent_offset + m])}, u = [{u}], limits {limits})",
+                    fam.span,
+                    hint="simulate saturates it: outside the hypotheses of Theorem theorem (the funnel guarantee "
+                         "no longer holds; the verdict rests on the simulation and the STL monitor)")
+
+
+def saturated_fraction(plan: Plan, u: np.ndarray) -> np.ndarray | None:
+    """Per agent, the fraction of the samples ``u`` ``(K, m)`` (saturated, as simulated) at which
+    the controller's demand lies beyond the family's limits, ``(A,)``; None when no family has
+    limits. Exact for the soft clip: its output is within ``w/4`` of a bound exactly when the
+    demand is beyond it (``kernel.soft_clip``); NaN without samples."""
+    from ..simulation.controller import input_limits
+
+    limits = input_limits(plan, None)
+    if limits is None:
+        return None
+    out = np.full(plan.layout.n_agents, np.nan)
+    if not len(u):
+        return out
+    tol = 1e-12 * (1.0 + np.abs(np.where(np.isfinite(limits.upper), limits.upper, 0.0)))
+    # soft clip: strictly beyond (a demand exactly at the bound is not saturated); hard clip
+    # (width 0): at the bound, the only thing the samples can tell
+    tol = np.where(limits.width > 0, -tol, tol)
+    at = (u >= limits.upper - limits.width / 4 - tol) | (u <= limits.lower + limits.width / 4 + tol)  # (K, m)
+    agent_at = np.zeros((len(u), plan.layout.n_agents), bool)
+    for fam in plan.layout.families:
+        if fam.n_input == 0:
+            continue
+        cols = at[:, fam.u_offset:fam.u_offset + fam.count * fam.n_input].reshape(len(u), fam.count, fam.n_input)
+        agent_at[:, fam.agent_offset:fam.agent_offset + fam.count] = cols.any(axis=2)
+    norms = input_norms(plan, u)
+    for off, count, k, bound, width in limits.norms:
+        fam = next(f for f in plan.layout.families if f.u_offset == off)
+        sl = slice(fam.agent_offset, fam.agent_offset + count)
+        agent_at[:, sl] |= norms[:, sl] >= bound - width / 4 + (1e-12 if width > 0 else -1e-12) * (1.0 + bound)
+    limited = np.zeros(plan.layout.n_agents, bool)
+    for f in plan.families:
+        if f.limits is not None:
+            limited[f.layout.agent_offset:f.layout.agent_offset + f.layout.count] = True
+    return np.where(limited, agent_at.mean(axis=0), np.nan)

@@ -18,6 +18,7 @@ import numpy as np
 from ..language import ast
 from ..diagnostics import Span, StlagcError
 from ..expr.lowered import Const, Op
+from .input_limits import family_limits
 from .context import Context, component_nodes, state_component
 from .family_dynamics import compile_model, input_count
 from .layout import Component, FamilyLayout, Layout
@@ -384,7 +385,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
         model = compile_model(ctx, k, spec, fam)
         coupling = _coupling(ctx, k, spec, fam)
         fam_plans.append(FamilyPlan(fam, model, coupling, ctx.doc.span_of(("agents", k)),
-                                    ctx.doc.key_span(("agents", k, "dynamics"))))
+                                    ctx.doc.key_span(("agents", k, "dynamics")), family_limits(ctx, k, spec, fam)))
         _initial(ctx, k, spec, fam, x0)
         tasks.extend(_tasks(ctx, k, spec, fam))
     unsteered_reads(layout, fam_plans, tasks, ctx.col)

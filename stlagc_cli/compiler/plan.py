@@ -85,6 +85,7 @@ class FamilyPlan:
     coupling: tuple[CouplingTerm, ...]
     span: Span
     dynamics_span: Span  # the family's `dynamics:` entry, where input diagnostics point
+    limits: object | None = None  # compiler.input_limits.FamilyLimits: the family's `inputs:` entry
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

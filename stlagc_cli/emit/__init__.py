@@ -63,6 +63,8 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         raise unsupported(f"solver '{options.solver}' has no emitted counterpart")
     if options.jacobian not in ("coloured", "sparse-fd", "none"):
         raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
+    if any(f.limits is not None for f in plan.families):  # kernel.InputLimits is not baked into the program yet
+        raise unsupported("families' input limits (inputs:) have no emitted counterpart yet")
     L = plan.layout
     smoothing = Smoothing.of(plan.options)
     table = ArrayTable()

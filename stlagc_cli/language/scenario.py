@@ -115,6 +115,10 @@ class SimulationOptions(Strict):
         "edge (BENCHMARKS.md)")
     resolution: Finite | None = Field(None, gt=0.0, description="verdict sampling step (default horizon/400)")
     saturation: tuple[Finite, Finite] | None = None
+    input_smoothing: Finite = Field(
+        0.25, ge=0.0, le=0.5, description="families' input limits: the saturation is C^1, blended over "
+        "this fraction of the range (upper - lower, or the norm bound) around each limit; it differs "
+        "from the hard clip by at most a quarter of that (0: the hard clip)")
     jacobian: Literal["coloured", "sparse-fd", "none"] = "coloured"
     max_steps: Count = Field(
         25_000, ge=1, description="stop a run that takes more solver steps than this (one that crawls along "
@@ -187,6 +191,28 @@ class Dynamics(Strict):
     inputs: Count | None = Field(None, ge=1)
 
 
+class InputLimitsSpec(Strict):
+    """A family's input limits: ``lower``/``upper`` per input component (either may be
+    omitted: unbounded on that side), or ``norm``, a bound on each member's Euclidean norm.
+    The controller of eq. ``controller`` ignores them: ``simulate`` saturates its output
+    (smoothly, ``options.simulation.input_smoothing``), outside Theorem ``theorem``."""
+
+    lower: list[Finite] | None = None
+    upper: list[Finite] | None = None
+    norm: Finite | None = Field(None, gt=0.0)
+
+    @field_validator("upper")
+    @classmethod
+    def _ordered(cls, v, info):
+        lower = info.data.get("lower")
+        if v is not None and lower is not None and len(v) == len(lower):
+            bad = [k for k, (lo, hi) in enumerate(zip(lower, v)) if not lo < hi]
+            if bad:
+                raise ValueError(f"input component {bad[0]}: the lower limit {lower[bad[0]]:g} must be below "
+                                 f"the upper one {v[bad[0]]:g}")
+        return v
+
+
 class Family(Strict):
     name: str
     ids: Scalar = Field(description="'1..N' for a family, or a single id such as 3")
@@ -195,6 +221,7 @@ class Family(Strict):
                         "naming no agent (past the family's ends) is skipped for that member")
     state: dict[str, Count]
     dynamics: Dynamics
+    inputs: InputLimitsSpec | None = Field(None, description="input limits of every member (saturated in simulate)")
     coupling: Coupling | list[Coupling] | None = None
     initial: dict[str, Scalar | list[Scalar]] | list[dict[str, Scalar | list[Scalar]]]
     task: str | None = None

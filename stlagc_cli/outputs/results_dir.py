@@ -27,7 +27,7 @@ from ..monitor import temporal_robustness as verify
 from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
-from ..analysis.inputs import input_norms
+from ..analysis.inputs import input_norms, saturated_fraction
 from .check_output import _num, to_json
 
 VERDICT, TRAJECTORY, CHECK, CSV = "verdict.json", "trajectory.npz", "check.json", "trajectory.csv"
@@ -86,14 +86,16 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
     }
     verdict = {"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
                "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)}
-    add_peak_inputs(verdict, plan, sim.u)
+    add_input_records(verdict, plan, sim.u)
     return verdict
 
 
-def add_peak_inputs(verdict: dict, plan, u: np.ndarray) -> None:
+def add_input_records(verdict: dict, plan, u: np.ndarray) -> None:
     """Per agent ``peak_input``, the largest Euclidean norm of ``u_i`` over the samples ``u``
     ``(K, m)`` (null without samples; 0 for an agent without input), and the largest of
-    all in the summary (``max_peak_input``, ``max_peak_input_agent``)."""
+    all in the summary (``max_peak_input``, ``max_peak_input_agent``). With families' input
+    limits, per agent ``saturated_fraction`` (of the samples) and a warning: the run is
+    outside Theorem ``theorem``."""
     peak = np.full(plan.layout.n_agents, np.nan)
     if len(u):
         with np.errstate(invalid="ignore"):
@@ -104,6 +106,19 @@ def add_peak_inputs(verdict: dict, plan, u: np.ndarray) -> None:
     top = int(np.argmax(np.where(finite, peak, -np.inf))) if finite.any() else None
     verdict["summary"]["max_peak_input"] = _num(peak[top]) if top is not None else None
     verdict["summary"]["max_peak_input_agent"] = int(plan.layout.agent_ids()[top]) if top is not None else None
+    frac = saturated_fraction(plan, np.asarray(u, float))
+    if frac is None:
+        return
+    for rec, p in zip(verdict["agents"], frac):
+        rec["saturated_fraction"] = _num(p)
+    hit = np.nan_to_num(frac) > 0
+    verdict["summary"]["saturated_agents"] = int(hit.sum())
+    if hit.any():
+        worst = int(np.argmax(np.nan_to_num(frac)))
+        verdict["warnings"].append(
+            f"input limits (inputs:) saturated {int(hit.sum())} agent(s) (agent {int(plan.layout.agent_ids()[worst])} "
+            f"{100 * frac[worst]:.3g} % of the time): outside the guarantee of Theorem theorem; the verdict rests on "
+            "the simulation and the STL monitor")
 
 
 def verdict_text(verdict: dict) -> str:

@@ -54,6 +54,9 @@ class ClosedLoop:
     funnels : Funnels
     saturation : (lo, hi) or None
         Optional elementwise clipping of ``u``; outside the paper's guarantee.
+    limits : bool
+        Saturate by the families' ``inputs:`` limits (:func:`input_limits`); False gives the
+        input the controller demands.
     float_path : bool
         Evaluate one-member task groups and small teams on floats (bit for bit the numpy
         path, faster); False forces the vectorised numpy path for every state (the
@@ -61,11 +64,12 @@ class ClosedLoop:
     """
 
     def __init__(self, plan: Plan, funnels: Funnels, saturation: tuple[float, float] | None = None, *,
-                 float_path: bool = True):
+                 float_path: bool = True, limits: bool = True):
         self.plan = plan
         self.funnels = funnels
         self.smoothing = Smoothing.of(plan.options)
-        self.saturation = saturation
+        # (lo, hi), None, or the families' kernel.InputLimits; limits=False: the demand (check's input_at_start)
+        self.saturation = input_limits(plan, saturation) if limits else saturation
         self.n = plan.layout.n_state
         self.m = plan.layout.n_input
         self.groups: list[GroupFunnel] = []
@@ -221,6 +225,32 @@ class CouplingBatch:
     rows: np.ndarray  # (M,) rows of x_dot
     node: Node
     cols: tuple[np.ndarray, ...]
+
+
+def input_limits(plan: Plan, saturation: tuple[float, float] | None):
+    """What the kernel saturates ``u`` with: ``saturation`` as given when no family has an
+    ``inputs:`` entry (the hard global clip, unchanged); else one
+    :class:`~stlagc_cli.simulation.kernel.InputLimits` over the whole input vector, with the
+    blend ``options.simulation.input_smoothing`` times each component's range (times
+    ``max(1, |bound|)`` for a one-sided limit, times the bound for a norm)."""
+    fams = [f for f in plan.families if f.limits is not None]
+    if not fams:
+        return saturation
+    m = plan.layout.n_input
+    lower, upper, width = np.full(m, -np.inf), np.full(m, np.inf), np.zeros(m)
+    frac = plan.options.simulation.input_smoothing
+    norms = []
+    for f in fams:
+        L, lim = f.layout, f.limits
+        cols = slice(L.u_offset, L.u_offset + L.count * L.n_input)
+        lower[cols], upper[cols] = np.tile(lim.lower, L.count), np.tile(lim.upper, L.count)
+        both = np.isfinite(lim.lower) & np.isfinite(lim.upper)
+        one = np.where(np.isfinite(lim.lower), np.abs(lim.lower), np.where(np.isfinite(lim.upper), np.abs(lim.upper), 0.0))
+        w = np.where(both, frac * (lim.upper - lim.lower), frac * np.maximum(1.0, one))
+        width[cols] = np.tile(np.where(both, np.minimum(w, 0.5 * (lim.upper - lim.lower)), w), L.count)
+        if np.isfinite(lim.norm):
+            norms.append((L.u_offset, L.count, L.n_input, float(lim.norm), float(frac * lim.norm)))
+    return kernel.InputLimits(lower, upper, width, tuple(norms), saturation)
 
 
 def _shape_key(node: Node):

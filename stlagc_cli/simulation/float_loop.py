@@ -37,8 +37,8 @@ class FloatLoop:
 
     @classmethod
     def build(cls, loop) -> FloatLoop | None:
-        if loop.float_groups is None:
-            return None
+        if loop.float_groups is None or not (loop.saturation is None or isinstance(loop.saturation, tuple)):
+            return None  # the families' input limits (kernel.InputLimits) stay on the numpy path
         couplings = []
         for k, batch in enumerate(loop.couplings):
             shared = loop.shared_vectors.get(k)

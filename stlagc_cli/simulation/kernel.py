@@ -141,16 +141,68 @@ def weighted_gradient(groups, x, t):
     return acc
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class InputLimits:
+    """The families' input limits over the whole input vector (``inputs:`` entries).
+
+    ``lower``, ``upper`` ``(m,)`` (``-inf``/``inf``: unbounded), ``width`` ``(m,)`` the blend of
+    :func:`soft_clip` (0: the hard clip); ``norms``: per family with a norm bound,
+    ``(u_offset, count, n_input, bound, width)``; ``clip``: the global
+    ``options.simulation.saturation`` ``(lo, hi)`` (hard, applied first) or None.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    width: np.ndarray
+    norms: tuple
+    clip: object = None
+
+
+def soft_clip(u, lower, upper, width):
+    """A C^1 saturation of ``u`` to ``[lower, upper]``, elementwise.
+
+    The identity on ``[lower + w, upper - w]``, the bound beyond ``upper + w`` (``lower - w``),
+    and between them the quadratic ``u - (u - upper + w)^2 / (4 w)`` that meets both with
+    matching slope; so ``|soft_clip - clip| <= w / 4`` everywhere, attained at the bounds, and
+    ``soft_clip(u) >= upper - w/4`` exactly when ``u >= upper``. ``w = 0`` is the hard clip;
+    ``w`` must not exceed half the range. Keeps the right-hand side smooth for BDF (a hard
+    clip is a kink: rooms N = 1000 took 2236 steps instead of 241, BENCHMARKS.md).
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = u - (upper - width)
+        up = np.where(z <= 0, u, np.where(z >= 2 * width, upper, u - z * z / (4 * width)))
+        z = (lower + width) - up
+        return np.where(z <= 0, up, np.where(z >= 2 * width, lower, up + z * z / (4 * width)))
+
+
+def limit_inputs(u, limits):
+    """``u`` ``(m,)`` (``(B, m)``) saturated by ``limits`` (:class:`InputLimits`): the global
+    clip, the components' :func:`soft_clip`, then each norm bound as a soft clip of ``|u_i|``."""
+    if limits.clip is not None:
+        u = np.clip(u, limits.clip[0], limits.clip[1])
+    u = soft_clip(u, limits.lower, limits.upper, limits.width)
+    for off, count, k, bound, width in limits.norms:
+        block = u[..., off:off + count * k].reshape(u.shape[:-1] + (count, k))
+        r = np.sqrt(np.sum(block * block, axis=-1))
+        s = soft_clip(r, -np.inf, bound, width)
+        scale = np.where(r > 0, s / np.where(r > 0, r, 1.0), 1.0)
+        u[..., off:off + count * k] = (block * scale[..., None]).reshape(u.shape[:-1] + (-1,))
+    return u
+
+
 def family_inputs(families, x, grad, n_input, saturation, G=None):
     """``u_i = -g_i(x_i)^T grad_i`` (eq. ``controller``), ``(m,)`` (``(B, m)``), laid out family
     by family, member by member; ``G`` (per family ``g`` of the block) when already at hand;
-    ``saturation`` ``(lo, hi)`` clips ``u`` (outside Theorem ``theorem``) or is None."""
+    ``saturation`` ``(lo, hi)`` clips ``u`` (outside Theorem ``theorem``), an
+    :class:`InputLimits` saturates it (:func:`limit_inputs`), or is None."""
     u = np.empty(x.shape[:-1] + (n_input,))
     for k, fam in enumerate(families):
         Gk = fam.per_block(fam.g, fam.states(x)) if G is None else G[k]
         uk = -transpose_apply(Gk, fam.states(grad))
         u[..., fam.u_offset:fam.u_offset + fam.count * fam.n_input] = uk.reshape(x.shape[:-1] + (-1,))
-    if saturation is not None:
+    if isinstance(saturation, InputLimits):
+        u = limit_inputs(u, saturation)
+    elif saturation is not None:
         np.clip(u, saturation[0], saturation[1], out=u)
     return u
 
@@ -286,6 +338,6 @@ def input_samples(inputs, t, X, n_input):
 
 #: What ``stlagc compile --emit`` copies into the standalone program, in this order
 #: (``EDGE`` is written as its value).
-COPIED = (GroupFunnel, FamilyBlock, scatter_add, transpose_apply, apply, modulated_errors, weighted_gradient,
+COPIED = (GroupFunnel, FamilyBlock, InputLimits, soft_clip, limit_inputs, scatter_add, transpose_apply, apply, modulated_errors, weighted_gradient,
           family_inputs, drift, add_input, vector_field, input_measures, funnel_margin, stop_margin, leavers, singular,
           initial_events, run_outcome, input_samples)
