@@ -139,3 +139,93 @@ def test_verdict_json_of_the_cli_has_peak_input(tmp_path):
     assert "largest input 50 (agent 1)" in res.output
     verdict = json.loads((out / "verdict.json").read_text())
     assert all(a["peak_input"] <= 100 for a in verdict["agents"])
+
+
+# ---------------------------------------------------------------------- input limits
+from stlagc_cli.simulation.kernel import soft_clip  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-50, 50), st.floats(-5, 5), st.floats(0.1, 10), st.one_of(st.just(0.0), st.floats(0.01, 0.5)))
+def test_soft_clip_is_within_a_quarter_width_of_the_clip(u, lo, span, frac):
+    hi = lo + span
+    w = frac * span
+    s = float(soft_clip(np.array([u]), lo, hi, w)[0])
+    assert lo - 1e-12 <= s <= hi + 1e-12
+    assert abs(s - min(max(u, lo), hi)) <= w / 4 + 1e-12
+    # beyond a bound exactly when the output is within w/4 of it (what saturated_fraction reads)
+    if w > 0 and abs(u - hi) > 1e-9 and abs(u - lo) > 1e-9:
+        assert (u > hi) == (s > hi - w / 4) and (u < lo) == (s < lo + w / 4)
+
+
+def test_soft_clip_is_c1_and_monotone():
+    u = np.linspace(-3, 4, 70001)
+    s = soft_clip(u, 0.0, 1.0, 0.25)
+    slope = np.diff(s) / np.diff(u)
+    assert np.all(slope >= -1e-12) and np.all(slope <= 1 + 1e-9)
+    assert np.max(np.abs(np.diff(slope))) < 1e-3  # no jump in the slope (a hard clip jumps by 1)
+    assert np.array_equal(soft_clip(u, 0.0, 1.0, 0.0), np.clip(u, 0.0, 1.0))  # width 0: the hard clip
+
+
+ROOMS_LIMITED = "    inputs: {lower: [0], upper: [1]}          # the valve nu in [0, 1] (Sec. V-A)\n"
+
+
+def rooms_with_limits(tmp_path: Path) -> Path:
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "specs" / "rooms.yaml").read_text(encoding="utf-8")
+    marker = "    dynamics: {model: thermal_room}"
+    i = text.index(marker)
+    j = text.index("\n", i) + 1
+    path = tmp_path / "rooms_limited.yaml"
+    path.write_text(text[:j] + ROOMS_LIMITED + text[j:], encoding="utf-8")
+    return path
+
+
+def test_rooms_with_the_valve_in_0_1_saturate_and_say_so(tmp_path):
+    result = check(rooms_with_limits(tmp_path), {"N": 20})
+    assert result.ok
+    lim = result.plan.families[0].limits
+    assert lim.lower.tolist() == [0.0] and lim.upper.tolist() == [1.0]
+    sim = simulate(result.plan, result.funnels)
+    assert sim.success
+    assert sim.u.min() >= 0.0 and sim.u.max() <= 1.0  # saturated, never outside the valve's range
+    verdict = make_verdict(result, sim)
+    assert verdict["summary"]["all_satisfied"]
+    frac = [a["saturated_fraction"] for a in verdict["agents"]]
+    assert all(0.0 <= f < 1.0 for f in frac) and max(frac) > 0
+    assert verdict["summary"]["saturated_agents"] == sum(f > 0 for f in frac)
+    assert any("outside the guarantee of Theorem theorem" in w and "input limits" in w for w in verdict["warnings"])
+    # check's input_at_start is the demand, not the saturated input
+    unlimited = check(Path(__file__).resolve().parents[1] / "specs" / "rooms.yaml", {"N": 20})
+    assert np.array_equal(result.inputs_at_start, unlimited.inputs_at_start)
+
+
+def test_norm_limit_bounds_the_euclidean_norm(tmp_path):
+    spec = tmp_path / "norm.yaml"
+    spec.write_text("""\
+scenario: {name: norm}
+agents:
+  - name: a
+    ids: 1
+    state: {x: 2}
+    dynamics: {model: single_integrator}
+    inputs: {norm: 0.5}
+    initial: {x: [0, 0]}
+    task: "F[0,10] (norm(x[1] - [3, 4]) <= 1)"
+""", encoding="utf-8")
+    result = check(spec)
+    assert result.ok
+    sim = simulate(result.plan, result.funnels)
+    norms = input_norms(result.plan, sim.u)[:, 0]
+    assert norms.max() <= 0.5 + 1e-12
+    assert make_verdict(result, sim)["agents"][0]["saturated_fraction"] > 0
+
+
+def test_emit_refuses_family_limits_instead_of_diverging(tmp_path):
+    from stlagc_cli.diagnostics import StlagcError
+    from stlagc_cli.emit import emit_program
+
+    result = check(rooms_with_limits(tmp_path), {"N": 6})
+    with pytest.raises(StlagcError) as exc:
+        emit_program(result)
+    assert exc.value.diagnostics[0].code == "emit-unsupported"

@@ -168,7 +168,7 @@ def soft_clip(u, lower, upper, width):
     ``w`` must not exceed half the range. Keeps the right-hand side smooth for BDF (a hard
     clip is a kink: rooms N = 1000 took 2236 steps instead of 241, BENCHMARKS.md).
     """
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # the branches np.where drops
         z = u - (upper - width)
         up = np.where(z <= 0, u, np.where(z >= 2 * width, upper, u - z * z / (4 * width)))
         z = (lower + width) - up
