@@ -139,6 +139,12 @@ def test_verdict_json_of_the_cli_has_peak_input(tmp_path):
     assert "largest input 50 (agent 1)" in res.output
     verdict = json.loads((out / "verdict.json").read_text())
     assert all(a["peak_input"] <= 100 for a in verdict["agents"])
+    html = tmp_path / "report.html"
+    res = CliRunner().invoke(app, ["report", str(out), "-o", str(html)])
+    assert res.exit_code == 0, res.output
+    page = html.read_text(encoding="utf-8")
+    assert "Peak |u|" in page  # the agents table's column
+    assert "peak |u| = 50" in page  # the marker on agent 1's input plot
 
 
 # ---------------------------------------------------------------------- input limits

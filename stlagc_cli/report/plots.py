@@ -125,6 +125,13 @@ def input_plot(m: ReportData, aid: int, uid: str) -> str:
     for k in range(u.shape[1]):
         ax.line(t, u[:, k], color=palette(k + 3), width=1.5,
                 label=f"u[{aid}][{k}]" if u.shape[1] > 1 else None)
+    if len(t):  # the peak of |u_i| (verdict's peak_input): where the demand is largest
+        norms = np.sqrt(np.sum(u * u, axis=1))
+        if np.isfinite(norms).any():
+            k = int(np.nanargmax(norms))
+            comp = int(np.argmax(np.abs(u[k])))
+            ax.markers([t[k]], [u[k, comp]], color=palette(comp + 3), shape="circle", size=5.0,
+                       label=f"peak |u| = {norms[k]:.4g}")
     return ax.render()
 
 

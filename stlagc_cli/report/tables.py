@@ -120,6 +120,10 @@ def agents_table_json(m: ReportData) -> str:
         data["funnel_margin"] = _json_floats([as_float(v.get("funnel_margin")) for v in vs])
         data["r"] = _json_floats([as_float(v.get("r", (m.funnel_by_id.get(i) or {}).get("r")))
                                   for i, v in zip(ids, vs)])
+        peaks = [as_float(v.get("peak_input")) for v in vs]  # verdicts before issue 9 have none
+        if any(math.isfinite(x) for x in peaks):
+            cols.append(dict(key="peak_input", label="Peak |u|", type="num"))
+            data["peak_input"] = _json_floats(peaks)
         left = [as_float(v.get("left_funnel_at")) for v in vs]
         if any(math.isfinite(x) for x in left):
             cols.append(dict(key="left", label="Left funnel at", type="num"))
