@@ -21,11 +21,9 @@ same interval; a value the policy picks lies inside by construction (tested).
 The default policy ("wide", DESIGN.md: narrow funnels made the room chain fail) puts
 ``rho(x0)`` in the middle of the funnel at t = 0 (zero initial effort) with
 ``gamma_0`` at least ``1.5 (rho_max - r)``, takes ``gamma_inf`` at 0.9 of its upper end and a
-modest ``r = 0.3 rho_max``. Under ``policy: bounded`` (the default since issue 9) that width is
-narrowed for the agents whose input at t = 0+ would exceed ``max_initial_input`` (rho(x0)
-close to the upper bound): a second pass caps their gain ``|eps J|`` at t = 0
-(:func:`bounded_gamma_0`, ``gain_cap``; the pass is ``analysis/inputs.py``). An agent 5e-4
-from its target got ``|u(0)| = 13,681`` under ``policy: fraction``.
+modest ``r = 0.3 rho_max``. ``policy: bounded`` (default) narrows that width where the input
+at t = 0+ would exceed ``max_initial_input``: a second pass caps the gain ``|eps J|`` at t = 0
+(:func:`bounded_gamma_0`, ``gain_cap``; ``analysis/inputs.py``).
 
 Relaxation (opt-in, ``options.funnel.relax_rho_max``): when ``rho(x0) >= rho_opt`` the
 interval of ``rho_max`` is empty (the paper's own room tasks ``phi_i``, i = 3..N-2:
