@@ -28,7 +28,8 @@ from .analysis.funnel_overrides import funnel_overrides
 from .analysis.graphs import Graphs, build_graphs
 from .analysis.input_region import check_input_region
 from .analysis.predicates import GroupAnalysis, analyse_group
-from .analysis.synthesis import Funnels, synthesise
+from .analysis.inputs import bounded_funnels, report_limits_at_start, report_small_headroom
+from .analysis.synthesis import Funnels
 from .compiler.compile import compile_scenario
 from .compiler.deployment import DeploymentPlan, resolve_deployment
 from .compiler.plan import Plan
@@ -56,6 +57,7 @@ class CheckResult:
     deployment: DeploymentPlan | None = None  # where the plant differs from the model (``deployment:``)
     design: Design | None = None  # the campaign of the ``sweep:`` section, resolved
     contracts: Contracts | None = None  # every agent's assume-guarantee contract (Sec. subsec:stl_to_agc)
+    inputs_at_start: np.ndarray | None = None  # (m,) u(x0, 0+) of eq. controller (analysis/inputs.py)
 
     @property
     def ok(self) -> bool:
@@ -96,6 +98,7 @@ class Checking:
     deployment: DeploymentPlan | None = None
     design: Design | None = None
     contracts: Contracts | None = None
+    inputs_at_start: np.ndarray | None = None  # (m,) u(x0, 0+), unsaturated
 
 
 def _load(s: Checking) -> Checking:
@@ -144,7 +147,9 @@ def _predicates(s: Checking) -> Checking:
 def _synthesis(s: Checking) -> Checking:
     plan, col, rho0 = s.plan, s.diagnostics, s.rho0
     overrides, spans = funnel_overrides(s.doc, s.scenario, plan, col)
-    funnels = synthesise(plan, rho0, s.rho_opt, overrides, spans, col)
+    funnels, u0 = bounded_funnels(plan, rho0, s.rho_opt, overrides, spans, col)  # options.funnel.policy
+    report_small_headroom(plan, funnels, u0, col)
+    report_limits_at_start(plan, u0, col)
     theorem = s.theorem
     n_relaxed = int(funnels.relaxed.sum())
     if n_relaxed:
@@ -170,7 +175,8 @@ def _synthesis(s: Checking) -> Checking:
     if n_relaxed and theorem.label:
         theorem = Theorem(theorem.label, theorem.satisfaction,
                           theorem.text + f"; {n_relaxed} relaxed funnels are outside Theorem theorem")
-    return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem)
+    return dataclasses.replace(s, funnels=funnels, conditions=s.conditions + (row,), theorem=theorem,
+                               inputs_at_start=u0)
 
 
 def _assumptions(s: Checking) -> Checking:
@@ -246,7 +252,7 @@ def check(path: str | Path, sets: Mapping[str, float] | None = None, *, text: st
         timings[name] = time.perf_counter() - t0
     return CheckResult(s.plan, s.graphs, s.analyses, s.funnels, s.conditions, s.theorem,
                        tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text, s.deployment, s.design,
-                       s.contracts)
+                       s.contracts, s.inputs_at_start)
 
 
 def check_text(text: str, file: str, sets: Mapping[str, float] | None = None) -> CheckResult:
