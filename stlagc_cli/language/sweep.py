@@ -33,14 +33,19 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
+def _ordered(key: str):
+    """A model validator: ``key: [lo, hi]`` needs ``lo <= hi``."""
+    def check(self):
+        lo, hi = getattr(self, key)
+        if not lo <= hi:
+            raise ValueError(f"{key}: [lo, hi] needs lo <= hi")
+        return self
+    return model_validator(mode="after")(check)
+
+
 class Uniform(_Strict):
     uniform: tuple[float, float]
-
-    @model_validator(mode="after")
-    def _ordered(self):
-        if not self.uniform[0] <= self.uniform[1]:
-            raise ValueError("uniform: [lo, hi] needs lo <= hi")
-        return self
+    _ordered = _ordered("uniform")
 
 
 class Normal(_Strict):
@@ -55,12 +60,7 @@ class Normal(_Strict):
 
 class Offset(_Strict):
     offset: tuple[float, float]
-
-    @model_validator(mode="after")
-    def _ordered(self):
-        if not self.offset[0] <= self.offset[1]:
-            raise ValueError("offset: [lo, hi] needs lo <= hi")
-        return self
+    _ordered = _ordered("offset")
 
 
 class OffsetNormal(_Strict):
