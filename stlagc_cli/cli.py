@@ -180,6 +180,43 @@ def explain_cmd(code: Optional[str] = typer.Argument(None, help="a diagnostic co
     _run(None, False, body)
 
 
+# --- stlagc sweep (issue 12): a Monte-Carlo campaign and CMA-ES falsification on Dask -----------
+
+@app.command("sweep")
+def sweep_cmd(spec: str = typer.Argument(..., help="scenario YAML file with a sweep: section"),
+              out: Optional[Path] = typer.Option(None, "--out", help="campaign directory (runs.parquet, summary.json)"),
+              scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDR",
+                                                      help="a running Dask scheduler, e.g. tcp://host:8786 "
+                                                           "(default: a local cluster)"),
+              workers: Optional[int] = typer.Option(None, "--workers", min=1,
+                                                    help="local worker processes (default: one per core)"),
+              resume: bool = typer.Option(False, "--resume", help="continue an interrupted campaign in --out"),
+              falsify_: bool = typer.Option(False, "--falsify", help="then run the CMA-ES search of sweep.falsify"),
+              samples: Optional[int] = typer.Option(None, "--samples", min=0,
+                                                    help="override sweep.samples (0 with --falsify: search only)"),
+              seed: Optional[int] = typer.Option(None, "--seed", min=0, help="override sweep.seed"),
+              sample: Optional[int] = typer.Option(None, "--sample", metavar="K", min=0,
+                                                   help="write sample K as a scenario (with -o) instead of running"),
+              output: Optional[Path] = typer.Option(None, "-o", "--output", help="with --sample: the YAML file"),
+              set_: Optional[list[str]] = SetOption) -> None:
+    """Run the scenario's campaign: Monte-Carlo samples (and a falsification search) on Dask.
+
+    Writes DIR/runs.parquet (one row per sample), DIR/summary.json (satisfaction rate with its
+    95 % interval), DIR/worst.yaml; with --falsify also DIR/falsify.parquet. Ctrl-C stops
+    cleanly (exit 130); --resume continues without redoing a finished batch.
+    """
+
+    def body():
+        from .campaign.command import run_sweep_command
+
+        code = run_sweep_command(spec, out=out, scheduler=scheduler, workers=workers, resume=resume,
+                                 falsify=falsify_, samples=samples, seed=seed, sample=sample, output=output,
+                                 sets=_sets(set_), progress=sys.stderr.isatty(), echo=typer.echo)
+        raise typer.Exit(code)
+
+    _run(spec, False, body)
+
+
 def main() -> None:
     app()
 

@@ -113,7 +113,8 @@ def _client(scheduler: str | None, workers: int | None):
 
 def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None = None, workers: int | None = None,
                  resume: bool = False, progress: bool = False,
-                 on_batch: Callable[[int, list[dict]], None] | None = None) -> dict:
+                 on_batch: Callable[[int, list[dict]], None] | None = None,
+                 falsify: bool = False) -> dict:
     """Run every sample of ``ctx.design`` that is not on disk yet; return the summary.
 
     Parameters
@@ -127,6 +128,13 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
         LocalCluster worker processes (default: one per core).
     resume : bool
         Continue a campaign whose batches are partly on disk.
+    falsify : bool
+        After the Monte-Carlo samples (none when ``design.samples`` is 0), run the CMA-ES
+        search of ``design.falsify`` on the same workers; writes ``DIR/falsify.parquet`` and
+        the progress curve into ``summary.json``.
+
+    Whatever ran, ``DIR/worst.yaml`` is the scenario of the row with the smallest
+    robustness (Monte-Carlo or falsifier), which ``stlagc simulate`` reproduces.
     """
     from distributed import as_completed
 
@@ -161,18 +169,101 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
             bar.update(rows)
             if on_batch is not None:
                 on_batch(b, rows)
+        if falsify:
+            found = _falsify_on(client, shipped, ctx, progress, _worst_values(ctx, directory, len(batches)))
     finally:  # Ctrl-C or a failure: whole batches stay on disk, and nothing claims completeness
 
         bar.close()
         client.close()
         if cluster is not None:
             cluster.close()
-    table = read_rows(batch_path(directory, b) for b in range(len(batches)))
-    table = table.sort_by("sample")
     import pyarrow.parquet as pq
 
+    table = read_rows(batch_path(directory, b) for b in range(len(batches)))
+    if table is None:  # a falsification only (no Monte-Carlo samples): an empty table of the same columns
+        table = _empty_table(ctx)
+    table = table.sort_by("sample")
     write_atomic(directory / RUNS, lambda f: pq.write_table(table, f))
-    return write_summary(directory, ctx, table)
+    falsification = None
+    candidates = []
+    if falsify:
+        candidates = found.pop("rows")
+        if candidates:
+            write_rows(directory / FALSIFY, candidates)
+        best = found.pop("best")
+        falsification = {**found, "best_sample": None if best is None else int(best["sample"]),
+                         "best_objective": _finite(found["best_objective"]),
+                         "curve": [_finite(v) for v in found["curve"]]}  # a refused candidate scores inf
+    _write_worst(directory, ctx, table.to_pylist() + candidates)
+    return write_summary(directory, ctx, table, falsification)
+
+
+FALSIFY, WORST = "falsify.parquet", "worst.yaml"
+
+
+def _finite(v) -> float | None:
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
+def _empty_table(ctx: Context):
+    import pyarrow as pa
+
+    schema = pa.Table.from_pylist([run_sample(ctx, 0)]).schema
+    return schema.empty_table()
+
+
+def _worst_values(ctx: Context, directory: Path, n_batches: int):
+    """The sampled values of the Monte-Carlo row of smallest robustness (None without one)."""
+    import numpy as np
+
+    table = read_rows(batch_path(directory, b) for b in range(n_batches))
+    rows = [] if table is None else [r for r in table.to_pylist() if r["min_robustness"] is not None
+                                     and math.isfinite(r["min_robustness"])]
+    if not rows:
+        return None
+    worst = min(rows, key=lambda r: (r["min_robustness"], r["sample"]))
+    return np.array([worst[d.name] for d in ctx.design.dimensions], float)
+
+
+def _falsify_on(client, shipped, ctx: Context, progress: bool, start=None) -> dict:
+    """The CMA-ES search, every generation's candidates as one Dask task each."""
+    from .falsify import falsify as search
+
+    def evaluate_many(batch):
+        futures = [client.submit(run_one, shipped, k, v, key=f"stlagc-falsify-{k}-{ctx.design.seed}", pure=False,
+                                 retries=2) for k, v in batch]
+        return client.gather(futures)
+
+    def show(k, best):
+        if progress:
+            sys.stderr.write(f"\rfalsify: {k}/{ctx.design.falsify.budget} simulations, smallest {best:.4g} ")
+            sys.stderr.flush()
+
+    try:
+        return search(ctx, evaluate_many, show, start)
+    finally:
+        if progress:
+            sys.stderr.write("\n")
+
+
+def run_one(ctx: Context, index: int, values) -> dict:
+    """A Dask task: one candidate of the falsifier (its values given, not drawn)."""
+    return run_sample(ctx, index, values)
+
+
+def _write_worst(directory: Path, ctx: Context, rows: list[dict]) -> None:
+    """``DIR/worst.yaml``: the row of smallest robustness, as a scenario ``stlagc simulate`` reproduces."""
+    import numpy as np
+
+    from .scenario_out import sample_scenario
+
+    scored = [r for r in rows if r.get("min_robustness") is not None and math.isfinite(r["min_robustness"])]
+    if not scored:
+        return
+    worst = min(scored, key=lambda r: (r["min_robustness"], r["sample"]))
+    values = np.array([worst[d.name] for d in ctx.design.dimensions], float)
+    text = sample_scenario(ctx, int(worst["sample"]), values)
+    write_atomic(directory / WORST, lambda f: f.write(text.encode()))
 
 
 def _resumed_batch(directory: Path) -> int | None:

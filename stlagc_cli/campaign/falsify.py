@@ -37,8 +37,12 @@ def objective(row: dict, which: str) -> float:
     return REFUSED if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)
 
 
-def falsify(ctx: Context, evaluate_many, progress=None) -> dict:
+def falsify(ctx: Context, evaluate_many, progress=None, start: np.ndarray | None = None) -> dict:
     """Search for the worst sample; ``evaluate_many(list of (index, values)) -> rows`` runs them.
+
+    ``start`` (shape ``(D,)``, default the nominal point) is where the search begins: the
+    campaign passes its worst Monte-Carlo sample, so the search refines it instead of
+    rediscovering it.
 
     Returns
     -------
@@ -53,7 +57,8 @@ def falsify(ctx: Context, evaluate_many, progress=None) -> dict:
     nominal = np.array([d.nominal if math.isfinite(d.nominal) else 0.5 * (a + b)
                         for d, a, b in zip(design.dimensions, lo, hi)])
     width = np.where(hi > lo, hi - lo, 1.0)
-    z0 = np.clip((nominal - lo) / width, 0.0, 1.0)[free]
+    origin = nominal if start is None else np.asarray(start, float)
+    z0 = np.clip((origin - lo) / width, 0.0, 1.0)[free]
     cma = _cma()
     opts = {"bounds": [0.0, 1.0], "seed": int(design.seed) + 1, "verbose": -9, "maxfevals": spec.budget,
             "tolfun": 0.0, "tolx": 1e-9}

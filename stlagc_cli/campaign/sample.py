@@ -125,6 +125,8 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
         deployment = _deployment(design, index, x0, plant_params if plant is not None else {}, sat)
         sim = simulate(controller.plan, controller.funnels, x0=x0, options=options, deployment=deployment,
                        plant=plant)
+        if not sim.t[-1] > sim.t[0]:  # stopped at t = 0: rho(x0) outside a funnel, the feedback is undefined there
+            raise _Refused(f"the simulation could not start: {sim.message}")
         verdict = make_verdict(controller, sim)
         s = verdict["summary"]
         exits = sorted(sim.left_funnel, key=lambda e: e[1])
@@ -140,7 +142,9 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
             "inside_domain": inside,
         })
     except _Refused as exc:
-        row.update(_failed_row(nominal, f"the perturbed scenario fails check: {exc}"))
+        text = str(exc)
+        row.update(_failed_row(nominal, text if text.startswith("the simulation") else
+                               f"the perturbed scenario fails check: {text}"))
     row["violation_inside_domain"] = bool(row.get("inside_domain") and not row.get("all_satisfied"))
     row["wall_time_s"] = time.perf_counter() - t0
     for d, v in zip(design.dimensions, values):
