@@ -66,3 +66,17 @@ agents:
 
 report:
   focus: [1, 2, N-1, N]      # the rooms of Figs. fig:room_temperature and fig:room
+
+# stlagc sweep specs/rooms.yaml --out DIR: the paper's own input constraint and a model mismatch.
+# The paper's valve is a fraction, nu in [0, 1], which its controller ignores: every sample
+# saturates the input to [0, 1]. The plant's heat exchange between rooms, alpha (in both the
+# room dynamics a = -2 alpha - ... and the coupling 0.8 alpha (T[i-1] + T[i+1])), is within
+# +-20 % of the nominal 0.05; the controller keeps the nominal alpha, funnels and gains.
+# The nominal run (stlagc simulate specs/rooms.yaml) ignores this section.
+sweep:
+  samples: 40        # about 20 s each at N = 1000: the saturated valve makes the BDF take ~10x the steps
+  seed: 5
+  plant:
+    alpha: {relative: 0.2}
+  saturation: [0, 1]
+  falsify: {budget: 12, objective: robustness}

@@ -231,6 +231,13 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
     """
     from .report import build_report, load_results, write_report
 
+    from .report.campaign import is_campaign_dir, write_campaign_report
+
+    if is_campaign_dir(source):  # the output of stlagc sweep: its own page (campaign.py)
+        try:
+            return write_campaign_report(source, output)
+        except OSError as exc:
+            raise _unwritable(Path(output), exc) from exc
     run_result = None
     if Path(source).is_dir():
         check_json, verdict, traj = load_results(source, sets=[f"{k}={v:g}" for k, v in (sets or {}).items()])
