@@ -44,21 +44,22 @@ def test_ctrl_c_stops_the_cli_cleanly_and_resume_completes_each_sample_once(tmp_
     samples = 400  # 200 batches of 2: far more than the time to the first one
     proc = subprocess.Popen([sys.executable, "-m", "stlagc_cli", "sweep", str(SPEC), "--out", str(out),
                              "--workers", "1", "--samples", str(samples)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
+                            start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while len(done_batches(out)) < 2:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no batch finished within 120 s"
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)  # what Ctrl-C sends
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C on a terminal does: the whole group, workers included
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+    assert "interrupted" in err and "Traceback" not in err, err  # no worker prints its KeyboardInterrupt
     kept = done_batches(out)
     assert kept and len(kept) < samples // 2, "the interrupt came after the end"
     assert not (out / "summary.json").exists() and not (out / RUNS).exists()
