@@ -62,7 +62,7 @@ def main() -> None:
     out["per_sample_s"] = sim_total / n
 
     t = time.perf_counter()
-    LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40).close()
+    LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40).close()
     out["cluster_start_2_workers_s"] = time.perf_counter() - t
 
     for w in [int(x) for x in args.workers.split(",")]:

@@ -116,7 +116,7 @@ def _client(scheduler: str | None, workers: int | None):
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+                               dashboard_address=":0", silence_logs=40)  # any free port: never 8787 taken
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
