@@ -307,8 +307,10 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
             te = _root(lambda s: margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
                 ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
-            ts[row], xs[row] = te, dense(te)
-            return ts[:row + 1], xs[:row + 1], (te, xs[row].copy()), steps, solver
+            if te > ts[row - 1]:  # (an exit at the last sample's time, e.g. t = 0, adds no sample)
+                ts[row], xs[row] = te, dense(te)
+                row += 1
+            return ts[:row], xs[:row], (te, xs[row - 1].copy()), steps, solver
         # The interpolant is built only for steps that cover a sample (most steps of a
         # stiff run cover none).
         dense = solver.dense_output() if k < len(t_eval) and t_eval[k] <= t_new else None
