@@ -35,7 +35,8 @@ def _fail(exc: StlagcError, path: str | None, as_json: bool) -> None:
         print(json.dumps(failure_json(exc.diagnostics), indent=1))
     else:
         typer.echo(failure_text(exc.diagnostics, path), err=True)
-    raise typer.Exit(2 if usage else 1)
+    # 4: the disk filled up while writing results (README, "Commands").
+    raise typer.Exit(4 if any(d.code == "disk-full" for d in exc.diagnostics) else 2 if usage else 1)
 
 
 def _run(path: str | None, as_json: bool, body) -> None:
@@ -99,15 +100,19 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                  horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
                  solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
                  rtol: Optional[float] = typer.Option(None), atol: Optional[float] = typer.Option(None),
-                 csv: bool = typer.Option(False, "--csv", help="also write trajectory.csv")) -> None:
-    """Compile, simulate the closed loop, verify every task; write verdict.json and trajectory.npz."""
+                 csv: bool = typer.Option(False, "--csv", help="also write trajectory.csv"),
+                 save: Optional[str] = typer.Option(None, "--save", metavar="ARRAYS[@AGENTS]",
+                                                    help="arrays (all, none, x,u,rho,funnel) and agents (all, focus, "
+                                                         "worst:K, I..J, joined with +) kept in trajectory.zarr; "
+                                                         "default all@auto: every agent up to 10000")) -> None:
+    """Compile, simulate the closed loop, verify every task; write verdict.json, trajectory.zarr, agents.parquet."""
 
     def body():
         from .outputs.results_dir import verdict_text
         from .run import RunOptions, run
 
         options = RunOptions(simulation={"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol},
-                             out=out, csv=csv, progress=not json_ and sys.stderr.isatty())
+                             out=out, csv=csv, save=save, progress=not json_ and sys.stderr.isatty())
         result = run(spec, _sets(set_), options)
         if result.verdict is None:
             _print_check_failure(result.check, json_)

@@ -404,6 +404,12 @@ _ENTRIES = (
         The file named by --emit cannot be written: a missing parent directory, no
         permission, a full disk. A usage error (exit code 2).""",
          no_golden="concerns an output path on the command line, not the scenario file"),
+    Code("disk-full", "error", "command", "the disk filled up while writing a results directory", (), """
+        'stlagc simulate --out DIR' ran out of disk space (or quota) while writing DIR. The
+        directory has no verdict.json (it is written last), so it never claims a finished
+        run. Free some space, or keep less of the trajectory with --save (e.g. --save
+        rho@worst:100), and run again. Exit code 4.""",
+         no_golden="concerns the disk the results are written to, not the scenario file"),
     Code("unknown-code", "error", "command", "'stlagc explain' of a code that does not exist", (), """
         'stlagc explain CODE' knows the codes listed by 'stlagc explain' (no argument); the
         hint suggests near matches. A usage error (exit code 2).""", no_golden=_COMMAND_LINE),

@@ -22,6 +22,7 @@ and call :func:`run_checked` with each run's options.
 from __future__ import annotations
 
 import dataclasses
+import errno
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -55,9 +56,11 @@ class RunOptions:
     x0 : ``(n,)`` initial state laid out as ``plan.layout``; None: the scenario's. The
         funnels stay those synthesised for the scenario's initial state (a sampled start
         may lie outside the guarantee's domain; the verdict says whether the tasks hold).
-    out : the results directory to write (``check.json``, ``trajectory.npz``, then
-        ``verdict.json``); None writes nothing.
+    out : the results directory to write (``check.json``, ``trajectory.zarr``,
+        ``agents.parquet``, then ``verdict.json``); None writes nothing.
     csv : also write ``trajectory.csv`` into ``out``.
+    save : which arrays and agents ``trajectory.zarr`` keeps (``--save``, e.g.
+        ``"x,rho@worst:100"``; see :mod:`stlagc_cli.outputs.save`); None: the default.
     progress : draw a progress bar on stderr during a long simulation.
     """
 
@@ -66,6 +69,7 @@ class RunOptions:
     x0: np.ndarray | None = None
     out: str | Path | None = None
     csv: bool = False
+    save: str | None = None
     progress: bool = False
 
 
@@ -104,7 +108,7 @@ class RunResult:
         return text if self.simulation.success else f"{text}; {self.simulation.message}"
 
     def trajectory(self) -> dict[str, np.ndarray] | None:
-        """The arrays of ``trajectory.npz`` (``t`` (K,), ``x`` (K, n), ``u`` (K, m), ...), or None."""
+        """The arrays of the whole run (``t`` (K,), ``x`` (K, n), ``u`` (K, m), ``rho_psi`` (K, A), ...), or None."""
         from .outputs.results_dir import trajectory_arrays
 
         return None if self.simulation is None else trajectory_arrays(self.check, self.simulation)
@@ -142,11 +146,17 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     check result is not modified, so one result serves any number of runs.
     """
     from .outputs.results_dir import make_verdict, write_results
+    from .outputs.save import parse_save
     from .simulation.integrate import simulate
 
     options = options or RunOptions()
     if not result.ok or not options.simulate:
         return RunResult(result)
+    try:
+        save = parse_save(options.save)
+    except ValueError as exc:
+        raise UsageError(error("bad-option", str(exc), hint="e.g. --save all, --save x,rho@focus+worst:100, "
+                                                            "--save rho@1..100")) from None
     sim_options = resolve_simulation_options(result, options.simulation)
     sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
                    deployment=result.deployment, plant=deployed_plant(result))
@@ -154,8 +164,13 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
         return RunResult(result, sim, make_verdict(result, sim))
     out = Path(options.out)
     try:
-        verdict = write_results(out, result, sim, csv=options.csv)
+        verdict = write_results(out, result, sim, csv=options.csv, save=save)
     except OSError as exc:
+        if exc.errno in _DISK_FULL:
+            raise StlagcError(error("disk-full", f"the disk is full: cannot finish writing {out}/ "
+                                    f"({exc.strerror or exc}); it has no verdict.json, so it is not a finished run",
+                                    hint="free some space, or keep less with --save (e.g. --save rho@worst:100), "
+                                         "and run again")) from exc
         raise _unwritable(out, exc) from exc
     return RunResult(result, sim, verdict, out)
 
@@ -295,6 +310,9 @@ def compile_program(spec: str | Path, target: str | Path, sets: Mapping[str, flo
     except OSError as exc:
         raise _unwritable(path, exc) from exc
     return ProgramResult(result, path, len(source.encode()))
+
+
+_DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 
 def _unwritable(path: Path, exc: OSError) -> StlagcError:

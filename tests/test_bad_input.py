@@ -206,7 +206,7 @@ def test_resolution_too_fine_is_refused_with_the_estimate(tmp_path: Path) -> Non
     result, caught, _ = run_cli(["simulate", str(path), "--out", str(tmp_path / "out")])
     assert result.exit_code == 1 and "[too-large]" in result.output, result.output
     assert re.search(r"need about [\d.e+]+ [kMGT]B", result.output), result.output
-    assert not (tmp_path / "out" / "trajectory.npz").exists()
+    assert not (tmp_path / "out" / "trajectory.zarr").exists()
 
 
 def test_crawling_run_stops_at_the_step_budget(tmp_path: Path) -> None:

@@ -203,8 +203,10 @@ def test_simulate_example1(tmp_path: Path) -> None:
     verdict = json.loads((out / "verdict.json").read_text())
     assert verdict["summary"]["all_satisfied"] is True
     assert verdict["summary"]["total"] == 3
-    with np.load(out / "trajectory.npz") as traj:
-        assert len(traj.files) > 0
+    from stlagc_cli import results
+
+    traj = results.open(out).trajectory()
+    assert traj is not None and traj["x"].shape[0] == len(traj["t"]) > 0
 
 
 # ----------------------------------------------------------------------------- a real process

@@ -68,7 +68,7 @@ def test_report_of_a_folder_with_a_broken_trajectory_is_exit_1(tmp_path):
     shutil.copy(SPECS / "example1.yaml", tmp_path)
     out = tmp_path / "out"
     assert invoke("simulate", str(tmp_path / "example1.yaml"), "--out", str(out)).exit_code == 0
-    (out / "trajectory.npz").write_bytes(b"not a zip file")
+    (out / "trajectory.zarr" / "zarr.json").write_bytes(b"not a zarr group")
     res = invoke("report", str(out), "-o", str(tmp_path / "r.html"))
     assert res.exit_code == 1 and "[bad-results-file]" in res.output, res.output
 

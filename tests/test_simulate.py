@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from stlagc_cli import results
 from stlagc_cli.outputs import results_dir as results_mod
 from stlagc_cli.simulation import integrate as simulate_mod
 from stlagc_cli.cli import app
@@ -133,8 +134,9 @@ def test_cli_simulate_example1_exit_code_and_files(tmp_path, example1):
     assert res.exit_code == 0, res.output
     assert "3 of 3 tasks satisfied" in res.stdout
     assert "Traceback" not in res.output
-    for name in ("verdict.json", "trajectory.npz", "check.json"):
+    for name in ("verdict.json", "agents.parquet", "check.json"):
         assert (out / name).is_file(), name
+    assert (out / "trajectory.zarr" / "zarr.json").is_file()
     assert not (out / "trajectory.csv").exists()  # only with --csv
     v = json.loads((out / "verdict.json").read_text())
     # the CLI run is the library run
@@ -232,10 +234,13 @@ def test_verdict_robustness_is_the_exact_stl_robustness_of_the_samples(example1)
 
 
 @pytest.mark.parametrize("name", ["example1", "robots"])
-def test_trajectory_npz_layout(request, name):
+def test_trajectory_store_layout(request, name):
     run: Run = request.getfixturevalue(name)
     L = run.result.plan.layout
-    with np.load(run.out / "trajectory.npz") as d:
+    store = results.open(run.out)
+    assert store.attrs["saved_agents"] == L.n_agents
+    d = {k: np.asarray(v) for k, v in store.trajectory().items()}
+    if True:
         t, x, u = d["t"], d["x"], d["u"]
         K = t.shape[0]
         assert t.shape == (K,) and x.shape == (K, L.n_state) and u.shape == (K, L.n_input)
@@ -284,7 +289,7 @@ def _failing_write(real, victim: str):
     return wrapper
 
 
-@pytest.mark.parametrize("victim", ["verdict.json", "trajectory.npz", "check.json"])
+@pytest.mark.parametrize("victim", ["verdict.json", "agents.parquet", "check.json"])
 def test_no_verdict_json_after_a_failed_write(tmp_path, monkeypatch, example1, victim):
     """verdict.json is removed first and written last, atomically: a failure anywhere leaves none."""
     out = tmp_path / "res"
@@ -319,8 +324,7 @@ def test_cli_horizon_option_overrides(tmp_path):
     assert res.exit_code == 0, res.output
     v = json.loads((out / "verdict.json").read_text())
     assert v["summary"]["horizon"] == 20.0
-    with np.load(out / "trajectory.npz") as d:
-        assert d["t"][-1] == 20.0
+    assert results.open(out).array("time")[-1] == 20.0
     # shorter than the tasks (G[0,10]): the windows cannot be verified, never a silent verdict
     out = tmp_path / "short"
     res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out), "--horizon", "8"])

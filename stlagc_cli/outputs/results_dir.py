@@ -11,9 +11,15 @@ over the samples ``t_k``, ``rho`` the smooth robustness the controller tracks; e
 ``gamma_a(t_k) * min(e + 1, -e)`` with the normalised error ``e = (rho - rho_max)/gamma``
 of eq. ``eq:epsilon``, whose unscaled minimum only serves the integrator as a stop event.
 
-Every file is written all or nothing (``stlagc_cli.atomic``), and ``verdict.json`` is
-removed first and written last, so an interrupted run never leaves a directory that
-looks complete.
+Every file is written all or nothing (``stlagc_cli.atomic``; the Zarr store under a
+temporary name renamed into place), and ``verdict.json`` is removed first and written
+last, so an interrupted run never leaves a directory that looks complete.
+
+The trajectory goes to ``trajectory.zarr`` (``stlagc_cli.outputs.store``; which arrays and
+agents, ``--save``: ``stlagc_cli.outputs.save``), every agent's verdict row and funnel
+parameters to ``agents.parquet``; ``verdict.json`` lists the agents up to
+:data:`VERDICT_AGENTS` of them, beyond that the worst :data:`VERDICT_AGENTS` (the table
+has them all).
 """
 
 from __future__ import annotations
@@ -29,7 +35,13 @@ from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
 from .check_output import _num, to_json
 
-VERDICT, TRAJECTORY, CHECK, CSV = "verdict.json", "trajectory.npz", "check.json", "trajectory.csv"
+from .save import SaveSpec, saved_columns, select_agents
+from .store import STORE, TABLE, write_store, write_table
+
+VERDICT, CHECK, CSV = "verdict.json", "check.json", "trajectory.csv"
+TRAJECTORY = STORE
+# Agents listed in verdict.json; a larger run lists its worst ones, agents.parquet has all.
+VERDICT_AGENTS = 10_000
 
 
 def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
@@ -151,8 +163,14 @@ def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, n
             "x_slices": L.agent_slices(), "u_slices": L.input_slices()}
 
 
-def write_results(directory: str | Path, result: CheckResult, sim: SimulationResult, *, csv: bool = False) -> dict:
-    """Write check.json, trajectory.npz (and trajectory.csv), then verdict.json; return the verdict."""
+def write_results(directory: str | Path, result: CheckResult, sim: SimulationResult, *, csv: bool = False,
+                  save: SaveSpec | None = None) -> dict:
+    """Write check.json, trajectory.zarr, agents.parquet (and trajectory.csv), then verdict.json.
+
+    Returns the verdict with every agent (``verdict.json`` itself lists at most
+    :data:`VERDICT_AGENTS`). ``save`` says which arrays and agents the store keeps
+    (default: ``SaveSpec()``, module ``save``).
+    """
     out = Path(directory)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -163,16 +181,87 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
                                hint="--out names a directory; choose another name or remove the file")) from None
     (out / VERDICT).unlink(missing_ok=True)
     verdict = make_verdict(result, sim)
-    arrays = trajectory_arrays(result, sim)
-    write_atomic(out / TRAJECTORY, lambda fh: np.savez(fh, **arrays))
+    robustness = np.array([np.nan if a["robustness"] is None else float(a["robustness"]) for a in verdict["agents"]])
+    save = save or SaveSpec()
+    kept = select_agents(save, result.plan.layout.agent_ids(), robustness, list(result.plan.focus))
+    arrays, attrs = store_arrays(result, sim, save, kept)
+    write_store(out / STORE, arrays, attrs)
+    write_table(out / TABLE, agent_table(result, verdict), write_atomic)
     if csv:
         header = ["t"] + _column_names(result)
         table = np.column_stack([sim.t, sim.x])
         write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
                                                       comments="", fmt="%.10g"))
     write_json(out / CHECK, to_json(result))
-    write_json(out / VERDICT, verdict)
+    write_json(out / VERDICT, listed_verdict(verdict, robustness))
     return verdict
+
+
+def listed_verdict(verdict: dict, robustness: np.ndarray, limit: int | None = None) -> dict:
+    """``verdict`` as ``verdict.json`` holds it: all agents up to ``limit`` (default
+    :data:`VERDICT_AGENTS`), else the ``limit`` of smallest robustness (unverified first), in
+    id order; ``summary.agents_listed`` says how many, ``summary.agents_table`` where all are."""
+    limit = VERDICT_AGENTS if limit is None else limit
+    agents = verdict["agents"]
+    summary = dict(verdict["summary"], agents_listed=min(len(agents), limit), agents_table=TABLE)
+    if len(agents) > limit:
+        order = np.argsort(np.where(np.isnan(robustness), -np.inf, robustness), kind="stable")[:limit]
+        agents = [agents[i] for i in np.sort(order)]
+    return dict(verdict, summary=summary, agents=agents)
+
+
+def store_arrays(result: CheckResult, sim: SimulationResult, save: SaveSpec, kept: np.ndarray
+                 ) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and attributes of ``trajectory.zarr`` for the agents ``kept`` ``(S,)``."""
+    L = result.plan.layout
+    xs, us = L.agent_slices(), L.input_slices()
+    everyone = len(kept) == L.n_agents
+    arrays: dict[str, np.ndarray] = {"time": sim.t, "agent": L.agent_ids()[kept], "x_slices": xs[kept],
+                                     "u_slices": us[kept]}
+    by_agent = {"rho_psi": sim.rho_exact, "rho_smooth": sim.rho_smooth, "funnel_lower": sim.lower,
+                "funnel_upper": sim.upper}
+    if "x" in save.arrays:
+        cols = np.arange(sim.x.shape[1]) if everyone else saved_columns(xs, kept)
+        arrays["x"], arrays["state"] = (sim.x if everyone else sim.x[:, cols]), cols
+    if "u" in save.arrays:
+        cols = np.arange(sim.u.shape[1]) if everyone else saved_columns(us, kept)
+        arrays["u"], arrays["input"] = (sim.u if everyone else sim.u[:, cols]), cols
+    for group in ("rho", "funnel"):
+        if group in save.arrays:
+            for name in ("rho_psi", "rho_smooth") if group == "rho" else ("funnel_lower", "funnel_upper"):
+                arrays[name] = by_agent[name] if everyone else by_agent[name][:, kept]
+    attrs = {"format": "stlagc trajectory store 1", "scenario": result.plan.name, "save": save.text,
+             "saved_arrays": [k for k in arrays if k in by_agent or k in ("x", "u")],
+             "saved_agents": int(len(kept)), "n_agents": int(L.n_agents), "n_states": int(sim.x.shape[1]),
+             "n_inputs": int(sim.u.shape[1]), "samples": int(len(sim.t)),
+             "column_names": _column_names(result) if L.n_agents <= VERDICT_AGENTS else None}
+    return arrays, attrs
+
+
+def agent_table(result: CheckResult, verdict: dict) -> dict[str, np.ndarray | list]:
+    """The columns of ``agents.parquet``: one row per agent, the verdict's entries and the
+    funnel parameters (``<p>``) with their intervals (``<p>_lo``, ``<p>_hi``,
+    ``<p>_lo_closed``, ``<p>_hi_closed``; NaN for an agent without a funnel)."""
+    from ..analysis.synthesis import PARAMS
+
+    agents, f = verdict["agents"], result.funnels
+    slices = result.plan.layout.agent_slices()
+
+    def col(key: str) -> np.ndarray:
+        return np.array([np.nan if a[key] is None else float(a[key]) for a in agents])
+
+    cols: dict[str, np.ndarray | list] = {
+        "id": result.plan.layout.agent_ids().astype(np.int64), "task": [a["task"] for a in agents],
+        "slice_start": slices[:, 0].astype(np.int64), "slice_stop": slices[:, 1].astype(np.int64),
+        "robustness": col("robustness"), "robustness_at": col("robustness_at"),
+        "funnel_margin": col("funnel_margin"), "satisfied": np.array([a["satisfied"] for a in agents], bool),
+        "relaxed": np.asarray(f.relaxed, bool), "left_funnel_at": col("left_funnel_at"),
+        "active": np.asarray(f.active, bool)}
+    for p in PARAMS:
+        cols[p] = np.where(f.active, f.values[p], np.nan)
+        cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)
+        cols[p + "_lo_closed"], cols[p + "_hi_closed"] = np.asarray(f.lo_closed[p], bool), np.asarray(f.hi_closed[p], bool)
+    return cols
 
 
 def _column_names(result: CheckResult) -> list[str]:

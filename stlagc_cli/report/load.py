@@ -1,4 +1,8 @@
-"""Reading a results directory and writing the report atomically."""
+"""Reading a results directory and writing the report atomically.
+
+The trajectory is ``trajectory.zarr`` (read lazily); a directory written before the store
+(``trajectory.npz``) is still read.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +16,7 @@ import numpy as np
 from ..atomic import write_text_atomic
 from ..diagnostics import Span, StlagcError, UsageError, error
 
-CHECK, VERDICT, TRAJECTORY = "check.json", "verdict.json", "trajectory.npz"
+CHECK, VERDICT, TRAJECTORY, STORE = "check.json", "verdict.json", "trajectory.npz", "trajectory.zarr"
 
 
 def _read_json(path: Path) -> dict:
@@ -86,6 +90,21 @@ def load_results(directory: str | Path, sets: Sequence[str] | None = None
         raise UsageError(error("set-with-results", f"--set {sets[0]} cannot change a finished run in {d}/",
                                hint="--set applies to a scenario: run `stlagc report SPEC.yaml --set ...`, "
                                     "or `stlagc simulate SPEC.yaml --set ... --out DIR` and then report DIR"))
+    r = load_directory(d)
+    traj = r.trajectory()
+    if traj is None and (d / TRAJECTORY).is_file():
+        try:
+            traj = load_trajectory(d / TRAJECTORY)
+        except (OSError, ValueError, zipfile.BadZipFile) as exc:
+            raise _bad_file(d / TRAJECTORY, exc) from None
+    return r.check, r.verdict, traj
+
+
+def load_directory(directory: str | Path):
+    """The :class:`stlagc_cli.results.Results` of a results directory (see :func:`load_results`)."""
+    from ..results import Results
+
+    d = Path(directory)
     if not (d / CHECK).is_file():
         raise StlagcError(error("not-a-results-dir", f"{d}/ is not a results directory: it has no {CHECK}",
                                 Span(str(d), 0, 0, 0, 0),
@@ -93,15 +112,23 @@ def load_results(directory: str | Path, sets: Sequence[str] | None = None
                                      "scenario directly with `stlagc report SPEC.yaml`"))
     check = _read_results_json(d / CHECK)
     verdict = _read_results_json(d / VERDICT) if (d / VERDICT).is_file() else None
-    traj = None
-    if (d / TRAJECTORY).is_file():
+    arrays, attrs = {}, {}
+    if (d / STORE).exists():
+        from ..outputs.store import read_store
+
         try:
-            traj = load_trajectory(d / TRAJECTORY)
-        except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            raise StlagcError(error("bad-results-file", f"cannot read {TRAJECTORY}: {exc}",
-                                    Span(str(d / TRAJECTORY), 0, 0, 0, 0),
-                                    hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
-    return check, verdict, traj
+            arrays, attrs = read_store(d / STORE)
+            missing = {"time", "agent", "x_slices", "u_slices"} - set(arrays)
+            if missing:
+                raise ValueError(f"it has no array {sorted(missing)[0]!r}")
+        except Exception as exc:  # zarr raises its own errors for a damaged store  # noqa: BLE001
+            raise _bad_file(d / STORE, exc) from None
+    return Results(d, check, verdict, arrays, attrs)
+
+
+def _bad_file(path: Path, exc: Exception) -> StlagcError:
+    return StlagcError(error("bad-results-file", f"cannot read {path.name}: {exc}", Span(str(path), 0, 0, 0, 0),
+                             hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`"))
 
 
 def _read_results_json(path: Path) -> dict:

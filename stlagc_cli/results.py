@@ -1,0 +1,122 @@
+"""Reading a results directory of ``stlagc simulate`` from Python.
+
+    from stlagc_cli import results
+
+    run = results.open("out")              # check.json, verdict.json, the store, the table
+    run.verdict["summary"]["min_robustness"]
+    run.agents["robustness"]               # (A,) every agent, from agents.parquet
+    run.array("rho_psi")[:, :10]           # (K, 10) numpy, read lazily from trajectory.zarr
+    ds = run.to_xarray()                   # an xarray.Dataset (needs xarray), lazy
+
+The arrays keep the store's layout: ``x`` has the saved columns only, labelled by ``state``
+(each one's column in the full layout); ``rho_psi`` etc. the saved agents, labelled by
+``agent`` (their ids). :meth:`Results.trajectory` gives the dict the report reads, whose
+``x``/``u`` are indexed by full-layout columns.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from .outputs.store import STORE, TABLE, read_store, read_table
+
+__all__ = ["Results", "open", "LayoutColumns"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Results:
+    """One results directory.
+
+    Attributes
+    ----------
+    directory : where it is.
+    check : the ``check.json`` document.
+    verdict : the ``verdict.json`` document, or None (not simulated, or interrupted).
+    arrays : name -> lazy ``zarr.Array`` of ``trajectory.zarr`` (empty when absent).
+    attrs : the store's attributes (``saved_arrays``, ``saved_agents``, ``n_agents``, ...).
+    """
+
+    directory: Path
+    check: dict
+    verdict: dict | None
+    arrays: dict
+    attrs: dict
+
+    @property
+    def complete(self) -> bool:
+        """``verdict.json`` exists: the run finished writing (it is written last)."""
+        return self.verdict is not None
+
+    @property
+    def agents(self) -> dict[str, np.ndarray]:
+        """The columns of ``agents.parquet`` (one row per agent of the run), or ``{}``."""
+        path = self.directory / TABLE
+        return read_table(path) if path.is_file() else {}
+
+    def array(self, name: str) -> np.ndarray:
+        """The whole array ``name`` of the store as numpy."""
+        return np.asarray(self.arrays[name][...])
+
+    def trajectory(self) -> dict[str, object] | None:
+        """The arrays the report reads (``t``, ``x``, ``u``, ``rho_psi``, ..., ``agent_ids``,
+        ``x_slices``, ``u_slices``), lazily; ``x``/``u`` indexed by full-layout column."""
+        if not self.arrays:
+            return None
+        a = self.arrays
+        out: dict[str, object] = {k: v for k, v in a.items() if k not in ("agent", "state", "input", "time")}
+        out["t"] = np.asarray(a["time"][...])
+        out["agent_ids"] = np.asarray(a["agent"][...])
+        out["x_slices"], out["u_slices"] = np.asarray(a["x_slices"][...]), np.asarray(a["u_slices"][...])
+        for name, coord in (("x", "state"), ("u", "input")):
+            if name in a:
+                out[name] = LayoutColumns(a[name], np.asarray(a[coord][...]))
+        return out
+
+    def to_xarray(self):
+        """The store as a lazy ``xarray.Dataset`` (dimensions time, state, input, agent)."""
+        import xarray as xr
+
+        return xr.open_zarr(self.directory / STORE, zarr_format=3, consolidated=False)
+
+
+class LayoutColumns:
+    """A (K, saved columns) array indexed by full-layout column: ``v[:, [3, 4]]``, ``v[:, 3:5]``.
+
+    A column that was not saved is a ``KeyError``.
+    """
+
+    def __init__(self, data, columns: np.ndarray):
+        self.data, self.columns = data, np.asarray(columns, np.int64)
+        self.shape = (data.shape[0], int(self.columns[-1]) + 1 if len(self.columns) else 0)
+
+    def _positions(self, cols) -> np.ndarray:
+        if isinstance(cols, slice):
+            cols = np.arange(*cols.indices(self.shape[1]))
+        want = np.atleast_1d(np.asarray(cols, np.int64))
+        pos = np.searchsorted(self.columns, want)
+        ok = (pos < len(self.columns)) & (self.columns[np.minimum(pos, len(self.columns) - 1)] == want) \
+            if len(self.columns) else np.zeros(len(want), bool)
+        if not ok.all():
+            raise KeyError(f"state column {int(want[~ok][0])} was not saved (see --save)")
+        return pos
+
+    def __getitem__(self, key) -> np.ndarray:
+        rows, cols = key if isinstance(key, tuple) else (key, slice(None))
+        pos = self._positions(cols)
+        block = np.asarray(self.data[rows, int(pos.min()):int(pos.max()) + 1]) if len(pos) else \
+            np.zeros((len(np.arange(self.data.shape[0])[rows]), 0))
+        picked = block[..., pos - (pos.min() if len(pos) else 0)]
+        return picked[..., 0] if np.ndim(cols) == 0 and not isinstance(cols, slice) else picked
+
+    def __array__(self, dtype=None, copy=None):
+        return np.asarray(self.data[...], dtype=dtype)
+
+
+def open(directory: str | Path) -> Results:  # noqa: A001 - the documented name
+    """Open the results directory ``directory`` (located errors as ``stlagc report DIR``)."""
+    from .report.load import load_directory
+
+    return load_directory(directory)
