@@ -97,8 +97,8 @@ def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
 
 
 def state_plot(m: ReportData, aid: int, uid: str) -> str:
-    if not m.has_traj or "x" not in m.traj:
-        return ""
+    if not m.has_traj or "x" not in m.traj or (m.col_of and aid not in m.col_of):
+        return ""  # the last: a store that kept other agents only (--save)
     cols = m.state_columns(aid)
     if not cols:
         return ""

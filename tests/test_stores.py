@@ -1,0 +1,219 @@
+"""The results directory at scale: trajectory.zarr, agents.parquet, --save, the listed
+verdict, stlagc_cli.results.open, a full disk and a killed run (issue 11)."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from typer.testing import CliRunner
+
+from stlagc_cli import results
+from stlagc_cli.cli import app
+from stlagc_cli.outputs import results_dir as results_mod
+from stlagc_cli.outputs import store as store_mod
+from stlagc_cli.outputs.results_dir import listed_verdict, write_results
+from stlagc_cli.outputs.save import SaveSpec, parse_save, saved_columns, select_agents
+from stlagc_cli.pipeline import check
+from stlagc_cli.report import build_report, load_results
+from stlagc_cli.simulation.integrate import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+SPECS = ROOT / "specs"
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def rooms30(tmp_path_factory):
+    result = check(SPECS / "rooms.yaml", {"N": 30})
+    sim = simulate(result.plan, result.funnels)
+    return result, sim, tmp_path_factory.mktemp("rooms30")
+
+
+# ----------------------------------------------------------------------------- --save
+def test_parse_save_known_answers():
+    assert parse_save(None) == SaveSpec()
+    assert parse_save("all") == SaveSpec(("x", "u", "rho", "funnel"), ("auto",))
+    assert parse_save("rho,x@focus+worst:5+3..7") == SaveSpec(("x", "rho"), ("focus", "worst:5", "3..7"))
+    assert parse_save("none@all").arrays == ()
+    for bad in ("y", "x@worst", "x@1..", "x@first:3", ","):
+        with pytest.raises(ValueError):
+            parse_save(bad)
+
+
+def test_select_agents_known_answers():
+    ids = np.arange(1, 11)
+    rob = np.array([5, 4, 3, 2, 1, 0.5, np.nan, 7, 8, 9], float)
+    pick = lambda text, focus=(): list(ids[select_agents(parse_save(text), ids, rob, list(focus))])  # noqa: E731
+    assert pick("x@all") == list(range(1, 11))
+    assert pick("x@auto") == list(range(1, 11))  # 10 agents <= FULL_AGENTS
+    assert pick("x@worst:3") == [5, 6, 7]  # NaN (unverified) counts as worst
+    assert pick("x@focus+2..3", focus=[9]) == [2, 3, 9]
+    assert pick("x@4") == [4]
+
+
+def test_auto_keeps_focus_and_worst_beyond_full_agents(monkeypatch):
+    monkeypatch.setattr("stlagc_cli.outputs.save.FULL_AGENTS", 5)
+    monkeypatch.setattr("stlagc_cli.outputs.save.LARGE_DEFAULT", "focus+worst:2")
+    ids = np.arange(1, 11)
+    rob = np.arange(10.0)[::-1]
+    assert list(ids[select_agents(SaveSpec(), ids, rob, [1])]) == [1, 9, 10]
+
+
+@given(st.lists(st.integers(0, 3), min_size=1, max_size=30), st.data())
+@settings(max_examples=60, deadline=None)
+def test_saved_columns_concatenate_the_slices(widths, data):
+    stops = np.cumsum(widths)
+    slices = np.column_stack([stops - widths, stops])
+    agents = np.array(sorted(data.draw(st.sets(st.integers(0, len(widths) - 1), min_size=1))))
+    expect = [c for a in agents for c in range(slices[a, 0], slices[a, 1])]
+    assert saved_columns(slices, agents).tolist() == expect
+
+
+# ----------------------------------------------------------------------------- the store
+def test_store_round_trip_full(rooms30):
+    result, sim, tmp = rooms30
+    out = tmp / "full"
+    verdict = write_results(out, result, sim)
+    r = results.open(out)
+    assert r.complete and r.attrs["saved_agents"] == 30 and r.attrs["n_agents"] == 30
+    np.testing.assert_array_equal(r.array("time"), sim.t)
+    np.testing.assert_array_equal(r.array("x"), sim.x)
+    np.testing.assert_array_equal(r.array("u"), sim.u)
+    np.testing.assert_array_equal(r.array("rho_psi"), sim.rho_exact)
+    np.testing.assert_array_equal(r.array("funnel_upper"), sim.upper)
+    table = r.agents
+    assert table["id"].tolist() == [a["id"] for a in verdict["agents"]]
+    np.testing.assert_array_equal(table["robustness"], [a["robustness"] for a in verdict["agents"]])
+    np.testing.assert_array_equal(table["gamma_0"], result.funnels.values["gamma_0"])
+    np.testing.assert_array_equal(table["gamma_0_lo"], result.funnels.lo["gamma_0"])
+    assert table["satisfied"].tolist() == [a["satisfied"] for a in verdict["agents"]]
+
+
+def test_store_is_xarray_readable_with_named_dimensions(rooms30):
+    pytest.importorskip("xarray")
+    result, sim, tmp = rooms30
+    out = tmp / "xr"
+    write_results(out, result, sim, save=parse_save("x,rho@worst:4"))
+    ds = results.open(out).to_xarray()
+    assert ds["x"].dims == ("time", "state") and ds["rho_psi"].dims == ("time", "agent")
+    assert ds.sizes["agent"] == 4 and "u" not in ds and "funnel_lower" not in ds
+    kept = ds["agent"].values
+    cols = result.plan.layout.agent_ids().tolist()
+    np.testing.assert_array_equal(ds["rho_psi"].values, sim.rho_exact[:, [cols.index(i) for i in kept]])
+    np.testing.assert_array_equal(ds["x"].values, sim.x[:, ds["state"].values])
+
+
+def test_subset_store_feeds_the_report(rooms30):
+    result, sim, tmp = rooms30
+    out = tmp / "subset"
+    write_results(out, result, sim, save=parse_save("all@2..4"))
+    check_json, verdict, traj = load_results(out)
+    assert traj["agent_ids"].tolist() == [2, 3, 4]
+    # x is indexed by full-layout column: agent 3's own columns
+    L = result.plan.layout
+    a = L.agent_ids().tolist().index(3)
+    lo, hi = L.agent_slices()[a]
+    np.testing.assert_array_equal(traj["x"][:, list(range(lo, hi))], sim.x[:, lo:hi])
+    with pytest.raises(KeyError, match="not saved"):
+        traj["x"][:, [int(L.agent_slices()[0, 0])]]
+    html = build_report(check_json, verdict, traj, focus=[3])
+    assert "<svg" in html
+
+
+def test_verdict_json_lists_the_worst_agents_beyond_the_limit(rooms30):
+    result, sim, tmp = rooms30
+    verdict = results_mod.make_verdict(result, sim)
+    rob = np.array([a["robustness"] for a in verdict["agents"]], float)
+    listed = listed_verdict(verdict, rob, limit=5)
+    assert listed["summary"]["agents_listed"] == 5 and listed["summary"]["agents_table"] == "agents.parquet"
+    got = sorted(a["robustness"] for a in listed["agents"])
+    assert got == sorted(rob)[:5]
+    ids = [a["id"] for a in listed["agents"]]
+    assert ids == sorted(ids)
+    assert listed_verdict(verdict, rob, limit=100)["agents"] == verdict["agents"]
+    assert set(verdict) == {"scenario", "theorem", "summary", "agents", "warnings", "events"}  # make_verdict keys
+
+
+def test_cli_save_option_and_bad_save(tmp_path):
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out), "--save", "rho@1"])
+    assert res.exit_code == 0, res.output
+    r = results.open(out)
+    assert set(r.arrays) >= {"rho_psi", "rho_smooth"} and "x" not in r.arrays and r.attrs["saved_agents"] == 1
+    res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out), "--save", "y@all"])
+    assert res.exit_code == 2 and "[bad-option]" in res.output and "Traceback" not in res.output
+
+
+# ----------------------------------------------------------------------------- faults
+def test_a_full_disk_is_exit_4_and_leaves_no_verdict(tmp_path, monkeypatch):
+    out = tmp_path / "full"
+    assert runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)]).exit_code == 0
+    real = store_mod.write_store
+
+    def nearly_full(path, arrays, attrs):
+        def fill(tmp):
+            (tmp / "chunk").write_bytes(b"x" * 100)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        store_mod.replace_directory(path, fill)
+
+    monkeypatch.setattr(results_mod, "write_store", nearly_full)
+    res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)])
+    assert res.exit_code == 4, res.output
+    assert "[disk-full]" in res.output and "Traceback" not in res.output
+    assert not (out / "verdict.json").exists()
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]  # the half store is removed
+    monkeypatch.setattr(results_mod, "write_store", real)
+    assert results.open(out).verdict is None
+
+
+def test_sigkill_mid_run_never_leaves_a_complete_looking_directory(tmp_path):
+    out = tmp_path / "killed"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "stlagc_cli", "simulate", str(SPECS / "rooms.yaml"),
+                             "--set", "N=3000", "--out", str(out)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # Kill as soon as the run starts writing (the store's temporary directory appears), or
+    # after a while if the machine is slow; either way the directory must not claim completeness.
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.is_dir() and any(p.name.startswith(".trajectory.zarr.") for p in out.iterdir()):
+            break
+        time.sleep(0.01)
+    if proc.poll() is not None:
+        pytest.skip("the run finished before it could be killed")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    assert not (out / "verdict.json").exists()
+    assert not (out / "trajectory.zarr").exists()  # still under its temporary name
+
+
+def test_replace_directory_keeps_the_old_store_on_failure(tmp_path):
+    target = tmp_path / "s"
+    store_mod.replace_directory(target, lambda d: (d / "a").write_text("old"))
+
+    def boom(d):
+        (d / "a").write_text("new")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        store_mod.replace_directory(target, boom)
+    assert (target / "a").read_text() == "old" and len(list(tmp_path.iterdir())) == 1
+    store_mod.replace_directory(target, lambda d: (d / "b").write_text("new"))
+    assert [p.name for p in target.iterdir()] == ["b"] and len(list(tmp_path.iterdir())) == 1
+
+
+def test_old_npz_directories_still_load(tmp_path):
+    (tmp_path / "check.json").write_text(json.dumps({"summary": {"ok": True}}))
+    np.savez(tmp_path / "trajectory.npz", t=np.arange(3.0), x=np.zeros((3, 2)))
+    _, verdict, traj = load_results(tmp_path)
+    assert verdict is None and traj["t"].tolist() == [0.0, 1.0, 2.0]
