@@ -145,8 +145,9 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     Nothing is simulated when ``result.ok`` is false or ``options.simulate`` is false. The
     check result is not modified, so one result serves any number of runs.
     """
-    from .outputs.results_dir import make_verdict, write_results
+    from .outputs.results_dir import make_verdict, prepare_directory, write_results
     from .outputs.save import parse_save
+    from .outputs.streaming import RunStore, reopened
     from .simulation.integrate import simulate
 
     options = options or RunOptions()
@@ -158,14 +159,27 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
         raise UsageError(error("bad-option", str(exc), hint="e.g. --save all, --save x,rho@focus+worst:100, "
                                                             "--save rho@1..100")) from None
     sim_options = resolve_simulation_options(result, options.simulation)
-    sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
-                   deployment=result.deployment, plant=deployed_plant(result))
+    plant = deployed_plant(result)
     if options.out is None:
+        sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
+                       deployment=result.deployment, plant=plant)
         return RunResult(result, sim, make_verdict(result, sim))
     out = Path(options.out)
+    stream = None
     try:
-        verdict = write_results(out, result, sim, csv=options.csv, save=save)
-    except OSError as exc:
+        # The samples stream to disk as they are computed (outputs/streaming.py): a run of
+        # 10^6 agents never holds its (K, n) or (K, A) arrays.
+        stream = RunStore(prepare_directory(out), result.plan.layout.n_state, result.plan.layout.n_input,
+                          result.plan.layout.n_agents)
+        sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
+                       deployment=result.deployment, plant=plant, stream=stream)
+        verdict = write_results(out, result, sim, csv=options.csv, save=save, stream=stream)
+        sim = reopened(out, sim)
+    except BaseException as exc:
+        if stream is not None:
+            stream.discard()
+        if not isinstance(exc, OSError):
+            raise
         if exc.errno in _DISK_FULL:
             raise StlagcError(error("disk-full", f"the disk is full: cannot finish writing {out}/ "
                                     f"({exc.strerror or exc}); it has no verdict.json, so it is not a finished run",

@@ -21,6 +21,7 @@ from stlagc_cli import results
 from stlagc_cli.cli import app
 from stlagc_cli.outputs import results_dir as results_mod
 from stlagc_cli.outputs import store as store_mod
+from stlagc_cli.outputs import streaming as streaming_mod
 from stlagc_cli.outputs.results_dir import listed_verdict, write_results
 from stlagc_cli.outputs.save import SaveSpec, parse_save, saved_columns, select_agents
 from stlagc_cli.pipeline import check
@@ -155,24 +156,31 @@ def test_cli_save_option_and_bad_save(tmp_path):
 
 
 # ----------------------------------------------------------------------------- faults
-def test_a_full_disk_is_exit_4_and_leaves_no_verdict(tmp_path, monkeypatch):
+@pytest.mark.parametrize("where", ["stream", "table"])
+def test_a_full_disk_is_exit_4_and_leaves_no_verdict(tmp_path, monkeypatch, where):
     out = tmp_path / "full"
     assert runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)]).exit_code == 0
-    real = store_mod.write_store
+    if where == "stream":  # the disk fills up after the first chunk of samples
+        real = streaming_mod.RunStore.write
 
-    def nearly_full(path, arrays, attrs):
-        def fill(tmp):
-            (tmp / "chunk").write_bytes(b"x" * 100)
+        def nearly_full(self, *rows):
+            if self.rows:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            real(self, *rows)
+
+        monkeypatch.setattr(streaming_mod.RunStore, "write", nearly_full)
+        monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 4)
+    else:  # ... or while the per-agent table is written, after the store
+        def no_space(path, columns, writer=None):
             raise OSError(errno.ENOSPC, "No space left on device")
-        store_mod.replace_directory(path, fill)
 
-    monkeypatch.setattr(results_mod, "write_store", nearly_full)
+        monkeypatch.setattr(results_mod, "write_table", no_space)
     res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)])
     assert res.exit_code == 4, res.output
     assert "[disk-full]" in res.output and "Traceback" not in res.output
     assert not (out / "verdict.json").exists()
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]  # the half store is removed
-    monkeypatch.setattr(results_mod, "write_store", real)
+    monkeypatch.undo()
     assert results.open(out).verdict is None
 
 
@@ -217,3 +225,85 @@ def test_old_npz_directories_still_load(tmp_path):
     np.savez(tmp_path / "trajectory.npz", t=np.arange(3.0), x=np.zeros((3, 2)))
     _, verdict, traj = load_results(tmp_path)
     assert verdict is None and traj["t"].tolist() == [0.0, 1.0, 2.0]
+
+
+# ----------------------------------------------------------------------------- streaming = in memory
+def _strip_wall_time(verdict: dict) -> str:
+    s = verdict["summary"]
+    return json.dumps({**verdict, "summary": {**s, "solver": {**s["solver"], "wall_time_s": 0}}}, sort_keys=True)
+
+
+@pytest.mark.parametrize("spec,sets", [("example1.yaml", None), ("robots.yaml", None), ("rooms.yaml", {"N": 40}),
+                                       ("unicycles.yaml", None)])
+def test_streamed_run_equals_the_in_memory_run(tmp_path, monkeypatch, spec, sets):
+    """The streamed run (chunks of 8 samples) writes the very arrays and verdict of simulate()."""
+    from stlagc_cli.run import RunOptions, run
+
+    monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 8)
+    streamed = run(SPECS / spec, sets, RunOptions(out=tmp_path / "s"))
+    result = check(SPECS / spec, sets)
+    sim = simulate(result.plan, result.funnels)
+    assert _strip_wall_time(streamed.verdict) == _strip_wall_time(results_mod.make_verdict(result, sim))
+    r = results.open(tmp_path / "s")
+    for name, field in (("x", "x"), ("u", "u"), ("rho_psi", "rho_exact"), ("rho_smooth", "rho_smooth"),
+                        ("funnel_lower", "lower"), ("funnel_upper", "upper")):
+        np.testing.assert_array_equal(r.array(name), np.asarray(getattr(sim, field)), err_msg=name)
+    np.testing.assert_array_equal(r.array("time"), sim.t)
+    assert r.trajectory()["x"].shape == sim.x.shape
+
+
+@given(st.integers(1, 60), st.integers(1, 40), st.integers(0, 2**31 - 1), st.sampled_from([0, 1, 2]))
+@settings(max_examples=40, deadline=None)
+def test_robustness_from_a_store_equals_in_memory(K, A, seed, kind):
+    """temporal_robustness reads a Zarr array in agent blocks: the same result as numpy."""
+    import tempfile
+
+    import zarr
+
+    from stlagc_cli.monitor import temporal_robustness as verify
+
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.1, 1.0, K)) - 0.1
+    t[0] = 0.0
+    values = rng.normal(size=(K, A))
+    values[rng.random((K, A)) < 0.05] = np.inf
+    a = rng.uniform(0, t[-1], A)
+    b = a + rng.uniform(0, t[-1] / 2, A)
+    spec = verify.TemporalSpec(np.full(A, kind, np.int8), a, b, np.zeros(A), rng.uniform(0, 2, A))
+    with tempfile.TemporaryDirectory() as d:
+        z = zarr.open_array(store=d, mode="w", shape=values.shape, chunks=(7, 5), dtype="float64", zarr_format=3)
+        z[...] = values
+        want = verify.temporal_robustness(t, values, spec, chunk_elems=50)
+        got = verify.temporal_robustness(t, z, spec, chunk_elems=50)
+    np.testing.assert_array_equal(got.robustness, want.robustness)
+    np.testing.assert_array_equal(got.argtime, want.argtime)
+    np.testing.assert_array_equal(got.empty_window, want.empty_window)
+    assert got.message == want.message
+
+
+def test_integrate_sink_streams_the_same_samples():
+    """_integrate with a sink hands over exactly the rows it would have kept, in order."""
+    from stlagc_cli.simulation import integrate as integ
+
+    result = check(SPECS / "rooms.yaml", {"N": 5})
+    sim = simulate(result.plan, result.funnels)
+    rows = []
+    sim2 = simulate(result.plan, result.funnels, stream=_ListStream(rows, 3))
+    assert sim2.stats["steps"] == sim.stats["steps"]
+    np.testing.assert_array_equal(np.concatenate([r[0] for r in rows]), sim.t)
+    np.testing.assert_array_equal(np.concatenate([r[1] for r in rows]), sim.x)
+    np.testing.assert_array_equal(np.concatenate([r[3] for r in rows]), sim.rho_exact)
+    assert all(len(r[0]) == 3 for r in rows[:-1]) and integ  # chunks of time_chunk samples
+
+
+class _ListStream:
+    def __init__(self, rows, time_chunk):
+        self.rows, self.time_chunk = rows, time_chunk
+
+    def write(self, *arrays):
+        self.rows.append([np.array(a) for a in arrays])
+
+    def finish(self, samples):
+        assert sum(len(r[0]) for r in self.rows) == samples
+        keys = ("x", "u", "rho_psi", "rho_smooth", "funnel_lower", "funnel_upper")
+        return {k: np.concatenate([r[i + 1] for r in self.rows]) for i, k in enumerate(keys)}

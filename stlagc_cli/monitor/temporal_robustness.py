@@ -372,7 +372,7 @@ def temporal_robustness(
     ----------
     t : np.ndarray, shape (K,), float
         Sample times, strictly increasing, finite; not necessarily uniform.
-    values : np.ndarray, shape (K, A), float
+    values : np.ndarray (or an array-like read by 2-D slices, e.g. ``zarr.Array``), shape (K, A), float
         ``values[k, i] = rho^{psi_i}(x(t_k))``, the exact robustness of agent ``i``'s
         non-temporal formula at sample ``k``. ``+-inf`` is allowed (e.g. ``psi = true``);
         a ``nan`` read by a window makes that agent an error. Not copied as a whole.
@@ -402,7 +402,10 @@ def temporal_robustness(
     array([2.])
     """
     t = np.asarray(t, dtype=np.float64)
-    values = np.asarray(values)
+    # An array-like with shape/dtype and 2-D slicing (a Zarr array of a results store) is
+    # read block by block, never whole: the robustness of 10^6 agents from disk.
+    if not (hasattr(values, "shape") and hasattr(values, "dtype") and hasattr(values, "__getitem__")):
+        values = np.asarray(values)
     if t.ndim != 1 or t.size == 0:
         raise ValueError(f"t must be a non-empty 1-D array, got shape {t.shape}")
     if not np.all(np.isfinite(t)):
@@ -414,7 +417,7 @@ def temporal_robustness(
     if values.ndim != 2 or values.shape != (t.size, A):
         raise ValueError(f"values must have shape (K, A) = ({t.size}, {A}), got {values.shape}")
     if not np.issubdtype(values.dtype, np.floating):
-        values = values.astype(np.float64)
+        values = np.asarray(values).astype(np.float64)
     chunk_elems = max(1, int(chunk_elems))
 
     rob = np.full(A, np.nan)

@@ -164,28 +164,25 @@ def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, n
 
 
 def write_results(directory: str | Path, result: CheckResult, sim: SimulationResult, *, csv: bool = False,
-                  save: SaveSpec | None = None) -> dict:
+                  save: SaveSpec | None = None, stream=None) -> dict:
     """Write check.json, trajectory.zarr, agents.parquet (and trajectory.csv), then verdict.json.
 
     Returns the verdict with every agent (``verdict.json`` itself lists at most
     :data:`VERDICT_AGENTS`). ``save`` says which arrays and agents the store keeps
-    (default: ``SaveSpec()``, module ``save``).
+    (default: ``SaveSpec()``, module ``save``). ``stream``: the
+    :class:`~stlagc_cli.outputs.streaming.RunStore` that ``sim`` was streamed into (its
+    arrays are read from it in blocks; it becomes ``trajectory.zarr``).
     """
-    out = Path(directory)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:  # --out names an existing file, or a folder that cannot be made: a usage error
-        from ..diagnostics import UsageError, error
-        raise UsageError(error("file-unwritable", f"cannot write the results directory {out}: "
-                               f"{'a file of that name exists' if out.is_file() else exc.strerror or exc}",
-                               hint="--out names a directory; choose another name or remove the file")) from None
-    (out / VERDICT).unlink(missing_ok=True)
+    out = prepare_directory(directory)
     verdict = make_verdict(result, sim)
     robustness = np.array([np.nan if a["robustness"] is None else float(a["robustness"]) for a in verdict["agents"]])
     save = save or SaveSpec()
     kept = select_agents(save, result.plan.layout.agent_ids(), robustness, list(result.plan.focus))
-    arrays, attrs = store_arrays(result, sim, save, kept)
-    write_store(out / STORE, arrays, attrs)
+    if stream is None:
+        arrays, attrs = store_arrays(result, sim, save, kept)
+        write_store(out / STORE, arrays, attrs)
+    else:
+        stream.publish(out / STORE, *store_plan(result, sim, save, kept))
     write_table(out / TABLE, agent_table(result, verdict), write_atomic)
     if csv:
         header = ["t"] + _column_names(result)
@@ -195,6 +192,20 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
     write_json(out / CHECK, to_json(result))
     write_json(out / VERDICT, listed_verdict(verdict, robustness))
     return verdict
+
+
+def prepare_directory(directory: str | Path) -> Path:
+    """Make the results directory and remove its ``verdict.json``, before anything is written."""
+    out = Path(directory)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # --out names an existing file, or a folder that cannot be made: a usage error
+        from ..diagnostics import UsageError, error
+        raise UsageError(error("file-unwritable", f"cannot write the results directory {out}: "
+                               f"{'a file of that name exists' if out.is_file() else exc.strerror or exc}",
+                               hint="--out names a directory; choose another name or remove the file")) from None
+    (out / VERDICT).unlink(missing_ok=True)
+    return out
 
 
 def listed_verdict(verdict: dict, robustness: np.ndarray, limit: int | None = None) -> dict:
@@ -210,31 +221,42 @@ def listed_verdict(verdict: dict, robustness: np.ndarray, limit: int | None = No
     return dict(verdict, summary=summary, agents=agents)
 
 
+def store_plan(result: CheckResult, sim: SimulationResult, save: SaveSpec, kept: np.ndarray
+               ) -> tuple[dict[str, np.ndarray | None], dict[str, np.ndarray], dict]:
+    """What ``trajectory.zarr`` keeps of the run for the agents ``kept`` ``(S,)``:
+    ``(keep, extra, attrs)``, ``keep`` the sampled arrays by name with the columns kept
+    (None: all of them; an array not listed is dropped), ``extra`` the small arrays (time,
+    agent ids and slices, the columns' layout indices), ``attrs`` the group's attributes."""
+    L = result.plan.layout
+    xs, us = L.agent_slices(), L.input_slices()
+    n, m = L.n_state, L.n_input
+    everyone = len(kept) == L.n_agents
+    keep: dict[str, np.ndarray | None] = {}
+    extra: dict[str, np.ndarray] = {"time": np.asarray(sim.t), "agent": L.agent_ids()[kept], "x_slices": xs[kept],
+                                    "u_slices": us[kept]}
+    for name, coord, slices, width in (("x", "state", xs, n), ("u", "input", us, m)):
+        if name in save.arrays:
+            cols = np.arange(width) if everyone else saved_columns(slices, kept)
+            keep[name], extra[coord] = (None if everyone else cols), cols
+    for group, names in (("rho", ("rho_psi", "rho_smooth")), ("funnel", ("funnel_lower", "funnel_upper"))):
+        if group in save.arrays:
+            for name in names:
+                keep[name] = None if everyone else kept
+    attrs = {"format": "stlagc trajectory store 1", "scenario": result.plan.name, "save": save.text,
+             "saved_arrays": list(keep), "saved_agents": int(len(kept)), "n_agents": int(L.n_agents),
+             "n_states": int(n), "n_inputs": int(m), "samples": int(len(sim.t)),
+             "column_names": _column_names(result) if L.n_agents <= VERDICT_AGENTS else None}
+    return keep, extra, attrs
+
+
 def store_arrays(result: CheckResult, sim: SimulationResult, save: SaveSpec, kept: np.ndarray
                  ) -> tuple[dict[str, np.ndarray], dict]:
     """The arrays and attributes of ``trajectory.zarr`` for the agents ``kept`` ``(S,)``."""
-    L = result.plan.layout
-    xs, us = L.agent_slices(), L.input_slices()
-    everyone = len(kept) == L.n_agents
-    arrays: dict[str, np.ndarray] = {"time": sim.t, "agent": L.agent_ids()[kept], "x_slices": xs[kept],
-                                     "u_slices": us[kept]}
-    by_agent = {"rho_psi": sim.rho_exact, "rho_smooth": sim.rho_smooth, "funnel_lower": sim.lower,
-                "funnel_upper": sim.upper}
-    if "x" in save.arrays:
-        cols = np.arange(sim.x.shape[1]) if everyone else saved_columns(xs, kept)
-        arrays["x"], arrays["state"] = (sim.x if everyone else sim.x[:, cols]), cols
-    if "u" in save.arrays:
-        cols = np.arange(sim.u.shape[1]) if everyone else saved_columns(us, kept)
-        arrays["u"], arrays["input"] = (sim.u if everyone else sim.u[:, cols]), cols
-    for group in ("rho", "funnel"):
-        if group in save.arrays:
-            for name in ("rho_psi", "rho_smooth") if group == "rho" else ("funnel_lower", "funnel_upper"):
-                arrays[name] = by_agent[name] if everyone else by_agent[name][:, kept]
-    attrs = {"format": "stlagc trajectory store 1", "scenario": result.plan.name, "save": save.text,
-             "saved_arrays": [k for k in arrays if k in by_agent or k in ("x", "u")],
-             "saved_agents": int(len(kept)), "n_agents": int(L.n_agents), "n_states": int(sim.x.shape[1]),
-             "n_inputs": int(sim.u.shape[1]), "samples": int(len(sim.t)),
-             "column_names": _column_names(result) if L.n_agents <= VERDICT_AGENTS else None}
+    keep, arrays, attrs = store_plan(result, sim, save, kept)
+    full = {"x": sim.x, "u": sim.u, "rho_psi": sim.rho_exact, "rho_smooth": sim.rho_smooth,
+            "funnel_lower": sim.lower, "funnel_upper": sim.upper}
+    for name, cols in keep.items():
+        arrays[name] = full[name] if cols is None else full[name][:, cols]
     return arrays, attrs
 
 

@@ -125,7 +125,7 @@ class _Progress:
 
 def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options: SimulationOptions | None = None,
              *, progress: bool = False, float_path: bool = True, deployment: DeploymentPlan | None = None,
-             plant: Plan | None = None) -> SimulationResult:
+             plant: Plan | None = None, stream=None) -> SimulationResult:
     """Run the closed loop of eq. ``controller`` from ``x0`` (default: the scenario's) and sample it.
 
     ``float_path=False`` evaluates every state on the vectorised numpy path (the same
@@ -135,6 +135,12 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     it starts from ``deployment.x0`` (unless ``x0`` is given), has the dynamics of ``plant``
     (the scenario compiled with ``deployment.parameters``), is pushed by the disturbance and
     limited by ``deployment.saturation``; the controller is the one of ``plan`` and ``funnels``.
+
+    With ``stream`` (a :class:`stlagc_cli.outputs.streaming.RunStore`), the samples are
+    written out in chunks of ``stream.time_chunk`` samples as the integrator passes them,
+    never held whole: ``stream.write(t, x, u, rho_exact, rho_smooth, lower, upper)`` per
+    chunk, and the result's arrays are what ``stream.finish(K)`` returns (lazy, on disk).
+    The numbers are the same as without it.
     """
     options = options or plan.options.simulation
     if deployment is not None and deployment.saturation is not None:
@@ -167,24 +173,23 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     t0 = time.perf_counter()
     events = kernel.initial_events(loop.funnel_margin, x0)
     margin = kernel.stop_margin(loop.input_measures, loop.funnel_margin, x0)
+    sink = None
+    if stream is not None:
+        def sink(t_rows, x_rows):
+            stream.write(t_rows, x_rows, *sample_arrays(plan, funnels, loop, t_rows, x_rows))
     t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
-                                           options.rtol, options.atol, kwargs, options.max_steps)
+                                           options.rtol, options.atol, kwargs, options.max_steps, sink,
+                                           stream.time_chunk if stream is not None else 128)
     wall = time.perf_counter() - t0
     bar.close()
     success, message, left = kernel.run_outcome(solver, stop, events, loop.families, loop.groups, loop.agent_ids, x0,
                                                 steps)
-    # Post-processing allocates each (K, n) / (K, A) array once: at 10^5 agents each is ~0.3 GB.
-    U = kernel.input_samples(loop.inputs, t, X, plan.layout.n_input)
-    A = plan.layout.n_agents
-    rho_e = np.full((len(t), A), np.inf)
-    rho_s = np.full((len(t), A), np.inf)
-    for task in plan.tasks:
-        rho_e[:, task.agents] = robustness.exact(task, X)
-        rho_s[:, task.agents] = robustness.smooth(task, X, loop.smoothing)
-    # rho_max is constant in time: a read-only broadcast view, not K copies.
-    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A))
-    lower = funnels.gamma(t)
-    np.subtract(upper, lower, out=lower)
+    if stream is None:
+        U, rho_e, rho_s, lower, upper = sample_arrays(plan, funnels, loop, t, X)
+    else:
+        arrays = stream.finish(len(t))
+        X, U, rho_e, rho_s, lower, upper = (arrays[k] for k in ("x", "u", "rho_psi", "rho_smooth", "funnel_lower",
+                                                                  "funnel_upper"))
     stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
@@ -194,6 +199,26 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "saturation": list(options.saturation) if options.saturation is not None else None}
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
                             tuple(left))
+
+
+def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarray):
+    """``(u, rho_exact, rho_smooth, lower, upper)`` at the samples ``t`` (K,), ``X`` (K, n).
+
+    Row by row in time: the rows of a chunk come out bitwise equal to the same rows of
+    the whole run. Allocates each (K, m) / (K, A) array once (at 10^5 agents and K = 400,
+    ~0.3 GB each); ``upper`` is a read-only broadcast view (``rho_max`` is constant).
+    """
+    U = kernel.input_samples(loop.inputs, t, X, plan.layout.n_input)
+    A = plan.layout.n_agents
+    rho_e = np.full((len(t), A), np.inf)
+    rho_s = np.full((len(t), A), np.inf)
+    for task in plan.tasks:
+        rho_e[:, task.agents] = robustness.exact(task, X)
+        rho_s[:, task.agents] = robustness.smooth(task, X, loop.smoothing)
+    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A))
+    lower = funnels.gamma(t)
+    np.subtract(upper, lower, out=lower)
+    return U, rho_e, rho_s, lower, upper
 
 
 def solver_arguments(solver, jacobian, newton_tol, coloured, pattern):
@@ -250,7 +275,8 @@ class LeanBDF(BDF):
 _SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
 
 
-def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs, max_steps=None):
+def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs, max_steps=None, sink=None,
+               chunk_rows=128):
     """Step ``solver_class`` by hand from 0 to ``horizon``: count steps, sample ``t_eval``
     from each step's interpolant into one preallocated (K, n) array, and stop at the first
     time ``margin(t, x) <= 0`` (a funnel exit, located by Brent's method on the interpolant).
@@ -259,13 +285,34 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
     this very function into the standalone program. Returns ``(t, x, stop, steps, solver)``
     with ``stop = (t_exit, x_exit)`` or None. After ``max_steps`` steps (None: no limit) the
     solver's status becomes ``"step budget"`` and the samples so far are returned.
+
+    With ``sink``, the samples are streamed instead of kept: every ``chunk_rows`` samples
+    (and the rest at the end) are handed to ``sink(t_rows, x_rows)`` as the integrator
+    passes them, in order, the ``x_rows`` buffer being reused afterwards; memory stays
+    ``chunk_rows x n`` and the returned ``x`` is None. The samples are the same either way.
     """
     solver = solver_class(fun, 0.0, x0, horizon, rtol=rtol, atol=atol, **kwargs)
     start = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
     ts = np.empty(len(t_eval) - start + 2)
-    xs = np.empty((len(ts), len(x0)))
-    ts[0], xs[0] = 0.0, x0
-    k, row, steps = start, 1, 0
+    xs = np.empty((len(ts) if sink is None else max(1, chunk_rows), len(x0)))
+    row = base = 0  # ts[row] is the next sample; xs[0] holds sample number base
+
+    def put(tk, xk):
+        nonlocal row, base
+        if row - base == len(xs):  # only with a sink: the buffer is full
+            sink(ts[base:row], xs)
+            base = row
+        ts[row], xs[row - base] = tk, xk
+        row += 1
+
+    def finish(stop):
+        if sink is None:
+            return ts[:row], xs[:row], stop, steps, solver
+        sink(ts[base:row], xs[:row - base])
+        return ts[:row], None, stop, steps, solver
+
+    put(0.0, x0)
+    k, steps = start, 0
     while solver.status == "running":
         if max_steps is not None and steps >= max_steps:
             solver.status = "step budget"
@@ -280,15 +327,15 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
             dense = solver.dense_output()
             te = _root(lambda s: margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
-                ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
-            ts[row], xs[row] = te, dense(te)
-            return ts[:row + 1], xs[:row + 1], (te, xs[row].copy()), steps, solver
+                put(t_eval[k], dense(t_eval[k])); k += 1
+            put(te, dense(te))
+            return finish((te, xs[row - 1 - base].copy()))
         # The interpolant is built only for steps that cover a sample (most steps of a
         # stiff run cover none).
         dense = solver.dense_output() if k < len(t_eval) and t_eval[k] <= t_new else None
         while k < len(t_eval) and t_eval[k] <= t_new:
-            ts[row], xs[row] = t_eval[k], dense(t_eval[k]); k += 1; row += 1
-    return ts[:row], xs[:row], None, steps, solver
+            put(t_eval[k], dense(t_eval[k])); k += 1
+    return finish(None)
 
 
 def _root(fun, a: float, b: float) -> float:
