@@ -152,8 +152,14 @@ def sampled_funnel_margin(rho: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     return out
 
 
+# Beyond this many per-agent entries a JSON file is written without indentation: Python's
+# indenting encoder is pure Python (~8 s for 10^4 agents' check.json), the compact one C.
+INDENT_AGENTS = 2_000
+
+
 def write_json(path: Path, data: dict) -> None:
-    write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=1, allow_nan=False).encode()))
+    indent = 1 if len(data.get("agents") or ()) <= INDENT_AGENTS else None
+    write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=indent, allow_nan=False).encode()))
 
 
 def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, np.ndarray]:
