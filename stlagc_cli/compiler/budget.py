@@ -1,12 +1,20 @@
 """One size estimate before allocation: refuse a scenario that cannot fit in memory.
 
-What grows is the sampled run, not the solver (DESIGN.md, "Memory grows with samples x
-agents"): the trajectory ``X`` (K, n), the inputs ``U`` (K, m) and three (K, A) robustness
-and funnel arrays, each held once more while ``trajectory.npz`` is written. So a run of
-``A`` agents with ``n`` states and ``m`` inputs sampled ``K`` times needs about
-``2 * 8 * K * (n + m + 3 A)`` bytes (rooms at N = 2x10^5, K = 401: 6.4 GB estimated,
-5.8 GiB measured). A scenario whose estimate exceeds the machine's physical memory is
-refused with ``[too-large]`` before anything of that size is allocated.
+Two runs, two estimates (DESIGN.md, "Memory grows with samples x agents"):
+
+* in memory (``simulate()`` for a library caller, no results directory): the trajectory
+  ``X`` (K, n), the inputs ``U`` (K, m) and three (K, A) robustness and funnel arrays,
+  each held once more while they are post-processed: about ``2 * 8 * K * (n + m + 3 A)``
+  bytes (rooms at N = 2x10^5, K = 401: 6.4 GB estimated, 5.8 GiB measured);
+* streamed (``stlagc simulate --out DIR``, ``outputs/streaming.py``): the samples go to
+  disk as they are computed, so what stays is per agent and per column (the plan, the
+  funnels, the solver's history and Jacobian, the verdict's records) plus a few
+  ``(K,)`` time arrays: about ``STREAM_AGENT_BYTES * A + STREAM_COLUMN_BYTES * (n + m)
+  + 32 K`` bytes (calibrated on rooms, BENCHMARKS.md "At scale").
+
+The check and the selectors use the streamed estimate (what ``stlagc simulate`` needs);
+a scenario whose estimate exceeds the machine's physical memory is refused with
+``[too-large]`` before anything of that size is allocated.
 """
 
 from __future__ import annotations
@@ -27,8 +35,15 @@ def physical_memory() -> int:
         return 64 * 2 ** 30
 
 
-def run_bytes(n_agents: float, n_state: float, n_input: float, samples: float) -> float:
+#: Bytes per agent and per state/input column of a streamed run (module docstring).
+STREAM_AGENT_BYTES, STREAM_COLUMN_BYTES = 6144.0, 1024.0
+
+
+def run_bytes(n_agents: float, n_state: float, n_input: float, samples: float, streamed: bool = True) -> float:
     """Estimated peak bytes of a run (module docstring); floats, so 10^12 agents cannot overflow."""
+    if streamed:
+        return (STREAM_AGENT_BYTES * float(n_agents) + STREAM_COLUMN_BYTES * (float(n_state) + float(n_input))
+                + 32.0 * float(samples))
     return 2.0 * 8.0 * float(samples) * (float(n_state) + float(n_input) + 3.0 * float(n_agents))
 
 
@@ -40,7 +55,7 @@ def _size(n: float) -> str:
 
 
 def refuse_if_too_large(what: str, n_agents: float, n_state: float, n_input: float, samples: float,
-                        span: Span, hint: str | None = None) -> None:
+                        span: Span, hint: str | None = None, streamed: bool = True) -> None:
     """Raise ``[too-large]`` at ``span`` when the estimate exceeds the machine's memory.
 
     ``n_state`` of None-like zero means "not known yet" (a selector's range, before the
@@ -49,7 +64,7 @@ def refuse_if_too_large(what: str, n_agents: float, n_state: float, n_input: flo
     lower_bound = n_state <= 0
     if lower_bound:
         n_state = n_input = n_agents
-    need = run_bytes(n_agents, n_state, n_input, samples)
+    need = run_bytes(n_agents, n_state, n_input, samples, streamed)
     if need <= physical_memory():
         return
     # The machine's size stays out of the message, so the same scenario reads the same everywhere.

@@ -82,9 +82,10 @@ def default_horizon(plan: Plan, options: SimulationOptions) -> float:
     return verify.horizon(temporal_spec(plan)) + options.margin
 
 
-def sample_grid(plan: Plan, options: SimulationOptions) -> tuple[float, float, np.ndarray]:
+def sample_grid(plan: Plan, options: SimulationOptions, streamed: bool = False) -> tuple[float, float, np.ndarray]:
     """``(horizon, resolution, t_eval)``: the verdict's samples, a uniform grid of
-    ``resolution`` (default horizon / 400) plus every task interval's end points."""
+    ``resolution`` (default horizon / 400) plus every task interval's end points; refused
+    (``[too-large]``) when the run would not fit in memory, ``streamed`` or held whole."""
     horizon = default_horizon(plan, options)
     resolution = options.resolution or horizon / 400.0
     # A horizon shorter than the tasks is allowed (a partial run): the verdict then marks
@@ -92,7 +93,7 @@ def sample_grid(plan: Plan, options: SimulationOptions) -> tuple[float, float, n
     ends = [e for e in verify.task_endpoints(temporal_spec(plan)) if e <= horizon]
     refuse_if_too_large("the samples of the run", plan.layout.n_agents, plan.layout.n_state, plan.layout.n_input,
                         horizon / resolution + 1 + len(ends), Span(plan.file, 0, 0, 0, 0),
-                        hint="choose a coarser simulation.resolution (default: horizon / 400)")
+                        hint="choose a coarser simulation.resolution (default: horizon / 400)", streamed=streamed)
     return horizon, resolution, verify.sample_times(horizon, resolution, ends)
 
 
@@ -149,7 +150,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         x0 = (deployment.x0 if deployment is not None else plan.x0).copy()
     x0 = np.asarray(x0, float)
     loop = ClosedLoop(plan, funnels, options.saturation, float_path=float_path)
-    horizon, resolution, t_eval = sample_grid(plan, options)
+    horizon, resolution, t_eval = sample_grid(plan, options, streamed=stream is not None)
     if plant is not None or (deployment is not None and deployment.disturbance is not None):
         dist = None
         if deployment is not None and deployment.disturbance is not None:
