@@ -229,6 +229,22 @@ def _export_unsupported() -> set[str]:
     return _codes_raised(lambda: rtamt_text(result.plan))
 
 
+def _disk_full() -> set[str]:
+    import errno
+    import tempfile
+    from unittest import mock
+
+    from stlagc_cli.outputs.streaming import RunStore
+
+    def no_space(self, *rows):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with tempfile.TemporaryDirectory() as d, mock.patch.object(RunStore, "write", no_space):
+        result = runner.invoke(app, ["simulate", str(ROOT / "specs" / "example1.yaml"), "--out", d])
+    assert result.exit_code == 4, result.output
+    return set(re.findall(r"\[([a-z-]+)\]$", result.output, flags=re.M))
+
+
 #: Every code the registry exempts from tests/golden, with a test that triggers it.
 EXEMPT_TRIGGERS = {
     "bad-set": _bad_set,
@@ -245,6 +261,7 @@ EXEMPT_TRIGGERS = {
     "campaign-exists": lambda: _campaign_codes("campaign-exists"),
     "campaign-mismatch": lambda: _campaign_codes("campaign-mismatch"),
     "export-unsupported": _export_unsupported,
+    "disk-full": _disk_full,
 }
 
 
