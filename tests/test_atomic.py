@@ -151,7 +151,8 @@ def _only(directory: Path) -> list[str]:
 
 
 def test_report_emit_and_results_go_through_the_writer(tmp_path, monkeypatch):
-    """With renames failing, each command fails with a diagnostic (exit 2), leaving no file behind."""
+    """With renames failing, each command fails with a diagnostic (exit 2, 4 for a results
+    directory on a full disk), leaving no file behind."""
     runner = CliRunner()
     _refuse_renames(monkeypatch)
     spec = str(SPECS / "example1.yaml")
@@ -159,8 +160,10 @@ def test_report_emit_and_results_go_through_the_writer(tmp_path, monkeypatch):
                         (["report", spec, "--no-simulate", "-o", str(tmp_path / "r" / "report.html")], tmp_path / "r"),
                         (["simulate", spec, "--out", str(tmp_path / "out")], tmp_path / "out")):
         res = runner.invoke(app, args)
-        assert res.exit_code == 2, (args, res.output)
-        assert "[file-unwritable]" in res.output and "No space left on device" in res.output, res.output
+        # a full disk while writing a results directory is its own error, exit 4 (README)
+        code, exit_code = ("disk-full", 4) if args[0] == "simulate" else ("file-unwritable", 2)
+        assert res.exit_code == exit_code, (args, res.output)
+        assert f"[{code}]" in res.output and "No space left on device" in res.output, res.output
         assert "internal error" not in res.output and "Traceback" not in res.output
         leftovers = [n for n in _only(where) if n not in ("r", "out")]
         assert leftovers == [], (args, leftovers)

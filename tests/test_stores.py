@@ -229,7 +229,7 @@ def test_old_npz_directories_still_load(tmp_path):
 
 # ----------------------------------------------------------------------------- streaming = in memory
 def _strip_wall_time(verdict: dict) -> str:
-    s = verdict["summary"]
+    s = {k: v for k, v in verdict["summary"].items() if k not in ("agents_listed", "agents_table")}
     return json.dumps({**verdict, "summary": {**s, "solver": {**s["solver"], "wall_time_s": 0}}}, sort_keys=True)
 
 

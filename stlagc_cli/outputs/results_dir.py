@@ -174,7 +174,7 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
     """Write check.json, trajectory.zarr, agents.parquet (and trajectory.csv), then verdict.json.
 
     Returns the verdict with every agent (``verdict.json`` itself lists at most
-    :data:`VERDICT_AGENTS`). ``save`` says which arrays and agents the store keeps
+    :data:`VERDICT_AGENTS`; up to that size the file is exactly the returned document). ``save`` says which arrays and agents the store keeps
     (default: ``SaveSpec()``, module ``save``). ``stream``: the
     :class:`~stlagc_cli.outputs.streaming.RunStore` that ``sim`` was streamed into (its
     arrays are read from it in blocks; it becomes ``trajectory.zarr``).
@@ -217,14 +217,15 @@ def prepare_directory(directory: str | Path) -> Path:
 def listed_verdict(verdict: dict, robustness: np.ndarray, limit: int | None = None) -> dict:
     """``verdict`` as ``verdict.json`` holds it: all agents up to ``limit`` (default
     :data:`VERDICT_AGENTS`), else the ``limit`` of smallest robustness (unverified first), in
-    id order; ``summary.agents_listed`` says how many, ``summary.agents_table`` where all are."""
+    id order, and then ``summary.agents_listed`` says how many, ``summary.agents_table`` where
+    all are (a verdict of at most ``limit`` agents is returned as it is)."""
     limit = VERDICT_AGENTS if limit is None else limit
     agents = verdict["agents"]
-    summary = dict(verdict["summary"], agents_listed=min(len(agents), limit), agents_table=TABLE)
-    if len(agents) > limit:
-        order = np.argsort(np.where(np.isnan(robustness), -np.inf, robustness), kind="stable")[:limit]
-        agents = [agents[i] for i in np.sort(order)]
-    return dict(verdict, summary=summary, agents=agents)
+    if len(agents) <= limit:
+        return verdict
+    order = np.argsort(np.where(np.isnan(robustness), -np.inf, robustness), kind="stable")[:limit]
+    summary = dict(verdict["summary"], agents_listed=limit, agents_table=TABLE)
+    return dict(verdict, summary=summary, agents=[agents[i] for i in np.sort(order)])
 
 
 def store_plan(result: CheckResult, sim: SimulationResult, save: SaveSpec, kept: np.ndarray

@@ -54,12 +54,16 @@ class RunStore:
         self.path = Path(tempfile.mkdtemp(prefix=f".{STORE}.", suffix=".tmp", dir=self.directory))
         self.time_chunk = time_chunk_for(max(n, m, A))
         cols = max(1024, CHUNK_ELEMS // self.time_chunk)
-        self.group = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
         widths = {"x": n, "u": m, "rho_psi": A, "rho_smooth": A, "funnel_lower": A, "funnel_upper": A}
-        self.arrays = {name: self.group.create_array(name, shape=(0, w), dtype="float64",
-                                                     chunks=(self.time_chunk, max(1, min(cols, w))),
-                                                     dimension_names=list(_DIMS[name]), fill_value=0.0)
-                       for name, w in widths.items()}
+        try:
+            self.group = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
+            self.arrays = {name: self.group.create_array(name, shape=(0, w), dtype="float64",
+                                                         chunks=(self.time_chunk, max(1, min(cols, w))),
+                                                         dimension_names=list(_DIMS[name]), fill_value=0.0)
+                           for name, w in widths.items()}
+        except BaseException:
+            self.discard()
+            raise
         self.times: list[np.ndarray] = []
         self.rows = 0
 
