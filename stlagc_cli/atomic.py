@@ -7,7 +7,8 @@ that the rename itself survives a crash. A reader therefore sees the old file or
 complete new one, never half a file; on any failure (a full disk, an exception in the
 writer, Ctrl-C) the temporary is removed and the target is left as it was.
 
-Used by the results directory (``verdict.json``, ``trajectory.npz``, ...), the HTML
+Used by the results directory (``verdict.json``, ``agents.parquet``, ...; the Zarr store is a
+directory, renamed into place the same way by ``outputs.store``), the HTML
 report, the emitted program and the parser cache.
 """
 

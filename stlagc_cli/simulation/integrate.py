@@ -4,7 +4,8 @@ The loop is stiff (DESIGN.md: RK45 needed ~550 times the evaluations of BDF on 2
 rooms), so the default solver is BDF with the graph-coloured Jacobian of
 ``stlagc_cli.simulation.jacobian``. The trajectory is sampled on the verification grid
 (``stlagc_cli.monitor.temporal_robustness.sample_times``) through ``t_eval``: nothing of size
-steps x n is kept, so memory stays ``K x n``.
+steps x n is kept, so memory stays ``K x n``; with ``stream`` (``stlagc simulate --out``,
+``stlagc_cli.outputs.streaming``) the samples go to disk in chunks and not even that.
 
 A funnel exit is a terminal event: the run stops there and reports
 "agent i left its funnel at t = ..." instead of integrating into NaNs. The stopping
