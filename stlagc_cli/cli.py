@@ -49,7 +49,8 @@ def _fail(exc: StlagcError, path: str | None, as_json: bool) -> None:
         print(json.dumps(failure_json(exc.diagnostics), indent=1))
     else:
         typer.echo(failure_text(exc.diagnostics, path), err=True)
-    raise typer.Exit(2 if usage else 1)
+    # 4: the disk filled up while writing results (README, "Commands").
+    raise typer.Exit(4 if any(d.code == "disk-full" for d in exc.diagnostics) else 2 if usage else 1)
 
 
 def _run(path: str | None, as_json: bool, body) -> None:
@@ -196,8 +197,12 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                  continue_past_exits: bool = typer.Option(
                      False, "--continue-past-exits",
                      help="do not stop at a funnel exit (on_funnel_exit: continue; outside the theorem): run on to "
-                          "see the cascade of broken contracts and who is to blame")) -> None:
-    """Compile, simulate the closed loop, verify every task; write verdict.json and trajectory.npz."""
+                          "see the cascade of broken contracts and who is to blame"),
+                 save: Optional[str] = typer.Option(None, "--save", metavar="ARRAYS[@AGENTS]",
+                                                    help="arrays (all, none, x,u,rho,funnel) and agents (all, focus, "
+                                                         "worst:K, I..J, joined with +) kept in trajectory.zarr; "
+                                                         "default all@auto: every agent up to 10000")) -> None:
+    """Compile, simulate the closed loop, verify every task; write verdict.json, trajectory.zarr, agents.parquet."""
 
     def body():
         from .outputs.results_dir import verdict_text
@@ -205,7 +210,7 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
 
         options = RunOptions(simulation={"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol,
                                          "on_funnel_exit": "continue" if continue_past_exits else None},
-                             out=out, csv=csv, progress=not json_ and sys.stderr.isatty())
+                             out=out, csv=csv, save=save, progress=not json_ and sys.stderr.isatty())
         result = run(spec, _sets(set_), options)
         if result.verdict is None:
             _print_check_failure(result.check, json_)

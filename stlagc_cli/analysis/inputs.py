@@ -169,8 +169,16 @@ def saturated_fraction(plan: Plan, u: np.ndarray) -> np.ndarray | None:
     if limits is None:
         return None
     out = np.full(plan.layout.n_agents, np.nan)
-    if not len(u):
+    K = u.shape[0]
+    if not K:
         return out
+    if not isinstance(u, np.ndarray):  # a streamed store: read a block of samples at a time
+        step = max(1, (1 << 22) // max(1, plan.layout.n_input))
+        counts = np.zeros(plan.layout.n_agents)
+        for lo in range(0, K, step):
+            block = np.asarray(u[lo:lo + step], float)
+            counts += saturated_fraction(plan, block) * len(block)
+        return counts / K
     tol = 1e-12 * (1.0 + np.abs(np.where(np.isfinite(limits.upper), limits.upper, 0.0)))
     # soft clip: strictly beyond (a demand exactly at the bound is not saturated); hard clip
     # (width 0): at the bound, the only thing the samples can tell

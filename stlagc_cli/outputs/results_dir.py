@@ -11,9 +11,15 @@ over the samples ``t_k``, ``rho`` the smooth robustness the controller tracks; e
 ``gamma_a(t_k) * min(e + 1, -e)`` with the normalised error ``e = (rho - rho_max)/gamma``
 of eq. ``eq:epsilon``, whose unscaled minimum only serves the integrator as a stop event.
 
-Every file is written all or nothing (``stlagc_cli.atomic``), and ``verdict.json`` is
-removed first and written last, so an interrupted run never leaves a directory that
-looks complete.
+Every file is written all or nothing (``stlagc_cli.atomic``; the Zarr store under a
+temporary name renamed into place), and ``verdict.json`` is removed first and written
+last, so an interrupted run never leaves a directory that looks complete.
+
+The trajectory goes to ``trajectory.zarr`` (``stlagc_cli.outputs.store``; which arrays and
+agents, ``--save``: ``stlagc_cli.outputs.save``), every agent's verdict row and funnel
+parameters to ``agents.parquet``; ``verdict.json`` lists the agents up to
+:data:`VERDICT_AGENTS` of them, beyond that the worst :data:`VERDICT_AGENTS` (the table
+has them all).
 """
 
 from __future__ import annotations
@@ -31,7 +37,13 @@ from ..analysis.inputs import input_norms, saturated_fraction
 from .check_output import _num, to_json
 from .contract_verdict import add_contracts, blame_lines
 
-VERDICT, TRAJECTORY, CHECK, CSV = "verdict.json", "trajectory.npz", "check.json", "trajectory.csv"
+from .save import SaveSpec, saved_columns, select_agents
+from .store import STORE, TABLE, write_store, write_table
+
+VERDICT, CHECK, CSV = "verdict.json", "check.json", "trajectory.csv"
+TRAJECTORY = STORE
+# Agents listed in verdict.json; a larger run lists its worst ones, agents.parquet has all.
+VERDICT_AGENTS = 10_000
 
 
 def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
@@ -99,16 +111,20 @@ def add_input_records(verdict: dict, plan, u: np.ndarray) -> None:
     limits, per agent ``saturated_fraction`` (of the samples) and a warning: the run is
     outside Theorem ``theorem``."""
     peak = np.full(plan.layout.n_agents, np.nan)
-    if len(u):
-        with np.errstate(invalid="ignore"):
-            peak = np.max(input_norms(plan, np.asarray(u, float)), axis=0)
+    # u may be a streamed store (K, m): read it a block of samples at a time (~4 M values)
+    step = max(1, (1 << 22) // max(1, plan.layout.n_input))
+    K = u.shape[0]
+    with np.errstate(invalid="ignore"):
+        for lo in range(0, K, step):
+            block = np.max(input_norms(plan, np.asarray(u[lo:lo + step], float)), axis=0)
+            peak = block if lo == 0 else np.fmax(peak, block)
     for rec, p in zip(verdict["agents"], peak):
         rec["peak_input"] = _num(p)
     finite = np.isfinite(peak)
     top = int(np.argmax(np.where(finite, peak, -np.inf))) if finite.any() else None
     verdict["summary"]["max_peak_input"] = _num(peak[top]) if top is not None else None
     verdict["summary"]["max_peak_input_agent"] = int(plan.layout.agent_ids()[top]) if top is not None else None
-    frac = saturated_fraction(plan, np.asarray(u, float))
+    frac = saturated_fraction(plan, u)
     if frac is None:
         return
     for rec, p in zip(verdict["agents"], frac):
@@ -181,8 +197,14 @@ def sampled_funnel_margin(rho: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     return out
 
 
+# Beyond this many per-agent entries a JSON file is written without indentation: Python's
+# indenting encoder is pure Python (~8 s for 10^4 agents' check.json), the compact one C.
+INDENT_AGENTS = 2_000
+
+
 def write_json(path: Path, data: dict) -> None:
-    write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=1, allow_nan=False).encode()))
+    indent = 1 if len(data.get("agents") or ()) <= INDENT_AGENTS else None
+    write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=indent, allow_nan=False).encode()))
 
 
 def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, np.ndarray]:
@@ -192,8 +214,39 @@ def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, n
             "x_slices": L.agent_slices(), "u_slices": L.input_slices()}
 
 
-def write_results(directory: str | Path, result: CheckResult, sim: SimulationResult, *, csv: bool = False) -> dict:
-    """Write check.json, trajectory.npz (and trajectory.csv), then verdict.json; return the verdict."""
+def write_results(directory: str | Path, result: CheckResult, sim: SimulationResult, *, csv: bool = False,
+                  save: SaveSpec | None = None, stream=None) -> dict:
+    """Write check.json, trajectory.zarr, agents.parquet (and trajectory.csv), then verdict.json.
+
+    Returns the verdict with every agent (``verdict.json`` itself lists at most
+    :data:`VERDICT_AGENTS`; up to that size the file is exactly the returned document). ``save`` says which arrays and agents the store keeps
+    (default: ``SaveSpec()``, module ``save``). ``stream``: the
+    :class:`~stlagc_cli.outputs.streaming.RunStore` that ``sim`` was streamed into (its
+    arrays are read from it in blocks; it becomes ``trajectory.zarr``).
+    """
+    out = prepare_directory(directory)
+    verdict = make_verdict(result, sim)
+    robustness = np.array([np.nan if a["robustness"] is None else float(a["robustness"]) for a in verdict["agents"]])
+    save = save or SaveSpec()
+    kept = select_agents(save, result.plan.layout.agent_ids(), robustness, list(result.plan.focus))
+    if stream is None:
+        arrays, attrs = store_arrays(result, sim, save, kept)
+        write_store(out / STORE, arrays, attrs)
+    else:
+        stream.publish(out / STORE, *store_plan(result, sim, save, kept))
+    write_table(out / TABLE, agent_table(result, verdict), write_atomic)
+    if csv:
+        header = ["t"] + column_names(result)
+        table = np.column_stack([sim.t, sim.x])
+        write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
+                                                      comments="", fmt="%.10g"))
+    write_json(out / CHECK, to_json(result))
+    write_json(out / VERDICT, listed_verdict(verdict, robustness))
+    return verdict
+
+
+def prepare_directory(directory: str | Path) -> Path:
+    """Make the results directory and remove its ``verdict.json``, before anything is written."""
     out = Path(directory)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -203,17 +256,86 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
                                f"{'a file of that name exists' if out.is_file() else exc.strerror or exc}",
                                hint="--out names a directory; choose another name or remove the file")) from None
     (out / VERDICT).unlink(missing_ok=True)
-    verdict = make_verdict(result, sim)
-    arrays = trajectory_arrays(result, sim)
-    write_atomic(out / TRAJECTORY, lambda fh: np.savez(fh, **arrays))
-    if csv:
-        header = ["t"] + column_names(result)
-        table = np.column_stack([sim.t, sim.x])
-        write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
-                                                      comments="", fmt="%.10g"))
-    write_json(out / CHECK, to_json(result))
-    write_json(out / VERDICT, verdict)
-    return verdict
+    return out
+
+
+def listed_verdict(verdict: dict, robustness: np.ndarray, limit: int | None = None) -> dict:
+    """``verdict`` as ``verdict.json`` holds it: all agents up to ``limit`` (default
+    :data:`VERDICT_AGENTS`), else the ``limit`` of smallest robustness (unverified first), in
+    id order, and then ``summary.agents_listed`` says how many, ``summary.agents_table`` where
+    all are (a verdict of at most ``limit`` agents is returned as it is)."""
+    limit = VERDICT_AGENTS if limit is None else limit
+    agents = verdict["agents"]
+    if len(agents) <= limit:
+        return verdict
+    order = np.argsort(np.where(np.isnan(robustness), -np.inf, robustness), kind="stable")[:limit]
+    summary = dict(verdict["summary"], agents_listed=limit, agents_table=TABLE)
+    return dict(verdict, summary=summary, agents=[agents[i] for i in np.sort(order)])
+
+
+def store_plan(result: CheckResult, sim: SimulationResult, save: SaveSpec, kept: np.ndarray
+               ) -> tuple[dict[str, np.ndarray | None], dict[str, np.ndarray], dict]:
+    """What ``trajectory.zarr`` keeps of the run for the agents ``kept`` ``(S,)``:
+    ``(keep, extra, attrs)``, ``keep`` the sampled arrays by name with the columns kept
+    (None: all of them; an array not listed is dropped), ``extra`` the small arrays (time,
+    agent ids and slices, the columns' layout indices), ``attrs`` the group's attributes."""
+    L = result.plan.layout
+    xs, us = L.agent_slices(), L.input_slices()
+    n, m = L.n_state, L.n_input
+    everyone = len(kept) == L.n_agents
+    keep: dict[str, np.ndarray | None] = {}
+    extra: dict[str, np.ndarray] = {"time": np.asarray(sim.t), "agent": L.agent_ids()[kept], "x_slices": xs[kept],
+                                    "u_slices": us[kept]}
+    for name, coord, slices, width in (("x", "state", xs, n), ("u", "input", us, m)):
+        if name in save.arrays:
+            cols = np.arange(width) if everyone else saved_columns(slices, kept)
+            keep[name], extra[coord] = (None if everyone else cols), cols
+    for group, names in (("rho", ("rho_psi", "rho_smooth")), ("funnel", ("funnel_lower", "funnel_upper"))):
+        if group in save.arrays:
+            for name in names:
+                keep[name] = None if everyone else kept
+    attrs = {"format": "stlagc trajectory store 1", "scenario": result.plan.name, "save": save.text,
+             "saved_arrays": list(keep), "saved_agents": int(len(kept)), "n_agents": int(L.n_agents),
+             "n_states": int(n), "n_inputs": int(m), "samples": int(len(sim.t)),
+             "column_names": column_names(result) if L.n_agents <= VERDICT_AGENTS else None}
+    return keep, extra, attrs
+
+
+def store_arrays(result: CheckResult, sim: SimulationResult, save: SaveSpec, kept: np.ndarray
+                 ) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and attributes of ``trajectory.zarr`` for the agents ``kept`` ``(S,)``."""
+    keep, arrays, attrs = store_plan(result, sim, save, kept)
+    full = {"x": sim.x, "u": sim.u, "rho_psi": sim.rho_exact, "rho_smooth": sim.rho_smooth,
+            "funnel_lower": sim.lower, "funnel_upper": sim.upper}
+    for name, cols in keep.items():
+        arrays[name] = full[name] if cols is None else full[name][:, cols]
+    return arrays, attrs
+
+
+def agent_table(result: CheckResult, verdict: dict) -> dict[str, np.ndarray | list]:
+    """The columns of ``agents.parquet``: one row per agent, the verdict's entries and the
+    funnel parameters (``<p>``) with their intervals (``<p>_lo``, ``<p>_hi``,
+    ``<p>_lo_closed``, ``<p>_hi_closed``; NaN for an agent without a funnel)."""
+    from ..analysis.synthesis import PARAMS
+
+    agents, f = verdict["agents"], result.funnels
+    slices = result.plan.layout.agent_slices()
+
+    def col(key: str) -> np.ndarray:
+        return np.array([np.nan if a[key] is None else float(a[key]) for a in agents])
+
+    cols: dict[str, np.ndarray | list] = {
+        "id": result.plan.layout.agent_ids().astype(np.int64), "task": [a["task"] for a in agents],
+        "slice_start": slices[:, 0].astype(np.int64), "slice_stop": slices[:, 1].astype(np.int64),
+        "robustness": col("robustness"), "robustness_at": col("robustness_at"),
+        "funnel_margin": col("funnel_margin"), "satisfied": np.array([a["satisfied"] for a in agents], bool),
+        "relaxed": np.asarray(f.relaxed, bool), "left_funnel_at": col("left_funnel_at"),
+        "active": np.asarray(f.active, bool)}
+    for p in PARAMS:
+        cols[p] = np.where(f.active, f.values[p], np.nan)
+        cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)
+        cols[p + "_lo_closed"], cols[p + "_hi_closed"] = np.asarray(f.lo_closed[p], bool), np.asarray(f.hi_closed[p], bool)
+    return cols
 
 
 def column_names(result: CheckResult) -> list[str]:
