@@ -17,7 +17,7 @@ import numpy as np
 from ..analysis import psi_robustness
 from ..language.scenario import SimulationOptions
 from ..outputs.results_dir import make_verdict
-from ..pipeline import CheckResult
+from ..pipeline import CheckResult, check_text, reanalyse
 from ..compiler.deployment import DeploymentPlan
 from ..language.sweep import DisturbanceDraw
 from ..compiler.sweep_design import Design
@@ -43,20 +43,6 @@ class Context:
     source: tuple[str, str]
 
 
-def _checked(ctx: Context, parameters: dict[str, float]) -> CheckResult:
-    """The scenario compiled and checked with sampled parameter values (the perturbed plant)."""
-    from ..pipeline import check_text
-
-    return check_text(ctx.source[1], ctx.source[0], parameters)
-
-
-def _with_x0(result: CheckResult, x0: np.ndarray) -> CheckResult:
-    """The scenario re-analysed (graphs, conditions, funnels) from another initial state."""
-    from ..pipeline import reanalyse
-
-    return reanalyse(result, x0)
-
-
 def inside_funnels(result: CheckResult, x0: np.ndarray) -> bool:
     """Whether every active funnel contains ``rho(x0)`` at t = 0 (the funnels' initial condition)."""
     plan, f = result.plan, result.funnels
@@ -72,19 +58,6 @@ def inside_funnels(result: CheckResult, x0: np.ndarray) -> bool:
         if not ok[act].all():
             return False
     return True
-
-
-def peak_inputs(result: CheckResult, u: np.ndarray) -> np.ndarray:
-    """Per agent, the largest Euclidean norm of its input over the samples, shape ``(A,)``."""
-    slices = result.plan.layout.input_slices()
-    out = np.zeros(len(slices))
-    if not len(u):
-        return out
-    sq = u * u
-    for a, (lo, hi) in enumerate(slices):
-        if hi > lo:
-            out[a] = float(np.sqrt(sq[:, lo:hi].sum(axis=1)).max())
-    return out
 
 
 def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> dict:
@@ -106,7 +79,7 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
     row: dict = {"sample": int(index)}
     try:
         if plant_params:
-            perturbed = _checked(ctx, plant_params)
+            perturbed = check_text(ctx.source[1], ctx.source[0], plant_params)  # the perturbed plant
             if design.resynthesise:
                 controller = perturbed  # re-tuned for this deployment: controller and plant agree
             else:
@@ -116,7 +89,7 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
             if d.kind == "x0":
                 x0[int(d.target)] = float(v)
         if design.resynthesise and any(d.kind == "x0" for d in design.dimensions):
-            controller = _with_x0(controller, x0)
+            controller = reanalyse(controller, x0)  # funnels re-synthesised for this start
         options = ctx.options if sat is None else ctx.options.model_copy(update={"saturation": tuple(sat)})
         inside = bool(controller.ok and plant is None and design.disturbance is None and sat is None
                       and inside_funnels(controller, x0))
@@ -136,7 +109,7 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
             "min_funnel_margin": _f(s["min_funnel_margin"]),
             "first_exit_time": exits[0][1] if exits else math.nan,
             "first_exit_agent": int(exits[0][0]) if exits else -1,
-            "peak_input": float(peak_inputs(controller, sim.u).max(initial=0.0)),
+            "peak_input": _f(s.get("max_peak_input")),  # the verdict's largest |u_i| over the samples
             "steps": int(sim.stats["steps"]), "rhs_evaluations": int(sim.stats["rhs_evaluations"]),
             "status": "ok" if sim.success else "stopped", "message": sim.message,
             "inside_domain": inside,
