@@ -19,6 +19,7 @@ from conftest_report_helpers import (ARTIFACTS, example1_check, full_screenshot,
 from stlagc_cli.diagnostics import StlagcError
 from stlagc_cli.report import build_report, load_results, write_report
 from stlagc_cli.report.graphs_view import VIEW_MAX
+from stlagc_cli.report.report_data import TABLE_ROWS_MAX
 from stlagc_cli.report.svg import MAX_POINTS, decimate, nice_ticks, path_d
 
 SECTIONS = ("summary", "graphs", "conditions", "funnels", "contracts", "agents", "plots")
@@ -337,7 +338,9 @@ def test_hundred_thousand_agents_build_fast_and_small():
     dt = time.perf_counter() - t0
     assert dt < 30, dt
     assert len(html) < 40e6
-    assert tables(html)["table-agents-data"]["rows"] == 100_000
+    # above TABLE_ROWS_MAX agents the tables list a selection, and say so (tests/test_report_scale.py)
+    assert tables(html)["table-agents-data"]["rows"] == TABLE_ROWS_MAX
+    assert f"lists {TABLE_ROWS_MAX:,} of 100,000 agents" in html
 
 
 # ----------------------------------------------------------------------------- browser
@@ -451,7 +454,7 @@ def test_browser_hundred_thousand_agents(browser, tmp_path):
     write_report(path, build_report(*rooms_result(100_000, 60, diag_per_agent=False)))
     severe, requests = open_report(browser, path)
     assert severe == [] and requests == []
-    assert browser.execute_script("return window.stlagcReport.tables['table-agents'].n") == 100_000
+    assert browser.execute_script("return window.stlagcReport.tables['table-agents'].n") == TABLE_ROWS_MAX
     assert browser.execute_script("return window.stlagcReport.firstRenderMs") < 15000
     full_screenshot(browser, ARTIFACTS / "report_100k_top.png", max_height=3000)
 

@@ -21,6 +21,7 @@ from html import escape
 
 import numpy as np
 
+from ..wording import plural
 from .report_data import ReportData
 from .svg import INK, MUTED, num, palette
 
@@ -45,13 +46,18 @@ def _induced(edges: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     return edges[keep]
 
 
+def _cluster_or(m: ReportData, aid: int, default):
+    k = m.cluster(aid)
+    return default if k is None else k
+
+
 def agent_view(m: ReportData) -> View:
-    ids = [int(a["id"]) for a in m.agents]
     all_edges = [m.edges[k] for k in ("task", "communication", "coupling") if len(m.edges[k])]
-    key = lambda i: (m.cluster_of.get(i, 1 << 30), i)  # noqa: E731
-    if len(ids) <= FULL_MAX:
+    key = lambda i: (_cluster_or(m, i, 1 << 30), i)  # noqa: E731
+    if m.n_agents <= FULL_MAX:
+        ids = m.cols.ids.tolist()
         return View(_best_order(m, ids, [], key), len(ids), False, set(), set(m.focus))
-    focus = [i for i in m.focus if i in m.by_id][:VIEW_MAX]
+    focus = [i for i in m.focus if m.has_agent(i)][:VIEW_MAX]
     chosen: list[int] = list(focus)
     fa = np.asarray(focus, dtype=np.int64)
     if all_edges:
@@ -70,7 +76,7 @@ def agent_view(m: ReportData) -> View:
         hidden = set(np.unique(np.where(np.isin(e[touch, 0], shown), e[touch, 0], e[touch, 1])).tolist())
     else:
         hidden = set()
-    return View(_best_order(m, chosen, focus, key), len(ids), True, hidden, set(focus))
+    return View(_best_order(m, chosen, focus, key), m.n_agents, True, hidden, set(focus))
 
 
 def _best_order(m: ReportData, ids: list[int], focus: list[int], key) -> list[int]:
@@ -101,9 +107,9 @@ def _best_order(m: ReportData, ids: list[int], focus: list[int], key) -> list[in
 
 
 def cluster_view(m: ReportData) -> View:
-    n = len(m.check.get("clusters") or [])
+    n = m.n_clusters()
     ks = list(range(n))
-    focus = {m.cluster_of[i] for i in m.focus if i in m.cluster_of}
+    focus = {k for k in (m.cluster(i) for i in m.focus) if k is not None}
     if n <= FULL_MAX:
         return View(ks, n, False, set(), focus)
     e = m.edges["cluster"]
@@ -300,15 +306,15 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
 
 def _cluster_arcs(m: ReportData, nodes: Sequence[int]) -> list[tuple[int, int, str]]:
     """Bands behind runs of one cluster, when every cluster is one run of the circle."""
-    runs = [m.cluster_of.get(nodes[k]) for k in range(len(nodes))
-            if k == 0 or m.cluster_of.get(nodes[k]) != m.cluster_of.get(nodes[k - 1])]
+    of = [m.cluster(i) for i in nodes]
+    runs = [of[k] for k in range(len(nodes)) if k == 0 or of[k] != of[k - 1]]
     if len(runs) != len(set(runs)) or len(runs) == len(nodes) > 2:
         return []
     arcs = []
     start = 0
     for k in range(1, len(nodes) + 1):
-        if k == len(nodes) or m.cluster_of.get(nodes[k]) != m.cluster_of.get(nodes[start]):
-            cl = m.cluster_of.get(nodes[start])
+        if k == len(nodes) or of[k] != of[start]:
+            cl = of[start]
             if cl is not None:
                 arcs.append((start, k - 1, palette(cl)))
             start = k
@@ -321,16 +327,15 @@ def _members_text(members: Sequence[int], limit: int = 6) -> str:
     return "{" + ", ".join(str(i) for i in members[:3]) + ", \u2026}"
 
 
-def graphs_section(m: ReportData, uid) -> str:
-    """HTML of the graphs section; ``uid`` yields unique element ids."""
+def _agent_panels(m: ReportData, uid) -> tuple[View, list[tuple[str, str, str, str]]]:
     view = agent_view(m)
-    colour = lambda i: palette(m.cluster_of.get(i, 9))  # noqa: E731
+    colour = lambda i: palette(_cluster_or(m, i, 9))  # noqa: E731
     arcs = _cluster_arcs(m, view.nodes)
     nodes = np.asarray(view.nodes, dtype=np.int64)
     union = np.concatenate([_induced(m.edges[k], nodes) for k in ("task", "communication", "coupling")])
     common = dict(colour_of=colour, hidden=view.hidden, focus=view.focus if view.partial else set(),
                   arcs=arcs, layout_edges=union)
-    panels = [
+    return view, [
         ("graph-task", "Task dependency G<sup>t</sup>",
          draw(uid(), "Task dependency G^{t}", view.nodes, _induced(m.edges["task"], nodes),
               directed=True, dash=None, kind="task", **common),
@@ -344,8 +349,9 @@ def graphs_section(m: ReportData, uid) -> str:
               directed=True, dash="2.5 3", kind="coupling", edge_colour="#a23b3b", **common),
          "Dotted arrow j \u2192 i: agent j's state enters agent i's dynamics."),
     ]
-    cv = cluster_view(m)
-    clusters = m.check.get("clusters") or []
+
+
+def _cluster_panel(m: ReportData, uid, cv: View, clusters: list) -> tuple[str, str, str, str]:
     sizes = [len(c) for c in clusters]
     biggest = max(sizes, default=1)
     cg = m.check.get("cluster_graph") or {}
@@ -358,35 +364,64 @@ def graphs_section(m: ReportData, uid) -> str:
         sub_of=lambda k: (_members_text(clusters[k]) if sizes[k] <= 6 else f"{sizes[k]:,} agents"),
         radius_of=lambda k: 13 + 13 * math.sqrt(sizes[k] / biggest) if biggest else 14,
         hidden=cv.hidden, focus=cv.focus if cv.partial else set())
-    panels.append(("graph-cluster", escape(ctitle), cl_svg,
-                   "Node k: cluster I<sub>k</sub> (a weakly connected component of G<sup>t</sup>); "
-                   "dotted arrow k \u2192 l: some agent of I<sub>k</sub> enters the dynamics of I<sub>l</sub>."))
+    return ("graph-cluster", escape(ctitle), cl_svg,
+            "Node k: cluster I<sub>k</sub> (a weakly connected component of G<sup>t</sup>); "
+            "dotted arrow k \u2192 l: some agent of I<sub>k</sub> enters the dynamics of I<sub>l</sub>.")
+
+
+def _unlisted_note(m: ReportData, cluster_drawn: bool) -> str:
+    """What a page of a check.json without edge lists shows instead of the agent graphs."""
+    sizes = m.check.get("cluster_sizes") or {}
+    spread = (f" of {sizes.get('min'):,} to {sizes.get('max'):,} agents"
+              if isinstance(sizes.get("min"), int) and isinstance(sizes.get("max"), int) else "")
+    return (f'<p class="note" id="graphs-unlisted">{m.n_agents:,} agents: <code>check.json</code> does not list '
+            f'the edges of graphs this large, so the agent graphs are not drawn. G<sup>t</sup> has '
+            f'{m.edge_count("task"):,} edges, G<sup>c</sup> {m.edge_count("communication"):,} and '
+            f'G<sup>a</sup> {m.edge_count("coupling"):,}; {plural(m.n_clusters(), "cluster", grouped=True)}{spread}'
+            + ("" if cluster_drawn else ", whose interconnection graph is not listed either")
+            + ". To see a neighbourhood, report a smaller instance of the scenario (<code>--set</code>).</p>")
+
+
+def graphs_section(m: ReportData, uid) -> str:
+    """HTML of the graphs section; ``uid`` yields unique element ids."""
+    panels: list[tuple[str, str, str, str]] = []
+    view = None
+    if m.graphs_listed:
+        view, panels = _agent_panels(m, uid)
+    clusters = m.cluster_members()
+    cluster_drawn = (m.graphs_listed or (m.check.get("cluster_graph") or {}).get("edges") is not None
+                     and m.n_clusters() <= FULL_MAX)
+    cv = cluster_view(m)
+    if cluster_drawn:
+        panels.append(_cluster_panel(m, uid, cv, clusters))
     o = ['<section id="graphs"><h2>Graphs</h2>']
-    if view.partial:
+    if view is None:
+        o.append(_unlisted_note(m, cluster_drawn))
+    elif view.partial:
         shown = ", ".join(str(i) for i in sorted(view.focus))
         o.append(f'<p class="note">{view.total:,} agents: the agent graphs show a neighbourhood — the '
                  f'focus agents ({escape(shown)}, ringed) and their 1-hop neighbours in G<sup>t</sup>, '
                  f'G<sup>c</sup> and G<sup>a</sup>: {len(view.nodes)} of {view.total:,} agents. '
                  f'A dashed ring marks an agent with edges to agents not shown.</p>')
-    if cv.partial:
+    if cv.partial and cluster_drawn:
         o.append(f'<p class="note">{cv.total:,} clusters: the cluster graph shows the focus agents\' '
                  f'clusters and their neighbours ({len(cv.nodes)} of {cv.total:,}).</p>')
-    o.append(f'<div class="graph-grid{" wide" if len(view.nodes) > 14 else ""}">')
-    for pid, title, svg_text, caption in panels:
-        o.append(f'<figure class="graph" id="{pid}"><h4 class="gtitle">{title}</h4>{svg_text}'
-                 f'<figcaption>{caption}</figcaption></figure>')
-    o.append("</div>")
-    o.append(_cluster_legend(m))
+    if panels:
+        o.append(f'<div class="graph-grid{" wide" if view is not None and len(view.nodes) > 14 else ""}">')
+        for pid, title, svg_text, caption in panels:
+            o.append(f'<figure class="graph" id="{pid}"><h4 class="gtitle">{title}</h4>{svg_text}'
+                     f'<figcaption>{caption}</figcaption></figure>')
+        o.append("</div>")
+    o.append(_cluster_legend(m, clusters))
     o.append("</section>")
     return "".join(o)
 
 
-def _cluster_legend(m: ReportData) -> str:
-    clusters = m.check.get("clusters") or []
+def _cluster_legend(m: ReportData, clusters: list) -> str:
     items = []
     for k, members in enumerate(clusters[:12]):
         items.append(f'<span class="chip"><i style="background:{palette(k)}"></i>'
-                     f'I<sub>{k + 1}</sub> = {escape(_members_text(list(members), 8))} '
+                     f'I<sub>{k + 1}</sub> = {escape(_members_text(members, 8))} '
                      f'<span class="muted">({len(members):,})</span></span>')
     more = f'<span class="muted">… and {len(clusters) - 12:,} more clusters</span>' if len(clusters) > 12 else ""
     return f'<div class="legend-row">{"".join(items)}{more}</div>'

@@ -1,7 +1,9 @@
 """Reading a results directory and writing the report atomically.
 
 The trajectory is ``trajectory.zarr`` (read lazily); a directory written before the store
-(``trajectory.npz``) is still read.
+(``trajectory.npz``) is still read. Above ``CHECK_AGENTS_LISTED`` agents ``check.json`` does
+not list the agents (``agents`` is null): their columns are read from ``agents.parquet``
+(:func:`read_agent_table`) and travel with the check document (:class:`CheckDocument`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,38 @@ from ..atomic import write_text_atomic
 from ..diagnostics import Span, StlagcError, UsageError, error
 
 CHECK, VERDICT, TRAJECTORY, STORE = "check.json", "verdict.json", "trajectory.npz", "trajectory.zarr"
+TABLE = "agents.parquet"
+STRING_COLUMNS = ("family", "task")  # read dictionary-encoded: 10^6 rows, a few distinct texts
+
+
+class CheckDocument(dict):
+    """``check.json`` as a dict, with ``agent_table``: the columns of ``agents.parquet`` when
+    the document does not list its agents (else None). JSON-serialisable as the dict it is."""
+
+    agent_table: dict | None = None
+
+
+def read_agent_table(path: str | Path) -> dict[str, object]:
+    """The columns of ``agents.parquet`` the report reads: numpy arrays, and the string
+    columns as :class:`~stlagc_cli.report.agent_columns.Strings` (dictionary-encoded, no
+    Python string per row). Raises ``KeyError`` for a missing column, pyarrow's errors for
+    a file that is not Parquet."""
+    import pyarrow.parquet as pq
+
+    from .agent_columns import TABLE_REQUIRED, Strings
+
+    schema = pq.read_schema(path)
+    missing = [k for k in TABLE_REQUIRED if k not in schema.names]
+    if missing:
+        raise KeyError(missing[0])
+    wanted = [k for k in schema.names if k in TABLE_REQUIRED or k in
+              ("robustness", "funnel_margin", "satisfied", "left_funnel_at", "peak_input")]
+    table = pq.read_table(path, columns=wanted, read_dictionary=[k for k in STRING_COLUMNS if k in wanted])
+    out: dict[str, object] = {}
+    for name in wanted:
+        col = table.column(name)
+        out[name] = Strings.from_arrow(col) if name in STRING_COLUMNS else col.to_numpy()
+    return out
 
 
 def _read_json(path: Path) -> dict:
@@ -91,13 +125,32 @@ def load_results(directory: str | Path, sets: Sequence[str] | None = None
                                hint="--set applies to a scenario: run `stlagc report SPEC.yaml --set ...`, "
                                     "or `stlagc simulate SPEC.yaml --set ... --out DIR` and then report DIR"))
     r = load_directory(d)
+    check = CheckDocument(r.check)
+    if "agents" in check and check["agents"] is None:  # above CHECK_AGENTS_LISTED: agents.parquet has them
+        check.agent_table = _agent_table(d / TABLE, int((check.get("summary") or {}).get("agents") or 0))
     traj = r.trajectory()
     if traj is None and (d / TRAJECTORY).is_file():
         try:
             traj = load_trajectory(d / TRAJECTORY)
         except (OSError, ValueError, zipfile.BadZipFile) as exc:
             raise _bad_file(d / TRAJECTORY, exc) from None
-    return r.check, r.verdict, traj
+    return check, r.verdict, traj
+
+
+def _agent_table(path: Path, agents: int) -> dict[str, object]:
+    """``agents.parquet`` of a check.json that does not list its agents (``agents`` rows)."""
+    if not path.is_file():
+        exc: Exception = FileNotFoundError("it is missing, and check.json does not list the agents")
+        raise _bad_file(path, exc)
+    try:
+        table = read_agent_table(path)
+    except KeyError as exc:
+        raise _bad_file(path, ValueError(f"it has no column {exc.args[0]!r}")) from None
+    except Exception as exc:  # pyarrow raises its own errors for a damaged file  # noqa: BLE001
+        raise _bad_file(path, exc) from None
+    if agents and len(table["id"]) != agents:
+        raise _bad_file(path, ValueError(f"it has {len(table['id']):,} rows, check.json {agents:,} agents"))
+    return table
 
 
 def load_directory(directory: str | Path):

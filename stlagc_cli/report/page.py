@@ -8,6 +8,8 @@ from collections import defaultdict
 from html import escape
 from importlib import resources
 
+import numpy as np
+
 from .. import __version__
 from ..wording import plural
 from .contracts_view import contracts_section
@@ -63,8 +65,8 @@ def _agent_link(m: ReportData, aid) -> str:
 
 
 def _ids_text(ids, limit: int = 12) -> str:
-    ids = sorted(ids)
-    head = ", ".join(str(i) for i in ids[:limit])
+    ids = np.sort(np.asarray(ids, dtype=np.int64))
+    head = ", ".join(str(i) for i in ids[:limit].tolist())
     return head + (f", … ({len(ids) - limit:,} more)" if len(ids) > limit else "")
 
 
@@ -92,9 +94,9 @@ def summary_section(m: ReportData) -> str:
                 '<span class="badge bad">check failed</span>' if ok is not None else "")
     o.append(f'<div class="card" id="card-system"><h3>System</h3>'
              f'<div class="big">{_count(s.get("agents", m.n_agents), "agent")}</div>'
-             f'<p>{_count(s.get("clusters", len(c.get("clusters") or [])), "cluster")} · '
-             f'{len(m.edges["task"]):,} task, {len(m.edges["communication"]):,} communication, '
-             f'{len(m.edges["coupling"]):,} coupling edges</p><p>{ok_badge}</p></div>')
+             f'<p>{_count(s.get("clusters", m.n_clusters()), "cluster")} · '
+             f'{m.edge_count("task"):,} task, {m.edge_count("communication"):,} communication, '
+             f'{m.edge_count("coupling"):,} coupling edges</p><p>{ok_badge}</p></div>')
     label, sat = th.get("label"), th.get("satisfaction")
     if label:
         thm = (f'<div class="big">{escape(label_kind(label) or "Theorem")} <code>{escape(label)}</code></div>'
@@ -172,17 +174,17 @@ def warnings_block(m: ReportData) -> str:
     for w in (m.verdict or {}).get("warnings") or []:
         if str(w) not in diag_messages:  # verdict.json repeats the check's warnings
             items.append(escape(str(w)))
-    if m.verdict_by_id:
-        bad = [i for i, a in m.verdict_by_id.items() if not a.get("satisfied")]
-        if bad:
+    if m.has_verdict:
+        bad = m.violated_ids()
+        if len(bad):
             errors.append(f'<strong>{plural(len(bad), "task", grouped=True)} not satisfied</strong>: '
                           f'{"agent" if len(bad) == 1 else "agents"} {escape(_ids_text(bad))}.')
-        left = [i for i, a in m.verdict_by_id.items() if a.get("left_funnel_at") is not None]
-        if left:
+        left = m.left_funnel_ids()
+        if len(left):
             items.append(f'{plural(len(left), "agent", grouped=True)} left the prescribed region: '
                          f'{escape(_ids_text(left))}.')
     relaxed = m.relaxed_ids()
-    if relaxed:
+    if len(relaxed):
         lab = (m.check.get("theorem") or {}).get("label") or "theorem"
         items.append(f'<strong>{plural(len(relaxed), "relaxed funnel", grouped=True)}</strong> '
                      f'({"agent" if len(relaxed) == 1 else "agents"} {escape(_ids_text(relaxed))}): parameters '
@@ -217,14 +219,16 @@ def tables_sections(m: ReportData) -> str:
              'from eqs. <code>funnelpara1</code>–<code>funnelpara2</code> (Remark <code>remark:funneldesign</code>); '
              'a highlighted cell lies outside its interval (a relaxed funnel). '
              '\u03b3(t) = (\u03b3<sub>0</sub> \u2212 \u03b3<sub>\u221e</sub>) e<sup>\u2212l t</sup> + \u03b3<sub>\u221e</sub>.</p>')
-    if m.funnel_by_id:
-        o.append(js_table("table-funnels", "funnel parameters", funnels_table_json(m)))
+    rows = m.table_rows()
+    if m.has_funnels:
+        o.append(_rows_note(m, rows, "table-funnels"))
+        o.append(js_table("table-funnels", "funnel parameters", funnels_table_json(m, rows)))
     else:
         o.append('<p class="note" id="table-funnels">No funnel parameters (synthesis did not run).</p>')
     o.append("</section>")
     o.append(contracts_section(m))
     o.append('<section id="agents"><h2>Agents</h2>')
-    if m.verdict_by_id:
+    if m.has_verdict:
         o.append('<p class="note">Per-agent verdicts, worst robustness first. Robustness \u03c1<sup>\u03c6</sup> is '
                  'the exact STL robustness of the task on the simulated trajectory; the funnel margin is '
                  f'{FUNNEL_MARGIN_TEXT}. Click a header to sort; an agent id opens its plots.</p>')
@@ -233,9 +237,25 @@ def tables_sections(m: ReportData) -> str:
     if len(m.focus) < m.n_agents:
         o.append(f'<p class="note">Plotted: {len(m.focus):,} of {m.n_agents:,} agents (their ids are links; '
                  f'the others link to <a href="#plot-other">how to plot them</a>). {HOW_TO_PLOT}</p>')
-    o.append(js_table("table-agents", "agents", agents_table_json(m)))
+    o.append(_rows_note(m, rows, "table-agents"))
+    o.append(js_table("table-agents", "agents", agents_table_json(m, rows)))
     o.append("</section>")
     return "".join(o)
+
+
+def _rows_note(m: ReportData, rows: np.ndarray, table: str) -> str:
+    """Above :data:`TABLE_ROWS_MAX` agents, which agents a table lists (none below)."""
+    if len(rows) >= m.n_agents:
+        return ""
+    shown = len(rows) if table == "table-agents" else int(m.cols.active[rows].sum())
+    total = m.n_agents if table == "table-agents" else int(m.cols.active.sum())
+    which = ("the violated tasks first, then the plotted agents and those of smallest robustness and of "
+             "smallest funnel margin" if m.has_verdict else "the plotted agents and the first agents")
+    where = ("every agent is in <code>agents.parquet</code>" if not m.listed
+             else "every agent is in <code>check.json</code>")
+    noun = "agents" if table == "table-agents" else "funnels"
+    return (f'<p class="note capped" id="{table}-capped">This table lists {shown:,} of {total:,} {noun} '
+            f'({which}); {where}.</p>')
 
 
 FUNNEL_MARGIN_TEXT = ("min over the run of min(\u03c1<sup>\u03c8</sup> \u2212 lower, upper \u2212 "

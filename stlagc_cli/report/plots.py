@@ -58,7 +58,7 @@ def planar_goals(task: str) -> list[tuple[float, float, float]]:
 
 
 def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
-    f = m.funnel_by_id.get(aid)
+    f = m.funnel_of(aid)
     ax = Axes(uid=uid, title=f"Prescribed region, agent {aid}", xlabel="t",
               ylabel="\u03c1^{\u03c8}", legend_rows=1)
     rho = m.series("rho_psi", aid)
@@ -89,7 +89,7 @@ def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
             ax.vline(ts, color="#555", dash="3 3", text="t*")
     if rho is not None:
         ax.line(t, rho, color=RHO, width=1.9, label="\u03c1^{\u03c8}(x(t))")
-    v = m.verdict_by_id.get(aid) or {}
+    v = m.verdict_of(aid) or {}
     left = v.get("left_funnel_at")
     if left is not None and math.isfinite(as_float(left)):
         ax.vline(as_float(left), color=BAD, dash=None, width=1.4, text="left its funnel", text_at="top")
@@ -97,7 +97,7 @@ def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
 
 
 def state_plot(m: ReportData, aid: int, uid: str) -> str:
-    if not m.has_traj or "x" not in m.traj or (m.col_of and aid not in m.col_of):
+    if not m.has_traj or "x" not in m.traj or m.not_saved(aid):
         return ""  # the last: a store that kept other agents only (--save)
     cols = m.state_columns(aid)
     if not cols:
@@ -142,12 +142,11 @@ def _shown(v, digits: int) -> str:
 
 
 def agent_card(m: ReportData, aid: int, uid) -> str:
-    a = m.by_id[aid]
-    v = m.verdict_by_id.get(aid)
-    f = m.funnel_by_id.get(aid) or {}
-    cluster = m.cluster_of.get(aid)
+    v = m.verdict_of(aid)
+    f = m.funnel_of(aid) or {}
+    cluster = m.cluster(aid)
     bits = [f'cluster I<sub>{cluster + 1}</sub>' if cluster is not None else "cluster ?",
-            escape(str(a.get("family", "")))]
+            escape(m.family(aid))]
     badge = ""
     if v is not None:
         ok = bool(v.get("satisfied"))
@@ -178,11 +177,11 @@ PLANE_MAX = 30
 
 
 def plane_agents(m: ReportData) -> list[int]:
-    planar = [int(a["id"]) for a in m.agents if m.position_columns(int(a["id"])) is not None]
+    planar = m.planar_ids()
     if len(planar) <= PLANE_MAX:
-        return planar
-    chosen = [i for i in m.focus if i in set(planar)]
-    pset = set(planar)
+        return planar.tolist()
+    chosen = [i for i in m.focus if i in planar]
+    pset = set(planar.tolist()) if m.graphs_listed else set()  # no edge lists: no neighbours to add
     for k in ("communication", "task", "coupling"):
         e = m.edges[k]
         for f in list(chosen):
@@ -203,8 +202,8 @@ def plane_plot(m: ReportData, uid: str) -> str:
     # one position component across the agents: 'q[i][0]', as a task would write it
     xlabel, ylabel = [component_label(n, "i") for n in sorted(names)] if len(names) == 2 else ["x", "y"]
     ax = Axes(uid=uid, width=760, height=520, equal=True, xlabel=xlabel, ylabel=ylabel,
-              title="Robots on the plane" + ("" if len(ids) == sum(
-                  1 for a in m.agents if a.get("planar")) else f" ({len(ids)} agents near the focus)"))
+              title="Robots on the plane" + ("" if len(ids) == m.planar_count() else
+                                             f" ({len(ids)} agents near the focus)"))
     start, end = {}, {}
     for k, aid in enumerate(ids):
         cx, cy = m.position_columns(aid)

@@ -1,14 +1,15 @@
 """The report's view of its inputs: ``check`` (+ optional ``verdict`` and trajectory),
-indexed by agent id, with the focus agents chosen.
+its agents as columns (:mod:`.agent_columns`: from the lists of a listed ``check.json``, or
+from ``agents.parquet`` above ``CHECK_AGENTS_LISTED`` agents), with the focus agents and the
+rows of the tables chosen.
 
 Agent ids are opaque integers (the shipped scenarios number agents from 1 as the paper
-does); ``cluster_of`` holds the index into ``check["clusters"]`` (0-based), and the page
+does); :meth:`ReportData.cluster` is the index into the clusters (0-based), and the page
 shows cluster ``k`` as ``I_{k+1}``, numbered from 1 as ``stlagc check`` prints them.
 """
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -16,29 +17,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..diagnostics import UsageError, error
+from .agent_columns import AgentColumns, FamilyFacts, as_float, from_lists, from_table, lookup_rows
 
 DEFAULT_WORST = 4     # plotted by default: this many worst by robustness, and as many by funnel margin
 ALL_PLOTTED_MAX = 12  # up to this many agents, every agent is plotted
+# Above this many agents the agents and funnel tables list a selection (:meth:`ReportData.table_rows`):
+# 20,000 rows of the two tables are ~4.5 MB of a rooms page (BENCHMARKS.md), so 10^6 agents stay under 10 MB.
+TABLE_ROWS_MAX = 20_000
 
 
 class FocusError(UsageError, ValueError):
     """A focus id that is not an agent of the scenario (a usage error, exit 2)."""
 HEADING = re.compile(r"^(theta|psi|yaw|heading|orientation)(\[\d+\])?$", re.IGNORECASE)
-
-
-def as_float(v) -> float:
-    """A float from JSON: numbers, ``None`` (NaN) and the strings 'inf'/'-inf'/'nan'."""
-    if v is None:
-        return math.nan
-    if isinstance(v, str):
-        try:
-            return float(v.replace("\u221e", "inf"))
-        except ValueError:
-            return math.nan
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def edge_array(pairs) -> np.ndarray:
@@ -56,47 +46,46 @@ class ReportData:
     check: dict
     verdict: dict | None
     traj: Mapping[str, np.ndarray] | None
-    agents: list[dict] = field(default_factory=list)
-    by_id: dict[int, dict] = field(default_factory=dict)
-    verdict_by_id: dict[int, dict] = field(default_factory=dict)
-    funnel_by_id: dict[int, dict] = field(default_factory=dict)
-    cluster_of: dict[int, int] = field(default_factory=dict)
-    col_of: dict[int, int] = field(default_factory=dict)
+    cols: AgentColumns
+    listed: bool = True                 # check.json lists its agents (else: agents.parquet)
     edges: dict[str, np.ndarray] = field(default_factory=dict)
+    graphs_listed: bool = True          # check.json lists the edges of the three agent graphs
     focus: list[int] = field(default_factory=list)
     user_focus: list[int] = field(default_factory=list)
     why: dict[int, str] = field(default_factory=dict)  # agent id -> why it is plotted
+    traj_ids: np.ndarray | None = field(default=None, repr=False)    # the store's agents, by column
+    traj_order: np.ndarray | None = field(default=None, repr=False)  # argsort of traj_ids
 
     # ---- construction ----------------------------------------------------
     @classmethod
     def build(cls, check: dict, verdict: dict | None, traj: Mapping[str, np.ndarray] | None,
-              focus: Sequence[int] = ()) -> ReportData:
+              focus: Sequence[int] = (), agent_table: Mapping[str, object] | None = None) -> ReportData:
+        """The view of a run. ``agent_table`` (the columns of ``agents.parquet``) is needed, and
+        used, only when ``check["agents"]`` is null (a check document above its listing limit)."""
         if not isinstance(check, Mapping):
             raise TypeError("check must be the dict of `stlagc check --json`")
-        m = cls(dict(check), verdict, traj)
-        m.agents = list(check.get("agents") or [])
-        m.by_id = {int(a["id"]): a for a in m.agents}
-        for k, members in enumerate(check.get("clusters") or []):
-            for i in members:
-                m.cluster_of[int(i)] = k
-        for a in m.agents:
-            if "cluster" in a and a["cluster"] is not None:
-                m.cluster_of.setdefault(int(a["id"]), int(a["cluster"]))
-        m.funnel_by_id = {int(f["id"]): f for f in check.get("funnels") or []}
-        if verdict:
-            m.verdict_by_id = {int(a["id"]): a for a in verdict.get("agents") or []}
-        if traj is not None and "agent_ids" in traj:
-            m.col_of = {int(i): k for k, i in enumerate(np.asarray(traj["agent_ids"]).tolist())}
+        listed = check.get("agents") is not None or agent_table is None
+        if not listed:
+            cols = from_table(check, agent_table)
+        elif check.get("agents") is None and int((check.get("summary") or {}).get("agents") or 0) > 0:
+            raise ValueError("check.json lists no agents: pass agent_table, the columns of agents.parquet")
+        else:
+            cols = from_lists(check, verdict)
         graphs = check.get("graphs") or {}
+        m = cls(dict(check), verdict, traj, cols, listed)
+        m.graphs_listed = all(graphs.get(k) is not None for k in ("task", "communication", "coupling")) or listed
         m.edges = {k: edge_array(graphs.get(k)) for k in ("task", "communication", "coupling")}
         m.edges["cluster"] = edge_array((check.get("cluster_graph") or {}).get("edges"))
+        if traj is not None and "agent_ids" in traj:
+            tids = np.asarray(traj["agent_ids"], dtype=np.int64)
+            m.traj_ids, m.traj_order = tids, np.argsort(tids, kind="stable")
         m.user_focus = []
-        for i in focus:
-            i = int(i)
-            if i not in m.by_id:
-                known = ", ".join(str(a) for a in list(m.by_id)[:8])
+        rows = cols.rows_of(list(focus)) if len(focus) else np.zeros(0, np.int64)
+        for i, row in zip((int(i) for i in focus), rows.tolist()):
+            if row < 0:
+                known = ", ".join(str(a) for a in cols.ids[:8].tolist())
                 raise FocusError(error("unknown-agent", f"focus agent {i} is not an agent of the scenario",
-                                       hint=f"agent ids: {known}{', ...' if len(m.by_id) > 8 else ''}"))
+                                       hint=f"agent ids: {known}{', ...' if cols.n > 8 else ''}"))
             if i not in m.user_focus:
                 m.user_focus.append(i)
         m.focus = m._choose_focus()
@@ -109,7 +98,7 @@ class ReportData:
         ``why`` records each card's reason."""
         chosen = list(self.user_focus)
         self.why = {i: "focus" for i in chosen}
-        by_rob = "smallest robustness" if self.verdict_by_id else "first agents"
+        by_rob = "smallest robustness" if self.has_verdict else "first agents"
         for reason, ids in ((by_rob, self.worst(DEFAULT_WORST)),
                             ("smallest funnel margin", self.worst(DEFAULT_WORST, "funnel_margin"))):
             for i in ids:
@@ -117,32 +106,96 @@ class ReportData:
                     chosen.append(i)
                     self.why[i] = reason
         if self.n_agents <= ALL_PLOTTED_MAX:
-            for a in self.agents:
-                i = int(a["id"])
+            for i in self.cols.ids.tolist():
                 if i not in self.why:
                     chosen.append(i)
                     self.why[i] = "every agent"
         return chosen
 
+    def _worst_rows(self, k: int, key: str, exclude: np.ndarray | None = None) -> np.ndarray:
+        """Rows of the ``k`` smallest finite ``key`` of the verdict (ties: smaller id first)."""
+        val = self.cols.robustness if key == "robustness" else self.cols.funnel_margin
+        ok = np.isfinite(val) & self.cols.in_verdict
+        if exclude is not None:
+            ok &= ~exclude
+        rows = np.flatnonzero(ok)
+        if k < len(rows):  # a partial sort first: 10^6 agents, a few thousand asked
+            part = np.argpartition(val[rows], k)[:k + 1]
+            cut = val[rows][part].max()
+            rows = rows[val[rows] <= cut]
+        return rows[np.lexsort((self.cols.ids[rows], val[rows]))[:k]]
+
     def worst(self, k: int, key: str = "robustness") -> list[int]:
         """The ``k`` agents with the smallest ``key`` of the verdict (``robustness`` or
         ``funnel_margin``; agents without a finite value never), else the first ``k``."""
-        if self.verdict_by_id:
-            ids = np.fromiter(self.verdict_by_id.keys(), dtype=np.int64)
-            val = np.array([as_float(a.get(key)) for a in self.verdict_by_id.values()])
-            finite = np.isfinite(val)
-            order = np.lexsort((ids[finite], val[finite]))[:k]
-            return [int(i) for i in ids[finite][order] if int(i) in self.by_id]
-        return [int(a["id"]) for a in self.agents[:k]] if key == "robustness" else []
+        if self.has_verdict:
+            return self.cols.ids[self._worst_rows(k, key)].tolist()
+        return self.cols.ids[:k].tolist() if key == "robustness" else []
 
     def min_margin_agent(self) -> int | None:
-        worst = self.worst(1, "funnel_margin") if self.verdict_by_id else []
+        worst = self.worst(1, "funnel_margin") if self.has_verdict else []
         return worst[0] if worst else None
+
+    def table_rows(self) -> np.ndarray:
+        """The rows the agents and funnel tables list, in row order: every agent up to
+        :data:`TABLE_ROWS_MAX`; above, the violated (and unverified) tasks, the plotted agents,
+        then the agents of smallest robustness and, for the last quarter, of smallest funnel
+        margin (without a verdict: the plotted agents and the first agents)."""
+        n, cap = self.n_agents, TABLE_ROWS_MAX
+        if n <= cap:
+            return np.arange(n)
+        c = self.cols
+        take = np.zeros(n, bool)
+        if self.has_verdict:
+            bad = np.flatnonzero(c.in_verdict & (c.satisfied != 1))
+            take[bad[np.lexsort((c.ids[bad], np.nan_to_num(c.robustness[bad], nan=-np.inf)))][:cap]] = True
+        focus_rows = c.rows_of(self.focus) if self.focus else np.zeros(0, np.int64)
+        take[focus_rows[focus_rows >= 0]] = True
+        if self.has_verdict:
+            left = cap - int(take.sum())
+            if left > 0:
+                take[self._worst_rows(left - left // 4, "robustness", exclude=take)] = True
+            left = cap - int(take.sum())
+            if left > 0:
+                take[self._worst_rows(left, "funnel_margin", exclude=take)] = True
+        rows = np.flatnonzero(take)
+        if len(rows) < cap:  # no verdict, or too few finite values: the first agents fill the table
+            rows = np.union1d(rows, np.flatnonzero(~take)[:cap - len(rows)])
+        return rows
 
     # ---- per-agent access ------------------------------------------------------
     @property
     def n_agents(self) -> int:
-        return len(self.agents)
+        return self.cols.n
+
+    @property
+    def has_verdict(self) -> bool:
+        """The verdict has per-agent results (``verdict.json`` lists agents, or agents.parquet)."""
+        return self.cols.has_verdict
+
+    @property
+    def has_funnels(self) -> bool:
+        return bool(self.cols.active.any())
+
+    def has_agent(self, aid: int) -> bool:
+        return self.cols.row_of(aid) is not None
+
+    def family(self, aid: int) -> str:
+        return self.cols.family[self.cols.row_of(aid)]
+
+    def cluster(self, aid: int) -> int | None:
+        """The 0-based cluster index of the agent, or None."""
+        r = self.cols.row_of(aid)
+        k = -1 if r is None else int(self.cols.cluster[r])
+        return None if k < 0 else k
+
+    def verdict_of(self, aid: int) -> dict | None:
+        r = self.cols.row_of(aid)
+        return None if r is None else self.cols.verdict_record(r)
+
+    def funnel_of(self, aid: int) -> dict | None:
+        r = self.cols.row_of(aid)
+        return None if r is None else self.cols.funnel_record(r)
 
     @property
     def has_traj(self) -> bool:
@@ -156,29 +209,43 @@ class ReportData:
             return float(np.asarray(self.traj["t"])[-1])
         if self.verdict and (self.verdict.get("summary") or {}).get("horizon"):
             return as_float(self.verdict["summary"]["horizon"])
-        ts = []
-        for f in self.funnel_by_id.values():
-            iv = (f.get("intervals") or {}).get("t_star")
-            ts.append(as_float(f.get("t_star")))
-            if iv:
-                ts.append(as_float(iv[1]))
-        ts = [v for v in ts if math.isfinite(v) and v > 0]
-        return 1.25 * max(ts) if ts else 10.0
+        c = self.cols
+        iv = c.intervals.get("t_star")
+        ts = [c.params["t_star"][c.active]] if "t_star" in c.params else []
+        if iv is not None:
+            ts.append(iv.hi[c.active & iv.present])
+        ts = np.concatenate(ts) if ts else np.zeros(0)
+        ts = ts[np.isfinite(ts) & (ts > 0)]
+        return 1.25 * float(ts.max()) if len(ts) else 10.0
 
     def state_columns(self, aid: int) -> list[tuple[str, int]]:
-        a = self.by_id[aid]
-        lo = int((a.get("slice") or [0, 0])[0])
-        return [(str(name), lo + k) for k, name in enumerate(a.get("state") or [])]
+        r = self.cols.row_of(aid)
+        lo = int(self.cols.slice_start[r])
+        return [(name, lo + k) for k, name in enumerate(self.cols.facts(r).state)]
 
     def position_columns(self, aid: int) -> tuple[int, int] | None:
-        a = self.by_id[aid]
-        if not a.get("planar"):
+        r = self.cols.row_of(aid)
+        facts = self.cols.facts(r)
+        if not facts.planar:
             return None
-        pos = a.get("position")
-        if pos and len(pos) == 2:
-            return int(pos[0]), int(pos[1])
+        if facts.position is not None:
+            lo = int(self.cols.slice_start[r])
+            return lo + facts.position[0], lo + facts.position[1]
         cols = self.state_columns(aid)
         return (cols[0][1], cols[1][1]) if len(cols) >= 2 else None
+
+    def planar_ids(self) -> np.ndarray:
+        """The ids of the agents whose family is planar (their positions can be plotted)."""
+        c = self.cols
+        planar = [k for k, v in enumerate(c.family.values) if c.families.get(v) is not None
+                  and c.families[v].planar and (c.families[v].position is not None or len(c.families[v].state) >= 2)]
+        return c.ids[np.isin(c.family.codes, planar)]
+
+    def planar_count(self) -> int:
+        """How many agents belong to a planar family (``planar`` in check.json)."""
+        c = self.cols
+        planar = [k for k, v in enumerate(c.family.values) if c.families.get(v, FamilyFacts()).planar]
+        return int(np.isin(c.family.codes, planar).sum())
 
     def heading_column(self, aid: int) -> int | None:
         for name, col in self.state_columns(aid):
@@ -190,35 +257,75 @@ class ReportData:
         x = self.traj["x"]
         return np.asarray(x[:, list(cols)], dtype=float)
 
+    def _traj_col(self, aid: int) -> int | None:
+        """The agent's column in the trajectory's per-agent arrays, None when not saved."""
+        if not self.has_traj or self.traj_ids is None:
+            return None
+        k = int(lookup_rows(self.traj_ids, self.traj_order, [aid])[0])
+        return None if k < 0 else k
+
+    def not_saved(self, aid: int) -> bool:
+        """The store lists its agents and not this one (``--save`` kept other agents only)."""
+        return self.traj_ids is not None and self._traj_col(aid) is None
+
     def u_cols(self, aid: int) -> tuple[list[int], np.ndarray] | None:
-        if not self.has_traj or "u" not in self.traj or aid not in self.col_of:
+        col = self._traj_col(aid)
+        if col is None or "u" not in self.traj:
             return None
         us = self.traj.get("u_slices")
         if us is None:
             return None
-        lo, hi = (int(v) for v in np.asarray(us)[self.col_of[aid]])
+        lo, hi = (int(v) for v in np.asarray(us)[col])
         if hi <= lo:
             return None
         cols = list(range(lo, hi))
         return cols, np.asarray(self.traj["u"][:, lo:hi], dtype=float)
 
     def series(self, key: str, aid: int) -> np.ndarray | None:
-        if not self.has_traj or key not in self.traj or aid not in self.col_of:
+        col = self._traj_col(aid)
+        if not self.has_traj or key not in self.traj or col is None:
             return None
-        return np.asarray(self.traj[key][:, self.col_of[aid]], dtype=float)
+        return np.asarray(self.traj[key][:, col], dtype=float)
 
     # ---- summaries ---------------------------------------------------------------
     def task_text(self, aid: int) -> str:
         """The agent's task instantiated for it (``x[4] - x[3]``), else the rule as written."""
-        a = self.by_id.get(aid) or {}
-        return str(a.get("task_instance") or a.get("task") or "")
+        r = self.cols.row_of(aid)
+        if r is None:
+            return ""
+        inst = self.cols.task_instance
+        return inst[r] if inst is not None else self.cols.task[r]
 
     def rule_text(self, aid: int) -> str:
         """The task rule as written in the scenario (``x[i] - x[i-1]``)."""
-        return str((self.by_id.get(aid) or {}).get("task") or "")
+        r = self.cols.row_of(aid)
+        return "" if r is None else self.cols.task[r]
 
-    def relaxed_ids(self) -> list[int]:
-        return [i for i, f in self.funnel_by_id.items() if f.get("relaxed")]
+    def relaxed_ids(self) -> np.ndarray:
+        return self.cols.ids[self.cols.active & self.cols.relaxed]
+
+    def violated_ids(self) -> np.ndarray:
+        """Agents whose task the verdict does not count as satisfied (violated or unverified)."""
+        return self.cols.ids[self.cols.in_verdict & (self.cols.satisfied != 1)]
+
+    def left_funnel_ids(self) -> np.ndarray:
+        return self.cols.ids[self.cols.in_verdict & np.isfinite(self.cols.left_funnel_at)]
+
+    def n_clusters(self) -> int:
+        if self.check.get("clusters") is not None:
+            return len(self.check["clusters"])
+        return int((self.check.get("cluster_sizes") or {}).get("count") or 0)
+
+    def cluster_members(self) -> list:
+        """The members of each cluster: ``check["clusters"]`` when listed, else from the cluster column."""
+        if self.check.get("clusters") is not None:
+            return list(self.check["clusters"])
+        return self.cols.cluster_members()
+
+    def edge_count(self, kind: str) -> int:
+        if self.graphs_listed:
+            return len(self.edges[kind])
+        return int((self.check.get("graph_sizes") or {}).get(kind) or 0)
 
     def warning_diagnostics(self) -> list[dict]:
         return [d for d in self.check.get("diagnostics") or []

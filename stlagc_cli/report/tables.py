@@ -80,10 +80,6 @@ def _json_ints(values) -> str:
     return "[" + ",".join(str(int(v)) for v in values) + "]"
 
 
-def _json_bools(values) -> str:
-    return "[" + ",".join("null" if v is None else ("1" if v else "0") for v in values) + "]"
-
-
 def script_json(text: str) -> str:
     """Make JSON text safe inside <script type="application/json">."""
     return text.replace("</", "<\\/").replace("<!--", "\\u003c!--")
@@ -95,61 +91,54 @@ def _columns_json(spec_cols: list[dict], data: dict[str, str], extra: dict) -> s
     return head[:-1] + ',"data":{' + body + "}}"
 
 
-def agents_table_json(m: ReportData) -> str:
-    agents = m.agents
-    ids = [int(a["id"]) for a in agents]
+def _json_bool_codes(codes: np.ndarray) -> str:
+    """JSON of int8 codes 1 / 0 / UNSET (-1) as 1, 0, null."""
+    return "[" + ",".join(np.array(["null", "0", "1"])[np.asarray(codes, np.int64) + 1].tolist()) + "]"
+
+
+def agents_table_json(m: ReportData, rows: np.ndarray) -> str:
+    """The agents table of the agents at ``rows`` (:meth:`ReportData.table_rows`)."""
+    c = m.cols
+    ids = c.ids[rows]
     cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
-    data: dict[str, str] = {"id": _json_ints(ids)}
+    data: dict[str, str] = {"id": _json_ints(ids.tolist())}
     cols.append(dict(key="cluster", label="Cluster", type="int"))
-    # Clusters are numbered from 1, as the CLI prints I_1, I_2, ... (m.cluster_of is an index).
-    data["cluster"] = "[" + ",".join(str(m.cluster_of[i] + 1) if i in m.cluster_of else "null" for i in ids) + "]"
-    fams = [str(a.get("family", "")) for a in agents]
+    # Clusters are numbered from 1, as the CLI prints I_1, I_2, ... (the column holds an index).
+    data["cluster"] = "[" + ",".join(str(k + 1) if k >= 0 else "null" for k in c.cluster[rows].tolist()) + "]"
+    fams = c.family.take(rows)
     if len(set(fams)) > 1 or (fams and fams[0]):
         cols.append(dict(key="family", label="Family", type="str"))
         data["family"] = _json_strs(fams)
     sort = dict(key="id", dir=1)
     toggles = []
-    if m.verdict_by_id:
-        vs = [m.verdict_by_id.get(i, {}) for i in ids]
+    if m.has_verdict:
         cols += [dict(key="satisfied", label="Satisfied", type="bool"),
                  dict(key="robustness", label="ρ^φ (robustness)", type="num"),
                  dict(key="funnel_margin", label="Funnel margin", type="num"),
                  dict(key="r", label="r", type="num")]
-        data["satisfied"] = _json_bools([v.get("satisfied") if v else None for v in vs])
-        data["robustness"] = _json_floats([as_float(v.get("robustness")) for v in vs])
-        data["funnel_margin"] = _json_floats([as_float(v.get("funnel_margin")) for v in vs])
-        data["r"] = _json_floats([as_float(v.get("r", (m.funnel_by_id.get(i) or {}).get("r")))
-                                  for i, v in zip(ids, vs)])
-        peaks = [as_float(v.get("peak_input")) for v in vs]  # verdicts before issue 9 have none
-        if any(math.isfinite(x) for x in peaks):
+        data["satisfied"] = _json_bool_codes(c.satisfied[rows])
+        data["robustness"] = _json_floats(c.robustness[rows])
+        data["funnel_margin"] = _json_floats(c.funnel_margin[rows])
+        data["r"] = _json_floats(np.where(c.in_verdict[rows], c.verdict_r[rows], np.nan))
+        peaks = c.peak_input[rows]  # verdicts before issue 9 have none
+        if np.isfinite(peaks).any():
             cols.append(dict(key="peak_input", label="Peak |u|", type="num"))
             data["peak_input"] = _json_floats(peaks)
-        left = [as_float(v.get("left_funnel_at")) for v in vs]
-        if any(math.isfinite(x) for x in left):
+        left = c.left_funnel_at[rows]
+        if np.isfinite(left).any():
             cols.append(dict(key="left", label="Left funnel at", type="num"))
             data["left"] = _json_floats(left)
         sort = dict(key="robustness", dir=1)
         toggles.append(dict(key="satisfied", value=0, label="only violated tasks"))
     cols.append(dict(key="task", label="Task φ_i", type="str", code=True))
-    if len(agents) <= TABLE_INSTANCES_MAX:  # each agent's own task: one distinct string per agent
-        data["task"] = _json_strs([m.task_text(i) for i in ids])
+    if m.n_agents <= TABLE_INSTANCES_MAX and c.task_instance is not None:  # each agent's own task
+        data["task"] = _json_strs(c.task_instance.take(rows))
     else:  # the rule as written, dictionary-encoded: the table of 10^5 agents stays a few MB
-        data["task"] = _json_strs([m.rule_text(i) for i in ids])
+        data["task"] = _json_strs(c.task.take(rows))
     cards = sorted(m.focus)
-    example = "robustness<0.2  cluster=1" if m.verdict_by_id else "cluster=1  family:room"
+    example = "robustness<0.2  cluster=1" if m.has_verdict else "cluster=1  family:room"
     return script_json(_columns_json(cols, data, dict(rows=len(ids), sort=sort, toggles=toggles,
                                                       cards=cards, page=25, example=example)))
-
-
-def _iv_key(iv) -> tuple:
-    if not iv or len(iv) < 2:
-        return ()
-    if len(iv) == 4 and all(type(v) in (float, int, bool) for v in iv):
-        return (float(iv[0]), float(iv[1]), bool(iv[2]), bool(iv[3]))
-    lo, hi = as_float(iv[0]), as_float(iv[1])
-    lc = bool(iv[2]) if len(iv) > 2 else False
-    hc = bool(iv[3]) if len(iv) > 3 else False
-    return (lo, hi, lc, hc)
 
 
 def _iv_json(key: tuple):
@@ -166,38 +155,49 @@ def _iv_json(key: tuple):
     return [b(key[0]), b(key[1]), int(key[2]), int(key[3])]
 
 
-def funnels_table_json(m: ReportData) -> str:
-    funnels = list(m.funnel_by_id.values())
-    ids = [int(f["id"]) for f in funnels]
-    intervals: dict[tuple, int] = {(): -1}
+def _interval_numbers(m: ReportData, rows: np.ndarray) -> tuple[dict[str, np.ndarray], list]:
+    """Each parameter's interval as an index into one list of distinct intervals (-1: none),
+    numbered by first appearance (parameter by parameter, then row by row), and that list."""
+    keys, first_vals = [], []
+    for key, _label in FUNNEL_KEYS:
+        iv = m.cols.intervals[key]
+        lo, hi = iv.lo[rows], iv.hi[rows]
+        canon = lambda a: np.where(np.isnan(a), np.nan, a + 0.0).view(np.int64)  # noqa: E731  -0 is 0, one NaN
+        keys.append(np.column_stack([canon(lo), canon(hi), iv.lo_closed[rows], iv.hi_closed[rows],
+                                     ~iv.present[rows]]).astype(np.int64))
+        first_vals.append(np.column_stack([lo, hi, iv.lo_closed[rows], iv.hi_closed[rows]]))
+    allk, allv = np.concatenate(keys), np.concatenate(first_vals)
+    present = allk[:, 4] == 0
+    number = np.full(len(allk), -1, np.int64)
+    ivs: list = []
+    if present.any():
+        uniq, first, inverse = np.unique(allk[present], axis=0, return_index=True, return_inverse=True)
+        rank = np.empty(len(uniq), np.int64)
+        rank[np.argsort(first, kind="stable")] = np.arange(len(uniq))
+        number[present] = rank[inverse.ravel()]
+        vals = allv[present][np.sort(first)]
+        ivs = [_iv_json((float(a), float(b), bool(c), bool(d))) for a, b, c, d in vals.tolist()]
+    split = np.split(number, len(FUNNEL_KEYS))
+    return {key: part for (key, _label), part in zip(FUNNEL_KEYS, split)}, ivs
+
+
+def funnels_table_json(m: ReportData, rows: np.ndarray) -> str:
+    """The funnel table of the agents at ``rows`` that have a funnel."""
+    c = m.cols
+    rows = rows[c.active[rows]]
+    ids = c.ids[rows]
+    numbers, ivs = _interval_numbers(m, rows)
     cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
-    data: dict[str, str] = {"id": _json_ints(ids)}
+    data: dict[str, str] = {"id": _json_ints(ids.tolist())}
     for key, label in FUNNEL_KEYS:
         cols.append(dict(key=key, label=label, type="interval"))
-        data[key] = _json_floats([as_float(f.get(key)) for f in funnels])
-        idx = []
-        raw_seen: dict[tuple, int] = {}
-        for f in funnels:
-            raw = (f.get("intervals") or {}).get(key)
-            rk = tuple(raw) if isinstance(raw, list | tuple) else ()
-            j = raw_seen.get(rk)
-            if j is None:
-                k = _iv_key(raw)
-                j = intervals.get(k)
-                if j is None:
-                    j = intervals[k] = len(intervals) - 1
-                raw_seen[rk] = j
-            idx.append(j)
-        data[key + "@"] = _pack_tokens([str(j) for j in idx])
+        data[key] = _json_floats(c.params[key][rows])
+        data[key + "@"] = _pack_tokens([str(j) for j in numbers[key].tolist()])
     cols += [dict(key="rho0", label="ρ^ψ(x(0))", type="num"), dict(key="rho_opt", label="ρ_opt", type="num"),
              dict(key="relaxed", label="Relaxed", type="bool")]
-    data["rho0"] = _json_floats([as_float(f.get("rho0")) for f in funnels])
-    data["rho_opt"] = _json_floats([as_float(f.get("rho_opt")) for f in funnels])
-    data["relaxed"] = _json_bools([bool(f.get("relaxed")) for f in funnels])
-    ivs = [None] * (len(intervals) - 1)
-    for k, j in intervals.items():
-        if j >= 0:
-            ivs[j] = _iv_json(k)
+    data["rho0"] = _json_floats(c.rho0[rows])
+    data["rho_opt"] = _json_floats(c.rho_opt[rows])
+    data["relaxed"] = _json_bool_codes(c.relaxed[rows].astype(np.int8))
     extra = dict(rows=len(ids), sort=dict(key="id", dir=1), intervals=ivs,
                  toggles=[dict(key="relaxed", value=1, label="only relaxed funnels")],
                  cards=sorted(m.focus), page=10, example="relaxed=1  rho_max>1")
