@@ -85,6 +85,12 @@ def contracts_section(m: ReportData) -> str:
     if vc:
         o.append(_blame_block(vc))
     broken = {int(b["agent"]): b for b in (vc or {}).get("guarantees_broken") or []}
+    if c.get("agents") is None and not m.listed:  # above CHECK_AGENTS_LISTED: no per-agent contracts
+        o.append(f'<p class="note" id="contracts-unlisted"><code>check.json</code> does not list the contracts '
+                 f'of {m.n_agents:,} agents: each agent\'s guarantee is its funnel (the funnel table, '
+                 'and every agent in <code>agents.parquet</code>), its assumption the guarantees of the agents '
+                 'whose states enter h<sub>i</sub>.</p></section>')
+        return "".join(o)
     records = c.get("agents") or []
     has_guarantee = {int(r["id"]): r.get("guarantee") is not None for r in records}
     by_cluster: dict[int, list[dict]] = defaultdict(list)
