@@ -22,7 +22,8 @@ from .agent_columns import AgentColumns, FamilyFacts, as_float, from_lists, from
 DEFAULT_WORST = 4     # plotted by default: this many worst by robustness, and as many by funnel margin
 ALL_PLOTTED_MAX = 12  # up to this many agents, every agent is plotted
 # Above this many agents the agents and funnel tables list a selection (:meth:`ReportData.table_rows`):
-# 20,000 rows of the two tables are ~4.5 MB of a rooms page (BENCHMARKS.md), so 10^6 agents stay under 10 MB.
+# 20,000 rows of the two tables are ~2.5 MB of a rooms page (benchmarks/bench_report.py --table: 2.6 MB
+# at 10^6 agents), so the page of any N stays well under the 10 MB of issue 11 and renders in < 1 s.
 TABLE_ROWS_MAX = 20_000
 
 
