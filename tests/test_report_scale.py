@@ -313,3 +313,23 @@ def test_browser_table_form_page_loads_and_renders(browser, rooms40, tmp_path, m
     assert rows >= 10
     first = browser.execute_script("return document.querySelector('#table-agents tbody tr td').textContent")
     assert first.strip() == "5"  # sorted by robustness: the violated agent first
+
+
+# ----------------------------------------------------------------------------- the columns
+def test_the_report_reads_the_synthesis_parameters():
+    """agent_columns keeps its own copy of the parameter names (the report imports no analysis)."""
+    from stlagc_cli.analysis.synthesis import PARAMS as SYNTHESIS_PARAMS
+
+    assert PARAMS == tuple(SYNTHESIS_PARAMS)
+
+
+def test_strings_encode_lists_arrow_and_nulls():
+    import pyarrow as pa
+
+    from stlagc_cli.report.agent_columns import Strings
+
+    s = Strings.encode(["b", None, "a", "b"])
+    assert [s[k] for k in range(4)] == ["b", "", "a", "b"] and s.take(np.array([3, 2])) == ["b", "a"]
+    d = Strings.from_arrow(pa.chunked_array([pa.array(["x", "y"]).dictionary_encode(),
+                                             pa.array(["y", None, "z"]).dictionary_encode()]))
+    assert d.take(np.arange(5)) == ["x", "y", "y", "", "z"]
