@@ -196,8 +196,17 @@ def lookup_rows(ids: np.ndarray, order: np.ndarray, want) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- from listed JSON
+def to_floats(values: list) -> np.ndarray:
+    """:func:`as_float` of each value: numpy's conversion (None is NaN, 'inf' is inf), and
+    the element-wise one only when a value needs it (a '\u221e', a non-number)."""
+    try:
+        return np.array(values, dtype=float).reshape(len(values))
+    except (TypeError, ValueError):
+        return np.array([as_float(v) for v in values], dtype=float)
+
+
 def _floats(records: Sequence[Mapping], key: str) -> np.ndarray:
-    return np.array([as_float(r.get(key)) for r in records], dtype=float)
+    return to_floats([r.get(key) for r in records])
 
 
 def _scatter(n: int, rows: np.ndarray, values: np.ndarray, fill) -> np.ndarray:
@@ -253,16 +262,20 @@ def from_lists(check: Mapping, verdict: Mapping | None) -> AgentColumns:
     frows = lookup_rows(ids, order, [int(f["id"]) for f in funnels])
     params = {p: _scatter(n, frows, _floats(funnels, p), math.nan) for p in PARAMS}
     intervals = {}
+    ivs = [f.get("intervals") or {} for f in funnels]
     for p in PARAMS:
-        raws = [(f.get("intervals") or {}).get(p) for f in funnels]
-        ok = [isinstance(v, list | tuple) and len(v) >= 2 for v in raws]
-        four = [list(v) + [False, False] if o else [None, None, False, False] for v, o in zip(raws, ok)]
+        raws = [iv.get(p) for iv in ivs]
+        ok = np.array([isinstance(v, list | tuple) and len(v) >= 2 for v in raws], bool)
+        four = raws if ok.all() and all(len(v) == 4 for v in raws) else \
+            [(list(v) + [False, False])[:4] if o else [None, None, False, False] for v, o in zip(raws, ok)]
+        cells = np.empty((len(four), 4), dtype=object)
+        cells[...] = four if len(four) else np.empty((0, 4), dtype=object)
         intervals[p] = Interval(
-            _scatter(n, frows, np.array([as_float(v[0]) for v in four]), math.nan),
-            _scatter(n, frows, np.array([as_float(v[1]) for v in four]), math.nan),
-            _scatter(n, frows, np.array([bool(v[2]) for v in four], bool), False),
-            _scatter(n, frows, np.array([bool(v[3]) for v in four], bool), False),
-            _scatter(n, frows, np.array(ok, bool), False))
+            _scatter(n, frows, to_floats(cells[:, 0].tolist()), math.nan),
+            _scatter(n, frows, to_floats(cells[:, 1].tolist()), math.nan),
+            _scatter(n, frows, cells[:, 2].astype(bool), False),
+            _scatter(n, frows, cells[:, 3].astype(bool), False),
+            _scatter(n, frows, ok, False))
     ventries = list((verdict or {}).get("agents") or [])
     vrows = lookup_rows(ids, order, [int(e["id"]) for e in ventries])
     return AgentColumns(
