@@ -139,13 +139,15 @@ def table_columns(n: int) -> dict[str, np.ndarray]:
         "id": ids, "task_rule": rule, "cluster": ((ids + 1) % 2).astype(np.int32),
         "slice_start": ids - 1, "slice_stop": ids.copy(),
         "rho0": np.where(inner, 2.0, -2.5 - spread), "rho0_exact": np.where(inner, 2.0, -2.5 - spread),
-        "rho_opt": np.where(inner, 2.0, 0.5), "input_at_start_norm": 0.55 + 0.1 * spread, "relaxed": inner, "active": np.ones(n, bool)}
+        "rho_opt": np.where(inner, 2.0, 0.5), "input_at_start_norm": 0.55 + 0.1 * spread, "relaxed": inner,
+        "active": np.ones(n, bool)}
     for p in PARAMS:
         cols[p], cols[p + "_lo"], cols[p + "_hi"] = values[p], lo[p], hi[p]
         cols[p + "_lo_closed"] = np.full(n, p in ("t_star", "l"))
         cols[p + "_hi_closed"] = np.full(n, p in ("t_star", "gamma_inf"))
     cols.update(robustness=rob, robustness_at=np.full(n, 15.0), funnel_margin=margin,
-                satisfied=rob > 0, left_funnel_at=left, peak_input=0.3 + 0.4 * ((ids * 31) % 101) / 101.0 + 1e-3 * spread)
+                satisfied=rob > 0, left_funnel_at=left,
+                peak_input=0.3 + 0.4 * ((ids * 31) % 101) / 101.0 + 1e-3 * spread)
     return cols
 
 
@@ -184,11 +186,12 @@ def write_table_dir(d: Path, n: int) -> Path:
                       "first_agent": record(int(rows[0])), "last_agent": record(int(rows[-1]))})
     check = dict(template, format="stlagc check 2", agents=None, funnels=None, clusters=None,
                  graphs={"task": None, "communication": None, "coupling": None},
-                 graph_sizes={"task": n + 2 - 2, "communication": 2 * n - 2, "coupling": 2 * n},
+                 graph_sizes={"task": n + 2, "communication": 2 * n - 2, "coupling": 2 * n},
                  cluster_graph={"edges": [[0, 1], [1, 0]], "cyclic": True},
                  cluster_sizes={"count": 2, "min": n // 2, "max": n - n // 2}, tasks=tasks,
                  contracts={"theorem": "thm:main", "satisfaction": "uniform strong", "agents": None,
-                            "compatibility": "condition (iii)", "composition": "cyclic", "cluster_dependencies": [[2], [1]]},
+                            "compatibility": "condition (iii)", "composition": "cyclic",
+                            "cluster_dependencies": [[2], [1]]},
                  summary={"agents": n, "clusters": 2, "ok": True, "agents_listed": 0, "agents_table": "agents.parquet"})
     check["scenario"] = dict(check["scenario"], description=f"Sec. V-A: N = {n:,} rooms (synthetic, table form)")
     (d / "check.json").write_text(json.dumps(check))
@@ -223,11 +226,14 @@ def write_table_dir(d: Path, n: int) -> Path:
 
 
 def _time_v(args: list[str]) -> tuple[float, float, int]:
-    """(wall s, peak RSS MiB, exit code) of a whole process under ``/usr/bin/time -v``."""
+    """(wall s, peak RSS MiB, exit code) of a whole process under ``/usr/bin/time -v``
+    (this checkout first on its path)."""
+    import os
     import re
     import subprocess
 
-    r = subprocess.run(["/usr/bin/time", "-v", *args], capture_output=True, text=True, cwd=ROOT)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+    r = subprocess.run(["/usr/bin/time", "-v", *args], capture_output=True, text=True, cwd=ROOT, env=env)
     wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", r.stderr).group(1)
     parts = [float(p) for p in wall.split(":")]
     secs = sum(p * 60 ** k for k, p in enumerate(reversed(parts)))
@@ -238,15 +244,11 @@ def _time_v(args: list[str]) -> tuple[float, float, int]:
 
 
 def table_case(n: int, drv, tmp: Path) -> dict:
-    import os
-
     t0 = time.perf_counter()
     d = write_table_dir(tmp / f"table-{n}", n)
     row = {"case": f"table-{n}", "agents": n, "samples": TABLE_SAMPLES, "generate_s": time.perf_counter() - t0}
     out = tmp / f"table-{n}.html"
-    env_py = [sys.executable, "-m", "stlagc_cli", "report", str(d), "-o", str(out)]
-    os.environ.setdefault("PYTHONPATH", str(ROOT))
-    row["build_s"], row["rss_mib"], rc = _time_v(env_py)
+    row["build_s"], row["rss_mib"], rc = _time_v([sys.executable, "-m", "stlagc_cli", "report", str(d), "-o", str(out)])
     if rc not in (0, 1) or not out.is_file():  # 1: written, and (as here) not every task satisfied
         raise RuntimeError(f"stlagc report exited {rc}")
     row["size_mb"] = out.stat().st_size / 1e6
@@ -289,7 +291,8 @@ def main(argv=None) -> int:
     finally:
         if drv is not None:
             stop_browser(drv)
-    keys = ["case", "agents", "samples", "size_mb", "build_s", "write_s", "render_s", "load_wall_s", "load_s", "rss_mib"]
+    keys = ["case", "agents", "samples", "size_mb", "build_s", "write_s", "render_s", "load_wall_s", "load_s",
+            "rss_mib"]
     print(" ".join(f"{k:>12}" for k in keys))
     for r in rows:
         print(" ".join(f"{r[k]:>12.3f}" if isinstance(r.get(k), float) else f"{str(r.get(k, '-')):>12}"
