@@ -152,7 +152,7 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     check result is not modified, so one result serves any number of runs.
     """
     from .outputs.results_dir import make_verdict, prepare_directory, write_results
-    from .outputs.save import parse_save
+    from .outputs.save import keeps_every_agent, parse_save
     from .outputs.streaming import RunStore, reopened
     from .simulation.integrate import simulate
 
@@ -175,8 +175,9 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     try:
         # The samples stream to disk as they are computed (outputs/streaming.py): a run of
         # 10^6 agents never holds its (K, n) or (K, A) arrays.
-        stream = RunStore(prepare_directory(out), result.plan.layout.n_state, result.plan.layout.n_input,
-                          result.plan.layout.n_agents)
+        L = result.plan.layout
+        stream = RunStore(prepare_directory(out), L.n_state, L.n_input, L.n_agents,
+                          whole=keeps_every_agent(save, L.n_agents))
         sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
                        deployment=result.deployment, plant=plant, stream=stream)
         verdict = write_results(out, result, sim, csv=options.csv, save=save, stream=stream)

@@ -305,5 +305,64 @@ class _ListStream:
 
     def finish(self, samples):
         assert sum(len(r[0]) for r in self.rows) == samples
-        keys = ("x", "u", "rho_psi", "rho_smooth", "funnel_lower", "funnel_upper")
+        keys = ("x", "u", "rho_psi", "rho_smooth")
         return {k: np.concatenate([r[i + 1] for r in self.rows]) for i, k in enumerate(keys)}
+
+
+# ----------------------------------------------------------------------------- funnel bounds on demand
+@given(st.integers(1, 30), st.integers(1, 25), st.integers(0, 2**31 - 1))
+@settings(max_examples=40, deadline=None)
+def test_funnel_bound_indexes_like_the_in_memory_arrays(K, A, seed):
+    """FunnelBound, indexed by rows, columns, index arrays or ints, gives the very values of
+    the (K, A) arrays an in-memory run computes (Funnels.gamma, then rho_max minus it)."""
+    from stlagc_cli.simulation.funnel_bounds import funnel_bounds
+
+    rng = np.random.default_rng(seed)
+    g0 = rng.uniform(0.1, 5, A)
+    values = {"rho_max": rng.uniform(0, 3, A), "gamma_0": g0, "gamma_inf": g0 * rng.uniform(0.01, 1, A),
+              "l": rng.uniform(0, 2, A)}
+    values["rho_max"][rng.random(A) < 0.2] = np.nan  # agents without a funnel
+    t = np.sort(rng.uniform(0, 50, K))
+    gamma = (values["gamma_0"] - values["gamma_inf"]) * np.exp(-values["l"] * t[:, None]) + values["gamma_inf"]
+    want_lower = np.broadcast_to(values["rho_max"], (K, A)) - gamma
+    want_upper = np.broadcast_to(values["rho_max"], (K, A))
+    lower, upper = funnel_bounds(values, t)
+    cols = rng.choice(A, size=rng.integers(1, A + 1), replace=False)
+    k, a = int(rng.integers(K)), int(rng.integers(A))
+    for got, want in ((lower, want_lower), (upper, want_upper)):
+        assert got.shape == (K, A)
+        np.testing.assert_array_equal(np.asarray(got), want)
+        np.testing.assert_array_equal(got[k:], want[k:])
+        np.testing.assert_array_equal(got[:, a:], want[:, a:])
+        np.testing.assert_array_equal(got[:, cols], want[:, cols])
+        np.testing.assert_array_equal(got.get_orthogonal_selection((slice(None), cols)), want[:, cols])
+        np.testing.assert_array_equal(got[k], want[k])
+        np.testing.assert_array_equal(got[k, a], want[k, a])
+        np.testing.assert_array_equal(got[:, a], want[:, a])
+
+
+def test_a_subset_run_streams_raw_and_publishes_compressed(tmp_path):
+    """A run that keeps some agents streams into a raw (uncompressed) scratch group and
+    publishes the kept ones compressed, funnel bounds included, with the in-memory values."""
+    import zarr
+
+    from stlagc_cli.run import RunOptions, run
+
+    seen = {}
+    real = streaming_mod.RunStore.__init__
+
+    def spy(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        seen["codecs"] = [a.compressors for a in self.arrays.values()]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(streaming_mod.RunStore, "__init__", spy)
+        run(SPECS / "rooms.yaml", {"N": 20}, RunOptions(out=tmp_path / "s", save="all@3..7"))
+    assert seen["codecs"] == [()] * 4  # x, u, rho_psi, rho_smooth: scratch, raw
+    result = check(SPECS / "rooms.yaml", {"N": 20})
+    sim = simulate(result.plan, result.funnels)
+    group = zarr.open_group(str(tmp_path / "s" / "trajectory.zarr"), mode="r", zarr_format=3)
+    agents = np.flatnonzero(np.isin(result.plan.layout.agent_ids(), np.arange(3, 8)))
+    for name, full in (("funnel_lower", sim.lower), ("funnel_upper", sim.upper), ("rho_psi", sim.rho_exact)):
+        assert "blosc" in type(group[name].compressors[0]).__name__.lower()
+        np.testing.assert_array_equal(group[name][...], np.asarray(full)[:, agents], err_msg=name)

@@ -233,7 +233,8 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
         arrays, attrs = store_arrays(result, sim, save, kept)
         write_store(out / STORE, arrays, attrs)
     else:
-        stream.publish(out / STORE, *store_plan(result, sim, save, kept))
+        stream.publish(out / STORE, *store_plan(result, sim, save, kept),
+                       bounds={"funnel_lower": sim.lower, "funnel_upper": sim.upper})
     write_table(out / TABLE, agent_table(result, verdict), write_atomic)
     if csv:
         header = ["t"] + column_names(result)

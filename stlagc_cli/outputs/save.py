@@ -61,6 +61,12 @@ def parse_save(text: str | None) -> SaveSpec:
     return SaveSpec(arrays, items)
 
 
+def keeps_every_agent(spec: SaveSpec, n_agents: int) -> bool:
+    """Whether ``spec`` keeps all ``n_agents`` agents in full (known before the run: no
+    ``worst:K`` needs the verdict)."""
+    return "all" in spec.agents or ("auto" in spec.agents and n_agents <= FULL_AGENTS)
+
+
 def select_agents(spec: SaveSpec, ids: np.ndarray, robustness: np.ndarray, focus: list[int]) -> np.ndarray:
     """The saved agents' indices (sorted, ``(S,)`` int) for a run of agents ``ids`` ``(A,)``.
 

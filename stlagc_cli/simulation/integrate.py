@@ -35,6 +35,7 @@ from . import kernel
 from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
 from .deployment import DeployedLoop, disturbance_signal
+from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
 from ..compiler.budget import refuse_if_too_large
@@ -145,9 +146,10 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
 
     With ``stream`` (a :class:`stlagc_cli.outputs.streaming.RunStore`), the samples are
     written out in chunks of ``stream.time_chunk`` samples as the integrator passes them,
-    never held whole: ``stream.write(t, x, u, rho_exact, rho_smooth, lower, upper)`` per
-    chunk, and the result's arrays are what ``stream.finish(K)`` returns (lazy, on disk).
-    The numbers are the same as without it.
+    never held whole: ``stream.write(t, x, u, rho_exact, rho_smooth)`` per chunk, and the
+    result's arrays are what ``stream.finish(K)`` returns (lazy, on disk); the funnel bounds,
+    closed-form in ``t``, are :class:`~stlagc_cli.simulation.funnel_bounds.FunnelBound`
+    (computed when read, never stored). The numbers are the same as without it.
     """
     options = options or plan.options.simulation
     if deployment is not None and deployment.saturation is not None:
@@ -184,7 +186,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     sink = None
     if stream is not None:
         def sink(t_rows, x_rows):
-            stream.write(t_rows, x_rows, *sample_arrays(plan, funnels, loop, t_rows, x_rows))
+            stream.write(t_rows, x_rows, *sample_signals(plan, loop, t_rows, x_rows))
     t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                            options.rtol, options.atol, kwargs, options.max_steps, sink,
                                            stream.time_chunk if stream is not None else 128)
@@ -196,8 +198,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         U, rho_e, rho_s, lower, upper = sample_arrays(plan, funnels, loop, t, X)
     else:
         arrays = stream.finish(len(t))
-        X, U, rho_e, rho_s, lower, upper = (arrays[k] for k in ("x", "u", "rho_psi", "rho_smooth", "funnel_lower",
-                                                                  "funnel_upper"))
+        X, U, rho_e, rho_s = (arrays[k] for k in ("x", "u", "rho_psi", "rho_smooth"))
+        lower, upper = funnel_bounds(funnels.values, t)
     if continuing:
         left = _sampled_exits(t, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
         if left and success:
@@ -232,9 +234,21 @@ def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
 def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarray):
     """``(u, rho_exact, rho_smooth, lower, upper)`` at the samples ``t`` (K,), ``X`` (K, n).
 
+    Allocates each (K, m) / (K, A) array once (at 10^5 agents and K = 400, ~0.3 GB each);
+    ``upper`` is a read-only broadcast view (``rho_max`` is constant).
+    """
+    U, rho_e, rho_s = sample_signals(plan, loop, t, X)
+    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), plan.layout.n_agents))
+    lower = funnels.gamma(t)
+    np.subtract(upper, lower, out=lower)
+    return U, rho_e, rho_s, lower, upper
+
+
+def sample_signals(plan: Plan, loop, t: np.ndarray, X: np.ndarray):
+    """``(u, rho_exact, rho_smooth)`` at the samples ``t`` (K,), ``X`` (K, n).
+
     Row by row in time: the rows of a chunk come out bitwise equal to the same rows of
-    the whole run. Allocates each (K, m) / (K, A) array once (at 10^5 agents and K = 400,
-    ~0.3 GB each); ``upper`` is a read-only broadcast view (``rho_max`` is constant).
+    the whole run.
     """
     U = kernel.input_samples(loop.inputs, t, X, plan.layout.n_input)
     A = plan.layout.n_agents
@@ -243,10 +257,7 @@ def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarr
     for task in plan.tasks:
         rho_e[:, task.agents] = robustness.exact(task, X)
         rho_s[:, task.agents] = robustness.smooth(task, X, loop.smoothing)
-    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A))
-    lower = funnels.gamma(t)
-    np.subtract(upper, lower, out=lower)
-    return U, rho_e, rho_s, lower, upper
+    return U, rho_e, rho_s
 
 
 def solver_arguments(solver, jacobian, newton_tol, coloured, pattern):
