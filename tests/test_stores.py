@@ -22,7 +22,7 @@ from stlagc_cli.cli import app
 from stlagc_cli.outputs import results_dir as results_mod
 from stlagc_cli.outputs import store as store_mod
 from stlagc_cli.outputs import streaming as streaming_mod
-from stlagc_cli.outputs.results_dir import listed_verdict, write_results
+from stlagc_cli.outputs.results_dir import write_results
 from stlagc_cli.outputs.save import SaveSpec, parse_save, saved_columns, select_agents
 from stlagc_cli.pipeline import check
 from stlagc_cli.report import build_report, load_results
@@ -135,13 +135,19 @@ def test_verdict_json_lists_the_worst_agents_beyond_the_limit(rooms30):
     result, sim, tmp = rooms30
     verdict = results_mod.make_verdict(result, sim)
     rob = np.array([a["robustness"] for a in verdict["agents"]], float)
-    listed = listed_verdict(verdict, rob, limit=5)
+    listed, columns = results_mod.verdict_and_columns(result, sim, limit=5)
     assert listed["summary"]["agents_listed"] == 5 and listed["summary"]["agents_table"] == "agents.parquet"
     got = sorted(a["robustness"] for a in listed["agents"])
     assert got == sorted(rob)[:5]
     ids = [a["id"] for a in listed["agents"]]
     assert ids == sorted(ids)
-    assert listed_verdict(verdict, rob, limit=100)["agents"] == verdict["agents"]
+    by_id = {a["id"]: a for a in verdict["agents"]}
+    assert all(a == by_id[a["id"]] for a in listed["agents"])  # the listed records are the full verdict's
+    np.testing.assert_array_equal(columns["robustness"], rob)
+    assert {k: v for k, v in listed["summary"].items() if k not in ("agents_listed", "agents_table")} \
+        == verdict["summary"]
+    whole, _ = results_mod.verdict_and_columns(result, sim, limit=100)
+    assert whole["agents"] == verdict["agents"] and "agents_listed" not in whole["summary"]
     assert set(verdict) == {"scenario", "theorem", "summary", "agents", "warnings", "events", "contracts"}
 
 

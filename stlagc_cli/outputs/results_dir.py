@@ -47,6 +47,22 @@ VERDICT_AGENTS = 10_000
 
 
 def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
+    """The verdict of a run with every agent listed (a small run, the API, a campaign sample)."""
+    return verdict_and_columns(result, sim)[0]
+
+
+def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int | None = None
+                        ) -> tuple[dict, dict[str, np.ndarray]]:
+    """``(verdict, columns)``: the verdict document and every agent's verdict as (A,) columns.
+
+    The verdict lists every agent up to ``limit`` (None: no limit), else the ``limit`` of
+    smallest robustness (unverified first) in id order, and then ``summary.agents_listed``
+    says how many and ``summary.agents_table`` where all are. Everything is computed on
+    the columns; a per-agent record is built only for a listed agent, so a run of 10^6
+    agents builds 10,000 of them. ``columns``: ``robustness``, ``robustness_at``,
+    ``funnel_margin``, ``satisfied``, ``left_funnel_at``, ``peak_input`` and, with input
+    limits, ``saturated_fraction`` (NaN where a value does not exist).
+    """
     plan, f = result.plan, result.funnels
     L = plan.layout
     ids = L.agent_ids()
@@ -55,22 +71,17 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
     robustness = np.where(rob.empty_window, np.nan, rob.robustness)
     margin = np.where(f.active, funnel_margin(sim), np.nan)
     satisfied = np.where(np.isnan(robustness), False, robustness > 0)
-    left = dict(sim.left_funnel)
-    group, _ = plan.task_of_agent()
-    slices = L.agent_slices()
-    agents = []
-    for fam in L.families:
-        names = fam.state_names()
-        for m in range(fam.count):
-            a = fam.agent_offset + m
-            agents.append({
-                "id": int(ids[a]), "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
-                "state": names, "slice": [int(slices[a, 0]), int(slices[a, 1])],
-                "robustness": _num(robustness[a]), "robustness_at": _num(rob.argtime[a]),
-                "funnel_margin": _num(margin[a]), "r": _num(f.values["r"][a]),
-                "funnel": f.record(a) if f.active[a] else None, "relaxed": bool(f.relaxed[a]),
-                "satisfied": bool(satisfied[a]), "left_funnel_at": left.get(int(ids[a])),
-            })
+    left = np.full(L.n_agents, np.nan)
+    if sim.left_funnel:
+        who, when = zip(*sim.left_funnel)
+        order = np.argsort(ids, kind="stable")
+        left[order[np.searchsorted(ids[order], np.asarray(who, ids.dtype))]] = when
+    peak = peak_inputs(plan, sim.u)
+    columns = {"robustness": robustness, "robustness_at": np.asarray(rob.argtime, float),
+               "funnel_margin": margin, "satisfied": satisfied, "left_funnel_at": left, "peak_input": peak}
+    frac = saturated_fraction(plan, sim.u)
+    if frac is not None:
+        columns["saturated_fraction"] = frac
     # NaN: the task's window reaches past the end of the run, so it cannot be verified.
     unverified = np.isnan(robustness)
     finite = np.where(unverified, np.inf, robustness)
@@ -97,38 +108,74 @@ def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
                          "resolution": sim.stats.get("resolution"), "message": rob.message},
         "simulation_complete": bool(sim.success),
     }
+    listed = listed_agents(robustness, limit)
     verdict = add_contracts({"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
-                             "summary": summary, "agents": agents, "warnings": warnings, "events": list(sim.events)},
+                             "summary": summary, "agents": agent_records(result, columns, listed),
+                             "warnings": warnings, "events": list(sim.events)},
                             result, sim, robustness)
-    add_input_records(verdict, plan, sim.u)
-    return verdict
+    _input_summary(verdict, plan, peak, frac)
+    if len(listed) < L.n_agents:
+        verdict["summary"] = dict(verdict["summary"], agents_listed=len(listed), agents_table=TABLE)
+    return verdict, columns
 
 
-def add_input_records(verdict: dict, plan, u: np.ndarray) -> None:
+def listed_agents(robustness: np.ndarray, limit: int | None) -> np.ndarray:
+    """The indices of the agents a verdict lists: all up to ``limit`` (None: all), else the
+    ``limit`` of smallest robustness (NaN, unverified, first), in index order."""
+    A = len(robustness)
+    if limit is None or A <= limit:
+        return np.arange(A)
+    order = np.argsort(np.where(np.isnan(robustness), -np.inf, robustness), kind="stable")[:limit]
+    return np.sort(order)
+
+
+def agent_records(result: CheckResult, columns: dict[str, np.ndarray], listed: np.ndarray) -> list[dict]:
+    """The verdict's entry of each agent ``listed`` (indices, in order)."""
+    plan, f = result.plan, result.funnels
+    L = plan.layout
+    ids, slices = L.agent_ids(), L.agent_slices()
+    group, _ = plan.task_of_agent()
+    family_of = np.repeat(np.arange(len(L.families)), [fam.count for fam in L.families])
+    names = [fam.state_names() for fam in L.families]
+    extra = [k for k in ("peak_input", "saturated_fraction") if k in columns]
+    out = []
+    for a in listed.tolist():
+        left = columns["left_funnel_at"][a]
+        rec = {"id": int(ids[a]), "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
+               "state": names[family_of[a]], "slice": [int(slices[a, 0]), int(slices[a, 1])],
+               "robustness": _num(columns["robustness"][a]), "robustness_at": _num(columns["robustness_at"][a]),
+               "funnel_margin": _num(columns["funnel_margin"][a]), "r": _num(f.values["r"][a]),
+               "funnel": f.record(a) if f.active[a] else None, "relaxed": bool(f.relaxed[a]),
+               "satisfied": bool(columns["satisfied"][a]), "left_funnel_at": None if np.isnan(left) else float(left)}
+        for k in extra:
+            rec[k] = _num(columns[k][a])
+        out.append(rec)
+    return out
+
+
+def peak_inputs(plan, u: np.ndarray) -> np.ndarray:
     """Per agent ``peak_input``, the largest Euclidean norm of ``u_i`` over the samples ``u``
-    ``(K, m)`` (null without samples; 0 for an agent without input), and the largest of
-    all in the summary (``max_peak_input``, ``max_peak_input_agent``). With families' input
-    limits, per agent ``saturated_fraction`` (of the samples) and a warning: the run is
-    outside Theorem ``theorem``."""
+    ``(K, m)``, ``(A,)`` (NaN without samples; 0 for an agent without input). ``u`` may be
+    a streamed store: it is read a block of samples at a time (~4 M values)."""
     peak = np.full(plan.layout.n_agents, np.nan)
-    # u may be a streamed store (K, m): read it a block of samples at a time (~4 M values)
     step = max(1, (1 << 22) // max(1, plan.layout.n_input))
-    K = u.shape[0]
     with np.errstate(invalid="ignore"):
-        for lo in range(0, K, step):
+        for lo in range(0, u.shape[0], step):
             block = np.max(input_norms(plan, np.asarray(u[lo:lo + step], float)), axis=0)
             peak = block if lo == 0 else np.fmax(peak, block)
-    for rec, p in zip(verdict["agents"], peak):
-        rec["peak_input"] = _num(p)
+    return peak
+
+
+def _input_summary(verdict: dict, plan, peak: np.ndarray, frac: np.ndarray | None) -> None:
+    """The largest peak input of all (``max_peak_input``, ``max_peak_input_agent``) in the
+    summary; with families' input limits, ``saturated_agents`` and a warning: the run is
+    outside Theorem ``theorem``."""
     finite = np.isfinite(peak)
     top = int(np.argmax(np.where(finite, peak, -np.inf))) if finite.any() else None
     verdict["summary"]["max_peak_input"] = _num(peak[top]) if top is not None else None
     verdict["summary"]["max_peak_input_agent"] = int(plan.layout.agent_ids()[top]) if top is not None else None
-    frac = saturated_fraction(plan, u)
     if frac is None:
         return
-    for rec, p in zip(verdict["agents"], frac):
-        rec["saturated_fraction"] = _num(p)
     hit = np.nan_to_num(frac) > 0
     verdict["summary"]["saturated_agents"] = int(hit.sum())
     if hit.any():
@@ -218,31 +265,31 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
                   save: SaveSpec | None = None, stream=None) -> dict:
     """Write check.json, trajectory.zarr, agents.parquet (and trajectory.csv), then verdict.json.
 
-    Returns the verdict with every agent (``verdict.json`` itself lists at most
-    :data:`VERDICT_AGENTS`; up to that size the file is exactly the returned document). ``save`` says which arrays and agents the store keeps
-    (default: ``SaveSpec()``, module ``save``). ``stream``: the
+    Returns the verdict as ``verdict.json`` holds it: every agent up to
+    :data:`VERDICT_AGENTS`, beyond that the worst :data:`VERDICT_AGENTS` (``agents.parquet``
+    has every agent). ``save`` says which arrays and agents the store keeps (default:
+    ``SaveSpec()``, module ``save``). ``stream``: the
     :class:`~stlagc_cli.outputs.streaming.RunStore` that ``sim`` was streamed into (its
     arrays are read from it in blocks; it becomes ``trajectory.zarr``).
     """
     out = prepare_directory(directory)
-    verdict = make_verdict(result, sim)
-    robustness = np.array([np.nan if a["robustness"] is None else float(a["robustness"]) for a in verdict["agents"]])
+    verdict, columns = verdict_and_columns(result, sim, VERDICT_AGENTS)
     save = save or SaveSpec()
-    kept = select_agents(save, result.plan.layout.agent_ids(), robustness, list(result.plan.focus))
+    kept = select_agents(save, result.plan.layout.agent_ids(), columns["robustness"], list(result.plan.focus))
     if stream is None:
         arrays, attrs = store_arrays(result, sim, save, kept)
         write_store(out / STORE, arrays, attrs)
     else:
         stream.publish(out / STORE, *store_plan(result, sim, save, kept),
                        bounds={"funnel_lower": sim.lower, "funnel_upper": sim.upper})
-    write_table(out / TABLE, agent_table(result, verdict), write_atomic)
+    write_table(out / TABLE, agent_table(result, columns), write_atomic)
     if csv:
         header = ["t"] + column_names(result)
         table = np.column_stack([sim.t, sim.x])
         write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
                                                       comments="", fmt="%.10g"))
     write_json(out / CHECK, to_json(result))
-    write_json(out / VERDICT, listed_verdict(verdict, robustness))
+    write_json(out / VERDICT, verdict)
     return verdict
 
 
@@ -258,20 +305,6 @@ def prepare_directory(directory: str | Path) -> Path:
                                hint="--out names a directory; choose another name or remove the file")) from None
     (out / VERDICT).unlink(missing_ok=True)
     return out
-
-
-def listed_verdict(verdict: dict, robustness: np.ndarray, limit: int | None = None) -> dict:
-    """``verdict`` as ``verdict.json`` holds it: all agents up to ``limit`` (default
-    :data:`VERDICT_AGENTS`), else the ``limit`` of smallest robustness (unverified first), in
-    id order, and then ``summary.agents_listed`` says how many, ``summary.agents_table`` where
-    all are (a verdict of at most ``limit`` agents is returned as it is)."""
-    limit = VERDICT_AGENTS if limit is None else limit
-    agents = verdict["agents"]
-    if len(agents) <= limit:
-        return verdict
-    order = np.argsort(np.where(np.isnan(robustness), -np.inf, robustness), kind="stable")[:limit]
-    summary = dict(verdict["summary"], agents_listed=limit, agents_table=TABLE)
-    return dict(verdict, summary=summary, agents=[agents[i] for i in np.sort(order)])
 
 
 def store_plan(result: CheckResult, sim: SimulationResult, save: SaveSpec, kept: np.ndarray
@@ -313,25 +346,27 @@ def store_arrays(result: CheckResult, sim: SimulationResult, save: SaveSpec, kep
     return arrays, attrs
 
 
-def agent_table(result: CheckResult, verdict: dict) -> dict[str, np.ndarray | list]:
-    """The columns of ``agents.parquet``: one row per agent, the verdict's entries and the
-    funnel parameters (``<p>``) with their intervals (``<p>_lo``, ``<p>_hi``,
-    ``<p>_lo_closed``, ``<p>_hi_closed``; NaN for an agent without a funnel)."""
+def agent_table(result: CheckResult, columns: dict[str, np.ndarray]) -> dict[str, np.ndarray | list]:
+    """The columns of ``agents.parquet``: one row per agent, the verdict's ``columns``
+    (:func:`verdict_and_columns`) and the funnel parameters (``<p>``) with their intervals
+    (``<p>_lo``, ``<p>_hi``, ``<p>_lo_closed``, ``<p>_hi_closed``; NaN for an agent without
+    a funnel)."""
     from ..analysis.synthesis import PARAMS
 
-    agents, f = verdict["agents"], result.funnels
-    slices = result.plan.layout.agent_slices()
-
-    def col(key: str) -> np.ndarray:
-        return np.array([np.nan if a[key] is None else float(a[key]) for a in agents])
-
+    plan, f = result.plan, result.funnels
+    slices = plan.layout.agent_slices()
+    group, _ = plan.task_of_agent()
+    rules = np.array([t.text for t in plan.tasks] + [None], dtype=object)
     cols: dict[str, np.ndarray | list] = {
-        "id": result.plan.layout.agent_ids().astype(np.int64), "task": [a["task"] for a in agents],
+        "id": plan.layout.agent_ids().astype(np.int64), "task": rules[group],
         "slice_start": slices[:, 0].astype(np.int64), "slice_stop": slices[:, 1].astype(np.int64),
-        "robustness": col("robustness"), "robustness_at": col("robustness_at"),
-        "funnel_margin": col("funnel_margin"), "satisfied": np.array([a["satisfied"] for a in agents], bool),
-        "relaxed": np.asarray(f.relaxed, bool), "left_funnel_at": col("left_funnel_at"),
+        "robustness": columns["robustness"], "robustness_at": columns["robustness_at"],
+        "funnel_margin": columns["funnel_margin"], "satisfied": np.asarray(columns["satisfied"], bool),
+        "relaxed": np.asarray(f.relaxed, bool), "left_funnel_at": columns["left_funnel_at"],
         "active": np.asarray(f.active, bool)}
+    for k in ("peak_input", "saturated_fraction"):
+        if k in columns:
+            cols[k] = columns[k]
     for p in PARAMS:
         cols[p] = np.where(f.active, f.values[p], np.nan)
         cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)
