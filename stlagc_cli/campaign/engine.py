@@ -36,12 +36,18 @@ def run_batch(ctx: Context, indices: list[int]) -> list[dict]:
     return [run_sample(ctx, k) for k in indices]
 
 
+TASKS_PER_WORKER = 25
+
+
 def batch_size(design_batch: int | None, samples: int, workers: int) -> int:
-    """Samples per task: the design's, or about four tasks per worker (at most 50 samples each),
-    so that the last tasks balance across workers while scheduling stays negligible."""
+    """Samples per task: the design's, or about :data:`TASKS_PER_WORKER` tasks per worker (at
+    most 50 samples each). The campaign ends when the slowest worker finishes its last task,
+    so a worker idles about half a task at the end: with 25 tasks each that is ~2 % of the
+    campaign (with 4, as before, ~12 %), while a task's own cost (scheduling, one Parquet
+    file) stays a few milliseconds against seconds of simulation."""
     if design_batch:
         return int(design_batch)
-    return max(1, min(50, math.ceil(samples / (4 * max(1, workers)))))
+    return max(1, min(50, math.ceil(samples / (TASKS_PER_WORKER * max(1, workers)))))
 
 
 def batch_path(directory: Path, b: int) -> Path:

@@ -5,7 +5,7 @@
     sweep:
       samples: 200                  # Monte-Carlo samples
       seed: 7                       # sample k's randomness is SeedSequence(seed, spawn_key=(k,))
-      batch: null                   # samples per Dask task (default: chosen from the run time)
+      batch: null                   # samples per Dask task (default: ~25 tasks per worker)
       initial:                      # initial states, per family and selector, per component
         - {family: robot, for: "1..5", p: {offset: [-0.3, 0.3]}}
       plant:                        # scenario parameters of the plant only (model mismatch)
