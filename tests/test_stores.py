@@ -236,7 +236,7 @@ def test_old_npz_directories_still_load(tmp_path):
 # ----------------------------------------------------------------------------- streaming = in memory
 def _strip_wall_time(verdict: dict) -> str:
     s = {k: v for k, v in verdict["summary"].items() if k not in ("agents_listed", "agents_table")}
-    return json.dumps({**verdict, "summary": {**s, "solver": {**s["solver"], "wall_time_s": 0}}}, sort_keys=True)
+    return json.dumps({**verdict, "summary": {**s, "solver": {**s["solver"], "wall_time_s": 0, "phases_s": 0}}}, sort_keys=True)
 
 
 @pytest.mark.parametrize("spec,sets", [("example1.yaml", None), ("robots.yaml", None), ("rooms.yaml", {"N": 40}),
@@ -372,3 +372,21 @@ def test_a_subset_run_streams_raw_and_publishes_compressed(tmp_path):
     for name, full in (("funnel_lower", sim.lower), ("funnel_upper", sim.upper), ("rho_psi", sim.rho_exact)):
         assert "blosc" in type(group[name].compressors[0]).__name__.lower()
         np.testing.assert_array_equal(group[name][...], np.asarray(full)[:, agents], err_msg=name)
+
+
+def test_the_solver_statistics_split_the_run_time_into_phases(tmp_path):
+    """stats["phases_s"]: the RHS, Jacobian, LU, solves, sampling and writing of a streamed
+    run, each measured, none negative, summing to the integration's wall time."""
+    from stlagc_cli.run import RunOptions, run
+    from stlagc_cli.simulation.integrate import PHASES
+
+    streamed = run(SPECS / "rooms.yaml", {"N": 30}, RunOptions(out=tmp_path / "s"))
+    st = streamed.verdict["summary"]["solver"]
+    phases = st["phases_s"]
+    assert set(phases) == set(PHASES) | {"other"}
+    assert all(v >= 0 for v in phases.values())
+    assert sum(phases.values()) == pytest.approx(st["wall_time_s"], rel=1e-6, abs=1e-9)
+    for name in ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing"):  # a sparse BDF run does each
+        assert phases[name] > 0, name
+    in_memory = simulate(*(lambda r: (r.plan, r.funnels))(check(SPECS / "rooms.yaml", {"N": 30})))
+    assert in_memory.stats["phases_s"]["writing"] == 0.0 and in_memory.stats["phases_s"]["rhs"] > 0

@@ -118,11 +118,11 @@ def runtime_source() -> str:
 
     from ..analysis.psi_robustness import soft_min
     from ..simulation import kernel
-    from ..simulation.integrate import LeanBDF, _integrate, _root, solver_arguments
+    from ..simulation.integrate import LeanBDF, _integrate, _root, solver_arguments, timed
     from ..simulation.jacobian import ColouredJacobian, coloured_difference
 
     copied = (*kernel.COPIED, soft_min, ColouredJacobian, coloured_difference, solver_arguments, LeanBDF, _root,
-              _integrate)
+              timed, _integrate)
     library = f"EDGE = {kernel.EDGE!r}\n\n\n" + "\n\n\n".join(
         _without_classmethods(textwrap.dedent(inspect.getsource(f)).strip("\n")) for f in copied)
     return RUNTIME.replace("@@LIBRARY@@", library)

@@ -169,9 +169,14 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
                             dist)
     bar = _Progress(horizon, progress)
 
+    phases = dict.fromkeys(PHASES, 0.0)  # where the run's time goes, s (stats["phases_s"])
+
     def rhs(t, x):
         bar.update(t)
-        return loop(t, x)
+        start = time.perf_counter()
+        dx = loop(t, x)
+        phases["rhs"] += time.perf_counter() - start
+        return dx
 
     def coloured():
         dense = dense_jacobian(options.solver, plan.layout.n_state)
@@ -179,6 +184,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
 
     kwargs, jac = solver_arguments(options.solver, options.jacobian, options.newton_tol, coloured,
                                    lambda: sparsity(plan))
+    if callable(kwargs.get("jac")):
+        kwargs["jac"] = timed(kwargs["jac"], phases, "jacobian")
     t0 = time.perf_counter()
     events = kernel.initial_events(loop.funnel_margin, x0)
     continuing = options.on_funnel_exit == "continue"
@@ -186,10 +193,13 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     sink = None
     if stream is not None:
         def sink(t_rows, x_rows):
-            stream.write(t_rows, x_rows, *sample_signals(plan, loop, t_rows, x_rows))
+            start = time.perf_counter()
+            signals = sample_signals(plan, loop, t_rows, x_rows)
+            phases["samples"] += time.perf_counter() - start
+            timed(stream.write, phases, "writing")(t_rows, x_rows, *signals)
     t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                            options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                           stream.time_chunk if stream is not None else 128)
+                                           stream.time_chunk if stream is not None else 128, phases)
     wall = time.perf_counter() - t0
     bar.close()
     success, message, left = kernel.run_outcome(solver, stop, events, loop.families, loop.groups, loop.agent_ids, x0,
@@ -208,6 +218,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
              "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
+             "phases_s": dict(phases, other=max(0.0, wall - sum(phases.values()))),
              "status": "ok" if success else "stopped", "message": message,
              "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
              "saturation": list(options.saturation) if options.saturation is not None else None,
@@ -311,11 +322,29 @@ class LeanBDF(BDF):
             self.lu, self.solve_lu = lu, solve_lu
 
 
+#: The parts of a run's time in ``stats["phases_s"]`` (plus ``other``: the solver's own
+#: bookkeeping, the interpolation of the samples and the stop events).
+PHASES = ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing")
+
+
+def timed(fun, phases: dict, name: str):
+    """``fun`` adding its wall time to ``phases[name]`` (a few hundred ns a call)."""
+    clock = time.perf_counter
+
+    def call(*args, **kwargs):
+        start = clock()
+        try:
+            return fun(*args, **kwargs)
+        finally:
+            phases[name] += clock() - start
+    return call
+
+
 _SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
 
 
 def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs, max_steps=None, sink=None,
-               chunk_rows=128):
+               chunk_rows=128, phases=None):
     """Step ``solver_class`` by hand from 0 to ``horizon``: count steps, sample ``t_eval``
     from each step's interpolant into one preallocated (K, n) array, and stop at the first
     time ``margin(t, x) <= 0`` (a funnel exit, located by Brent's method on the interpolant).
@@ -331,6 +360,8 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
     ``chunk_rows x n`` and the returned ``x`` is None. The samples are the same either way.
     """
     solver = solver_class(fun, 0.0, x0, horizon, rtol=rtol, atol=atol, **kwargs)
+    if phases is not None and hasattr(solver, "solve_lu"):  # BDF's own LU and solve (Radau has its own names)
+        solver.lu, solver.solve_lu = timed(solver.lu, phases, "lu"), timed(solver.solve_lu, phases, "linear_solves")
     start = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
     ts = np.empty(len(t_eval) - start + 2)
     xs = np.empty((len(ts) if sink is None else max(1, chunk_rows), len(x0)))
