@@ -40,8 +40,9 @@ def one(n: int, out: Path, extra: list[str]) -> dict:
     seconds = int(wall.group(1) or 0) * 3600 + int(wall.group(2)) * 60 + float(wall.group(3))
     summary = json.loads(proc.stdout)
     size = int(subprocess.run(["du", "-sb", str(out)], capture_output=True, text=True).stdout.split()[0])
+    phases = summary["solver"].get("phases_s") or {}
     return {"N": n, "wall_s": seconds, "peak_rss_mib": int(rss.group(1)) / 1024,
-            "solver_s": summary["solver"]["wall_time_s"], "steps": summary["solver"]["steps"],
+            "solver_s": summary["solver"]["wall_time_s"], "steps": summary["solver"]["steps"], "phases_s": phases,
             "satisfied": f"{summary['satisfied']}/{summary['total']}", "disk_mb": size / 1e6}
 
 
@@ -64,6 +65,10 @@ def main() -> None:
         print(f"| {n:,} | {r['wall_s']:.1f} | {r['solver_s']:.1f} | {r['steps']} | {r['peak_rss_mib']:.0f} | "
               f"{r['disk_mb']:.1f} | {1e6 * r['wall_s'] / n:.0f} | {1024 * r['peak_rss_mib'] / n:.2f} | "
               f"{r['satisfied']} |", flush=True)
+        ph = r["phases_s"]
+        print("   where the solver's time went (s): " + ", ".join(f"{k} {v:.1f}" for k, v in ph.items())
+              + f"; outside the solver (start-up, check, verdict, files): {r['wall_s'] - r['solver_s']:.1f}",
+              flush=True)
         if not args.keep:
             shutil.rmtree(out, ignore_errors=True)
     print(json.dumps(rows))
