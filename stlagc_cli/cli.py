@@ -92,27 +92,45 @@ def _print_check_failure(result, as_json: bool) -> None:
 def check_cmd(specs: list[str] = typer.Argument(..., help="scenario YAML file(s)"),
               set_: Optional[list[str]] = SetOption, json_: bool = JsonOption,
               contracts: bool = typer.Option(False, "--contracts",
-                                             help="also print every cluster's assume-guarantee contracts")) -> None:
+                                             help="also print every cluster's assume-guarantee contracts"),
+              table: Optional[Path] = typer.Option(
+                  None, "--table", metavar="FILE.parquet",
+                  help="write every agent's values (task rule, cluster, funnel parameters with their intervals, "
+                       "rho(x0), inputs at t = 0+) as a Parquet table; --json lists agents only up to 10000")) -> None:
     """Parse, build the graphs, check the paper's conditions and synthesise the funnels.
 
     With several files: one summary line each (diagnostics on stderr) and a combined exit
     code: 0 when every scenario is well-formed, 2 when any had a usage error, else 1.
     """
     if len(specs) > 1:
+        if table is not None:
+            _run(None, json_, _table_of_many)
         _check_many(specs, set_, json_)
 
     def body():
-        from .outputs.check_output import text, to_json
+        from .outputs.check_output import text
         from .pipeline import check
+        from .run import check_document, write_check_table
 
         result = check(specs[0], _sets(set_))
         if json_:
-            print(json.dumps(to_json(result), indent=1))
+            print(json.dumps(check_document(result, table), indent=1))
         else:
+            if table is not None:
+                write_check_table(result, table)
             typer.echo(text(result, contracts=contracts))
+            if table is not None:
+                typer.echo(f"agents table written to {table}")
         raise typer.Exit(0 if result.ok else 1)
 
     _run(specs[0], json_, body)
+
+
+def _table_of_many() -> None:
+    from .diagnostics import error
+
+    raise UsageError(error("bad-option", "--table writes the agents of one scenario, not of several",
+                           hint="check one scenario at a time with --table"))
 
 
 def _check_many(specs: list[str], set_: list[str] | None, as_json: bool) -> None:

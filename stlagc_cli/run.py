@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from .simulation.integrate import SimulationResult
 
 __all__ = ["RunOptions", "RunResult", "run", "run_checked", "resolve_simulation_options", "ReportResult",
-           "make_report", "ProgramResult", "compile_program"]
+           "make_report", "ProgramResult", "compile_program", "write_check_table", "check_document"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -280,7 +280,9 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
         from .outputs.check_output import to_json
 
         run_result = run(source, sets, RunOptions(simulate=simulate, progress=progress))
-        check_json, verdict, traj = to_json(run_result.check), run_result.verdict, run_result.trajectory()
+        # In memory the report has every agent, so the document lists them all, at any size.
+        check_json = to_json(run_result.check, limit=run_result.check.plan.layout.n_agents)
+        verdict, traj = run_result.verdict, run_result.trajectory()
     html = build_report(check_json, verdict, traj, focus=list(focus) + list(check_json.get("report_focus") or []))
     path = Path(output)
     try:
@@ -337,6 +339,43 @@ def compile_program(spec: str | Path, target: str | Path, sets: Mapping[str, flo
     except OSError as exc:
         raise _unwritable(path, exc) from exc
     return ProgramResult(result, path, len(source.encode()))
+
+
+def write_check_table(result: CheckResult, path: str | Path) -> Path:
+    """Write every agent's check values (``stlagc check --table``) to the Parquet file ``path``.
+
+    The columns are :func:`stlagc_cli.outputs.agent_columns.check_columns`' (README,
+    "agents.parquet"), written all or nothing (``stlagc_cli.atomic``).
+
+    Raises
+    ------
+    StlagcError
+        ``file-unwritable`` (a usage error) for a path that cannot be written, ``disk-full``
+        when the disk fills up (the command's exit 4); the file is then left as it was.
+    """
+    from .outputs.agent_columns import check_columns
+    from .outputs.store import write_table
+
+    path = Path(path)
+    try:
+        write_table(path, check_columns(result))
+    except OSError as exc:
+        if exc.errno in _DISK_FULL:
+            raise StlagcError(error("disk-full", f"the disk is full: cannot write {path} ({exc.strerror or exc})",
+                                    hint="free some space and run again; the file was left as it was")) from exc
+        raise UsageError(error("file-unwritable", f"cannot write {path}: {exc.strerror or exc}",
+                               hint="--table names a Parquet file in an existing, writable folder")) from exc
+    return path
+
+
+def check_document(result: CheckResult, table: str | Path | None = None) -> dict:
+    """The ``stlagc check --json`` document; with ``table``, first write the agents' table
+    there (:func:`write_check_table`) and name it in ``summary.agents_table``."""
+    from .outputs.check_output import to_json
+
+    if table is not None:
+        write_check_table(result, table)
+    return to_json(result, table=None if table is None else str(table))
 
 
 _DISK_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)

@@ -76,7 +76,8 @@ def test_check_json() -> None:
     doc = json.loads(res.stdout)
     assert JSON_KEYS <= set(doc), sorted(JSON_KEYS - set(doc))
     assert doc["summary"] == {"agents": 3, "clusters": 2, "ok": True, "errors": 0,
-                              "warnings": doc["summary"]["warnings"], "notes": 0}
+                              "warnings": doc["summary"]["warnings"], "notes": 0, "agents_without_task": 0,
+                              "agents_listed": 3, "agents_table": None, "agents_table_hint": None}
     assert doc["clusters"] == [[1, 2], [3]]
     assert doc["graphs"]["task"] == [[1, 2]]
     assert doc["theorem"]["label"] == "thm:main_dag" and doc["theorem"]["satisfaction"] == "weak"

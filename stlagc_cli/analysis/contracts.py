@@ -173,10 +173,11 @@ class Contracts:
                 out[k].append(j)
         return out
 
-    def to_json(self) -> dict:
+    def to_json(self, agents: bool = True) -> dict:
         """The contracts section of ``check --json``: what every contract says, the theorem's
         compatibility and composition argument, then one record per agent (``agents``, the
-        only per-agent part: a columnar store can take it as it is)."""
+        only per-agent part: a columnar store can take it as it is; null when ``agents`` is
+        false, for a check document that does not list its agents)."""
         return {"theorem": self.theorem, "satisfaction": self.satisfaction,
                 "guarantee": "-gamma_i(t) + rho_max_i < rho_i(x(t)) < rho_max_i for all t >= 0 (eq. goalineq), "
                              "gamma_i(t) = (gamma_0 - gamma_inf) exp(-l t) + gamma_inf; gamma_inf < rho_max - r "
@@ -185,7 +186,7 @@ class Contracts:
                 "compatibility": self.compatibility(), "composition": self.composition(),
                 "starting_outside": int((~self.starts_inside()).sum()),
                 "cluster_dependencies": [[j + 1 for j in d] for d in self.cluster_dependencies()],
-                "agents": self.records()}
+                "agents": self.records() if agents else None}
 
 
 def _finite_list(v: np.ndarray) -> list:

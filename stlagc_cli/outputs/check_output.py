@@ -3,6 +3,7 @@ and what any command shows when it fails with diagnostics."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -12,12 +13,19 @@ import numpy as np
 from ..diagnostics import Diagnostic, Severity, render_all
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
-from ..compiler.task_instances import task_instances
+from ..compiler.task_instances import group_instances, task_instances
 from ..analysis.inputs import input_norms
 from ..analysis.synthesis import PARAMS, Funnels
 from ..wording import plural
 
-MAX_AGENTS_LISTED = 12
+MAX_AGENTS_LISTED = 12  # the text summary's agents and task rules
+# check.json lists every agent (agents, funnels, the graphs' edges, clusters) up to this many;
+# beyond it those keys are null and the table (agents.parquet, check --table) has every agent.
+# verdict.json's limit is the same constant (results_dir.VERDICT_AGENTS).
+CHECK_AGENTS_LISTED = 10_000
+CHECK_FORMAT = "stlagc check 2"
+TABLE_HINT = ("agents not listed (more than the check document lists): every agent's values are in the table of "
+              "'stlagc check SPEC --table FILE.parquet', or agents.parquet of a results directory")
 LARGEST_INPUTS_LISTED = 3  # the text summary's "inputs at t = 0+" lines
 
 
@@ -32,41 +40,66 @@ def _num(v) -> float | str | None:
     return v
 
 
-def agent_records(result: CheckResult) -> list[dict]:
+def agent_records(result: CheckResult, agents: Sequence[int] | np.ndarray | None = None) -> list[dict]:
+    """The ``agents`` entries of ``check.json``: one record per agent (default: every agent,
+    in layout order; else the global indices ``agents``). A Python loop over the agents, so
+    :func:`to_json` calls it for all agents only up to :data:`CHECK_AGENTS_LISTED`."""
     plan = result.plan
     L = plan.layout
     ids = L.agent_ids()
     slices = L.agent_slices()
-    group, _ = plan.task_of_agent()
-    instances = task_instances(plan)
+    group, position = plan.task_of_agent()
+    chosen = np.arange(L.n_agents) if agents is None else np.asarray(agents, np.int64)
+    instances = task_instances(plan) if agents is None else _instances_of(plan, chosen, group, position)
     u0 = result.inputs_at_start
     u_slices = L.input_slices()
+    families = sorted(L.families, key=lambda fam: fam.agent_offset)
+    starts = np.array([fam.agent_offset for fam in families])
+    state_names = [fam.state_names() for fam in families]
     out = []
-    for fam in L.families:
-        names = fam.state_names()
+    for a in chosen.tolist():
+        k = int(np.searchsorted(starts, a, side="right")) - 1
+        fam = families[k]
         pos_comp = fam.component(fam.position) if fam.position else None
-        for m in range(fam.count):
-            a = fam.agent_offset + m
-            rec = {"id": int(ids[a]), "family": fam.name, "state": names, "slice": [int(slices[a, 0]), int(slices[a, 1])],
-                   "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
-                   "task_instance": instances.get(a),
-                   "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2,
-                   # u(x0, 0+) of eq. controller, unsaturated (analysis/inputs.py); null without valid funnels
-                   "input_at_start": None if u0 is None else [_num(v) for v in u0[u_slices[a, 0]:u_slices[a, 1]]]}
-            if rec["planar"]:
-                c0 = int(slices[a, 0]) + pos_comp.offset
-                rec["position"] = [c0, c0 + 1]
-                if fam.heading and fam.component(fam.heading):
-                    rec["heading"] = int(slices[a, 0]) + fam.component(fam.heading).offset
-            out.append(rec)
+        rec = {"id": int(ids[a]), "family": fam.name, "state": state_names[k],
+               "slice": [int(slices[a, 0]), int(slices[a, 1])],
+               "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
+               "task_instance": instances.get(a),
+               "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2,
+               # u(x0, 0+) of eq. controller, unsaturated (analysis/inputs.py); null without valid funnels
+               "input_at_start": None if u0 is None else [_num(v) for v in u0[u_slices[a, 0]:u_slices[a, 1]]]}
+        if rec["planar"]:
+            c0 = int(slices[a, 0]) + pos_comp.offset
+            rec["position"] = [c0, c0 + 1]
+            if fam.heading and fam.component(fam.heading):
+                rec["heading"] = int(slices[a, 0]) + fam.component(fam.heading).offset
+        out.append(rec)
     return out
 
 
-def funnel_records(result: CheckResult) -> list[dict]:
+def _instances_of(plan, agents: np.ndarray, group: np.ndarray, position: np.ndarray) -> dict[int, str]:
+    """The instantiated task of each of ``agents`` (global indices), without instantiating
+    the other members of their rules (:func:`task_instances` is a loop over every agent)."""
+    out: dict[int, str] = {}
+    for k in np.unique(group[agents]):
+        if k < 0:
+            continue
+        rule = plan.tasks[k]
+        members = agents[group[agents] == k]
+        pos = position[members]
+        sub = dataclasses.replace(rule, agents=rule.agents[pos], ids=np.asarray(rule.ids)[pos])
+        out.update(zip(members.tolist(), group_instances(plan, sub)))
+    return out
+
+
+def funnel_records(result: CheckResult, agents: Sequence[int] | np.ndarray | None = None) -> list[dict]:
+    """The ``funnels`` entries of ``check.json``: one per active agent (default: every one;
+    else those of the global indices ``agents`` that are active)."""
     f = result.funnels
     ids = result.plan.layout.agent_ids()
+    chosen = np.flatnonzero(f.active) if agents is None else [a for a in np.asarray(agents, np.int64) if f.active[a]]
     out = []
-    for a in np.flatnonzero(f.active):
+    for a in chosen:
         rec = {"id": int(ids[a])}
         for p in PARAMS:
             rec[p] = _num(f.values[p][a])
@@ -80,34 +113,131 @@ def funnel_records(result: CheckResult) -> list[dict]:
     return out
 
 
-def to_json(result: CheckResult) -> dict:
+def agent_example(result: CheckResult, a: int) -> dict:
+    """Agent ``a``'s full record: its ``agents`` entry merged with its ``funnels`` entry
+    (none for an agent without a funnel) and ``active``."""
+    rec = agent_records(result, [a])[0]
+    for funnel in funnel_records(result, [a]):
+        rec.update(funnel)
+    rec["active"] = bool(result.funnels.active[a])
+    return rec
+
+
+def to_json(result: CheckResult, *, table: str | None = None, limit: int | None = None) -> dict:
+    """The ``check.json`` document (format ``stlagc check 2``, README "check.json").
+
+    Parameters
+    ----------
+    result : the check.
+    table : the file holding every agent's values (``agents.parquet`` in a results
+        directory, ``check --table FILE``), or None (then ``summary.agents_table_hint`` says
+        how to get one when the agents are not listed).
+    limit : list the agents (``agents``, ``funnels``, the graphs' edges, ``clusters``) when
+        there are at most this many; default :data:`CHECK_AGENTS_LISTED`. Above it those
+        keys are null and the per-rule summaries of ``tasks`` and the table carry the values.
+    """
     plan, g = result.plan, result.graphs
+    n = plan.layout.n_agents
+    listed = n <= (CHECK_AGENTS_LISTED if limit is None else limit)
+    clusters_listed = g.n_clusters <= (CHECK_AGENTS_LISTED if limit is None else limit)
     ids = plan.layout.agent_ids()
-    as_ids = lambda e: ids[e].tolist() if len(e) else []  # noqa: E731
+    as_ids = lambda e: (ids[e].tolist() if len(e) else []) if listed else None  # noqa: E731
+    group, _ = plan.task_of_agent()
+    contracts = None
+    if result.contracts is not None:
+        contracts = result.contracts.to_json(agents=listed)
+        if not clusters_listed:
+            contracts["cluster_dependencies"] = None
     return {
+        "format": CHECK_FORMAT,
         "scenario": {"name": plan.name, "file": plan.file, "description": plan.description},
         "parameters": {k: _num(v) for k, v in plan.parameters.items()},
         "options": plan.options.model_dump(),
-        "agents": agent_records(result),
+        "agents": agent_records(result) if listed else None,
         "graphs": {"task": as_ids(g.task), "communication": as_ids(g.communication), "coupling": as_ids(g.coupling)},
-        "clusters": [ids[c].tolist() for c in g.clusters()],
-        "cluster_graph": {"edges": g.cluster_edges.tolist(), "cyclic": g.cluster_graph_cyclic},
+        "graph_sizes": {"task": len(g.task), "communication": len(g.communication), "coupling": len(g.coupling)},
+        "clusters": [ids[c].tolist() for c in g.clusters()] if listed else None,
+        "cluster_sizes": _cluster_sizes(g),
+        "cluster_graph": {"edges": g.cluster_edges.tolist() if clusters_listed else None,
+                          "cyclic": g.cluster_graph_cyclic},
         "theorem": result.theorem.to_json(),
         "conditions": [c.to_json() for c in result.conditions],
-        "funnels": funnel_records(result),
-        "contracts": result.contracts.to_json() if result.contracts is not None else None,
-        "tasks": [{"family": t.family, "text": t.text, "ids": [int(t.ids[0]), int(t.ids[-1])], "count": t.size,
-                   "kind": KIND_NAMES[t.kind], "line": t.span.line,
-                   "rho_opt_method": an.rho_opt_method} for t, an in zip(plan.tasks, result.analyses)],
+        "funnels": funnel_records(result) if listed else None,
+        "contracts": contracts,
+        "tasks": task_rule_records(result),
         "diagnostics": [d.to_json() for d in result.diagnostics],
         "report_focus": list(plan.focus),
         "input_at_start": _largest_input_record(result),
         "timings": result.timings,
-        "summary": {"agents": plan.layout.n_agents, "clusters": g.n_clusters, "ok": result.ok,
+        "summary": {"agents": n, "clusters": g.n_clusters, "ok": result.ok,
                     "errors": sum(d.severity is Severity.ERROR for d in result.diagnostics),
                     "warnings": sum(d.severity is Severity.WARNING for d in result.diagnostics),
-                    "notes": sum(d.severity is Severity.NOTE for d in result.diagnostics)},
+                    "notes": sum(d.severity is Severity.NOTE for d in result.diagnostics),
+                    "agents_without_task": int((group < 0).sum()),
+                    "agents_listed": n if listed else 0, "agents_table": table,
+                    "agents_table_hint": None if listed or table is not None else TABLE_HINT},
     }
+
+
+def _cluster_sizes(g) -> dict:
+    sizes = np.bincount(g.cluster_of, minlength=g.n_clusters) if g.n_clusters else np.zeros(0, np.int64)
+    return {"count": int(g.n_clusters), "min": int(sizes.min()) if len(sizes) else None,
+            "max": int(sizes.max()) if len(sizes) else None}
+
+
+# ----------------------------------------------------------------------------- per task rule
+def empty_intervals(f: Funnels, name: str) -> np.ndarray:
+    """``(A,)`` bool: :func:`interval_is_empty` for every agent at once."""
+    lo, hi = np.asarray(f.lo[name], float), np.asarray(f.hi[name], float)
+    both = np.asarray(f.lo_closed[name], bool) & np.asarray(f.hi_closed[name], bool)
+    with np.errstate(invalid="ignore"):
+        return ~(np.isnan(lo) | np.isnan(hi)) & ((lo > hi) | ((lo == hi) & ~both))
+
+
+def outside_intervals(f: Funnels, name: str) -> np.ndarray:
+    """``(A,)`` bool: the value lies outside a non-empty interval of an agent that is not
+    relaxed (what :func:`_flag` marks OUTSIDE), for every agent at once."""
+    v, lo, hi = (np.asarray(x, float) for x in (f.values[name], f.lo[name], f.hi[name]))
+    with np.errstate(invalid="ignore"):
+        below = (v < lo) | ((v == lo) & ~np.asarray(f.lo_closed[name], bool))
+        above = (v > hi) | ((v == hi) & ~np.asarray(f.hi_closed[name], bool))
+    return ~empty_intervals(f, name) & (below | above) & ~np.asarray(f.relaxed, bool)
+
+
+def _range(values: np.ndarray) -> dict:
+    """``{"min", "max"}`` of ``values`` ignoring NaN; nulls when none is a number."""
+    v = values[~np.isnan(values)]
+    return {"min": _num(v.min()), "max": _num(v.max())} if len(v) else {"min": None, "max": None}
+
+
+def task_rule_records(result: CheckResult) -> list[dict]:
+    """The ``tasks`` of ``check.json``: one entry per task rule, with its summaries computed
+    over the rule's agents in numpy (the same at any N) and its first and last agent's
+    full record as examples."""
+    plan, f = result.plan, result.funnels
+    ids = plan.layout.agent_ids()
+    norms = None if result.inputs_at_start is None else input_norms(plan, result.inputs_at_start)
+    empty = {p: empty_intervals(f, p) for p in PARAMS}
+    outside = {p: outside_intervals(f, p) for p in PARAMS}
+    series = {**{p: f.values[p] for p in PARAMS}, "rho0": f.rho0, "rho0_exact": result.rho0_exact, "rho_opt": f.rho_opt}
+    out = []
+    for k, (t, an) in enumerate(zip(plan.tasks, result.analyses)):
+        members = np.asarray(t.agents, np.int64)
+        act = members[np.asarray(f.active, bool)[members]]
+        funnels = {"active": int(len(act)), "relaxed": int(np.asarray(f.relaxed, bool)[act].sum())}
+        funnels.update({name: _range(np.asarray(v, float)[act]) for name, v in series.items()})
+        funnels["empty"] = {p: int(empty[p][act].sum()) for p in PARAMS}
+        funnels["outside"] = {p: int(outside[p][act].sum()) for p in PARAMS}
+        largest = None
+        if norms is not None and len(members):
+            j = members[int(np.argmax(np.where(np.isnan(norms[members]), np.inf, norms[members])))]
+            largest = {"max_norm": _num(norms[j]), "agent": int(ids[j])}
+        out.append({"index": k, "family": t.family, "text": t.text, "ids": [int(t.ids[0]), int(t.ids[-1])],
+                    "count": t.size, "kind": KIND_NAMES[t.kind], "line": t.span.line,
+                    "rho_opt_method": an.rho_opt_method, "funnels": funnels, "input_at_start": largest,
+                    "first_agent": agent_example(result, int(members[0])) if len(members) else None,
+                    "last_agent": agent_example(result, int(members[-1])) if len(members) else None})
+    return out
 
 
 def _largest_inputs(result: CheckResult, count: int) -> list[tuple[int, float]]:
@@ -161,6 +291,24 @@ def _cluster_text(result: CheckResult) -> str:
     return "\n".join(parts)
 
 
+def _task_rules_text(result: CheckResult) -> list[str]:
+    """One line per task rule (at most :data:`MAX_AGENTS_LISTED`): its agents and the range
+    of ``rho_opt`` over them."""
+    plan, f = result.plan, result.funnels
+    lines = [f"task rules ({len(plan.tasks)}):"]
+    for t in plan.tasks[:MAX_AGENTS_LISTED]:
+        act = np.asarray(t.agents)[np.asarray(f.active, bool)[t.agents]]
+        opt = _range(np.asarray(f.rho_opt, float)[act])
+        span = f"{t.ids[0]}" if t.size == 1 else f"{t.ids[0]}..{t.ids[-1]}"
+        where = (f"rho_opt {opt['min']:.4g}" if opt["min"] == opt["max"] else f"rho_opt {opt['min']:.4g}..{opt['max']:.4g}") \
+            if isinstance(opt["min"], float) and isinstance(opt["max"], float) else "no funnel"
+        lines.append(f"  line {t.span.line}: {t.family} {span} ({plural(t.size, 'agent')}): {where}")
+    more = len(plan.tasks) - MAX_AGENTS_LISTED
+    if more > 0:
+        lines.append(f"  ... and {plural(more, 'more task rule')}")
+    return lines
+
+
 def interval_is_empty(f: Funnels, name: str, a: int) -> bool:
     """True when no number lies in parameter ``name``'s interval for agent ``a``."""
     lo, hi = f.lo[name][a], f.hi[name][a]
@@ -200,7 +348,8 @@ def text(result: CheckResult, contracts: bool = False) -> str:
              f"clusters ({g.n_clusters}):", _cluster_text(result),
              f"cluster interconnection graph: {'cyclic' if g.cluster_graph_cyclic else 'acyclic'} "
              f"({plural(len(g.cluster_edges), 'edge')})",
-             f"theorem: {result.theorem.label or 'none'} - {result.theorem.text}", "", "conditions:"]
+             f"theorem: {result.theorem.label or 'none'} - {result.theorem.text}", ""]
+    lines += _task_rules_text(result) + ["", "conditions:"]
     for c in result.conditions:
         mark = {"ok": "ok  ", "violated": "FAIL", "relaxed": "RELX", "warning": "warn"}.get(c.status, c.status)
         lines.append(f"  [{mark}] {c.title} ({c.label}): {c.details}")
@@ -217,8 +366,10 @@ def text(result: CheckResult, contracts: bool = False) -> str:
                      f"rho_opt={f.rho_opt[a]:.4g}")
         lines.append("      " + "; ".join(cells))
     if len(shown) < len(active):
+        every = ("--json lists all" if plan.layout.n_agents <= CHECK_AGENTS_LISTED
+                 else "--table FILE.parquet has all")
         lines.append(f"  ... {plural(len(active) - len(shown), 'more agent')} (first and last of every task rule "
-                     "shown; --json lists all)")
+                     f"shown; {every})")
     lines += _inputs_text(result)
     if contracts and result.contracts is not None:
         from .contracts_text import contracts_text

@@ -34,7 +34,7 @@ from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
 from ..analysis.inputs import input_norms, saturated_fraction
-from .check_output import _num, to_json
+from .check_output import CHECK_AGENTS_LISTED, _num, to_json
 from .contract_verdict import add_contracts, blame_lines
 
 from .save import SaveSpec, saved_columns, select_agents
@@ -42,8 +42,9 @@ from .store import STORE, TABLE, write_store, write_table
 
 VERDICT, CHECK, CSV = "verdict.json", "check.json", "trajectory.csv"
 TRAJECTORY = STORE
-# Agents listed in verdict.json; a larger run lists its worst ones, agents.parquet has all.
-VERDICT_AGENTS = 10_000
+# Agents listed in verdict.json (the same limit as check.json's); a larger run lists its worst
+# ones, agents.parquet has all.
+VERDICT_AGENTS = CHECK_AGENTS_LISTED
 
 
 def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
@@ -203,6 +204,8 @@ INDENT_AGENTS = 2_000
 
 
 def write_json(path: Path, data: dict) -> None:
+    """Write ``data`` as JSON (no NaN), indented when it lists at most :data:`INDENT_AGENTS`
+    agents (a check.json or verdict.json that does not list its agents has ``agents: null``)."""
     indent = 1 if len(data.get("agents") or ()) <= INDENT_AGENTS else None
     write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=indent, allow_nan=False).encode()))
 
@@ -240,7 +243,7 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
         table = np.column_stack([sim.t, sim.x])
         write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
                                                       comments="", fmt="%.10g"))
-    write_json(out / CHECK, to_json(result))
+    write_json(out / CHECK, to_json(result, table=TABLE))
     write_json(out / VERDICT, listed_verdict(verdict, robustness))
     return verdict
 
@@ -312,29 +315,26 @@ def store_arrays(result: CheckResult, sim: SimulationResult, save: SaveSpec, kep
     return arrays, attrs
 
 
-def agent_table(result: CheckResult, verdict: dict) -> dict[str, np.ndarray | list]:
-    """The columns of ``agents.parquet``: one row per agent, the verdict's entries and the
-    funnel parameters (``<p>``) with their intervals (``<p>_lo``, ``<p>_hi``,
-    ``<p>_lo_closed``, ``<p>_hi_closed``; NaN for an agent without a funnel)."""
-    from ..analysis.synthesis import PARAMS
+def agent_table(result: CheckResult, verdict: dict) -> dict[str, object]:
+    """The columns of ``agents.parquet``: one row per agent, the check's columns
+    (:func:`~stlagc_cli.outputs.agent_columns.check_columns`: ids, task rule, cluster,
+    funnel parameters with their intervals, inputs at t = 0+) then the verdict's:
+    ``robustness``, ``robustness_at``, ``funnel_margin``, ``satisfied``, ``left_funnel_at``,
+    and ``peak_input`` / ``saturated_fraction`` when the verdict has them (NaN: null)."""
+    from .agent_columns import check_columns
 
-    agents, f = verdict["agents"], result.funnels
-    slices = result.plan.layout.agent_slices()
+    agents = verdict["agents"]
 
     def col(key: str) -> np.ndarray:
-        return np.array([np.nan if a[key] is None else float(a[key]) for a in agents])
+        return np.array([np.nan if a[key] is None else float(a[key]) for a in agents], float)
 
-    cols: dict[str, np.ndarray | list] = {
-        "id": result.plan.layout.agent_ids().astype(np.int64), "task": [a["task"] for a in agents],
-        "slice_start": slices[:, 0].astype(np.int64), "slice_stop": slices[:, 1].astype(np.int64),
-        "robustness": col("robustness"), "robustness_at": col("robustness_at"),
-        "funnel_margin": col("funnel_margin"), "satisfied": np.array([a["satisfied"] for a in agents], bool),
-        "relaxed": np.asarray(f.relaxed, bool), "left_funnel_at": col("left_funnel_at"),
-        "active": np.asarray(f.active, bool)}
-    for p in PARAMS:
-        cols[p] = np.where(f.active, f.values[p], np.nan)
-        cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)
-        cols[p + "_lo_closed"], cols[p + "_hi_closed"] = np.asarray(f.lo_closed[p], bool), np.asarray(f.hi_closed[p], bool)
+    cols = check_columns(result)
+    cols.update({"robustness": col("robustness"), "robustness_at": col("robustness_at"),
+                 "funnel_margin": col("funnel_margin"), "satisfied": np.array([a["satisfied"] for a in agents], bool),
+                 "left_funnel_at": col("left_funnel_at")})
+    for key in ("peak_input", "saturated_fraction"):
+        if agents and key in agents[0]:
+            cols[key] = col(key)
     return cols
 
 

@@ -121,15 +121,15 @@ def read_store(path: Path, names: tuple[str, ...] | None = None) -> tuple[dict[s
 
 
 def write_table(path: Path, columns: dict[str, np.ndarray | list], writer: Callable | None = None) -> None:
-    """Write ``columns`` (equal lengths) as the Parquet file ``path``, all or nothing
-    (through ``writer``, default :func:`stlagc_cli.atomic.write_atomic`)."""
+    """Write ``columns`` (equal lengths: numpy arrays, lists or pyarrow arrays) as the Parquet
+    file ``path``, all or nothing (through ``writer``, default :func:`stlagc_cli.atomic.write_atomic`)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from ..atomic import write_atomic
 
     write_atomic = writer or write_atomic
-    table = pa.table({k: pa.array(v) for k, v in columns.items()})
+    table = pa.table({k: v if isinstance(v, (pa.Array, pa.ChunkedArray)) else pa.array(v) for k, v in columns.items()})
     write_atomic(path, lambda fh: pq.write_table(table, fh, compression="zstd"))
 
 

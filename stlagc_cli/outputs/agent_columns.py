@@ -1,0 +1,111 @@
+"""Every agent's check values as columns: the table ``stlagc check --table FILE.parquet``
+writes and the first columns of a results directory's ``agents.parquet``.
+
+One row per agent, in layout order (that of ``check.json``'s ``agents`` when it lists them):
+
+==============================  ============  ===========================================================
+column                          type          what
+==============================  ============  ===========================================================
+``id``                          int64         the agent's id
+``family``                      string        its family
+``task_rule``                   int32         index into ``check.json``'s ``tasks`` (-1: no task)
+``task``                        string        the rule as written (null: no task)
+``task_instance``               string        the rule instantiated for the agent (``|T[3] - T[5]| <= 2``);
+                                              only up to ``CHECK_AGENTS_LISTED`` agents (absent beyond)
+``cluster``                     int32         0-based index of its dependency cluster
+``slice_start``, ``slice_stop`` int64         its state columns ``[start, stop)``
+``rho0``                        float64       rho(x0) of the smooth psi the controller tracks
+``rho0_exact``                  float64       rho(x0) with the exact (min/max) semantics
+``rho_opt``                     float64       the largest robustness psi can reach
+``input_at_start_norm``         float64       ``|u_i(x0, 0+)|`` of eq. ``controller`` (NaN: not computed)
+``input_at_start``              list<double>  the input components ``u_i(x0, 0+)`` (null: not computed)
+``relaxed``, ``active``         bool          relaxation of eq. ``para:rhomax`` used; has a funnel
+``<p>``                         float64       each funnel parameter (``t_star``, ``rho_max``, ``r``,
+                                              ``gamma_0``, ``gamma_inf``, ``l``)
+``<p>_lo``, ``<p>_hi``          float64       its interval's ends (eqs. ``funnelpara1``-``funnelpara2``)
+``<p>_lo_closed``, ``<p>_hi_closed``  bool    whether each end belongs to the interval
+==============================  ============  ===========================================================
+
+The funnel values and ``rho0``, ``rho0_exact``, ``rho_opt`` are NaN for an agent without a
+funnel (``active`` false), as ``check.json`` lists no ``funnels`` entry for it; an infinite
+interval end is ``inf``. ``input_at_start`` is a list column because pyarrow builds it from
+the flat input vector and its offsets without a Python loop (10^6 agents: milliseconds).
+Everything is numpy work over all agents; only ``task_instance`` is a loop (compiler
+``task_instances``), hence its limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..analysis.inputs import input_norms
+from ..analysis.synthesis import PARAMS
+from ..compiler.task_instances import task_instances
+from ..pipeline import CheckResult
+from . import check_output
+
+__all__ = ["check_columns"]
+
+
+def check_columns(result: CheckResult, limit: int | None = None) -> dict[str, object]:
+    """The check's per-agent columns (module docstring), one row per agent.
+
+    Parameters
+    ----------
+    result : the check.
+    limit : the largest team that gets the ``task_instance`` column; default
+        :data:`stlagc_cli.outputs.check_output.CHECK_AGENTS_LISTED` (read at call time).
+
+    Returns
+    -------
+    dict
+        Column name -> numpy array ``(A,)`` (strings as object arrays with None for null),
+        except ``input_at_start``, a ``pyarrow.ListArray``.
+    """
+    import pyarrow as pa
+
+    plan, f = result.plan, result.funnels
+    L = plan.layout
+    n = L.n_agents
+    limit = check_output.CHECK_AGENTS_LISTED if limit is None else limit
+    families = sorted(L.families, key=lambda fam: fam.agent_offset)
+    group, _ = plan.task_of_agent()
+    rule_text = np.array([t.text for t in plan.tasks] + [None], dtype=object)  # index -1: no task
+    slices = L.agent_slices()
+    active = np.asarray(f.active, bool)
+    cols: dict[str, object] = {
+        "id": L.agent_ids().astype(np.int64),
+        "family": np.repeat(np.array([fam.name for fam in families], dtype=object), [fam.count for fam in families]),
+        "task_rule": group.astype(np.int32),
+        "task": rule_text[group]}
+    if n <= limit:
+        instances = task_instances(plan)
+        cols["task_instance"] = np.array([instances.get(a) for a in range(n)], dtype=object)
+    cols["cluster"] = np.asarray(result.graphs.cluster_of).astype(np.int32)
+    cols["slice_start"], cols["slice_stop"] = slices[:, 0].astype(np.int64), slices[:, 1].astype(np.int64)
+    for name, values in (("rho0", f.rho0), ("rho0_exact", result.rho0_exact), ("rho_opt", f.rho_opt)):
+        cols[name] = np.where(active, np.asarray(values, float), np.nan)
+    u0 = result.inputs_at_start
+    if u0 is None:
+        cols["input_at_start_norm"] = np.full(n, np.nan)
+        cols["input_at_start"] = pa.nulls(n, pa.list_(pa.float64()))
+    else:
+        cols["input_at_start_norm"] = np.asarray(input_norms(plan, u0), float)
+        cols["input_at_start"] = _input_lists(np.asarray(u0, float), L.input_slices())
+    cols["relaxed"], cols["active"] = np.asarray(f.relaxed, bool), active
+    for p in PARAMS:
+        cols[p] = np.where(active, np.asarray(f.values[p], float), np.nan)
+        cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)
+        cols[p + "_lo_closed"] = np.asarray(f.lo_closed[p], bool)
+        cols[p + "_hi_closed"] = np.asarray(f.hi_closed[p], bool)
+    return cols
+
+
+def _input_lists(u: np.ndarray, slices: np.ndarray):
+    """``u[start:stop]`` of every agent as one ``pyarrow.ListArray`` (offsets + gathered values)."""
+    import pyarrow as pa
+
+    lengths = (slices[:, 1] - slices[:, 0]).astype(np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
+    gather = np.repeat(slices[:, 0] - offsets[:-1], lengths) + np.arange(offsets[-1])
+    return pa.ListArray.from_arrays(pa.array(offsets), pa.array(u[gather], pa.float64()))
