@@ -21,6 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import given, settings, strategies as st
 from typer.testing import CliRunner
 
 from stlagc_cli import results
@@ -32,6 +33,7 @@ from stlagc_cli.outputs.agent_columns import check_columns
 from stlagc_cli.outputs.check_output import (_flag, agent_records, empty_intervals, interval_is_empty,
                                              outside_intervals, text, to_json)
 from stlagc_cli.pipeline import check
+from stlagc_cli.unique import is_in, unique_rows, unique_values
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
@@ -324,3 +326,17 @@ def test_text_summary_has_one_line_per_task_rule():
     out = text(check(SPECS / "example1.yaml"))
     assert ("task rules (3):\n  line 33: pair 1 (1 agent): rho_opt 3\n  line 34: pair 2 (1 agent): rho_opt 5\n"
             "  line 44: loner 3 (1 agent): rho_opt 10\n") in out
+
+
+# ----------------------------------------------------------------------------- unique by sorting
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(-5, 5), st.integers(-3, 3)), max_size=40),
+       st.lists(st.integers(-6, 6), max_size=10))
+def test_sorting_unique_equals_numpy(pairs, probe):
+    rows = np.array(pairs, np.int64).reshape(-1, 2)
+    np.testing.assert_array_equal(unique_rows(rows), np.unique(rows, axis=0))
+    assert unique_rows(rows).dtype == rows.dtype
+    flat = rows.ravel()
+    np.testing.assert_array_equal(unique_values(flat), np.unique(flat))
+    probe = np.array(probe, np.int64)
+    np.testing.assert_array_equal(is_in(probe, flat), np.isin(probe, flat))

@@ -30,6 +30,7 @@ from ..compiler.dynamics import ExpressionModel
 from ..compiler.plan import Plan
 from .own_gradient import analyse_own_gradient
 from ..wording import all_counted, counted, plural
+from ..unique import is_in
 from .predicates import GroupAnalysis
 
 MAX_LISTED = 10
@@ -82,7 +83,7 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
     A = plan.layout.n_agents
     comm = g.communication
     key = lambda e: np.minimum(e[:, 0], e[:, 1]) * A + np.maximum(e[:, 0], e[:, 1])  # noqa: E731
-    missing = g.task[~np.isin(key(g.task), key(comm))] if len(g.task) else g.task
+    missing = g.task[~is_in(key(g.task), key(comm))] if len(g.task) else g.task
     if len(missing) == 0:
         rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
                               "ok", f"{all_counted(len(g.task), 'dependency', 'has', 'have')} a link "

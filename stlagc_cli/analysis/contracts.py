@@ -33,6 +33,7 @@ from ..monitor.blame import Blame, assign_blame, first_exits
 from .conditions import Theorem
 from .graphs import Graphs
 from .synthesis import Funnels
+from ..unique import unique_rows
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -165,7 +166,7 @@ class Contracts:
         """Per cluster (0-based), the sorted clusters (0-based) whose agents its assumptions name."""
         n = int(self.cluster_of.max()) + 1 if self.n_agents else 0
         owner = np.repeat(np.arange(self.n_agents), np.diff(self.assumes_ptr))
-        pairs = np.unique(np.stack([self.cluster_of[owner], self.cluster_of[self.assumes]], axis=1), axis=0) \
+        pairs = unique_rows(np.stack([self.cluster_of[owner], self.cluster_of[self.assumes]], axis=1)) \
             if len(self.assumes) else np.zeros((0, 2), np.int64)
         out: list[list[int]] = [[] for _ in range(n)]
         for k, j in pairs.tolist():

@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from ..compiler.plan import Plan
+from ..unique import unique_rows
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -61,7 +62,7 @@ def _unique_edges(parts: list[np.ndarray]) -> np.ndarray:
         return np.zeros((0, 2), np.int64)
     e = np.concatenate(parts).astype(np.int64)
     e = e[e[:, 0] != e[:, 1]]
-    return np.unique(e, axis=0) if len(e) else e.reshape(0, 2)
+    return unique_rows(e) if len(e) else e.reshape(0, 2)
 
 
 def task_edges(plan: Plan) -> np.ndarray:

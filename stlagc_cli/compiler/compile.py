@@ -32,6 +32,7 @@ from ..language.source import Document
 from .budget import DEFAULT_SAMPLES, refuse_if_too_large
 from .requirements import check_requirements
 from .steering import unsteered_reads
+from ..unique import unique_rows
 
 
 # ------------------------------------------------------------------------- layout
@@ -363,7 +364,7 @@ def _communication(ctx: Context, layouts: list[tuple[int, Family, FamilyLayout]]
     allp = np.concatenate(pairs)
     allp = allp[allp[:, 0] != allp[:, 1]]
     allp = np.sort(allp, axis=1)
-    return np.unique(allp, axis=0) if len(allp) else allp
+    return unique_rows(allp) if len(allp) else allp
 
 
 # ------------------------------------------------------------------------- entry point

@@ -18,6 +18,7 @@ from .budget import DEFAULT_SAMPLES, refuse_if_too_large
 from .layout import FamilyLayout, Layout
 from .lowering import Scope, eval_index
 from ..language.source import Document, TextOrigin
+from ..unique import unique_values
 
 _RANGE = re.compile(r"\.\.")
 _BY = re.compile(r"\bby\b")
@@ -88,7 +89,7 @@ def parse_ids(origin: TextOrigin, scope: Scope, col: Collector) -> np.ndarray | 
         ids.append(np.arange(lo, hi + 1, step, dtype=np.int64))
     if not ids:
         return None
-    return np.unique(np.concatenate(ids))
+    return unique_values(np.concatenate(ids))
 
 
 def value_origin(doc: Document, path: tuple, value) -> TextOrigin:

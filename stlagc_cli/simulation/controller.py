@@ -38,6 +38,7 @@ from .kernel import EDGE, FamilyBlock, GroupFunnel, apply, scatter_add, transpos
 from ..expr.lowered import Const, Leaf, Node, Op, evaluate_taped
 from ..compiler.plan import Plan
 from ..analysis.synthesis import Funnels
+from ..unique import unique_values
 
 __all__ = ["EDGE", "ClosedLoop", "FamilyBlock", "GroupFunnel", "apply", "transpose_apply"]
 
@@ -80,7 +81,7 @@ class ClosedLoop:
                 continue
             a = t.agents
             self.groups.append(GroupFunnel(
-                k, a, tuple(t.cols), tuple(np.unique(c).size == c.size for c in t.cols),
+                k, a, tuple(t.cols), tuple(unique_values(c).size == c.size for c in t.cols),
                 functools.partial(robustness.smooth, t, smoothing=self.smoothing),
                 functools.partial(robustness.smooth_with_gradient, t, smoothing=self.smoothing),
                 v["rho_max"][a], v["gamma_0"][a], v["gamma_inf"][a], v["l"][a], act))
