@@ -5,6 +5,7 @@
     run = results.open("out")              # check.json, verdict.json, the store, the table
     run.verdict["summary"]["min_robustness"]
     run.agents["robustness"]               # (A,) every agent, from agents.parquet
+    run.agents["rho_max"]                  # ... and its check values (funnels, task rule, cluster)
     run.array("rho_psi")[:, :10]           # (K, 10) numpy, read lazily from trajectory.zarr
     ds = run.to_xarray()                   # an xarray.Dataset (needs xarray), lazy
 
@@ -52,7 +53,19 @@ class Results:
 
     @property
     def agents(self) -> dict[str, np.ndarray]:
-        """The columns of ``agents.parquet`` (one row per agent of the run), or ``{}``."""
+        """The columns of ``agents.parquet`` (one row per agent of the run), or ``{}``.
+
+        The check's columns first (:mod:`stlagc_cli.outputs.agent_columns`: ``id``,
+        ``family``, ``task_rule``, ``task``, ``task_instance`` up to 10,000 agents,
+        ``cluster``, ``slice_start``/``slice_stop``, ``rho0``, ``rho0_exact``, ``rho_opt``,
+        ``input_at_start_norm``, ``input_at_start`` (an object array of arrays),
+        ``relaxed``, ``active``, every funnel parameter ``p`` with ``p_lo``, ``p_hi``,
+        ``p_lo_closed``, ``p_hi_closed``), then the verdict's (``robustness``,
+        ``robustness_at``, ``funnel_margin``, ``satisfied``, ``left_funnel_at``,
+        ``peak_input``, ``saturated_fraction`` with input limits). When ``check.json``
+        does not list its agents (``check["agents"] is None``, more than 10,000), this
+        table is where every agent's values are.
+        """
         path = self.directory / TABLE
         return read_table(path) if path.is_file() else {}
 

@@ -1,5 +1,16 @@
-"""What ``stlagc check`` shows: a JSON document with everything, and a readable text summary;
-and what any command shows when it fails with diagnostics."""
+"""What ``stlagc check`` shows: a JSON document and a readable text summary, both of a size
+that does not grow with the agents beyond :data:`CHECK_AGENTS_LISTED`; and what any command
+shows when it fails with diagnostics.
+
+The document (format ``stlagc check 2``, README "check --json") groups by task rule: each
+entry of ``tasks`` has the rule's summaries computed in numpy over its agents (ranges of
+the funnel parameters, counts of empty intervals and of values outside them, the largest
+input at t = 0+) and the full record of its first and last agent. The per-agent lists
+(``agents``, ``funnels``, the graphs' edges, ``clusters``, ``contracts.agents``) are there
+up to :data:`CHECK_AGENTS_LISTED` agents, unchanged from format 1; beyond it they are null
+and every agent's values are in the Parquet table of ``check --table`` or a results
+directory's ``agents.parquet`` (``stlagc_cli.outputs.agent_columns``).
+"""
 
 from __future__ import annotations
 

@@ -16,10 +16,11 @@ temporary name renamed into place), and ``verdict.json`` is removed first and wr
 last, so an interrupted run never leaves a directory that looks complete.
 
 The trajectory goes to ``trajectory.zarr`` (``stlagc_cli.outputs.store``; which arrays and
-agents, ``--save``: ``stlagc_cli.outputs.save``), every agent's verdict row and funnel
-parameters to ``agents.parquet``; ``verdict.json`` lists the agents up to
-:data:`VERDICT_AGENTS` of them, beyond that the worst :data:`VERDICT_AGENTS` (the table
-has them all).
+agents, ``--save``: ``stlagc_cli.outputs.save``), every agent's check columns
+(``stlagc_cli.outputs.agent_columns``) and verdict row to ``agents.parquet``;
+``verdict.json`` lists the agents up to :data:`VERDICT_AGENTS` of them, beyond that the
+worst :data:`VERDICT_AGENTS` (the table has them all), and ``check.json`` lists them up
+to the same limit (``check_output.CHECK_AGENTS_LISTED``), beyond it none.
 """
 
 from __future__ import annotations
