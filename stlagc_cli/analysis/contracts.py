@@ -33,6 +33,7 @@ from ..monitor.blame import Blame, assign_blame, first_exits
 from .conditions import Theorem
 from .graphs import Graphs
 from .synthesis import Funnels
+from ..unique import unique_rows
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -165,7 +166,7 @@ class Contracts:
         """Per cluster (0-based), the sorted clusters (0-based) whose agents its assumptions name."""
         n = int(self.cluster_of.max()) + 1 if self.n_agents else 0
         owner = np.repeat(np.arange(self.n_agents), np.diff(self.assumes_ptr))
-        pairs = np.unique(np.stack([self.cluster_of[owner], self.cluster_of[self.assumes]], axis=1), axis=0) \
+        pairs = unique_rows(np.stack([self.cluster_of[owner], self.cluster_of[self.assumes]], axis=1)) \
             if len(self.assumes) else np.zeros((0, 2), np.int64)
         out: list[list[int]] = [[] for _ in range(n)]
         for k, j in pairs.tolist():
@@ -173,10 +174,11 @@ class Contracts:
                 out[k].append(j)
         return out
 
-    def to_json(self) -> dict:
+    def to_json(self, agents: bool = True) -> dict:
         """The contracts section of ``check --json``: what every contract says, the theorem's
         compatibility and composition argument, then one record per agent (``agents``, the
-        only per-agent part: a columnar store can take it as it is)."""
+        only per-agent part: a columnar store can take it as it is; null when ``agents`` is
+        false, for a check document that does not list its agents)."""
         return {"theorem": self.theorem, "satisfaction": self.satisfaction,
                 "guarantee": "-gamma_i(t) + rho_max_i < rho_i(x(t)) < rho_max_i for all t >= 0 (eq. goalineq), "
                              "gamma_i(t) = (gamma_0 - gamma_inf) exp(-l t) + gamma_inf; gamma_inf < rho_max - r "
@@ -185,7 +187,7 @@ class Contracts:
                 "compatibility": self.compatibility(), "composition": self.composition(),
                 "starting_outside": int((~self.starts_inside()).sum()),
                 "cluster_dependencies": [[j + 1 for j in d] for d in self.cluster_dependencies()],
-                "agents": self.records()}
+                "agents": self.records() if agents else None}
 
 
 def _finite_list(v: np.ndarray) -> list:

@@ -16,10 +16,11 @@ temporary name renamed into place), and ``verdict.json`` is removed first and wr
 last, so an interrupted run never leaves a directory that looks complete.
 
 The trajectory goes to ``trajectory.zarr`` (``stlagc_cli.outputs.store``; which arrays and
-agents, ``--save``: ``stlagc_cli.outputs.save``), every agent's verdict row and funnel
-parameters to ``agents.parquet``; ``verdict.json`` lists the agents up to
-:data:`VERDICT_AGENTS` of them, beyond that the worst :data:`VERDICT_AGENTS` (the table
-has them all).
+agents, ``--save``: ``stlagc_cli.outputs.save``), every agent's check columns
+(``stlagc_cli.outputs.agent_columns``) and verdict row to ``agents.parquet``;
+``verdict.json`` lists the agents up to :data:`VERDICT_AGENTS` of them, beyond that the
+worst :data:`VERDICT_AGENTS` (the table has them all), and ``check.json`` lists them up
+to the same limit (``check_output.CHECK_AGENTS_LISTED``), beyond it none.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
 from ..analysis.inputs import input_norms, saturated_fraction
-from .check_output import _num, to_json
+from .check_output import CHECK_AGENTS_LISTED, _num, to_json
 from .contract_verdict import add_contracts, blame_lines
 
 from .save import SaveSpec, saved_columns, select_agents
@@ -42,8 +43,9 @@ from .store import STORE, TABLE, write_store, write_table
 
 VERDICT, CHECK, CSV = "verdict.json", "check.json", "trajectory.csv"
 TRAJECTORY = STORE
-# Agents listed in verdict.json; a larger run lists its worst ones, agents.parquet has all.
-VERDICT_AGENTS = 10_000
+# Agents listed in verdict.json (the same limit as check.json's); a larger run lists its worst
+# ones, agents.parquet has all.
+VERDICT_AGENTS = CHECK_AGENTS_LISTED
 
 
 def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
@@ -250,6 +252,8 @@ INDENT_AGENTS = 2_000
 
 
 def write_json(path: Path, data: dict) -> None:
+    """Write ``data`` as JSON (no NaN), indented when it lists at most :data:`INDENT_AGENTS`
+    agents (a check.json or verdict.json that does not list its agents has ``agents: null``)."""
     indent = 1 if len(data.get("agents") or ()) <= INDENT_AGENTS else None
     write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=indent, allow_nan=False).encode()))
 
@@ -288,7 +292,7 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
         table = np.column_stack([sim.t, sim.x])
         write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
                                                       comments="", fmt="%.10g"))
-    write_json(out / CHECK, to_json(result))
+    write_json(out / CHECK, to_json(result, table=TABLE))
     write_json(out / VERDICT, verdict)
     return verdict
 
@@ -346,31 +350,22 @@ def store_arrays(result: CheckResult, sim: SimulationResult, save: SaveSpec, kep
     return arrays, attrs
 
 
-def agent_table(result: CheckResult, columns: dict[str, np.ndarray]) -> dict[str, np.ndarray | list]:
-    """The columns of ``agents.parquet``: one row per agent, the verdict's ``columns``
-    (:func:`verdict_and_columns`) and the funnel parameters (``<p>``) with their intervals
-    (``<p>_lo``, ``<p>_hi``, ``<p>_lo_closed``, ``<p>_hi_closed``; NaN for an agent without
-    a funnel)."""
-    from ..analysis.synthesis import PARAMS
+def agent_table(result: CheckResult, columns: dict[str, np.ndarray]) -> dict[str, object]:
+    """The columns of ``agents.parquet``: one row per agent, the check's columns
+    (:func:`~stlagc_cli.outputs.agent_columns.check_columns`: ids, task rule, cluster,
+    funnel parameters with their intervals, inputs at t = 0+) then the verdict's
+    ``columns`` (:func:`verdict_and_columns`): ``robustness``, ``robustness_at``,
+    ``funnel_margin``, ``satisfied``, ``left_funnel_at``, ``peak_input`` and, with input
+    limits, ``saturated_fraction`` (NaN: null)."""
+    from .agent_columns import check_columns
 
-    plan, f = result.plan, result.funnels
-    slices = plan.layout.agent_slices()
-    group, _ = plan.task_of_agent()
-    rules = np.array([t.text for t in plan.tasks] + [None], dtype=object)
-    cols: dict[str, np.ndarray | list] = {
-        "id": plan.layout.agent_ids().astype(np.int64), "task": rules[group],
-        "slice_start": slices[:, 0].astype(np.int64), "slice_stop": slices[:, 1].astype(np.int64),
-        "robustness": columns["robustness"], "robustness_at": columns["robustness_at"],
-        "funnel_margin": columns["funnel_margin"], "satisfied": np.asarray(columns["satisfied"], bool),
-        "relaxed": np.asarray(f.relaxed, bool), "left_funnel_at": columns["left_funnel_at"],
-        "active": np.asarray(f.active, bool)}
-    for k in ("peak_input", "saturated_fraction"):
-        if k in columns:
-            cols[k] = columns[k]
-    for p in PARAMS:
-        cols[p] = np.where(f.active, f.values[p], np.nan)
-        cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)
-        cols[p + "_lo_closed"], cols[p + "_hi_closed"] = np.asarray(f.lo_closed[p], bool), np.asarray(f.hi_closed[p], bool)
+    cols = check_columns(result)
+    cols.update({"robustness": columns["robustness"], "robustness_at": columns["robustness_at"],
+                 "funnel_margin": columns["funnel_margin"], "satisfied": np.asarray(columns["satisfied"], bool),
+                 "left_funnel_at": columns["left_funnel_at"]})
+    for key in ("peak_input", "saturated_fraction"):
+        if key in columns:
+            cols[key] = columns[key]
     return cols
 
 
