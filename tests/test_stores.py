@@ -22,7 +22,7 @@ from stlagc_cli.cli import app
 from stlagc_cli.outputs import results_dir as results_mod
 from stlagc_cli.outputs import store as store_mod
 from stlagc_cli.outputs import streaming as streaming_mod
-from stlagc_cli.outputs.results_dir import listed_verdict, write_results
+from stlagc_cli.outputs.results_dir import write_results
 from stlagc_cli.outputs.save import SaveSpec, parse_save, saved_columns, select_agents
 from stlagc_cli.pipeline import check
 from stlagc_cli.report import build_report, load_results
@@ -135,13 +135,19 @@ def test_verdict_json_lists_the_worst_agents_beyond_the_limit(rooms30):
     result, sim, tmp = rooms30
     verdict = results_mod.make_verdict(result, sim)
     rob = np.array([a["robustness"] for a in verdict["agents"]], float)
-    listed = listed_verdict(verdict, rob, limit=5)
+    listed, columns = results_mod.verdict_and_columns(result, sim, limit=5)
     assert listed["summary"]["agents_listed"] == 5 and listed["summary"]["agents_table"] == "agents.parquet"
     got = sorted(a["robustness"] for a in listed["agents"])
     assert got == sorted(rob)[:5]
     ids = [a["id"] for a in listed["agents"]]
     assert ids == sorted(ids)
-    assert listed_verdict(verdict, rob, limit=100)["agents"] == verdict["agents"]
+    by_id = {a["id"]: a for a in verdict["agents"]}
+    assert all(a == by_id[a["id"]] for a in listed["agents"])  # the listed records are the full verdict's
+    np.testing.assert_array_equal(columns["robustness"], rob)
+    assert {k: v for k, v in listed["summary"].items() if k not in ("agents_listed", "agents_table")} \
+        == verdict["summary"]
+    whole, _ = results_mod.verdict_and_columns(result, sim, limit=100)
+    assert whole["agents"] == verdict["agents"] and "agents_listed" not in whole["summary"]
     assert set(verdict) == {"scenario", "theorem", "summary", "agents", "warnings", "events", "contracts"}
 
 
@@ -230,7 +236,7 @@ def test_old_npz_directories_still_load(tmp_path):
 # ----------------------------------------------------------------------------- streaming = in memory
 def _strip_wall_time(verdict: dict) -> str:
     s = {k: v for k, v in verdict["summary"].items() if k not in ("agents_listed", "agents_table")}
-    return json.dumps({**verdict, "summary": {**s, "solver": {**s["solver"], "wall_time_s": 0}}}, sort_keys=True)
+    return json.dumps({**verdict, "summary": {**s, "solver": {**s["solver"], "wall_time_s": 0, "phases_s": 0}}}, sort_keys=True)
 
 
 @pytest.mark.parametrize("spec,sets", [("example1.yaml", None), ("robots.yaml", None), ("rooms.yaml", {"N": 40}),
@@ -305,5 +311,82 @@ class _ListStream:
 
     def finish(self, samples):
         assert sum(len(r[0]) for r in self.rows) == samples
-        keys = ("x", "u", "rho_psi", "rho_smooth", "funnel_lower", "funnel_upper")
+        keys = ("x", "u", "rho_psi", "rho_smooth")
         return {k: np.concatenate([r[i + 1] for r in self.rows]) for i, k in enumerate(keys)}
+
+
+# ----------------------------------------------------------------------------- funnel bounds on demand
+@given(st.integers(1, 30), st.integers(1, 25), st.integers(0, 2**31 - 1))
+@settings(max_examples=40, deadline=None)
+def test_funnel_bound_indexes_like_the_in_memory_arrays(K, A, seed):
+    """FunnelBound, indexed by rows, columns, index arrays or ints, gives the very values of
+    the (K, A) arrays an in-memory run computes (Funnels.gamma, then rho_max minus it)."""
+    from stlagc_cli.simulation.funnel_bounds import funnel_bounds
+
+    rng = np.random.default_rng(seed)
+    g0 = rng.uniform(0.1, 5, A)
+    values = {"rho_max": rng.uniform(0, 3, A), "gamma_0": g0, "gamma_inf": g0 * rng.uniform(0.01, 1, A),
+              "l": rng.uniform(0, 2, A)}
+    values["rho_max"][rng.random(A) < 0.2] = np.nan  # agents without a funnel
+    t = np.sort(rng.uniform(0, 50, K))
+    gamma = (values["gamma_0"] - values["gamma_inf"]) * np.exp(-values["l"] * t[:, None]) + values["gamma_inf"]
+    want_lower = np.broadcast_to(values["rho_max"], (K, A)) - gamma
+    want_upper = np.broadcast_to(values["rho_max"], (K, A))
+    lower, upper = funnel_bounds(values, t)
+    cols = rng.choice(A, size=rng.integers(1, A + 1), replace=False)
+    k, a = int(rng.integers(K)), int(rng.integers(A))
+    for got, want in ((lower, want_lower), (upper, want_upper)):
+        assert got.shape == (K, A)
+        np.testing.assert_array_equal(np.asarray(got), want)
+        np.testing.assert_array_equal(got[k:], want[k:])
+        np.testing.assert_array_equal(got[:, a:], want[:, a:])
+        np.testing.assert_array_equal(got[:, cols], want[:, cols])
+        np.testing.assert_array_equal(got.get_orthogonal_selection((slice(None), cols)), want[:, cols])
+        np.testing.assert_array_equal(got[k], want[k])
+        np.testing.assert_array_equal(got[k, a], want[k, a])
+        np.testing.assert_array_equal(got[:, a], want[:, a])
+
+
+def test_a_subset_run_streams_raw_and_publishes_compressed(tmp_path):
+    """A run that keeps some agents streams into a raw (uncompressed) scratch group and
+    publishes the kept ones compressed, funnel bounds included, with the in-memory values."""
+    import zarr
+
+    from stlagc_cli.run import RunOptions, run
+
+    seen = {}
+    real = streaming_mod.RunStore.__init__
+
+    def spy(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        seen["codecs"] = [a.compressors for a in self.arrays.values()]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(streaming_mod.RunStore, "__init__", spy)
+        run(SPECS / "rooms.yaml", {"N": 20}, RunOptions(out=tmp_path / "s", save="all@3..7"))
+    assert seen["codecs"] == [()] * 4  # x, u, rho_psi, rho_smooth: scratch, raw
+    result = check(SPECS / "rooms.yaml", {"N": 20})
+    sim = simulate(result.plan, result.funnels)
+    group = zarr.open_group(str(tmp_path / "s" / "trajectory.zarr"), mode="r", zarr_format=3)
+    agents = np.flatnonzero(np.isin(result.plan.layout.agent_ids(), np.arange(3, 8)))
+    for name, full in (("funnel_lower", sim.lower), ("funnel_upper", sim.upper), ("rho_psi", sim.rho_exact)):
+        assert "blosc" in type(group[name].compressors[0]).__name__.lower()
+        np.testing.assert_array_equal(group[name][...], np.asarray(full)[:, agents], err_msg=name)
+
+
+def test_the_solver_statistics_split_the_run_time_into_phases(tmp_path):
+    """stats["phases_s"]: the RHS, Jacobian, LU, solves, sampling and writing of a streamed
+    run, each measured, none negative, summing to the integration's wall time."""
+    from stlagc_cli.run import RunOptions, run
+    from stlagc_cli.simulation.integrate import PHASES
+
+    streamed = run(SPECS / "rooms.yaml", {"N": 30}, RunOptions(out=tmp_path / "s"))
+    st = streamed.verdict["summary"]["solver"]
+    phases = st["phases_s"]
+    assert set(phases) == set(PHASES) | {"other"}
+    assert all(v >= 0 for v in phases.values())
+    assert sum(phases.values()) == pytest.approx(st["wall_time_s"], rel=1e-6, abs=1e-9)
+    for name in ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing"):  # a sparse BDF run does each
+        assert phases[name] > 0, name
+    in_memory = simulate(*(lambda r: (r.plan, r.funnels))(check(SPECS / "rooms.yaml", {"N": 30})))
+    assert in_memory.stats["phases_s"]["writing"] == 0.0 and in_memory.stats["phases_s"]["rhs"] > 0

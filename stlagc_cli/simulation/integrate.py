@@ -35,6 +35,7 @@ from . import kernel
 from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
 from .deployment import DeployedLoop, disturbance_signal
+from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
 from ..compiler.budget import refuse_if_too_large
@@ -145,9 +146,10 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
 
     With ``stream`` (a :class:`stlagc_cli.outputs.streaming.RunStore`), the samples are
     written out in chunks of ``stream.time_chunk`` samples as the integrator passes them,
-    never held whole: ``stream.write(t, x, u, rho_exact, rho_smooth, lower, upper)`` per
-    chunk, and the result's arrays are what ``stream.finish(K)`` returns (lazy, on disk).
-    The numbers are the same as without it.
+    never held whole: ``stream.write(t, x, u, rho_exact, rho_smooth)`` per chunk, and the
+    result's arrays are what ``stream.finish(K)`` returns (lazy, on disk); the funnel bounds,
+    closed-form in ``t``, are :class:`~stlagc_cli.simulation.funnel_bounds.FunnelBound`
+    (computed when read, never stored). The numbers are the same as without it.
     """
     options = options or plan.options.simulation
     if deployment is not None and deployment.saturation is not None:
@@ -167,9 +169,14 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
                             dist)
     bar = _Progress(horizon, progress)
 
+    phases = dict.fromkeys(PHASES, 0.0)  # where the run's time goes, s (stats["phases_s"])
+
     def rhs(t, x):
         bar.update(t)
-        return loop(t, x)
+        start = time.perf_counter()
+        dx = loop(t, x)
+        phases["rhs"] += time.perf_counter() - start
+        return dx
 
     def coloured():
         dense = dense_jacobian(options.solver, plan.layout.n_state)
@@ -177,6 +184,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
 
     kwargs, jac = solver_arguments(options.solver, options.jacobian, options.newton_tol, coloured,
                                    lambda: sparsity(plan))
+    if callable(kwargs.get("jac")):
+        kwargs["jac"] = timed(kwargs["jac"], phases, "jacobian")
     t0 = time.perf_counter()
     events = kernel.initial_events(loop.funnel_margin, x0)
     continuing = options.on_funnel_exit == "continue"
@@ -184,10 +193,13 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     sink = None
     if stream is not None:
         def sink(t_rows, x_rows):
-            stream.write(t_rows, x_rows, *sample_arrays(plan, funnels, loop, t_rows, x_rows))
+            start = time.perf_counter()
+            signals = sample_signals(plan, loop, t_rows, x_rows)
+            phases["samples"] += time.perf_counter() - start
+            timed(stream.write, phases, "writing")(t_rows, x_rows, *signals)
     t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                            options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                           stream.time_chunk if stream is not None else 128)
+                                           stream.time_chunk if stream is not None else 128, phases)
     wall = time.perf_counter() - t0
     bar.close()
     success, message, left = kernel.run_outcome(solver, stop, events, loop.families, loop.groups, loop.agent_ids, x0,
@@ -196,8 +208,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         U, rho_e, rho_s, lower, upper = sample_arrays(plan, funnels, loop, t, X)
     else:
         arrays = stream.finish(len(t))
-        X, U, rho_e, rho_s, lower, upper = (arrays[k] for k in ("x", "u", "rho_psi", "rho_smooth", "funnel_lower",
-                                                                  "funnel_upper"))
+        X, U, rho_e, rho_s = (arrays[k] for k in ("x", "u", "rho_psi", "rho_smooth"))
+        lower, upper = funnel_bounds(funnels.values, t)
     if continuing:
         left = _sampled_exits(t, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
         if left and success:
@@ -206,6 +218,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
              "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
+             "phases_s": dict(phases, other=max(0.0, wall - sum(phases.values()))),
              "status": "ok" if success else "stopped", "message": message,
              "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
              "saturation": list(options.saturation) if options.saturation is not None else None,
@@ -232,9 +245,21 @@ def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
 def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarray):
     """``(u, rho_exact, rho_smooth, lower, upper)`` at the samples ``t`` (K,), ``X`` (K, n).
 
+    Allocates each (K, m) / (K, A) array once (at 10^5 agents and K = 400, ~0.3 GB each);
+    ``upper`` is a read-only broadcast view (``rho_max`` is constant).
+    """
+    U, rho_e, rho_s = sample_signals(plan, loop, t, X)
+    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), plan.layout.n_agents))
+    lower = funnels.gamma(t)
+    np.subtract(upper, lower, out=lower)
+    return U, rho_e, rho_s, lower, upper
+
+
+def sample_signals(plan: Plan, loop, t: np.ndarray, X: np.ndarray):
+    """``(u, rho_exact, rho_smooth)`` at the samples ``t`` (K,), ``X`` (K, n).
+
     Row by row in time: the rows of a chunk come out bitwise equal to the same rows of
-    the whole run. Allocates each (K, m) / (K, A) array once (at 10^5 agents and K = 400,
-    ~0.3 GB each); ``upper`` is a read-only broadcast view (``rho_max`` is constant).
+    the whole run.
     """
     U = kernel.input_samples(loop.inputs, t, X, plan.layout.n_input)
     A = plan.layout.n_agents
@@ -243,10 +268,7 @@ def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarr
     for task in plan.tasks:
         rho_e[:, task.agents] = robustness.exact(task, X)
         rho_s[:, task.agents] = robustness.smooth(task, X, loop.smoothing)
-    upper = np.broadcast_to(funnels.values["rho_max"], (len(t), A))
-    lower = funnels.gamma(t)
-    np.subtract(upper, lower, out=lower)
-    return U, rho_e, rho_s, lower, upper
+    return U, rho_e, rho_s
 
 
 def solver_arguments(solver, jacobian, newton_tol, coloured, pattern):
@@ -300,11 +322,29 @@ class LeanBDF(BDF):
             self.lu, self.solve_lu = lu, solve_lu
 
 
+#: The parts of a run's time in ``stats["phases_s"]`` (plus ``other``: the solver's own
+#: bookkeeping, the interpolation of the samples and the stop events).
+PHASES = ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing")
+
+
+def timed(fun, phases: dict, name: str):
+    """``fun`` adding its wall time to ``phases[name]`` (a few hundred ns a call)."""
+    clock = time.perf_counter
+
+    def call(*args, **kwargs):
+        start = clock()
+        try:
+            return fun(*args, **kwargs)
+        finally:
+            phases[name] += clock() - start
+    return call
+
+
 _SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
 
 
 def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs, max_steps=None, sink=None,
-               chunk_rows=128):
+               chunk_rows=128, phases=None):
     """Step ``solver_class`` by hand from 0 to ``horizon``: count steps, sample ``t_eval``
     from each step's interpolant into one preallocated (K, n) array, and stop at the first
     time ``margin(t, x) <= 0`` (a funnel exit, located by Brent's method on the interpolant).
@@ -320,6 +360,8 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
     ``chunk_rows x n`` and the returned ``x`` is None. The samples are the same either way.
     """
     solver = solver_class(fun, 0.0, x0, horizon, rtol=rtol, atol=atol, **kwargs)
+    if phases is not None and hasattr(solver, "solve_lu"):  # BDF's own LU and solve (Radau has its own names)
+        solver.lu, solver.solve_lu = timed(solver.lu, phases, "lu"), timed(solver.solve_lu, phases, "linear_solves")
     start = 1 if len(t_eval) and t_eval[0] <= 0.0 else 0
     ts = np.empty(len(t_eval) - start + 2)
     xs = np.empty((len(ts) if sink is None else max(1, chunk_rows), len(x0)))
