@@ -333,3 +333,16 @@ def test_strings_encode_lists_arrow_and_nulls():
     d = Strings.from_arrow(pa.chunked_array([pa.array(["x", "y"]).dictionary_encode(),
                                              pa.array(["y", None, "z"]).dictionary_encode()]))
     assert d.take(np.arange(5)) == ["x", "y", "y", "", "z"]
+
+
+def test_a_plotted_agent_the_store_did_not_keep_says_so(rooms12, tmp_path):
+    """--save kept other agents: the card says so and how to keep it, instead of an empty plot."""
+    check, verdict, traj = load_results(rooms12)
+    kept = {k: v for k, v in traj.items()}
+    kept["agent_ids"] = np.asarray(traj["agent_ids"])[np.asarray(traj["agent_ids"]) != 3]
+    html = build_report(check, verdict, kept, focus=[3])
+    card = re.search(r'<article class="agent-card" id="agent-3">.*?</article>', html, re.S).group(0)
+    assert "Not in <code>trajectory.zarr</code>" in card and "--save all@auto+3" in card
+    assert 'data-plot="state"' not in card
+    other = re.search(r'<article class="agent-card" id="agent-1">.*?</article>', html, re.S).group(0)
+    assert "Not in <code>trajectory.zarr</code>" not in other

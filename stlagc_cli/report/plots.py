@@ -168,6 +168,9 @@ def agent_card(m: ReportData, aid: int, uid) -> str:
             f'<code class="task">{escape(m.task_text(aid))}</code>'
             + (f'<p class="rule muted small">rule as written: <code>{escape(m.rule_text(aid))}</code></p>'
                if m.rule_text(aid) and m.rule_text(aid) != m.task_text(aid) else "")
+            + (f'<p class="note muted small">Not in <code>trajectory.zarr</code> (<code>--save</code> kept other '
+               f'agents): its funnel from the parameters only. Keep it with <code>stlagc simulate ... '
+               f'--save all@auto+{aid}</code>.</p>' if m.not_saved(aid) else "")
             + '</header>'
             f'<div class="plot-row">{figs}</div></article>')
 
