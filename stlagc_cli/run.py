@@ -274,17 +274,25 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
             return write_campaign_report(source, output)
         except OSError as exc:
             raise _unwritable(Path(output), exc) from exc
-    run_result = None
+    run_result, table = None, None
     if Path(source).is_dir():
         check_json, verdict, traj = load_results(source, sets=[f"{k}={v:g}" for k, v in (sets or {}).items()])
     else:
         from .outputs.check_output import to_json
 
         run_result = run(source, sets, RunOptions(simulate=simulate, progress=progress))
-        # In memory the report has every agent, so the document lists them all, at any size.
-        check_json = to_json(run_result.check, limit=run_result.check.plan.layout.n_agents)
+        # The page a results directory of this run gives: beyond the listing limit the
+        # per-agent values come as columns (those of agents.parquet), not as JSON lists.
+        check_json = to_json(run_result.check)
         verdict, traj = run_result.verdict, run_result.trajectory()
-    html = build_report(check_json, verdict, traj, focus=list(focus) + list(check_json.get("report_focus") or []))
+        if check_json["agents"] is None:
+            from .outputs.agent_columns import check_columns
+            from .outputs.results_dir import agent_table, verdict_and_columns
+
+            table = (check_columns(run_result.check) if run_result.simulation is None else
+                     agent_table(run_result.check, verdict_and_columns(run_result.check, run_result.simulation)[1]))
+    html = build_report(check_json, verdict, traj, focus=list(focus) + list(check_json.get("report_focus") or []),
+                        agent_table=table)
     path = Path(output)
     try:
         write_report(path, html)

@@ -346,3 +346,32 @@ def test_a_plotted_agent_the_store_did_not_keep_says_so(rooms12, tmp_path):
     assert 'data-plot="state"' not in card
     other = re.search(r'<article class="agent-card" id="agent-1">.*?</article>', html, re.S).group(0)
     assert "Not in <code>trajectory.zarr</code>" not in other
+
+
+# ----------------------------------------------------------------------------- the real writer, end to end
+def test_real_run_beyond_the_listing_limit_reports_the_same_from_the_directory_and_the_scenario(tmp_path,
+                                                                                                 monkeypatch):
+    """stlagc simulate (the real writer) with a listing limit below the run's size writes
+    check.json without per-agent lists; `report DIR` (which reads agents.parquet) and
+    `report SPEC.yaml` (the in-memory columns) give the same page, every agent in its tables."""
+    from typer.testing import CliRunner
+
+    from stlagc_cli.cli import app
+    from stlagc_cli.outputs import check_output
+
+    monkeypatch.setattr(check_output, "CHECK_AGENTS_LISTED", 5)
+    runner = CliRunner()
+    out = tmp_path / "run"
+    res = runner.invoke(app, ["simulate", str(SPECS / "rooms.yaml"), "--set", "N=12", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    check = json.loads((out / "check.json").read_text())
+    assert check["agents"] is None and check["summary"]["agents_table"] == "agents.parquet"
+    from_dir, from_spec = tmp_path / "dir.html", tmp_path / "spec.html"
+    assert runner.invoke(app, ["report", str(out), "-o", str(from_dir)]).exit_code == 0
+    res = runner.invoke(app, ["report", str(SPECS / "rooms.yaml"), "--set", "N=12", "-o", str(from_spec)])
+    assert res.exit_code == 0, res.output
+    page_dir, page_spec = from_dir.read_text(), from_spec.read_text()
+    tables = dict(JSON_SCRIPT.findall(page_dir))
+    assert tables == dict(JSON_SCRIPT.findall(page_spec))
+    assert json.loads(tables["table-agents-data"])["rows"] == 12  # every agent, from agents.parquet
+    assert json.loads(tables["table-funnels-data"])["rows"] == 12
