@@ -326,3 +326,21 @@ def test_unsupported_model_is_refused():
         emit_program(bad)
     assert "emit-unsupported" in err.value.codes
     assert not isinstance(err.value, UsageError)
+
+
+def test_a_banded_run_is_reproduced_bit_for_bit(tmp_path, monkeypatch):
+    """With the band factorisation on (its threshold lowered for a 40-room run), the emitted
+    program, which bakes the threshold in and copies BandedLU, gives simulate's very bits."""
+    from stlagc_cli.simulation import integrate as integ
+
+    monkeypatch.setattr(integ, "BANDED_MIN_STATES", 10)
+    result = pipeline.check(SPECS / "rooms.yaml", {"N": 40.0})
+    program = tmp_path / "rooms40.py"
+    program.write_text(emit_program(result), encoding="utf-8")
+    assert "BANDED_MIN_STATES, BANDED_MAX_WIDTH = 10, 64" in program.read_text()
+    subprocess.run([sys.executable, "-c", BLOCKER, str(program), "--out", str(tmp_path / "r.npz")], cwd=tmp_path,
+                   check=True, capture_output=True, timeout=300)
+    emitted = dict(np.load(tmp_path / "r.npz"))
+    reference = simulate(result.plan, result.funnels)
+    for key in ("t", "x", "u"):
+        np.testing.assert_array_equal(emitted[key], getattr(reference, key), err_msg=key)

@@ -383,10 +383,80 @@ def test_the_solver_statistics_split_the_run_time_into_phases(tmp_path):
     streamed = run(SPECS / "rooms.yaml", {"N": 30}, RunOptions(out=tmp_path / "s"))
     st = streamed.verdict["summary"]["solver"]
     phases = st["phases_s"]
-    assert set(phases) == set(PHASES) | {"other"}
+    assert set(phases) == set(PHASES) | {"other"} and phases["waiting"] == 0.0
     assert all(v >= 0 for v in phases.values())
     assert sum(phases.values()) == pytest.approx(st["wall_time_s"], rel=1e-6, abs=1e-9)
     for name in ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing"):  # a sparse BDF run does each
         assert phases[name] > 0, name
     in_memory = simulate(*(lambda r: (r.plan, r.funnels))(check(SPECS / "rooms.yaml", {"N": 30})))
     assert in_memory.stats["phases_s"]["writing"] == 0.0 and in_memory.stats["phases_s"]["rhs"] > 0
+
+
+# ----------------------------------------------------------------------------- sampling in the background
+@pytest.mark.parametrize("spec,sets", [("robots.yaml", None), ("rooms.yaml", {"N": 40})])
+def test_background_sampling_writes_the_inline_runs_arrays(tmp_path, monkeypatch, spec, sets):
+    """Sampled on a second thread (forced here at any size), a streamed run writes the very
+    arrays and verdict of the inline run, and says how it was sampled."""
+    from stlagc_cli.run import RunOptions, run
+    from stlagc_cli.simulation import integrate as integ
+
+    monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 8)
+    inline = run(SPECS / spec, sets, RunOptions(out=tmp_path / "inline"))
+    monkeypatch.setattr(integ, "BACKGROUND_MIN_STATES", 0)
+    threaded = run(SPECS / spec, sets, RunOptions(out=tmp_path / "threaded"))
+    assert inline.verdict["summary"]["solver"]["sampling"] == "inline"
+    st = threaded.verdict["summary"]["solver"]
+    assert st["sampling"] == "background" and st["phases_s"]["samples"] > 0 and st["phases_s"]["writing"] > 0
+    main_thread = sum(v for k, v in st["phases_s"].items() if k not in ("samples", "writing"))
+    assert main_thread == pytest.approx(st["wall_time_s"], rel=1e-6, abs=1e-9)
+    strip = lambda v: {**v, "summary": {**v["summary"], "solver": {  # noqa: E731
+        k: x for k, x in v["summary"]["solver"].items() if k not in ("wall_time_s", "phases_s", "sampling")}}}
+    assert strip(threaded.verdict) == strip(inline.verdict)
+    a, b = results.open(tmp_path / "inline"), results.open(tmp_path / "threaded")
+    for name in ("time", "x", "u", "rho_psi", "rho_smooth", "funnel_lower", "funnel_upper"):
+        np.testing.assert_array_equal(b.array(name), a.array(name), err_msg=name)
+
+
+def test_a_full_disk_while_sampling_in_the_background_is_exit_4(tmp_path, monkeypatch):
+    """The worker thread's OSError (disk full) reaches the command: exit 4, no verdict, no traceback."""
+    from stlagc_cli.simulation import integrate as integ
+
+    monkeypatch.setattr(integ, "BACKGROUND_MIN_STATES", 0)
+    monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 4)
+    real = streaming_mod.RunStore.write
+
+    def nearly_full(self, *rows):
+        if self.rows:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(self, *rows)
+
+    monkeypatch.setattr(streaming_mod.RunStore, "write", nearly_full)
+    out = tmp_path / "full"
+    res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)])
+    assert res.exit_code == 4, res.output
+    assert "[disk-full]" in res.output and "Traceback" not in res.output
+    assert not (out / "verdict.json").exists() and not list(out.glob(".trajectory.zarr.*"))
+
+
+def test_background_sink_keeps_order_and_hands_over_the_first_error():
+    from stlagc_cli.simulation.background import BackgroundSink
+
+    seen = []
+
+    def work(t, x):
+        if t[0] == 3:
+            raise ValueError("chunk 3")
+        seen.append((t.copy(), x.copy()))
+
+    sink = BackgroundSink(work, depth=1)
+    buf = np.zeros((2, 3))
+    for k in range(3):
+        buf[:] = k  # the caller reuses its buffer: the sink must have copied it
+        sink.put(np.array([k, k + 0.5]), buf)
+    sink.close()
+    assert [int(t[0]) for t, _ in seen] == [0, 1, 2] and all((x == k).all() for k, (_, x) in enumerate(seen))
+    sink = BackgroundSink(work, depth=1)
+    with pytest.raises(ValueError, match="chunk 3"):
+        for k in range(3, 50):
+            sink.put(np.array([k]), np.zeros((1, 1)))
+        sink.close()

@@ -207,7 +207,8 @@ def _imports(options) -> str:
             "import zlib\n\n"
             "import numpy as np\nimport scipy.sparse as sp\n"
             f"from scipy.integrate import {', '.join(sorted({'BDF', options.solver}))}\n"
-            "from scipy.linalg import get_lapack_funcs\nfrom scipy.optimize import brentq")
+            "from scipy.linalg import get_lapack_funcs\nfrom scipy.optimize import brentq\n"
+            "from scipy.sparse.csgraph import reverse_cuthill_mckee\nfrom scipy.sparse.linalg import splu")
 
 
 def _settings(result, options, horizon, smoothing: Smoothing) -> str:

@@ -118,12 +118,14 @@ def runtime_source() -> str:
 
     from ..analysis.psi_robustness import soft_min
     from ..simulation import kernel
-    from ..simulation.integrate import LeanBDF, _integrate, _root, solver_arguments, timed
+    from ..simulation.integrate import (BANDED_MAX_WIDTH, BANDED_MIN_STATES, BandedLU, LeanBDF, _integrate, _root,
+                                        solver_arguments, timed)
     from ..simulation.jacobian import ColouredJacobian, coloured_difference
 
-    copied = (*kernel.COPIED, soft_min, ColouredJacobian, coloured_difference, solver_arguments, LeanBDF, _root,
-              timed, _integrate)
-    library = f"EDGE = {kernel.EDGE!r}\n\n\n" + "\n\n\n".join(
+    copied = (*kernel.COPIED, soft_min, ColouredJacobian, coloured_difference, solver_arguments, BandedLU, LeanBDF,
+              _root, timed, _integrate)
+    library = (f"EDGE = {kernel.EDGE!r}\nBANDED_MIN_STATES, BANDED_MAX_WIDTH = {BANDED_MIN_STATES!r}, "
+               f"{BANDED_MAX_WIDTH!r}\n\n\n") + "\n\n\n".join(
         _without_classmethods(textwrap.dedent(inspect.getsource(f)).strip("\n")) for f in copied)
     return RUNTIME.replace("@@LIBRARY@@", library)
 

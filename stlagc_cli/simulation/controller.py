@@ -152,9 +152,11 @@ class ClosedLoop:
     def _float_gammas(self, t: float) -> list[float]:
         """``gamma_j(t)`` of every float group (as :meth:`GroupFunnel.gamma` computes it), kept
         for the last ``t``: a step's Newton iterations all evaluate at the same time."""
-        if self._gamma_memo[0] != t:
-            self._gamma_memo = (t, [(g0 - gi) * float(np.exp(-l * t)) + gi for _, _, g0, gi, l in self.float_groups])
-        return self._gamma_memo[1]
+        memo = self._gamma_memo  # one read: a sampling thread may replace it meanwhile (background.py)
+        if memo[0] != t:
+            memo = (t, [(g0 - gi) * float(np.exp(-l * t)) + gi for _, _, g0, gi, l in self.float_groups])
+            self._gamma_memo = memo
+        return memo[1]
 
     def inputs(self, x: np.ndarray, t: float, G: list[np.ndarray] | None = None) -> np.ndarray:
         """``u`` of shape ``(m,)`` (``(B, m)``) laid out family by family, member by member."""

@@ -24,9 +24,12 @@ import sys
 import time
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 from scipy.linalg import get_lapack_funcs
 from scipy.optimize import brentq
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+from scipy.sparse.linalg import splu
 
 from ..analysis import psi_robustness as robustness
 from ..monitor import temporal_robustness as verify
@@ -35,6 +38,7 @@ from . import kernel
 from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
 from .deployment import DeployedLoop, disturbance_signal
+from .background import BACKGROUND_MIN_STATES, BackgroundSink
 from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
@@ -190,17 +194,33 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     events = kernel.initial_events(loop.funnel_margin, x0)
     continuing = options.on_funnel_exit == "continue"
     margin = kernel.stop_margin(loop.input_measures, loop.funnel_margin, x0, not continuing)
-    sink = None
+    sink = background = None
     if stream is not None:
         def sink(t_rows, x_rows):
             start = time.perf_counter()
             signals = sample_signals(plan, loop, t_rows, x_rows)
             phases["samples"] += time.perf_counter() - start
             timed(stream.write, phases, "writing")(t_rows, x_rows, *signals)
-    t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
-                                           options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                           stream.time_chunk if stream is not None else 128, phases)
+
+        if plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator, on a second core
+            background = BackgroundSink(sink)
+            sink = background.put
+    try:
+        t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
+                                               options.rtol, options.atol, kwargs, options.max_steps, sink,
+                                               stream.time_chunk if stream is not None else 128, phases)
+        if background is not None:
+            background.close()
+    except BaseException:
+        if background is not None:
+            background.abandon()
+        raise
     wall = time.perf_counter() - t0
+    # Sampled in the background, "samples" and "writing" ran beside the rest: the solver's
+    # wall time is the other phases plus the time spent waiting for the worker.
+    concurrent = ("samples", "writing") if background is not None else ()
+    if background is not None:
+        phases["waiting"] = background.waiting
     bar.close()
     success, message, left = kernel.run_outcome(solver, stop, events, loop.families, loop.groups, loop.agent_ids, x0,
                                                 steps)
@@ -218,7 +238,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
              "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
-             "phases_s": dict(phases, other=max(0.0, wall - sum(phases.values()))),
+             "phases_s": dict(phases, other=max(0.0, wall - sum(v for k, v in phases.items() if k not in concurrent))),
+             "sampling": "background" if background is not None else "inline",
              "status": "ok" if success else "stopped", "message": message,
              "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
              "saturation": list(options.saturation) if options.saturation is not None else None,
@@ -288,14 +309,74 @@ def solver_arguments(solver, jacobian, newton_tol, coloured, pattern):
     return kwargs, jac
 
 
+#: A sparse system of at least this many states whose pattern, in reverse Cuthill-McKee
+#: order, has at most ``BANDED_MAX_WIDTH`` sub- and super-diagonals is factorised as a band
+#: matrix (:class:`BandedLU`). Below it SuperLU costs about as little (rooms N = 5*10^4:
+#: 7 % of the run's CPU saved, within noise) and runs keep the numbers of earlier releases.
+BANDED_MIN_STATES = 10_000
+BANDED_MAX_WIDTH = 64
+
+
+class BandedLU:
+    """The LU factorisation of ``I - c J`` as a band matrix, in the reverse Cuthill-McKee order
+    of the pattern ``pattern`` ``(n, n)`` (LAPACK ``gbtrf``/``gbtrs``, partial pivoting).
+
+    A network's coupling and task graphs are local (rooms: neighbours and next-but-one
+    rooms, on a ring), so the Newton matrix of BDF, reordered, is a band of a few diagonals:
+    5 to 7 below and above for the rooms at any N. SuperLU's general factorisation of it grows
+    faster than n (rooms: 12.8 s of LU at 10^5 states, 186 s at 10^6, 30 % of that run);
+    the band factorisation is O(n kl (kl + ku)). ``factor`` returns None for a matrix with
+    an entry outside the band (the caller then uses SuperLU for that one).
+    Self-contained: the emitted program copies it.
+    """
+
+    def __init__(self, pattern):
+        n = pattern.shape[0]
+        # The structure, stored zeros included: a derivative that is 0 at the first state
+        # (a task at its kink) is not 0 later, and must lie inside the band.
+        coo = sp.coo_matrix(pattern)
+        rows, cols = np.concatenate([coo.row, np.arange(n)]), np.concatenate([coo.col, np.arange(n)])
+        P = sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
+        self.perm = np.asarray(reverse_cuthill_mckee(P, symmetric_mode=False), np.int64)
+        self.inv = np.empty_like(self.perm)
+        self.inv[self.perm] = np.arange(n)
+        d = self.inv[rows] - self.inv[cols]
+        self.kl, self.ku = int(max(d.max(), 0)), int(max(-d.min(), 0))
+        self.n = n
+        self.narrow = max(self.kl, self.ku) <= BANDED_MAX_WIDTH
+        self.gbtrf, self.gbtrs = get_lapack_funcs(("gbtrf", "gbtrs"), (np.zeros(1),))
+
+    def factor(self, A):
+        """``(lub, piv)`` of the sparse ``A`` ``(n, n)``, or None when it does not fit the band."""
+        A = sp.coo_matrix(A)
+        A.sum_duplicates()
+        i, j = self.inv[A.row], self.inv[A.col]
+        kl, ku = self.kl, self.ku
+        if len(i) and ((i - j).max() > kl or (j - i).max() > ku):
+            return None
+        ab = np.zeros((2 * kl + ku + 1, self.n), order="F")  # LAPACK's band storage
+        ab[kl + ku + i - j, j] = A.data
+        lub, piv, info = self.gbtrf(ab, kl, ku, overwrite_ab=True)
+        return (lub, piv) if info == 0 else None
+
+    def solve(self, LU, b):
+        x, _ = self.gbtrs(LU[0], self.kl, self.ku, b[self.perm], LU[1])
+        out = np.empty_like(x)
+        out[self.perm] = x
+        return out
+
+
 class LeanBDF(BDF):
-    """scipy's BDF with two changes, neither of which touches its method.
+    """scipy's BDF with three changes, none of which touches its method.
 
     * LAPACK's ``getrf``/``getrs`` are called directly for a dense Jacobian: the very
       routines ``scipy.linalg.lu_factor``/``lu_solve`` call, so the same numbers, without the
       wrappers' checks and dispatch, which on the robots' 15 states cost more than the solve
       (~4,300 solves per run). A non-finite Jacobian, which ``lu_factor`` would refuse, is
       not expected: the controller keeps eps and J finite (``EDGE``).
+    * A large sparse system whose pattern has a narrow band in reverse Cuthill-McKee order
+      (from ``BANDED_MIN_STATES`` states) is factorised as a band matrix (:class:`BandedLU`)
+      instead of by SuperLU: the same Newton iteration, a cheaper factorisation.
     * ``newton_tol``, when given (``options.simulation.newton_tol``; default: not given),
       replaces scipy's ``min(0.03, sqrt(rtol))``: when the Newton iteration may stop, in
       units of the local error tolerance. BENCHMARKS.md measures what a looser value saves
@@ -320,11 +401,25 @@ class LeanBDF(BDF):
                 return getrs(LU[0], LU[1], b, overwrite_b=True)[0]
 
             self.lu, self.solve_lu = lu, solve_lu
+        elif sp.issparse(self.J) and self.y.dtype == np.float64 and self.n >= BANDED_MIN_STATES:
+            band = BandedLU(self.J)
+            if band.narrow:
+                def lu(A):
+                    self.nlu += 1
+                    factors = band.factor(A)
+                    return (True, factors) if factors is not None else (False, splu(A))
+
+                def solve_lu(LU, b):
+                    return band.solve(LU[1], b) if LU[0] else LU[1].solve(b)
+
+                self.lu, self.solve_lu = lu, solve_lu
 
 
 #: The parts of a run's time in ``stats["phases_s"]`` (plus ``other``: the solver's own
-#: bookkeeping, the interpolation of the samples and the stop events).
-PHASES = ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing")
+#: bookkeeping, the interpolation of the samples and the stop events). ``waiting``: the time
+#: the integrator waited for the background sampler (``stats["sampling"]``, module
+#: ``background``), whose ``samples`` and ``writing`` then ran beside the other phases.
+PHASES = ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing", "waiting")
 
 
 def timed(fun, phases: dict, name: str):
