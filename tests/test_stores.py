@@ -395,12 +395,17 @@ def test_the_solver_statistics_split_the_run_time_into_phases(tmp_path):
 # ----------------------------------------------------------------------------- sampling in the background
 @pytest.mark.parametrize("spec,sets", [("robots.yaml", None), ("rooms.yaml", {"N": 40})])
 def test_background_sampling_writes_the_inline_runs_arrays(tmp_path, monkeypatch, spec, sets):
-    """Sampled on a second thread (forced here at any size), a streamed run writes the very
-    arrays and verdict of the inline run, and says how it was sampled."""
+    """Sampled on a second thread (forced here at any size) in pieces of 8 samples that are
+    written 24 at a time, a streamed run writes the very arrays and verdict of the inline
+    run (24 samples a chunk), and says how it was sampled."""
     from stlagc_cli.run import RunOptions, run
     from stlagc_cli.simulation import integrate as integ
 
-    monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 8)
+    monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 24)
+    writes = []
+    real_write = streaming_mod.RunStore.write
+    monkeypatch.setattr(streaming_mod.RunStore, "write", lambda self, t, *rows: (writes.append(len(t)),
+                                                                                 real_write(self, t, *rows)))
     inline = run(SPECS / spec, sets, RunOptions(out=tmp_path / "inline"))
     monkeypatch.setattr(integ, "BACKGROUND_MIN_STATES", 0)
     threaded = run(SPECS / spec, sets, RunOptions(out=tmp_path / "threaded"))
@@ -412,6 +417,8 @@ def test_background_sampling_writes_the_inline_runs_arrays(tmp_path, monkeypatch
     strip = lambda v: {**v, "summary": {**v["summary"], "solver": {  # noqa: E731
         k: x for k, x in v["summary"]["solver"].items() if k not in ("wall_time_s", "phases_s", "sampling")}}}
     assert strip(threaded.verdict) == strip(inline.verdict)
+    inline_writes = writes[:len(writes) // 2]
+    assert writes == inline_writes * 2 and set(inline_writes[:-1]) == {24}  # the same writes, whole chunks
     a, b = results.open(tmp_path / "inline"), results.open(tmp_path / "threaded")
     for name in ("time", "x", "u", "rho_psi", "rho_smooth", "funnel_lower", "funnel_upper"):
         np.testing.assert_array_equal(b.array(name), a.array(name), err_msg=name)

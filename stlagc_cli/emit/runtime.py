@@ -118,8 +118,8 @@ def runtime_source() -> str:
 
     from ..analysis.psi_robustness import soft_min
     from ..simulation import kernel
-    from ..simulation.integrate import (BANDED_MAX_WIDTH, BANDED_MIN_STATES, BandedLU, LeanBDF, _integrate, _root,
-                                        solver_arguments, timed)
+    from ..simulation.banded import BANDED_MAX_WIDTH, BandedLU
+    from ..simulation.integrate import BANDED_MIN_STATES, LeanBDF, _integrate, _root, solver_arguments, timed
     from ..simulation.jacobian import ColouredJacobian, coloured_difference
 
     copied = (*kernel.COPIED, soft_min, ColouredJacobian, coloured_difference, solver_arguments, BandedLU, LeanBDF,

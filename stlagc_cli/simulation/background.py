@@ -29,6 +29,8 @@ class BackgroundSink:
     ----------
     work : callable
         What the inline sink would do with a chunk (sample it and write it).
+    finish : callable, optional
+        Called on the worker thread after the last chunk (by :meth:`close`).
     depth : int
         Chunks that may wait: the caller blocks beyond that, so memory stays a few chunks.
 
@@ -38,8 +40,8 @@ class BackgroundSink:
     or on :meth:`close`, s.
     """
 
-    def __init__(self, work, depth: int = 2):
-        self._work = work
+    def __init__(self, work, finish=None, depth: int = 4):
+        self._work, self._finish = work, finish
         self._queue: queue.Queue = queue.Queue(maxsize=depth)
         self._error: BaseException | None = None
         self.waiting = 0.0
@@ -49,13 +51,16 @@ class BackgroundSink:
     def _run(self) -> None:
         while True:
             item = self._queue.get()
-            if item is None:
-                return
             if self._error is None:
                 try:
-                    self._work(*item)
+                    if item is not None:
+                        self._work(*item)
+                    elif self._finish is not None:
+                        self._finish()
                 except BaseException as exc:  # handed to the caller, which decides
                     self._error = exc
+            if item is None:
+                return
 
     def put(self, t_rows: np.ndarray, x_rows: np.ndarray) -> None:
         """Hand over one chunk (copied)."""

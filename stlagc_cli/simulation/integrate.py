@@ -28,7 +28,6 @@ import scipy.sparse as sp
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 from scipy.linalg import get_lapack_funcs
 from scipy.optimize import brentq
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
 from ..analysis import psi_robustness as robustness
@@ -39,6 +38,7 @@ from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
 from .deployment import DeployedLoop, disturbance_signal
 from .background import BACKGROUND_MIN_STATES, BackgroundSink
+from .banded import BANDED_MIN_STATES, BandedLU
 from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
@@ -202,13 +202,14 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
             phases["samples"] += time.perf_counter() - start
             timed(stream.write, phases, "writing")(t_rows, x_rows, *signals)
 
-        if plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator, on a second core
-            background = BackgroundSink(sink)
-            sink = background.put
+    rows = stream.time_chunk if stream is not None else 128
+    if stream is not None and plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator
+        background, rows = background_sampler(plan, loop, stream, phases)
+        sink = background.put
     try:
         t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                                options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                               stream.time_chunk if stream is not None else 128, phases)
+                                               rows, phases)
         if background is not None:
             background.close()
     except BaseException:
@@ -263,6 +264,32 @@ def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
     return left
 
 
+def background_sampler(plan: Plan, loop, stream, phases: dict, rows: int = 8) -> tuple[BackgroundSink, int]:
+    """``(sink, rows)``: a :class:`~stlagc_cli.simulation.background.BackgroundSink` that samples
+    every ``rows`` samples as the integrator hands them over (small pieces, so that the work
+    overlaps the integration finely) and writes the store a whole ``stream.time_chunk`` at a
+    time, as the inline sink does: the same rows in the same writes."""
+    pending: list[tuple] = []
+
+    def flush():
+        if pending:
+            parts = [np.concatenate(p) for p in zip(*pending)]
+            pending.clear()
+            timed(stream.write, phases, "writing")(*parts)
+
+    def work(t_rows, x_rows):
+        start = time.perf_counter()
+        pending.append((t_rows, x_rows, *sample_signals(plan, loop, t_rows, x_rows)))
+        phases["samples"] += time.perf_counter() - start
+        if sum(len(p[0]) for p in pending) >= stream.time_chunk:
+            flush()
+
+    rows = max(1, min(rows, stream.time_chunk))
+    while stream.time_chunk % rows:  # pieces that add up to whole store chunks
+        rows -= 1
+    return BackgroundSink(work, flush), rows
+
+
 def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarray):
     """``(u, rho_exact, rho_smooth, lower, upper)`` at the samples ``t`` (K,), ``X`` (K, n).
 
@@ -307,63 +334,6 @@ def solver_arguments(solver, jacobian, newton_tol, coloured, pattern):
     if solver == "BDF" and newton_tol is not None:
         kwargs["newton_tol"] = newton_tol
     return kwargs, jac
-
-
-#: A sparse system of at least this many states whose pattern, in reverse Cuthill-McKee
-#: order, has at most ``BANDED_MAX_WIDTH`` sub- and super-diagonals is factorised as a band
-#: matrix (:class:`BandedLU`). Below it SuperLU costs about as little (rooms N = 5*10^4:
-#: 7 % of the run's CPU saved, within noise) and runs keep the numbers of earlier releases.
-BANDED_MIN_STATES = 10_000
-BANDED_MAX_WIDTH = 64
-
-
-class BandedLU:
-    """The LU factorisation of ``I - c J`` as a band matrix, in the reverse Cuthill-McKee order
-    of the pattern ``pattern`` ``(n, n)`` (LAPACK ``gbtrf``/``gbtrs``, partial pivoting).
-
-    A network's coupling and task graphs are local (rooms: neighbours and next-but-one
-    rooms, on a ring), so the Newton matrix of BDF, reordered, is a band of a few diagonals:
-    5 to 7 below and above for the rooms at any N. SuperLU's general factorisation of it grows
-    faster than n (rooms: 12.8 s of LU at 10^5 states, 186 s at 10^6, 30 % of that run);
-    the band factorisation is O(n kl (kl + ku)). ``factor`` returns None for a matrix with
-    an entry outside the band (the caller then uses SuperLU for that one).
-    Self-contained: the emitted program copies it.
-    """
-
-    def __init__(self, pattern):
-        n = pattern.shape[0]
-        # The structure, stored zeros included: a derivative that is 0 at the first state
-        # (a task at its kink) is not 0 later, and must lie inside the band.
-        coo = sp.coo_matrix(pattern)
-        rows, cols = np.concatenate([coo.row, np.arange(n)]), np.concatenate([coo.col, np.arange(n)])
-        P = sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
-        self.perm = np.asarray(reverse_cuthill_mckee(P, symmetric_mode=False), np.int64)
-        self.inv = np.empty_like(self.perm)
-        self.inv[self.perm] = np.arange(n)
-        d = self.inv[rows] - self.inv[cols]
-        self.kl, self.ku = int(max(d.max(), 0)), int(max(-d.min(), 0))
-        self.n = n
-        self.narrow = max(self.kl, self.ku) <= BANDED_MAX_WIDTH
-        self.gbtrf, self.gbtrs = get_lapack_funcs(("gbtrf", "gbtrs"), (np.zeros(1),))
-
-    def factor(self, A):
-        """``(lub, piv)`` of the sparse ``A`` ``(n, n)``, or None when it does not fit the band."""
-        A = sp.coo_matrix(A)
-        A.sum_duplicates()
-        i, j = self.inv[A.row], self.inv[A.col]
-        kl, ku = self.kl, self.ku
-        if len(i) and ((i - j).max() > kl or (j - i).max() > ku):
-            return None
-        ab = np.zeros((2 * kl + ku + 1, self.n), order="F")  # LAPACK's band storage
-        ab[kl + ku + i - j, j] = A.data
-        lub, piv, info = self.gbtrf(ab, kl, ku, overwrite_ab=True)
-        return (lub, piv) if info == 0 else None
-
-    def solve(self, LU, b):
-        x, _ = self.gbtrs(LU[0], self.kl, self.ku, b[self.perm], LU[1])
-        out = np.empty_like(x)
-        out[self.perm] = x
-        return out
 
 
 class LeanBDF(BDF):
