@@ -162,20 +162,25 @@ def test_cli_save_option_and_bad_save(tmp_path):
 
 
 # ----------------------------------------------------------------------------- faults
+def _disk_full_after_the_first_chunk(monkeypatch) -> None:
+    """The store's writes fail with ENOSPC once the first chunk (4 samples) is on disk."""
+    real = streaming_mod.RunStore.write
+
+    def nearly_full(self, *rows):
+        if self.rows:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(self, *rows)
+
+    monkeypatch.setattr(streaming_mod.RunStore, "write", nearly_full)
+    monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 4)
+
+
 @pytest.mark.parametrize("where", ["stream", "table"])
 def test_a_full_disk_is_exit_4_and_leaves_no_verdict(tmp_path, monkeypatch, where):
     out = tmp_path / "full"
     assert runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)]).exit_code == 0
     if where == "stream":  # the disk fills up after the first chunk of samples
-        real = streaming_mod.RunStore.write
-
-        def nearly_full(self, *rows):
-            if self.rows:
-                raise OSError(errno.ENOSPC, "No space left on device")
-            real(self, *rows)
-
-        monkeypatch.setattr(streaming_mod.RunStore, "write", nearly_full)
-        monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 4)
+        _disk_full_after_the_first_chunk(monkeypatch)
     else:  # ... or while the per-agent table is written, after the store
         def no_space(path, columns, writer=None):
             raise OSError(errno.ENOSPC, "No space left on device")
@@ -429,15 +434,7 @@ def test_a_full_disk_while_sampling_in_the_background_is_exit_4(tmp_path, monkey
     from stlagc_cli.simulation import integrate as integ
 
     monkeypatch.setattr(integ, "BACKGROUND_MIN_STATES", 0)
-    monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 4)
-    real = streaming_mod.RunStore.write
-
-    def nearly_full(self, *rows):
-        if self.rows:
-            raise OSError(errno.ENOSPC, "No space left on device")
-        real(self, *rows)
-
-    monkeypatch.setattr(streaming_mod.RunStore, "write", nearly_full)
+    _disk_full_after_the_first_chunk(monkeypatch)
     out = tmp_path / "full"
     res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)])
     assert res.exit_code == 4, res.output
