@@ -298,8 +298,7 @@ def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarr
     """
     U, rho_e, rho_s = sample_signals(plan, loop, t, X)
     upper = np.broadcast_to(funnels.values["rho_max"], (len(t), plan.layout.n_agents))
-    lower = funnels.gamma(t)
-    np.subtract(upper, lower, out=lower)
+    lower = funnel_bounds(funnels.values, t)[0][:, :]  # the streamed run's bounds, materialised
     return U, rho_e, rho_s, lower, upper
 
 
