@@ -76,6 +76,25 @@ def test_a_local_cluster_of_two_workers_gives_the_sequential_table(ctx, referenc
     assert (tmp_path / "summary.json").is_file()
 
 
+def _worker_timers(dask_worker):
+    w = dask_worker
+    return {"profile": "profile" in w.periodic_callbacks,
+            "tick_ms": w.periodic_callbacks["tick"].callback_time}
+
+
+def test_local_workers_run_without_the_profiler_and_with_slow_loop_timers():
+    """Each event-loop wake-up of a worker takes the GIL from its task (engine.WORKER_CONFIG)."""
+    from stlagc_cli.campaign.engine import _client
+
+    client, cluster = _client(None, 1)
+    try:
+        timers = list(client.run(_worker_timers).values())
+    finally:
+        client.close()
+        cluster.close()
+    assert timers == [{"profile": False, "tick_ms": 1000}]
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

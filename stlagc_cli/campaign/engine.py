@@ -2,7 +2,10 @@
 
 * Without ``scheduler`` an in-process ``LocalCluster`` starts one single-threaded worker
   process per core; with it, the campaign is submitted to that running Dask cluster
-  (``dask scheduler`` + ``dask worker`` processes) unchanged.
+  (``dask scheduler`` + ``dask worker`` processes) unchanged. The local workers run with
+  :data:`WORKER_CONFIG`: Dask's sampling profiler off and its event-loop timers slowed down,
+  because each wake-up of a worker's event loop takes the GIL from the simulation running in
+  the worker's task thread (README, "Campaigns on a cluster", says how to start workers so).
 * The context (checked plan, funnels, design) is scattered to the workers once; a task is
   a batch of sample indices, sized so that scheduling costs little next to simulating.
 * Every finished batch is written by the client as ``DIR/batches/batch-NNNNNN.parquet``
@@ -107,7 +110,21 @@ class Progress:
             sys.stderr.flush()
 
 
+# A worker's event loop (its main thread) wakes on timers: the sampling profiler every 10 ms,
+# the tick every 20 ms, the memory monitor every 100 ms, the system monitor every 500 ms.
+# Each wake-up takes the GIL from the task thread, and the simulation, a stream of small numpy
+# calls each releasing the GIL, then hands it over at every call: measured in one robots
+# worker, the loop thread woke ~2,800 times a second and a sample ran 1.2-1.7x slower in
+# the task thread than in the loop thread of the same process. With these settings the loop
+# thread used 0.03-0.05 s of CPU per 4-5 s batch (0.6 s before) and the two ran alike.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "5s",
+                 "distributed.worker.memory.monitor-interval": "1s"}
+
+
 def _client(scheduler: str | None, workers: int | None):
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -121,8 +138,9 @@ def _client(scheduler: str | None, workers: int | None):
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=40)  # any free port: never 8787 taken
+        with dask.config.set(WORKER_CONFIG):  # the nannies hand this config to their worker processes
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=40)  # any free port: never 8787 taken
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
