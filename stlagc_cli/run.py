@@ -181,7 +181,7 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
         sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
                        deployment=result.deployment, plant=plant, stream=stream)
         verdict = write_results(out, result, sim, csv=options.csv, save=save, stream=stream)
-        sim = reopened(out, sim)
+        sim = reopened(out, sim, stream)
     except BaseException as exc:
         if stream is not None:
             stream.discard()

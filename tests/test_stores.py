@@ -247,10 +247,12 @@ def _strip_wall_time(verdict: dict) -> str:
 @pytest.mark.parametrize("spec,sets", [("example1.yaml", None), ("robots.yaml", None), ("rooms.yaml", {"N": 40}),
                                        ("unicycles.yaml", None)])
 def test_streamed_run_equals_the_in_memory_run(tmp_path, monkeypatch, spec, sets):
-    """The streamed run (chunks of 8 samples) writes the very arrays and verdict of simulate()."""
+    """The streamed run (chunks of 8 samples, to disk from the first: HELD_BYTES 0) writes the
+    very arrays and verdict of simulate()."""
     from stlagc_cli.run import RunOptions, run
 
     monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 8)
+    monkeypatch.setattr(streaming_mod, "HELD_BYTES", 0)
     streamed = run(SPECS / spec, sets, RunOptions(out=tmp_path / "s"))
     result = check(SPECS / spec, sets)
     sim = simulate(result.plan, result.funnels)
@@ -360,14 +362,15 @@ def test_a_subset_run_streams_raw_and_publishes_compressed(tmp_path):
     from stlagc_cli.run import RunOptions, run
 
     seen = {}
-    real = streaming_mod.RunStore.__init__
+    real = streaming_mod.RunStore._open_group
 
-    def spy(self, *args, **kwargs):
-        real(self, *args, **kwargs)
+    def spy(self):
+        real(self)
         seen["codecs"] = [a.compressors for a in self.arrays.values()]
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(streaming_mod.RunStore, "__init__", spy)
+        mp.setattr(streaming_mod.RunStore, "_open_group", spy)
+        mp.setattr(streaming_mod, "HELD_BYTES", 0)  # streamed from the first chunk, as a big run is
         run(SPECS / "rooms.yaml", {"N": 20}, RunOptions(out=tmp_path / "s", save="all@3..7"))
     assert seen["codecs"] == [()] * 4  # x, u, rho_psi, rho_smooth: scratch, raw
     result = check(SPECS / "rooms.yaml", {"N": 20})

@@ -108,4 +108,6 @@ def _input_lists(u: np.ndarray, slices: np.ndarray):
     lengths = (slices[:, 1] - slices[:, 0]).astype(np.int64)
     offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int32)
     gather = np.repeat(slices[:, 0] - offsets[:-1], lengths) + np.arange(offsets[-1])
-    return pa.ListArray.from_arrays(pa.array(offsets), pa.array(u[gather], pa.float64()))
+    from .store import arrow_column
+
+    return pa.ListArray.from_arrays(arrow_column(offsets), arrow_column(np.ascontiguousarray(u[gather], np.float64)))

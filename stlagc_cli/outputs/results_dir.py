@@ -246,16 +246,26 @@ def sampled_funnel_margin(rho: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     return out
 
 
-# Beyond this many per-agent entries a JSON file is written without indentation: Python's
-# indenting encoder is pure Python (~8 s for 10^4 agents' check.json), the compact one C.
-INDENT_AGENTS = 2_000
-
-
 def write_json(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON (no NaN), indented when it lists at most :data:`INDENT_AGENTS`
-    agents (a check.json or verdict.json that does not list its agents has ``agents: null``)."""
-    indent = 1 if len(data.get("agents") or ()) <= INDENT_AGENTS else None
-    write_atomic(path, lambda fh: fh.write(json.dumps(data, indent=indent, allow_nan=False).encode()))
+    """Write ``data`` as JSON (no NaN) in the layout of :func:`json_text`: one list entry (an
+    agent, a task rule, a contract) per line."""
+    write_atomic(path, lambda fh: fh.write((json_text(data) + "\n").encode()))
+
+
+def json_text(data, depth: int = 0, nested: int = 3) -> str:
+    """``data`` as JSON text: objects indented one space a level down to ``nested`` levels, a
+    list of objects or lists one entry per line, every entry and anything deeper compact.
+
+    Python's indenting encoder is pure Python (8 s for a 10^4-agent check.json, 0.07 s of a
+    1000-room run); the compact one is C. This layout uses the C encoder for every entry
+    and keeps a file readable and greppable by agent at any size."""
+    pad, end = " " * (depth + 1), " " * depth
+    if isinstance(data, dict) and data and depth < nested and all(isinstance(k, str) for k in data):
+        items = (f"{pad}{json.dumps(k)}: {json_text(v, depth + 1, nested)}" for k, v in data.items())
+        return "{\n" + ",\n".join(items) + "\n" + end + "}"
+    if isinstance(data, list) and data and isinstance(data[0], (dict, list)):
+        return "[\n" + ",\n".join(pad + json.dumps(x, allow_nan=False) for x in data) + "\n" + end + "]"
+    return json.dumps(data, allow_nan=False)
 
 
 def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, np.ndarray]:

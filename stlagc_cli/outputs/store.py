@@ -1,6 +1,6 @@
 """The trajectory store (``trajectory.zarr``) and the per-agent table (``agents.parquet``).
 
-``trajectory.zarr`` is a Zarr v3 group, chunked and compressed (zstd), that xarray, dask
+``trajectory.zarr`` is a Zarr v3 group, chunked and compressed (Blosc LZ4), that xarray, dask
 and plain ``zarr`` read lazily. Every array carries its ``dimension_names`` (the Zarr v3
 form of xarray's ``_ARRAY_DIMENSIONS``), so ``xarray.open_zarr`` names the axes:
 
@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .zarr_v3 import BLOSC, fsync_tree, write_array, write_group
+
 STORE, TABLE = "trajectory.zarr", "agents.parquet"
 ARRAY_GROUPS = {"x": ("x",), "u": ("u",), "rho": ("rho_psi", "rho_smooth"),
                 "funnel": ("funnel_lower", "funnel_upper")}
@@ -47,13 +49,14 @@ TIME_CHUNK, COLUMN_CHUNK = 128, 1024
 
 
 def compressors():
-    """The codec of every stored array: Blosc's LZ4 after a byte shuffle. Measured on a
-    rooms run's ``x`` and ``rho_psi`` (405 x 50,000 float64): 0.78 of the raw size at
-    ~430 MB/s written, ~600 MB/s read, against zarr's default zstd (level 0): 0.92 at
+    """The codec of the arrays zarr writes (the streamed group; ``outputs.zarr_v3`` writes the
+    same, :data:`~stlagc_cli.outputs.zarr_v3.BLOSC`): Blosc's LZ4 after a byte shuffle.
+    Measured on a rooms run's ``x`` and ``rho_psi`` (405 x 50,000 float64): 0.78 of the raw
+    size at ~430 MB/s written, ~600 MB/s read, against zarr's default zstd (level 0): 0.92 at
     ~320 MB/s and ~200 MB/s (float64 trajectories compress poorly without the shuffle)."""
     from zarr.codecs import BloscCodec
 
-    return (BloscCodec(cname="lz4", clevel=5, shuffle="shuffle"),)
+    return (BloscCodec(**BLOSC),)
 
 
 def _chunks(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
@@ -63,7 +66,8 @@ def _chunks(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
 
 
 def write_store(path: Path, arrays: dict[str, np.ndarray], attrs: dict) -> None:
-    """Write ``arrays`` (names of the module table) as the Zarr v3 group ``path``, all or nothing.
+    """Write ``arrays`` (names of the module table) as the Zarr v3 group ``path``, all or nothing
+    (written by ``outputs.zarr_v3``, as zarr writes it).
 
     Parameters
     ----------
@@ -71,17 +75,11 @@ def write_store(path: Path, arrays: dict[str, np.ndarray], attrs: dict) -> None:
     arrays : name -> array, shapes as in the module table (any subset).
     attrs : JSON-able group attributes.
     """
-    import zarr
-
     def write(tmp: Path) -> None:
-        group = zarr.open_group(store=str(tmp), mode="w", zarr_format=3)
-        group.attrs.update(attrs)
+        write_group(tmp, attrs)
         for name, value in arrays.items():
             value = np.asarray(value)
-            arr = group.create_array(name, shape=value.shape, dtype=value.dtype, chunks=_chunks(name, value.shape),
-                                     dimension_names=list(_DIMS[name]), fill_value=0, compressors=compressors())
-            if value.size:
-                arr[...] = value
+            write_array(tmp / name, value, _chunks(name, value.shape), _DIMS[name])
 
     replace_directory(path, write)
 
@@ -96,7 +94,7 @@ def replace_directory(path: Path, write: Callable[[Path], object]) -> None:
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
         write(tmp)
-        _fsync_tree(tmp)
+        fsync_tree(tmp)
         if path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
             os.replace(path, old / "d")
@@ -107,18 +105,6 @@ def replace_directory(path: Path, write: Callable[[Path], object]) -> None:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-
-
-def _fsync_tree(root: Path) -> None:
-    if os.name != "posix":
-        return
-    for dirpath, _, files in os.walk(root):
-        for name in files:
-            fd = os.open(os.path.join(dirpath, name), os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
 
 
 def read_store(path: Path, names: tuple[str, ...] | None = None) -> tuple[dict[str, object], dict]:
@@ -139,8 +125,77 @@ def write_table(path: Path, columns: dict[str, np.ndarray | list], writer: Calla
     from ..atomic import write_atomic
 
     write_atomic = writer or write_atomic
-    table = pa.table({k: v if isinstance(v, (pa.Array, pa.ChunkedArray)) else pa.array(v) for k, v in columns.items()})
+    table = pa.table({k: arrow_column(v) for k, v in columns.items()})
     write_atomic(path, lambda fh: pq.write_table(table, fh, compression="zstd"))
+
+
+def arrow_column(values):
+    """``values`` (a numpy array or a list) as a pyarrow array, built from its buffers.
+
+    ``pyarrow.array`` asks pandas whether the input is one of its types, which imports
+    pandas when it is installed: 0.3 s, a tenth of a 1000-room run. Numbers and booleans
+    are wrapped (NaN stays NaN, as ``pyarrow.array`` keeps it), texts (``str`` or None:
+    null) encoded once per distinct value; anything else is left to ``pyarrow.array``.
+    """
+    import pyarrow as pa
+
+    if isinstance(values, (pa.Array, pa.ChunkedArray)):
+        return values
+    if not isinstance(values, np.ndarray) and not len(values):  # pyarrow types [] as null
+        return pa.array(values)
+    try:
+        v = np.asarray(values)
+    except ValueError:  # ragged lists
+        return pa.array(values)
+    if v.ndim == 1 and v.dtype == np.bool_:
+        return pa.Array.from_buffers(pa.bool_(), len(v), [None, pa.py_buffer(np.packbits(v, bitorder="little"))])
+    if v.ndim == 1 and v.dtype.kind in "iuf" and v.dtype.isnative:
+        return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), len(v), [None, pa.py_buffer(np.ascontiguousarray(v))])
+    if v.ndim == 1 and v.dtype.kind in "OU":
+        texts = strings_column(v)
+        if texts is not None:
+            return texts
+    return pa.array(values)
+
+
+def strings_column(v: np.ndarray):
+    """A 1-D array of ``str``/None as a pyarrow string array (None if it holds anything else).
+
+    Each distinct text is encoded once and the rows gathered through a dictionary, so that
+    a column of 10^6 agents naming a few task rules costs one dict pass over its rows."""
+    import pyarrow as pa
+
+    obj = v.astype(object) if v.dtype.kind == "U" else v
+    absent = np.equal(obj, None)
+    if absent.all():  # no text at all: pyarrow.array makes it a null column
+        return None
+    distinct, codes = _distinct_texts(obj[~absent])
+    if distinct is None:
+        return None
+    data = [t.encode() for t in distinct]
+    offsets = np.concatenate([[0], np.cumsum([len(b) for b in data], dtype=np.int64)]).astype(np.int32)
+    dictionary = pa.Array.from_buffers(pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
+    indices = np.zeros(len(obj), np.int32)
+    indices[~absent] = codes
+    nulls = int(absent.sum())
+    validity = pa.py_buffer(np.packbits(~absent, bitorder="little")) if nulls else None
+    index_array = pa.Array.from_buffers(pa.int32(), len(obj), [validity, pa.py_buffer(indices)], null_count=nulls)
+    return pa.DictionaryArray.from_arrays(index_array, dictionary).cast(pa.string())
+
+
+def _distinct_texts(present: np.ndarray):
+    """``(distinct, codes)`` of an object array of texts: ``distinct[codes[k]] == present[k]``,
+    or ``(None, None)`` when an element is not a ``str``. A dict pass (C-speed per element
+    for repeated texts), not a sort of Python objects."""
+    index: dict = {}
+    try:
+        codes = np.fromiter((index.setdefault(x, len(index)) for x in present), np.int32, len(present))
+    except TypeError:
+        return None, None
+    distinct = list(index)
+    if not all(isinstance(x, str) for x in distinct):
+        return None, None
+    return distinct, codes
 
 
 def read_table(path: Path) -> dict[str, np.ndarray]:

@@ -18,6 +18,14 @@ The temporary arrays are compressed only when the group may be published as it i
 written once and read once, and left raw: at 10^5 rooms the compressor was most of the
 streaming time (zstd ~320 MB/s against ~860 MB/s raw, for 8 % less disk).
 
+A small run is held, not streamed: its chunks stay in memory until they pass
+:data:`HELD_BYTES` (64 MiB: rooms up to ~5,000 agents), and only then go to the temporary
+group. A run that never passes it is published from memory by ``outputs.zarr_v3``, so it
+imports neither zarr nor its write machinery (0.2 s and ~0.2 s of a 1000-room run), and
+its verdict reads numpy arrays. Either way the published store is the same, array for array
+and chunk for chunk; the arrays added at publication (the kept columns of a subset, the
+funnel bounds, time, agents, slices) are always written by ``outputs.zarr_v3``.
+
 Chunks hold about 2^17 elements (1 MiB of float64): ``time_chunk`` samples, at most 128
 and fewer for wide runs (8 at 10^6 columns, so that a chunk of every array in memory
 stays near 64 MiB), by as many columns as make up the rest (at least 1024).
@@ -25,6 +33,7 @@ stays near 64 MiB), by as many columns as make up the rest (at least 1024).
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
@@ -32,9 +41,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .store import STORE, _DIMS, _fsync_tree, compressors
+from .store import STORE, _DIMS, _chunks, compressors
+from .zarr_v3 import ArrayWriter, fsync_tree, write_array, write_group
 
 CHUNK_ELEMS = 1 << 17
+HELD_BYTES = 64 << 20  # a run's samples held in memory before the store is streamed to disk
 ROW_BUDGET = 1 << 23  # elements of one array's chunk of samples held in memory
 _STREAMED = ("x", "u", "rho_psi", "rho_smooth")
 _BOUNDS = ("funnel_lower", "funnel_upper")
@@ -46,7 +57,7 @@ def time_chunk_for(width: int) -> int:
 
 
 class RunStore:
-    """The temporary Zarr group a streamed run writes into (module docstring).
+    """The temporary Zarr group a run writes into (module docstring).
 
     Parameters
     ----------
@@ -57,46 +68,88 @@ class RunStore:
     """
 
     def __init__(self, directory: Path, n: int, m: int, A: int, *, whole: bool = True):
-        import zarr
-
         self.directory = Path(directory)
         _remove_stale(self.directory)
         self.path = Path(tempfile.mkdtemp(prefix=f".{STORE}.", suffix=".tmp", dir=self.directory))
         self.time_chunk = time_chunk_for(max(n, m, A))
-        cols = max(1024, CHUNK_ELEMS // self.time_chunk)
-        widths = {"x": n, "u": m, "rho_psi": A, "rho_smooth": A}
-        codec = compressors() if whole else None
+        self.widths = {"x": n, "u": m, "rho_psi": A, "rho_smooth": A}
+        self.whole = whole
+        self.group = None  # the zarr group, once the held samples pass HELD_BYTES
+        self.arrays: dict = {}
+        self.held: dict[str, list[np.ndarray]] | None = {name: [] for name in _STREAMED}
+        self.held_bytes = 0
+        self.times: list[np.ndarray] = []
+        self.rows = 0
+
+    @property
+    def streamed(self) -> bool:
+        """True once the samples go to disk as they come (the run passed HELD_BYTES)."""
+        return self.held is None
+
+    def _open_group(self) -> None:
+        import zarr
+
+        codec = compressors() if self.whole else None
         try:
             self.group = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
             self.arrays = {name: self.group.create_array(name, shape=(0, w), dtype="float64",
-                                                         chunks=(self.time_chunk, max(1, min(cols, w))),
-                                                         dimension_names=list(_DIMS[name]), fill_value=0.0,
-                                                         compressors=codec)
-                           for name, w in widths.items()}
+                                                         chunks=self._chunks_of(w), dimension_names=list(_DIMS[name]),
+                                                         fill_value=0.0, compressors=codec,
+                                                         config={"write_empty_chunks": True})  # as zarr_v3 does
+                           for name, w in self.widths.items()}
         except BaseException:
             self.discard()
             raise
-        self.times: list[np.ndarray] = []
-        self.rows = 0
+
+    def _chunks_of(self, width: int) -> tuple[int, int]:
+        """The chunks of a streamed array of ``width`` columns."""
+        cols = max(1024, CHUNK_ELEMS // self.time_chunk)
+        return self.time_chunk, max(1, min(cols, width))
 
     def write(self, t, x, u, rho_exact, rho_smooth) -> None:
         """Append the samples ``t`` (k,) with their arrays (k, n), (k, m), 2 x (k, A)."""
         k = len(t)
         if not k:
             return
-        r = slice(self.rows, self.rows + k)
-        for name, block in zip(_STREAMED, (x, u, rho_exact, rho_smooth)):
-            arr = self.arrays[name]
-            arr.resize((self.rows + k, arr.shape[1]))
-            if arr.shape[1]:
-                arr[r, :] = np.asarray(block)
+        blocks = dict(zip(_STREAMED, (x, u, rho_exact, rho_smooth)))
+        if self.held is not None:
+            incoming = sum(np.asarray(b).nbytes for b in blocks.values())
+            if self.held_bytes + incoming <= HELD_BYTES:  # copies: the caller reuses its buffers
+                for name, block in blocks.items():
+                    self.held[name].append(np.array(block, dtype=float))
+                self.held_bytes += incoming
+                self.times.append(np.array(t, dtype=float))
+                self.rows += k
+                return
+            self._spill()
+        self._append(self.rows, blocks)
         self.times.append(np.array(t, dtype=float))
         self.rows += k
 
+    def _append(self, start: int, blocks: dict) -> None:
+        k = len(next(iter(blocks.values())))
+        r = slice(start, start + k)
+        for name, block in blocks.items():
+            arr = self.arrays[name]
+            arr.resize((start + k, arr.shape[1]))
+            if arr.shape[1]:
+                arr[r, :] = np.asarray(block)
+
+    def _spill(self) -> None:
+        """The samples would pass HELD_BYTES: open the group, write those held, stream from now on."""
+        held, self.held = self.held, None
+        self._open_group()
+        if self.rows:
+            self._append(0, {name: np.concatenate(blocks) for name, blocks in held.items()})
+
     def finish(self, samples: int) -> dict:
-        """The arrays written (lazy ``zarr.Array``), ``samples`` rows each."""
+        """The arrays written, ``samples`` rows each: lazy ``zarr.Array`` when streamed, else numpy."""
         if samples != self.rows:
             raise RuntimeError(f"the stream holds {self.rows} samples, the run {samples}")
+        if self.held is not None:
+            self.arrays = {name: (np.concatenate(blocks) if blocks else np.zeros((0, self.widths[name])))
+                           for name, blocks in self.held.items()}
+            self.held = {name: [] for name in _STREAMED}
         return dict(self.arrays)
 
     def publish(self, target: Path, keep: dict[str, np.ndarray | None], extra: dict[str, np.ndarray],
@@ -106,22 +159,32 @@ class RunStore:
         ``bounds``: ``funnel_lower``/``funnel_upper`` as (K, A) arrays to index (the run's
         :class:`~stlagc_cli.simulation.funnel_bounds.FunnelBound`), written for the columns kept."""
         for name in _STREAMED:
+            src = self.arrays[name]
             if name not in keep:
+                if self.streamed:
+                    del self.group[name]
+                continue
+            if keep[name] is None:  # every column: a streamed array stays as it was written
+                if not self.streamed:
+                    write_array(self.path / name, src, self._chunks_of(src.shape[1]), _DIMS[name])
+                continue
+            cols = np.asarray(keep[name], np.int64)
+            if not len(cols):
+                data = np.zeros((src.shape[0], 0))
+            elif self.streamed:
+                data = src.get_orthogonal_selection((slice(None), cols))
+            else:
+                data = src[:, cols]
+            if self.streamed:
                 del self.group[name]
-            elif keep[name] is not None:
-                cols = np.asarray(keep[name], np.int64)
-                src = self.arrays[name]
-                data = src.get_orthogonal_selection((slice(None), cols)) if len(cols) else \
-                    np.zeros((src.shape[0], 0))
-                del self.group[name]
-                self._put(name, data)
+            self._put(name, data)
         for name in _BOUNDS:
             if name in keep:
                 self._put_bound(name, bounds[name], keep[name])
         for name, value in extra.items():
             self._put(name, np.asarray(value))
-        self.group.attrs.update(attrs)
-        _fsync_tree(self.path)
+        write_group(self.path, attrs)
+        fsync_tree(self.path)
         if target.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
             os.replace(target, old / "d")
@@ -131,42 +194,41 @@ class RunStore:
             os.replace(self.path, target)
 
     def _put(self, name: str, value: np.ndarray) -> None:
-        from .store import _chunks
-
-        arr = self.group.create_array(name, shape=value.shape, dtype=value.dtype, chunks=_chunks(name, value.shape),
-                                      dimension_names=list(_DIMS[name]), fill_value=0, compressors=compressors())
-        if value.size:
-            arr[...] = value
+        write_array(self.path / name, value, _chunks(name, value.shape), _DIMS[name])
 
     def _put_bound(self, name: str, bound, cols: np.ndarray | None) -> None:
         """A funnel bound for the agents ``cols`` (None: all), computed a block of agents at a time."""
-        from .store import _chunks
-
         cols = np.arange(bound.shape[1]) if cols is None else np.asarray(cols, np.int64)
         shape = (bound.shape[0], len(cols))
         chunks = _chunks(name, shape)
-        arr = self.group.create_array(name, shape=shape, dtype="float64", chunks=chunks,
-                                      dimension_names=list(_DIMS[name]), fill_value=0, compressors=compressors())
+        arr = ArrayWriter(self.path / name, shape, chunks, np.float64, _DIMS[name])
         step = max(1, (1 << 22) // max(1, shape[0]) // chunks[1]) * chunks[1]  # ~32 MiB, whole chunks
         for lo in range(0, len(cols), step):
-            arr[:, lo:lo + step] = bound[:, cols[lo:lo + step]]
+            arr.write((0, lo), bound[:, cols[lo:lo + step]])
 
     def discard(self) -> None:
         """Remove the temporary group (an interrupted or failed run)."""
         shutil.rmtree(self.path, ignore_errors=True)
 
 
-def reopened(directory: Path, sim):
-    """``sim`` with its arrays read lazily from the published ``trajectory.zarr`` of
-    ``directory``; an array the store does not hold for every agent is None. The funnel
-    bounds stay ``sim``'s (closed-form, complete whatever was saved)."""
+def reopened(directory: Path, sim, stream: RunStore | None = None):
+    """``sim`` with its arrays those of the published ``trajectory.zarr`` of ``directory``:
+    read lazily from it, or, when ``stream`` held the run in memory, its numpy arrays; an
+    array the store does not hold for every agent is None. The funnel bounds stay ``sim``'s
+    (closed-form, complete whatever was saved)."""
     import dataclasses
 
+    fields = {"x": "x", "u": "u", "rho_exact": "rho_psi", "rho_smooth": "rho_smooth"}
+    if stream is not None and not stream.streamed:
+        attrs = json.loads((Path(directory) / STORE / "zarr.json").read_text())["attributes"]
+        everyone = attrs.get("saved_agents") == attrs.get("n_agents")
+        saved = set(attrs.get("saved_arrays", ()))
+        return dataclasses.replace(sim, **{f: stream.arrays[name] if everyone and name in saved else None
+                                           for f, name in fields.items()})
     import zarr
 
     group = zarr.open_group(store=str(Path(directory) / STORE), mode="r", zarr_format=3)
     everyone = group.attrs.get("saved_agents") == group.attrs.get("n_agents")
-    fields = {"x": "x", "u": "u", "rho_exact": "rho_psi", "rho_smooth": "rho_smooth"}
     return dataclasses.replace(sim, **{f: group[name] if everyone and name in group else None
                                        for f, name in fields.items()})
 

@@ -151,7 +151,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     With ``stream`` (a :class:`stlagc_cli.outputs.streaming.RunStore`), the samples are
     written out in chunks of ``stream.time_chunk`` samples as the integrator passes them,
     never held whole: ``stream.write(t, x, u, rho_exact, rho_smooth)`` per chunk, and the
-    result's arrays are what ``stream.finish(K)`` returns (lazy, on disk); the funnel bounds,
+    result's arrays are what ``stream.finish(K)`` returns (numpy for a run the store held in
+    memory, lazy zarr arrays on disk for one it streamed); the funnel bounds,
     closed-form in ``t``, are :class:`~stlagc_cli.simulation.funnel_bounds.FunnelBound`
     (computed when read, never stored). The numbers are the same as without it.
     """
