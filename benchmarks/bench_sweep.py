@@ -89,7 +89,9 @@ def main() -> None:
         t = time.perf_counter()
         subprocess.run(["bash", "-c", script], cwd=ROOT, check=False)
         shell = time.perf_counter() - t
-    out["shell_loop"] = {"samples": m, "wall_s": shell, "per_sample_s": shell / m, "extrapolated_s": shell / m * n}
+    same = sum(r["wall_time_s"] for r in seq[:m])  # the in-process loop's time on the shell loop's samples
+    out["shell_loop"] = {"samples": m, "wall_s": shell, "per_sample_s": shell / m, "extrapolated_s": shell / m * n,
+                         "sequential_same_samples_s": same, "over_sequential_same_samples": shell / same}
     for w in [int(x) for x in args.workers.split(",")]:
         out[f"dask_{w}w"]["speedup_vs_shell"] = out["shell_loop"]["extrapolated_s"] / out[f"dask_{w}w"]["wall_s"]
     print(json.dumps(out, indent=1))
