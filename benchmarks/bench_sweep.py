@@ -8,6 +8,15 @@ Prints one JSON document: wall times, the ratios, and the scheduling/IO overhead
 Dask run, ``wall - sum(sample time) / workers`` (what is not simulating: cluster start,
 shipping the context, scheduling, Parquet writes, the final table), as a fraction of the
 ideal ``sum(sample time) / workers``. The Dask tables are checked equal to the sequential one.
+
+    python benchmarks/bench_sweep.py --samples 200 --rounds 10
+
+interleaves the configurations instead: the samples are split into ``rounds`` campaigns
+(seeds ``seed``, ``seed + 1``, ...) and each round runs the sequential loop, every Dask
+configuration and the shell loop on its samples, one after another, so that every ratio
+compares runs minutes apart, not half an hour (this host's speed drifts by tens of per cent
+over half an hour). The Dask clusters are started once (their start is counted once in the
+overhead) and every round submits to them by address, as ``--scheduler`` does.
 """
 
 from __future__ import annotations
@@ -38,7 +47,11 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=30)
     ap.add_argument("--shell-samples", type=int, default=None, help="samples of the shell loop (default: all)")
     ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--rounds", type=int, default=1, help="interleave the configurations in this many rounds")
     args = ap.parse_args()
+    if args.rounds > 1:
+        print(json.dumps(interleaved(args), indent=1))
+        return
 
     import pyarrow.parquet as pq
     from distributed import LocalCluster
@@ -95,6 +108,93 @@ def main() -> None:
     for w in [int(x) for x in args.workers.split(",")]:
         out[f"dask_{w}w"]["speedup_vs_shell"] = out["shell_loop"]["extrapolated_s"] / out[f"dask_{w}w"]["wall_s"]
     print(json.dumps(out, indent=1))
+
+
+def _shell_loop(ctx, indices, d: Path) -> float:
+    """Seconds of a bash loop of ``stlagc simulate`` on the scenarios of samples ``indices``."""
+    from stlagc_cli.campaign.scenario_out import sample_scenario
+
+    files = []
+    for k in indices:
+        f = d / f"sample{k}.yaml"
+        f.write_text(sample_scenario(ctx, k, ctx.design.draw(k)))
+        files.append(f)
+    script = "; ".join(f"{sys.executable} -m stlagc_cli simulate {f} --out {d / f.stem} --json > /dev/null"
+                       for f in files)
+    t = time.perf_counter()
+    subprocess.run(["bash", "-c", script], cwd=ROOT, check=False)
+    wall = time.perf_counter() - t
+    missing = [f.stem for f in files if not (d / f.stem / "verdict.json").is_file()]
+    if missing:
+        raise RuntimeError(f"the shell loop did not finish {missing}")
+    return wall
+
+
+def interleaved(args) -> dict:
+    """The configurations in rounds (module docstring): totals, ratios of the totals and the
+    median of the per-round ratios."""
+    import statistics
+
+    import pyarrow.parquet as pq
+
+    from stlagc_cli.campaign import prepare
+    from stlagc_cli.campaign.engine import RUNS, _client, run_campaign, sequential
+
+    base = prepare(args.spec)
+    workers = [int(x) for x in args.workers.split(",")]
+    per_round = args.samples // args.rounds
+    clusters, starts = {}, {}
+    for w in workers:
+        t = time.perf_counter()
+        clusters[w] = _client(None, w)  # (client, LocalCluster) with the engine's worker settings
+        starts[w] = time.perf_counter() - t
+    rounds = []
+    try:
+        for r in range(args.rounds):
+            ctx = dataclasses.replace(base, design=dataclasses.replace(base.design, samples=per_round,
+                                                                       seed=base.design.seed + r))
+            row: dict = {"seed": ctx.design.seed}
+            t = time.perf_counter()
+            seq = sequential(ctx, range(per_round))
+            row["sequential_s"] = time.perf_counter() - t
+            row["sample_time_sum_s"] = sum(x["wall_time_s"] for x in seq)
+            for w in workers:
+                with tempfile.TemporaryDirectory() as d:
+                    t = time.perf_counter()
+                    run_campaign(ctx, d, scheduler=clusters[w][1].scheduler_address)
+                    wall = time.perf_counter() - t
+                    rows = pq.read_table(Path(d) / RUNS).to_pylist()
+                row[f"dask_{w}w"] = {"wall_s": wall, "sample_time_sum_s": sum(x["wall_time_s"] for x in rows),
+                                     "same_table": _same(seq, rows)}
+            with tempfile.TemporaryDirectory() as d:
+                row["shell_s"] = _shell_loop(ctx, range(per_round), Path(d))
+            rounds.append(row)
+            print(json.dumps({"round": r, **row}), file=sys.stderr, flush=True)
+    finally:
+        for client, cluster in clusters.values():
+            client.close()
+            cluster.close()
+    seq_total = sum(x["sequential_s"] for x in rounds)
+    shell_total = sum(x["shell_s"] for x in rounds)
+    out: dict = {"spec": args.spec, "samples": per_round * args.rounds, "rounds": args.rounds,
+                 "sequential_s": seq_total, "per_sample_s": seq_total / (per_round * args.rounds),
+                 "shell_loop_s": shell_total, "shell_per_sample_s": shell_total / (per_round * args.rounds)}
+    for w in workers:
+        walls = [x[f"dask_{w}w"]["wall_s"] for x in rounds]
+        sim = sum(x[f"dask_{w}w"]["sample_time_sum_s"] for x in rounds)
+        wall = sum(walls) + starts[w]  # one cluster start for the whole campaign
+        ideal = sim / w
+        out[f"dask_{w}w"] = {
+            "wall_s": wall, "cluster_start_s": starts[w], "sample_time_sum_s": sim, "overhead_s": wall - ideal,
+            "overhead_fraction": (wall - ideal) / ideal, "speedup_vs_sequential": seq_total / wall,
+            "speedup_vs_shell": shell_total / wall,
+            "median_round_speedup_vs_sequential": statistics.median(x["sequential_s"] / x[f"dask_{w}w"]["wall_s"]
+                                                                    for x in rounds),
+            "median_round_speedup_vs_shell": statistics.median(x["shell_s"] / x[f"dask_{w}w"]["wall_s"]
+                                                               for x in rounds),
+            "same_tables": all(x[f"dask_{w}w"]["same_table"] for x in rounds)}
+    out["per_round"] = rounds
+    return out
 
 
 if __name__ == "__main__":
