@@ -12,7 +12,8 @@ ideal ``sum(sample time) / workers``. The Dask tables are checked equal to the s
     python benchmarks/bench_sweep.py --samples 200 --rounds 10
 
 interleaves the configurations instead: the samples are split into ``rounds`` campaigns
-(seeds ``seed``, ``seed + 1``, ...) and each round runs the sequential loop, every Dask
+(seeds ``seed``, ``seed + 1``, ...) and each round runs the sequential loop (in a fresh
+process: this one holds the clusters' schedulers), every Dask
 configuration and the shell loop on its samples, one after another, so that every ratio
 compares runs minutes apart, not half an hour (this host's speed drifts by tens of per cent
 over half an hour). The Dask clusters are started once (their start is counted once in the
@@ -130,6 +131,26 @@ def _shell_loop(ctx, indices, d: Path) -> float:
     return wall
 
 
+def _sequential_elsewhere(spec: str, samples: int, seed: int) -> tuple[list[dict], float]:
+    """The in-process loop in a fresh process (rows, seconds of the loop alone): this one
+    holds the clusters' schedulers and clients, whose event loops would take the GIL from
+    it as a worker's took it from its task (campaign.engine.WORKER_CONFIG)."""
+    code = f"""
+import dataclasses, json, sys, time
+sys.path.insert(0, {str(ROOT)!r})
+from stlagc_cli.campaign import prepare
+from stlagc_cli.campaign.engine import sequential
+ctx = prepare({spec!r})
+ctx = dataclasses.replace(ctx, design=dataclasses.replace(ctx.design, samples={samples}, seed={seed}))
+t = time.perf_counter()
+rows = sequential(ctx, range({samples}))
+print(json.dumps({{"rows": rows, "seconds": time.perf_counter() - t}}))
+"""
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    doc = json.loads(out.stdout.strip().splitlines()[-1])
+    return doc["rows"], doc["seconds"]
+
+
 def interleaved(args) -> dict:
     """The configurations in rounds (module docstring): totals, ratios of the totals and the
     median of the per-round ratios."""
@@ -138,7 +159,7 @@ def interleaved(args) -> dict:
     import pyarrow.parquet as pq
 
     from stlagc_cli.campaign import prepare
-    from stlagc_cli.campaign.engine import RUNS, _client, run_campaign, sequential
+    from stlagc_cli.campaign.engine import RUNS, _client, run_campaign
 
     base = prepare(args.spec)
     workers = [int(x) for x in args.workers.split(",")]
@@ -154,9 +175,7 @@ def interleaved(args) -> dict:
             ctx = dataclasses.replace(base, design=dataclasses.replace(base.design, samples=per_round,
                                                                        seed=base.design.seed + r))
             row: dict = {"seed": ctx.design.seed}
-            t = time.perf_counter()
-            seq = sequential(ctx, range(per_round))
-            row["sequential_s"] = time.perf_counter() - t
+            seq, row["sequential_s"] = _sequential_elsewhere(args.spec, per_round, ctx.design.seed)
             row["sample_time_sum_s"] = sum(x["wall_time_s"] for x in seq)
             for w in workers:
                 with tempfile.TemporaryDirectory() as d:
