@@ -59,8 +59,6 @@ def main() -> None:
 
     from stlagc_cli.campaign import prepare
     from stlagc_cli.campaign.engine import RUNS, run_campaign, sequential
-    from stlagc_cli.campaign.scenario_out import sample_scenario
-
     t = time.perf_counter()
     ctx = prepare(args.spec)
     prepare_s = time.perf_counter() - t
@@ -93,16 +91,7 @@ def main() -> None:
 
     m = args.shell_samples or n
     with tempfile.TemporaryDirectory() as d:
-        files = []
-        for k in range(m):
-            f = Path(d) / f"sample{k}.yaml"
-            f.write_text(sample_scenario(ctx, k, ctx.design.draw(k)))
-            files.append(f)
-        script = "; ".join(f"{sys.executable} -m stlagc_cli simulate {f} --out {Path(d) / f.stem} --json > /dev/null"
-                           for f in files)
-        t = time.perf_counter()
-        subprocess.run(["bash", "-c", script], cwd=ROOT, check=False)
-        shell = time.perf_counter() - t
+        shell = _shell_loop(ctx, range(m), Path(d))
     same = sum(r["wall_time_s"] for r in seq[:m])  # the in-process loop's time on the shell loop's samples
     out["shell_loop"] = {"samples": m, "wall_s": shell, "per_sample_s": shell / m, "extrapolated_s": shell / m * n,
                          "sequential_same_samples_s": same, "over_sequential_same_samples": shell / same}
