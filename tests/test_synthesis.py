@@ -296,6 +296,28 @@ def small_headroom_expected(case: Case, result) -> bool:
     return bool((ok & (v["rho_max"] - f.rho0 < 0.01 * (v["rho_max"] - v["r"]))).any())
 
 
+def some_agent_starts_stationary(result, h: float = 1e-7) -> bool:
+    """Whether the smooth robustness of some agent's task has a zero slope in the agent's own
+    state at x0, by central differences (the warning ``flat-at-start`` says so exactly)."""
+    from stlagc_cli.analysis import psi_robustness
+
+    plan = result.plan
+    smoothing = psi_robustness.Smoothing.of(plan.options)
+    slices = plan.layout.agent_slices()
+    for task in plan.tasks:
+        for m, a in enumerate(task.agents):
+            slope = []
+            for c in range(*slices[a]):
+                up, down = plan.x0.copy(), plan.x0.copy()
+                up[c] += h
+                down[c] -= h
+                slope.append((psi_robustness.smooth(task, up, smoothing)[m] -
+                              psi_robustness.smooth(task, down, smoothing)[m]) / (2 * h))
+            if np.linalg.norm(slope) <= 1e-6:
+                return True
+    return False
+
+
 def error_codes(result) -> list[str]:
     return [d.code for d in result.diagnostics if d.severity is Severity.ERROR]
 
@@ -309,7 +331,9 @@ def test_random_tasks_synthesise_inside_the_papers_intervals(case):
     expected_errors = {w for w in why.values() if w}
     assert set(error_codes(result)) == expected_errors, [d.message for d in result.diagnostics]
     warnings = {d.code for d in result.diagnostics if d.severity is not Severity.ERROR}
-    assert warnings == ({"small-headroom"} if small_headroom_expected(case, result) else set())
+    if "flat-at-start" in warnings:  # e.g. two tied literals whose own-state slopes cancel exactly
+        assert some_agent_starts_stationary(result)
+    assert warnings - {"flat-at-start"} == ({"small-headroom"} if small_headroom_expected(case, result) else set())
     assert result.theorem.label == "thm:main_dag"  # no couplings: the cluster graph has no edge
     for ag in case.agents:
         i = int(result.plan.layout.agent_index(np.array([ag.ident]))[0])
