@@ -78,7 +78,6 @@ class RunStore:
         self.arrays: dict = {}
         self.held: dict[str, list[np.ndarray]] | None = {name: [] for name in _STREAMED}
         self.held_bytes = 0
-        self.times: list[np.ndarray] = []
         self.rows = 0
 
     @property
@@ -114,16 +113,14 @@ class RunStore:
         blocks = dict(zip(_STREAMED, (x, u, rho_exact, rho_smooth)))
         if self.held is not None:
             incoming = sum(np.asarray(b).nbytes for b in blocks.values())
-            if self.held_bytes + incoming <= HELD_BYTES:  # copies: the caller reuses its buffers
-                for name, block in blocks.items():
-                    self.held[name].append(np.array(block, dtype=float))
-                self.held_bytes += incoming
-                self.times.append(np.array(t, dtype=float))
-                self.rows += k
-                return
-            self._spill()
-        self._append(self.rows, blocks)
-        self.times.append(np.array(t, dtype=float))
+            if self.held_bytes + incoming > HELD_BYTES:
+                self._spill()
+        if self.held is not None:  # copies: the caller reuses its buffers
+            for name, block in blocks.items():
+                self.held[name].append(np.array(block, dtype=float))
+            self.held_bytes += incoming
+        else:
+            self._append(self.rows, blocks)
         self.rows += k
 
     def _append(self, start: int, blocks: dict) -> None:
