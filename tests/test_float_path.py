@@ -163,6 +163,84 @@ def test_float_tape_is_the_numpy_tape_bit_for_bit():
         assert outcomes[COMPARED] >= 0.6 * total, dict(outcomes)
 
 
+@dataclasses.dataclass
+class _OneMemberGroup:
+    """What :func:`scalar.prepare` reads of a task group: one member, its literals, its columns."""
+
+    literals: tuple
+    cols: tuple = COLS
+    size: int = 1
+
+
+def _interpreted(task, x, eta, gradient):
+    """The tape interpreter's answer (``floats.smooth_with_gradient``, flattened as the
+    written-out task flattens it), or the ArithmeticError it raises."""
+    try:
+        if not gradient:
+            return scalar.smooth(task, x, eta)
+        rho, grads = scalar.smooth_with_gradient(task, x, eta)
+    except ArithmeticError as exc:
+        return type(exc)
+    flat = []
+    for cols, g in zip(task.cols, grads):
+        flat += [g] if type(cols) is int else list(g)
+    return rho, flat
+
+
+def _written(task, x, eta, gradient):
+    try:
+        if not gradient:
+            return task.value(x, eta)
+        rho, flat = task.gradient(x, eta)
+    except ArithmeticError as exc:
+        return type(exc)
+    return rho, list(flat)
+
+
+@settings(max_examples=int(os.environ.get("STLAGC_FLOAT_EXAMPLES", "300")), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(literals=st.lists(nodes(1, 5), min_size=1, max_size=3), x=states, smooth=st.sampled_from([0.0, 0.1]),
+       eta=st.sampled_from([0.5, 10.0]))
+def test_written_out_task_is_the_interpreter_bit_for_bit(literals, x, smooth, eta):
+    """``expr/float_codegen.py`` writes a task's tapes, reverse passes and soft-min out as one
+    function: on random tasks and states it returns the interpreter's numbers, bit for bit
+    (NaN for NaN), and raises where the interpreter raises (the controller then runs numpy)."""
+    task = scalar.prepare(_OneMemberGroup(tuple(literals)), smooth)
+    assume(task is not None)  # pow or an oversized vector: the numpy path
+    # an item at a non-constant index is the only tape the writer declines
+    assert task.gradient is not None or any(
+        isinstance(n, Op) and n.op == "item" and not isinstance(n.args[1], Const)
+        for lit in literals for n in exprs._tape(lit)[0]), [_show(n) for n in literals]
+    assume(task.gradient is not None)
+    xs = [x[0], x[1], x[2], x[3]]
+    assert task.flat_cols == (0, 1, 2, 3)
+    shown = [_show(n) for n in literals]
+    with np.errstate(all="ignore"):
+        for gradient in (False, True):
+            want, got = _interpreted(task, xs, eta, gradient), _written(task, xs, eta, gradient)
+            if isinstance(want, type):
+                assert want is got, (shown, xs, want, got)
+                continue
+            assert not isinstance(got, type), (shown, xs, got)
+            if gradient:
+                assert _same(want[0], got[0]) and _same(want[1], tuple(got[1])), (shown, xs, want, got)
+            else:
+                assert _same(want, got), (shown, xs, want, got)
+
+
+def test_written_out_task_known_answer():
+    """``2 - |x0 - 3|`` and ``2 - x3``, soft-min with eta = 10, at x0 = 2, x3 = 1: both literals
+    equal 1, so rho = 1 - log(2) / 10 and each literal weighs 1/2: d rho / d x0 = 1/2 (x0 < 3),
+    d rho / d x3 = -1/2, and nothing reaches the 2-vector slot."""
+    lit1 = Op("sub", (Const(2.0), Op("abs", (Op("sub", (Leaf(0, 1), Const(3.0)), 1),), 1)), 1)
+    lit2 = Op("sub", (Const(2.0), Leaf(2, 1)), 1)
+    task = scalar.prepare(_OneMemberGroup((lit1, lit2)), 0.0)
+    rho, flat = task.gradient([2.0, 5.0, 6.0, 1.0], 10.0)
+    assert rho == pytest.approx(1.0 - np.log(2.0) / 10.0, abs=1e-15)
+    assert list(flat) == [0.5, 0.0, 0.0, -0.5]
+    assert task.value([2.0, 5.0, 6.0, 1.0], 10.0) == rho
+
+
 @settings(max_examples=200, deadline=None)
 @given(values=st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=7),
        eta=st.sampled_from([0.5, 10.0, 1e3]), tie=st.booleans())
@@ -252,6 +330,27 @@ def test_whole_runs_are_identical_on_either_path(spec, horizon):
     np.testing.assert_array_equal(fast.x, slow.x)
     np.testing.assert_array_equal(fast.u, slow.u)
     assert fast.stats["steps"] == slow.stats["steps"] and fast.stats["rhs_evaluations"] == slow.stats["rhs_evaluations"]
+
+
+def test_a_deployment_runs_identically_on_either_path():
+    """A campaign sample of the robots (plant's wheel radius 5 % off, start moved, the
+    piecewise-constant disturbance): the deployed loop on floats (``FloatLoop.deployed``)
+    gives the numpy path's run, step for step."""
+    from stlagc_cli.campaign import prepare
+    from stlagc_cli.campaign.sample import _deployment
+
+    ctx = prepare(ROOT / "specs" / "robots.yaml")
+    plant = check(ROOT / "specs" / "robots.yaml", {"R": 0.021}).plan
+    x0 = ctx.result.plan.x0 + 0.1
+    deployment = _deployment(ctx.design, 3, x0, {"R": 0.021}, None)
+    assert deployment.disturbance is not None
+    opts = ctx.options.model_copy(update={"horizon": 6.0})
+    runs = [simulate.simulate(ctx.result.plan, ctx.result.funnels, x0=x0, options=opts, deployment=deployment,
+                              plant=plant, float_path=fp) for fp in (True, False)]
+    np.testing.assert_array_equal(runs[0].t, runs[1].t)
+    np.testing.assert_array_equal(runs[0].x, runs[1].x)
+    np.testing.assert_array_equal(runs[0].u, runs[1].u)
+    assert runs[0].stats["steps"] == runs[1].stats["steps"] > 50
 
 
 def test_lean_bdf_is_scipys_bdf(monkeypatch):

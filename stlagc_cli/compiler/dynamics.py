@@ -135,12 +135,13 @@ class OmniRobot:
         """Member ``m``'s ``g`` on floats, entry for entry as :meth:`g`."""
         th = state[self.theta_offset]
         c, s = float(np.cos(th)), float(np.sin(th))
-        W = self._wheel_rows if self._wheels.ndim == 2 else self._wheel_rows[m]
+        (a0, a1, a2), (b0, b1, b2), w2 = self._wheel_rows if self._wheels.ndim == 2 else self._wheel_rows[m]
         G = [[0.0, 0.0, 0.0] for _ in state]
         p, q = self.p_offset, self.theta_offset
-        G[p] = [c * a - s * b for a, b in zip(W[0], W[1])]
-        G[p + 1] = [s * a + c * b for a, b in zip(W[0], W[1])]
-        G[q] = list(W[2])
+        # written out (three wheels): a campaign sample evaluates this ~70,000 times
+        G[p] = [c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2]
+        G[p + 1] = [s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2]
+        G[q] = list(w2)
         return G
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:

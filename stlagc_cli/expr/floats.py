@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .float_codegen import task_functions
 from .lowered import Const, Leaf, Op, _tape
 
 if TYPE_CHECKING:  # a task group of the plan; the IR itself sits below the compiler
@@ -110,6 +111,7 @@ class ScalarLiteral:
     reverse: tuple[tuple[int, object, int, int], ...]
     root_slot: int  # the slot when the literal is a bare leaf, else -1
     n_slots: int
+    tape: tuple = ()  # the entries, for :mod:`stlagc_cli.expr.float_codegen`
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -125,6 +127,11 @@ class ScalarTask:
     cols: tuple[tuple[int, ...] | int, ...]
     readers: tuple[tuple[int, ...], ...]
     getters: tuple  # operator.itemgetter per slot: x -> the slot's value(s)
+    #: the task written out (:func:`stlagc_cli.expr.float_codegen.task_functions`), or None:
+    #: ``gradient(x, eta) -> (rho, flat)``, ``value(x, eta) -> rho``, the columns of ``flat``
+    gradient: object = None
+    value: object = None
+    flat_cols: tuple[int, ...] = ()
 
     def leaves(self, x: list[float]) -> list:
         return [get(x) for get in self.getters]
@@ -167,7 +174,7 @@ def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> Scala
     leaf_at = tuple((k, e[1]) for k, e in enumerate(tape) if e[0] == _LEAF)
     ops = tuple((k, _forward_fn(e, k, smooth, fixed)) for k, e in enumerate(tape) if e[0] == _OP)
     reverse, root_slot = _unroll_reverse(tape, smooth)
-    return ScalarLiteral(fixed, leaf_at, ops, reverse, root_slot, len(cols))
+    return ScalarLiteral(fixed, leaf_at, ops, reverse, root_slot, len(cols), tuple(tape))
 
 
 
@@ -186,7 +193,10 @@ def prepare(group: TaskGroup, smoothing: float = 0.0) -> ScalarTask | None:
     reached = [{slot for _, _, slot, _ in lit.reverse if slot >= 0} | ({lit.root_slot} - {-1}) for lit in literals]
     readers = tuple(tuple(l for l, r in enumerate(reached) if s in r) for s in range(len(cols)))
     getters = tuple(getter(c[0]) for c in group.cols)
-    return ScalarTask(literals, cols, readers, getters)
+    task = ScalarTask(literals, cols, readers, getters)
+    written = task_functions(task, smoothing)
+    return task if written is None else dataclasses.replace(task, gradient=written[0], value=written[1],
+                                                            flat_cols=written[2])
 
 
 def getter(cols: np.ndarray):

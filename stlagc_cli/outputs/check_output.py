@@ -108,18 +108,27 @@ def funnel_records(result: CheckResult, agents: Sequence[int] | np.ndarray | Non
     else those of the global indices ``agents`` that are active)."""
     f = result.funnels
     ids = result.plan.layout.agent_ids()
-    chosen = np.flatnonzero(f.active) if agents is None else [a for a in np.asarray(agents, np.int64) if f.active[a]]
+    chosen = np.flatnonzero(f.active) if agents is None else np.asarray(
+        [a for a in np.asarray(agents, np.int64) if f.active[a]], np.int64)
+
+    def column(values, convert=_num) -> list:
+        # one gather and one tolist per column: indexing numpy element by element costs
+        # ~30 scalar reads per agent (a 1000-room check.json spent 0.06 s here)
+        return [convert(v) for v in np.asarray(values)[chosen].tolist()]
+
+    values = {p: column(f.values[p]) for p in PARAMS}
+    bounds = {p: (column(f.lo[p]), column(f.hi[p]), column(f.lo_closed[p], bool), column(f.hi_closed[p], bool))
+              for p in PARAMS}
+    rho0, rho0_exact, rho_opt = column(f.rho0), column(result.rho0_exact), column(f.rho_opt)
+    relaxed, agent_ids = column(f.relaxed, bool), column(ids, int)
     out = []
-    for a in chosen:
-        rec = {"id": int(ids[a])}
+    for n in range(len(chosen)):
+        rec = {"id": agent_ids[n]}
         for p in PARAMS:
-            rec[p] = _num(f.values[p][a])
-        rec["rho0"] = _num(f.rho0[a])
-        rec["rho0_exact"] = _num(result.rho0_exact[a])
-        rec["rho_opt"] = _num(f.rho_opt[a])
-        rec["intervals"] = {p: [_num(f.lo[p][a]), _num(f.hi[p][a]), bool(f.lo_closed[p][a]), bool(f.hi_closed[p][a])]
-                            for p in PARAMS}
-        rec["relaxed"] = bool(f.relaxed[a])
+            rec[p] = values[p][n]
+        rec["rho0"], rec["rho0_exact"], rec["rho_opt"] = rho0[n], rho0_exact[n], rho_opt[n]
+        rec["intervals"] = {p: [b[0][n], b[1][n], b[2][n], b[3][n]] for p, b in bounds.items()}
+        rec["relaxed"] = relaxed[n]
         out.append(rec)
     return out
 

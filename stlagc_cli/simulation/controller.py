@@ -135,12 +135,19 @@ class ClosedLoop:
         lo, hi = -1.0 + EDGE, -EDGE
         eta = self.smoothing.eta
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
-            rho, grads = scalar.smooth_with_gradient(task, xs, eta)
+            if task.gradient is not None:  # the task written out (expr/float_codegen.py): same numbers
+                rho, flat = task.gradient(xs, eta)
+            else:
+                rho, grads = scalar.smooth_with_gradient(task, xs, eta)
             e = (rho - rho_max) / gamma
             e = scalar.clip(e, lo, hi)
             eps = float(np.log(-(e + 1.0) / e))
             J = -1.0 / (gamma * e * (1.0 + e))
             coef = J * eps
+            if task.gradient is not None:
+                for c, g in zip(task.flat_cols, flat):
+                    acc[c] += coef * g
+                continue
             for cols, g in zip(task.cols, grads):
                 if type(cols) is int:
                     acc[cols] += coef * g
@@ -216,7 +223,8 @@ class ClosedLoop:
         worst = np.inf
         eta = self.smoothing.eta
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
-            e = (scalar.smooth(task, xs, eta) - rho_max) / gamma
+            rho = task.value(xs, eta) if task.value is not None else scalar.smooth(task, xs, eta)
+            e = (rho - rho_max) / gamma
             worst = min(worst, scalar.minimum(e + 1.0, -e))
         return worst
 

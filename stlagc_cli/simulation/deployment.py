@@ -69,6 +69,11 @@ class DeployedLoop:
         self.evaluations += 1 if x.ndim == 1 else x.shape[0]
         if self.plant is None:
             xdot = self.controller(t, x)
+        elif x.ndim == 1 and self.controller.float_loop is not None and self.plant.float_loop is not None:
+            try:  # a small team on floats (float_loop.py), bit for bit the line below
+                xdot = np.array(self.controller.float_loop.deployed(self.plant.float_loop, t, x))
+            except ArithmeticError:  # numpy's inf/nan semantics decide
+                xdot = self.plant.open_loop(x, self.controller.inputs(x, t))
         else:
             xdot = self.plant.open_loop(x, self.controller.inputs(x, t))
         if self.disturbance is not None:

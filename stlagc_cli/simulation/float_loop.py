@@ -22,9 +22,12 @@ float forms, per-member constants in a coupling term) keeps the numpy path.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..expr import floats as scalar
+from ..expr.float_codegen import value_function
 
 
 class FloatLoop:
@@ -46,6 +49,7 @@ class FloatLoop:
             literal = scalar.prepare_node(node, batch.cols)
             if literal is None or any(c.ndim == 2 and c.shape[1] < 2 for c in batch.cols):
                 return None
+            literal = value_function(literal) or functools.partial(scalar.value, literal)  # written out if it can be
             members = len(batch.rows)
             getters = [tuple(scalar.getter(c[m]) for c in batch.cols) for m in range(members)]
             key, r = (None, None) if shared is None else (shared[0], shared[2])
@@ -64,10 +68,10 @@ class FloatLoop:
         vectors: dict[int, list] = {}
         for rows, getters, literal, key, r in self.couplings:
             if key is None:
-                values = [scalar.value(literal, [get(xs) for get in g]) for g in getters]
+                values = [literal([get(xs) for get in g]) for g in getters]
             else:
                 if key not in vectors:
-                    vectors[key] = [scalar.value(literal, [get(xs) for get in g]) for g in getters]
+                    vectors[key] = [literal([get(xs) for get in g]) for g in getters]
                 values = [v[r] for v in vectors[key]]
             local: dict[int, float] = {}
             for row, v in zip(rows, values):
@@ -76,8 +80,8 @@ class FloatLoop:
                 h[row] += v
         return h
 
-    def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
-        xs = x.tolist()
+    def drift(self, xs: list[float]) -> tuple[list[float], list[list]]:
+        """``(f + h, G)`` of one state: ``kernel.drift`` on floats (``G`` per family, member)."""
         out = self.coupling(xs)
         blocks = []
         for model, off, count, n, _ in self.families:
@@ -89,19 +93,27 @@ class FloatLoop:
                     out[base + i] += fi
                 Gs.append(model.g_floats(m, state))
             blocks.append(Gs)
+        return out, blocks
+
+    def gains(self, xs: list[float]) -> list[list]:
+        """``G`` per family, member (what :meth:`drift` returns beside the drift)."""
+        return [[model.g_floats(m, xs[off + m * n:off + (m + 1) * n]) for m in range(count)]
+                for model, off, count, n, _ in self.families]
+
+    def inputs(self, xs: list[float], t: float, blocks: list[list]) -> list[list]:
+        """``u`` per family, member (eq. ``controller``, ``kernel.family_inputs``'s sums, left
+        to right), from this loop's weighted gradient and ``G`` blocks."""
         grad = self.loop.weighted_gradient_list(xs, t)
         sat = self.loop.saturation
+        us = []
         for (_, off, _, n, k_in), Gs in zip(self.families, blocks):
+            fam_u = []
             for m, G in enumerate(Gs):
-                base = off + m * n
-                g = grad[base:base + n]
-                # The omnidirectional robot spelled out: the general loop below computes the
-                # same sums, but costs 13 % more of the whole right-hand side.
+                g = grad[off + m * n:off + (m + 1) * n]
+                # The omnidirectional robot spelled out: the general loop computes the same sums.
                 if n == 3 and k_in == 3 and sat is None:
                     g0, g1, g2 = g
-                    u0, u1, u2 = [-(a * g0 + b * g1 + c * g2) for a, b, c in zip(*G)]
-                    for i, row in enumerate(G):
-                        out[base + i] += row[0] * u0 + row[1] * u1 + row[2] * u2
+                    fam_u.append([-(a * g0 + b * g1 + c * g2) for a, b, c in zip(*G)])
                     continue
                 u = []
                 for k in range(k_in):
@@ -112,6 +124,20 @@ class FloatLoop:
                     if sat is not None:
                         v = scalar.clip(v, sat[0], sat[1])
                     u.append(v)
+                fam_u.append(u)
+            us.append(fam_u)
+        return us
+
+    def add_input(self, out: list[float], blocks: list[list], us: list[list]) -> list[float]:
+        """``out + g u`` (``kernel.add_input``'s sums, left to right), in place."""
+        for (_, off, _, n, k_in), Gs, fam_u in zip(self.families, blocks, us):
+            for m, (G, u) in enumerate(zip(Gs, fam_u)):
+                base = off + m * n
+                if k_in == 3:
+                    u0, u1, u2 = u
+                    for i, row in enumerate(G):
+                        out[base + i] += row[0] * u0 + row[1] * u1 + row[2] * u2
+                    continue
                 for i in range(n):
                     if k_in == 0:
                         out[base + i] += 0.0
@@ -121,5 +147,18 @@ class FloatLoop:
                     for k in range(1, k_in):
                         acc = acc + row[k] * u[k]
                     out[base + i] += acc
-        return np.array(out)
+        return out
 
+    def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
+        xs = x.tolist()
+        out, blocks = self.drift(xs)
+        return np.array(self.add_input(out, blocks, self.inputs(xs, t, blocks)))
+
+    def deployed(self, plant: FloatLoop, t: float, x: np.ndarray) -> list[float]:
+        """``f_p + g_p u + h_p`` with ``u`` this loop's controller (``plant`` the plant's
+        loop): ``DeployedLoop``'s vector field on floats, as ``plant.open_loop(x,
+        controller.inputs(x, t))`` computes it."""
+        xs = x.tolist()
+        us = self.inputs(xs, t, self.gains(xs))
+        out, blocks = plant.drift(xs)
+        return plant.add_input(out, blocks, us)
