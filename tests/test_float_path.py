@@ -314,15 +314,27 @@ def test_vector_field_on_floats_is_the_numpy_one(path, sets):
             np.testing.assert_array_equal(fast.funnel_margin(t, x), slow.funnel_margin(t, x))  # NaN == NaN here
 
 
+def test_the_rooms_mix_floats_and_numpy():
+    """The rooms: one vectorised group of N - 4 rooms, four rooms with tasks of their own
+    evaluated on floats, in the groups' order."""
+    _, fast, slow = _loops(ROOT / "specs" / "rooms.yaml", {"N": 20.0})
+    assert fast.float_groups is None and fast.mixed_groups is not None and slow.mixed_groups is None
+    kinds = [one is None for _, one in fast.mixed_groups]
+    assert kinds.count(True) == 1 and kinds.count(False) == 4, kinds
+
+
 def test_the_robots_run_on_floats():
     """The robots are the case the float path is for: every group and the whole loop."""
     _, fast, _ = _loops(ROOT / "specs" / "robots.yaml", {})
     assert fast.float_groups is not None and fast.float_loop is not None
 
 
-@pytest.mark.parametrize("spec,horizon", [("robots.yaml", 6.0), ("example1.yaml", None), ("unicycles.yaml", None)])
-def test_whole_runs_are_identical_on_either_path(spec, horizon):
-    res = check(ROOT / "specs" / spec, {})
+@pytest.mark.parametrize("spec,horizon,sets", [("robots.yaml", 6.0, {}), ("example1.yaml", None, {}),
+                                               ("unicycles.yaml", None, {}), ("rooms.yaml", None, {"N": 60.0})])
+def test_whole_runs_are_identical_on_either_path(spec, horizon, sets):
+    """Every path on floats: the robots' whole loop, the rooms' one-member groups beside the
+    vectorised family (``ClosedLoop.mixed_groups``)."""
+    res = check(ROOT / "specs" / spec, sets)
     opts = res.plan.options.simulation.model_copy(update={"horizon": horizon})
     fast = simulate.simulate(res.plan, res.funnels, options=opts)
     slow = simulate.simulate(res.plan, res.funnels, options=opts, float_path=False)

@@ -127,13 +127,15 @@ def test_arrow_columns_from_buffers_equal_pyarrow_array(values):
 
 
 def test_a_small_run_writes_its_directory_without_importing_zarr_or_pandas(tmp_path):
-    """What a 1000-room process saved (0.2 s zarr, 0.3 s pandas through pyarrow.array)."""
+    """What a 1000-room process saved (0.2 s zarr, 0.3 s pandas through pyarrow.array, 0.06 s
+    pyarrow.compute through a dictionary array's cast)."""
     import subprocess
     import sys
 
     code = ("import sys; from stlagc_cli.run import RunOptions, run; "
             f"r = run({str(SPECS / 'rooms.yaml')!r}, {{'N': 30}}, RunOptions(out={str(tmp_path / 'o')!r})); "
-            "assert r.success; print(sorted(m for m in ('zarr', 'pandas', 'pyarrow') if m in sys.modules))")
+            "assert r.success; print(sorted(m for m in ('zarr', 'pandas', 'pyarrow', 'pyarrow.compute') "
+            "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["['pyarrow']"]

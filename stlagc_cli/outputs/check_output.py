@@ -51,6 +51,15 @@ def _num(v) -> float | str | None:
     return v
 
 
+def _nums(values) -> list:
+    """:func:`_num` of every element of a 1-D array, the finite ones in one ``tolist``."""
+    a = np.asarray(values, dtype=float)
+    out = a.tolist()
+    for k in np.flatnonzero(~np.isfinite(a)).tolist():
+        out[k] = _num(out[k])
+    return out
+
+
 def agent_records(result: CheckResult, agents: Sequence[int] | np.ndarray | None = None) -> list[dict]:
     """The ``agents`` entries of ``check.json``: one record per agent (default: every agent,
     in layout order; else the global indices ``agents``). A Python loop over the agents, so
@@ -111,10 +120,11 @@ def funnel_records(result: CheckResult, agents: Sequence[int] | np.ndarray | Non
     chosen = np.flatnonzero(f.active) if agents is None else np.asarray(
         [a for a in np.asarray(agents, np.int64) if f.active[a]], np.int64)
 
-    def column(values, convert=_num) -> list:
+    def column(values, convert=None) -> list:
         # one gather and one tolist per column: indexing numpy element by element costs
         # ~30 scalar reads per agent (a 1000-room check.json spent 0.06 s here)
-        return [convert(v) for v in np.asarray(values)[chosen].tolist()]
+        picked = np.asarray(values)[chosen]
+        return _nums(picked) if convert is None else [convert(v) for v in picked.tolist()]
 
     values = {p: column(f.values[p]) for p in PARAMS}
     bounds = {p: (column(f.lo[p]), column(f.hi[p]), column(f.lo_closed[p], bool), column(f.hi_closed[p], bool))

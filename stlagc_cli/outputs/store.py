@@ -173,14 +173,18 @@ def strings_column(v: np.ndarray):
     if distinct is None:
         return None
     data = [t.encode() for t in distinct]
-    offsets = np.concatenate([[0], np.cumsum([len(b) for b in data], dtype=np.int64)]).astype(np.int32)
-    dictionary = pa.Array.from_buffers(pa.string(), len(data), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))])
-    indices = np.zeros(len(obj), np.int32)
-    indices[~absent] = codes
+    row_bytes = np.zeros(len(obj), np.int64)
+    row_bytes[~absent] = np.array([len(b) for b in data], np.int64)[codes]
+    offsets = np.concatenate([[0], np.cumsum(row_bytes)])
+    if offsets[-1] >= 2**31:  # past a string array's 32-bit offsets
+        return None
+    # the rows' texts back to back (a null row holds none): built here rather than through
+    # a dictionary array and ``cast``, which imports pyarrow.compute (~0.06 s)
+    body = b"".join([data[c] for c in codes.tolist()])
     nulls = int(absent.sum())
     validity = pa.py_buffer(np.packbits(~absent, bitorder="little")) if nulls else None
-    index_array = pa.Array.from_buffers(pa.int32(), len(obj), [validity, pa.py_buffer(indices)], null_count=nulls)
-    return pa.DictionaryArray.from_arrays(index_array, dictionary).cast(pa.string())
+    return pa.Array.from_buffers(pa.string(), len(obj), [validity, pa.py_buffer(offsets.astype(np.int32)),
+                                                         pa.py_buffer(body)], null_count=nulls)
 
 
 def _distinct_texts(present: np.ndarray):

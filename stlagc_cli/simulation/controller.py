@@ -102,6 +102,16 @@ class ClosedLoop:
         self.float_groups = None if any(p is None for p in prepared) else [
             (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0]))
             for p, gf in zip(prepared, self.groups)]
+        # A large family beside a few one-member tasks (the rooms: 996 rooms in one group, four
+        # rooms with a task of their own): one state evaluates the one-member groups on
+        # floats and the others vectorised, group by group in order, so the sums are the
+        # numpy path's. At 1000 rooms the four small groups were 184 of a 407 us right-hand side.
+        self.mixed_groups = None
+        if self.float_groups is None and any(p is not None for p in prepared):
+            self.mixed_groups = [
+                (gf, None if p is None or not all(gf.distinct) else
+                 (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0])))
+                for p, gf in zip(prepared, self.groups)]
         self._gamma_memo: tuple = (None, [])
         self.float_loop = FloatLoop.build(self)
 
@@ -121,7 +131,29 @@ class ClosedLoop:
                 return self._weighted_gradient_floats(x, t)
             except ArithmeticError:  # e.g. a division by zero: numpy's inf/nan semantics decide
                 pass
+        if self.mixed_groups is not None and x.ndim == 1:
+            try:
+                return self._weighted_gradient_mixed(x, t)
+            except ArithmeticError:
+                pass
         return kernel.weighted_gradient(self.groups, x, t)
+
+    def _weighted_gradient_mixed(self, x: np.ndarray, t: float) -> np.ndarray:
+        """:meth:`weighted_gradient` of one state, one-member groups on floats, the others by
+        ``kernel.add_group_gradient``, in the groups' order (bitwise the numpy path)."""
+        acc = np.zeros(x.shape)
+        xs = None
+        for gf, one in self.mixed_groups:
+            if one is None:
+                kernel.add_group_gradient(acc, gf, x, t)
+                continue
+            xs = x.tolist() if xs is None else xs
+            task, rho_max, g0, gi, l = one
+            gamma = (g0 - gi) * float(np.exp(-l * t)) + gi
+            coef, cols, grad = self._float_group_terms(task, rho_max, gamma, xs)
+            for c, g in zip(cols, grad):
+                acc[c] += coef * g
+        return acc
 
     def _weighted_gradient_floats(self, x: np.ndarray, t: float) -> np.ndarray:
         """:meth:`weighted_gradient` of one state, every group of one member, on floats: the
@@ -132,29 +164,29 @@ class ClosedLoop:
     def weighted_gradient_list(self, xs: list[float], t: float) -> list[float]:
         """The float weighted gradient as a list (:mod:`stlagc_cli.simulation.float_loop` reads it)."""
         acc = [0.0] * len(xs)
-        lo, hi = -1.0 + EDGE, -EDGE
-        eta = self.smoothing.eta
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
-            if task.gradient is not None:  # the task written out (expr/float_codegen.py): same numbers
-                rho, flat = task.gradient(xs, eta)
-            else:
-                rho, grads = scalar.smooth_with_gradient(task, xs, eta)
-            e = (rho - rho_max) / gamma
-            e = scalar.clip(e, lo, hi)
-            eps = float(np.log(-(e + 1.0) / e))
-            J = -1.0 / (gamma * e * (1.0 + e))
-            coef = J * eps
-            if task.gradient is not None:
-                for c, g in zip(task.flat_cols, flat):
-                    acc[c] += coef * g
-                continue
-            for cols, g in zip(task.cols, grads):
-                if type(cols) is int:
-                    acc[cols] += coef * g
-                else:
-                    for c, gc in zip(cols, g):
-                        acc[c] += coef * gc
+            coef, cols, grad = self._float_group_terms(task, rho_max, gamma, xs)
+            for c, g in zip(cols, grad):
+                acc[c] += coef * g
         return acc
+
+    def _float_group_terms(self, task, rho_max: float, gamma: float, xs: list[float]):
+        """``(J eps, columns, d rho / d x_columns)`` of a one-member group on floats, slot by
+        slot and component by component: the order in which the numpy path adds them."""
+        eta = self.smoothing.eta
+        if task.gradient is not None:  # the task written out (expr/float_codegen.py): same numbers
+            rho, grad = task.gradient(xs, eta)
+            cols = task.flat_cols
+        else:
+            rho, grads = scalar.smooth_with_gradient(task, xs, eta)
+            cols, grad = [], []
+            for c, g in zip(task.cols, grads):
+                cols.extend([c] if type(c) is int else c)
+                grad.extend([g] if type(c) is int else g)
+        e = scalar.clip((rho - rho_max) / gamma, -1.0 + EDGE, -EDGE)
+        eps = float(np.log(-(e + 1.0) / e))
+        J = -1.0 / (gamma * e * (1.0 + e))
+        return J * eps, cols, grad
 
     def _float_gammas(self, t: float) -> list[float]:
         """``gamma_j(t)`` of every float group (as :meth:`GroupFunnel.gamma` computes it), kept
@@ -196,6 +228,10 @@ class ClosedLoop:
                 return self.float_loop(t, x)
             except ArithmeticError:  # numpy's inf/nan semantics decide
                 pass
+        if self.mixed_groups is not None and x.ndim == 1:  # kernel.vector_field, the gradient mixed
+            xdot, G = kernel.drift(self.families, self.coupling, x)
+            u = kernel.family_inputs(self.families, x, self.weighted_gradient(x, t), self.m, self.saturation, G)
+            return kernel.add_input(self.families, xdot, G, u, x)
         return kernel.vector_field(self.families, self.groups, self.coupling, self.m, self.saturation, t, x)
 
     def open_loop(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:

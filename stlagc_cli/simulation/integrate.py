@@ -303,13 +303,21 @@ def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarr
     return U, rho_e, rho_s, lower, upper
 
 
+def sample_rows(n_state: int) -> int:
+    """Samples whose inputs are computed in one batched evaluation: the controller's
+    per-call cost is Python's at small N (1000 rooms: 0.15 s row by row, 0.03 s in
+    blocks), while a block's temporaries (a few ``(B, n)`` arrays) stay ~32 MB at any N."""
+    return max(1, min(64, (1 << 22) // max(1, n_state)))
+
+
 def sample_signals(plan: Plan, loop, t: np.ndarray, X: np.ndarray):
     """``(u, rho_exact, rho_smooth)`` at the samples ``t`` (K,), ``X`` (K, n).
 
-    Row by row in time: the rows of a chunk come out bitwise equal to the same rows of
-    the whole run.
+    Rows are independent (the inputs in blocks of :func:`sample_rows` samples, element by
+    element one row's arithmetic): the rows of a chunk come out bitwise equal to the same
+    rows of the whole run.
     """
-    U = kernel.input_samples(loop.inputs, t, X, plan.layout.n_input)
+    U = kernel.input_samples(loop.inputs, t, X, plan.layout.n_input, sample_rows(plan.layout.n_state))
     A = plan.layout.n_agents
     rho_e = np.full((len(t), A), np.inf)
     rho_s = np.full((len(t), A), np.inf)

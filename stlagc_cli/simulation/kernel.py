@@ -122,22 +122,27 @@ def modulated_errors(groups, x, t):
     return [np.where(gf.active, (gf.rho(x) - gf.rho_max) / gf.gamma(t), -0.5) for gf in groups]
 
 
+def add_group_gradient(acc, gf, x, t):
+    """``acc += J_j eps_j d rho_j / d x`` for the members of one group (``acc`` of the shape of ``x``)."""
+    rho, grads = gf.rho_grad(x)
+    gamma = gf.gamma(t)
+    e = np.clip((rho - gf.rho_max) / gamma, -1.0 + EDGE, -EDGE)
+    eps = np.log(-(e + 1.0) / e)  # eq. eq:epsilon
+    J = -1.0 / (gamma * e * (1.0 + e))  # eq. eq:J
+    coef = np.where(gf.active, J * eps, 0.0)
+    for cols, g, once in zip(gf.cols, grads, gf.distinct):
+        w = coef * g if cols.ndim == 1 else coef[..., None] * g
+        if once:  # no column twice in the slot: the same sums as bincount, one call
+            acc[..., cols] += w
+        else:
+            scatter_add(acc, cols, w)
+
+
 def weighted_gradient(groups, x, t):
     """``sum_j J_j eps_j d rho_j / d x`` (eqs. ``eq:epsilon``, ``eq:J``), of the shape of ``x``."""
     acc = np.zeros(x.shape)
     for gf in groups:
-        rho, grads = gf.rho_grad(x)
-        gamma = gf.gamma(t)
-        e = np.clip((rho - gf.rho_max) / gamma, -1.0 + EDGE, -EDGE)
-        eps = np.log(-(e + 1.0) / e)  # eq. eq:epsilon
-        J = -1.0 / (gamma * e * (1.0 + e))  # eq. eq:J
-        coef = np.where(gf.active, J * eps, 0.0)
-        for cols, g, once in zip(gf.cols, grads, gf.distinct):
-            w = coef * g if cols.ndim == 1 else coef[..., None] * g
-            if once:  # no column twice in the slot: the same sums as bincount, one call
-                acc[..., cols] += w
-            else:
-                scatter_add(acc, cols, w)
+        add_group_gradient(acc, gf, x, t)
     return acc
 
 
@@ -354,9 +359,17 @@ def run_outcome(solver, stop, events, families, groups, agent_ids, x0, steps=0):
     return success, message, left
 
 
-def input_samples(inputs, t, X, n_input):
-    """``u`` at every sample, ``(K, m)``: ``inputs(x, t)`` row by row (one ``(K, m)`` array)."""
+def input_samples(inputs, t, X, n_input, rows=1):
+    """``u`` at every sample, ``(K, m)``: ``inputs(x, t)`` on ``rows`` samples at a time (one
+    ``(K, m)`` array). With ``rows > 1`` ``inputs`` takes a batch ``(B, n)`` at times ``(B, 1)``;
+    element by element the arithmetic is that of one row (the emitted program, whose
+    controller is specialised to one state, passes 1)."""
     U = np.empty((len(t), n_input))
+    if rows > 1:
+        t = np.asarray(t, dtype=float)
+        for k in range(0, len(t), rows):
+            U[k:k + rows] = inputs(X[k:k + rows], t[k:k + rows, None])
+        return U
     for k in range(len(t)):
         U[k] = inputs(X[k], t[k])
     return U
@@ -365,5 +378,5 @@ def input_samples(inputs, t, X, n_input):
 #: What ``stlagc compile --emit`` copies into the standalone program, in this order
 #: (``EDGE`` is written as its value).
 COPIED = (GroupFunnel, FamilyBlock, InputLimits, soft_clip, limit_inputs, scatter_add, transpose_apply, apply,
-          modulated_errors, weighted_gradient, family_inputs, drift, add_input, vector_field, input_measures,
+          modulated_errors, add_group_gradient, weighted_gradient, family_inputs, drift, add_input, vector_field, input_measures,
           funnel_margin, sampled_margin, stop_margin, leavers, singular, initial_events, run_outcome, input_samples)
