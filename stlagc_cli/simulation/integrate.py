@@ -304,10 +304,12 @@ def sample_arrays(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X: np.ndarr
 
 
 def sample_rows(n_state: int) -> int:
-    """Samples whose inputs are computed in one batched evaluation: the controller's
-    per-call cost is Python's at small N (1000 rooms: 0.15 s row by row, 0.03 s in
-    blocks), while a block's temporaries (a few ``(B, n)`` arrays) stay ~32 MB at any N."""
-    return max(1, min(64, (1 << 22) // max(1, n_state)))
+    """Samples whose inputs are computed in one batched evaluation. At small N the
+    controller's cost per call is Python's (1000 rooms: 0.15 s row by row, 0.03 s in blocks
+    of 64); at large N a block's scatter ``acc[..., cols] += w`` leaves the cache (10^5
+    rooms: 0.56 s per 40 rows in blocks against 0.34 s row by row), so blocks hold at most
+    2^16 values (512 kB) and from 65,536 states it is row by row."""
+    return max(1, min(64, (1 << 16) // max(1, n_state)))
 
 
 def sample_signals(plan: Plan, loop, t: np.ndarray, X: np.ndarray):
