@@ -14,8 +14,8 @@ ideal ``sum(sample time) / workers``. The Dask tables are checked equal to the s
 interleaves the configurations instead: the samples are split into ``rounds`` campaigns
 (seeds ``seed``, ``seed + 1``, ...) and each round runs the sequential loop (in a fresh
 process: this one holds the clusters' schedulers), every Dask
-configuration and the shell loop on its samples, one after another, so that every ratio
-compares runs minutes apart, not half an hour (this host's speed drifts by tens of per cent
+configuration and the shell loop on its samples, one after another (round r starting
+with the r-th configuration), so that every ratio compares runs minutes apart, not half an hour (this host's speed drifts by tens of per cent
 over half an hour). The Dask clusters are started once (their start is counted once in the
 overhead) and every round submits to them by address, as ``--scheduler`` does.
 """
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import subprocess
@@ -164,18 +165,34 @@ def interleaved(args) -> dict:
             ctx = dataclasses.replace(base, design=dataclasses.replace(base.design, samples=per_round,
                                                                        seed=base.design.seed + r))
             row: dict = {"seed": ctx.design.seed}
-            seq, row["sequential_s"] = _sequential_elsewhere(args.spec, per_round, ctx.design.seed)
-            row["sample_time_sum_s"] = sum(x["wall_time_s"] for x in seq)
-            for w in workers:
+            tables: dict = {}
+
+            def sequential_loop(ctx=ctx, row=row, tables=tables):
+                tables["seq"], row["sequential_s"] = _sequential_elsewhere(args.spec, per_round, ctx.design.seed)
+                row["sample_time_sum_s"] = sum(x["wall_time_s"] for x in tables["seq"])
+
+            def on_dask(w, ctx=ctx, row=row, tables=tables):
                 with tempfile.TemporaryDirectory() as d:
                     t = time.perf_counter()
                     run_campaign(ctx, d, scheduler=clusters[w][1].scheduler_address)
                     wall = time.perf_counter() - t
-                    rows = pq.read_table(Path(d) / RUNS).to_pylist()
-                row[f"dask_{w}w"] = {"wall_s": wall, "sample_time_sum_s": sum(x["wall_time_s"] for x in rows),
-                                     "same_table": _same(seq, rows)}
-            with tempfile.TemporaryDirectory() as d:
-                row["shell_s"] = _shell_loop(ctx, range(per_round), Path(d))
+                    tables[w] = pq.read_table(Path(d) / RUNS).to_pylist()
+                row[f"dask_{w}w"] = {"wall_s": wall, "sample_time_sum_s": sum(x["wall_time_s"] for x in tables[w])}
+
+            def shell_loop(ctx=ctx, row=row):
+                with tempfile.TemporaryDirectory() as d:
+                    row["shell_s"] = _shell_loop(ctx, range(per_round), Path(d))
+
+            # each round starts with another configuration, so that a drift of the host's speed
+            # within a round does not always favour the same one
+            steps = [sequential_loop] + [functools.partial(on_dask, w) for w in workers] + [shell_loop]
+            row["order"] = [getattr(f, "__name__", None) or f"dask_{f.args[0]}w" for f in steps]
+            k = r % len(steps)
+            row["order"] = row["order"][k:] + row["order"][:k]
+            for step in steps[k:] + steps[:k]:
+                step()
+            for w in workers:
+                row[f"dask_{w}w"]["same_table"] = _same(tables["seq"], tables[w])
             rounds.append(row)
             print(json.dumps({"round": r, **row}), file=sys.stderr, flush=True)
     finally:
