@@ -395,3 +395,13 @@ def test_a_one_member_group_reads_its_own_columns():
             assert np.array_equal(np.atleast_1d(leaf), np.atleast_1d(cols[0]).astype(float)), (t.text, leaf, cols)
     with pytest.raises(dataclasses.FrozenInstanceError):
         task.cols = ()
+
+
+def test_the_one_exec_refuses_text_in_generated_source():
+    """``ops.compile_own_source`` is the package's only ``exec``: generated source is table
+    templates, names and integer positions; a string literal (text) is refused."""
+    from stlagc_cli.expr.ops import compile_own_source
+
+    assert compile_own_source("def f(x):\n    return x + 1\n", "<t>", {}, "f")(1) == 2
+    with pytest.raises(ValueError, match="string literal"):
+        compile_own_source("def f(x):\n    return __import__('os')\n", "<t>", {}, "f")

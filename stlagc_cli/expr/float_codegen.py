@@ -26,6 +26,8 @@ import functools
 
 import numpy as np
 
+from .ops import compile_own_source
+
 #: what the generated functions may call (the table's float templates read these names)
 _CALLS = {"_exp": np.exp, "_log": np.log}
 
@@ -107,10 +109,7 @@ def _function(name: str, lines: list[str], result: str) -> str:
 def _compiled(source: str):
     from . import floats
 
-    scope: dict = {}
-    namespace = dict(floats._NAMESPACE) | _CALLS
-    exec(compile(source, "<stlagc float task>", "exec"), namespace, scope)  # noqa: S102 - table text, no spec text
-    return scope["make"]
+    return compile_own_source(source, "<stlagc float task>", dict(floats._NAMESPACE) | _CALLS, "make")
 
 
 def _soft_min(roots: list[str]) -> tuple[list[str], list[str] | None]:

@@ -37,6 +37,7 @@ import numpy as np
 
 from .float_codegen import task_functions
 from .lowered import Const, Leaf, Op, _tape
+from .ops import compile_own_source
 
 if TYPE_CHECKING:  # a task group of the plan; the IR itself sits below the compiler
     from ..compiler.plan import TaskGroup
@@ -235,10 +236,8 @@ def _scalar_case(entry) -> bool:
 def _compiled(params: str, body: str, factory: str):
     """``factory`` of ``lambda params: body`` (one of the table's float templates, with the
     tape positions or the components as names)."""
-    scope: dict = {}
     source = f"def make({factory}):\n    return lambda {params}: {body}\n"
-    exec(compile(source, "<stlagc float op>", "exec"), _NAMESPACE, scope)  # noqa: S102 - the table's own text
-    return scope["make"]
+    return compile_own_source(source, "<stlagc float op>", _NAMESPACE, "make")
 
 
 def _forward_fn(entry, k: int, smooth: float, fixed: tuple):

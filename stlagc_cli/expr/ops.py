@@ -221,11 +221,34 @@ class Rule:
         return self.structural is not None or self.float_value is not None
 
 
+def compile_own_source(source: str, filename: str, namespace: dict, name: str) -> Callable:
+    """``name`` defined by ``source``: the package's one ``exec``.
+
+    ``source`` is assembled by the package from the float and numpy templates of this table,
+    its own identifiers and integer tape positions (``ops``, ``floats``, ``float_codegen``);
+    a scenario's expressions are lowered to trees first and its numbers are passed to the
+    compiled functions as arguments. A string literal in ``source`` would be the only way
+    text could travel into it, and the templates hold none, so one is refused."""
+    code = compile(source, filename, "exec")
+    if any(isinstance(c, (str, bytes)) for c in _constants(code)):
+        raise ValueError(f"refusing to compile {filename}: generated source holds a string literal")
+    scope: dict = {}
+    exec(code, namespace, scope)  # noqa: S102 - package text only (above)
+    return scope[name]
+
+
+def _constants(code):
+    """Every constant of a code object and the code objects nested in it."""
+    for c in code.co_consts:
+        if hasattr(c, "co_consts"):
+            yield from _constants(c)
+        else:
+            yield c
+
+
 def _compile(source: str, name: str, op: str) -> Callable:
     """A function from one of this module's templates (never from scenario text)."""
-    scope: dict = {}
-    exec(compile(source, f"<stlagc op {op}: {name}>", "exec"), NAMESPACE, scope)  # noqa: S102 - our own text
-    return scope[name]
+    return compile_own_source(source, f"<stlagc op {op}: {name}>", NAMESPACE, name)
 
 
 def _unary(name: str, curvature: Curvature, value: str, adjoint: str, float_value: str | None,
