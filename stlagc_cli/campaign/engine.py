@@ -7,7 +7,8 @@
   because each wake-up of a worker's event loop takes the GIL from the simulation running in
   the worker's task thread (README, "Campaigns on a cluster", says how to start workers so).
 * The context (checked plan, funnels, design) is scattered to the workers once; a task is
-  a batch of sample indices, sized so that scheduling costs little next to simulating.
+  a batch of sample indices, sized so that scheduling costs little next to simulating, the
+  last batches shrinking to single samples (:func:`batch_layout`).
 * Every finished batch is written by the client as ``DIR/batches/batch-NNNNNN.parquet``
   (temporary name, fsync, rename), so ``resume`` continues an interrupted campaign without
   redoing or duplicating a sample: a batch is either on disk whole or not at all. A batch
@@ -44,13 +45,33 @@ TASKS_PER_WORKER = 25
 
 def batch_size(design_batch: int | None, samples: int, workers: int) -> int:
     """Samples per task: the design's, or about :data:`TASKS_PER_WORKER` tasks per worker (at
-    most 50 samples each). The campaign ends when the slowest worker finishes its last task,
-    so a worker idles about half a task at the end: with 25 tasks each that is ~2 % of the
-    campaign (with 4, as before, ~12 %), while a task's own cost (scheduling, one Parquet
-    file) stays a few milliseconds against seconds of simulation."""
+    most 50 samples each), so that a task's own cost (scheduling, one Parquet file) stays a few
+    milliseconds against seconds of simulation."""
     if design_batch:
         return int(design_batch)
     return max(1, min(50, math.ceil(samples / (TASKS_PER_WORKER * max(1, workers)))))
+
+
+def batch_layout(size: int, samples: int, tail_workers: int | None = None) -> list[range]:
+    """The campaign's batches: consecutive sample ranges covering ``range(samples)`` once.
+
+    With ``tail_workers`` (the default batches) the last ones shrink, guided self-scheduling
+    style: a batch takes ``ceil(rest / (2 * tail_workers))`` of the ``rest`` samples, at most
+    ``size``. The campaign ends when the slowest worker finishes its last task, so with equal
+    batches one worker idles about half a batch at the end (200 robots samples on 2 workers:
+    batches of 4, ~2 samples idle, ~1 % of the wall time); with the shrinking tail the last
+    tasks are single samples and the idle end is about half a sample. Dask runs the tasks in
+    submission order, so the large batches go first. Without ``tail_workers`` (a batch size the
+    design fixed) every batch but the last has ``size`` samples.
+    """
+    size = max(1, int(size))
+    out, lo = [], 0
+    while lo < samples:
+        rest = samples - lo
+        n = size if tail_workers is None else min(size, max(1, math.ceil(rest / (2 * tail_workers))))
+        out.append(range(lo, lo + min(n, rest)))
+        lo += n
+    return out
 
 
 def batch_path(directory: Path, b: int) -> Path:
@@ -190,9 +211,10 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
     bar = Progress(design.samples, progress)
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        size = _resumed_batch(directory) or batch_size(design.batch, design.samples, n_workers)
-        batches = [list(range(lo, min(lo + size, design.samples))) for lo in range(0, design.samples, size)]
-        _write_manifest(directory, ctx, size)
+        size, tail = _resumed_layout(directory) or (batch_size(design.batch, design.samples, n_workers),
+                                                    None if design.batch else n_workers)
+        batches = [list(r) for r in batch_layout(size, design.samples, tail)]
+        _write_manifest(directory, ctx, size, tail)
         todo = [b for b in range(len(batches)) if b not in done]
         bar.done = sum(len(batches[b]) for b in done if b < len(batches))
         shipped = client.scatter(ctx, broadcast=True)
@@ -302,18 +324,24 @@ def _write_worst(directory: Path, ctx: Context, rows: list[dict]) -> None:
     write_atomic(directory / WORST, lambda f: f.write(text.encode()))
 
 
-def _resumed_batch(directory: Path) -> int | None:
-    """A resumed campaign keeps its batch size, whatever the number of workers now."""
+def _resumed_layout(directory: Path) -> tuple[int, int | None] | None:
+    """A resumed campaign keeps its batches (size and shrinking tail), whatever the number of
+    workers now: (size, tail_workers) from ``DIR/campaign.json``, or None for a new campaign."""
     path = directory / "campaign.json"
-    batch = json.loads(path.read_text()).get("batch") if path.exists() else None
-    return int(batch) if isinstance(batch, int) else None
+    manifest = json.loads(path.read_text()) if path.exists() else {}
+    batch, tail = manifest.get("batch"), manifest.get("tail_workers")
+    if not isinstance(batch, int):
+        return None
+    return batch, (tail if isinstance(tail, int) else None)
 
 
-def _write_manifest(directory: Path, ctx: Context, size: int) -> None:
+def _write_manifest(directory: Path, ctx: Context, size: int, tail_workers: int | None) -> None:
     """What the batches on disk were computed for, so ``resume`` refuses another campaign."""
     design = ctx.design
     manifest = {"scenario": ctx.source[0], "seed": design.seed, "samples": design.samples, "batch": size,
                 "dimensions": [d.name for d in design.dimensions]}
+    if tail_workers is not None:  # the layout of batch_layout's shrinking tail
+        manifest["tail_workers"] = tail_workers
     path = directory / "campaign.json"
     if path.exists():
         old = json.loads(path.read_text())
