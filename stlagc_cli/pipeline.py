@@ -255,6 +255,30 @@ def check(path: str | Path, sets: Mapping[str, float] | None = None, *, text: st
                        s.contracts, s.inputs_at_start)
 
 
+#: The front end: what a deployment's plant needs (its model compiled with other parameters).
+FRONT_END = STAGES[:2]
+
+
+def compile_plant(text: str, file: str, sets: Mapping[str, float]) -> Plan:
+    """The plan of the scenario ``text`` with the parameters ``sets``, through the front end only.
+
+    A deployment's plant (``deployment:`` parameters, a campaign's ``plant:`` samples with
+    ``resynthesise: false``) is driven by the nominal controller, so the analysis stages, which
+    judge a controller synthesised for a model, have nothing to say about it: ``stlagc simulate``
+    and ``stlagc sweep`` both build the plant here, so a campaign's sample and its scenario
+    (``worst.yaml``) are run alike.
+
+    Raises
+    ------
+    StlagcError
+        The front end's errors for those values (e.g. a wheel radius sampled below zero).
+    """
+    s = Checking(file, sets, Collector(), text)
+    for _, stage in FRONT_END:
+        s = stage(s)
+    return s.plan
+
+
 def check_text(text: str, file: str, sets: Mapping[str, float] | None = None) -> CheckResult:
     """:func:`check` of a scenario given as text (``file`` names it in diagnostics)."""
     return check(file, sets, text=text)
@@ -265,4 +289,5 @@ def reanalyse(result: CheckResult, x0: np.ndarray) -> CheckResult:
     return check(result.plan.file, result.plan.parameters, text=result.source_text, x0=x0)
 
 
-__all__ = ["CheckResult", "Checking", "STAGES", "check", "check_text", "reanalyse", "StlagcError"]
+__all__ = ["CheckResult", "Checking", "FRONT_END", "STAGES", "check", "check_text", "compile_plant", "reanalyse",
+           "StlagcError"]

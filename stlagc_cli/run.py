@@ -198,16 +198,14 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
 
 def deployed_plant(result: CheckResult):
     """The plant's plan when the scenario's ``deployment:`` changes parameters, else None: the
-    scenario compiled again with those values (the controller keeps ``result``'s plan)."""
+    scenario compiled again with those values (the controller keeps ``result``'s plan), by
+    :func:`~stlagc_cli.pipeline.compile_plant`, as a campaign's sample builds it."""
     dep = result.deployment
     if dep is None or not dep.parameters:
         return None
-    from .pipeline import check_text
+    from .pipeline import compile_plant
 
-    plant = check_text(result.source_text, result.plan.file, dict(result.plan.parameters) | dep.parameters)
-    if not plant.ok:
-        raise StlagcError([d for d in plant.diagnostics if d.severity.value == "error"])
-    return plant.plan
+    return compile_plant(result.source_text, result.plan.file, dict(result.plan.parameters) | dep.parameters)
 
 
 def resolve_simulation_options(result: CheckResult, overrides: Mapping[str, Any] | None = None) -> SimulationOptions:

@@ -17,7 +17,8 @@ import numpy as np
 from ..analysis import psi_robustness
 from ..language.scenario import SimulationOptions
 from ..outputs.results_dir import make_verdict
-from ..pipeline import CheckResult, check_text, reanalyse
+from ..diagnostics import StlagcError
+from ..pipeline import CheckResult, check_text, compile_plant, reanalyse
 from ..compiler.deployment import DeploymentPlan
 from ..language.sweep import DisturbanceDraw
 from ..compiler.sweep_design import Design
@@ -79,11 +80,13 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
     row: dict = {"sample": int(index)}
     try:
         if plant_params:
-            perturbed = check_text(ctx.source[1], ctx.source[0], plant_params)  # the perturbed plant
-            if design.resynthesise:
-                controller = perturbed  # re-tuned for this deployment: controller and plant agree
-            else:
-                plant = perturbed.plan  # the controller keeps the nominal funnels and gains
+            try:
+                if design.resynthesise:  # re-tuned for this deployment: controller and plant agree
+                    controller = check_text(ctx.source[1], ctx.source[0], plant_params)
+                else:  # the controller keeps the nominal funnels and gains; the plant is only compiled
+                    plant = compile_plant(ctx.source[1], ctx.source[0], plant_params)
+            except StlagcError as exc:  # a sampled value the model refuses: this sample's row says so
+                raise _Refused(str(exc)) from None
         x0 = controller.plan.x0.copy()
         for d, v in zip(design.dimensions, values):
             if d.kind == "x0":
