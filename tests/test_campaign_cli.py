@@ -41,7 +41,7 @@ def _simulated_min_robustness(scenario: Path, out: Path) -> float:
 @pytest.mark.slow
 def test_ctrl_c_stops_the_cli_cleanly_and_resume_completes_each_sample_once(tmp_path):
     out = tmp_path / "camp"
-    samples = 400  # 200 batches of 2: far more than the time to the first one
+    samples = 160  # 80 batches of 2 (~0.1 s a sample): the run would last ~40x the time to its second batch
     proc = subprocess.Popen([sys.executable, "-m", "stlagc_cli", "sweep", str(SPEC), "--out", str(out),
                              "--workers", "1", "--samples", str(samples)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
