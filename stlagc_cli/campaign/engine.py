@@ -68,8 +68,8 @@ def batch_layout(size: int, samples: int, tail_workers: int | None = None) -> li
     out, lo = [], 0
     while lo < samples:
         rest = samples - lo
-        n = size if tail_workers is None else min(size, max(1, math.ceil(rest / (2 * tail_workers))))
-        out.append(range(lo, lo + min(n, rest)))
+        n = min(rest, size if tail_workers is None else min(size, max(1, math.ceil(rest / (2 * tail_workers)))))
+        out.append(range(lo, lo + n))
         lo += n
     return out
 
