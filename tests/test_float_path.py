@@ -314,6 +314,43 @@ def test_vector_field_on_floats_is_the_numpy_one(path, sets):
             np.testing.assert_array_equal(fast.funnel_margin(t, x), slow.funnel_margin(t, x))  # NaN == NaN here
 
 
+@pytest.mark.parametrize("path,sets", SCENARIOS, ids=lambda v: Path(v).stem if isinstance(v, Path) else "")
+def test_a_small_batch_on_float_rows_is_the_numpy_batch(path, sets):
+    """The coloured Jacobian's batch: up to ``FLOAT_ROWS`` states row by row on floats, more
+    vectorised; either way the numpy path's numbers."""
+    from stlagc_cli.simulation.controller import FLOAT_ROWS
+
+    res, fast, slow = _loops(path, sets)
+    rng = np.random.default_rng(11)
+    x0 = res.plan.x0
+    for B in (1, 3, FLOAT_ROWS, FLOAT_ROWS + 1):
+        X = x0 + rng.uniform(0.0, 2.0) * rng.standard_normal((B, x0.size))
+        t = float(rng.uniform(0.0, 60.0))
+        with np.errstate(all="ignore"):
+            for name in ("__call__", "inputs", "weighted_gradient"):
+                a = getattr(fast, name)(t, X) if name == "__call__" else getattr(fast, name)(X, t)
+                b = getattr(slow, name)(t, X) if name == "__call__" else getattr(slow, name)(X, t)
+                assert a.shape == b.shape == X.shape[:1] + b.shape[1:]
+                np.testing.assert_array_equal(a, b, err_msg=f"{name}, {B} states")
+            times = rng.uniform(0.0, 60.0, (B, 1))  # the samples' inputs (kernel.input_samples): a time per state
+            np.testing.assert_array_equal(fast.inputs(X, times), slow.inputs(X, times), err_msg=f"{B} times")
+
+
+@pytest.mark.parametrize("spec", ["robots.yaml", "example1.yaml"])
+def test_the_written_weighted_gradient_is_the_loop_it_replaces(spec):
+    """``float_codegen.weighted_gradient_function`` against ``weighted_gradient_list``'s own
+    loop over the groups (the path of a task that is not written out), bit for bit."""
+    res, fast, _ = _loops(ROOT / "specs" / spec, {})
+    assert fast._written_gradient is not None
+    loop = ClosedLoop(res.plan, res.funnels, res.plan.options.simulation.saturation)
+    loop._written_gradient = None
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        xs = (res.plan.x0 + rng.uniform(0.0, 2.0) * rng.standard_normal(res.plan.x0.size)).tolist()
+        t = float(rng.uniform(0.0, 60.0))
+        assert fast.weighted_gradient_list(xs, t) == loop.weighted_gradient_list(xs, t)
+
+
 def test_the_rooms_mix_floats_and_numpy():
     """The rooms: one vectorised group of N - 4 rooms, four rooms with tasks of their own
     evaluated on floats, in the groups' order."""

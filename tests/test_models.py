@@ -16,7 +16,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from stlagc_cli.compiler.dynamics import Unicycle
+from stlagc_cli.compiler.dynamics import OmniRobot, Unicycle
 from stlagc_cli.diagnostics import Severity, StlagcError
 from stlagc_cli.expr.lowered import Leaf, evaluate
 from stlagc_cli.language.ast import ComponentRef, StateRef
@@ -91,6 +91,26 @@ def test_unicycle_heading_first_offsets():
     G = model.g(np.array([[0.0, 7.0, 8.0]]))[0]
     np.testing.assert_array_equal(G, [[0.0, 1.0], [1.0, 0.0], [0.0, 0.5]])
     assert model.steered_rows == (1, 2)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(angles, min_size=1, max_size=5), st.booleans(), st.booleans())
+def test_omni_robot_floats_are_the_numpy_g_bit_for_bit(thetas, per_member, heading_first):
+    """``g_floats`` (written out for the campaign's hot path) is ``g`` entry for entry, for
+    shared and per-member wheel radii and for either state layout."""
+    M = len(thetas)
+    R = np.linspace(0.015, 0.025, M) if per_member else 0.02
+    p, q = (1, 0) if heading_first else (0, 2)
+    model = OmniRobot(R, 0.2, p, q)
+    X = np.zeros((M, 3))
+    X[:, q] = thetas
+    X[:, p], X[:, p + 1] = np.arange(M), -np.arange(M)
+    G = model.g(X)
+    for m in range(M):
+        assert [list(row) for row in model.g_floats(m, X[m].tolist())] == G[m].tolist()
+        assert model.f_floats(m, X[m].tolist()) == [0.0, 0.0, 0.0]
+    block = model.g_floats_block(X.ravel().tolist())
+    assert [[list(row) for row in Gm] for Gm in block] == G.tolist()
 
 
 @settings(max_examples=50, deadline=None)

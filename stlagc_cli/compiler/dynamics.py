@@ -95,6 +95,8 @@ class OmniRobot:
     PARAMS = ("wheel_radius", "body_radius")
     BATCHED = True
 
+    ZERO_DRIFT = True  # f = 0 (the float loop adds 0.0 without calling f_floats)
+
     def f(self, X: np.ndarray) -> np.ndarray:
         return np.zeros_like(X)
 
@@ -126,7 +128,9 @@ class OmniRobot:
 
     @functools.cached_property
     def _wheel_rows(self) -> list:
-        return self._wheels.tolist()
+        """``W`` as nested tuples (per member when ``W`` is): rows are shared, never written."""
+        rows = self._wheels.tolist()
+        return [tuple(map(tuple, w)) for w in rows] if self._wheels.ndim == 3 else tuple(map(tuple, rows))
 
     def f_floats(self, m: int, state: list[float]) -> list[float]:
         return [0.0] * len(state)
@@ -136,13 +140,28 @@ class OmniRobot:
         th = state[self.theta_offset]
         c, s = float(np.cos(th)), float(np.sin(th))
         (a0, a1, a2), (b0, b1, b2), w2 = self._wheel_rows if self._wheels.ndim == 2 else self._wheel_rows[m]
-        G = [[0.0, 0.0, 0.0] for _ in state]
-        p, q = self.p_offset, self.theta_offset
-        # written out (three wheels): a campaign sample evaluates this ~70,000 times
-        G[p] = [c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2]
-        G[p + 1] = [s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2]
-        G[q] = list(w2)
+        # written out (three wheels, three rows, each assigned): a deployed campaign sample
+        # evaluates this ~140,000 times (controller and plant), so no row is built twice
+        G = [w2, w2, w2]
+        p = self.p_offset
+        G[p] = (c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2)
+        G[p + 1] = (s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2)
         return G
+
+    def g_floats_block(self, block: list[float]) -> list[list]:
+        """:meth:`g_floats` of every member of a block (the family's slice of ``x`` as a
+        list): the headings' cos and sin in one numpy call each, as :meth:`g` takes them."""
+        th = block[self.theta_offset::3]
+        cs, ss = np.cos(th).tolist(), np.sin(th).tolist()
+        rows, shared, p = self._wheel_rows, self._wheels.ndim == 2, self.p_offset
+        out = []
+        for m, (c, s) in enumerate(zip(cs, ss)):
+            (a0, a1, a2), (b0, b1, b2), w2 = rows if shared else rows[m]
+            G = [w2, w2, w2]
+            G[p] = (c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2)
+            G[p + 1] = (s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2)
+            out.append(G)
+        return out
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], np.inf)  # g g^T does not depend on the state
@@ -184,6 +203,8 @@ class Unicycle:
     def steered_rows(self) -> tuple[int, int]:
         """The state rows on which ``g`` has full row rank: the look-ahead point ``q``."""
         return (self.q_offset, self.q_offset + 1)
+
+    ZERO_DRIFT = True  # f = 0 (the float loop adds 0.0 without calling f_floats)
 
     def f(self, X: np.ndarray) -> np.ndarray:
         return np.zeros_like(X)
@@ -236,6 +257,8 @@ class SingleIntegrator:
     @property
     def n_input(self) -> int:
         return self.n
+
+    ZERO_DRIFT = True  # f = 0 (the float loop adds 0.0 without calling f_floats)
 
     def f(self, X: np.ndarray) -> np.ndarray:
         return np.zeros_like(X)

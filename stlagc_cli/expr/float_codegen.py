@@ -152,6 +152,8 @@ def _literal(lit, n: int, consts: dict):
                 expr = f"{a}[{int(tape[args[1]][1])}]"
             else:
                 return None
+        elif rule.float_unrolled is not None and sizes[0] > 1:  # a whole-vector rule, component by component
+            expr = rule.float_unrolled[0]([_part(a, sizes[0], c) for c in range(sizes[0])], "d")
         elif _scalar_case(tape[k]):
             expr = rule.float_value.format(a=a, b=b, d="d")
         else:
@@ -210,6 +212,8 @@ def _adjoint(tape, v: list[str], k: int, j: int, g: str) -> str | None:
         return "(" + "".join((g if q == r else "0.0") + ", " for q in range(n)) + ")"
     template = rule.float_adjoints[j]
     a, b, out = v[args[0]], v[args[-1]], v[k]
+    if rule.float_unrolled is not None and sizes[0] > 1:
+        return rule.float_unrolled[1](g, [_part(a, sizes[0], c) for c in range(sizes[0])], out)
     if _scalar_case(tape[k]):
         return template.format(g=g, a=a, b=b, out=out, d="d")
     if template == "{g}" and sizes[j] == size:  # the adjoint passes through
@@ -217,3 +221,32 @@ def _adjoint(tape, v: list[str], k: int, j: int, g: str) -> str | None:
     comps = [template.format(g=f"{g}[{c}]", a=_part(a, sizes[0], c), b=_part(b, sizes[-1], c), out=f"{out}[{c}]", d="d")
              for c in range(size)]
     return " + ".join(f"({e})" for e in comps) if sizes[j] == 1 else "(" + "".join(f"{e}, " for e in comps) + ")"
+
+
+def weighted_gradient_function(groups, n: int, edge: float):
+    """``(xs, eta, gammas) -> acc``: the controller's ``sum_j J_j eps_j d rho_j / d x`` of one
+    state on floats (``ClosedLoop.weighted_gradient_list``) written out as one function, or
+    None when a task is not written out itself.
+
+    ``groups`` is ``[(task, rho_max)]`` (one member each, :func:`task_functions` done);
+    ``acc`` is a list of ``n`` floats. Per group, in order: the task's ``gradient``, the
+    modulated error clipped to ``[-1 + edge, -edge]`` (``floats.clip``: ``maximum`` then
+    ``minimum``, NaN kept), ``eps`` and ``J`` (eqs. ``eq:epsilon``, ``eq:J``), then
+    ``acc[c] += J eps d rho / d x_c`` column by column: the same operations in the same
+    order as the loop it replaces, whose per-group calls and zips were a quarter of its
+    cost on the robots. The tasks, ``rho_max`` and the clip bounds are passed in."""
+    if any(task.gradient is None for task, _ in groups):
+        return None
+    lines = [f"acc = [0.0] * {n}"]
+    for j, (task, _) in enumerate(groups):
+        lines += [f"rho, gr = T{j}(xs, eta)", f"gamma = gammas[{j}]", f"e = (rho - R{j}) / gamma",
+                  "e = e if e > LO or e != e else LO", "e = e if e < HI or e != e else HI",
+                  "eps = float(_log(-(e + 1.0) / e))", "J = -1.0 / (gamma * e * (1.0 + e))", "coef = J * eps"]
+        lines += [f"acc[{c}] += coef * gr[{i}]" for i, c in enumerate(task.flat_cols)]
+    lines.append("return acc")
+    body = "".join(f"        {line}\n" for line in lines)
+    params = "".join(f"T{j}, R{j}, " for j in range(len(groups)))
+    source = f"def make({params}LO, HI):\n    def weighted(xs, eta, gammas):\n{body}    return weighted\n"
+    make = compile_own_source(source, "<stlagc float weighted gradient>", dict(_CALLS), "make")
+    args = [a for task, rho_max in groups for a in (task.gradient, float(rho_max))]
+    return make(*args, -1.0 + edge, -edge)

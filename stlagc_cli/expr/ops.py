@@ -180,6 +180,11 @@ class Rule:
         bounds it by the affine map inside.
     structural : dict or None
         For ``vec``/``item``: hand-written callables per backend instead of templates.
+    float_unrolled : tuple of two callables or None
+        For a ``float_whole`` rule, its float value and adjoint written component by
+        component for a vector of known size (``float_codegen``): ``value(parts, d)`` and
+        ``adjoint(g, parts, out)`` take the components' source names and return source with
+        the very operations of ``float_value``/``float_adjoints``, in their order.
     """
 
     name: str
@@ -195,6 +200,7 @@ class Rule:
     scalar_form: str | None = None
     convex_atom: bool = False
     structural: dict | None = None
+    float_unrolled: tuple[Callable, Callable] | None = None
     # compiled from the templates in __post_init__ (numpy path)
     np_value: Callable = dataclasses.field(init=False, repr=False)
     np_adjoint: Callable = dataclasses.field(init=False, repr=False)
@@ -351,9 +357,27 @@ _NORM_LETS = (("n", "np.asarray({out})[..., None]"), ("safe", "np.where({n} > 0,
 _NORM_ADJOINT = "{g}[..., None] * np.where({n} > 0, {a} / {safe}, 0.0)"
 # g * (p / n) per component, 0 where the norm vanishes (numpy's np.where)
 _NORM_FLOAT_ADJOINT = "tuple(map({g}.__mul__, map({out}.__rtruediv__, {a}))) if {out} > 0 else ({g} * 0.0,) * len({a})"
+
+
+def _norm_unrolled(smoothed: bool) -> tuple[Callable, Callable]:
+    """The float norm of a k-vector component by component: the squares summed left to
+    right (``_total``), then ``+ d * d`` when smoothed; the adjoint ``g * (p / out)`` per
+    component, or ``g * 0.0`` where the norm vanishes. The same IEEE operations as the
+    templates, without their tuple and map calls (a written-out robots task spent ~1 us a
+    norm in them)."""
+    def value(parts: list[str], d: str) -> str:
+        squares = " + ".join(f"{p} * {p}" for p in parts)
+        return f"_sqrt({squares} + {d} * {d})" if smoothed else f"_sqrt({squares})"
+
+    def adjoint(g: str, parts: list[str], out: str) -> str:
+        return ("(" + "".join(f"{g} * ({p} / {out}), " for p in parts) + f") if {out} > 0 else ("
+                + f"{g} * 0.0, " * len(parts) + ")")
+    return value, adjoint
+
+
 _NORM_SMOOTH = _unary("norm", _convex_of_affine, "np.sqrt(np.sum({a} * {a}, axis=-1) + {d} * {d})", _NORM_ADJOINT,
                       "_sqrt(_total(tuple(map(_mul, {a}, {a}))) + {d} * {d})", _NORM_FLOAT_ADJOINT,
-                      lets=_NORM_LETS, float_whole=True, convex_atom=True)
+                      lets=_NORM_LETS, float_whole=True, convex_atom=True, float_unrolled=_norm_unrolled(True))
 
 _RULES = (
     VEC,
@@ -384,7 +408,8 @@ _RULES = (
            smoothed=_ABS_SMOOTH, convex_atom=True),
     _unary("norm", _convex_of_affine, "np.sqrt(np.sum({a} * {a}, axis=-1))", _NORM_ADJOINT,
            "_sqrt(_total(tuple(map(_mul, {a}, {a}))))", _NORM_FLOAT_ADJOINT,
-           lets=_NORM_LETS, float_whole=True, smoothed=_NORM_SMOOTH, scalar_form="abs", convex_atom=True),
+           lets=_NORM_LETS, float_whole=True, smoothed=_NORM_SMOOTH, scalar_form="abs", convex_atom=True,
+           float_unrolled=_norm_unrolled(False)),
     _unary("deg", _same, "{a} * (180.0 / np.pi)", "{g} * (180.0 / np.pi)", "{a} * _DEG", "{g} * _DEG"),
     _unary("rad", _same, "{a} * (np.pi / 180.0)", "{g} * (np.pi / 180.0)", "{a} * _RAD", "{g} * _RAD"),
     _unary("sin", _unknown, "np.sin({a})", "{g} * np.cos({a})", "float(np.sin({a}))", "{g} * float(np.cos({a}))"),

@@ -16,7 +16,8 @@ i's input therefore reads only the states of the agents its cluster's tasks read
 Two paths compute the same numbers. The vectorised numpy path evaluates a whole family
 (10^5 rooms) per call. For a team of a few agents, numpy's overhead per call is most of
 the cost, so one state is evaluated on Python floats instead: one-member task groups by
-:mod:`stlagc_cli.expr.floats`, the whole vector field by :mod:`stlagc_cli.simulation.float_loop`, in the
+:mod:`stlagc_cli.expr.floats`, the whole vector field by :mod:`stlagc_cli.simulation.float_loop`
+(and the weighted gradient of a small batch row by row, :data:`FLOAT_ROWS`), in the
 same operations and order, so the result is bitwise the numpy path's (``float_path=False``
 switches it off; ``tests/test_float_path.py``). The numpy path itself is
 :mod:`stlagc_cli.simulation.kernel`, which the emitted program copies.
@@ -32,6 +33,7 @@ import numpy as np
 from ..analysis import psi_robustness as robustness
 from ..analysis.psi_robustness import Smoothing
 from ..expr import floats as scalar
+from ..expr.float_codegen import weighted_gradient_function
 from .float_loop import FloatLoop
 from . import kernel
 from .kernel import EDGE, FamilyBlock, GroupFunnel, apply, scatter_add, transpose_apply
@@ -39,6 +41,14 @@ from ..expr.lowered import Const, Leaf, Node, Op, evaluate_taped
 from ..compiler.plan import Plan
 from ..analysis.synthesis import Funnels
 from ..unique import unique_values
+
+#: Batches of up to this many states (the coloured Jacobian's ``colours + 1`` perturbed
+#: states of a small team) have their weighted gradient computed row by row on floats when
+#: every task group has one member. On the five robots (13 states, 5 groups) that took
+#: 0.35 ms against 1.52 ms for the vectorised tape interpreter, whose cost hardly depends
+#: on the batch; the two met between 48 and 64 states (benchmarks/bench_float_rows.py,
+#: 2026-12-19), so a batch of up to 48 goes row by row.
+FLOAT_ROWS = 48
 
 __all__ = ["EDGE", "ClosedLoop", "FamilyBlock", "GroupFunnel", "apply", "transpose_apply"]
 
@@ -113,6 +123,8 @@ class ClosedLoop:
                  (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0])))
                 for p, gf in zip(prepared, self.groups)]
         self._gamma_memo: tuple = (None, [])
+        self._written_gradient = None if self.float_groups is None else weighted_gradient_function(
+            [(task, rho_max) for task, rho_max, *_ in self.float_groups], plan.layout.n_state, EDGE)
         self.float_loop = FloatLoop.build(self)
 
     # ------------------------------------------------------------------ pieces
@@ -130,6 +142,11 @@ class ClosedLoop:
             try:
                 return self._weighted_gradient_floats(x, t)
             except ArithmeticError:  # e.g. a division by zero: numpy's inf/nan semantics decide
+                pass
+        if self.float_groups is not None and x.ndim == 2 and 0 < x.shape[0] <= FLOAT_ROWS and np.ndim(t) == 0:
+            try:  # a small batch at one time (the coloured Jacobian's states) row by row: the same numbers
+                return np.array([self.weighted_gradient_list(row, t) for row in x.tolist()])
+            except ArithmeticError:
                 pass
         if self.mixed_groups is not None and x.ndim == 1:
             try:
@@ -162,7 +179,10 @@ class ClosedLoop:
         return np.array(self.weighted_gradient_list(x.tolist(), t))
 
     def weighted_gradient_list(self, xs: list[float], t: float) -> list[float]:
-        """The float weighted gradient as a list (:mod:`stlagc_cli.simulation.float_loop` reads it)."""
+        """The float weighted gradient as a list (:mod:`stlagc_cli.simulation.float_loop` reads it);
+        written out as one function when every task is (``float_codegen.weighted_gradient_function``)."""
+        if self._written_gradient is not None:
+            return self._written_gradient(xs, self.smoothing.eta, self._float_gammas(t))
         acc = [0.0] * len(xs)
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
             coef, cols, grad = self._float_group_terms(task, rho_max, gamma, xs)

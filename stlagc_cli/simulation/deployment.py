@@ -64,16 +64,23 @@ class DeployedLoop:
         self.plant = plant
         self.disturbance = disturbance
         self.evaluations = 0
+        self._disturbed = None if disturbance is None else [int(c) for c in disturbance[0]]
 
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         self.evaluations += 1 if x.ndim == 1 else x.shape[0]
         if self.plant is None:
             xdot = self.controller(t, x)
         elif x.ndim == 1 and self.controller.float_loop is not None and self.plant.float_loop is not None:
-            try:  # a small team on floats (float_loop.py), bit for bit the line below
-                xdot = np.array(self.controller.float_loop.deployed(self.plant.float_loop, t, x))
+            try:  # a small team on floats (float_loop.py), bit for bit the lines below
+                xs = self.controller.float_loop.deployed(self.plant.float_loop, t, x)
             except ArithmeticError:  # numpy's inf/nan semantics decide
-                xdot = self.plant.open_loop(x, self.controller.inputs(x, t))
+                xs = None
+            if xs is not None:
+                if self.disturbance is not None:  # the columns are distinct: one add each, as below
+                    for c, w in zip(self._disturbed, self.disturbance[1](t).tolist()):
+                        xs[c] += w
+                return np.array(xs)
+            xdot = self.plant.open_loop(x, self.controller.inputs(x, t))
         else:
             xdot = self.plant.open_loop(x, self.controller.inputs(x, t))
         if self.disturbance is not None:

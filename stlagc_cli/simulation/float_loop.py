@@ -9,7 +9,9 @@ it ~4,300 times. This module evaluates one state entirely on floats, in the orde
 1. ``h``: the coupling batches in order; inside a batch the members' values are summed
    per row from 0 in member order (what ``np.bincount`` does), then added to ``h``; a
    vector term lowered one component at a time is evaluated once (``shared_vectors``);
-2. per family, ``x_dot += f`` and ``G = g(x_i)`` (the models' ``f_floats``/``g_floats``);
+   all of it written out as one function (:func:`written_coupling`);
+2. per family, ``x_dot += f`` and ``G = g(x_i)`` (the models' ``f_floats``/``g_floats``, or
+   ``g_floats_block`` for a whole block; a model with ``ZERO_DRIFT`` adds ``0.0``);
 3. ``u = -g^T sum_j J_j eps_j drho_j/dx`` (eq. ``controller``): the weighted gradient of
    :mod:`stlagc_cli.expr.floats`, then :func:`~stlagc_cli.simulation.kernel.transpose_apply`'s sums,
    left to right; the optional saturation;
@@ -28,6 +30,7 @@ import numpy as np
 
 from ..expr import floats as scalar
 from ..expr.float_codegen import value_function
+from ..expr.ops import compile_own_source
 
 
 class FloatLoop:
@@ -35,8 +38,9 @@ class FloatLoop:
 
     def __init__(self, loop, couplings, families):
         self.loop = loop
-        self.couplings = couplings  # [(rows, getters per member, literal, shared key, component)]
+        self.couplings = couplings  # [(rows, columns per member and slot, literal, shared key, component)]
         self.families = families  # [(model, x_offset, count, n_state, n_input)]
+        self.coupling = written_coupling(couplings, loop.plan.layout.n_state)  # xs -> h, a list
 
     @classmethod
     def build(cls, loop) -> FloatLoop | None:
@@ -50,10 +54,10 @@ class FloatLoop:
             if literal is None or any(c.ndim == 2 and c.shape[1] < 2 for c in batch.cols):
                 return None
             literal = value_function(literal) or functools.partial(scalar.value, literal)  # written out if it can be
-            members = len(batch.rows)
-            getters = [tuple(scalar.getter(c[m]) for c in batch.cols) for m in range(members)]
+            columns = [tuple(c[m].tolist() if c.ndim == 2 else int(c[m]) for c in batch.cols)
+                       for m in range(len(batch.rows))]
             key, r = (None, None) if shared is None else (shared[0], shared[2])
-            couplings.append(([int(v) for v in batch.rows], getters, literal, key, r))
+            couplings.append(([int(v) for v in batch.rows], columns, literal, key, r))
         families = []
         for fam in loop.plan.families:
             model = fam.model
@@ -63,41 +67,24 @@ class FloatLoop:
             families.append((model, L.x_offset, L.count, L.n_state, L.n_input))
         return cls(loop, couplings, families)
 
-    def coupling(self, xs: list[float]) -> list[float]:
-        h = [0.0] * len(xs)
-        vectors: dict[int, list] = {}
-        for rows, getters, literal, key, r in self.couplings:
-            if key is None:
-                values = [literal([get(xs) for get in g]) for g in getters]
-            else:
-                if key not in vectors:
-                    vectors[key] = [literal([get(xs) for get in g]) for g in getters]
-                values = [v[r] for v in vectors[key]]
-            local: dict[int, float] = {}
-            for row, v in zip(rows, values):
-                local[row] = local.get(row, 0.0) + v
-            for row, v in local.items():
-                h[row] += v
-        return h
-
     def drift(self, xs: list[float]) -> tuple[list[float], list[list]]:
         """``(f + h, G)`` of one state: ``kernel.drift`` on floats (``G`` per family, member)."""
         out = self.coupling(xs)
-        blocks = []
         for model, off, count, n, _ in self.families:
-            Gs = []
+            if getattr(model, "ZERO_DRIFT", False):  # f = 0: numpy still adds it (-0.0 + 0.0 is 0.0)
+                out[off:off + count * n] = [v + 0.0 for v in out[off:off + count * n]]
+                continue
             for m in range(count):
                 base = off + m * n
-                state = xs[base:base + n]
-                for i, fi in enumerate(model.f_floats(m, state)):
+                for i, fi in enumerate(model.f_floats(m, xs[base:base + n])):
                     out[base + i] += fi
-                Gs.append(model.g_floats(m, state))
-            blocks.append(Gs)
-        return out, blocks
+        return out, self.gains(xs)
 
     def gains(self, xs: list[float]) -> list[list]:
-        """``G`` per family, member (what :meth:`drift` returns beside the drift)."""
-        return [[model.g_floats(m, xs[off + m * n:off + (m + 1) * n]) for m in range(count)]
+        """``G`` per family, member (what :meth:`drift` returns beside the drift); a model with
+        ``g_floats_block`` takes its whole block at once (one numpy call for its headings)."""
+        return [model.g_floats_block(xs[off:off + count * n]) if hasattr(model, "g_floats_block") else
+                [model.g_floats(m, xs[off + m * n:off + (m + 1) * n]) for m in range(count)]
                 for model, off, count, n, _ in self.families]
 
     def inputs(self, xs: list[float], t: float, blocks: list[list]) -> list[list]:
@@ -162,3 +149,41 @@ class FloatLoop:
         us = self.inputs(xs, t, self.gains(xs))
         out, blocks = plant.drift(xs)
         return plant.add_input(out, blocks, us)
+
+
+def written_coupling(couplings, n: int):
+    """``h`` of one state (a list of ``n`` floats) as one straight-line function of ``xs``.
+
+    In the order of ``ClosedLoop.coupling``: the batches in turn; in a batch each member's
+    literal on its leaves (a vector term that several batches share, one component each,
+    evaluated once, by the first), each row's values summed from ``0.0`` in member order
+    (``np.bincount``), then added to ``h``. The source holds only integer positions and our
+    names; the literals are passed in (``expr.ops.compile_own_source``). Written out because
+    the loop that interpreted this layout was 31 of a 190 us deployed right-hand side for
+    the robots; the written function takes 18."""
+    lines = [f"h = [0.0] * {n}"]
+    vectors: set = set()
+    for b, (rows, columns, _, key, r) in enumerate(couplings):
+        sums: dict[int, str] = {}
+        for m, (row, slots) in enumerate(zip(rows, columns)):
+            leaves = ", ".join(f"xs[{c}]" if type(c) is int else "(" + "".join(f"xs[{i}], " for i in c) + ")"
+                               for c in slots)
+            if key is None:
+                value = f"lit{b}([{leaves}])"
+            else:
+                if (key, m) not in vectors:
+                    vectors.add((key, m))
+                    lines.append(f"V{key}_{m} = lit{b}([{leaves}])")
+                value = f"V{key}_{m}[{r}]"
+            if row in sums:
+                lines.append(f"{sums[row]} = {sums[row]} + {value}")
+            else:
+                sums[row] = f"s{b}_{row}"
+                lines.append(f"{sums[row]} = 0.0 + {value}")
+        lines += [f"h[{row}] += {name}" for row, name in sums.items()]
+    lines.append("return h")
+    body = "".join(f"        {line}\n" for line in lines)
+    names = "".join(f"lit{b}, " for b in range(len(couplings)))
+    source = f"def make({names}):\n    def coupling(xs):\n{body}    return coupling\n"
+    make = compile_own_source(source, "<stlagc float coupling>", {}, "make")
+    return make(*(literal for _, _, literal, _, _ in couplings))
