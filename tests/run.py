@@ -9,7 +9,8 @@ Needs only Python 3.11+. It
    ``$STLAGC_TEST_VENV``) and installs the package with its ``test`` extra into it;
 2. installs Debian's Chromium and ChromeDriver (``apt-get``, as root or through
    password-less ``sudo``) when they are missing, for the report's browser tests;
-3. runs pytest; screenshots and other artefacts land in ``tests/artifacts/``.
+3. runs pytest, one process per core (pytest-xdist, at most 4; ``-n 0`` runs in this
+   process); screenshots and other artefacts land in ``tests/artifacts/``.
 
 With ``STLAGC_REQUIRE_BROWSER=1`` (set by ``.ci/run``) a missing browser fails the
 browser tests instead of skipping them.
@@ -64,11 +65,20 @@ def ensure_chromium() -> None:
         print(f"note: installing chromium failed ({exc}); the browser tests will say so", flush=True)
 
 
+def _parallel(argv: list[str]) -> list[str]:
+    """pytest-xdist on one process per core (at most 4), a test file per process at a time
+    (its module fixtures built once), unless the arguments choose: on the 2-core CI machine
+    the suite took 5.1 minutes on 2 processes, about 7.5 on one (2026-12-19)."""
+    if any(a == "-n" or a.startswith(("-n=", "--numprocesses")) or a == "no:xdist" for a in argv):
+        return []
+    return ["-n", str(max(1, min(4, os.cpu_count() or 1))), "--dist", "loadfile"]
+
+
 def main(argv: list[str]) -> int:
     python = ensure_venv()
     ensure_chromium()
     (ROOT / "tests" / "artifacts").mkdir(exist_ok=True)
-    cmd = [str(python), "-m", "pytest", "-p", "no:cacheprovider", *(argv or [str(ROOT / "tests")])]
+    cmd = [str(python), "-m", "pytest", "-p", "no:cacheprovider", *_parallel(argv), *(argv or [str(ROOT / "tests")])]
     print("+", " ".join(cmd), flush=True)
     return subprocess.run(cmd, cwd=ROOT).returncode
 
