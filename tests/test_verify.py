@@ -316,7 +316,7 @@ def _brute(t, x, kind, a, b, c, d):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_range_min_kernels_equal_brute_force(seed):
-    from stlagc_cli.monitor.temporal_robustness import _choose_range_min, _range_min_sparse, _range_min_split, _split_points
+    from stlagc_cli.monitor.range_minima import choose_range_min, range_min_sparse, range_min_split, split_points
 
     rng = np.random.default_rng(seed)
     R, m, Q = int(rng.integers(1, 90)), 7, int(rng.integers(1, 30))
@@ -327,9 +327,9 @@ def test_range_min_kernels_equal_brute_force(seed):
     lo = np.minimum(lo, hi - 1)
     level = np.floor(np.log2(hi - lo)).astype(np.intp)
     ref = np.array([x[lo[q] : hi[q]].min(axis=0) for q in range(Q)])
-    np.testing.assert_array_equal(_range_min_split(x, lo, hi, _split_points(lo, hi)), ref)
-    np.testing.assert_array_equal(_range_min_sparse(x, lo, hi, level), ref)
-    method, _ = _choose_range_min(lo, hi, level, R)
+    np.testing.assert_array_equal(range_min_split(x, lo, hi, split_points(lo, hi)), ref)
+    np.testing.assert_array_equal(range_min_sparse(x, lo, hi, level), ref)
+    method, _ = choose_range_min(lo, hi, level, R)
     assert method in ("split", "sparse")
 
 

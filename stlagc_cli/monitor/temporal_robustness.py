@@ -40,30 +40,12 @@ sample index ranges, found once with ``np.searchsorted``:
 * G / F: one ``min`` / ``max`` reduction over the window rows.
 * F G: the inner minima over the ``Q`` windows ``[t1+c, t1+d]`` (``t1`` the samples in
   ``[a,b]``), then the max over ``t1``. The window row ranges are non-decreasing in ``t1``;
-  two exact range-minimum schemes are implemented and the plan of each group takes the
-  one with fewer estimated row passes (:func:`_choose_range_min`):
+  two exact range-minimum schemes (split points, a sparse table) are implemented in
+  :mod:`stlagc_cli.monitor.range_minima`, and the plan of each group takes the one with
+  fewer estimated row passes (``range_minima.choose_range_min``).
 
-  - *split points* (van Herk / Gil-Werman, generalised to windows of varying sample
-    length): greedily pick rows ``s`` stabbing consecutive windows; every window
-    containing ``s`` is ``min(suffix-min down to s, prefix-min up from s)``. The suffix
-    ranges of successive split points are disjoint and each prefix scan ends at most one
-    row past the next split point, so this costs at most about ``2 R + (number of split
-    points)`` row passes for ``R`` rows read, whatever the window lengths.
-  - *sparse table* (log-doubling): level ``k`` holds ``min(x[i : i + 2^k])``, advanced in
-    place; a window of ``L`` samples is the min of two overlapping level
-    ``floor(log2 L)`` entries: ``R (1 + floor(log2 L_max))`` row passes. Cheaper only for
-    very short windows (a split point per window), e.g. ``G[c,c]``-like inner windows.
-
-  Both use only comparisons (results are bit-identical to a brute-force min), handle
-  non-uniform grids, and are vectorised over the agents (columns). Measured on a
-  160 x 13000 block with 40 windows of 80 samples: split points 3.2 ms, sparse table
-  9.3 ms, ``scipy.ndimage.minimum_filter1d`` 38 ms (32 ms on a transposed contiguous
-  copy; it also needs a uniform grid, a fixed window length and computes all ``R``
-  windows), so scipy's filter is not used.
-
-``np.argmin``/``np.argmax`` along axis 0 copy and transpose the block (30x slower than
-``np.min`` when measured), so the attaining sample is found by comparing each row with the
-reduced value, scanning the rows backwards so that the *earliest* attaining sample wins.
+The attaining sample is found by comparing rows with the reduced value
+(``range_minima.first_equal``), not by ``np.argmin``.
 """
 
 from __future__ import annotations
@@ -72,6 +54,8 @@ import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
+
+from .range_minima import choose_range_min, first_equal, range_min_sparse, range_min_split
 
 __all__ = [
     "KIND_F",
@@ -568,7 +552,7 @@ class _Plan:
         self.q_lo = np.empty(0, np.intp)
         self.q_hi = np.empty(0, np.intp)
         self.q_level = np.empty(0, np.intp)
-        self.method = "split"  # FG range minima: "split" or "sparse" (see _choose_range_min)
+        self.method = "split"  # FG range minima: "split" or "sparse" (see range_minima.choose_range_min)
         self.splits: list[tuple[int, int, int]] = []
 
     def evaluate(self, values: np.ndarray, cols) -> tuple[np.ndarray, np.ndarray]:
@@ -588,22 +572,22 @@ class _Plan:
         block = values[self.r0 : self.r0 + self.nrows, cols]  # view for a slice, else a copy
         if self.kind == KIND_G:
             red = np.min(block, axis=0)
-            return red, self.r0 + _first_equal(block, red)
+            return red, self.r0 + first_equal(block, red)
         if self.kind == KIND_F:
             red = np.max(block, axis=0)
-            return red, self.r0 + _first_equal(block, red)
+            return red, self.r0 + first_equal(block, red)
         # F[a,b] G[c,d]: inner minima over the t1 queries' windows, then the outer max.
         if self.method == "split":
-            inner = _range_min_split(block, self.q_lo, self.q_hi, self.splits)  # (Q, m)
+            inner = range_min_split(block, self.q_lo, self.q_hi, self.splits)  # (Q, m)
         else:
-            inner = _range_min_sparse(block, self.q_lo, self.q_hi, self.q_level)
+            inner = range_min_sparse(block, self.q_lo, self.q_hi, self.q_level)
         best = np.max(inner, axis=0)
-        q_star = _first_equal(inner, best)
+        q_star = first_equal(inner, best)
         argk = np.empty(best.shape[0], dtype=np.int64)
         for q in np.unique(q_star):
             sel = np.flatnonzero(q_star == q)
             sub = block[self.q_lo[q] : self.q_hi[q]][:, sel]
-            argk[sel] = self.r0 + self.q_lo[q] + _first_equal(sub, best[sel])
+            argk[sel] = self.r0 + self.q_lo[q] + first_equal(sub, best[sel])
         return best, argk
 
 
@@ -632,137 +616,5 @@ def _plan(t: np.ndarray, kind: int, a: float, b: float, c: float, d: float) -> _
     length = p.q_hi - p.q_lo
     p.q_level[(1 << p.q_level) > length] -= 1
     p.q_level[(1 << (p.q_level + 1)) <= length] += 1
-    p.method, p.splits = _choose_range_min(p.q_lo, p.q_hi, p.q_level, p.nrows)
+    p.method, p.splits = choose_range_min(p.q_lo, p.q_hi, p.q_level, p.nrows)
     return p
-
-
-def _split_points(lo: np.ndarray, hi: np.ndarray) -> list[tuple[int, int, int]]:
-    """Greedy stabbing of monotone windows: ``[(s, qa, qb), ...]``.
-
-    Every window ``q`` in ``qa .. qb-1`` contains row ``s`` (``lo[q] <= s < hi[q]``);
-    ``s = hi[qa] - 1`` is the last row of the first window not yet stabbed. Requires
-    ``lo`` and ``hi`` non-decreasing (true for ``[t1+c, t1+d]`` over increasing ``t1``).
-    """
-    out = []
-    q, Q = 0, lo.size
-    while q < Q:
-        s = int(hi[q]) - 1
-        qb = int(np.searchsorted(lo, s, side="right"))
-        out.append((s, q, qb))
-        q = qb
-    return out
-
-
-def _choose_range_min(lo, hi, level, nrows) -> tuple[str, list[tuple[int, int, int]]]:
-    """Pick the cheaper exact range-minimum scheme for one task row (estimated row passes).
-
-    ``split``: suffix scans (disjoint, at most ``R`` rows in all) plus prefix scans (each
-    ends at most one row past the next split point): at most about ``2 R + n_splits``.
-    ``sparse``: ``R (1 + floor(log2 L_max))``. Sparse wins only for windows of one or two
-    samples. Non-monotone windows (impossible for ``[t1+c, t1+d]``) fall back to sparse.
-    """
-    monotone = bool(np.all(np.diff(lo) >= 0) and np.all(np.diff(hi) >= 0))
-    sparse_cost = nrows * (1 + int(level.max()))
-    if not monotone:
-        return "sparse", []
-    splits = _split_points(lo, hi)
-    split_cost = sum((s - int(lo[qa]) + 1) + (int(hi[qb - 1]) - s) for s, qa, qb in splits)
-    if split_cost <= sparse_cost:
-        return "split", splits
-    return "sparse", []
-
-
-def _range_min_split(
-    x: np.ndarray, lo: np.ndarray, hi: np.ndarray, splits: list[tuple[int, int, int]]
-) -> np.ndarray:
-    """Range minima ``min(x[lo[q]:hi[q]], axis=0)`` by split points (prefix/suffix minima).
-
-    Parameters
-    ----------
-    x : np.ndarray, shape (R, m)
-        Rows are samples, columns agents. Not modified.
-    lo, hi : np.ndarray, shape (Q,), int
-        Half-open, non-decreasing row ranges.
-    splits : list of (s, qa, qb)
-        From :func:`_split_points`.
-
-    Returns
-    -------
-    np.ndarray, shape (Q, m)
-
-    Notes
-    -----
-    For a window ``[lo, hi)`` containing the split row ``s``,
-    ``min x[lo:hi] = min(S[lo], P[hi - 1])`` with the suffix minima ``S[r] = min x[r..s]``
-    and the prefix minima ``P[r] = min x[s..r]``. The suffix ranges of successive split
-    points are disjoint, so they share one buffer; the prefix scan gets its own.
-    """
-    R, m = x.shape
-    out = np.empty((lo.size, m), dtype=x.dtype)
-    suf = np.empty((R, m), dtype=x.dtype)
-    longest = max(int(hi[qb - 1]) - s for s, qa, qb in splits)
-    pre = np.empty((longest, m), dtype=x.dtype)
-    for s, qa, qb in splits:
-        suf[s] = x[s]
-        for r in range(s - 1, int(lo[qa]) - 1, -1):
-            np.minimum(x[r], suf[r + 1], out=suf[r])
-        pre[0] = x[s]
-        for i in range(1, int(hi[qb - 1]) - s):
-            np.minimum(pre[i - 1], x[s + i], out=pre[i])
-        qs = slice(qa, qb)
-        np.minimum(suf[lo[qs]], pre[hi[qs] - 1 - s], out=out[qs])
-    return out
-
-
-def _range_min_sparse(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: np.ndarray) -> np.ndarray:
-    """Range minima ``min(x[lo[q]:hi[q]], axis=0)`` for all queries, by a sparse table.
-
-    Parameters
-    ----------
-    x : np.ndarray, shape (R, m)
-        Rows are samples, columns agents. Not modified.
-    lo, hi : np.ndarray, shape (Q,), int
-        Half-open row ranges, ``0 <= lo < hi <= R``.
-    level : np.ndarray, shape (Q,), int
-        ``floor(log2(hi - lo))``.
-
-    Returns
-    -------
-    np.ndarray, shape (Q, m)
-
-    Notes
-    -----
-    ``buf`` holds level ``k`` of the table, ``buf[i] = min(x[i : i + 2^k])`` for
-    ``i <= R - 2^k``; it is advanced in place (``buf[i] = min(buf[i], buf[i + 2^k])``),
-    and the queries of level ``k`` are answered from it as
-    ``min(buf[lo], buf[hi - 2^k])`` (two overlapping blocks covering ``[lo, hi)``).
-    """
-    R, m = x.shape
-    out = np.empty((lo.size, m), dtype=x.dtype)
-    top = int(level.max())
-    buf = np.array(x, copy=True)
-    for k in range(top + 1):
-        w = 1 << k
-        qs = np.flatnonzero(level == k)
-        if qs.size:
-            out[qs] = np.minimum(buf[lo[qs]], buf[hi[qs] - w])
-        if k < top:
-            # level k+1 is needed at rows 0 .. R - 2^(k+1); advance in place, block by
-            # block, so that no call reads rows it writes (no hidden temporary copy).
-            valid = R - 2 * w + 1
-            for i in range(0, valid, w):
-                j = min(i + w, valid)
-                np.minimum(buf[i:j], buf[i + w : j + w], out=buf[i:j])
-    return out
-
-
-def _first_equal(block: np.ndarray, red: np.ndarray) -> np.ndarray:
-    """Index of the first row of ``block`` (R, m) equal to ``red`` (m,), per column.
-
-    Columns without a match (``red`` is nan) get 0; the caller masks them.
-    """
-    R, m = block.shape
-    idx = np.zeros(m, dtype=np.int64)
-    for r in range(R - 1, -1, -1):
-        np.copyto(idx, r, where=block[r] == red)
-    return idx
