@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import gc
 import pickle
+import types
 from pathlib import Path
 
 import numpy as np
@@ -30,11 +31,21 @@ def _check_and_simulate() -> None:
     assert run.stats["steps"] > 0
 
 
+def _ours(o) -> bool:
+    """An instance of a package class, or a function the package generated (``<stlagc ...>``)."""
+    if isinstance(o, types.FunctionType):
+        return o.__code__.co_filename.startswith("<stlagc")
+    module = type(o).__dict__.get("__module__") or getattr(type(o), "__module__", "")
+    return isinstance(module, str) and module.startswith("stlagc_cli")
+
+
 def _live() -> tuple[int, int]:
-    """(lowered nodes alive, all objects the collector tracks), after a full collection."""
+    """(lowered nodes alive, the package's objects alive), after a full collection. Only the
+    package's own objects are counted: under pytest-xdist an earlier test file's threads
+    (a Dask client's event loop, say) may allocate meanwhile."""
     gc.collect()
     objects = gc.get_objects()
-    return sum(1 for o in objects if isinstance(o, (Op, Leaf, Const))), len(objects)
+    return sum(1 for o in objects if isinstance(o, (Op, Leaf, Const))), sum(1 for o in objects if _ours(o))
 
 
 def test_check_and_simulate_in_a_loop_keeps_no_plan_alive():
@@ -46,7 +57,7 @@ def test_check_and_simulate_in_a_loop_keeps_no_plan_alive():
     nodes_after, objects_after = _live()
     # each run builds ~60 nodes: any that survive their run mean a cache holds the plans
     assert nodes_after == nodes_before, (nodes_before, nodes_after)
-    assert objects_after - objects_before < 500, (objects_before, objects_after)
+    assert objects_after == objects_before, (objects_before, objects_after)
 
 
 def test_the_tape_lives_on_its_root_and_stays_out_of_pickles():
