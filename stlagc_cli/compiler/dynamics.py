@@ -138,30 +138,24 @@ class OmniRobot:
     def g_floats(self, m: int, state: list[float]) -> list[list[float]]:
         """Member ``m``'s ``g`` on floats, entry for entry as :meth:`g`."""
         th = state[self.theta_offset]
-        c, s = float(np.cos(th)), float(np.sin(th))
-        (a0, a1, a2), (b0, b1, b2), w2 = self._wheel_rows if self._wheels.ndim == 2 else self._wheel_rows[m]
-        # written out (three wheels, three rows, each assigned): a deployed campaign sample
-        # evaluates this ~140,000 times (controller and plant), so no row is built twice
-        G = [w2, w2, w2]
-        p = self.p_offset
-        G[p] = (c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2)
-        G[p + 1] = (s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2)
-        return G
+        return self._g_rows(m, float(np.cos(th)), float(np.sin(th)))
 
     def g_floats_block(self, block: list[float]) -> list[list]:
         """:meth:`g_floats` of every member of a block (the family's slice of ``x`` as a
         list): the headings' cos and sin in one numpy call each, as :meth:`g` takes them."""
         th = block[self.theta_offset::3]
-        cs, ss = np.cos(th).tolist(), np.sin(th).tolist()
-        rows, shared, p = self._wheel_rows, self._wheels.ndim == 2, self.p_offset
-        out = []
-        for m, (c, s) in enumerate(zip(cs, ss)):
-            (a0, a1, a2), (b0, b1, b2), w2 = rows if shared else rows[m]
-            G = [w2, w2, w2]
-            G[p] = (c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2)
-            G[p + 1] = (s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2)
-            out.append(G)
-        return out
+        return [self._g_rows(m, c, s) for m, (c, s) in enumerate(zip(np.cos(th).tolist(), np.sin(th).tolist()))]
+
+    def _g_rows(self, m: int, c: float, s: float) -> list:
+        """Member ``m``'s ``A(theta) W`` from ``c = cos theta``, ``s = sin theta``, entry for
+        entry as :meth:`g`. Written out (three wheels, three rows, each assigned once): a
+        deployed campaign sample evaluates it ~140,000 times (controller and plant)."""
+        (a0, a1, a2), (b0, b1, b2), w2 = self._wheel_rows if self._wheels.ndim == 2 else self._wheel_rows[m]
+        G = [w2, w2, w2]
+        p = self.p_offset
+        G[p] = (c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2)
+        G[p + 1] = (s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2)
+        return G
 
     def input_margin(self, X: np.ndarray) -> np.ndarray:
         return np.full(X.shape[0], np.inf)  # g g^T does not depend on the state

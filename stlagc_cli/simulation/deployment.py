@@ -70,18 +70,18 @@ class DeployedLoop:
         self.evaluations += 1 if x.ndim == 1 else x.shape[0]
         if self.plant is None:
             xdot = self.controller(t, x)
-        elif x.ndim == 1 and self.controller.float_loop is not None and self.plant.float_loop is not None:
-            try:  # a small team on floats (float_loop.py), bit for bit the lines below
-                xs = self.controller.float_loop.deployed(self.plant.float_loop, t, x)
-            except ArithmeticError:  # numpy's inf/nan semantics decide
-                xs = None
+        else:
+            xs = None
+            if x.ndim == 1 and self.controller.float_loop is not None and self.plant.float_loop is not None:
+                try:  # a small team on floats (float_loop.py), bit for bit the numpy lines below
+                    xs = self.controller.float_loop.deployed(self.plant.float_loop, t, x)
+                except ArithmeticError:  # numpy's inf/nan semantics decide
+                    pass
             if xs is not None:
                 if self.disturbance is not None:  # the columns are distinct: one add each, as below
                     for c, w in zip(self._disturbed, self.disturbance[1](t).tolist()):
                         xs[c] += w
                 return np.array(xs)
-            xdot = self.plant.open_loop(x, self.controller.inputs(x, t))
-        else:
             xdot = self.plant.open_loop(x, self.controller.inputs(x, t))
         if self.disturbance is not None:
             cols, w = self.disturbance
