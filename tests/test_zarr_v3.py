@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 zarr = pytest.importorskip("zarr")
@@ -114,6 +114,7 @@ _ARROW_VALUES = st.one_of(
 
 @settings(max_examples=80, deadline=None)
 @given(_ARROW_VALUES)
+@example(["\x00"])  # found by hypothesis: numpy's fixed-width texts dropped the trailing NUL
 def test_arrow_columns_from_buffers_equal_pyarrow_array(values):
     pa = pytest.importorskip("pyarrow")
     from stlagc_cli.outputs.store import arrow_column

@@ -147,6 +147,8 @@ def arrow_column(values):
         v = np.asarray(values)
     except ValueError:  # ragged lists
         return pa.array(values)
+    if v.dtype.kind == "U" and not isinstance(values, np.ndarray):
+        v = np.array(values, dtype=object)  # numpy's fixed-width texts drop trailing "\x00"s
     if v.ndim == 1 and v.dtype == np.bool_:
         return pa.Array.from_buffers(pa.bool_(), len(v), [None, pa.py_buffer(np.packbits(v, bitorder="little"))])
     if v.ndim == 1 and v.dtype.kind in "iuf" and v.dtype.isnative:
