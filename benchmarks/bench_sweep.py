@@ -17,7 +17,11 @@ process: this one holds the clusters' schedulers), every Dask
 configuration and the shell loop on its samples, one after another (round r starting
 with the r-th configuration), so that every ratio compares runs minutes apart, not half an hour (this host's speed drifts by tens of per cent
 over half an hour). The Dask clusters are started once (their start is counted once in the
-overhead) and every round submits to them by address, as ``--scheduler`` does.
+overhead) and every round submits to them by address, as ``--scheduler`` does. With
+``--pair`` each round also runs two plain sequential processes at once, each on half of its
+samples: no engine at all, so their speed-up over the sequential loop is what these two
+vCPUs allow two processes (``plain_pair``), and ``fraction_of_plain_pair`` is the share
+of it a Dask configuration reaches.
 """
 
 from __future__ import annotations
@@ -50,6 +54,8 @@ def main() -> None:
     ap.add_argument("--shell-samples", type=int, default=None, help="samples of the shell loop (default: all)")
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--rounds", type=int, default=1, help="interleave the configurations in this many rounds")
+    ap.add_argument("--pair", action="store_true", help="with --rounds: also two plain sequential processes at "
+                    "once, each on half of a round's samples (the host's ceiling for 2 workers)")
     args = ap.parse_args()
     if args.rounds > 1:
         print(json.dumps(interleaved(args), indent=1))
@@ -121,24 +127,46 @@ def _shell_loop(ctx, indices, d: Path) -> float:
     return wall
 
 
-def _sequential_elsewhere(spec: str, samples: int, seed: int) -> tuple[list[dict], float]:
-    """The in-process loop in a fresh process (rows, seconds of the loop alone): this one
-    holds the clusters' schedulers and clients, whose event loops would take the GIL from
-    it as a worker's took it from its task (campaign.engine.WORKER_CONFIG)."""
-    code = f"""
+_LOOP = """
 import dataclasses, json, sys, time
-sys.path.insert(0, {str(ROOT)!r})
+sys.path.insert(0, {root!r})
 from stlagc_cli.campaign import prepare
 from stlagc_cli.campaign.engine import sequential
 ctx = prepare({spec!r})
 ctx = dataclasses.replace(ctx, design=dataclasses.replace(ctx.design, samples={samples}, seed={seed}))
-t = time.perf_counter()
-rows = sequential(ctx, range({samples}))
-print(json.dumps({{"rows": rows, "seconds": time.perf_counter() - t}}))
+print("ready", flush=True)
+sys.stdin.readline()  # "go": the pair's two loops start together
+start = time.time()
+rows = sequential(ctx, {indices!r})
+print(json.dumps({{"rows": rows, "start": start, "end": time.time()}}), flush=True)
 """
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    doc = json.loads(out.stdout.strip().splitlines()[-1])
-    return doc["rows"], doc["seconds"]
+
+
+def _loops_elsewhere(spec: str, samples: int, seed: int, parts: list[list[int]]) -> tuple[list[dict], float]:
+    """The in-process loop in fresh processes, one per part of the samples, started together
+    once every process has checked the scenario: (rows in sample order, seconds from the
+    first loop's start to the last one's end). One part is the sequential loop. The
+    processes are fresh because this one holds the clusters' schedulers and clients, whose
+    event loops would take the GIL from a loop here as a worker's took it from its task
+    (campaign.engine.WORKER_CONFIG)."""
+    procs = [subprocess.Popen([sys.executable, "-c", _LOOP.format(root=str(ROOT), spec=spec, samples=samples,
+                                                                   seed=seed, indices=part)],
+                              cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+             for part in parts]
+    for p in procs:
+        if p.stdout.readline().strip() != "ready":
+            raise RuntimeError("a sequential loop did not start")
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    docs = []
+    for p in procs:
+        out, _ = p.communicate()
+        if p.returncode:
+            raise RuntimeError(f"a sequential loop failed ({p.returncode})")
+        docs.append(json.loads(out.strip().splitlines()[-1]))
+    rows = sorted((r for d in docs for r in d["rows"]), key=lambda r: r["sample"])
+    return rows, max(d["end"] for d in docs) - min(d["start"] for d in docs)
 
 
 def interleaved(args) -> dict:
@@ -168,8 +196,16 @@ def interleaved(args) -> dict:
             tables: dict = {}
 
             def sequential_loop(ctx=ctx, row=row, tables=tables):
-                tables["seq"], row["sequential_s"] = _sequential_elsewhere(args.spec, per_round, ctx.design.seed)
+                tables["seq"], row["sequential_s"] = _loops_elsewhere(args.spec, per_round, ctx.design.seed,
+                                                                      [list(range(per_round))])
                 row["sample_time_sum_s"] = sum(x["wall_time_s"] for x in tables["seq"])
+
+            def plain_pair(ctx=ctx, row=row, tables=tables):
+                # the host's own ceiling: two plain processes, no engine, the samples split
+                # alternately between them (so their halves cost about the same)
+                parts = [list(range(0, per_round, 2)), list(range(1, per_round, 2))]
+                tables["pair"], row["pair_s"] = _loops_elsewhere(args.spec, per_round, ctx.design.seed, parts)
+                row["pair_sample_time_sum_s"] = sum(x["wall_time_s"] for x in tables["pair"])
 
             def on_dask(w, ctx=ctx, row=row, tables=tables):
                 with tempfile.TemporaryDirectory() as d:
@@ -185,7 +221,8 @@ def interleaved(args) -> dict:
 
             # each round starts with another configuration, so that a drift of the host's speed
             # within a round does not always favour the same one
-            steps = [sequential_loop] + [functools.partial(on_dask, w) for w in workers] + [shell_loop]
+            steps = ([sequential_loop] + [functools.partial(on_dask, w) for w in workers] + [shell_loop]
+                     + ([plain_pair] if args.pair else []))
             row["order"] = [getattr(f, "__name__", None) or f"dask_{f.args[0]}w" for f in steps]
             k = r % len(steps)
             row["order"] = row["order"][k:] + row["order"][:k]
@@ -193,6 +230,8 @@ def interleaved(args) -> dict:
                 step()
             for w in workers:
                 row[f"dask_{w}w"]["same_table"] = _same(tables["seq"], tables[w])
+            if args.pair:
+                row["pair_same_table"] = _same(tables["seq"], tables["pair"])
             rounds.append(row)
             print(json.dumps({"round": r, **row}), file=sys.stderr, flush=True)
     finally:
@@ -218,6 +257,15 @@ def interleaved(args) -> dict:
             "median_round_speedup_vs_shell": statistics.median(x["shell_s"] / x[f"dask_{w}w"]["wall_s"]
                                                                for x in rounds),
             "same_tables": all(x[f"dask_{w}w"]["same_table"] for x in rounds)}
+    if args.pair:
+        pair = sum(x["pair_s"] for x in rounds)
+        out["plain_pair"] = {
+            "wall_s": pair, "sample_time_sum_s": sum(x["pair_sample_time_sum_s"] for x in rounds),
+            "speedup_vs_sequential": seq_total / pair,
+            "median_round_speedup_vs_sequential": statistics.median(x["sequential_s"] / x["pair_s"] for x in rounds),
+            "same_tables": all(x["pair_same_table"] for x in rounds)}
+        for w in workers:  # the engine against the host's ceiling
+            out[f"dask_{w}w"]["fraction_of_plain_pair"] = pair / out[f"dask_{w}w"]["wall_s"]
     out["per_round"] = rounds
     return out
 

@@ -96,9 +96,30 @@ CASES = [
     ("heater-exit", None, {}, None),
     # on_funnel_exit: continue, carried into the program: saturated inputs, three funnel exits, no stop
     ("cascade", Path(__file__).resolve().parent / "data" / "cascade.yaml", {}, None),
+    # the families' input limits (kernel.InputLimits baked in): the rooms' valve in [0, 1], saturated
+    ("valve", None, {"N": 6.0}, None),
+    # a norm bound on top of the global clip (options.simulation.saturation, applied first)
+    ("norm", None, {}, None),
 ]
 HEATER = (Path(__file__).resolve().parent / "data" / "hotter_than_heater.yaml").read_text(encoding="utf-8")
 HEATER_EXIT = HEATER + "\noptions:\n  simulation: {newton_tol: 0.003}\n"
+_ROOMS = (SPECS / "rooms.yaml").read_text(encoding="utf-8")
+_AFTER = _ROOMS.index("\n", _ROOMS.index("    dynamics: {model: thermal_room}")) + 1
+VALVE = _ROOMS[:_AFTER] + "    inputs: {lower: [0], upper: [1]}\n" + _ROOMS[_AFTER:]
+NORM = textwrap.dedent("""\
+    scenario: {name: norm}
+    options: {simulation: {saturation: [-0.45, 0.45]}}
+    agents:
+      - name: a
+        ids: 1..2
+        state: {x: 2}
+        dynamics: {model: single_integrator}
+        inputs: {norm: 0.5}
+        initial:
+          - {for: 1, x: [0, 0]}
+          - {for: 2, x: [1, 0]}
+        task: "F[0,10] (norm(x[i] - [3, 4]) <= 1)"
+    """)
 
 
 @dataclasses.dataclass
@@ -116,6 +137,8 @@ def runs(tmp_path_factory) -> dict[str, Run]:
     tmp = tmp_path_factory.mktemp("emit")
     (tmp / "mixed.yaml").write_text(MIXED, encoding="utf-8")
     (tmp / "heater-exit.yaml").write_text(HEATER_EXIT, encoding="utf-8")
+    (tmp / "valve.yaml").write_text(VALVE, encoding="utf-8")
+    (tmp / "norm.yaml").write_text(NORM, encoding="utf-8")
     started = []
     for name, spec, sets, shift in CASES:
         result = pipeline.check(spec if spec is not None else tmp / f"{name}.yaml", sets)
@@ -161,6 +184,20 @@ def test_emitted_trajectory_is_bit_for_bit(runs, name):
     run = runs[name]
     for key in ("t", "x", "u"):
         np.testing.assert_array_equal(run.emitted[key], getattr(run.reference, key), err_msg=f"{name}: {key}")
+
+
+def test_input_limits_are_baked_and_bite(runs):
+    """The valve and norm cases are not vacuous: the program carries the library's
+    InputLimits record and the reference run's inputs sit on the limits at some samples."""
+    valve, norm = runs["valve"], runs["norm"]
+    for run in (valve, norm):
+        assert "SATURATION = InputLimits(INPUT_LOWER, INPUT_UPPER, INPUT_WIDTH," in run.source
+        assert "saturated by the families' input limits" in run.source
+    u = valve.reference.u
+    assert u.min() >= 0.0 and u.max() <= 1.0 and np.isclose(u, 1.0).any()
+    norms = np.linalg.norm(norm.reference.u.reshape(len(norm.reference.t), 2, 2), axis=2)
+    assert norms.max() <= 0.5 + 1e-12 and np.abs(norm.reference.u).max() <= 0.45 + 1e-12
+    assert np.isclose(norms, 0.5, atol=1e-6).any() or np.isclose(np.abs(norm.reference.u), 0.45).any()
 
 
 def test_singular_input_stop_is_reproduced(runs):

@@ -4,7 +4,6 @@ policy, ``small-headroom``, and the peak input of a run in ``verdict.json``."""
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -225,13 +224,3 @@ agents:
     norms = input_norms(result.plan, sim.u)[:, 0]
     assert norms.max() <= 0.5 + 1e-12
     assert make_verdict(result, sim)["agents"][0]["saturated_fraction"] > 0
-
-
-def test_emit_refuses_family_limits_instead_of_diverging(tmp_path):
-    from stlagc_cli.diagnostics import StlagcError
-    from stlagc_cli.emit import emit_program
-
-    result = check(rooms_with_limits(tmp_path), {"N": 6})
-    with pytest.raises(StlagcError) as exc:
-        emit_program(result)
-    assert exc.value.diagnostics[0].code == "emit-unsupported"

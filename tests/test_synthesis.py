@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tempfile
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -379,6 +380,36 @@ def pick(lo, hi, lo_closed, hi_closed, mode, frac):
         return lo, lo_closed
     assert mode == "hi" and math.isfinite(hi), (mode, hi)
     return hi, hi_closed
+
+
+def test_an_l_inside_the_capped_funnels_interval_is_accepted(tmp_path):
+    """Found by the property test below: under the bounded policy the second pass narrows
+    gamma_0 (the input at t = 0+ is too large), which lowers l's interval; an l override in
+    the final interval was judged against the first pass's and refused."""
+    text = textwrap.dedent("""\
+        scenario: {name: capped}
+        options: {soft_min: 2.0, smoothing: 0.1}
+        agents:
+          - name: a
+            ids: 1..1
+            state: {x: 1}
+            dynamics: {model: single_integrator}
+            initial: [{for: 1, x: 0.1}]
+            task: "F[0.0, 0.5] (norm(x[1] - 0.0) <= 0.6)"
+        """)
+    (tmp_path / "base.yaml").write_text(text, encoding="utf-8")
+    base = check(tmp_path / "base.yaml")
+    f = base.funnels
+    lo = float(f.lo["l"][0])
+    width = 1.5 * (f.values["rho_max"][0] - f.values["r"][0])  # the first pass's gamma_0 (gamma_0_min_width)
+    assert f.values["gamma_0"][0] < width  # capped by the second pass: the case of the bug
+    value = lo * 1.1
+    (tmp_path / "l.yaml").write_text(text + f"    funnel: {{l: {value!r}}}\n", encoding="utf-8")
+    result = check(tmp_path / "l.yaml")
+    assert "override-out-of-interval" not in error_codes(result), [d.message for d in result.diagnostics]
+    assert result.funnels.values["l"][0] == value
+    for p in PARAMS[:-1]:
+        assert result.funnels.values[p][0] == f.values[p][0], p
 
 
 @pytest.mark.parametrize("name", PARAMS)

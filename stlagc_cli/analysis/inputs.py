@@ -80,20 +80,29 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
                     col: Collector) -> tuple[Funnels, np.ndarray | None]:
     """The synthesis under ``options.funnel.policy`` and the inputs at t = 0+ of its funnels.
 
-    ``fraction``: one pass. ``bounded``: a first pass (its diagnostics discarded), the inputs at
-    t = 0+, and where one exceeds ``max_initial_input`` a second pass with :func:`gain_caps`.
+    ``fraction``: one pass. ``bounded``: a first pass (its diagnostics discarded; without the
+    user's ``gamma_inf`` and ``l``, which u(0+) does not depend on), the inputs at t = 0+, and
+    where one exceeds ``max_initial_input`` a second pass with :func:`gain_caps` and every
+    override.
     """
     policy = plan.options.funnel
     if policy.policy != "bounded":
         funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col)
         return funnels, inputs_at_start(plan, funnels)
+    # u(0+) depends on rho_max and gamma_0 only (gamma(0) = gamma_0 whatever gamma_inf and l),
+    # so the first pass leaves out the user's gamma_inf and l: judged against the first pass's
+    # wider gamma_0, a valid l (its interval's lower end grows with gamma_0) failed the agent,
+    # u(0+) was then not computed and the second pass never ran (hypothesis found it).
+    later = {"gamma_inf", "l"} & set(overrides)
     first = Collector()
-    funnels = synthesise(plan, rho0, rho_opt, overrides, spans, first)
+    funnels = synthesise(plan, rho0, rho_opt, {k: v for k, v in overrides.items() if k not in later}, spans, first)
     u0 = inputs_at_start(plan, funnels)
     caps = None if u0 is None else gain_caps(funnels, input_norms(plan, u0), policy.max_initial_input)
     if caps is None or not np.isfinite(caps).any():
-        col.extend(first.items)
-        return funnels, u0
+        if not later:
+            col.extend(first.items)
+            return funnels, u0
+        caps = None  # the values as given: one more pass, uncapped, with every override
     funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col, gain_cap=caps)
     return funnels, inputs_at_start(plan, funnels)
 

@@ -36,6 +36,7 @@ import numpy as np
 from .. import __version__
 from ..diagnostics import StlagcError, UsageError, error
 from ..simulation.controller import ClosedLoop
+from ..simulation.kernel import InputLimits
 from ..simulation.jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..language.scenario import SimulationOptions
 from ..simulation.integrate import _SOLVERS, sample_grid
@@ -63,8 +64,6 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         raise unsupported(f"solver '{options.solver}' has no emitted counterpart")
     if options.jacobian not in ("coloured", "sparse-fd", "none"):
         raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
-    if any(f.limits is not None for f in plan.families):  # kernel.InputLimits is not baked into the program yet
-        raise unsupported("families' input limits (inputs:) have no emitted counterpart yet")
     L = plan.layout
     smoothing = Smoothing.of(plan.options)
     table = ArrayTable()
@@ -74,15 +73,17 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         raise UsageError(error("bad-option", f"cannot build the sample grid: {exc}",
                                hint="choose a horizon that covers every task interval"))
 
-    parts = [_header(result, options, horizon, t_eval, smoothing), _imports(options),
-             _settings(result, options, horizon, smoothing)]
-    parts.append(_section("Dynamics f_i, g_i of eq. eqn:subsys (instances with their parameters: see Data)"))
     classes = ModelSources()
-    emitted = [emit_model(k, fam, table, plan.x0, classes) for k, fam in enumerate(plan.families)]
+    emitted = [emit_model(k, fam, table, plan.x0, classes) for k, fam in enumerate(plan.families)]  # refuses first
+    loop = ClosedLoop(plan, funnels, options.saturation)
+    # the families' inputs: limits, one kernel.InputLimits over the whole input vector (as ClosedLoop builds it)
+    limits = loop.saturation if isinstance(loop.saturation, InputLimits) else None
+    parts = [_header(result, options, horizon, t_eval, smoothing, limits), _imports(options),
+             _settings(result, options, horizon, smoothing, limits)]
+    parts.append(_section("Dynamics f_i, g_i of eq. eqn:subsys (instances with their parameters: see Data)"))
     parts.append(classes.source())
     parts += [functions for functions, _, _ in emitted]
     parts.append(_section("Coupling h(x): the internal inputs of eq. eqn:subsys"))
-    loop = ClosedLoop(plan, funnels, options.saturation)
     parts.append(emit_coupling(plan, loop, table, result.source_text))
     parts.append(_section("Robustness rho_j of every task group (Sec. II-A) and d rho_j / d x (eq. controller)"))
     cols_of = {}
@@ -130,6 +131,8 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         "]",
         f"SOLVER_CLASS = {_SOLVERS[options.solver].__name__}  # the class 'stlagc simulate' steps for {options.solver}",
     ]
+    if limits is not None:
+        tables.append(_limits_record(limits, table))
     for k, group in enumerate(plan.tasks):
         table.define(f"TASK{k}_AGENTS", group.agents, f"global agent indices of task group {k}")
     parts.append(_section("Data: initial state, sample grid, funnel parameters, index arrays"))
@@ -151,7 +154,20 @@ def _section(title: str) -> str:
     return f"{bar}\n# {title}\n{bar}"
 
 
-def _header(result, options, horizon, t_eval, smoothing: Smoothing) -> str:
+def _limits_record(limits: InputLimits, table: ArrayTable) -> str:
+    """``SATURATION`` as the library's ``kernel.InputLimits`` record, its arrays in the data."""
+    table.define("INPUT_LOWER", limits.lower, "lower input limit per input component (-inf: none; inputs:)")
+    table.define("INPUT_UPPER", limits.upper, "upper input limit per input component (inf: none)")
+    table.define("INPUT_WIDTH", limits.width, "soft-clip blend per component (input_smoothing x range; 0: hard)")
+    norms = ", ".join(f"({int(off)}, {int(count)}, {int(k)}, {num(bound)}, {num(width)})"
+                      for off, count, k, bound, width in limits.norms)
+    norms = f"({norms}{',' if len(limits.norms) == 1 else ''})"
+    clip = "None" if limits.clip is None else f"({num(limits.clip[0])}, {num(limits.clip[1])})"
+    return (f"SATURATION = InputLimits(INPUT_LOWER, INPUT_UPPER, INPUT_WIDTH, {norms}, {clip})"
+            "  # the families' input limits (u_offset, count, n_input, bound, blend per norm bound)")
+
+
+def _header(result, options, horizon, t_eval, smoothing: Smoothing, limits: InputLimits | None) -> str:
     plan = result.plan
     L = plan.layout
     digest = hashlib.sha256(result.source_text.encode("utf-8")).hexdigest()
@@ -184,6 +200,9 @@ def _header(result, options, horizon, t_eval, smoothing: Smoothing) -> str:
         f"#   rho_j: soft-min with eta = {smoothing.eta!r} of the predicates (Sec. II-A)"
         + (f", |s| -> sqrt(s^2 + delta^2), delta = {smoothing.delta!r}" if smoothing.delta > 0 else ""),
         "#   funnel parameters t*, rho_max, r, gamma_0, gamma_inf, l: synthesised per eqs. funnelpara1-funnelpara2",
+        *(["#   then u saturated by the families' input limits (inputs:): a C^1 soft clip of each component,",
+           "#   and of |u_i| for a norm bound (kernel.limit_inputs); outside the guarantee of Theorem theorem"]
+          if limits is not None else []),
         f"# with scipy's {options.solver} (rtol {options.rtol!r}, atol {options.atol!r}) from t = 0 to {horizon!r}, "
         f"sampled at {len(t_eval)} times,",
         f"# using {jac}; "
@@ -211,10 +230,13 @@ def _imports(options) -> str:
             "from scipy.sparse.csgraph import reverse_cuthill_mckee\nfrom scipy.sparse.linalg import splu")
 
 
-def _settings(result, options, horizon, smoothing: Smoothing) -> str:
+def _settings(result, options, horizon, smoothing: Smoothing, limits: InputLimits | None) -> str:
     plan = result.plan
     L = plan.layout
     sat = "None" if options.saturation is None else f"({num(options.saturation[0])}, {num(options.saturation[1])})"
+    saturation = (f"SATURATION = {sat}" + ("  # clipping u: outside Theorem theorem" if options.saturation else "")
+                  if limits is None else
+                  "# SATURATION: the families' input limits (kernel.InputLimits), defined after the data below")
     return "\n".join([
         f"SCENARIO = {clean(plan.name, 80)!r}",
         f"N_AGENTS, N_STATE, N_INPUT = {L.n_agents}, {L.n_state}, {L.n_input}",
@@ -225,7 +247,7 @@ def _settings(result, options, horizon, smoothing: Smoothing) -> str:
         f"HORIZON = {num(horizon)}",
         f"JACOBIAN = {options.jacobian!r}",
         f"DENSE_JACOBIAN = {dense_jacobian(options.solver, L.n_state)}  # dense LU for a small system, else sparse",
-        f"SATURATION = {sat}" + ("  # clipping u: outside Theorem theorem" if options.saturation else ""),
+        saturation,
         f"FUNNEL_EXITS_STOP = {options.on_funnel_exit != 'continue'}"
         + ("" if options.on_funnel_exit != "continue" else
            "  # on_funnel_exit: continue: e held just inside the edge, outside Theorem theorem"),
