@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 
 from funnel_reference import (PARAMS, gamma, intervals, l_paper, needs_no_decay, smooth_abs, softmin,
                               stl_of_signal, t_star_interval)
+from stlagc_cli.analysis.inputs import _demand_at_start
 from stlagc_cli.diagnostics import Severity
 from stlagc_cli.pipeline import check
 
@@ -271,7 +272,11 @@ def verify_agent(case: Case, result, ag: AgentSpec, check_policy: bool = True) -
                 assert 2 * headroom * (1 - 1e-12) <= v["gamma_0"] < wide
                 if alone(case, ag):  # its input is its own task's term alone: the bound is exact
                     sl = result.plan.layout.input_slices()[i]
-                    u0 = np.linalg.norm(result.inputs_at_start[sl[0]:sl[1]])
+                    # None when another agent failed (it still gets narrowed): its demand then
+                    demand = result.inputs_at_start
+                    if demand is None:
+                        demand = _demand_at_start(result.plan, result.funnels)
+                    u0 = np.linalg.norm(demand[sl[0]:sl[1]])
                     assert u0 <= case.pol("max_initial_input", 50.0) * (1 + 1e-6), u0
         assert v["gamma_inf"] == pytest.approx(
             case.pol("gamma_inf", 0.9) * min(v["gamma_0"], v["rho_max"] - v["r"]), rel=1e-9)
@@ -410,6 +415,28 @@ def test_an_l_inside_the_capped_funnels_interval_is_accepted(tmp_path):
     assert result.funnels.values["l"][0] == value
     for p in PARAMS[:-1]:
         assert result.funnels.values[p][0] == f.values[p][0], p
+
+
+def test_another_agents_error_does_not_withhold_the_cap(tmp_path):
+    """Agent 1's empty rho_max interval is its own error; agent 2, the capped case above,
+    still gets the bounded policy's second pass, so its l is not refused as well."""
+    (tmp_path / "two.yaml").write_text(textwrap.dedent("""\
+        scenario: {name: two}
+        options: {soft_min: 2.0, smoothing: 0.1}
+        agents:
+          - name: a
+            ids: 1..2
+            state: {x: 1}
+            dynamics: {model: single_integrator}
+            initial: [{for: 1, x: 0.0}, {for: 2, x: 0.1}]
+            task: "F[0.0, 0.5] (norm(x[i] - 0.0) <= 0.6)"
+            funnel: [{for: 2, l: 6.276506637631326}]
+        """), encoding="utf-8")
+    result = check(tmp_path / "two.yaml")
+    errors = [d for d in result.diagnostics if d.severity == Severity.ERROR]
+    assert [d.code for d in errors] == ["empty-funnel-interval"], [d.message for d in errors]
+    assert "agent 1" in errors[0].message
+    assert result.funnels.values["l"][1] == 6.276506637631326 and not result.funnels.failed[1]
 
 
 @pytest.mark.parametrize("name", PARAMS)

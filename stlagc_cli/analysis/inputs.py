@@ -45,6 +45,12 @@ def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
     input the controller demands); None when some active agent has no valid funnel."""
     if (funnels.failed & funnels.active).any():
         return None
+    return _demand_at_start(plan, funnels)
+
+
+def _demand_at_start(plan: Plan, funnels: Funnels) -> np.ndarray:
+    """``u(x0, 0+)`` whatever failed: NaN (or garbage, never used) where a failed agent's
+    funnel enters, finite elsewhere."""
     from ..simulation.controller import ClosedLoop  # the simulation layer builds on the analysis
 
     with np.errstate(all="ignore"):
@@ -83,7 +89,8 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     ``fraction``: one pass. ``bounded``: a first pass (its diagnostics discarded; without the
     user's ``gamma_inf`` and ``l``, which u(0+) does not depend on), the inputs at t = 0+, and
     where one exceeds ``max_initial_input`` a second pass with :func:`gain_caps` and every
-    override.
+    override. An agent that fails the first pass keeps its own error and gets no cap; the
+    others' caps are computed all the same.
     """
     policy = plan.options.funnel
     if policy.policy != "bounded":
@@ -97,8 +104,12 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     first = Collector()
     funnels = synthesise(plan, rho0, rho_opt, {k: v for k, v in overrides.items() if k not in later}, spans, first)
     u0 = inputs_at_start(plan, funnels)
-    caps = None if u0 is None else gain_caps(funnels, input_norms(plan, u0), policy.max_initial_input)
-    if caps is None or not np.isfinite(caps).any():
+    # the caps of the agents whose funnels are valid, even where another agent failed (its own
+    # error stands; its neighbours' overrides must not be judged against uncapped funnels)
+    demand = u0 if u0 is not None else _demand_at_start(plan, funnels)
+    usable = funnels.active & ~funnels.failed
+    caps = np.where(usable, gain_caps(funnels, input_norms(plan, demand), policy.max_initial_input), np.inf)
+    if not np.isfinite(caps).any():
         if not later:
             col.extend(first.items)
             return funnels, u0
