@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 
 from funnel_reference import (PARAMS, gamma, intervals, l_paper, needs_no_decay, smooth_abs, softmin,
                               stl_of_signal, t_star_interval)
-from stlagc_cli.analysis.inputs import _demand_at_start
+from stlagc_cli.analysis.inputs import demand_at_start
 from stlagc_cli.diagnostics import Severity
 from stlagc_cli.pipeline import check
 
@@ -275,7 +275,7 @@ def verify_agent(case: Case, result, ag: AgentSpec, check_policy: bool = True) -
                     # None when another agent failed (it still gets narrowed): its demand then
                     demand = result.inputs_at_start
                     if demand is None:
-                        demand = _demand_at_start(result.plan, result.funnels)
+                        demand = demand_at_start(result.plan, result.funnels)
                     u0 = np.linalg.norm(demand[sl[0]:sl[1]])
                     assert u0 <= case.pol("max_initial_input", 50.0) * (1 + 1e-6), u0
         assert v["gamma_inf"] == pytest.approx(

@@ -45,10 +45,10 @@ def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
     input the controller demands); None when some active agent has no valid funnel."""
     if (funnels.failed & funnels.active).any():
         return None
-    return _demand_at_start(plan, funnels)
+    return demand_at_start(plan, funnels)
 
 
-def _demand_at_start(plan: Plan, funnels: Funnels) -> np.ndarray:
+def demand_at_start(plan: Plan, funnels: Funnels) -> np.ndarray:
     """``u(x0, 0+)`` whatever failed: NaN (or garbage, never used) where a failed agent's
     funnel enters, finite elsewhere."""
     from ..simulation.controller import ClosedLoop  # the simulation layer builds on the analysis
@@ -106,7 +106,7 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     u0 = inputs_at_start(plan, funnels)
     # the caps of the agents whose funnels are valid, even where another agent failed (its own
     # error stands; its neighbours' overrides must not be judged against uncapped funnels)
-    demand = u0 if u0 is not None else _demand_at_start(plan, funnels)
+    demand = u0 if u0 is not None else demand_at_start(plan, funnels)
     usable = funnels.active & ~funnels.failed
     caps = np.where(usable, gain_caps(funnels, input_norms(plan, demand), policy.max_initial_input), np.inf)
     if not np.isfinite(caps).any():
