@@ -52,11 +52,15 @@ STAGES = {
     "conditions": "the paper's conditions on graphs, dynamics and predicates",
     "synthesis": "funnel synthesis, eqs. funnelpara1-funnelpara2",
     "campaign": "deployments and campaigns: the deployment: and sweep: sections, stlagc sweep",
+    "run": "what a run proves: the hypotheses ledger of the verdict (failed hypotheses of the theorems)",
     "command": "command-line arguments and outputs",
 }
 
 _COMMAND_LINE = "raised for a command-line argument, never for the contents of a scenario file"
 _RESULTS_DIR = "raised for a results directory that stlagc report reads, never for a scenario file"
+
+_LEDGER = ("a hypothesis the verdict's ledger records on a run (outputs/ledger.py), never a diagnostic of a scenario "
+           "file; tests/test_ledger.py runs a scenario per cause")
 
 _ENTRIES = (
     # ---------------------------------------------------------------- input
@@ -403,6 +407,82 @@ _ENTRIES = (
         rho(x0) = rho_opt = 2). rho_max is then rho_opt + margin, outside the hypotheses of
         Theorem theorem: satisfaction of these tasks is established by the simulation and the
         independent STL monitor, not by the theorem."""),
+    # ---------------------------------------------------------------- the run: the hypotheses ledger
+    Code("no-theorem", "warning", "run", "no theorem applies to the scenario, so none covers its run",
+         ("thm:main_dag", "thm:main"), """
+        The check found a condition of Theorems thm:main_dag and thm:main violated, so no
+        theorem speaks about this run. The verdict (every task's STL robustness) rests on the
+        simulation and the independent STL monitor alone. Fix the conditions that stlagc check
+        reports to bring the scenario back inside a theorem.""", no_golden=_LEDGER),
+    Code("relaxed-funnel", "warning", "run", "a funnel's rho_max is set above rho_opt (relax_rho_max)",
+         ("para:rhomax", "theorem"), """
+        Theorem theorem assumes rho_max < rho_opt (eq. para:rhomax). An agent that starts at
+        rho(x0) = rho_opt has an empty interval; the scenario's opt-in relaxation sets rho_max
+        slightly above rho_opt, which is outside the theorem: the run's verdict for those agents
+        rests on the STL monitor. Start the agents away from the optimum to stay inside.""",
+         no_golden=_LEDGER),
+    Code("uncontracted-neighbour", "warning", "run", "an agent is coupled to an agent that has no contract",
+         ("theorem", "thm:main_dag"), """
+        Agent i's assumption A_i^a is that every agent whose state enters its coupling keeps its
+        own guarantee. An agent with the task 'true' has no funnel and so no guarantee: nothing
+        bounds its state, and the proof's bound on the coupling w_i (Theorem theorem) is not
+        given. The run is outside the theorems; give the neighbour a task (a bound on its state
+        suffices) to bring it inside.""", no_golden=_LEDGER),
+    Code("outside-funnel-at-start", "warning", "run", "the run starts with rho(x(0)) outside its funnel",
+         ("theorem", "goalineq"), """
+        Theorem theorem assumes rho_max - gamma_0 < rho(x(0)) < rho_max. A run from another
+        initial state (a deployment's or a campaign sample's x0) may start outside the funnels
+        synthesised for the scenario's x0: the controller is then undefined there and no theorem
+        covers the run. Re-synthesise for that start (sweep: resynthesise: true).""",
+         no_golden=_LEDGER),
+    Code("input-limited", "warning", "run", "the applied input differed from the controller's demand",
+         ("controller", "theorem"), """
+        Eq. controller is unbounded; an input limit (a family's inputs: entry, applied through a
+        C^1 soft clip that already acts inside the limit, or the global saturation option) makes
+        the plant receive another input than the controller's demand. Every sample where the two
+        differ by more than the ledger's stated tolerance counts (saturated_fraction counts
+        exactly these); the theorem does not cover the run. Widen the limit, or accept that the
+        verdict rests on the STL monitor.""", no_golden=_LEDGER),
+    Code("plant-mismatch", "warning", "run", "the plant's parameters differ from the controller's model",
+         ("eqn:subsys", "theorem"), """
+        The controller was synthesised for the scenario's model; a deployment (or a campaign
+        sample) runs it on a plant with other parameters. The theorem's closed loop is the
+        model's, so it does not cover the run; the verdict rests on the simulation and the STL
+        monitor. Re-synthesise for the plant (resynthesise: true) to stay inside.""",
+         no_golden=_LEDGER),
+    Code("disturbance", "warning", "run", "a disturbance pushes the plant", ("eqn:subsys", "theorem"), """
+        The theorem's agents follow eq. eqn:subsys with no exogenous input; a deployment's or a
+        campaign's disturbance w(t) is outside it, so the run is not covered and its verdict
+        rests on the STL monitor. The ledger lists the agents whose states it pushes.""",
+         no_golden=_LEDGER),
+    Code("singular-input-along-run", "warning", "run", "g g^T became singular or ill-conditioned along the run",
+         ("assmp:lipschitz",), """
+        Assumption assmp:lipschitz needs g_i(x_i) g_i(x_i)^T positive definite. Along the run the
+        model's signed measure of g (det g, or g itself) fell to the ledger's stated fraction of
+        its value at x(0), or changed sign (a room at the heater temperature, a unicycle's
+        frame degenerating): the controller loses its authority there and no theorem covers the
+        run. Keep the states away from the singular set the model names.""", no_golden=_LEDGER),
+    Code("flat-along-run", "warning", "run", "d rho_i/d x_i vanished below rho_opt along the run",
+         ("assmprho2",), """
+        Assumption assmprho2 (ii) needs the gradient of each agent's robustness in its own state
+        to be nonzero; for a concave robustness it vanishes only at the optimum. The ledger
+        checks it on every sample (the smooth gradient the controller uses): a zero below
+        rho_opt (a kink of |s| crossed at a sample, a stationary point) breaks the hypothesis,
+        and the agent's own input is zero there. The check's flat-at-start is the same test at
+        x0.""", no_golden=_LEDGER),
+    Code("continued-past-exit", "warning", "run", "the run went on past a funnel exit (on_funnel_exit: continue)",
+         ("controller", "goalineq"), """
+        With on_funnel_exit: continue the simulation holds the normalised error just inside the
+        funnel's edge after an exit, which is not eq. controller: the run after the first exit
+        is outside the theorem and shows what the cascade looks like. Its verdict rests on the
+        STL monitor.""", no_golden=_LEDGER),
+    Code("ill-posed-unbounded", "warning", "run", "an ill-posed task's states did not stay bounded on the run",
+         ("assmprho1",), """
+        Assumption assmprho1 (ii) (well-posedness, a warning of check) is what the paper needs for
+        bounded solutions. The ledger decides an ill-posed task from its run: its states stayed
+        finite and within the ledger's stated factor of (1 + their largest magnitude at t = 0),
+        so the hypothesis's purpose held; or they did not, and no theorem covers the run.
+        Conjoin norm(...) <= C to the task, as the paper's remark suggests.""", no_golden=_LEDGER),
     # ---------------------------------------------------------------- command line and outputs
     Code("not-a-results-dir", "error", "command", "'report DIR' on a folder that holds no results", (), """
         'stlagc report DIR' reads the results directory that 'stlagc simulate SPEC.yaml --out DIR'

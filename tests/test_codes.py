@@ -96,7 +96,10 @@ def test_every_code_in_the_source_is_registered_with_its_severity() -> None:
 
 
 def test_every_registered_code_is_used() -> None:
-    unused = sorted(set(CODES) - set(_codes_in_source()))
+    from stlagc_cli.outputs.ledger import CAUSES  # the run's codes: the hypotheses ledger's causes
+
+    assert set(CAUSES) == {name for name, code in CODES.items() if code.stage == "run"}
+    unused = sorted(set(CODES) - set(_codes_in_source()) - set(CAUSES))
     assert not unused, f"registered codes that nothing raises (remove them from stlagc_cli/codes.py): {unused}"
 
 
@@ -248,7 +251,36 @@ def _disk_full() -> set[str]:
 
 
 #: Every code the registry exempts from tests/golden, with a test that triggers it.
+def _ledger_codes(name: str, sets: dict | None = None, no_theorem: bool = False) -> set[str]:
+    """The failed hypotheses of the run of a scenario (``tests/data/NAME.yaml`` or a shipped spec)."""
+    import dataclasses
+
+    from stlagc_cli.analysis.conditions import Theorem
+    from stlagc_cli.outputs.ledger import hypotheses_ledger
+    from stlagc_cli.simulation.integrate import simulate
+
+    path = ROOT / "tests" / "data" / name if (ROOT / "tests" / "data" / name).is_file() else ROOT / "specs" / name
+    result = pipeline.check(path, sets)
+    sim = simulate(result.plan, result.funnels, deployment=result.deployment, plant=None if result.deployment is None
+                   or not result.deployment.parameters else pipeline.compile_plant(
+                       result.source_text, result.plan.file, dict(result.plan.parameters) | result.deployment.parameters))
+    if no_theorem:
+        result = dataclasses.replace(result, theorem=Theorem(None, None, "a condition of both theorems fails"))
+    return {f.code for f in hypotheses_ledger(result, sim).failed}
+
+
 EXEMPT_TRIGGERS = {
+    "no-theorem": lambda: _ledger_codes("example1.yaml", no_theorem=True),
+    "relaxed-funnel": lambda: _ledger_codes("rooms.yaml", {"N": 6}),
+    "uncontracted-neighbour": lambda: _ledger_codes("narrow_funnel.yaml"),
+    "outside-funnel-at-start": lambda: _ledger_codes("ledger_start_outside.yaml"),
+    "input-limited": lambda: _ledger_codes("ledger_soft_blend.yaml"),
+    "plant-mismatch": lambda: _ledger_codes("ledger_plant.yaml"),
+    "disturbance": lambda: _ledger_codes("ledger_disturbance.yaml"),
+    "singular-input-along-run": lambda: _ledger_codes("singular_along_run.yaml"),
+    "flat-along-run": lambda: _ledger_codes("ledger_flat.yaml"),
+    "continued-past-exit": lambda: _ledger_codes("cascade.yaml"),
+    "ill-posed-unbounded": lambda: _ledger_codes("ledger_unbounded.yaml"),
     "bad-set": _bad_set,
     "bad-option": _bad_option,
     "unknown-code": _unknown_code,

@@ -34,7 +34,9 @@ def test_a_plant_with_another_wheel_radius_keeps_the_nominal_controller(tmp_path
     want = run_checked(nominal, RunOptions(simulation=short))
     assert not np.array_equal(got.simulation.x, want.simulation.x)  # the plant differs ...
     np.testing.assert_array_equal(got.simulation.x[0], want.simulation.x[0])  # ... from the same start
-    assert any("differs from the controller's model (its parameters)" in w for w in got.verdict["warnings"])
+    failed = {f["code"]: f for f in got.verdict["guarantee"]["failed"]}
+    assert "plant-mismatch" in failed and "R" in failed["plant-mismatch"]["detail"]
+    assert not got.verdict["guarantee"]["covered"] and not want.verdict["guarantee"]["failed"]
 
 
 def test_a_start_outside_the_funnels_is_a_violation_not_an_internal_error(tmp_path):

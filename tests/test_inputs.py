@@ -197,9 +197,12 @@ def test_rooms_with_the_valve_in_0_1_saturate_and_say_so(tmp_path):
     verdict = make_verdict(result, sim)
     assert verdict["summary"]["all_satisfied"]
     frac = [a["saturated_fraction"] for a in verdict["agents"]]
-    assert all(0.0 <= f < 1.0 for f in frac) and max(frac) > 0
+    assert all(0.0 <= f <= 1.0 for f in frac) and max(frac) > 0
     assert verdict["summary"]["saturated_agents"] == sum(f > 0 for f in frac)
-    assert any("outside the guarantee of Theorem theorem" in w and "input limits" in w for w in verdict["warnings"])
+    limited = {f["code"]: f for f in verdict["guarantee"]["failed"]}["input-limited"]
+    assert limited["agents_total"] == sum(f > 0 for f in frac)
+    assert any(w.startswith("input-limited:") and "outside Theorem thm:main" in w for w in verdict["warnings"])
+    assert not verdict["summary"]["guarantee_covered"]
     # check's input_at_start is the demand, not the saturated input
     unlimited = check(Path(__file__).resolve().parents[1] / "specs" / "rooms.yaml", {"N": 20})
     assert np.array_equal(result.inputs_at_start, unlimited.inputs_at_start)

@@ -411,9 +411,13 @@ def test_saturation_is_applied_and_reported_as_outside_the_guarantee(tmp_path):
     assert np.all(sim.u >= -0.5) and np.all(sim.u <= 0.5)
     assert np.any(np.abs(sim.u) == 0.5)  # the clipping binds (example1 needs |u| ~ 3 unclipped)
     v = write_results(tmp_path, result, sim)
-    assert any("saturation" in w and "outside the guarantee" in w for w in v["warnings"]), v["warnings"]
+    assert any(w.startswith("input-limited:") and "outside Theorem thm:main_dag" in w for w in v["warnings"]), \
+        v["warnings"]
+    assert [f["code"] for f in v["guarantee"]["failed"]] == ["input-limited"] and not v["summary"]["guarantee_covered"]
     res = runner.invoke(app, ["simulate", str(DATA / "saturated.yaml"), "--out", str(tmp_path / "cli")])
-    assert re.search(r"warning: input saturation .*outside the guarantee", res.stdout), res.stdout
+    assert res.stdout.startswith("no theorem covers this run (Theorem thm:main_dag applies to the model, but input "
+                                 "limit (input-limited, 1 agent))"), res.stdout
+    assert re.search(r"warning: input-limited: .*hard clip", res.stdout), res.stdout
 
 
 @pytest.mark.parametrize("spec", ["narrow_funnel.yaml", "saturated.yaml"])
@@ -438,7 +442,8 @@ def test_saturation_passed_to_simulate_is_reported(example1):
     sim = simulate(result.plan, result.funnels, options=opts)
     assert np.all(np.abs(sim.u) <= 0.5)
     v = make_verdict(result, sim)
-    assert any("saturation" in w for w in v["warnings"]), v["warnings"]
+    assert any(w.startswith("input-limited:") for w in v["warnings"]), v["warnings"]
+    assert not v["guarantee"]["covered"]
 
 
 # ----------------------------------------------------------------------------- rtamt on real runs

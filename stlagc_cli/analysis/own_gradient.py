@@ -60,26 +60,11 @@ def analyse_own_gradient(plan: Plan, group: TaskGroup) -> OwnGradient:
     reads_own = np.zeros(M, bool)
     for mask in own:
         reads_own |= mask if mask.ndim == 1 else mask.any(axis=1)
-    x0 = plan.x0
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        _, grads = smooth_with_gradient(group, x0, Smoothing.of(plan.options))
-    # d rho / d x_i summed per own column (a column may sit in several slots), then its norm;
-    # the member's own columns are x_offset + 0..n_state-1 of its agent.
-    lo = plan.layout.agent_slices()[group.agents, 0]
-    n_own = int(np.max(np.diff(plan.layout.agent_slices()[group.agents], axis=1))) if M else 0
-    own_grad = np.zeros((M, max(n_own, 1)))
-    total = np.zeros(M)
-    rows = np.arange(M)
-    for c, g, mask in zip(group.cols, grads, own):
-        g = np.asarray(g, float)
-        if c.ndim == 1:
-            c, g, mask = c[:, None], g[:, None], mask[:, None]
-        total += (g * g).sum(axis=1)
-        r, k = np.nonzero(mask)
-        np.add.at(own_grad, (rows[r], c[r, k] - lo[r]), g[r, k])
-    norm = np.sqrt((own_grad * own_grad).sum(axis=1))
-    flat = reads_own & ~(norm > FLAT * np.maximum(1.0, np.sqrt(total)))
+    norm, total = own_gradient_norms(plan, group, plan.x0[None, :], own)
+    norm, total = norm[0], total[0]
+    flat = reads_own & ~(norm > FLAT * np.maximum(1.0, total))
     kink_literal = np.full(M, -1)
+    x0 = plan.x0
     if flat.any():
         leaves = leaf_values(group, x0)
         for l in reversed(range(len(group.literals))):
@@ -90,3 +75,42 @@ def analyse_own_gradient(plan: Plan, group: TaskGroup) -> OwnGradient:
                 zero = np.all(arg == 0.0, axis=1)
                 kink_literal[flat & zero] = l
     return OwnGradient(reads_own, flat, flat & (kink_literal >= 0), kink_literal)
+
+
+def own_gradient_norms(plan: Plan, group: TaskGroup, X: np.ndarray, own: list[np.ndarray] | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``(|d rho_i / d x_i|, |d rho_i / d x|)`` of every member at a batch of states.
+
+    Parameters
+    ----------
+    plan, group : the plan and one task rule of it (``M`` members).
+    X : (B, n) states.
+    own : :func:`own_columns` of the group, when already at hand.
+
+    Returns
+    -------
+    Two (B, M) arrays: the norm of the smooth robustness's gradient in the member's own
+    state (a column read in several leaf slots summed first) and the root of the sum of
+    squares of its gradient in every leaf slot. The hypotheses ledger evaluates them on a
+    run's samples (Assumption ``assmprho2`` (ii) along the run), the check at ``x0``.
+    """
+    own = own_columns(plan, group) if own is None else own
+    B, M = X.shape[0], group.size
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        _, grads = smooth_with_gradient(group, X, Smoothing.of(plan.options))
+    lo = plan.layout.agent_slices()[group.agents, 0]
+    n_own = int(np.max(np.diff(plan.layout.agent_slices()[group.agents], axis=1))) if M else 0
+    # (M, n_own, B): one B-vector per own component, so that a column read in several slots
+    # is summed before the norm is taken (the controller sees the sum)
+    own_grad = np.zeros((M, max(n_own, 1), B))
+    total = np.zeros((B, M))
+    rows = np.arange(M)
+    for c, g, mask in zip(group.cols, grads, own):
+        g = np.broadcast_to(np.asarray(g, float), (B,) + c.shape)
+        if c.ndim == 1:
+            c, g, mask = c[:, None], g[:, :, None], mask[:, None]
+        total += (g * g).sum(axis=2)
+        r, k = np.nonzero(mask)
+        np.add.at(own_grad, (rows[r], c[r, k] - lo[r]), g[:, r, k].T)
+    norm = np.sqrt((own_grad * own_grad).sum(axis=1)).T
+    return norm, np.sqrt(total)

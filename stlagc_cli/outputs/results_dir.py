@@ -34,7 +34,8 @@ from ..monitor import temporal_robustness as verify
 from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
-from ..analysis.inputs import input_norms, saturated_fraction
+from ..analysis.inputs import input_norms
+from .ledger import hypotheses_ledger
 from .check_output import CHECK_AGENTS_LISTED, _num, to_json
 from .contract_verdict import add_contracts, blame_lines
 
@@ -81,7 +82,8 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
     peak = peak_inputs(plan, sim.u)
     columns = {"robustness": robustness, "robustness_at": np.asarray(rob.argtime, float),
                "funnel_margin": margin, "satisfied": satisfied, "left_funnel_at": left, "peak_input": peak}
-    frac = saturated_fraction(plan, sim.u)
+    ledger = hypotheses_ledger(result, sim)
+    frac = ledger.limited_fraction  # exactly the samples the ledger counts as input-limited
     if frac is not None:
         columns["saturated_fraction"] = frac
     # NaN: the task's window reaches past the end of the run, so it cannot be verified.
@@ -89,15 +91,9 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
     finite = np.where(unverified, np.inf, robustness)
     worst = int(np.argmin(finite)) if len(finite) and not unverified.all() else None
     warnings = [d.message for d in result.diagnostics if d.severity.value == "warning"]
-    if sim.stats.get("saturation") is not None:
-        warnings.append("input saturation is on: outside the guarantee of Theorem theorem")
-    dep = result.deployment
-    if dep is not None:
-        what = [w for w, on in (("its parameters", bool(dep.parameters)), ("a disturbance", dep.disturbance is not None),
-                                ("its initial state", not np.array_equal(dep.x0, plan.x0))) if on]
-        if what:
-            warnings.append("the deployment's plant differs from the controller's model (" + ", ".join(what) +
-                            "): outside the hypotheses of Theorem theorem; the verdict rests on the simulation")
+    # every failed hypothesis, from the one ledger (outputs/ledger.py)
+    warnings += [f"{f.code}: {f.detail}: outside Theorem {ledger.theorem or 'theorem'}; the verdict rests on the "
+                 "STL monitor" for f in ledger.failed if f.code != "no-theorem"]
     summary = {
         "satisfied": int(satisfied.sum()), "total": int(L.n_agents), "all_satisfied": bool(satisfied.all()),
         "min_robustness": _num(finite[worst]) if worst is not None else None,
@@ -109,9 +105,11 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
         "verification": {"semantics": "exact discrete-time max/min on the samples (Sec. II-A)",
                          "resolution": sim.stats.get("resolution"), "message": rob.message},
         "simulation_complete": bool(sim.success),
+        "guarantee_covered": ledger.covered,
     }
     listed = listed_agents(robustness, limit)
     verdict = add_contracts({"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
+                             "guarantee": ledger.to_json(ids),
                              "summary": summary, "agents": agent_records(result, columns, listed),
                              "warnings": warnings, "events": list(sim.events)},
                             result, sim, robustness)
@@ -170,8 +168,8 @@ def peak_inputs(plan, u: np.ndarray) -> np.ndarray:
 
 def _input_summary(verdict: dict, plan, peak: np.ndarray, frac: np.ndarray | None) -> None:
     """The largest peak input of all (``max_peak_input``, ``max_peak_input_agent``) in the
-    summary; with families' input limits, ``saturated_agents`` and a warning: the run is
-    outside Theorem ``theorem``."""
+    summary; with input limits, ``saturated_agents`` (the ledger's ``input-limited`` agents
+    say the rest)."""
     finite = np.isfinite(peak)
     top = int(np.argmax(np.where(finite, peak, -np.inf))) if finite.any() else None
     verdict["summary"]["max_peak_input"] = _num(peak[top]) if top is not None else None
@@ -180,12 +178,6 @@ def _input_summary(verdict: dict, plan, peak: np.ndarray, frac: np.ndarray | Non
         return
     hit = np.nan_to_num(frac) > 0
     verdict["summary"]["saturated_agents"] = int(hit.sum())
-    if hit.any():
-        worst = int(np.argmax(np.nan_to_num(frac)))
-        verdict["warnings"].append(
-            f"input limits (inputs:) saturated {int(hit.sum())} agent(s) (agent {int(plan.layout.agent_ids()[worst])} "
-            f"{100 * frac[worst]:.3g} % of the time): outside the guarantee of Theorem theorem; the verdict rests on "
-            "the simulation and the STL monitor")
 
 
 def verdict_text(verdict: dict) -> str:
@@ -195,7 +187,9 @@ def verdict_text(verdict: dict) -> str:
     margin = s["min_funnel_margin"]
     smallest = ("not verified (no task's window fits in the run)" if s["min_robustness"] is None else
                 f"{_g(s['min_robustness'])} (agent {s['min_robustness_agent']})")
-    lines = [f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
+    g = verdict.get("guarantee")
+    lines = [g["statement"]] if g else []
+    lines += [f"{s['satisfied']} of {s['total']} tasks satisfied; smallest robustness "
              f"{smallest}; smallest funnel margin "
              f"{margin if margin is None else round(margin, 6)}"
              + (f"; largest input {_g(s['max_peak_input'])} (agent {s['max_peak_input_agent']})"

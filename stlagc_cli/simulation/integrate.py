@@ -75,6 +75,26 @@ class SimulationResult:
     events: tuple[str, ...]
     stats: dict
     left_funnel: tuple[tuple[int, float], ...] = ()  # (agent id, time) of funnel exits
+    setup: RunSetup | None = None  # where the run's plant and loop differ from the model's
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunSetup:
+    """What a run changed about the paper's closed loop, as the hypotheses ledger reads it.
+
+    Attributes
+    ----------
+    plant_parameters : parameter names whose plant value differs from the controller's model
+    disturbance_columns : (c,) state columns a disturbance ``w(t)`` pushes (empty: none)
+    saturation : the global clip ``(lo, hi)`` of ``options.simulation.saturation`` (or a
+        deployment's), None without one
+    on_funnel_exit : ``"stop"`` or ``"continue"``
+    """
+
+    plant_parameters: tuple[str, ...] = ()
+    disturbance_columns: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
+    saturation: tuple[float, float] | None = None
+    on_funnel_exit: str = "stop"
 
 
 def temporal_spec(plan: Plan) -> verify.TemporalSpec:
@@ -247,7 +267,21 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "saturation": list(options.saturation) if options.saturation is not None else None,
              "on_funnel_exit": options.on_funnel_exit}
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
-                            tuple(left))
+                            tuple(left), run_setup(plan, options, deployment, plant))
+
+
+def run_setup(plan: Plan, options: SimulationOptions, deployment: DeploymentPlan | None, plant: Plan | None
+              ) -> RunSetup:
+    """The :class:`RunSetup` of a run of ``plan``'s controller on ``plant`` (None: the model)."""
+    changed: tuple[str, ...] = ()
+    if plant is not None:
+        nominal, actual = dict(plan.parameters), dict(plant.parameters)
+        changed = tuple(sorted(k for k in set(nominal) | set(actual) if nominal.get(k) != actual.get(k)))
+    columns = np.zeros(0, np.int64)
+    if deployment is not None and deployment.disturbance is not None:
+        columns = np.asarray(deployment.disturbance_columns, np.int64)
+    sat = tuple(float(v) for v in options.saturation) if options.saturation is not None else None
+    return RunSetup(changed, columns, sat, options.on_funnel_exit)
 
 
 def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
