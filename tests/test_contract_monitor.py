@@ -162,3 +162,31 @@ def test_first_exits_is_the_first_sample_outside_the_open_funnel(rho, watched):
         outside = [k for k in range(K) if not -1.0 < rho[k, a] < 1.0]
         want = t[outside[0]] if (w[a] and outside) else np.inf
         assert got[a] == want
+
+
+def test_the_cascade_ends_at_the_saturated_agents_ledger_cause():
+    # the ledger's interface, built by hand: agent 1's input limit from t = 0.05 (before its exit)
+    from stlagc_cli.monitor.blame import AgentCauses
+    from stlagc_cli.outputs.contract_verdict import add_contracts, blame_lines
+
+    res = _cascade("continue")
+    robustness = np.array([a["robustness"] for a in res.verdict["agents"]], float)
+    causes = AgentCauses.none(3)
+    causes.code[0], causes.t_first[0], causes.label[0] = "input-limited", 0.05, "input limit"
+    v = add_contracts({"summary": {}, "warnings": []}, res.check, res.simulation, robustness, causes, covered=True)
+    c = v["contracts"]
+    assert [s["agent"] for s in _violation(c, 3)["chain"]] == [3, 2, 1]
+    assert all(s["root"] == 1 and s["root_cause"] == "input-limited" for s in _violation(c, 3)["chain"])
+    assert _violation(c, 3)["root"] == {"agent": 1, "broken_at": c["first_broken"]["broken_at"],
+                                        "cause": "input-limited", "label": "input limit", "mate": None,
+                                        "cause_at": 0.05}
+    assert c["unexplained_roots"] == 0 and not any("UNEXPLAINED" in w for w in v["warnings"])
+    assert "blame: agent 1 (input limit at t = 0.05)" in "\n".join(blame_lines(c))
+    # without the ledger (the default call) the root is unexplained; the run is not covered: no warning
+    assert res.verdict["contracts"]["first_root"]["cause"] == "unexplained"
+    assert res.verdict["summary"]["unexplained_roots"] == 1
+    assert not any("UNEXPLAINED" in w for w in res.verdict["warnings"])
+
+
+def _violation(section: dict, agent: int) -> dict:
+    return next(v for v in section["violations"] if v["agent"] == agent)

@@ -107,11 +107,14 @@ def test_blame_points_at_the_earliest_failing_neighbour(case):
         assert b.assumption_broken[a] == earliest
         if not np.isfinite(broken[a]):
             assert b.blamed[a] == -1
-        elif earliest <= broken[a]:
+        elif earliest < broken[a]:
             j = b.blamed[a]
             assert j in nb and broken[j] == earliest and j == min(k for k in nb if broken[k] == earliest)
+        elif earliest == broken[a]:  # a tie (tests/test_blame_root.py): a tied neighbour ranking first, or a root
+            assert b.broke_own(a) or (b.blamed[a] in nb and broken[b.blamed[a]] == broken[a])
         else:
             assert b.broke_own(a)
         chain = b.chain(a)
         assert len(chain) == len(set(chain))
         assert all(broken[x] >= broken[y] for x, y in zip(chain, chain[1:]))
+        assert not np.isfinite(broken[a]) or (b.broke_own(chain[-1]) and b.root[a] == chain[-1])

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ..monitor.blame import Blame, assign_blame, first_exits
+from ..monitor.blame import AgentCauses, Blame, assign_blame, exit_depth, first_exits
 from .conditions import Theorem
 from .graphs import Graphs
 from .synthesis import Funnels
@@ -230,8 +230,9 @@ def build_contracts(agent_ids: np.ndarray, graphs: Graphs, funnels: Funnels, the
 
 
 def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarray, lower: np.ndarray,
-                      upper: np.ndarray, exits: np.ndarray | None = None) -> Blame:
-    """Monitor every guarantee on a sampled run and blame each first failure.
+                      upper: np.ndarray, exits: np.ndarray | None = None,
+                      causes: AgentCauses | None = None) -> Blame:
+    """Monitor every guarantee on a sampled run and blame each first failure, down to a root.
 
     Parameters
     ----------
@@ -242,17 +243,23 @@ def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarra
     exits : np.ndarray, shape (A,), optional
         Exit times the integrator located between samples (``inf``: none); the earlier of
         those and the first sample outside counts.
+    causes : AgentCauses, optional
+        The ledger's failed hypotheses per agent (default none: every root is unexplained).
 
     Returns
     -------
     Blame
-        ``broken`` (first time each guarantee failed), ``blamed`` (the neighbour whose
-        earlier failure broke the agent's assumption, or -1), ``chain(a)``.
+        ``broken`` (first time each guarantee failed), ``blamed`` (the neighbour blamed, or
+        -1 for a root), ``root`` and its ``causes`` (the rules of
+        :mod:`stlagc_cli.monitor.blame`: ties by ledger cause, cluster-mate cause, depth
+        outside the funnel at the exit's sample, id), ``chain(a)``.
     """
     broken = first_exits(t, rho_smooth, lower, upper, contracts.guarantees)
     if exits is not None:
         broken = np.minimum(broken, exits)
-    return assign_blame(broken, contracts.assumes_ptr, contracts.assumes)
+    depth = exit_depth(t, rho_smooth, lower, upper, broken)
+    return assign_blame(broken, contracts.assumes_ptr, contracts.assumes, causes, contracts.cluster_of, depth,
+                        contracts.agent_ids)
 
 
 def blame_records(contracts: Contracts, blame) -> list[dict]:

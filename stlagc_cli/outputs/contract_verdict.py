@@ -3,10 +3,12 @@
 After a run, the sampled smooth robustness and funnel bounds are checked against every
 agent's guarantee (:func:`stlagc_cli.analysis.contracts.monitor_contracts`); an exit the
 integrator located between samples (a run that stopped there) counts at its own time. For
-every violated task the verdict gives the chain back to the first contract broken: the
-agent's own guarantee (when it broke), the neighbour whose earlier failure broke its
-assumption, that neighbour's, ... down to an agent that broke its contract itself (an input
-limit, a disturbance, a model error: one of Theorem ``theorem``'s hypotheses failed there).
+every violated task the verdict gives the chain back to its root: the agent's own guarantee
+(when it broke), the neighbour whose earlier failure broke its assumption, that neighbour's,
+... down to a root, an agent with nobody to blame (simultaneous exits resolved by the rule
+of :mod:`stlagc_cli.monitor.blame`). A root's cause is its own failed hypothesis from the
+ledger (:class:`~stlagc_cli.monitor.blame.AgentCauses`), a cluster-mate's, or
+``unexplained``: in a run the theorem covers, a counterexample to it or a bug, said loudly.
 
 Lists are bounded (:data:`MAX_LISTED`), so 10^6 agents keep a small verdict; the counts are
 exact.
@@ -17,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.contracts import Contracts, monitor_contracts
-from ..monitor.blame import Blame
+from ..monitor.blame import UNEXPLAINED, AgentCauses, Blame
 from .check_output import _num
 
 MAX_LISTED = 1000  # violations and broken guarantees written out; the counts cover all
@@ -36,12 +38,28 @@ def exit_times(agent_ids: np.ndarray, left_funnel) -> np.ndarray:
     return out
 
 
+def _num_or_none(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+def _root(contracts: Contracts, blame: Blame, r: int) -> dict:
+    """The root ``r`` of a chain and its cause (ledger code, ``cluster-mate`` or ``unexplained``)."""
+    why = blame.causes
+    mate = int(why.mate[r])
+    return {"agent": int(contracts.agent_ids[r]), "broken_at": float(blame.broken[r]), "cause": str(why.code[r]),
+            "label": str(why.label[r]), "mate": None if mate < 0 else int(contracts.agent_ids[mate]),
+            "cause_at": _num_or_none(why.at[r])}
+
+
 def _link(contracts: Contracts, blame: Blame, a: int) -> dict:
+    r = int(blame.root[a])
     return {"agent": int(contracts.agent_ids[a]), "broken_at": float(blame.broken[a]),
-            "cause": "own" if blame.broke_own(a) else "assumption"}
+            "cause": "own" if blame.broke_own(a) else "assumption",
+            "root": int(contracts.agent_ids[r]), "root_cause": str(blame.causes.code[r])}
 
 
-def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funnel_exit: str) -> dict:
+def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funnel_exit: str,
+                     causes: AgentCauses | None = None, covered: bool = False) -> dict:
     """The ``contracts`` section of ``verdict.json``.
 
     Parameters
@@ -55,12 +73,21 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
     on_funnel_exit : str
         ``"stop"`` or ``"continue"`` (the run's option): with stop, nothing after the first
         exit is observed, so a cascade cannot show.
+    causes : AgentCauses, optional
+        Every agent's earliest failed hypothesis (the ledger); None: none, every root is
+        ``unexplained``.
+    covered : bool
+        Whether Theorem ``contracts.theorem`` covers the run (its hypotheses were checked and
+        held): an unexplained root is then a counterexample or a bug (``unexplained`` lists them).
     """
     ids = contracts.agent_ids
     blame = monitor_contracts(contracts, sim.t, sim.rho_smooth, sim.lower, sim.upper,
-                              exit_times(ids, sim.left_funnel))
+                              exit_times(ids, sim.left_funnel), causes)
     broken = np.flatnonzero(np.isfinite(blame.broken))
-    broken = broken[np.lexsort((broken, blame.broken[broken]))]
+    # by time, then roots first among ties (a root ranks before every tied agent that blames it)
+    broken = broken[np.lexsort((broken, ~blame.roots()[broken], blame.broken[broken]))]
+    roots = broken[blame.roots()[broken]]
+    unexplained = roots[blame.causes.code[roots] == UNEXPLAINED]
     with np.errstate(invalid="ignore"):
         violated = np.flatnonzero(robustness <= 0)
     violations = []
@@ -72,16 +99,22 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
                     "cause": "own" if blame.broke_own(a) else "assumption",
                     "neighbour": None if blame.blamed[a] < 0 else int(ids[blame.blamed[a]]),
                     "chain": [_link(contracts, blame, c) for c in chain],
-                    "first_broken": _link(contracts, blame, chain[-1])}
+                    "first_broken": _link(contracts, blame, chain[-1]),
+                    "root": _root(contracts, blame, chain[-1])}
         else:  # the task failed while the funnel held: the funnel does not imply the task (a relaxed funnel, say)
             rec |= {"guarantee_broken_at": None, "cause": "guarantee held", "neighbour": None, "chain": [],
-                    "first_broken": None}
+                    "first_broken": None, "root": None}
         violations.append(rec)
     first = _link(contracts, blame, int(broken[0])) if len(broken) else None
+    codes, counts = np.unique(blame.causes.code[roots].astype(str), return_counts=True)
     return {"monitored": "G_i: rho_max_i - gamma_i(t) < rho_i(x(t)) < rho_max_i on the samples (smooth robustness)",
             "on_funnel_exit": on_funnel_exit,
-            "broken": int(len(broken)), "broke_own": int(np.count_nonzero(np.isfinite(blame.broken) & (blame.blamed < 0))),
-            "first_broken": first,
+            "broken": int(len(broken)), "broke_own": int(len(roots)),
+            "first_broken": first, "first_root": _root(contracts, blame, int(broken[0])) if len(broken) else None,
+            "roots_by_cause": dict(zip(codes.tolist(), counts.tolist())),
+            "theorem": contracts.theorem, "covered": bool(covered),
+            "unexplained_roots": int(len(unexplained)),
+            "unexplained": [_root(contracts, blame, r) for r in unexplained[:MAX_LISTED].tolist()],
             "violations": violations, "violations_total": int(len(violated)),
             "guarantees_broken": [_link(contracts, blame, a) | {
                 "neighbour": None if blame.blamed[a] < 0 else int(ids[blame.blamed[a]])}
@@ -90,32 +123,76 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
 
 def blame_summary(section: dict) -> dict:
     """The few fields of the contracts section that go into the verdict's ``summary``."""
-    return {"contracts_broken": section["broken"], "first_broken_contract": section["first_broken"]}
+    return {"contracts_broken": section["broken"], "first_broken_contract": section["first_broken"],
+            "unexplained_roots": section.get("unexplained_roots", 0)}
 
 
 def _g(v) -> str:
     return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
 
 
+def root_phrase(root: dict) -> str:
+    """A root's cause for people: ``"input limit at t = 0.31"``, ``"cluster-mate 2's input limit at
+    t = 0.31"`` or ``"unexplained: no failed hypothesis recorded"``."""
+    cause = root.get("cause")
+    if cause == UNEXPLAINED or not cause:
+        return "unexplained: no failed hypothesis recorded before its exit"
+    what = root.get("label") or cause
+    at = root.get("cause_at")
+    when = f" at t = {_g(at)}" if at is not None else ""
+    if cause == "cluster-mate":
+        return f"cluster-mate {root.get('mate')}'s {what}{when}"
+    return f"{what}{when}"
+
+
+def _blame(root: dict) -> str:
+    """``blame: agent 2 (input limit at t = 0.31)`` or ``blame: agent 1 <- cluster-mate 2's input limit at
+    t = 0.31``."""
+    if root.get("cause") == "cluster-mate":
+        return f"blame: agent {root['agent']} <- {root_phrase(root)}"
+    return f"blame: agent {root['agent']} ({root_phrase(root)})"
+
+
+def unexplained_warning(section: dict) -> str | None:
+    """The loud warning of a run the theorem covers with an unexplained root (None otherwise)."""
+    if not section.get("covered") or not section.get("unexplained_roots"):
+        return None
+    u = section["unexplained"][0]
+    more = section["unexplained_roots"] - 1
+    others = f" (and {more} more agent(s): contracts.unexplained)" if more > 0 else ""
+    return (f"UNEXPLAINED funnel exit of agent {u['agent']} at t = {_g(u['broken_at'])}{others} in a run Theorem "
+            f"{section.get('theorem') or 'theorem'} covers: this is a counterexample to the theorem or a bug in "
+            "stlagc; please report it with the scenario")
+
+
 def blame_lines(section: dict | None) -> list[str]:
-    """What ``stlagc simulate`` prints about the contracts: how many broke, the first, and the
-    chain of the first violated tasks."""
+    """What ``stlagc simulate`` prints about the contracts: how many broke, the first root and its
+    cause, the chain of the first violated tasks ending at the root's cause, and, in a run the
+    theorem covers, an unexplained root as loudly as it deserves."""
     if not section:
         return []
     n = section["broken"]
     if not n:
         return ["contracts: every guarantee held on the samples"]
     f = section["first_broken"]
+    root = section.get("first_root")
+    why = root_phrase(root) if root else ("it broke its own contract" if f["cause"] == "own"
+                                          else "its assumption had failed")
     lines = [f"contracts: {n} guarantee(s) broken; the first: agent {f['agent']} at t = {f['broken_at']:.4g} "
-             f"({'it broke its own contract' if f['cause'] == 'own' else 'its assumption had failed'})"]
+             f"({why})"]
+    loud = unexplained_warning(section)
+    if loud:
+        lines.append(f"  {loud}")
     for v in section["violations"][:LINES_SHOWN]:
         if not v["chain"]:
             lines.append(f"  task of agent {v['agent']} violated (robustness {_g(v['robustness'])}) with its "
                          "guarantee held")
             continue
         steps = " <- ".join(f"agent {c['agent']} (t = {c['broken_at']:.4g})" for c in v["chain"])
-        lines.append(f"  task of agent {v['agent']} violated (robustness {_g(v['robustness'])}): {steps}; "
-                     f"blame: agent {v['first_broken']['agent']}")
+        blame = _blame(v["root"]) if v.get("root") else f"blame: agent {v['first_broken']['agent']}"
+        if loud and (v.get("root") or {}).get("cause") == UNEXPLAINED:
+            blame = f"UNEXPLAINED: {blame}"
+        lines.append(f"  task of agent {v['agent']} violated (robustness {_g(v['robustness'])}): {steps}; {blame}")
     more = section["violations_total"] - min(LINES_SHOWN, len(section["violations"]))
     if more > 0:
         lines.append(f"  ... {more} more violated task(s) in verdict.json (contracts.violations)")
@@ -124,17 +201,29 @@ def blame_lines(section: dict | None) -> list[str]:
     return lines
 
 
-def add_contracts(verdict: dict, result, sim, robustness: np.ndarray) -> dict:
-    """``verdict`` with its ``contracts`` section and the summary's blame fields (returned)."""
+def add_contracts(verdict: dict, result, sim, robustness: np.ndarray, causes: AgentCauses | None = None,
+                  covered: bool = False) -> dict:
+    """``verdict`` with its ``contracts`` section and the summary's blame fields (returned).
+
+    ``causes`` (the ledger's failed hypotheses per agent; None: none) and ``covered`` (Theorem
+    ``result.theorem`` covers the run) as in :func:`contract_verdict`; an unexplained root of a
+    covered run adds the loud warning of :func:`unexplained_warning` to ``verdict["warnings"]``.
+    """
     contracts = result.contracts
     if contracts is None:
         from ..analysis.contracts import build_contracts
 
         contracts = build_contracts(result.plan.layout.agent_ids(), result.graphs, result.funnels, result.theorem)
-    section = contract_verdict(contracts, sim, robustness, sim.stats.get("on_funnel_exit", "stop"))
+    section = contract_verdict(contracts, sim, robustness, sim.stats.get("on_funnel_exit", "stop"), causes, covered)
+    theorem = getattr(result.theorem, "label", None)
+    if theorem:
+        section["theorem"] = theorem
     verdict["contracts"] = section
     if section["on_funnel_exit"] == "continue":
         verdict["warnings"].append("on_funnel_exit: continue: the run went on past funnel exits with the normalised "
                                    "error held just inside the edge, outside Theorem theorem")
+    loud = unexplained_warning(section)
+    if loud:
+        verdict["warnings"].append(loud)
     verdict["summary"].update(blame_summary(section))
     return verdict

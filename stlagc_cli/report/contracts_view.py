@@ -55,11 +55,30 @@ def _assumption(rec: dict, has_guarantee: dict[int, bool]) -> str:
     return text
 
 
+def _root_phrase(root: dict | None) -> str:
+    """A chain's root and its cause, escaped: ``agent 2 (input limit at t = 0.31)``,
+    ``agent 1 ← cluster-mate 2's input limit at t = 0.31``, ``agent 3 (UNEXPLAINED)``."""
+    if not root:
+        return ""
+    agent, cause = escape(str(root.get("agent"))), root.get("cause")
+    if cause == "unexplained" or not cause:
+        return f"agent {agent} (<strong>unexplained</strong>: no failed hypothesis recorded)"
+    what = escape(str(root.get("label") or cause))
+    when = f" at t = {_f(root.get('cause_at'))}" if root.get("cause_at") is not None else ""
+    if cause == "cluster-mate":
+        return f"agent {agent} ← cluster-mate {escape(str(root.get('mate')))}&#39;s {what}{when}"
+    return f"agent {agent} ({what}{when})"
+
+
 def _broken_cell(b: dict | None) -> str:
     if b is None:
         return '<span class="badge ok">held</span>'
-    cause = ("broke its own contract" if b.get("cause") == "own"
-             else f"assumption broken first (agent {escape(str(b.get('neighbour')))})")
+    root_cause = b.get("root_cause")
+    if b.get("cause") == "own":
+        cause = "broke its own contract" + (f" ({escape(str(root_cause))})" if root_cause else "")
+    else:
+        cause = (f"assumption broken first (agent {escape(str(b.get('neighbour')))})"
+                 + (f"; root agent {escape(str(b.get('root')))}" if b.get("root") is not None else ""))
     return f'<span class="badge bad">t = {_f(b.get("broken_at"))}</span> <span class="small">{cause}</span>'
 
 
@@ -133,9 +152,23 @@ def _blame_block(vc: dict) -> str:
     if not n:
         return '<p class="note" id="contracts-blame">On the run, every guarantee held at every sample.</p>'
     f = vc.get("first_broken") or {}
+    first_root = vc.get("first_root")
+    if first_root:  # the first broken is a root (ties put roots first)
+        first = f"{_root_phrase(first_root)}, broken at t = {_f(f.get('broken_at'))}"
+    else:  # a verdict.json written before roots were named
+        first = (f"agent {escape(str(f.get('agent')))} at t = {_f(f.get('broken_at'))} ("
+                 + ("it broke its own contract: one of Theorem theorem&#39;s hypotheses (an input limit, a "
+                    "disturbance, a model error) failed there" if f.get("cause") == "own"
+                    else "its assumption had failed") + ")")
     o = [f'<div class="warnings errors" id="contracts-blame"><h3>Broken contracts ({n:,})</h3>'
-         f'<p>The first: agent {escape(str(f.get("agent")))} at t = {_f(f.get("broken_at"))} '
-         f'({"it broke its own contract: one of Theorem theorem&#39;s hypotheses (an input limit, a disturbance, a model error) failed there" if f.get("cause") == "own" else "its assumption had failed"}).</p>']
+         f"<p>The first: {first}.</p>"]
+    if vc.get("covered") and vc.get("unexplained_roots"):
+        u = (vc.get("unexplained") or [{}])[0]
+        count = plural(int(vc["unexplained_roots"]), "unexplained root", grouped=True)
+        o.append(f'<p id="contracts-unexplained"><strong>UNEXPLAINED funnel exit of agent '
+                 f'{escape(str(u.get("agent")))} at t = {_f(u.get("broken_at"))}</strong> ({count}) in a run '
+                 f'Theorem <code>{escape(str(vc.get("theorem")))}</code> covers: this is a counterexample to the '
+                 "theorem or a bug in stlagc; please report it with the scenario.</p>")
     items = []
     for v in (vc.get("violations") or [])[:CHAINS_SHOWN]:
         chain = v.get("chain") or []
@@ -145,7 +178,9 @@ def _blame_block(vc: dict) -> str:
             continue
         steps = " \u2190 ".join(f"agent {escape(str(s.get('agent')))} (t = {_f(s.get('broken_at'))})" for s in chain)
         items.append(f"task of agent {escape(str(v.get('agent')))} violated (robustness {_f(v.get('robustness'))}): "
-                     f"{steps}; <strong>blame: agent {escape(str((v.get('first_broken') or {}).get('agent')))}</strong>")
+                     f"{steps}; <strong>blame: "
+                     + (_root_phrase(v["root"]) if v.get("root") else
+                        f"agent {escape(str((v.get('first_broken') or {}).get('agent')))}") + "</strong>")
     if items:
         o.append("<ul>" + "".join(f"<li>{i}</li>" for i in items) + "</ul>")
     more = int(vc.get("violations_total") or 0) - len(items)
