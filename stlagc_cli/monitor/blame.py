@@ -26,18 +26,20 @@ The rules (README.md, "Contracts and blame", says the same):
    the root; every other tied agent blames, among its tied neighbours one step nearer such
    an end, the one of best priority. Two agents that leave at the same instant and assume
    each other: the one of better priority is the root, the other blames it; a ring of
-   agents leaving at one sample has one root. Blame runs to a strictly earlier time or,
+   agents around which each assumes the next, all leaving at one sample, has one root. Blame runs to a strictly earlier time or,
    within a time, strictly nearer its end: it has no cycle, every chain ends at a root.
 3. **Root.** An agent that broke its guarantee with nobody to blame by 1-2. Its cause:
    its own ledger entry if ``causes.t_first[i] <= broken[i]`` (the code, its label, the
    time); else a cluster-mate's failed hypothesis: the earliest agent ``m != i`` of
-   ``i``'s cluster with ``causes.t_first[m] <= broken[i]`` (``"cluster-mate"``, naming
+   ``i``'s cluster (then the smallest index) with a ledger entry at
+   ``causes.t_first[m] <= broken[i]`` (``"cluster-mate"``, naming
    ``m``, its label and time: the task needs ``m``, whose failure pulls ``i`` out); else
    ``"unexplained"``. Theorem ``theorem`` says a root cannot exist while its hypotheses hold,
    so in a run the theorem covers an unexplained root is a counterexample or a bug.
 
 Like the rest of ``monitor/`` this module reads arrays only, nothing of the controller.
-Everything is one numpy pass over agents and neighbour edges (10^6 agents).
+Everything is vectorised over agents and neighbour edges (numpy; the ties, when there are
+any, through ``scipy.sparse.csgraph``): 10^6 agents in 1-3 s.
 """
 
 from __future__ import annotations
