@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-from ..analysis import psi_robustness
 from ..language.scenario import SimulationOptions
 from ..outputs.results_dir import make_verdict
 from ..diagnostics import StlagcError
@@ -42,23 +41,6 @@ class Context:
     design: Design
     options: SimulationOptions
     source: tuple[str, str]
-
-
-def inside_funnels(result: CheckResult, x0: np.ndarray) -> bool:
-    """Whether every active funnel contains ``rho(x0)`` at t = 0 (the funnels' initial condition)."""
-    plan, f = result.plan, result.funnels
-    v = f.values
-    for task in plan.tasks:
-        act = f.active[task.agents]
-        if not act.any():
-            continue
-        rho = psi_robustness.smooth(task, x0, psi_robustness.Smoothing.of(plan.options))
-        a = task.agents
-        with np.errstate(invalid="ignore"):
-            ok = (v["rho_max"][a] - v["gamma_0"][a] < rho) & (rho < v["rho_max"][a])
-        if not ok[act].all():
-            return False
-    return True
 
 
 def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> dict:
@@ -94,8 +76,6 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
         if design.resynthesise and any(d.kind == "x0" for d in design.dimensions):
             controller = reanalyse(controller, x0)  # funnels re-synthesised for this start
         options = ctx.options if sat is None else ctx.options.model_copy(update={"saturation": tuple(sat)})
-        inside = bool(controller.ok and plant is None and design.disturbance is None and sat is None
-                      and inside_funnels(controller, x0))
         if not controller.ok:
             raise _Refused(controller.message)
         deployment = _deployment(design, index, x0, plant_params if plant is not None else {}, sat)
@@ -115,7 +95,10 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
             "peak_input": _f(s.get("max_peak_input")),  # the verdict's largest |u_i| over the samples
             "steps": int(sim.stats["steps"]), "rhs_evaluations": int(sim.stats["rhs_evaluations"]),
             "status": "ok" if sim.success else "stopped", "message": sim.message,
-            "inside_domain": inside,
+            # inside the guarantee's domain: the hypotheses ledger's verdict on this sample's run
+            # (outputs/ledger.py), the one stlagc simulate writes as guarantee.covered
+            "inside_domain": bool(verdict["guarantee"]["covered"]),
+            "failed_hypotheses": ",".join(f["code"] for f in verdict["guarantee"]["failed"]),
         })
     except _Refused as exc:
         text = str(exc)
@@ -150,7 +133,8 @@ def _failed_row(result: CheckResult, message: str) -> dict:
     return {"satisfied": 0, "total": int(result.plan.layout.n_agents), "all_satisfied": False,
             "min_robustness": math.nan, "min_robustness_agent": -1, "min_funnel_margin": math.nan,
             "first_exit_time": math.nan, "first_exit_agent": -1, "peak_input": math.nan, "steps": 0,
-            "rhs_evaluations": 0, "status": "refused", "message": message, "inside_domain": False}
+            "rhs_evaluations": 0, "status": "refused", "message": message, "inside_domain": False,
+            "failed_hypotheses": ""}
 
 
 def _f(v) -> float:

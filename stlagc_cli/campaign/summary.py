@@ -41,6 +41,21 @@ def _num(v):
     return v if math.isfinite(v) else None
 
 
+def reproduce(source: str, sample: int) -> str:
+    """The commands that rerun sample ``sample`` of the campaign of ``source`` on its own."""
+    return f"stlagc sweep {source} --sample {sample} -o sample.yaml && stlagc simulate sample.yaml --out sample"
+
+
+def _alarm(cols: dict, violating: np.ndarray, source: str) -> str:
+    """The alarm of a campaign with violations inside the guarantee's domain (a covered run,
+    by the hypotheses ledger, that violates a task): a counterexample to the theorem or a bug."""
+    k = int(np.flatnonzero(violating)[0])
+    sample = int(cols["sample"][k])
+    return (f"{int(violating.sum())} sample(s) violate a task in a run the hypotheses ledger says Theorem theorem "
+            f"covers (every hypothesis held): the theorem says this cannot happen, so it is a counterexample or a "
+            f"bug in stlagc. Reproduce the first (sample {sample}): {reproduce(source, sample)}")
+
+
 def summarise(table, source: str, dimensions: list[str], worst: int = 10) -> dict:
     """The summary of a campaign table (a pyarrow Table of sample rows)."""
     cols = table.to_pydict()
@@ -56,8 +71,7 @@ def summarise(table, source: str, dimensions: list[str], worst: int = 10) -> dic
                            "agent": int(cols["min_robustness_agent"][k]), "satisfied": bool(ok[k]),
                            "inside_domain": bool(inside[k]), "message": cols["message"][k],
                            "values": {d: _num(cols[d][k]) for d in dimensions},
-                           "reproduce": f"stlagc sweep {source} --sample {int(cols['sample'][k])} -o sample.yaml "
-                                        "&& stlagc simulate sample.yaml --out sample"})
+                           "reproduce": reproduce(source, int(cols["sample"][k]))})
     vi = int((inside & ~ok).sum())
     in_lo, in_hi = wilson_interval(int((ok & inside).sum()), int(inside.sum()))
     return {
@@ -67,8 +81,7 @@ def summarise(table, source: str, dimensions: list[str], worst: int = 10) -> dic
         "satisfaction_rate_inside_domain": float(ok[inside].mean()) if inside.any() else None,
         "confidence_95_inside_domain": [in_lo, in_hi],
         "violations_inside_domain": vi,
-        "alarm": (f"{vi} sample(s) violate a task inside the guarantee's domain: Theorem theorem says this cannot "
-                  "happen while its assumptions hold; one of them failed (see the samples' messages)") if vi else None,
+        "alarm": _alarm(cols, inside & ~ok, source) if vi else None,
         "min_robustness": _num(np.nanmin(rob)) if np.isfinite(rob).any() else None,
         "worst": worst_rows,
         "wall_time_s": float(np.sum(cols["wall_time_s"])),

@@ -243,24 +243,6 @@ def explain(broken: np.ndarray, causes: AgentCauses, cluster_of: np.ndarray | No
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class AgentCauses:
-    """Each agent's earliest failed hypothesis on the run (from the ledger).
-
-    code : (A,) object array of str, "" where none; t_first : (A,) float, inf where none;
-    label : (A,) object array of str, a short human phrase for the code ("input limit",
-    "disturbance", ...), "" where none.
-    """
-
-    code: np.ndarray
-    t_first: np.ndarray
-    label: np.ndarray
-
-    @classmethod
-    def none(cls, n_agents: int) -> "AgentCauses":
-        return cls(np.full(n_agents, "", object), np.full(n_agents, np.inf), np.full(n_agents, "", object))
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
 class Blame:
     """Who broke which contract first, and the root every chain ends at.
 

@@ -112,7 +112,7 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
                              "guarantee": ledger.to_json(ids),
                              "summary": summary, "agents": agent_records(result, columns, listed),
                              "warnings": warnings, "events": list(sim.events)},
-                            result, sim, robustness)
+                            result, sim, robustness, ledger.agent_causes(), ledger.covered)
     _input_summary(verdict, plan, peak, frac)
     if len(listed) < L.n_agents:
         verdict["summary"] = dict(verdict["summary"], agents_listed=len(listed), agents_table=TABLE)

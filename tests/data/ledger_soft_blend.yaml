@@ -1,13 +1,13 @@
 # Hypotheses ledger, cause input-limited through the soft clip's blend (tests/test_ledger.py):
-# agent 2's largest demand is about 4.3, under the norm limit of 4.5, but the C^1 soft clip
-# (options.simulation.input_smoothing of the bound) already bends the input from 4.5 - w on:
+# agent 2's largest demand is about 4.3, under the norm limit of 5, but the C^1 soft clip
+# (options.simulation.input_smoothing of the bound) already bends the input from 5 - w on:
 # the plant receives less than the controller demands, so the run is outside Theorem
 # theorem even though no demand ever exceeds the limit.
 #
 # Built on specs/example1.yaml (Example eg2 of the paper: three agents, clusters {1,2}, {3}).
 scenario:
   name: soft_blend
-  description: example1 with |u| <= 4.5 on the pair - the soft clip bends demands below the limit
+  description: example1 with |u| <= 5 on the pair - the soft clip bends demands below the limit
 
 parameters:
   k: 0.001          # strength of the coupling 2 -> 3 (our choice)
@@ -18,7 +18,7 @@ agents:
     state: {x: 2}
     position: x
     dynamics: {model: single_integrator}
-    inputs: {norm: 4.5}
+    inputs: {norm: 5}
     initial:
       - {for: 1, x: [40, 10]}
       - {for: 2, x: [41, 11]}
