@@ -215,3 +215,29 @@ def test_browser_real_rooms_worst_agents_reachable_and_filter_message(browser, t
     assert "unknown column" in root.find_element(By.CSS_SELECTOR, ".tbl-problem").text
     assert root.get_attribute("data-rows-matching") == "20"
     full_screenshot(browser, ARTIFACTS / "report_rooms_N20_focus.png")
+
+
+# ---------------------------------------------------------------- the hypotheses ledger (issue 22)
+@pytest.mark.browser
+@pytest.mark.parametrize("spec, covered", [("example1.yaml", True), ("rooms.yaml", False)])
+def test_browser_theorem_card_summary_line_and_verdict_agree(browser, tmp_path, spec, covered):
+    """What the page's theorem card says, what ``stlagc simulate`` printed first and
+    ``verdict.json``'s ``guarantee`` are one statement, from one ledger."""
+    out = tmp_path / "out"
+    res = _cli("simulate", str(SPECS / spec), "--set", "N=8", "--out", str(out)) if spec == "rooms.yaml" else \
+        _cli("simulate", str(SPECS / spec), "--out", str(out))
+    verdict = json.loads((out / "verdict.json").read_text())
+    g = verdict["guarantee"]
+    assert g["covered"] is covered and verdict["summary"]["guarantee_covered"] is covered
+    assert res.output.splitlines()[0] == g["statement"]
+    html = tmp_path / "page.html"
+    assert _cli("report", str(out), "-o", str(html)).exit_code == 0
+    browser.get(html.as_uri())
+    card = browser.find_element("id", "card-theorem").text
+    statement = browser.find_element("id", "guarantee-statement").text
+    assert statement == g["statement"]
+    if covered:
+        assert "covers this run" in card and "no theorem covers" not in card
+    else:
+        assert "no theorem covers this run" in card and "relaxed-funnel" in card
+        assert browser.find_element("id", "guarantee-failed").text.startswith("relaxed-funnel (para:rhomax)")

@@ -234,7 +234,9 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
         _add(failed, held, code, agents, first, count, detail)
     if setup.plant_parameters:
         _add(failed, held, "plant-mismatch", everyone, zeros, A,
-             "the plant's " + ", ".join(setup.plant_parameters) + " differ from the controller's model")
+             ("the plant's value of " if len(setup.plant_parameters) == 1 else "the plant's values of ")
+             + ", ".join(setup.plant_parameters) + (" differs" if len(setup.plant_parameters) == 1 else " differ")
+             + " from the controller's model")
     else:
         held.append("plant-mismatch")
     if len(setup.disturbance_columns):

@@ -80,6 +80,34 @@ def _satisfaction_text(sat) -> str:
     return escape(s)
 
 
+def theorem_card(th: dict, guarantee: dict | None) -> str:
+    """The theorem card: which theorem applies to the model (the check) and, for a run, whether
+    it covers the run (the verdict's hypotheses ledger, ``guarantee``): only then does the
+    card say "covers this run"; otherwise it names the first failed hypotheses and says the
+    verdict rests on the STL monitor."""
+    label, sat = th.get("label"), th.get("satisfaction")
+    if label:
+        head = f'{escape(label_kind(label) or "Theorem")} <code>{escape(label)}</code>'
+        why = f'<p>{_satisfaction_text(sat)}</p>'
+    else:
+        head, why = "none applies", "<p>the hypotheses of neither theorem hold</p>"
+    if guarantee is None:  # a check without a run: what applies to the model
+        cls = "" if label else " bad"
+        return f'<div class="card" id="card-theorem"><h3>Theorem</h3><div class="big{cls}">{head}</div>{why}</div>'
+    if guarantee.get("covered"):
+        return (f'<div class="card" id="card-theorem"><h3>Theorem</h3><div class="big ok">{head}</div>{why}'
+                f'<p id="guarantee-statement"><strong>{escape(str(guarantee.get("statement", "")))}</strong></p></div>')
+    failed = guarantee.get("failed") or []
+    items = "".join(f'<li><code>{escape(str(f.get("code")))}</code> ({escape(str(f.get("paper")))}): '
+                    f'{_int(f.get("agents_total"))} agent(s) from t = {_fmt(f.get("t_first"))}</li>'
+                    for f in failed[:3])
+    more = f'<li class="muted">and {len(failed) - 3} more</li>' if len(failed) > 3 else ""
+    return (f'<div class="card" id="card-theorem"><h3>Theorem</h3><div class="big bad">no theorem covers this run'
+            f'</div><p class="small">{head} applies to the model; failed on the run:</p><ul class="small" '
+            f'id="guarantee-failed">{items}{more}</ul><p id="guarantee-statement" class="small">'
+            f'{escape(str(guarantee.get("statement", "")))}</p></div>')
+
+
 def summary_section(m: ReportData) -> str:
     c = m.check
     sc = c.get("scenario") or {}
@@ -97,13 +125,7 @@ def summary_section(m: ReportData) -> str:
              f'<p>{_count(s.get("clusters", m.n_clusters()), "cluster")} · '
              f'{m.edge_count("task"):,} task, {m.edge_count("communication"):,} communication, '
              f'{m.edge_count("coupling"):,} coupling edges</p><p>{ok_badge}</p></div>')
-    label, sat = th.get("label"), th.get("satisfaction")
-    if label:
-        thm = (f'<div class="big">{escape(label_kind(label) or "Theorem")} <code>{escape(label)}</code></div>'
-               f'<p>{_satisfaction_text(sat)}</p>')
-    else:
-        thm = '<div class="big bad">none applies</div><p>the hypotheses of neither theorem hold</p>'
-    o.append(f'<div class="card" id="card-theorem"><h3>Theorem</h3>{thm}</div>')
+    o.append(theorem_card(th, (m.verdict or {}).get("guarantee")))
     v = (m.verdict or {}).get("summary") if m.verdict else None
     if v:
         allok = bool(v.get("all_satisfied"))
