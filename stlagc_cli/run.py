@@ -93,6 +93,12 @@ class RunResult:
     results_dir: Path | None = None
 
     @property
+    def covered(self) -> bool | None:
+        """Whether a theorem covers the run (every hypothesis held: ``verdict["guarantee"]``,
+        the hypotheses ledger); None when not simulated."""
+        return None if self.verdict is None else bool(self.verdict["guarantee"]["covered"])
+
+    @property
     def success(self) -> bool:
         """The check passed and, when simulated, every task is satisfied."""
         return self.check.ok and (self.verdict is None or bool(self.verdict["summary"]["all_satisfied"]))

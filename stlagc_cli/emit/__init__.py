@@ -208,7 +208,9 @@ def _header(result, options, horizon, t_eval, smoothing: Smoothing, limits: Inpu
         f"# using {jac}; "
         + ("a funnel exit stops the run (located by Brent's method)." if options.on_funnel_exit != "continue" else
            "a funnel exit does not stop the run (on_funnel_exit: continue)."),
-        "# It reproduces `stlagc simulate`'s trajectory (same arithmetic, same steps).",
+        "# It reproduces `stlagc simulate`'s trajectory (same arithmetic, same steps). The theorem above",
+        "#   applies to the model; whether it covers a run (every hypothesis held: the hypotheses ledger of",
+        "#   verdict.json's `guarantee`) and the tasks' STL verdict are `stlagc simulate`'s, not this program's.",
         "#",
         "# Usage:  python THIS.py [--out trajectory.npz] [--x0 x0.npy] [--quiet]",
         "# Writes t (K,), x (K, n), u (K, m) like trajectory.npz of `stlagc simulate`; exit 0 when",
