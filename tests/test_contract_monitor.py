@@ -182,10 +182,15 @@ def test_the_cascade_ends_at_the_saturated_agents_ledger_cause():
                                         "cause_at": 0.05}
     assert c["unexplained_roots"] == 0 and not any("UNEXPLAINED" in w for w in v["warnings"])
     assert "blame: agent 1 (input limit at t = 0.05)" in "\n".join(blame_lines(c))
-    # without the ledger (the default call) the root is unexplained; the run is not covered: no warning
-    assert res.verdict["contracts"]["first_root"]["cause"] == "unexplained"
-    assert res.verdict["summary"]["unexplained_roots"] == 1
+    # the verdict of the run itself reads the real ledger: agent 1's input limit is the root's cause
+    first = res.verdict["contracts"]["first_root"]
+    assert first["agent"] == 1 and first["cause"] == "input-limited" and first["cause_at"] <= first["broken_at"]
+    assert res.verdict["summary"]["unexplained_roots"] == 0
     assert not any("UNEXPLAINED" in w for w in res.verdict["warnings"])
+    # without the ledger (the default call) the root is unexplained; not covered: no loud warning
+    bare = add_contracts({"summary": {}, "warnings": []}, res.check, res.simulation, robustness)
+    assert bare["contracts"]["first_root"]["cause"] == "unexplained" and bare["summary"]["unexplained_roots"] == 1
+    assert not any("UNEXPLAINED" in w for w in bare["warnings"])
 
 
 def _violation(section: dict, agent: int) -> dict:

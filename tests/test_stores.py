@@ -148,7 +148,7 @@ def test_verdict_json_lists_the_worst_agents_beyond_the_limit(rooms30):
         == verdict["summary"]
     whole, _ = results_mod.verdict_and_columns(result, sim, limit=100)
     assert whole["agents"] == verdict["agents"] and "agents_listed" not in whole["summary"]
-    assert set(verdict) == {"scenario", "theorem", "summary", "agents", "warnings", "events", "contracts"}
+    assert set(verdict) == {"scenario", "theorem", "guarantee", "summary", "agents", "warnings", "events", "contracts"}
 
 
 def test_cli_save_option_and_bad_save(tmp_path):

@@ -160,8 +160,11 @@ def _client(scheduler: str | None, workers: int | None):
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         with dask.config.set(WORKER_CONFIG):  # the nannies hand this config to their worker processes
+            # silence_logs=CRITICAL: a worker whose scheduler closes first (Ctrl-C) logs its failed
+            # heartbeat as an ERROR with a traceback; a sample's own failure reaches the client
+            # as the task's exception, so nothing the user needs is lost
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=40)  # any free port: never 8787 taken
+                                   dashboard_address=":0", silence_logs=50)  # any free port: never 8787 taken
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
