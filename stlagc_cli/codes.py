@@ -388,6 +388,20 @@ _ENTRIES = (
         near 2 (rho_max - rho(x0)) as policy: bounded picks, a narrow funnel for the whole run
         (gamma_inf <= gamma_0): a stiff loop, sensitive to disturbances. The message gives the
         input at t = 0+. Start the agent farther from the optimum or loosen the predicate."""),
+    Code("initial-input-bound-missed", "warning", "synthesis",
+         "an input at t = 0+ above max_initial_input (policy: bounded)",
+         ("controller", "remark:funneldesign", "eq:epsilon", "eq:J"), """
+        The bounded funnel policy (options.funnel.policy: bounded) narrows gamma_0 so that every
+        agent's input at t = 0+ (eq. controller at x0) stays within max_initial_input. The input
+        of agent i sums one term per task that reads x_i: its own, and those of cluster-mates
+        whose tasks read it (collaborative tasks); each is linear in that task's gain eps J at
+        t = 0. Where a mate's term keeps the input above the bound, the policy narrows every
+        funnel feeding it together, towards zero initial effort (gamma_0 = 2 (rho_max - rho(x0)),
+        gain 0). Some terms cannot narrow: a gamma_0 or gamma_inf given in funnel:, or a task due
+        at t = 0 (t* = 0) whose gamma_0 = rho_max - r, the upper end of its interval, leaves
+        rho(x0) below the funnel's middle. When those alone exceed the bound, no narrowing
+        meets it; the message names the agent, its input, the largest term and whose task it
+        is. Raise max_initial_input, remove the override, or give the task time (t* > 0)."""),
     Code("input-limit-at-start", "warning", "synthesis", "the controller demands an input beyond its family's limits at t = 0+",
          ("controller", "theorem"), """
         A family's 'inputs:' entry bounds its members' inputs, and the input eq. controller

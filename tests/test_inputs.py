@@ -80,7 +80,8 @@ def test_input_at_start_is_the_controller_at_x0(tmp_path):
     u0 = ClosedLoop(result.plan, result.funnels).inputs(result.plan.x0, 0.0)
     doc = to_json(result)
     assert [a["input_at_start"] for a in doc["agents"]] == [[float(v)] for v in u0]
-    assert doc["input_at_start"] == {"max_norm": pytest.approx(13681, rel=1e-3), "agent": 1, "policy": "fraction"}
+    assert doc["input_at_start"] == {"max_norm": pytest.approx(13681, rel=1e-3), "agent": 1, "policy": "fraction",
+                                     "max_initial_input": 50.0, "max_initial_input_met": False}
     # the own term by hand: u = -d rho/dx eps J, d rho/dx = -1 above the target
     v = result.funnels.values
     eps, J = initial_gain(v["rho_max"][:1] - result.funnels.rho0[:1], v["gamma_0"][:1])

@@ -302,6 +302,25 @@ def small_headroom_expected(case: Case, result) -> bool:
     return bool((ok & (v["rho_max"] - f.rho0 < 0.01 * (v["rho_max"] - v["r"]))).any())
 
 
+def bound_missed_expected(case: Case, result, why: dict) -> bool:
+    """``initial-input-bound-missed`` (stlagc_cli.analysis.inputs): under the bounded policy, the
+    input at t = 0+ of some agent (the controller at x0, whose input no failed funnel enters:
+    neither its own task nor a task reading it fails) exceeds ``max_initial_input``."""
+    if case.pol("policy", "bounded") != "bounded":
+        return False
+    demand = demand_at_start(result.plan, result.funnels)
+    bound = case.pol("max_initial_input", 50.0)
+    for ag in case.agents:
+        readers = [other for other in case.agents
+                   if other is ag or any(lit.kind == "rel" and lit.other == ag.ident for lit in other.literals)]
+        if any(why[other.ident] for other in readers):
+            continue
+        sl = result.plan.layout.input_slices()[int(result.plan.layout.agent_index(np.array([ag.ident]))[0])]
+        if np.linalg.norm(demand[sl[0]:sl[1]]) > bound * (1 + 1e-9):
+            return True
+    return False
+
+
 def some_agent_starts_stationary(result, h: float = 1e-7) -> bool:
     """Whether the smooth robustness of some agent's task has a zero slope in the agent's own
     state at x0, by central differences (the warning ``flat-at-start`` says so exactly)."""
@@ -339,7 +358,11 @@ def test_random_tasks_synthesise_inside_the_papers_intervals(case):
     warnings = {d.code for d in result.diagnostics if d.severity is not Severity.ERROR}
     if "flat-at-start" in warnings:  # e.g. two tied literals whose own-state slopes cancel exactly
         assert some_agent_starts_stationary(result)
-    assert warnings - {"flat-at-start"} == ({"small-headroom"} if small_headroom_expected(case, result) else set())
+    expected = ({"small-headroom"} if small_headroom_expected(case, result) else set()) | (
+        {"initial-input-bound-missed"} if bound_missed_expected(case, result, why) else set())
+    if "initial-input-bound-missed" in expected:
+        event("the bound is missed")
+    assert warnings - {"flat-at-start"} == expected
     assert result.theorem.label == "thm:main_dag"  # no couplings: the cluster graph has no edge
     for ag in case.agents:
         i = int(result.plan.layout.agent_index(np.array([ag.ident]))[0])

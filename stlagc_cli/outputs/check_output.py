@@ -25,7 +25,7 @@ from ..diagnostics import Diagnostic, Severity, render_all
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
 from ..compiler.task_instances import group_instances, task_instances
-from ..analysis.inputs import input_norms
+from ..analysis.inputs import input_norms, over_bound
 from ..analysis.synthesis import PARAMS, Funnels
 from ..wording import plural
 
@@ -280,13 +280,18 @@ def _largest_inputs(result: CheckResult, count: int) -> list[tuple[int, float]]:
 
 
 def _largest_input_record(result: CheckResult) -> dict | None:
-    """The summary of the inputs at t = 0+: the largest Euclidean norm and its agent."""
+    """The summary of the inputs at t = 0+ (of the final funnels): the largest Euclidean norm
+    and its agent, the policy, ``options.funnel.max_initial_input`` and whether every agent's
+    input is within it (``analysis.inputs.over_bound``: the bounded policy's promise, which
+    ``initial-input-bound-missed`` reports broken; under ``fraction``, a fact about the inputs)."""
     top = _largest_inputs(result, 1)
     if not top:
         return None
     a, norm = top[0]
-    return {"max_norm": _num(norm), "agent": int(result.plan.layout.agent_ids()[a]),
-            "policy": result.plan.options.funnel.policy}
+    policy = result.plan.options.funnel
+    met = not over_bound(input_norms(result.plan, result.inputs_at_start), policy.max_initial_input).any()
+    return {"max_norm": _num(norm), "agent": int(result.plan.layout.agent_ids()[a]), "policy": policy.policy,
+            "max_initial_input": _num(policy.max_initial_input), "max_initial_input_met": met}
 
 
 def _inputs_text(result: CheckResult) -> list[str]:
