@@ -202,3 +202,40 @@ def test_shipped_specs_are_not_narrowed(spec, sets, monkeypatch):
     plain = check(ROOT / "specs" / spec, sets)
     for p in PARAMS:
         assert np.array_equal(result.funnels.values[p], plain.funnels.values[p], equal_nan=True), p
+
+
+def test_a_cancellation_undone_by_narrowing_is_narrowed_in_the_next_pass(tmp_path, monkeypatch):
+    """Agent 3's task reads 2*x[2]: its term into agent 2's input cancels most of agent 2's own.
+    The first narrowing pass (for agent 1, over by agent 2's term) shrinks agent 2's own term,
+    which leaves agent 2 at 95 against 50; the second narrows agents 2 and 3 together."""
+    text = textwrap.dedent("""\
+        scenario: {name: chain}
+        communication: [[1, 2], [2, 3]]
+        agents:
+          - name: a
+            ids: 1..3
+            state: {x: 1}
+            dynamics: {model: single_integrator}
+            initial: [{for: 1, x: 0}, {for: 2, x: 0.0005}, {for: 3, x: 0.0015}]
+            tasks:
+              - {for: 1, task: "F[0,10] G[0,5] (abs(x[1] - 1) <= 2)"}
+              - {for: 2, task: "F[0,10] G[0,5] (abs(x[2] - 10*x[1]) <= 0.2 and abs(x[2]) <= 10)"}
+              - {for: 3, task: "F[0,10] G[0,5] (abs(x[3] - 2*x[2]) <= 0.2 and abs(x[3]) <= 10)"}
+        """)
+    (tmp_path / "chain.yaml").write_text(text, encoding="utf-8")
+    passes = []
+    demand = inputs.demand_at_start
+
+    def recorded(plan, funnels):
+        u = demand(plan, funnels)
+        passes.append(input_norms(plan, u))
+        return u
+
+    monkeypatch.setattr(inputs, "demand_at_start", recorded)
+    result = check(tmp_path / "chain.yaml")
+    assert len(passes) == 4  # the first two passes, then two narrowing passes
+    assert passes[1] == pytest.approx([500, 50, 50], rel=1e-5)  # after the second pass
+    assert passes[2] == pytest.approx([50, 95, 50], rel=1e-5)  # agent 2's cancellation undone
+    assert result.ok and "initial-input-bound-missed" not in codes(result)
+    assert norms_of(result).max() <= 50 * (1 + BOUND_RTOL)
+    assert_inside_intervals(result)
