@@ -2,21 +2,26 @@
 
 Agent i's input at t = 0+ sums one term per task reading x_i (eq. ``controller``): its own and
 its cluster-mates'. The second pass caps each agent's own gain; where a mate's term still keeps
-an input above ``max_initial_input``, ``analysis.inputs.narrow_together`` narrows every funnel
+an input above ``max_initial_input``, ``analysis.narrowing.narrow_together`` narrows every funnel
 feeding it together, and where the terms that cannot narrow (an override, a task due at t = 0
 with rho(x0) below mid-funnel) exceed the bound alone, ``initial-input-bound-missed`` warns.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import tempfile
 import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
 
-from stlagc_cli.analysis import inputs
-from stlagc_cli.analysis.inputs import BOUND_RTOL, input_norms, input_terms, start_gains
+from stlagc_cli.analysis import inputs, narrowing
+from stlagc_cli.analysis.inputs import BOUND_RTOL, input_norms
+from stlagc_cli.analysis.narrowing import input_terms, start_gains
 from stlagc_cli.analysis.synthesis import PARAMS
 from stlagc_cli.diagnostics import Severity
 from stlagc_cli.outputs.check_output import empty_intervals, outside_intervals, to_json
@@ -24,6 +29,8 @@ from stlagc_cli.pipeline import check
 from stlagc_cli.simulation.controller import ClosedLoop
 
 ROOT = Path(__file__).resolve().parents[1]
+_TMPDIR = tempfile.TemporaryDirectory(prefix="stlagc-bounded-")  # removed at interpreter exit
+TMP = Path(_TMPDIR.name)
 
 # Agent 2's task reads 10*x[1]: its term enters agent 1's input ten times as large as its own.
 # Agent 2 starts 5e-4 from its target (a small headroom, a large gain): the second pass caps
@@ -68,7 +75,7 @@ def codes(result, severity=None) -> list[str]:
 
 
 def test_a_mates_dominating_term_is_narrowed_together(tmp_path, monkeypatch):
-    monkeypatch.setattr(inputs, "NARROWING_PASSES", 0)  # the policy before: own gains capped only
+    monkeypatch.setattr(narrowing, "NARROWING_PASSES", 0)  # the policy before: own gains capped only
     before = pair(tmp_path)
     assert norms_of(before) == pytest.approx([500.0, 50.0], rel=1e-5)
     monkeypatch.undo()
@@ -198,7 +205,7 @@ def test_shipped_specs_are_not_narrowed(spec, sets, monkeypatch):
     result = check(ROOT / "specs" / spec, sets)
     assert "initial-input-bound-missed" not in codes(result)
     assert to_json(result)["input_at_start"]["max_initial_input_met"] is True
-    monkeypatch.setattr(inputs, "NARROWING_PASSES", 0)
+    monkeypatch.setattr(narrowing, "NARROWING_PASSES", 0)
     plain = check(ROOT / "specs" / spec, sets)
     for p in PARAMS:
         assert np.array_equal(result.funnels.values[p], plain.funnels.values[p], equal_nan=True), p
@@ -224,14 +231,15 @@ def test_a_cancellation_undone_by_narrowing_is_narrowed_in_the_next_pass(tmp_pat
         """)
     (tmp_path / "chain.yaml").write_text(text, encoding="utf-8")
     passes = []
-    demand = inputs.demand_at_start
+    demand = narrowing.demand_at_start
 
     def recorded(plan, funnels):
         u = demand(plan, funnels)
         passes.append(input_norms(plan, u))
         return u
 
-    monkeypatch.setattr(inputs, "demand_at_start", recorded)
+    monkeypatch.setattr(inputs, "demand_at_start", recorded)  # the policy's first two passes
+    monkeypatch.setattr(narrowing, "demand_at_start", recorded)  # the narrowing passes
     result = check(tmp_path / "chain.yaml")
     assert len(passes) == 4  # the first two passes, then two narrowing passes
     assert passes[1] == pytest.approx([500, 50, 50], rel=1e-5)  # after the second pass
@@ -239,3 +247,63 @@ def test_a_cancellation_undone_by_narrowing_is_narrowed_in_the_next_pass(tmp_pat
     assert result.ok and "initial-input-bound-missed" not in codes(result)
     assert norms_of(result).max() <= 50 * (1 + BOUND_RTOL)
     assert_inside_intervals(result)
+
+
+@st.composite
+def chains(draw):
+    """A chain of 2..6 single integrators: agent k's task reads ``x[k] - c_k x[k-1]`` (a small
+    headroom often), due at t = 0 (``G[0,5]``) or later (``F[0,10] G[0,5]``)."""
+    n = draw(st.integers(2, 6))
+    x = [draw(st.integers(-10, 10)) / 10]
+    lines = []
+    for k in range(2, n + 1):
+        c = draw(st.sampled_from([-10, -3, -1, 1, 2, 10]))
+        offset = draw(st.sampled_from([0.0005, 0.005, 0.05, 0.15])) * draw(st.sampled_from([-1, 1]))
+        x.append(round(c * x[-1] + offset, 6))
+        op = draw(st.sampled_from(["F[0,10] G[0,5]", "F[0,10] G[0,5]", "G[0,5]"]))
+        lines.append(f'      - {{for: {k}, task: "{op} (abs(x[{k}] - {c}*x[{k - 1}]) <= 0.2 and abs(x[{k}]) <= 20)"}}')
+    bound = draw(st.sampled_from([5.0, 50.0]))
+    return textwrap.dedent(f"""\
+        scenario: {{name: chain}}
+        options: {{funnel: {{max_initial_input: {bound}}}}}
+        communication: [{", ".join(f"[{k - 1}, {k}]" for k in range(2, n + 1))}]
+        agents:
+          - name: a
+            ids: 1..{n}
+            state: {{x: 1}}
+            dynamics: {{model: single_integrator}}
+            initial: [{", ".join(f"{{for: {k + 1}, x: {v!r}}}" for k, v in enumerate(x))}]
+            tasks:
+              - {{for: 1, task: "F[0,10] G[0,5] (abs(x[1] - 1) <= 2)"}}
+        """) + "\n".join(lines) + "\n", bound
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(chains())
+def test_narrowing_meets_the_bound_or_the_fixed_terms_alone_miss_it(case):
+    """Either every input at t = 0+ is within the bound, or the warning fires and, for each agent
+    above it, the terms that cannot narrow already miss it: the controller evaluated with every
+    narrowable gain at zero (gamma_0 = 2 (rho_max - rho(x0))) is above the bound there too."""
+    text, bound = case
+    path = TMP / f"chain-{abs(hash(text))}.yaml"
+    path.write_text(text, encoding="utf-8")
+    result = check(path)
+    if not result.ok:  # a task due at t = 0 from outside its target: no funnel, nothing to judge
+        assert set(codes(result, Severity.ERROR)) == {"empty-funnel-interval"}
+        return
+    assert_inside_intervals(result)
+    u = norms_of(result)
+    over = u > bound * (1 + BOUND_RTOL)
+    warned = [d for d in result.diagnostics if d.code == "initial-input-bound-missed"]
+    assert bool(warned) == bool(over.any())
+    if not over.any():
+        return
+    event("the bound is missed")
+    f = result.funnels
+    v = f.values
+    gain = start_gains(f)
+    free = gain > 0  # no override here: the gains the policy may narrow
+    zero = dict(v, gamma_0=np.where(free, 2 * (v["rho_max"] - f.rho0), v["gamma_0"]))
+    fixed_only = dataclasses.replace(f, values=zero)
+    u_fixed = input_norms(result.plan, ClosedLoop(result.plan, fixed_only, limits=False).inputs(result.plan.x0, 0.0))
+    assert (u_fixed[over] >= bound * (1 - 1e-6)).all(), (u[over], u_fixed[over])
