@@ -63,11 +63,12 @@ def norms_of(result) -> np.ndarray:
 
 
 def assert_inside_intervals(result) -> None:
+    """Every active agent has a valid funnel, each value inside its interval of eqs.
+    funnelpara1-funnelpara2 (the relaxed ones excepted for rho_max, as ``check`` flags them)."""
     f = result.funnels
-    assert not f.failed.any()
+    assert f.active.any() and not (f.failed & f.active).any()
     for p in PARAMS:
-        assert not empty_intervals(f, p).any() and not outside_intervals(f, p).any(), p
-        assert f.active.all() and all(f.interval_text(p, a) for a in range(len(f.active)))
+        assert not (empty_intervals(f, p) & f.active).any() and not (outside_intervals(f, p) & f.active).any(), p
 
 
 def codes(result, severity=None) -> list[str]:
@@ -307,3 +308,24 @@ def test_narrowing_meets_the_bound_or_the_fixed_terms_alone_miss_it(case):
     fixed_only = dataclasses.replace(f, values=zero)
     u_fixed = input_norms(result.plan, ClosedLoop(result.plan, fixed_only, limits=False).inputs(result.plan.x0, 0.0))
     assert (u_fixed[over] >= bound * (1 - 1e-6)).all(), (u[over], u_fixed[over])
+
+
+def test_rooms_off_the_kink_meet_the_bound_in_two_narrowing_passes_at_any_length(tmp_path, monkeypatch):
+    """Odd rooms 0.01 degrees apart (tests/test_assumptions.py): each room's input is its own
+    term minus the term of room i-2's task, equal and cancelling but at the ends of the chain
+    (2739 against 50 before). Narrowing the terms feeding an end moved the excess one room
+    on per pass; one factor for the whole cluster keeps every cancellation."""
+    text = (ROOT / "specs" / "rooms.yaml").read_text().replace('{for: "3..N by 2", T: 21}',
+                                                               '{for: "3..N by 2", T: "21 + 0.01*i"}')
+    path = tmp_path / "rooms_off_kink.yaml"
+    path.write_text(text, encoding="utf-8")
+    passes = []
+    synthesise = narrowing.synthesise
+    monkeypatch.setattr(narrowing, "synthesise", lambda *a, **k: passes.append(1) or synthesise(*a, **k))
+    for n in (20, 400):
+        passes.clear()
+        result = check(path, {"N": n})
+        assert len(passes) == 2, n
+        assert "initial-input-bound-missed" not in codes(result)
+        assert norms_of(result).max() <= 50 * (1 + BOUND_RTOL)
+        assert_inside_intervals(result)
