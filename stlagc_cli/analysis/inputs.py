@@ -23,7 +23,7 @@ above the bound; :func:`~stlagc_cli.analysis.narrowing.narrow_together` then nar
 funnel feeding that input together (the input is linear in each task's gain), and where the
 terms that cannot narrow exceed the bound alone, ``initial-input-bound-missed`` warns
 (``analysis/narrowing.py``). The check reports the input of the final funnels. A spec
-whose bound the second pass meets costs nothing more than the norms of its inputs.
+whose bound the second pass meets costs nothing more: one comparison of the norms.
 
 ``small-headroom`` warns where ``rho_max - rho(x0)`` is below :data:`SMALL_HEADROOM` of the
 funnel's scale ``rho_max - r``. The gain ``J`` at t = 0 is then above ``1 / headroom`` (it is
@@ -129,18 +129,20 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     # the caps of the agents whose funnels are valid, even where another agent failed (its own
     # error stands; its neighbours' overrides must not be judged against uncapped funnels)
     demand = demand_at_start(plan, funnels)
+    norms = input_norms(plan, demand)
     usable = funnels.active & ~funnels.failed
-    caps = np.where(usable, gain_caps(funnels, input_norms(plan, demand), policy.max_initial_input), np.inf)
+    caps = np.where(usable, gain_caps(funnels, norms, policy.max_initial_input), np.inf)
     items = first.items
     if np.isfinite(caps).any() or later:  # no cap: the values as given, one more pass with every override
         second = Collector()
         funnels = synthesise(plan, rho0, rho_opt, overrides, spans, second,
                              gain_cap=caps if np.isfinite(caps).any() else None)
         items, demand = second.items, demand_at_start(plan, funnels)
+        norms = input_norms(plan, demand)
     from .narrowing import narrow_together, report_bound_missed  # it builds on this module
 
     funnels, items, demand, terms = narrow_together(plan, rho0, rho_opt, overrides, spans, funnels, items, demand,
-                                                    caps)
+                                                    norms, caps)
     col.extend(items)
     if terms is not None:
         report_bound_missed(plan, funnels, demand, terms, overrides, col)

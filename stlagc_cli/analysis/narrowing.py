@@ -248,18 +248,17 @@ def cluster_caps(split: _Split, terms: InputTerms, over: np.ndarray, bound: floa
 
 
 def narrow_together(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict, spans: dict,
-                    funnels: Funnels, items: list, demand: np.ndarray, caps: np.ndarray):
+                    funnels: Funnels, items: list, demand: np.ndarray, norms: np.ndarray, caps: np.ndarray):
     """Where an input at t = 0+ still exceeds ``max_initial_input``, narrow the funnels feeding
     it together (:func:`narrowed_caps`, then :func:`cluster_caps`), re-synthesising, at most
     :data:`NARROWING_PASSES` times, until every input meets the bound or no cap narrows.
 
     ``items`` are the diagnostics of the pass that gave ``funnels``, ``demand`` ``(m,)`` its
-    inputs at t = 0+, ``caps`` ``(A,)`` its caps. Returns ``(funnels, items, demand, terms)``
+    inputs at t = 0+, ``norms`` ``(A,)`` their norms (``input_norms``), ``caps`` ``(A,)`` its caps. Returns ``(funnels, items, demand, terms)``
     of the last pass; ``terms`` (:class:`InputTerms`) None when the bound was met already,
-    at no cost beyond the norms of ``demand``.
+    at no cost beyond a comparison of ``norms``.
     """
     bound = plan.options.funnel.max_initial_input
-    norms = input_norms(plan, demand)
     if not over_bound(norms, bound).any():
         return funnels, items, demand, None
     terms = input_terms(plan, funnels)  # the unit terms do not depend on the funnels
