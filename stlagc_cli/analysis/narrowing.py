@@ -129,7 +129,6 @@ def input_terms(plan: Plan, funnels: Funnels) -> InputTerms:
     return InputTerms(keys // A, agent, unit)
 
 
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Split:
     """The terms at the current gains, split into those that can narrow and those that cannot.
