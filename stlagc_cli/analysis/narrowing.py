@@ -253,9 +253,10 @@ def narrow_together(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     :data:`NARROWING_PASSES` times, until every input meets the bound or no cap narrows.
 
     ``items`` are the diagnostics of the pass that gave ``funnels``, ``demand`` ``(m,)`` its
-    inputs at t = 0+, ``norms`` ``(A,)`` their norms (``input_norms``), ``caps`` ``(A,)`` its caps. Returns ``(funnels, items, demand, terms)``
-    of the last pass; ``terms`` (:class:`InputTerms`) None when the bound was met already,
-    at no cost beyond a comparison of ``norms``.
+    inputs at t = 0+, ``norms`` ``(A,)`` their norms (``input_norms``), ``caps`` ``(A,)`` its
+    caps. Returns ``(funnels, items, demand, terms)`` of the last pass; ``terms``
+    (:class:`InputTerms`) None when the bound was met already, at no cost beyond a
+    comparison of ``norms``.
     """
     bound = plan.options.funnel.max_initial_input
     if not over_bound(norms, bound).any():
