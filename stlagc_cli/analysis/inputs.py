@@ -17,9 +17,13 @@ then exceeds ``max_initial_input`` (Euclidean norm), its gain ``|eps J|`` at t =
 at ``|eps J| * max_initial_input / |u_i(0+)|`` and the second pass takes the widest
 ``gamma_0`` within that cap (:func:`~stlagc_cli.analysis.synthesis.bounded_gamma_0`, never
 narrower than ``2 (rho_max - rho(x0))``, zero initial effort). The input is linear in the
-agent's own gain, so the cap is exact for an agent whose input reads only its own task; the
-terms of other tasks reading it (collaborative tasks) are left as they are, and the check
-reports the input of the second pass, whatever it is.
+agent's own gain, so the cap is exact for an agent whose input reads only its own task. The
+terms of other tasks reading it (collaborative tasks: a cluster-mate's) can keep an input
+above the bound; :func:`~stlagc_cli.analysis.narrowing.narrow_together` then narrows every
+funnel feeding that input together (the input is linear in each task's gain), and where the
+terms that cannot narrow exceed the bound alone, ``initial-input-bound-missed`` warns
+(``analysis/narrowing.py``). The check reports the input of the final funnels. A spec
+whose bound the second pass meets costs nothing more: one comparison of the norms.
 
 ``small-headroom`` warns where ``rho_max - rho(x0)`` is below :data:`SMALL_HEADROOM` of the
 funnel's scale ``rho_max - r``. The gain ``J`` at t = 0 is then above ``1 / headroom`` (it is
@@ -38,6 +42,10 @@ from .synthesis import Funnels, initial_gain, synthesise
 
 #: ``rho_max - rho(x0)`` below this fraction of ``rho_max - r`` is a small headroom.
 SMALL_HEADROOM = 0.01
+#: ``|u_i(0+)|`` up to this relative excess over ``max_initial_input`` meets the bound: a cap
+#: is met to rounding (``bounded_gamma_0`` rounds towards zero effort, the controller's sums
+#: round as they fall), and the capped agent of the second pass sits exactly at the bound.
+BOUND_RTOL = 1e-9
 
 
 def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
@@ -46,6 +54,18 @@ def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
     if (funnels.failed & funnels.active).any():
         return None
     return demand_at_start(plan, funnels)
+
+
+def _unless_failed(funnels: Funnels, demand: np.ndarray) -> np.ndarray | None:
+    """:func:`inputs_at_start` from a demand already computed."""
+    return None if (funnels.failed & funnels.active).any() else demand
+
+
+def over_bound(norms: np.ndarray, bound: float) -> np.ndarray:
+    """``(A,)`` bool: ``|u_i(0+)|`` (``norms``, :func:`input_norms`) above ``bound`` by more
+    than :data:`BOUND_RTOL`; NaN (not computed) is not above."""
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(norms) & (norms > bound * (1.0 + BOUND_RTOL))
 
 
 def demand_at_start(plan: Plan, funnels: Funnels) -> np.ndarray:
@@ -90,7 +110,10 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     user's ``gamma_inf`` and ``l``, which u(0+) does not depend on), the inputs at t = 0+, and
     where one exceeds ``max_initial_input`` a second pass with :func:`gain_caps` and every
     override. An agent that fails the first pass keeps its own error and gets no cap; the
-    others' caps are computed all the same.
+    others' caps are computed all the same. Where an input still exceeds the bound (a
+    cluster-mate's term), :func:`~stlagc_cli.analysis.narrowing.narrow_together`; where even that
+    cannot meet it, ``initial-input-bound-missed``. Only the last pass's
+    diagnostics are kept.
     """
     policy = plan.options.funnel
     if policy.policy != "bounded":
@@ -103,19 +126,27 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     later = {"gamma_inf", "l"} & set(overrides)
     first = Collector()
     funnels = synthesise(plan, rho0, rho_opt, {k: v for k, v in overrides.items() if k not in later}, spans, first)
-    u0 = inputs_at_start(plan, funnels)
     # the caps of the agents whose funnels are valid, even where another agent failed (its own
     # error stands; its neighbours' overrides must not be judged against uncapped funnels)
-    demand = u0 if u0 is not None else demand_at_start(plan, funnels)
+    demand = demand_at_start(plan, funnels)
+    norms = input_norms(plan, demand)
     usable = funnels.active & ~funnels.failed
-    caps = np.where(usable, gain_caps(funnels, input_norms(plan, demand), policy.max_initial_input), np.inf)
-    if not np.isfinite(caps).any():
-        if not later:
-            col.extend(first.items)
-            return funnels, u0
-        caps = None  # the values as given: one more pass, uncapped, with every override
-    funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col, gain_cap=caps)
-    return funnels, inputs_at_start(plan, funnels)
+    caps = np.where(usable, gain_caps(funnels, norms, policy.max_initial_input), np.inf)
+    items = first.items
+    if np.isfinite(caps).any() or later:  # no cap: the values as given, one more pass with every override
+        second = Collector()
+        funnels = synthesise(plan, rho0, rho_opt, overrides, spans, second,
+                             gain_cap=caps if np.isfinite(caps).any() else None)
+        items, demand = second.items, demand_at_start(plan, funnels)
+        norms = input_norms(plan, demand)
+    from .narrowing import narrow_together, report_bound_missed  # it builds on this module
+
+    funnels, items, demand, terms = narrow_together(plan, rho0, rho_opt, overrides, spans, funnels, items, demand,
+                                                    norms, caps)
+    col.extend(items)
+    if terms is not None:
+        report_bound_missed(plan, funnels, demand, terms, overrides, col)
+    return funnels, _unless_failed(funnels, demand)
 
 
 def report_small_headroom(plan: Plan, funnels: Funnels, u0: np.ndarray | None, col: Collector) -> np.ndarray:
