@@ -159,7 +159,7 @@ def test_soft_clip_is_within_a_quarter_width_of_the_clip(u, lo, span, frac):
     s = float(soft_clip(np.array([u]), lo, hi, w)[0])
     assert lo - 1e-12 <= s <= hi + 1e-12
     assert abs(s - min(max(u, lo), hi)) <= w / 4 + 1e-12
-    # beyond a bound exactly when the output is within w/4 of it (what saturated_fraction reads)
+    # beyond a bound exactly when the output is within w/4 of it
     if w > 0 and abs(u - hi) > 1e-9 and abs(u - lo) > 1e-9:
         assert (u > hi) == (s > hi - w / 4) and (u < lo) == (s < lo + w / 4)
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from stlagc_cli import pipeline
@@ -164,3 +166,20 @@ def test_the_alarm_names_the_command_that_reproduces_the_violation():
     assert "counterexample" in summary["alarm"]
     assert summary["alarm"].endswith("stlagc sweep specs/x.yaml --sample 2 -o sample.yaml && stlagc simulate "
                                      "sample.yaml --out sample")
+
+
+@given(st.floats(-50, 50), st.floats(-5, 5), st.floats(0.1, 10), st.floats(0.01, 0.5))
+def test_the_soft_clips_blend_is_inverted_exactly_from_the_applied_input(u, lo, span, frac):
+    """The ledger reads the demand back from the applied input (module ``ledger``, ``_soft_gap``):
+    exact inside the blend, at least the blend's width on the plateau beyond it."""
+    from stlagc_cli.outputs.ledger import _soft_gap
+    from stlagc_cli.simulation.kernel import soft_clip
+
+    hi, w = lo + span, frac * span
+    y = soft_clip(np.array([u]), lo, hi, w)
+    gap = float(_soft_gap(y, np.array([lo]), np.array([hi]), np.array([w]))[0])
+    true = abs(u - float(y[0]))
+    if true < 0.999 * w:  # inside the blend (or the identity): the demand is recovered
+        assert gap == pytest.approx(true, abs=1e-9 * (1 + abs(u)))
+    else:  # on the plateau: the applied input is the bound, the demand at least w beyond
+        assert gap >= 0.999 * w > 0
