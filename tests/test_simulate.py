@@ -228,7 +228,7 @@ def test_verdict_robustness_is_the_exact_stl_robustness_of_the_samples(example1)
     d3 = np.linalg.norm(x[:, 4:6] - np.array([20.0, 80.0]), axis=1)
     w010, w510 = t <= 10 + 1e-9, (t >= 5 - 1e-9) & (t <= 10 + 1e-9)
     expect = [np.min(3 - d12[w010]), np.max(5 - d2[w510]), np.min(10 - d3[w010])]
-    got = [a["robustness"] for a in example1.verdict["agents"]]
+    got = [a["robustness_sampled"] for a in example1.verdict["agents"]]
     np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(sim.rho_exact, np.column_stack([3 - d12, 5 - d2, 10 - d3]), rtol=1e-12, atol=1e-12)
 
@@ -455,7 +455,7 @@ def test_robustness_agrees_with_rtamt_on_the_closed_loop_trajectory(rtamt_mod, r
     plan, sim = run.result.plan, run.sim
     uniform_step(sim.t)  # the precondition of rtamt's discrete-time monitor
     theirs = plan_robustness(plan, sim.t, sim.x)
-    ours = {a["id"]: a["robustness"] for a in run.verdict["agents"]}
+    ours = {a["id"]: a["robustness_sampled"] for a in run.verdict["agents"]}
     assert sorted(theirs) == sorted(ours) == list(plan.layout.agent_ids())
     for i in ours:
         assert abs(ours[i] - theirs[i]) <= 1e-6, (i, ours[i], theirs[i])

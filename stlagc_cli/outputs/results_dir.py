@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..monitor import temporal_robustness as verify
+from ..monitor.refine import Refinement, refine_robustness
 from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
@@ -61,7 +62,8 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
     smallest robustness (unverified first) in id order, and then ``summary.agents_listed``
     says how many and ``summary.agents_table`` where all are. Everything is computed on
     the columns; a per-agent record is built only for a listed agent, so a run of 10^6
-    agents builds 10,000 of them. ``columns``: ``robustness``, ``robustness_at``,
+    agents builds 10,000 of them. ``columns``: ``robustness`` (refined between the samples,
+    ``stlagc_cli.monitor.refine``), ``robustness_sampled``, ``robustness_at``,
     ``funnel_margin``, ``satisfied``, ``left_funnel_at``, ``peak_input`` and, with input
     limits, ``saturated_fraction`` (NaN where a value does not exist).
     """
@@ -70,7 +72,10 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
     ids = L.agent_ids()
     spec = temporal_spec(plan)
     rob = verify.temporal_robustness(sim.t, sim.rho_exact, spec)
-    robustness = np.where(rob.empty_window, np.nan, rob.robustness)
+    between = getattr(sim, "between", None)
+    refined = refine_robustness(sim.t, sim.rho_exact, spec, rob, between.signal if between is not None else None,
+                                skipped=between.skipped if between is not None else "the run kept no interpolant")
+    robustness = np.where(rob.empty_window, np.nan, refined.robustness)
     margin = np.where(f.active, funnel_margin(sim), np.nan)
     satisfied = np.where(np.isnan(robustness), False, robustness > 0)
     left = np.full(L.n_agents, np.nan)
@@ -79,7 +84,8 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
         order = np.argsort(ids, kind="stable")
         left[order[np.searchsorted(ids[order], np.asarray(who, ids.dtype))]] = when
     peak = peak_inputs(plan, sim.u)
-    columns = {"robustness": robustness, "robustness_at": np.asarray(rob.argtime, float),
+    columns = {"robustness": robustness, "robustness_sampled": np.where(rob.empty_window, np.nan, rob.robustness),
+               "robustness_at": np.where(rob.empty_window, np.nan, refined.argtime),
                "funnel_margin": margin, "satisfied": satisfied, "left_funnel_at": left, "peak_input": peak}
     frac = saturated_fraction(plan, sim.u)
     if frac is not None:
@@ -106,8 +112,9 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
         "min_funnel_margin": _num(np.nanmin(margin)) if np.isfinite(margin).any() else None,
         "solver": sim.stats, "horizon": sim.horizon, "samples": int(len(sim.t)),
         "end_time": _num(sim.t[-1]) if len(sim.t) else None,
-        "verification": {"semantics": "exact discrete-time max/min on the samples (Sec. II-A)",
+        "verification": {"semantics": refined.semantics,
                          "resolution": sim.stats.get("resolution"), "message": rob.message},
+        "robustness_refinement": refinement_summary(refined, ids),
         "simulation_complete": bool(sim.success),
     }
     listed = listed_agents(robustness, limit)
@@ -119,6 +126,19 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
     if len(listed) < L.n_agents:
         verdict["summary"] = dict(verdict["summary"], agents_listed=len(listed), agents_table=TABLE)
     return verdict, columns
+
+
+def refinement_summary(refined: Refinement, ids: np.ndarray) -> dict:
+    """``summary.robustness_refinement``: the tolerance, the largest ``|robustness -
+    robustness_sampled|`` and its agent (id), the agents refined, the points added and the
+    rounds (``stlagc_cli.monitor.refine``)."""
+    diff = refined.difference
+    top = int(np.argmax(diff)) if diff.size else None
+    return {"tolerance": refined.tolerance, "largest_difference": _num(diff[top]) if top is not None else 0.0,
+            "agent": int(ids[top]) if top is not None and diff[top] > 0 else None,
+            "agents_refined": int(refined.refined.sum()), "points_added": int(refined.points_added),
+            "rounds": int(refined.rounds), "converged": bool(refined.converged),
+            "continuous": bool(refined.refined.any())}
 
 
 def listed_agents(robustness: np.ndarray, limit: int | None) -> np.ndarray:
@@ -145,7 +165,9 @@ def agent_records(result: CheckResult, columns: dict[str, np.ndarray], listed: n
         left = columns["left_funnel_at"][a]
         rec = {"id": int(ids[a]), "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
                "state": names[family_of[a]], "slice": [int(slices[a, 0]), int(slices[a, 1])],
-               "robustness": _num(columns["robustness"][a]), "robustness_at": _num(columns["robustness_at"][a]),
+               "robustness": _num(columns["robustness"][a]),
+               "robustness_sampled": _num(columns["robustness_sampled"][a]),
+               "robustness_at": _num(columns["robustness_at"][a]),
                "funnel_margin": _num(columns["funnel_margin"][a]), "r": _num(f.values["r"][a]),
                "funnel": f.record(a) if f.active[a] else None, "relaxed": bool(f.relaxed[a]),
                "satisfied": bool(columns["satisfied"][a]), "left_funnel_at": None if np.isnan(left) else float(left)}
@@ -364,13 +386,14 @@ def agent_table(result: CheckResult, columns: dict[str, np.ndarray]) -> dict[str
     """The columns of ``agents.parquet``: one row per agent, the check's columns
     (:func:`~stlagc_cli.outputs.agent_columns.check_columns`: ids, task rule, cluster,
     funnel parameters with their intervals, inputs at t = 0+) then the verdict's
-    ``columns`` (:func:`verdict_and_columns`): ``robustness``, ``robustness_at``,
+    ``columns`` (:func:`verdict_and_columns`): ``robustness`` (refined), ``robustness_sampled``, ``robustness_at``,
     ``funnel_margin``, ``satisfied``, ``left_funnel_at``, ``peak_input`` and, with input
     limits, ``saturated_fraction`` (NaN: null)."""
     from .agent_columns import check_columns
 
     cols = check_columns(result)
-    cols.update({"robustness": columns["robustness"], "robustness_at": columns["robustness_at"],
+    cols.update({"robustness": columns["robustness"], "robustness_sampled": columns["robustness_sampled"],
+                 "robustness_at": columns["robustness_at"],
                  "funnel_margin": columns["funnel_margin"], "satisfied": np.asarray(columns["satisfied"], bool),
                  "left_funnel_at": columns["left_funnel_at"]})
     for key in ("peak_input", "saturated_fraction"):

@@ -70,6 +70,20 @@ def _ids_text(ids, limit: int = 12) -> str:
     return head + (f", … ({len(ids) - limit:,} more)" if len(ids) > limit else "")
 
 
+def _semantics_text(summary: dict) -> str:
+    """One sentence: which semantics decided the verdict (README, "The verdict between the samples")."""
+    ref = summary.get("robustness_refinement")
+    if not ref:  # a results directory written before the refinement
+        return '<p class="muted small" id="verdict-semantics">Robustness on the samples (discrete time).</p>'
+    if not ref.get("continuous"):
+        why = str((summary.get("verification") or {}).get("semantics", "")).partition("not refined between them: ")[2]
+        return ('<p class="muted small" id="verdict-semantics">Robustness on the samples only'
+                f'{" (" + escape(why) + ")" if why else ""}.</p>')
+    return ('<p class="muted small" id="verdict-semantics">Robustness in continuous time: refined between the samples '
+            f'on the integrator\'s interpolant to {_fmt(ref.get("tolerance"))} (largest change '
+            f'{_fmt(ref.get("largest_difference"))}).</p>')
+
+
 def _satisfaction_text(sat) -> str:
     s = str(sat or "").lower()
     if "strong" in s:
@@ -115,7 +129,8 @@ def summary_section(m: ReportData) -> str:
                  f'<dd>{_fmt(v.get("min_funnel_margin"))}'
                  + (f' ({_agent_link(m, m.min_margin_agent())})' if m.min_margin_agent() is not None else "")
                  + '</dd>'
-                 f'<dt>horizon · samples</dt><dd>{_fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl></div>')
+                 f'<dt>horizon · samples</dt><dd>{_fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl>'
+                 f'{_semantics_text(v)}</div>')
         sv = v.get("solver") or {}
         st = str(sv.get("status", ""))
         good = st.lower() in ("success", "ok", "0", "done", "finished")

@@ -38,6 +38,7 @@ from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
 from .deployment import DeployedLoop, disturbance_signal
 from .background import BACKGROUND_MIN_STATES, BackgroundSink
+from .between import StepInterpolants
 from .banded import BANDED_MIN_STATES, BandedLU
 from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
@@ -60,6 +61,8 @@ class SimulationResult:
     rho_exact : (K, A) exact robustness of every agent's psi (inf for ``true`` tasks)
     rho_smooth : (K, A) the smooth robustness the funnel constrains
     lower, upper : (K, A) funnel bounds ``rho_max - gamma(t)`` and ``rho_max``
+    between : every solver step's interpolant, for the verdict between the samples
+        (``stlagc_cli.monitor.refine``); its ``signal`` is None above 64 MiB of them
     """
 
     t: np.ndarray
@@ -75,6 +78,8 @@ class SimulationResult:
     events: tuple[str, ...]
     stats: dict
     left_funnel: tuple[tuple[int, float], ...] = ()  # (agent id, time) of funnel exits
+    #: the run between its samples for the verdict (``between.StepInterpolants``; None: not kept)
+    between: StepInterpolants | None = None
 
 
 def temporal_spec(plan: Plan) -> verify.TemporalSpec:
@@ -207,10 +212,11 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     if stream is not None and plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator
         background, rows = background_sampler(plan, loop, stream, phases)
         sink = background.put
+    between = StepInterpolants(plan, plan.layout.n_state)
     try:
         t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                                options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                               rows, phases)
+                                               rows, phases, between.keeping)
         if background is not None:
             background.close()
     except BaseException:
@@ -247,7 +253,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
              "saturation": list(options.saturation) if options.saturation is not None else None,
              "on_funnel_exit": options.on_funnel_exit}
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
-                            tuple(left))
+                            tuple(left), between)
 
 
 def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
@@ -419,7 +425,7 @@ _SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP85
 
 
 def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs, max_steps=None, sink=None,
-               chunk_rows=128, phases=None):
+               chunk_rows=128, phases=None, steps_to=None):
     """Step ``solver_class`` by hand from 0 to ``horizon``: count steps, sample ``t_eval``
     from each step's interpolant into one preallocated (K, n) array, and stop at the first
     time ``margin(t, x) <= 0`` (a funnel exit, located by Brent's method on the interpolant).
@@ -433,6 +439,10 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
     (and the rest at the end) are handed to ``sink(t_rows, x_rows)`` as the integrator
     passes them, in order, the ``x_rows`` buffer being reused afterwards; memory stays
     ``chunk_rows x n`` and the returned ``x`` is None. The samples are the same either way.
+
+    With ``steps_to``, every step's interpolant is handed to ``steps_to(t_old, t_new, dense)``
+    (``between.StepInterpolants.keep``: the verdict reads the run between its samples); the
+    samples are read from the same interpolants, so they do not change.
     """
     solver = solver_class(fun, 0.0, x0, horizon, rtol=rtol, atol=atol, **kwargs)
     if phases is not None and hasattr(solver, "solve_lu"):  # BDF's own LU and solve (Radau has its own names)
@@ -470,6 +480,8 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
         t_new = solver.t
         if margin(t_new, solver.y) <= 0.0:
             dense = solver.dense_output()
+            if steps_to is not None:
+                steps_to(t_old, t_new, dense)
             te = _root(lambda s: margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
                 put(t_eval[k], dense(t_eval[k])); k += 1
@@ -478,7 +490,9 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
             return finish((te, xs[row - 1 - base].copy()))
         # The interpolant is built only for steps that cover a sample (most steps of a
         # stiff run cover none).
-        dense = solver.dense_output() if k < len(t_eval) and t_eval[k] <= t_new else None
+        dense = solver.dense_output() if steps_to is not None or (k < len(t_eval) and t_eval[k] <= t_new) else None
+        if steps_to is not None:
+            steps_to(t_old, t_new, dense)
         while k < len(t_eval) and t_eval[k] <= t_new:
             put(t_eval[k], dense(t_eval[k])); k += 1
     return finish(None)
