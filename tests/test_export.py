@@ -42,7 +42,7 @@ def test_rtamt_parses_every_exported_task_and_agrees_with_the_monitor(spec, reso
     options = result.plan.options.simulation.model_copy(update={"resolution": resolution})
     sim = simulate(result.plan, result.funnels, options=options)
     verdict = make_verdict(result, sim)
-    ours = {a["id"]: a["robustness"] for a in verdict["agents"]}
+    ours = {a["id"]: a["robustness_sampled"] for a in verdict["agents"]}  # rtamt reads the same samples
     blocks = rtamt_text(result.plan).strip().split("\n\n")
     assert len(blocks) == len(ours)
     for block in blocks:

@@ -35,9 +35,10 @@ largest), and for ``F G`` the max over the sampled ``t1`` of the refined inner m
 So, for ``G`` and ``F G`` the refined robustness is at most the sampled one, for ``F`` at
 least. For ``F G`` it is the max over the sampled ``t1`` of continuous-time inner minima, so
 it is a lower bound of the continuous-time ``sup_t1 min_t2`` (to the tolerance): satisfied
-stays a sound claim there, and a finer ``resolution`` can raise it. For ``G`` and ``F`` it converges to a local extremum near a sampled one:
-a dip narrower than a sample step next to no sampled extremum within the band is not looked
-for (nothing bounds the signal between samples; the rule says where it looks).
+stays a sound claim there, and a finer ``resolution`` can raise it. For ``G`` and ``F`` it
+converges to a local extremum near a sampled one: a dip narrower than a sample step next
+to no sampled extremum within the band is not looked for (nothing bounds the signal between
+samples; the rule says where it looks).
 
 Which agents: every agent with a finite sampled robustness, up to ``max_agents``; beyond it
 the ``max_agents`` of smallest ``|robustness|`` (closest to the decision ``rho > 0``), the
@@ -111,7 +112,7 @@ class Refinement:
 def refine_robustness(t: np.ndarray, values, spec: TemporalSpec, sampled: RobustnessResult,
                       signal: Signal | None, *, tolerance: float = REFINE_TOLERANCE, max_rounds: int = 40,
                       first_split: int = 4, max_extrema: int = 4, max_agents: int = 10_000, block: int = 2048,
-                      skipped: str | None = None) -> Refinement:
+                      skipped: str | None = None, source: str = "the given signal") -> Refinement:
     """Refine every agent's deciding extrema between the samples (rule: module docstring).
 
     Parameters
@@ -133,6 +134,8 @@ def refine_robustness(t: np.ndarray, values, spec: TemporalSpec, sampled: Robust
         The rule's bounds (module docstring).
     skipped : str, optional
         Why there is no signal (said in ``semantics``).
+    source : str
+        What the signal is, for ``semantics``.
 
     Returns
     -------
@@ -149,6 +152,7 @@ def refine_robustness(t: np.ndarray, values, spec: TemporalSpec, sampled: Robust
         return Refinement(out_r, out_t, rob, refined, tolerance, 0, 0, True,
                           f"{sampled_words}; not refined between them: {why}")
     candidates = np.flatnonzero(np.isfinite(rob) & ~np.asarray(sampled.empty_window))
+    eligible = candidates.size
     if candidates.size > max_agents:
         closest = np.argpartition(np.abs(rob[candidates]), max_agents - 1)[:max_agents]
         candidates = np.sort(candidates[closest])
@@ -157,15 +161,14 @@ def refine_robustness(t: np.ndarray, values, spec: TemporalSpec, sampled: Robust
     for lo in range(0, candidates.size, block):
         cols = candidates[lo:lo + block]
         r, at, n_rounds, n_points, done = _refine_block(np.asarray(t, float), _columns(values, cols), spec, cols,
-                                                        rob[cols], arg[cols], signal, tolerance, max_rounds, first_split,
-                                                        max_extrema)
+                                                        rob[cols], arg[cols], signal, tolerance, max_rounds,
+                                                        first_split, max_extrema)
         out_r[cols], out_t[cols] = r, at
         refined[cols] = True
         rounds, points, converged = max(rounds, n_rounds), points + n_points, converged and done
-    who = (f"all {candidates.size} agents with a finite robustness" if candidates.size < max_agents or
-           candidates.size == int(np.sum(np.isfinite(rob))) else
-           f"the {candidates.size} agents of robustness closest to 0 (the others: on the samples)")
-    semantics = (f"continuous time on the integrator's interpolant: {sampled_words}, each task's deciding extrema "
+    who = (f"all {eligible} agents with a finite robustness" if candidates.size == eligible else
+           f"the {candidates.size} of {eligible} agents of robustness closest to 0; the others on the samples")
+    semantics = (f"continuous time on {source}: {sampled_words}, each task's deciding extrema "
                  f"refined between them to {tolerance:g} ({who})")
     return Refinement(out_r, out_t, rob, refined, tolerance, rounds, points, converged, semantics)
 

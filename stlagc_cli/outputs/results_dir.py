@@ -74,7 +74,8 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
     rob = verify.temporal_robustness(sim.t, sim.rho_exact, spec)
     between = getattr(sim, "between", None)
     refined = refine_robustness(sim.t, sim.rho_exact, spec, rob, between.signal if between is not None else None,
-                                skipped=between.skipped if between is not None else "the run kept no interpolant")
+                                skipped=between.skipped if between is not None else "the run kept no interpolant",
+                                source="the integrator's step interpolants")
     robustness = np.where(rob.empty_window, np.nan, refined.robustness)
     margin = np.where(f.active, funnel_margin(sim), np.nan)
     satisfied = np.where(np.isnan(robustness), False, robustness > 0)

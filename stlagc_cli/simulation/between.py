@@ -53,17 +53,20 @@ class StepInterpolants:
         """``keep``, or None when nothing is kept (the integrator then builds no extra interpolant)."""
         return self.keep if self.limit else None
 
-    def keep(self, t_old: float, t_new: float, dense) -> None:
-        """The interpolant ``dense`` of the step ``[t_old, t_new]`` (steps in order)."""
+    def keep(self, t_old: float, t_new: float, dense) -> bool:
+        """Keep the interpolant ``dense`` of the step ``[t_old, t_new]`` (steps in order);
+        False once the budget is exceeded (all are dropped; the integrator then stops
+        building interpolants for steps that cover no sample)."""
         if self.skipped is not None:
-            return
+            return False
         if len(self.dense) >= self.limit:
             self.ends, self.dense = [], []
-            self.skipped = (f"the run's step interpolants exceed {INTERPOLANT_BYTES >> 20} MiB "
+            self.skipped = (f"the run's step interpolants exceed {self.limit * self.per_step / 2**20:.3g} MiB "
                             f"(more than {self.limit} steps of {self.per_step // (8 * _ROWS_PER_STEP)} states)")
-            return
+            return False
         self.ends.append(float(t_new))
         self.dense.append(dense)
+        return True
 
     @property
     def signal(self):

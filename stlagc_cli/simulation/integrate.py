@@ -441,8 +441,8 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
     ``chunk_rows x n`` and the returned ``x`` is None. The samples are the same either way.
 
     With ``steps_to``, every step's interpolant is handed to ``steps_to(t_old, t_new, dense)``
-    (``between.StepInterpolants.keep``: the verdict reads the run between its samples); the
-    samples are read from the same interpolants, so they do not change.
+    (``between.StepInterpolants.keep``: the verdict reads the run between its samples) until
+    it returns False; the samples are read from the same interpolants, so they do not change.
     """
     solver = solver_class(fun, 0.0, x0, horizon, rtol=rtol, atol=atol, **kwargs)
     if phases is not None and hasattr(solver, "solve_lu"):  # BDF's own LU and solve (Radau has its own names)
@@ -491,8 +491,8 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
         # The interpolant is built only for steps that cover a sample (most steps of a
         # stiff run cover none).
         dense = solver.dense_output() if steps_to is not None or (k < len(t_eval) and t_eval[k] <= t_new) else None
-        if steps_to is not None:
-            steps_to(t_old, t_new, dense)
+        if steps_to is not None and not steps_to(t_old, t_new, dense):
+            steps_to = None  # over its budget: no more interpolants for steps that cover no sample
         while k < len(t_eval) and t_eval[k] <= t_new:
             put(t_eval[k], dense(t_eval[k])); k += 1
     return finish(None)
