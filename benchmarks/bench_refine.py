@@ -5,12 +5,15 @@ For each shipped scenario (example1, the robots, rooms N = 1000), in one process
 robustness refined (the default), and with none kept (``between.INTERPOLANT_BYTES = 0``:
 the integrator builds no extra interpolant and the verdict is the sampled one, as before
 the refinement). Best of ``--repeat`` of each, alternated. Printed: both wall times, their
-ratio (target <= 1.10), the verdict's own share, and what the refinement did (points added,
-rounds, largest |refined - sampled|).
+ratio (target <= 1.10), the verdict's own share in each, and what the refinement did (points
+added, rounds, largest |refined - sampled|).
 
 Usage::
 
-    python benchmarks/bench_refine.py [--repeat 5]
+    python benchmarks/bench_refine.py [--repeat 5] [--cpu]
+
+``--cpu`` times the process's CPU time instead of the wall clock: on a machine other jobs
+load, the wall time of either configuration varies by more than the 10 % measured.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from stlagc_cli.simulation import between  # noqa: E402
 from stlagc_cli.simulation.integrate import simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+CLOCK = time.perf_counter
 SCENARIOS = [("example1", "specs/example1.yaml", {}), ("robots", "specs/robots.yaml", {}),
              ("rooms N=1000", "specs/rooms.yaml", {"N": 1000})]
 
@@ -36,11 +40,11 @@ def _once(result, keep: bool) -> tuple[float, float, dict]:
     saved = between.INTERPOLANT_BYTES
     between.INTERPOLANT_BYTES = saved if keep else 0
     try:
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         sim = simulate(result.plan, result.funnels)
-        t1 = time.perf_counter()
+        t1 = CLOCK()
         verdict = verdict_and_columns(result, sim, 10_000)[0]
-        t2 = time.perf_counter()
+        t2 = CLOCK()
     finally:
         between.INTERPOLANT_BYTES = saved
     return t2 - t0, t2 - t1, verdict["summary"]["robustness_refinement"]
@@ -49,8 +53,12 @@ def _once(result, keep: bool) -> tuple[float, float, dict]:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--cpu", action="store_true", help="process CPU time instead of wall time (a loaded machine)")
     args = ap.parse_args(argv)
-    print(f"{'scenario':<14} {'sampled s':>10} {'refined s':>10} {'ratio':>6} {'verdict s (ref.)':>17} "
+    global CLOCK
+    CLOCK = time.process_time if args.cpu else time.perf_counter
+    print(f"{'CPU' if args.cpu else 'wall'} time, best of {args.repeat}")
+    print(f"{'scenario':<14} {'sampled s':>10} {'refined s':>10} {'ratio':>6} {'verdict s':>10} {'(refined)':>10} "
           f"{'points':>7} {'rounds':>6} {'largest diff':>13}")
     for name, path, sets in SCENARIOS:
         result = check(str(ROOT / path), sets)
@@ -60,8 +68,8 @@ def main(argv: list[str] | None = None) -> None:
                 run = _once(result, keep)
                 if run[0] < best[keep][0]:
                     best[keep] = run
-        (plain, _, _), (refined, verdict_s, info) = best[False], best[True]
-        print(f"{name:<14} {plain:>10.3f} {refined:>10.3f} {refined / plain:>6.3f} {verdict_s:>17.3f} "
+        (plain, plain_verdict, _), (refined, verdict_s, info) = best[False], best[True]
+        print(f"{name:<14} {plain:>10.3f} {refined:>10.3f} {refined / plain:>6.3f} {plain_verdict:>10.3f} {verdict_s:>10.3f} "
               f"{info['points_added']:>7} {info['rounds']:>6} {info['largest_difference']:>13.3g}")
 
 

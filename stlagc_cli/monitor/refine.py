@@ -9,9 +9,9 @@ the extrema that decide its robustness:
 * ``G[a,b]``: the minima of ``rho^psi`` over ``[a, b]``;
 * ``F[a,b]``: the maxima over ``[a, b]``;
 * ``F[a,b] G[c,d]``: the minima of the inner windows ``[t1 + c, t1 + d]`` of the sampled
-  ``t1`` that could decide: those whose sampled inner minimum is at least the current max
-  (refined, a ``t1`` can lose the max to another, which is then refined; at most 8 passes).
-  The outer ``t1`` stays on the samples.
+  ``t1`` that could decide: first the one attaining the sampled max, then any whose sampled
+  inner minimum beats the refined max by ``tolerance`` (at most 8 passes). The outer ``t1``
+  stays on the samples.
 
 The rule
 --------
@@ -206,18 +206,19 @@ def _refine_block(t, V, spec, cols, rob, arg, signal, tolerance, max_rounds, fir
         rows, inverse = _group_rows(sub)
         for g, row in enumerate(rows):
             members = fg[inverse == g]
-            r, at, done = _refine_fg(t, V[:, members], row, refine, members)
+            r, at, done = _refine_fg(t, V[:, members], row, refine, members, tolerance)
             out_r[members], out_t[members] = r, np.where(np.isnan(at), out_t[members], at)
             work[2] = work[2] and done
     return out_r, out_t, work[0], work[1], work[2]
 
 
-def _refine_fg(t, V, row, refine, members, max_outer: int = 8, pairs: int = 2048):
+def _refine_fg(t, V, row, refine, members, tolerance, max_outer: int = 8, pairs: int = 2048):
     """``F[a,b] G[c,d]`` of one task row: ``max`` over the sampled ``t1`` of the inner minima,
-    each refined when (and only when) it could decide (its sampled value is at least the
-    current max; ties, a plateau of ``t1`` sharing one binding sample, all at once), for at
-    most ``max_outer`` passes; ``(robustness, argtime, converged)`` of the ``members``
-    (columns of ``V``)."""
+    each refined when it could decide: first the earliest attaining the sampled max, then
+    any whose sampled value beats the refined max by ``tolerance`` (a plateau of ``t1``
+    sharing one binding sample: all at once), for at most ``max_outer`` passes; the result is the max
+    over the refined ``t1`` (an unrefined one is within ``tolerance`` of it).
+    ``(robustness, argtime, converged)`` of the ``members`` (columns of ``V``)."""
     _, a, b, c, d = row
     plan = _plan(t, *row)
     block = V[plan.r0:plan.r0 + plan.nrows]
@@ -230,16 +231,22 @@ def _refine_fg(t, V, row, refine, members, max_outer: int = 8, pairs: int = 2048
     done = np.zeros(profile.shape, bool)
     when = np.full(profile.shape, np.nan)
     cols = np.arange(profile.shape[1])
-    for _ in range(max_outer):  # every t1 that could decide (its sampled minimum at least the max), refined
-        qs, ms = np.nonzero(~done & (profile >= np.max(profile, axis=0)))
-        if not qs.size:
-            break
+    need = np.zeros(profile.shape, bool)  # first the (earliest) t1 attaining the sampled max
+    need[first_equal(profile, np.max(profile, axis=0)), cols] = True
+    passes = 0
+    while need.any() and passes < max_outer:
+        qs, ms = np.nonzero(need)
         for lo in range(0, qs.size, pairs):  # (t1, agent) pairs as columns, a bounded number at a time
             q, m = qs[lo:lo + pairs], ms[lo:lo + pairs]
             r, at = refine(members[m], t1[q] + c, t1[q] + d, np.ones(q.size), profile[q, m])
             profile[q, m], when[q, m], done[q, m] = r, at, True
-    q = first_equal(profile, np.max(profile, axis=0))
-    return profile[q, cols], when[q, cols], bool(done[q, cols].all())
+        passes += 1
+        # then any t1 whose sampled minimum beats the refined max by the tolerance (could decide)
+        best = np.max(np.where(done, profile, -np.inf), axis=0)
+        need = ~done & (profile >= best + tolerance)
+    best = np.where(done, profile, -np.inf)
+    q = first_equal(best, np.max(best, axis=0))
+    return profile[q, cols], when[q, cols], not need.any()
 
 
 def _refine_windows(t, V, agents, lo, hi, sign, best, signal, tolerance, max_rounds, first_split, max_extrema):
