@@ -216,8 +216,8 @@ def _refine_fg(t, V, row, refine, members, tolerance, max_outer: int = 8, pairs:
     """``F[a,b] G[c,d]`` of one task row: ``max`` over the sampled ``t1`` of the inner minima,
     each refined when it could decide: first the earliest attaining the sampled max, then
     any whose sampled value beats the refined max by ``tolerance`` (a plateau of ``t1``
-    sharing one binding sample: all at once), for at most ``max_outer`` passes; the result is the max
-    over the refined ``t1`` (an unrefined one is within ``tolerance`` of it).
+    sharing one binding sample: all at once), for at most ``max_outer`` passes. The result
+    is the max over the refined ``t1`` (an unrefined one is within ``tolerance`` of it):
     ``(robustness, argtime, converged)`` of the ``members`` (columns of ``V``)."""
     _, a, b, c, d = row
     plan = _plan(t, *row)
