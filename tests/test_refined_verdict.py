@@ -196,3 +196,12 @@ def test_beyond_max_agents_those_closest_to_zero_are_refined():
     assert ref.refined.tolist() == [False, True, True, False]
     np.testing.assert_allclose(ref.robustness[[1, 2]], base[[1, 2]] - 0.5, atol=2 * REFINE_TOLERANCE)
     np.testing.assert_array_equal(ref.robustness[[0, 3]], sampled.robustness[[0, 3]])
+
+
+def test_the_interpolants_give_the_samples_at_the_sample_times(push_coarse):
+    """The signal the refinement reads is the one the samples were read from: bit for bit at
+    the sample times (each sample from the step that covers it)."""
+    _, sim, _ = push_coarse
+    agents = np.arange(sim.rho_exact.shape[1])
+    np.testing.assert_array_equal(sim.between.robustness(sim.t, agents), sim.rho_exact)
+    np.testing.assert_array_equal(sim.between.states(sim.t), sim.x)
