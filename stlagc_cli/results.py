@@ -18,13 +18,17 @@ The arrays keep the store's layout: ``x`` has the saved columns only, labelled b
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
 
+from .diagnostics import Span, StlagcError, error
 from .outputs.store import STORE, TABLE, read_store, read_table
 
-__all__ = ["Results", "open", "LayoutColumns"]
+CHECK, VERDICT = "check.json", "verdict.json"
+
+__all__ = ["Results", "open", "load_directory", "bad_results_file", "LayoutColumns"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -130,6 +134,57 @@ class LayoutColumns:
 
 def open(directory: str | Path) -> Results:  # noqa: A001 - the documented name
     """Open the results directory ``directory`` (located errors as ``stlagc report DIR``)."""
-    from .report.load import load_directory
-
     return load_directory(directory)
+
+
+def load_directory(directory: str | Path):
+    """The :class:`Results` of a results directory: ``check.json`` (required: else
+    ``not-a-results-dir``), ``verdict.json`` (None: an unfinished run) and the store; a file
+    that cannot be read is a located ``bad-results-file`` (exit 1)."""
+    d = Path(directory)
+    if not (d / CHECK).is_file():
+        raise StlagcError(error("not-a-results-dir", f"{d}/ is not a results directory: it has no {CHECK}",
+                                Span(str(d), 0, 0, 0, 0),
+                                hint="write one with `stlagc simulate SPEC.yaml --out DIR`, or report a "
+                                     "scenario directly with `stlagc report SPEC.yaml`"))
+    check = _read_results_json(d / CHECK)
+    verdict = _read_results_json(d / VERDICT) if (d / VERDICT).is_file() else None
+    arrays, attrs = {}, {}
+    if (d / STORE).exists():
+        try:
+            arrays, attrs = read_store(d / STORE)
+            missing = {"time", "agent", "x_slices", "u_slices"} - set(arrays)
+            if missing:
+                raise ValueError(f"it has no array {sorted(missing)[0]!r}")
+        except Exception as exc:  # zarr raises its own errors for a damaged store  # noqa: BLE001
+            raise bad_results_file(d / STORE, exc) from None
+    return Results(d, check, verdict, arrays, attrs)
+
+
+def bad_results_file(path: Path, exc: Exception) -> StlagcError:
+    """The located ``bad-results-file`` error of a file of a results directory that cannot be read."""
+    return StlagcError(error("bad-results-file", f"cannot read {path.name}: {exc}", Span(str(path), 0, 0, 0, 0),
+                             hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`"))
+
+
+def _read_results_json(path: Path) -> dict:
+    try:
+        data = _read_json(path)
+    except json.JSONDecodeError as exc:
+        raise StlagcError(error("bad-results-file", f"{path.name} is not valid JSON: {exc.msg}",
+                                Span.point(str(path), exc.lineno, exc.colno),
+                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StlagcError(error("bad-results-file", f"cannot read {path.name}: {exc}", Span(str(path), 0, 0, 0, 0),
+                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
+    if not isinstance(data, dict):
+        raise StlagcError(error("bad-results-file", f"{path.name} holds a JSON {type(data).__name__}, not an object",
+                                Span(str(path), 0, 0, 0, 0),
+                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`"))
+    return data
+
+
+def _read_json(path: Path) -> dict:
+    with path.open(encoding="utf-8") as fh:
+        return json.load(fh)  # accepts Infinity/NaN as Python's json.dumps writes them
+

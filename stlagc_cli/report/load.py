@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_text_atomic
-from ..diagnostics import Span, StlagcError, UsageError, error
+from ..diagnostics import UsageError, error
+from ..results import bad_results_file, load_directory  # the results reader owns a directory's files
 
 CHECK, VERDICT, TRAJECTORY, STORE = "check.json", "verdict.json", "trajectory.npz", "trajectory.zarr"
 TABLE = "agents.parquet"
@@ -51,11 +52,6 @@ def read_agent_table(path: str | Path) -> dict[str, object]:
         col = table.column(name)
         out[name] = Strings.from_arrow(col) if name in STRING_COLUMNS else col.to_numpy()
     return out
-
-
-def _read_json(path: Path) -> dict:
-    with path.open(encoding="utf-8") as fh:
-        return json.load(fh)  # accepts Infinity/NaN as Python's json.dumps writes them
 
 
 def _npz_member_memmap(path: Path, info: zipfile.ZipInfo) -> np.ndarray | None:
@@ -133,7 +129,7 @@ def load_results(directory: str | Path, sets: Sequence[str] | None = None
         try:
             traj = load_trajectory(d / TRAJECTORY)
         except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            raise _bad_file(d / TRAJECTORY, exc) from None
+            raise bad_results_file(d / TRAJECTORY, exc) from None
     return check, r.verdict, traj
 
 
@@ -141,64 +137,16 @@ def _agent_table(path: Path, agents: int) -> dict[str, object]:
     """``agents.parquet`` of a check.json that does not list its agents (``agents`` rows)."""
     if not path.is_file():
         exc: Exception = FileNotFoundError("it is missing, and check.json does not list the agents")
-        raise _bad_file(path, exc)
+        raise bad_results_file(path, exc)
     try:
         table = read_agent_table(path)
     except KeyError as exc:
-        raise _bad_file(path, ValueError(f"it has no column {exc.args[0]!r}")) from None
+        raise bad_results_file(path, ValueError(f"it has no column {exc.args[0]!r}")) from None
     except Exception as exc:  # pyarrow raises its own errors for a damaged file  # noqa: BLE001
-        raise _bad_file(path, exc) from None
+        raise bad_results_file(path, exc) from None
     if agents and len(table["id"]) != agents:
-        raise _bad_file(path, ValueError(f"it has {len(table['id']):,} rows, check.json {agents:,} agents"))
+        raise bad_results_file(path, ValueError(f"it has {len(table['id']):,} rows, check.json {agents:,} agents"))
     return table
-
-
-def load_directory(directory: str | Path):
-    """The :class:`stlagc_cli.results.Results` of a results directory (see :func:`load_results`)."""
-    from ..results import Results
-
-    d = Path(directory)
-    if not (d / CHECK).is_file():
-        raise StlagcError(error("not-a-results-dir", f"{d}/ is not a results directory: it has no {CHECK}",
-                                Span(str(d), 0, 0, 0, 0),
-                                hint="write one with `stlagc simulate SPEC.yaml --out DIR`, or report a "
-                                     "scenario directly with `stlagc report SPEC.yaml`"))
-    check = _read_results_json(d / CHECK)
-    verdict = _read_results_json(d / VERDICT) if (d / VERDICT).is_file() else None
-    arrays, attrs = {}, {}
-    if (d / STORE).exists():
-        from ..outputs.store import read_store
-
-        try:
-            arrays, attrs = read_store(d / STORE)
-            missing = {"time", "agent", "x_slices", "u_slices"} - set(arrays)
-            if missing:
-                raise ValueError(f"it has no array {sorted(missing)[0]!r}")
-        except Exception as exc:  # zarr raises its own errors for a damaged store  # noqa: BLE001
-            raise _bad_file(d / STORE, exc) from None
-    return Results(d, check, verdict, arrays, attrs)
-
-
-def _bad_file(path: Path, exc: Exception) -> StlagcError:
-    return StlagcError(error("bad-results-file", f"cannot read {path.name}: {exc}", Span(str(path), 0, 0, 0, 0),
-                             hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`"))
-
-
-def _read_results_json(path: Path) -> dict:
-    try:
-        data = _read_json(path)
-    except json.JSONDecodeError as exc:
-        raise StlagcError(error("bad-results-file", f"{path.name} is not valid JSON: {exc.msg}",
-                                Span.point(str(path), exc.lineno, exc.colno),
-                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StlagcError(error("bad-results-file", f"cannot read {path.name}: {exc}", Span(str(path), 0, 0, 0, 0),
-                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`")) from None
-    if not isinstance(data, dict):
-        raise StlagcError(error("bad-results-file", f"{path.name} holds a JSON {type(data).__name__}, not an object",
-                                Span(str(path), 0, 0, 0, 0),
-                                hint="rewrite the directory with `stlagc simulate SPEC.yaml --out DIR`"))
-    return data
 
 
 def write_report(path: str | Path, html: str) -> None:
