@@ -28,7 +28,7 @@ from .analysis.funnel_overrides import funnel_overrides
 from .analysis.graphs import Graphs, build_graphs
 from .analysis.input_region import check_input_region
 from .analysis.predicates import GroupAnalysis, analyse_group
-from .analysis.inputs import bounded_funnels, report_limits_at_start, report_small_headroom
+from .policy.initial_inputs import bounded_funnels, report_limits_at_start, report_small_headroom
 from .analysis.synthesis import Funnels
 from .compiler.compile import compile_scenario
 from .compiler.deployment import DeploymentPlan, resolve_deployment
@@ -57,7 +57,7 @@ class CheckResult:
     deployment: DeploymentPlan | None = None  # where the plant differs from the model (``deployment:``)
     design: Design | None = None  # the campaign of the ``sweep:`` section, resolved
     contracts: Contracts | None = None  # every agent's assume-guarantee contract (Sec. subsec:stl_to_agc)
-    inputs_at_start: np.ndarray | None = None  # (m,) u(x0, 0+) of eq. controller (analysis/inputs.py)
+    inputs_at_start: np.ndarray | None = None  # (m,) u(x0, 0+) of eq. controller (policy/initial_inputs.py)
 
     @property
     def ok(self) -> bool:

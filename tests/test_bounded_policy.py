@@ -2,7 +2,7 @@
 
 Agent i's input at t = 0+ sums one term per task reading x_i (eq. ``controller``): its own and
 its cluster-mates'. The second pass caps each agent's own gain; where a mate's term still keeps
-an input above ``max_initial_input``, ``analysis.narrowing.narrow_together`` narrows every funnel
+an input above ``max_initial_input``, ``policy.narrowing.narrow_together`` narrows every funnel
 feeding it together, and where the terms that cannot narrow (an override, a task due at t = 0
 with rho(x0) below mid-funnel) exceed the bound alone, ``initial-input-bound-missed`` warns.
 """
@@ -19,9 +19,10 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from stlagc_cli.analysis import inputs, narrowing
-from stlagc_cli.analysis.inputs import BOUND_RTOL, input_norms
-from stlagc_cli.analysis.narrowing import input_terms, start_gains
+from stlagc_cli.policy import initial_inputs as inputs, narrowing
+from stlagc_cli.compiler.layout import input_norms
+from stlagc_cli.policy.initial_inputs import BOUND_RTOL
+from stlagc_cli.policy.narrowing import input_terms, start_gains
 from stlagc_cli.analysis.synthesis import PARAMS
 from stlagc_cli.diagnostics import Severity
 from stlagc_cli.outputs.check_output import empty_intervals, outside_intervals, to_json
@@ -59,7 +60,7 @@ def pair(tmp_path: Path, x2: float = 0.0005, op: str = "F[0,10] G[0,5]", funnel:
 
 
 def norms_of(result) -> np.ndarray:
-    return input_norms(result.plan, result.inputs_at_start)
+    return input_norms(result.plan.layout, result.inputs_at_start)
 
 
 def assert_inside_intervals(result) -> None:
@@ -236,7 +237,7 @@ def test_a_cancellation_undone_by_narrowing_is_narrowed_in_the_next_pass(tmp_pat
 
     def recorded(plan, funnels):
         u = demand(plan, funnels)
-        passes.append(input_norms(plan, u))
+        passes.append(input_norms(plan.layout, u))
         return u
 
     monkeypatch.setattr(inputs, "demand_at_start", recorded)  # the policy's first two passes
@@ -306,7 +307,7 @@ def test_narrowing_meets_the_bound_or_the_fixed_terms_alone_miss_it(case):
     free = gain > 0  # no override here: the gains the policy may narrow
     zero = dict(v, gamma_0=np.where(free, 2 * (v["rho_max"] - f.rho0), v["gamma_0"]))
     fixed_only = dataclasses.replace(f, values=zero)
-    u_fixed = input_norms(result.plan, ClosedLoop(result.plan, fixed_only, limits=False).inputs(result.plan.x0, 0.0))
+    u_fixed = input_norms(result.plan.layout, ClosedLoop(result.plan, fixed_only, limits=False).inputs(result.plan.x0, 0.0))
     assert (u_fixed[over] >= bound * (1 - 1e-6)).all(), (u[over], u_fixed[over])
 
 

@@ -11,7 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stlagc_cli.analysis.inputs import SMALL_HEADROOM, input_norms
+from stlagc_cli.compiler.layout import input_norms
+from stlagc_cli.policy.initial_inputs import SMALL_HEADROOM
 from stlagc_cli.analysis.synthesis import bounded_gamma_0, initial_gain
 from stlagc_cli.outputs.check_output import text, to_json
 from stlagc_cli.outputs.results_dir import make_verdict
@@ -44,7 +45,7 @@ def three(tmp_path: Path, policy: str):
 def peak_inputs(result) -> np.ndarray:
     sim = simulate(result.plan, result.funnels)
     assert sim.success
-    return np.max(input_norms(result.plan, sim.u), axis=0), sim
+    return np.max(input_norms(result.plan.layout, sim.u), axis=0), sim
 
 
 def test_bounded_policy_keeps_every_peak_input_within_100(tmp_path):
@@ -225,6 +226,6 @@ agents:
     result = check(spec)
     assert result.ok
     sim = simulate(result.plan, result.funnels)
-    norms = input_norms(result.plan, sim.u)[:, 0]
+    norms = input_norms(result.plan.layout, sim.u)[:, 0]
     assert norms.max() <= 0.5 + 1e-12
     assert make_verdict(result, sim)["agents"][0]["saturated_fraction"] > 0

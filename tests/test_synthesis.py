@@ -30,7 +30,7 @@ from hypothesis import strategies as st
 
 from funnel_reference import (PARAMS, gamma, intervals, l_paper, needs_no_decay, smooth_abs, softmin,
                               stl_of_signal, t_star_interval)
-from stlagc_cli.analysis.inputs import demand_at_start
+from stlagc_cli.policy.initial_inputs import demand_at_start
 from stlagc_cli.diagnostics import Severity
 from stlagc_cli.pipeline import check
 
@@ -294,7 +294,7 @@ def alone(case: Case, ag: AgentSpec) -> bool:
 
 
 def small_headroom_expected(case: Case, result) -> bool:
-    """``small-headroom`` (stlagc_cli.analysis.inputs): some valid funnel has
+    """``small-headroom`` (stlagc_cli.policy.initial_inputs): some valid funnel has
     ``rho_max - rho(x0) < 0.01 (rho_max - r)``."""
     f = result.funnels
     ok = f.active & ~f.failed
@@ -303,7 +303,7 @@ def small_headroom_expected(case: Case, result) -> bool:
 
 
 def bound_missed_expected(case: Case, result, why: dict) -> bool:
-    """``initial-input-bound-missed`` (stlagc_cli.analysis.inputs): under the bounded policy, the
+    """``initial-input-bound-missed`` (stlagc_cli.policy.initial_inputs): under the bounded policy, the
     input at t = 0+ of some agent (the controller at x0, whose input no failed funnel enters:
     neither its own task nor a task reading it fails) exceeds ``max_initial_input``."""
     if case.pol("policy", "bounded") != "bounded":

@@ -23,7 +23,7 @@ The default policy ("wide", DESIGN.md: narrow funnels made the room chain fail) 
 ``gamma_0`` at least ``1.5 (rho_max - r)``, takes ``gamma_inf`` at 0.9 of its upper end and a
 modest ``r = 0.3 rho_max``. ``policy: bounded`` (default) narrows that width where the input
 at t = 0+ would exceed ``max_initial_input``: a second pass caps the gain ``|eps J|`` at t = 0
-(:func:`bounded_gamma_0`, ``gain_cap``; ``analysis/inputs.py``).
+(:func:`bounded_gamma_0`, ``gain_cap``; ``policy/initial_inputs.py``).
 
 Relaxation (opt-in, ``options.funnel.relax_rho_max``): when ``rho(x0) >= rho_opt`` the
 interval of ``rho_max`` is empty (the paper's own room tasks ``phi_i``, i = 3..N-2:
@@ -359,7 +359,7 @@ def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dic
     """Pick every agent's funnel; problems are added to ``col`` (one diagnostic per task rule).
 
     ``gain_cap`` ``(A,)``: the largest ``|eps J|`` at t = 0 per agent (``inf``: none), the
-    bounded policy's second pass (:func:`stlagc_cli.analysis.inputs.bounded_funnels`)."""
+    bounded policy's second pass (:func:`stlagc_cli.policy.initial_inputs.bounded_funnels`)."""
     # Agents with a `true` task carry inf bounds (inf - inf = nan): masked out below, and
     # not worth a RuntimeWarning on the user's terminal.
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
@@ -428,7 +428,7 @@ def _fix_gamma_0(ch: _Choices, policy: FunnelPolicy, rho0, rho_max, r, due_at_ze
     iv = gamma_0_interval(rho0, rho_max, r, due_at_zero)
     default = np.where(due_at_zero, rho_max - r,
                        np.maximum(2.0 * (rho_max - rho0), policy.gamma_0_min_width * (rho_max - r)))
-    if gain_cap is not None:  # the bounded policy's second pass (analysis/inputs.py)
+    if gain_cap is not None:  # the bounded policy's second pass (policy/initial_inputs.py)
         # headroom / nu with nu in (0, 1/2]: at least 2 headroom, inside (headroom, ...) whatever the cap
         default = np.minimum(default, bounded_gamma_0(rho_max - rho0, gain_cap))
     gamma_0 = ch.choose("gamma_0", iv, default)

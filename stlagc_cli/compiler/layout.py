@@ -118,3 +118,16 @@ class Layout:
             if f.agent_offset <= agent < f.agent_offset + f.count:
                 return f
         raise IndexError(agent)
+
+
+def input_norms(layout: Layout, u: np.ndarray) -> np.ndarray:
+    """Per agent the Euclidean norm of its input block, ``(A,)`` (0 for an agent without input);
+    ``u`` is ``(m,)`` or samples ``(K, m)`` (then ``(K, A)``), laid out as ``layout``."""
+    out = np.zeros(u.shape[:-1] + (layout.n_agents,))
+    for fam in layout.families:
+        if fam.n_input == 0:
+            continue
+        block = u[..., fam.u_offset:fam.u_offset + fam.count * fam.n_input]
+        block = block.reshape(u.shape[:-1] + (fam.count, fam.n_input))
+        out[..., fam.agent_offset:fam.agent_offset + fam.count] = np.sqrt(np.sum(block * block, axis=-1))
+    return out

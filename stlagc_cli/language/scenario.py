@@ -86,7 +86,7 @@ class FunnelPolicy(Strict):
     ``max_initial_input`` in Euclidean norm: those sit close to the funnel's upper bound (a
     small headroom ``rho_max - rho(x0)``), and a ``gamma_0`` nearer ``2 (rho_max - rho(x0))``
     (zero initial effort) lowers the gain ``eps J`` of eqs. ``eq:epsilon``-``eq:J`` in
-    proportion (``analysis/inputs.py``). ``policy: fraction`` keeps the width.
+    proportion (``policy/initial_inputs.py``). ``policy: fraction`` keeps the width.
     """
 
     policy: Literal["bounded", "fraction"] = Field(

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.inputs import input_norms
+from ..compiler.layout import input_norms
 from ..analysis.synthesis import PARAMS
 from ..compiler.task_instances import task_instances
 from ..pipeline import CheckResult
@@ -90,7 +90,7 @@ def check_columns(result: CheckResult, limit: int | None = None) -> dict[str, ob
         cols["input_at_start_norm"] = np.full(n, np.nan)
         cols["input_at_start"] = pa.nulls(n, pa.list_(pa.float64()))
     else:
-        cols["input_at_start_norm"] = np.asarray(input_norms(plan, u0), float)
+        cols["input_at_start_norm"] = np.asarray(input_norms(plan.layout, u0), float)
         cols["input_at_start"] = _input_lists(np.asarray(u0, float), L.input_slices())
     cols["relaxed"], cols["active"] = np.asarray(f.relaxed, bool), active
     for p in PARAMS:

@@ -25,7 +25,8 @@ from ..diagnostics import Diagnostic, Severity, render_all
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
 from ..compiler.task_instances import group_instances, task_instances
-from ..analysis.inputs import input_norms, over_bound
+from ..compiler.layout import input_norms
+from ..policy.initial_inputs import over_bound
 from ..analysis.synthesis import PARAMS, Funnels
 from ..wording import plural
 
@@ -86,7 +87,7 @@ def agent_records(result: CheckResult, agents: Sequence[int] | np.ndarray | None
                "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
                "task_instance": instances.get(a),
                "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2,
-               # u(x0, 0+) of eq. controller, unsaturated (analysis/inputs.py); null without valid funnels
+               # u(x0, 0+) of eq. controller, unsaturated (policy/initial_inputs.py); null without valid funnels
                "input_at_start": None if u0 is None else [_num(v) for v in u0[u_slices[a, 0]:u_slices[a, 1]]]}
         if rec["planar"]:
             c0 = int(slices[a, 0]) + pos_comp.offset
@@ -246,7 +247,7 @@ def task_rule_records(result: CheckResult) -> list[dict]:
     full record as examples."""
     plan, f = result.plan, result.funnels
     ids = plan.layout.agent_ids()
-    norms = None if result.inputs_at_start is None else input_norms(plan, result.inputs_at_start)
+    norms = None if result.inputs_at_start is None else input_norms(plan.layout, result.inputs_at_start)
     empty = {p: empty_intervals(f, p) for p in PARAMS}
     outside = {p: outside_intervals(f, p) for p in PARAMS}
     series = {**{p: f.values[p] for p in PARAMS}, "rho0": f.rho0, "rho0_exact": result.rho0_exact, "rho_opt": f.rho_opt}
@@ -274,7 +275,7 @@ def _largest_inputs(result: CheckResult, count: int) -> list[tuple[int, float]]:
     """``(agent index, |u_i(0+)|)`` of the ``count`` largest inputs at t = 0+, largest first."""
     if result.inputs_at_start is None:
         return []
-    norms = input_norms(result.plan, result.inputs_at_start)
+    norms = input_norms(result.plan.layout, result.inputs_at_start)
     order = np.argsort(-np.where(np.isnan(norms), np.inf, norms), kind="stable")[:count]
     return [(int(a), float(norms[a])) for a in order]
 
@@ -282,14 +283,14 @@ def _largest_inputs(result: CheckResult, count: int) -> list[tuple[int, float]]:
 def _largest_input_record(result: CheckResult) -> dict | None:
     """The summary of the inputs at t = 0+ (of the final funnels): the largest Euclidean norm
     and its agent, the policy, ``options.funnel.max_initial_input`` and whether every agent's
-    input is within it (``analysis.inputs.over_bound``: the bounded policy's promise, which
+    input is within it (``policy.initial_inputs.over_bound``: the bounded policy's promise, which
     ``initial-input-bound-missed`` reports broken; under ``fraction``, a fact about the inputs)."""
     top = _largest_inputs(result, 1)
     if not top:
         return None
     a, norm = top[0]
     policy = result.plan.options.funnel
-    met = not over_bound(input_norms(result.plan, result.inputs_at_start), policy.max_initial_input).any()
+    met = not over_bound(input_norms(result.plan.layout, result.inputs_at_start), policy.max_initial_input).any()
     return {"max_norm": _num(norm), "agent": int(result.plan.layout.agent_ids()[a]), "policy": policy.policy,
             "max_initial_input": _num(policy.max_initial_input), "max_initial_input_met": met}
 

@@ -35,7 +35,7 @@ from ..monitor.refine import Refinement, refine_robustness
 from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
-from ..analysis.inputs import input_norms
+from ..compiler.layout import input_norms
 from .ledger import hypotheses_ledger
 from .check_output import CHECK_AGENTS_LISTED, _num, to_json
 from .contract_verdict import add_contracts, blame_lines
@@ -184,7 +184,7 @@ def peak_inputs(plan, u: np.ndarray) -> np.ndarray:
     step = max(1, (1 << 22) // max(1, plan.layout.n_input))
     with np.errstate(invalid="ignore"):
         for lo in range(0, u.shape[0], step):
-            block = np.max(input_norms(plan, np.asarray(u[lo:lo + step], float)), axis=0)
+            block = np.max(input_norms(plan.layout, np.asarray(u[lo:lo + step], float)), axis=0)
             peak = block if lo == 0 else np.fmax(peak, block)
     return peak
 

@@ -8,7 +8,7 @@ and those of the cluster-mates whose tasks read it (collaborative tasks)::
 :func:`input_terms` splits it by pair (j, i) at unit gain, in one numpy pass. Each term is
 linear in its task's gain ``eps_j J_j`` at t = 0, and a cap on that gain is met exactly by
 :func:`~stlagc_cli.analysis.synthesis.bounded_gamma_0` (down to zero, ``gamma_0 = 2 (rho_max -
-rho(x0))``). The second pass of the policy (``analysis/inputs.py``) caps each agent's own
+rho(x0))``). The second pass of the policy (``policy/initial_inputs.py``) caps each agent's own
 gain; where an input is still above ``max_initial_input`` (a mate's term), :func:`narrow_together`
 narrows, at most :data:`NARROWING_PASSES` passes, each a synthesis and one controller
 evaluation, only where the bound is missed:
@@ -36,8 +36,9 @@ from scipy.sparse import csgraph
 
 from ..compiler.plan import Plan
 from ..diagnostics import Collector
-from .inputs import demand_at_start, input_norms, over_bound
-from .synthesis import Funnels, synthesise
+from ..compiler.layout import input_norms
+from .initial_inputs import demand_at_start, over_bound
+from ..analysis.synthesis import Funnels, synthesise
 
 #: At most this many narrowing passes after the policy's second pass: one by
 #: :func:`narrowed_caps`, then :func:`cluster_caps` (exact: one suffices but for rounding).
@@ -176,7 +177,7 @@ def _pinned(funnels: Funnels, overrides: dict) -> np.ndarray:
 
 
 def judged_over(funnels: Funnels, terms: InputTerms, norms: np.ndarray, bound: float) -> np.ndarray:
-    """``(A,)`` bool: :func:`~stlagc_cli.analysis.inputs.over_bound`, among the agents whose input
+    """``(A,)`` bool: :func:`~stlagc_cli.policy.initial_inputs.over_bound`, among the agents whose input
     no failed funnel enters (a failed funnel's term is NaN or garbage: ``demand_at_start``)."""
     failed = funnels.failed & funnels.active
     tainted = failed.copy()
@@ -273,7 +274,7 @@ def narrow_together(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
         caps, col = new, Collector()
         funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col, gain_cap=caps)
         items, demand = col.items, demand_at_start(plan, funnels)
-        norms = input_norms(plan, demand)
+        norms = input_norms(plan.layout, demand)
     return funnels, items, demand, terms
 
 
@@ -284,7 +285,7 @@ def report_bound_missed(plan: Plan, funnels: Funnels, demand: np.ndarray, terms:
     its ``|u_i(0+)|``, and the largest term of its input (whose task, its size, why it cannot
     narrow). An agent without a task of its own is reported at the largest term's task."""
     bound = plan.options.funnel.max_initial_input
-    norms = input_norms(plan, demand)
+    norms = input_norms(plan.layout, demand)
     over = judged_over(funnels, terms, norms, bound)
     if not over.any():
         return

@@ -19,10 +19,10 @@ at ``|eps J| * max_initial_input / |u_i(0+)|`` and the second pass takes the wid
 narrower than ``2 (rho_max - rho(x0))``, zero initial effort). The input is linear in the
 agent's own gain, so the cap is exact for an agent whose input reads only its own task. The
 terms of other tasks reading it (collaborative tasks: a cluster-mate's) can keep an input
-above the bound; :func:`~stlagc_cli.analysis.narrowing.narrow_together` then narrows every
+above the bound; :func:`~stlagc_cli.policy.narrowing.narrow_together` then narrows every
 funnel feeding that input together (the input is linear in each task's gain), and where the
 terms that cannot narrow exceed the bound alone, ``initial-input-bound-missed`` warns
-(``analysis/narrowing.py``). The check reports the input of the final funnels. A spec
+(``policy/narrowing.py``). The check reports the input of the final funnels. A spec
 whose bound the second pass meets costs nothing more: one comparison of the norms.
 
 ``small-headroom`` warns where ``rho_max - rho(x0)`` is below :data:`SMALL_HEADROOM` of the
@@ -36,9 +36,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compiler.layout import input_norms
 from ..compiler.plan import Plan
 from ..diagnostics import Collector
-from .synthesis import Funnels, initial_gain, synthesise
+from ..simulation.controller import ClosedLoop
+from ..analysis.synthesis import Funnels, initial_gain, synthesise
 
 #: ``rho_max - rho(x0)`` below this fraction of ``rho_max - r`` is a small headroom.
 SMALL_HEADROOM = 0.01
@@ -71,23 +73,9 @@ def over_bound(norms: np.ndarray, bound: float) -> np.ndarray:
 def demand_at_start(plan: Plan, funnels: Funnels) -> np.ndarray:
     """``u(x0, 0+)`` whatever failed: NaN (or garbage, never used) where a failed agent's
     funnel enters, finite elsewhere."""
-    from ..simulation.controller import ClosedLoop  # the simulation layer builds on the analysis
 
     with np.errstate(all="ignore"):
         return np.asarray(ClosedLoop(plan, funnels, limits=False).inputs(np.asarray(plan.x0, float), 0.0), float)
-
-
-def input_norms(plan: Plan, u: np.ndarray) -> np.ndarray:
-    """Per agent the Euclidean norm of its input block, ``(A,)`` (0 for an agent without input);
-    ``u`` is ``(m,)`` or samples ``(K, m)`` (then ``(K, A)``)."""
-    out = np.zeros(u.shape[:-1] + (plan.layout.n_agents,))
-    for fam in plan.layout.families:
-        if fam.n_input == 0:
-            continue
-        block = u[..., fam.u_offset:fam.u_offset + fam.count * fam.n_input]
-        block = block.reshape(u.shape[:-1] + (fam.count, fam.n_input))
-        out[..., fam.agent_offset:fam.agent_offset + fam.count] = np.sqrt(np.sum(block * block, axis=-1))
-    return out
 
 
 def gain_caps(funnels: Funnels, norms: np.ndarray, max_input: float) -> np.ndarray:
@@ -111,7 +99,7 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     where one exceeds ``max_initial_input`` a second pass with :func:`gain_caps` and every
     override. An agent that fails the first pass keeps its own error and gets no cap; the
     others' caps are computed all the same. Where an input still exceeds the bound (a
-    cluster-mate's term), :func:`~stlagc_cli.analysis.narrowing.narrow_together`; where even that
+    cluster-mate's term), :func:`~stlagc_cli.policy.narrowing.narrow_together`; where even that
     cannot meet it, ``initial-input-bound-missed``. Only the last pass's
     diagnostics are kept.
     """
@@ -129,7 +117,7 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     # the caps of the agents whose funnels are valid, even where another agent failed (its own
     # error stands; its neighbours' overrides must not be judged against uncapped funnels)
     demand = demand_at_start(plan, funnels)
-    norms = input_norms(plan, demand)
+    norms = input_norms(plan.layout, demand)
     usable = funnels.active & ~funnels.failed
     caps = np.where(usable, gain_caps(funnels, norms, policy.max_initial_input), np.inf)
     items = first.items
@@ -138,7 +126,7 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
         funnels = synthesise(plan, rho0, rho_opt, overrides, spans, second,
                              gain_cap=caps if np.isfinite(caps).any() else None)
         items, demand = second.items, demand_at_start(plan, funnels)
-        norms = input_norms(plan, demand)
+        norms = input_norms(plan.layout, demand)
     from .narrowing import narrow_together, report_bound_missed  # it builds on this module
 
     funnels, items, demand, terms = narrow_together(plan, rho0, rho_opt, overrides, spans, funnels, items, demand,
@@ -161,7 +149,7 @@ def report_small_headroom(plan: Plan, funnels: Funnels, u0: np.ndarray | None, c
     if not small.any():
         return small
     ids = plan.layout.agent_ids()
-    norms = input_norms(plan, u0) if u0 is not None else None
+    norms = input_norms(plan.layout, u0) if u0 is not None else None
     for t in plan.tasks:
         members = t.agents[small[t.agents]]
         if not len(members):
