@@ -98,12 +98,24 @@ def own_gradient_norms(plan: Plan, group: TaskGroup, X: np.ndarray, own: list[np
     B, M = X.shape[0], group.size
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         _, grads = smooth_with_gradient(group, X, Smoothing.of(plan.options))
+    total = np.zeros((B, M))
+    if not _own_column_repeats(group, own):  # each own column in one slot: the norm of the masked gradients
+        own_sq = np.zeros((B, M))
+        for c, g, mask in zip(group.cols, grads, own):
+            g = np.broadcast_to(np.asarray(g, float), (B,) + c.shape)
+            g2 = g * g
+            if c.ndim == 1:
+                total += g2
+                own_sq += np.where(mask, g2, 0.0)
+            else:
+                total += g2.sum(axis=2)
+                own_sq += np.where(mask, g2, 0.0).sum(axis=2)
+        return np.sqrt(own_sq), np.sqrt(total)
     lo = plan.layout.agent_slices()[group.agents, 0]
     n_own = int(np.max(np.diff(plan.layout.agent_slices()[group.agents], axis=1))) if M else 0
     # (M, n_own, B): one B-vector per own component, so that a column read in several slots
     # is summed before the norm is taken (the controller sees the sum)
     own_grad = np.zeros((M, max(n_own, 1), B))
-    total = np.zeros((B, M))
     rows = np.arange(M)
     for c, g, mask in zip(group.cols, grads, own):
         g = np.broadcast_to(np.asarray(g, float), (B,) + c.shape)
@@ -114,3 +126,14 @@ def own_gradient_norms(plan: Plan, group: TaskGroup, X: np.ndarray, own: list[np
         np.add.at(own_grad, (rows[r], c[r, k] - lo[r]), g[:, r, k].T)
     norm = np.sqrt((own_grad * own_grad).sum(axis=1)).T
     return norm, np.sqrt(total)
+
+
+def _own_column_repeats(group: TaskGroup, own: list[np.ndarray]) -> bool:
+    """Whether some member reads one of its own state columns in two leaf slots (then the
+    slots' gradients add before the norm)."""
+    cols = [np.where(m, c, -1) if c.ndim == 1 else np.where(m, c, -1) for c, m in zip(group.cols, own)]
+    table = np.concatenate([c[:, None] if c.ndim == 1 else c for c in cols], axis=1) if cols else np.zeros((0, 0))
+    if table.shape[1] < 2:
+        return False
+    table = np.sort(table, axis=1)
+    return bool(np.any((table[:, 1:] == table[:, :-1]) & (table[:, 1:] >= 0)))
