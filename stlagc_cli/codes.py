@@ -510,7 +510,17 @@ _ENTRIES = (
         not fit: a list of the wrong length, lower >= upper, or a model without inputs."""),
     Code("bad-saturation", "error", "campaign", "input limits [lower, upper] with lower >= upper", (), """
         'saturation: [lo, hi]' clips every input to [lo, hi] (outside the guarantee of Theorem
-        theorem); it needs lo < hi."""),
+        theorem); it needs lo < hi. Sampled limits ('{lower: ..., upper: ...}') need it for
+        every draw: the lower limit's largest value below the upper limit's smallest, from
+        bounded laws (a normal is unbounded)."""),
+    Code("shaping-parameter", "error", "campaign", "a deployment or a campaign changes a parameter that shapes the team",
+         (), """
+        A parameter read as an agent id or a range of ids ('ids: 1..N'), in a 'for:' selector,
+        a neighbour, a link or the agent index of a state reference ('T[i+k]') decides which
+        agents exist and who reads whom. The controller is synthesised for the nominal team, so
+        'deployment.parameters' and 'sweep.plant' may change only parameters of the dynamics
+        and couplings; a plant with another team would have other state columns. To run
+        another team, check and simulate it with '--set NAME=VALUE'."""),
     Code("empty-search", "error", "campaign", "sweep.falsify with nothing to search", (), """
         The CMA-ES falsifier searches the box that the sweep's distributions declare (initial
         states, plant parameters, input limits). With only fixed values there is nothing to

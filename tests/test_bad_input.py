@@ -70,7 +70,7 @@ SECOND_FAMILY = """  - name: b
 #: name -> (scenario text or bytes, extra arguments, exit code, diagnostic code, "line:col" or None)
 CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     # recursion
-    "sum_5000_terms": (task("F[0,10] (" + "+".join(["x[1]"] * 5000) + " >= -1)"), [], 1, "too-deep", None),
+    "sum_nested_3000": (task("F[0,10] (" + "(1 + " * 3000 + "x[1]" + ")" * 3000 + " >= -1)"), [], 1, "too-deep", None),
     "unary_minus_3000": (task("F[0,10] (" + "-" * 3000 + "x[1] >= -1)"), [], 1, "too-deep", None),
     "abs_nested_2000": (task("F[0,10] (" + "abs(" * 2000 + "x[1]" + ")" * 2000 + " <= 1)"), [], 1, "too-deep", None),
     "yaml_nested_10000": (initial("{x: " + "[" * 10000 + "]" * 10000 + "}"), [], 1, "yaml-depth", None),
@@ -179,6 +179,16 @@ def test_bad_input(name: str, tmp_path: Path) -> None:
     if where is not None:
         assert first.startswith(f"{path}:{where}: error: "), out
     assert seconds < 30, f"{name} took {seconds:.1f} s"
+
+
+def test_a_flat_sum_of_5000_terms_is_not_nesting(tmp_path: Path) -> None:
+    """``x[1] + x[1] + ... + x[1]`` (300 terms; 5000 in tests/test_flat_chains.py) nests nothing: it
+    checks (issue 23). The predicate analysis evaluates the literal thousands of times, so the
+    check costs about 0.05 s per term on the test machine."""
+    path = _write(tmp_path, "flat", task("F[0,10] ((" + " + ".join(["x[1]"] * 300) + ") / 300 >= 1)"))
+    result, caught, seconds = run_cli(["check", str(path)])
+    assert result.exit_code == 0, result.output
+    assert not caught and seconds < 60, seconds
 
 
 def test_long_conjunction_is_linear(tmp_path: Path) -> None:

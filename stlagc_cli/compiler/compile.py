@@ -409,4 +409,5 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
                       ctx.doc.span_of(("agents",)))
     ctx.col.raise_if_errors()
     return Plan(scenario.scenario.name, doc.file, scenario.scenario.description, dict(ctx.params), scenario.options,
-                layout, tuple(fam_plans), tuple(tasks), x0, comm, focus, tuple(ctx.col.warnings))
+                layout, tuple(fam_plans), tuple(tasks), x0, comm, focus, tuple(ctx.col.warnings),
+                dict(ctx.col.shaping))

@@ -11,7 +11,7 @@ from ..language import ast
 from ..diagnostics import Collector, StlagcError
 from ..expr.lowered import Const, Node, Op
 from .layout import Component, FamilyLayout, Layout
-from .lowering import LeafTable, Scope, eval_index, lower
+from .lowering import LeafTable, Scope, ShapingCollector, eval_index, lower
 from ..language.parser import parse_expr
 from ..language.scenario import Scenario
 from .selectors import rule_ids, value_origin
@@ -26,7 +26,7 @@ class Context:
         self.doc = doc
         self.sc = scenario
         self.params = dict(scenario.parameters)
-        self.col = Collector()
+        self.col = ShapingCollector()  # also records the parameters that shape the team
         self.layout: Layout | None = None  # set once the families are laid out
 
     def expr(self, path: tuple, value) -> ast.Expr | None:

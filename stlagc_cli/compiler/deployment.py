@@ -14,6 +14,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from ..diagnostics import Collector
+from ..language.numbers import plain_number
 from ..language.source import Document, TextOrigin
 from ..language.sweep import Deployment, InitialRule
 from .layout import Component, FamilyLayout, Layout
@@ -73,6 +74,25 @@ def state_rules(doc: Document, rules: list[InitialRule], base: tuple, layout: La
             yield RuleTarget(k, fam, comp, ids, fam.columns(name, pos), value, at + (name,))
 
 
+def refuse_shaping(doc: Document, plan: Plan, path: tuple, section: str, col: Collector) -> bool:
+    """Whether the parameter named last in ``path`` shapes the team (then one located error).
+
+    The controller is synthesised for the nominal team, and a plant whose agents, ids,
+    neighbours or links differ has other state columns: such a parameter cannot be deployed
+    or sampled (``Plan.shaping`` records where each is read as an id or an index)."""
+    name = path[-1]
+    read = plan.shaping.get(name)
+    if read is None:
+        return False
+    where = f" (line {read.line}, column {read.column})" if read.line >= 1 else ""
+    col.error("shaping-parameter", f"{section} changes '{name}', which shapes the team: it is read as an agent id, "
+              f"a selector or an index{where}, so the plant would have other agents than the controller",
+              doc.key_span(path),
+              hint="a deployment or a campaign may change parameters of the dynamics and couplings only; to run "
+                   f"another team, set it with --set {name}=VALUE")
+    return True
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class DeploymentPlan:
     """The plant's side of a run (plain data).
@@ -106,18 +126,25 @@ def resolve_deployment(doc: Document, deployment: Deployment, plan: Plan) -> Dep
     x0 = plan.x0.copy()
     for target in state_rules(doc, deployment.initial, ("deployment", "initial"), plan.layout, plan.parameters, col):
         size = target.component.size
-        value = target.value
-        vals = value if isinstance(value, list) else [value]
+        vals = target.value if isinstance(target.value, list) else [target.value]
         if len(vals) != size or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
             col.error("wrong-type", f"expected {size} number(s) for '{target.component.name}'",
                       doc.span_of(target.path))
             continue
-        x0[target.columns] = np.asarray(vals, float)[None, :]
+        try:  # the format's Finite: no inf or nan, no magnitude beyond MAX_MAGNITUDE
+            numbers = np.asarray([plain_number(v) for v in vals], float)
+        except ValueError as exc:
+            col.error("out-of-range" if "too large" in str(exc) else "non-finite",
+                      f"deployment.initial '{target.component.name}': {exc}", doc.span_of(target.path))
+            continue
+        x0[target.columns] = numbers[None, :]
     for name in deployment.parameters:
         if name not in plan.parameters:
             col.error("unknown-parameter", f"deployment.parameters names '{name}', which the scenario does not have",
                       doc.key_span(("deployment", "parameters", name)),
                       hint=f"parameters: {', '.join(plan.parameters) or 'none'}")
+        else:
+            refuse_shaping(doc, plan, ("deployment", "parameters", name), "deployment.parameters", col)
     cols = np.zeros(0, np.int64)
     dist = deployment.disturbance
     if dist is not None:

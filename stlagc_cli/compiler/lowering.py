@@ -72,6 +72,26 @@ class LeafTable:
         return self.keys[key]
 
 
+class ShapingCollector(Collector):
+    """The compile stage's diagnostics, and the parameters that shape the team.
+
+    A parameter read where an integer is needed (an agent id or a range of ids, a ``for:``
+    selector, a neighbour, a link, the agent index of ``T[i+k]``, a component index) decides
+    which agents exist and who reads whom: a deployment or a campaign that changed it would
+    run a plant of another shape than the controller's. ``shaping`` maps each such parameter
+    to the first place it is read that way.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.shaping: dict[str, Span] = {}
+
+    def read_as_integer(self, expr: ast.Expr, scope: Scope) -> None:
+        for node in ast.walk(expr):
+            if isinstance(node, ast.Name) and node.name in scope.params and node.name not in scope.index_vars:
+                self.shaping.setdefault(node.name, node.span)
+
+
 def _nan(span: Span) -> Const:
     return Const(np.nan, 1, span)
 
@@ -183,6 +203,8 @@ def _integers(expr: ast.Expr, scope: Scope, col: Collector, what: str, name: str
     """``(value, rounded)`` of an integer-valued expression of ``i`` and the parameters for every
     member (``(M,)`` each); None, with a diagnostic at ``expr``, when it reads a state, is not a
     scalar, or is not an integer."""
+    if isinstance(col, ShapingCollector):
+        col.read_as_integer(expr, scope)
     before = len(col.errors)
     node = lower(expr, dataclasses.replace(scope, allow_state=False, what=what), LeafTable(), col)
     if len(col.errors) > before:

@@ -102,6 +102,10 @@ class Plan:
     communication: np.ndarray  # (E, 2) agent indices, undirected, i < j
     focus: tuple[int, ...]  # agent ids the report should plot
     warnings: tuple[Diagnostic, ...] = ()
+    #: parameters that shape the team (read as an agent id, a selector, a neighbour, an
+    #: index), each with the span of its first such read: a deployment or a campaign may not
+    #: change them (``compiler.lowering.ShapingCollector``)
+    shaping: dict[str, Span] = dataclasses.field(default_factory=dict)
 
     def task_of_agent(self) -> tuple[np.ndarray, np.ndarray]:
         """For every agent: (task group index, position in the group); -1 for none."""

@@ -13,12 +13,15 @@ import dataclasses
 import math
 
 import numpy as np
+from pydantic import TypeAdapter, ValidationError
 
+from .deployment import refuse_shaping
 from .deployment import state_rules
 from .plan import Plan
 from ..diagnostics import Collector
 from ..language.source import Document
-from ..language.sweep import Normal, Offset, OffsetNormal, Relative, SampledSaturation, Sweep, Uniform
+from ..language.scenario import data_path, describe_error
+from ..language.sweep import Distribution, Normal, Offset, OffsetNormal, Relative, SampledSaturation, Sweep, Uniform
 
 FIXED, UNIFORM, NORMAL = 0, 1, 2
 #: A normal distribution's falsification box: mean +- this many standard deviations.
@@ -135,14 +138,30 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
                       doc.key_span(("sweep", "plant", name)),
                       hint=f"parameters: {', '.join(plan.parameters) or 'none'}")
             continue
+        if refuse_shaping(doc, plan, ("sweep", "plant", name), "sweep.plant", col):
+            continue
         kind, lo, hi = _law(value, float(plan.parameters[name]))
         dims.append(Dimension(f"plant:{name}", "plant", name, float(plan.parameters[name]), kind, lo, hi))
     fixed_sat = None
     if isinstance(sweep.saturation, SampledSaturation):
+        ends = []
         for end, value in ((0, sweep.saturation.lower), (1, sweep.saturation.upper)):
             kind, lo, hi = _law(value, 0.0)
-            dims.append(Dimension(f"saturation:{'lower' if end == 0 else 'upper'}", "saturation", end, math.nan,
+            ends.append(Dimension(f"saturation:{'lower' if end == 0 else 'upper'}", "saturation", end, math.nan,
                                   kind, lo, hi))
+        (lower_lo, lower_hi), (upper_lo, upper_hi) = ends[0].box(), ends[1].box()
+        unbounded = [d.name.split(":")[1] for d in ends if d.law == NORMAL]
+        if unbounded:
+            col.error("bad-saturation", f"sweep.saturation.{unbounded[0]}: a normal distribution is unbounded, so some "
+                      "sample would draw the lower input limit above the upper one",
+                      doc.span_of(("sweep", "saturation", unbounded[0])),
+                      hint="sample an input limit from a bounded law: {uniform: [lo, hi]} or {offset: [lo, hi]}")
+        elif not lower_hi < upper_lo:
+            col.error("bad-saturation", f"sweep.saturation: a sample may draw the lower limit {lower_hi:g} and the "
+                      f"upper limit {upper_lo:g}, but every draw needs lower < upper",
+                      doc.span_of(("sweep", "saturation")),
+                      hint="the lower limit's largest value must be below the upper limit's smallest")
+        dims.extend(ends)
     elif sweep.saturation is not None:
         lo, hi = sweep.saturation
         if not lo < hi:
@@ -169,14 +188,16 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
 
 
 def _distribution(doc: Document, path: tuple, value, col: Collector):
-    from pydantic import TypeAdapter, ValidationError
-
-    from ..language.sweep import Distribution
-
+    """``value`` (a component's entry of a ``sweep.initial`` rule) as a distribution, or None
+    with one located diagnostic: the error of the kind written (the union is tagged by its key)."""
     try:
-        return TypeAdapter(Distribution).validate_python(value)
-    except ValidationError:
-        col.error("wrong-type", "expected a distribution: a number, {uniform: [lo, hi]}, {normal: [mean, std]}, "
-                  "{offset: [lo, hi]}, {offset_normal: std} or {relative: f}", doc.span_of(path))
+        return _DISTRIBUTION.validate_python(value)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        code, message = describe_error(err)
+        at = path + data_path(err["loc"], value if isinstance(value, (dict, list)) else None)
+        col.error(code, f"{'.'.join(str(p) for p in at)}: {message}", doc.span_of(at))
         return None
 
+
+_DISTRIBUTION = TypeAdapter(Distribution)

@@ -30,6 +30,7 @@ import math
 from typing import Any
 
 from lark import Lark, Token, Transformer, Tree, v_args
+from lark.tree import Meta
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from .ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Expr, Interval, Name,
@@ -52,11 +53,25 @@ def _lark() -> Lark:
                          start=["task", "expr"], maybe_placeholders=False)
 
 
-#: Deepest nesting of an expression (operators, calls, brackets; a chain of 'and' counts once).
+#: Deepest nesting of an expression (operators, calls, brackets; a chain of 'and' counts once,
+#: a long flat sum or product as its balanced tree, see :data:`BALANCED_CHAIN`).
 #: The AST is walked recursively after parsing (lowering, curvature, printing, code
 #: generation), so deeper input is refused here, at its location, instead of exhausting
 #: Python's recursion limit somewhere later.
 MAX_DEPTH = 100
+#: A flat chain of more terms than this of one associative operator family (``+ -`` or
+#: ``* /``), such as an average written out, ``x[1] + x[2] + ... + x[500]``, is parsed as a
+#: balanced tree (pairwise, as numpy sums): its depth is ``ceil(log2(terms))`` instead of one
+#: level per term, so a flat chain is not nesting. A chain of at most this many terms keeps
+#: the left-to-right order as written, so every shorter expression computes bit for bit as
+#: before; a longer one is summed pairwise (the same value up to rounding, and every backend
+#: follows the same tree, so they agree bit for bit with each other).
+BALANCED_CHAIN = 32
+#: The operator families whose chains are balanced (``mod`` is not associative: never).
+_CHAIN_FAMILY = {"PLUS": "+", "MINUS": "+", "STAR": "*", "SLASH": "*"}
+#: Per family: the operator that keeps a term's sign relative to the first term, and the one that flips it.
+_SAME_OP = {"+": ("PLUS", "+"), "*": ("STAR", "*")}
+_FLIP_OP = {"+": ("MINUS", "-"), "*": ("SLASH", "/")}
 #: Largest magnitude of a number in a scenario (a literal here, a YAML number in the models):
 #: far beyond any physical quantity, and small enough that squares and products of a few
 #: such numbers (norms, g g^T) stay finite instead of overflowing with a RuntimeWarning.
@@ -175,8 +190,66 @@ def _parse(text: str, origin: TextOrigin, start: str) -> Any:
         tree = _lark().parse(text, start=start)
     except (UnexpectedCharacters, UnexpectedToken, UnexpectedEOF) as exc:
         raise StlagcError(_syntax_diagnostic(exc, text, origin, start)) from None
+    _balance_chains(tree)
     _check_depth(tree, origin)
     return tree
+
+
+def _chain_family(node: Any) -> str | None:
+    """``"+"`` or ``"*"`` when ``node`` is a binary ``+ -`` or ``* /`` node, else None."""
+    if isinstance(node, Tree) and node.data == "binary" and len(node.children) == 3:
+        return _CHAIN_FAMILY.get(getattr(node.children[1], "type", None))
+    return None
+
+
+def _balance_chains(tree: Any) -> None:
+    """Rebuild, in place, every chain of more than :data:`BALANCED_CHAIN` terms of one operator
+    family as a balanced tree (walked iteratively: a chain of 5000 terms is 5000 levels deep).
+
+    A left-deep chain ``t0 o1 t1 o2 t2 ...`` is read as signed terms (``-`` and ``/`` flip a
+    term's sign, or exponent, relative to the first term) and rebuilt by halves: the value of
+    ``terms[lo:hi]`` is written relative to its first term's sign, and the two halves are
+    joined by the family's plain operator when the second half's first term has the first
+    half's sign, by the flipping one otherwise (``a - b - c - d`` is ``(a - b) - (c + d)``).
+    """
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if not isinstance(node, Tree):
+            continue
+        family = _chain_family(node)
+        if family is None:
+            stack.extend(node.children)
+            continue
+        ops: list[Token] = []
+        terms: list[Any] = []
+        link = node
+        while _chain_family(link) == family:
+            left, op, right = link.children
+            terms.append(right)
+            ops.append(op)
+            link = left
+        terms.append(link)
+        terms.reverse()
+        ops.reverse()
+        stack.extend(terms)
+        if len(terms) <= BALANCED_CHAIN:
+            continue
+        flips = [False] + [op.type in ("MINUS", "SLASH") for op in ops]  # term k's sign is flipped
+        node.children = _balanced(terms, flips, 0, len(terms), family).children
+
+
+def _balanced(terms: list, flips: list[bool], lo: int, hi: int, family: str) -> Any:
+    """The balanced tree of ``terms[lo:hi]``, relative to the sign of ``terms[lo]`` (depth ``log2(hi - lo)``)."""
+    if hi - lo == 1:
+        return terms[lo]
+    mid = lo + (hi - lo + 1) // 2
+    left, right = _balanced(terms, flips, lo, mid, family), _balanced(terms, flips, mid, hi, family)
+    kind, text = (_FLIP_OP if flips[mid] != flips[lo] else _SAME_OP)[family]
+    meta = Meta()
+    meta.empty = False
+    meta.start_pos, meta.end_pos = left.meta.start_pos, right.meta.end_pos
+    return Tree("binary", [left, Token(kind, text), right], meta)
 
 
 def _check_depth(tree: Any, origin: TextOrigin) -> None:
@@ -191,8 +264,8 @@ def _check_depth(tree: Any, origin: TextOrigin) -> None:
             span = UNKNOWN_SPAN if node.meta.empty else origin.span(node.meta.start_pos, node.meta.end_pos)
             raise StlagcError(error("too-deep", f"this expression nests deeper than {MAX_DEPTH} levels "
                                     "(operators, calls and brackets inside one another)", span,
-                                    hint="split it: a long sum or product of many terms can be written with "
-                                         "parameters, and a conjunction 'a and b and ...' may be as long as needed"))
+                                    hint="split it into parameters or several terms; a flat sum or product 'a + b + ...' "
+                                         "and a conjunction 'a and b and ...' may be as long as needed"))
         stack.extend((child, depth) for child in node.children)
 
 

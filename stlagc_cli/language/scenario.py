@@ -20,40 +20,12 @@ import difflib
 import math
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, \
-    model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ..diagnostics import Collector, StlagcError, UsageError, error
-from .parser import MAX_MAGNITUDE
+from .numbers import MAX_INTEGER, Count, Finite, Scalar, plain_number  # noqa: F401 - the format's types
 from .source import Document
 from .sweep import Deployment, Sweep
-
-#: Largest integer a scenario may write: beyond 2**53 a float no longer holds every integer.
-MAX_INTEGER = 2 ** 53
-
-
-def _plain_number(value: Any) -> Any:
-    """Refuse what YAML or pydantic would quietly turn into a number: true/false (read as 1/0),
-    inf/nan, and integers too large for a float (a 401-digit literal)."""
-    if isinstance(value, bool):
-        raise ValueError(f"expected a number, not {str(value).lower()}")
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f"must be a finite number, not {value}")
-    if isinstance(value, float) and abs(value) > MAX_MAGNITUDE:
-        raise ValueError(f"{value:g} is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
-    if isinstance(value, int) and abs(value) > MAX_INTEGER:
-        raise ValueError(f"the integer {str(value)[:20]}{'...' if len(str(value)) > 20 else ''} is too large "
-                         f"(at most 2^53 = {MAX_INTEGER})")
-    return value
-
-
-#: A finite float: the one number type of the scenario's models (no bool, inf, nan).
-Finite = Annotated[float, BeforeValidator(_plain_number), AllowInfNan(False)]
-#: A non-negative integer of a plain size or count (no bool, no float).
-Count = Annotated[int, BeforeValidator(_plain_number)]
-#: A finite number or an expression string (parsed later by our grammar).
-Scalar = Annotated[Union[float, int, str], BeforeValidator(_plain_number)]
-
 
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
@@ -154,7 +126,7 @@ def simulation_options(base: SimulationOptions, **overrides) -> SimulationOption
         err = exc.errors()[0]
         name = ".".join(str(p) for p in err["loc"])
         allowed = {"solver": "BDF, Radau, LSODA, RK45 or DOP853"}.get(name, "see 'stlagc simulate --help'")
-        raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {_describe(err)[1]}",
+        raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {describe_error(err)[1]}",
                                hint=allowed)) from None
 
 
@@ -270,7 +242,7 @@ class Scenario(Strict):
 
 
 # ----------------------------------------------------------------------------- loading
-def _loc_path(loc: tuple, data: Any) -> tuple:
+def data_path(loc: tuple, data: Any) -> tuple:
     """The data path of a pydantic location: pydantic inserts union-branch tags (``float``,
     ``list[...]``, ``function-after[...]``); keep only the parts that are keys or indices of
     the data itself (a user's key may look like a tag: ``"x[1]"``)."""
@@ -297,12 +269,14 @@ _EXPECTED = {
 _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
 
 
-def _describe(err: dict) -> tuple[str, str]:
+def describe_error(err: dict) -> tuple[str, str]:
     """``(code, message)`` for one pydantic error, without pydantic's jargon."""
     kind, ctx = err["type"], err.get("ctx") or {}
     if kind in _BOUNDS:
         bound = next(iter(ctx.values()), "?")
         return "out-of-range", f"must be {_BOUNDS[kind]} {bound}, got {err.get('input')!r}"
+    if kind == "out_of_range":
+        return "out-of-range", err["msg"]
     if kind == "finite_number":
         return "non-finite", f"must be a finite number, not {err.get('input')!r}"
     if kind == "value_error":
@@ -360,12 +334,12 @@ def validate(doc: Document) -> Scenario:
         errors = exc.errors()
     col = Collector()
     seen: set[tuple] = set()
-    extra = {(_loc_path(e["loc"], doc.data)) for e in errors if e["type"] == "extra_forbidden"}
+    extra = {(data_path(e["loc"], doc.data)) for e in errors if e["type"] == "extra_forbidden"}
     near_missing: set[tuple] = set()  # a missing key explained by a misspelt one next to it ('fro' for 'for')
     for e in errors:
         if e["type"] != "missing":
             continue
-        missing = _loc_path(e["loc"][:-1], doc.data) + ("for" if e["loc"][-1] == "for_" else e["loc"][-1],)
+        missing = data_path(e["loc"][:-1], doc.data) + ("for" if e["loc"][-1] == "for_" else e["loc"][-1],)
         if any(p[:-1] == missing[:-1] and isinstance(p[-1], str) and
                difflib.get_close_matches(p[-1], [str(missing[-1])], n=1, cutoff=0.6) for p in extra if p):
             near_missing.add(missing)
@@ -373,7 +347,7 @@ def validate(doc: Document) -> Scenario:
     for err in errors:
         kind = err["type"]
         if kind == "extra_forbidden":
-            path = _loc_path(err["loc"], doc.data)
+            path = data_path(err["loc"], doc.data)
             if ("extra",) + path in seen or not path:
                 continue
             seen.add(("extra",) + path)
@@ -384,15 +358,15 @@ def validate(doc: Document) -> Scenario:
                 (f"allowed here: {', '.join(allowed)}" if allowed else "")
             col.error("unknown-key", f"unknown key '{key}'", doc.key_span(path), hint=hint or None)
         elif kind == "missing":
-            parent = _loc_path(err["loc"][:-1], doc.data)
+            parent = data_path(err["loc"][:-1], doc.data)
             name = "for" if err["loc"][-1] == "for_" else err["loc"][-1]
             if ("missing",) + parent + (name,) in seen or parent + (name,) in near_missing:
                 continue
             seen.add(("missing",) + parent + (name,))
             col.error("missing-key", f"missing required key '{name}'", doc.span_of(parent))
         else:
-            by_path.setdefault(_loc_path(err["loc"], doc.data), []).append(
-                (*_describe(err), err.get("input"), kind in _EXPECTED))
+            by_path.setdefault(data_path(err["loc"], doc.data), []).append(
+                (*describe_error(err), err.get("input"), kind in _EXPECTED))
     for path, found in by_path.items():
         # Several errors at one path, or at a path and below it, come from the branches of a
         # union: a branch that got further (a model's field) explains the mistake; if none did,

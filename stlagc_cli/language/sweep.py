@@ -24,9 +24,11 @@ standard deviations).
 
 from __future__ import annotations
 
-from typing import Literal, Union
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
+
+from .numbers import Count, Finite, Scalar, out_of_range
 
 
 class _Strict(BaseModel):
@@ -38,40 +40,66 @@ def _ordered(key: str):
     def check(self):
         lo, hi = getattr(self, key)
         if not lo <= hi:
-            raise ValueError(f"{key}: [lo, hi] needs lo <= hi")
+            raise out_of_range(f"[lo, hi] needs lo <= hi: the lower limit {lo:g} is above the upper limit {hi:g}")
         return self
     return model_validator(mode="after")(check)
 
 
 class Uniform(_Strict):
-    uniform: tuple[float, float]
+    uniform: tuple[Finite, Finite]
     _ordered = _ordered("uniform")
 
 
 class Normal(_Strict):
-    normal: tuple[float, float]
+    normal: tuple[Finite, Finite]
 
     @model_validator(mode="after")
     def _positive(self):
         if not self.normal[1] > 0:
-            raise ValueError("normal: [mean, std] needs std > 0")
+            raise out_of_range(f"[mean, std] needs std > 0, got std = {self.normal[1]:g}")
         return self
 
 
 class Offset(_Strict):
-    offset: tuple[float, float]
+    offset: tuple[Finite, Finite]
     _ordered = _ordered("offset")
 
 
 class OffsetNormal(_Strict):
-    offset_normal: float = Field(gt=0.0)
+    offset_normal: Finite = Field(gt=0.0)
 
 
 class Relative(_Strict):
-    relative: float = Field(gt=0.0, lt=1.0)
+    relative: Finite = Field(gt=0.0, lt=1.0)
 
 
-Distribution = Union[float, Uniform, Normal, Offset, OffsetNormal, Relative]
+#: The kinds of distribution, by the key that names each (a plain number is ``fixed``).
+KINDS = {"uniform": Uniform, "normal": Normal, "offset": Offset, "offset_normal": OffsetNormal,
+         "relative": Relative}
+DISTRIBUTIONS = ("a number, {uniform: [lo, hi]}, {normal: [mean, std]}, {offset: [lo, hi]}, "
+                 "{offset_normal: std} or {relative: f}")
+
+
+def _kind(value: Any) -> str | None:
+    """The tag of a distribution as written: ``fixed`` for a number, else its kind's key (the
+    first key that names a kind, so a misspelt second key is reported as unknown there)."""
+    if isinstance(value, BaseModel):
+        return next((k for k, model in KINDS.items() if isinstance(value, model)), None)
+    if isinstance(value, (int, float)):  # bool too: Finite refuses it with its own message
+        return "fixed"
+    if isinstance(value, dict):
+        return next((k for k in value if k in KINDS), None)
+    return None
+
+
+#: A distribution, a union tagged by the key the user wrote: a mistake is reported for the
+#: kind meant (``uniform: [2, 1]`` is a reversed uniform, not also a missing ``offset``).
+Distribution = Annotated[
+    Union[Annotated[Finite, Tag("fixed")], Annotated[Uniform, Tag("uniform")], Annotated[Normal, Tag("normal")],
+          Annotated[Offset, Tag("offset")], Annotated[OffsetNormal, Tag("offset_normal")],
+          Annotated[Relative, Tag("relative")]],
+    Discriminator(_kind, custom_error_type="not_a_distribution",
+                  custom_error_message="expected a distribution: " + DISTRIBUTIONS)]
 
 
 class InitialRule(_Strict):
@@ -79,49 +107,52 @@ class InitialRule(_Strict):
 
     model_config = ConfigDict(extra="allow", frozen=True, populate_by_name=True)
     family: str
-    for_: Union[float, int, str, None] = Field(None, alias="for")
+    for_: Union[Scalar, None] = Field(None, alias="for")
 
 
 class Disturbance(_Strict):
     """``w(t)`` added to ``x_dot`` on a state component of every agent that has it."""
 
     state: str
-    bound: float = Field(gt=0.0)
+    bound: Finite = Field(gt=0.0)
     kind: Literal["piecewise_constant", "sinusoid"] = "piecewise_constant"
-    hold: float = Field(1.0, gt=0.0, description="piecewise_constant: time each value is held")
-    period: float = Field(10.0, gt=0.0, description="sinusoid: period (random phase per sample)")
+    hold: Finite = Field(1.0, gt=0.0, description="piecewise_constant: time each value is held")
+    period: Finite = Field(10.0, gt=0.0, description="sinusoid: period (random phase per sample)")
 
 
 class SampledSaturation(_Strict):
+    """Input limits drawn per sample; every draw must keep ``lower < upper`` (checked on the
+    declared boxes in :func:`stlagc_cli.compiler.sweep_design.design_of`)."""
+
     lower: Distribution
     upper: Distribution
 
 
 class Falsify(_Strict):
-    budget: int = Field(60, ge=2, description="simulations the CMA-ES search may spend")
+    budget: Count = Field(60, ge=2, description="simulations the CMA-ES search may spend")
     objective: Literal["robustness", "funnel_margin"] = "robustness"
     stop_at_violation: bool = False
-    population: int | None = Field(None, ge=2, description="CMA-ES population (default: cma's 4 + 3 ln n)")
-    sigma0: float = Field(0.3, gt=0.0, le=1.0, description="initial step, as a fraction of the box")
+    population: Count | None = Field(None, ge=2, description="CMA-ES population (default: cma's 4 + 3 ln n)")
+    sigma0: Finite = Field(0.3, gt=0.0, le=1.0, description="initial step, as a fraction of the box")
 
 
 class Sweep(_Strict):
-    samples: int = Field(100, ge=1, le=10_000_000)
-    seed: int = Field(0, ge=0)
-    batch: int | None = Field(None, ge=1)
+    samples: Count = Field(100, ge=1, le=10_000_000)
+    seed: Count = Field(0, ge=0)
+    batch: Count | None = Field(None, ge=1)
     initial: list[InitialRule] = []
     plant: dict[str, Distribution] = {}
     resynthesise: bool = False
     disturbance: Disturbance | None = None
-    saturation: tuple[float, float] | SampledSaturation | None = None
+    saturation: tuple[Finite, Finite] | SampledSaturation | None = None
     falsify: Falsify | None = None
 
 
 class DisturbanceDraw(Disturbance):
     """A disturbance as one sample drew it: the same ``w(t)`` from (seed, sample)."""
 
-    seed: int = Field(ge=0)
-    sample: int = Field(ge=0)
+    seed: Count = Field(ge=0)
+    sample: Count = Field(ge=0)
 
 
 class Deployment(_Strict):
@@ -135,6 +166,6 @@ class Deployment(_Strict):
     """
 
     initial: list[InitialRule] = []
-    parameters: dict[str, float] = {}
+    parameters: dict[str, Finite] = {}
     disturbance: DisturbanceDraw | None = None
-    saturation: tuple[float, float] | None = None
+    saturation: tuple[Finite, Finite] | None = None
