@@ -224,6 +224,17 @@ def test_resolution_too_fine_is_refused_with_the_estimate(tmp_path: Path) -> Non
     assert result.exit_code == 1 and "[too-large]" in result.output, result.output
     assert re.search(r"need about [\d.e+]+ [kMGT]B", result.output), result.output
     assert not (tmp_path / "out" / "trajectory.zarr").exists()
+    # located at the resolution the file sets (issue 23): line 9, the value's column
+    assert result.output.startswith(f"{path}:9:36: error: "), result.output
+
+
+def test_too_many_samples_of_a_long_horizon_point_at_the_resolution_the_file_sets(tmp_path: Path) -> None:
+    path = _write(tmp_path, "long", BASE + "options: {simulation: {horizon: 1e12, resolution: 0.001}}\n")
+    result, _, _ = run_cli(["simulate", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 1 and "[too-large]" in result.output, result.output
+    assert result.output.startswith(f"{path}:9:51: error: "), result.output
+    result, _, _ = run_cli(["simulate", str(path), "--out", str(tmp_path / "out"), "--horizon", "1e12"])
+    assert result.output.startswith(f"{path}:9:51: error: "), result.output  # the same resolution
 
 
 def test_crawling_run_stops_at_the_step_budget(tmp_path: Path) -> None:

@@ -410,4 +410,5 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     ctx.col.raise_if_errors()
     return Plan(scenario.scenario.name, doc.file, scenario.scenario.description, dict(ctx.params), scenario.options,
                 layout, tuple(fam_plans), tuple(tasks), x0, comm, focus, tuple(ctx.col.warnings),
-                dict(ctx.col.shaping))
+                dict(ctx.col.shaping), {key: doc.span_of(("options", "simulation", key)) for key in ("resolution", "horizon")
+                                        if ("options", "simulation", key) in doc.spans})

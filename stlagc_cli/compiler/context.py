@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..language import ast
-from ..diagnostics import Collector, StlagcError
+from ..diagnostics import StlagcError
 from ..expr.lowered import Const, Node, Op
 from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, ShapingCollector, eval_index, lower

@@ -106,6 +106,19 @@ class Plan:
     #: index), each with the span of its first such read: a deployment or a campaign may not
     #: change them (``compiler.lowering.ShapingCollector``)
     shaping: dict[str, Span] = dataclasses.field(default_factory=dict)
+    #: where the file sets ``options.simulation.resolution`` and ``.horizon`` (the keys it sets)
+    option_spans: dict[str, Span] = dataclasses.field(default_factory=dict)
+
+    def samples_span(self, options) -> Span:
+        """Where a refusal of the run's sample count points: the file's ``resolution`` when the
+        run uses it, else its ``horizon`` when the run uses that, else the whole file (both
+        defaults, or values given on the command line)."""
+        written = self.options.simulation
+        for key in ("resolution", "horizon"):
+            value = getattr(options, key, None)
+            if value is not None and value == getattr(written, key) and key in self.option_spans:
+                return self.option_spans[key]
+        return Span(self.file, 0, 0, 0, 0)
 
     def task_of_agent(self) -> tuple[np.ndarray, np.ndarray]:
         """For every agent: (task group index, position in the group); -1 for none."""

@@ -43,7 +43,6 @@ from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
 from ..compiler.budget import refuse_if_too_large
-from ..diagnostics import Span
 from ..language.scenario import SimulationOptions
 from ..analysis.synthesis import Funnels
 
@@ -123,7 +122,7 @@ def sample_grid(plan: Plan, options: SimulationOptions, streamed: bool = False) 
     # the windows that reach past the data; only end points inside the run are samples.
     ends = [e for e in verify.task_endpoints(temporal_spec(plan)) if e <= horizon]
     refuse_if_too_large("the samples of the run", plan.layout.n_agents, plan.layout.n_state, plan.layout.n_input,
-                        horizon / resolution + 1 + len(ends), Span(plan.file, 0, 0, 0, 0),
+                        horizon / resolution + 1 + len(ends), plan.samples_span(options),
                         hint="choose a coarser simulation.resolution (default: horizon / 400)", streamed=streamed)
     return horizon, resolution, verify.sample_times(horizon, resolution, ends)
 
