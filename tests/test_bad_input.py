@@ -132,6 +132,10 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
                         "self-link", "6:25"),
     # locations and messages
     "unterminated_quote": (BASE.replace(TASK, TASK[:-1]) + "\n\n\n\n\n", [], 1, "yaml-syntax", "8:11"),
+    "quote_closed_by_a_later_string": (BASE.replace(TASK, TASK[:-1]) + '    funnel: {rho_max: "0.5"}\n', [], 1,
+                                       "yaml-syntax", "8:11"),
+    "single_quote_closed_later": (BASE.replace("- name: a", "- name: 'a") + "    funnel: {rho_max: '0.5'}\n", [], 1,
+                                  "yaml-syntax", "3:11"),
     "control_character": (BASE.replace("x[1] >= 1", "x[1] >= \x01 1"), [], 1, "yaml-syntax", "8:29"),
     "nul_character": (BASE.replace("x[1] >= 1", "x[1] >= \x00 1"), [], 1, "yaml-syntax", "8:29"),
     "invalid_utf8": (BASE.encode().replace(b"x[1] >= 1", b"x[1] >= \xff 1"), [], 1, "invalid-encoding", "8:29"),

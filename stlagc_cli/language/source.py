@@ -291,7 +291,38 @@ def _check_characters(file: str, text: str) -> None:
                             hint="delete it; write tabs as spaces and other characters as text"))
 
 
-def _yaml_error(file: str, exc: yaml.MarkedYAMLError) -> StlagcError:
+def _runaway_quote(text: str, problem: yaml.Mark) -> yaml.ScalarToken | None:
+    """The quoted string that swallowed the lines up to ``problem``, if there is one.
+
+    A quote left open runs on, over line breaks, to the next quote of its kind, usually the
+    opening quote of a later string; YAML then gives up right after it, on the line where
+    that string "ended". So: the last quoted scalar that spans several lines and ends on the
+    problem's line, just before the problem."""
+    found = None
+    try:
+        for token in yaml.scan(text, Loader=yaml.SafeLoader):
+            start, end = token.start_mark, token.end_mark
+            if (start.line, start.column) >= (problem.line, problem.column):
+                break
+            if isinstance(token, yaml.ScalarToken) and token.style in ("'", '"') and end.line > start.line \
+                    and end.line == problem.line:
+                found = token
+    except yaml.YAMLError:
+        pass
+    return found
+
+
+def _yaml_error(file: str, exc: yaml.MarkedYAMLError, text: str = "") -> StlagcError:
+    runaway = _runaway_quote(text, exc.problem_mark) if exc.problem_mark is not None and text else None
+    if runaway is not None:
+        s, e = runaway.start_mark, runaway.end_mark
+        quote = runaway.style
+        return StlagcError(error("yaml-syntax", f"invalid YAML: this quoted string is never closed: it runs on to "
+                                 f"line {e.line + 1}, where the {quote} that opens a later string closes it",
+                                 Span.point(file, s.line + 1, s.column + 1),
+                                 hint=f"add the closing {quote} on line {s.line + 1} " + (
+                                     "(inside \"...\" write a quote as \\\")" if quote == '"' else
+                                     "(inside '...' write a quote as '')")))
     mark = exc.problem_mark or exc.context_mark
     line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
     problem = " ".join((exc.problem or str(exc)).split())  # one line: '[code]' stays on the first
@@ -320,7 +351,7 @@ def _compose(file: str, text: str) -> yaml.Node | None:
         raise StlagcError(error(exc.code, exc.message, Span.point(file, exc.mark.line + 1, exc.mark.column + 1),
                                 hint=exc.hint)) from None
     except yaml.MarkedYAMLError as exc:
-        raise _yaml_error(file, exc) from None
+        raise _yaml_error(file, exc, text) from None
     except yaml.YAMLError as exc:
         raise StlagcError(error("yaml-syntax", "invalid YAML: " + " ".join(str(exc).split()),
                                 Span.point(file, 1, 1))) from None
