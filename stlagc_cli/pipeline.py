@@ -193,6 +193,17 @@ def _contracts(s: Checking) -> Checking:
     return dataclasses.replace(s, contracts=build_contracts(s.plan.layout.agent_ids(), s.graphs, s.funnels, s.theorem))
 
 
+def _check_plant(s: Checking, parameters: dict[str, float]) -> None:
+    """Compile the plant of ``deployment.parameters`` as ``simulate`` will; its errors are
+    raised at their places, each saying which deployed values led to it."""
+    try:
+        compile_plant(s.doc.text, s.plan.file, dict(s.plan.parameters) | parameters)
+    except StlagcError as exc:
+        values = ", ".join(f"{k} = {v:g}" for k, v in parameters.items())
+        raise StlagcError([dataclasses.replace(d, message=f"with deployment.parameters {values}: {d.message}")
+                           for d in exc.diagnostics]) from None
+
+
 def _deployment(s: Checking) -> Checking:
     """The ``deployment:`` and ``sweep:`` sections resolved against the plan (their mistakes are
     located errors like any other; a campaign's design is checked here, not first in ``sweep``)."""
@@ -200,6 +211,8 @@ def _deployment(s: Checking) -> Checking:
     try:
         if s.scenario.deployment is not None:
             deployment = resolve_deployment(s.doc, s.scenario.deployment, s.plan)
+            if deployment.parameters:  # the plant simulate will build: its model's refusals, here
+                _check_plant(s, deployment.parameters)
         if s.scenario.sweep is not None:
             design = design_of(s.doc, s.scenario.sweep, s.plan)
     except StlagcError as exc:

@@ -151,6 +151,31 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
 }
 
 
+#: The sweep: and deployment: sections (issue 23): the format's own types and checks, one located
+#: error per mistake. Resolving the sections against the plan is a late stage, after the
+#: report of the analysis, so the error is not always the first line: name -> as CASES.
+CAMPAIGN_CASES: dict[str, tuple[str, list[str], int, str, str | None]] = {
+    "sweep_plant_inf": (ROBOTS.replace("R: {relative: 0.1}", "R: .inf"), [], 1, "non-finite",
+                        line_of(ROBOTS, "R: {relative: 0.1}", 8)),
+    "sweep_plant_true": (ROBOTS.replace("R: {relative: 0.1}", "R: true"), [], 1, "wrong-type",
+                         line_of(ROBOTS, "R: {relative: 0.1}", 8)),
+    "sweep_uniform_reversed": (ROBOTS.replace("R: {relative: 0.1}", "R: {uniform: [2, 1]}"), [], 1, "out-of-range",
+                               line_of(ROBOTS, "R: {relative: 0.1}", 18)),
+    "sweep_disturbance_inf": (ROBOTS.replace("bound: 0.01", "bound: .inf"), [], 1, "non-finite",
+                              line_of(ROBOTS, "bound: 0.01", 34)),
+    "sweep_saturation_dict_reversed": (ROBOTS + "  saturation: {lower: 1, upper: 0}\n", [], 1, "bad-saturation", None),
+    "sweep_samples_N": (ROOMS.replace("    alpha: {relative: 0.2}", "    N: {uniform: [5, 6]}"), [], 1,
+                        "shaping-parameter", line_of(ROOMS, "alpha: {relative: 0.2}", 5)),
+    "deployment_parameter_inf": (ROBOTS + "deployment: {parameters: {R: .inf}}\n", [], 1, "non-finite", None),
+    "deployment_initial_inf": (ROBOTS + "deployment: {initial: [{family: robot, for: 1, p: [.inf, 0]}]}\n", [], 1,
+                               "non-finite", None),
+    "deployment_N": (ROOMS + "deployment: {parameters: {N: 5}}\n", [], 1, "shaping-parameter", None),
+    "deployment_plant_refused": (ROBOTS.replace("R: 0.02 ", "R: 0.02\n  L: 0.2 ").replace("body_radius: 0.2",
+                                 "body_radius: L") + "deployment: {parameters: {L: -1}}\n", [], 1, "out-of-range",
+                                 None),
+}
+
+
 def _write(tmp_path: Path, name: str, content: str | bytes) -> Path:
     path = tmp_path / f"{name}.yaml"
     if isinstance(content, bytes):
@@ -183,6 +208,21 @@ def test_bad_input(name: str, tmp_path: Path) -> None:
     if where is not None:
         assert first.startswith(f"{path}:{where}: error: "), out
     assert seconds < 30, f"{name} took {seconds:.1f} s"
+
+
+@pytest.mark.parametrize("name", sorted(CAMPAIGN_CASES))
+def test_a_campaign_mistake_is_one_located_error(name: str, tmp_path: Path) -> None:
+    content, extra, exit_code, code, where = CAMPAIGN_CASES[name]
+    path = _write(tmp_path, name, content)
+    result, caught, _ = run_cli(["check", str(path), *extra])
+    out = result.output
+    assert "Traceback" not in out and "internal error" not in out and not caught, out
+    assert result.exit_code == exit_code, out
+    errors = [line for line in out.splitlines() if ": error: " in line]
+    assert len(errors) == 1 and errors[0].endswith(f"[{code}]"), out
+    assert re.match(rf"{re.escape(str(path))}:\d+:\d+: error: ", errors[0]), errors[0]
+    if where is not None:
+        assert errors[0].startswith(f"{path}:{where}: error: "), errors[0]
 
 
 def test_a_flat_sum_of_5000_terms_is_not_nesting(tmp_path: Path) -> None:

@@ -129,3 +129,82 @@ def test_every_mutant_keeps_the_contract(mutant: tuple[str, str], sets: list[str
     assert "Traceback" not in out and "internal error" not in out, f"{out}\n--- mutant ---\n{text}"
     assert not caught, f"{[str(w.message) for w in caught]}\n--- mutant ---\n{text}"
     assert seconds < 20, f"{seconds:.1f} s\n--- mutant ---\n{text}"
+
+
+# ------------------------------------------------------------------ sweep: and deployment:
+#: example1 with both sections, and a parameter that shapes the team (``last``, the loner's id)
+CAMPAIGN = yaml.safe_load(yaml.safe_dump(BASES["example1.yaml"]))
+CAMPAIGN["parameters"]["last"] = 3
+CAMPAIGN["agents"][1]["ids"] = "last"
+CAMPAIGN["sweep"] = {
+    "samples": 2, "seed": 1, "initial": [{"family": "pair", "for": 1, "x": {"offset": [-0.5, 0.5]}}],
+    "plant": {"k": {"relative": 0.5}}, "disturbance": {"state": "x", "bound": 0.01, "hold": 1.0},
+    "saturation": [-5, 5], "falsify": {"budget": 4}}
+CAMPAIGN["deployment"] = {
+    "initial": [{"family": "loner", "x": [22, 75]}], "parameters": {"k": 0.002},
+    "disturbance": {"state": "x", "bound": 0.01, "seed": 3, "sample": 0}, "saturation": [-5, 5]}
+CAMPAIGN_EXAMPLES = int(os.environ.get("STLAGC_FUZZ_CAMPAIGN_EXAMPLES", "60"))
+
+DISTRIBUTIONS = st.sampled_from([
+    {"uniform": [2, 1]}, {"uniform": [0, math.inf]}, {"uniform": [True, 2]}, {"normal": [0, -1]}, {"normal": [0, 0.1]},
+    {"offset": [0.5, -0.5]}, {"offset": [-math.nan, 1]}, {"offset_normal": 0}, {"relative": 2}, {"relative": 0.1},
+    {"unifrom": [0, 1]}, {"uniform": [0, 1], "relative": 0.1}, {"uniform": [0, 1, 2]}, {"uniform": "0..1"},
+    {"lower": 1, "upper": 0}, {"lower": {"normal": [0, 1]}, "upper": 2}, {"lower": -1, "upper": {"uniform": [0, 1]}},
+    [1, 0], [-math.inf, 1], [0, 1, 2],
+])
+CAMPAIGN_KEYS = st.sampled_from(["k", "last", "nope", "x", "for", "family", "state", "bound", "seed", "sample",
+                                 "saturation", "lower", "upper", "uniform", "samples", "batch", "budget"])
+CAMPAIGN_VALUES = st.one_of(NUMBERS, DISTRIBUTIONS, st.booleans(), st.none(), st.just([]), st.just({}),
+                            st.sampled_from(["pair", "loner", "ghost", "x", "y", "1..2", "3", "0..9", "last", "i+1"]),
+                            st.lists(NUMBERS, max_size=3))
+
+
+@st.composite
+def campaign_mutants(draw) -> str:
+    """The YAML text of CAMPAIGN with one to three mutations under ``sweep:`` or ``deployment:``."""
+    data = yaml.safe_load(yaml.safe_dump(CAMPAIGN))
+    for _ in range(draw(st.integers(1, 3))):
+        paths = [p for p in _paths(data) if p and p[0] in ("sweep", "deployment") and len(p) > 1]
+        if not paths:
+            break
+        path = draw(st.sampled_from(paths))
+        parent, key = _parent(data, path), path[-1]
+        action = draw(st.sampled_from(["replace", "replace", "replace", "delete", "rename", "add"]))
+        if action == "replace":
+            parent[key] = copy.deepcopy(draw(CAMPAIGN_VALUES))
+        elif action == "delete":
+            del parent[key]
+        elif action == "rename" and isinstance(parent, dict):
+            parent[draw(CAMPAIGN_KEYS)] = parent.pop(key)
+        elif action == "add" and isinstance(parent, dict):
+            parent[draw(CAMPAIGN_KEYS)] = copy.deepcopy(draw(CAMPAIGN_VALUES))
+    return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+
+
+@settings(max_examples=CAMPAIGN_EXAMPLES, deadline=None,
+          derandomize="STLAGC_FUZZ_CAMPAIGN_EXAMPLES" not in os.environ,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(text=campaign_mutants())
+def test_every_campaign_mutant_is_clean_or_located(text: str, tmp_path_factory) -> None:
+    """Mutants of the ``sweep:`` and ``deployment:`` sections (issue 23): ``check`` either passes
+    or prints located errors only (``file:line:col``), never a traceback; and a deployment it
+    passes runs (``simulate`` exits 0 or 1, no traceback), so check refuses what simulate would
+    fail on."""
+    path = tmp_path_factory.mktemp("campaign") / "campaign.yaml"
+    path.write_text(text, encoding="utf-8")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = runner.invoke(app, ["check", str(path)])
+    out = result.output
+    assert result.exit_code in (0, 1), f"exit {result.exit_code}\n{out}\n--- mutant ---\n{text}"
+    assert "Traceback" not in out and "internal error" not in out, f"{out}\n--- mutant ---\n{text}"
+    assert not caught, f"{[str(w.message) for w in caught]}\n--- mutant ---\n{text}"
+    for line in out.splitlines():
+        if ": error: " in line:
+            where = line.split(": error: ", 1)[0]
+            assert where.startswith(f"{path}:") and where[len(str(path)) + 1:].replace(":", "").isdigit() \
+                and where.count(":") == 2, f"unlocated error: {line}\n--- mutant ---\n{text}"
+    if result.exit_code == 0:
+        run = runner.invoke(app, ["simulate", str(path), "--out", str(path.parent / "out"), "--horizon", "1"])
+        assert run.exit_code in (0, 1), f"simulate: exit {run.exit_code}\n{run.output}\n--- mutant ---\n{text}"
+        assert "Traceback" not in run.output, f"{run.output}\n--- mutant ---\n{text}"

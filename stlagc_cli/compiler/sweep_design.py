@@ -178,7 +178,8 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
         else:
             cols = np.concatenate([f.columns(dspec.state, np.arange(f.count)).ravel() for f in fams])
             dist = DisturbanceDesign(dspec.state, np.sort(cols), dspec.bound, dspec.kind, dspec.hold, dspec.period)
-    if sweep.falsify is not None and not any(d.law != FIXED for d in dims):
+    # a refused entry is not also 'nothing to search': one mistake, one diagnostic
+    if sweep.falsify is not None and not col.errors and not any(d.law != FIXED for d in dims):
         col.error("empty-search", "sweep.falsify has nothing to search: no sampled initial state, plant parameter "
                   "or input limit", doc.span_of(("sweep", "falsify")),
                   hint="declare a distribution under sweep.initial, sweep.plant or sweep.saturation")
