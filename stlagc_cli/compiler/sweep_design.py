@@ -149,7 +149,7 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
             kind, lo, hi = _law(value, 0.0)
             ends.append(Dimension(f"saturation:{'lower' if end == 0 else 'upper'}", "saturation", end, math.nan,
                                   kind, lo, hi))
-        (lower_lo, lower_hi), (upper_lo, upper_hi) = ends[0].box(), ends[1].box()
+        lower_hi, upper_lo = ends[0].box()[1], ends[1].box()[0]
         unbounded = [d.name.split(":")[1] for d in ends if d.law == NORMAL]
         if unbounded:
             col.error("bad-saturation", f"sweep.saturation.{unbounded[0]}: a normal distribution is unbounded, so some "

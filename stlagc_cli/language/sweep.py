@@ -20,6 +20,12 @@ values), ``{offset: [lo, hi]}`` (uniform around the nominal value), ``{offset_no
 ``{relative: f}`` (uniform in ``nominal * [1 - f, 1 + f]``), or a plain number (fixed).
 The falsifier searches the bounded box these declare (a normal is searched within three
 standard deviations).
+
+The numbers are the format's own (``Finite``, ``Count`` of :mod:`.numbers`: no inf, nan or
+``true``), and a distribution is a union tagged by the key written, so a mistake is reported
+once, for the kind meant (``{uniform: [2, 1]}`` is a reversed uniform). What needs the plan
+(the families, which parameters shape the team, sampled input limits that could cross) is
+checked in :mod:`stlagc_cli.compiler.sweep_design` and :mod:`stlagc_cli.compiler.deployment`.
 """
 
 from __future__ import annotations
