@@ -70,7 +70,7 @@ SECOND_FAMILY = """  - name: b
 #: name -> (scenario text or bytes, extra arguments, exit code, diagnostic code, "line:col" or None)
 CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     # recursion
-    "sum_5000_terms": (task("F[0,10] (" + "+".join(["x[1]"] * 5000) + " >= -1)"), [], 1, "too-deep", None),
+    "sum_nested_3000": (task("F[0,10] (" + "(1 + " * 3000 + "x[1]" + ")" * 3000 + " >= -1)"), [], 1, "too-deep", None),
     "unary_minus_3000": (task("F[0,10] (" + "-" * 3000 + "x[1] >= -1)"), [], 1, "too-deep", None),
     "abs_nested_2000": (task("F[0,10] (" + "abs(" * 2000 + "x[1]" + ")" * 2000 + " <= 1)"), [], 1, "too-deep", None),
     "yaml_nested_10000": (initial("{x: " + "[" * 10000 + "]" * 10000 + "}"), [], 1, "yaml-depth", None),
@@ -132,6 +132,10 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
                         "self-link", "6:25"),
     # locations and messages
     "unterminated_quote": (BASE.replace(TASK, TASK[:-1]) + "\n\n\n\n\n", [], 1, "yaml-syntax", "8:11"),
+    "quote_closed_by_a_later_string": (BASE.replace(TASK, TASK[:-1]) + '    funnel: {rho_max: "0.5"}\n', [], 1,
+                                       "yaml-syntax", "8:11"),
+    "single_quote_closed_later": (BASE.replace("- name: a", "- name: 'a") + "    funnel: {rho_max: '0.5'}\n", [], 1,
+                                  "yaml-syntax", "3:11"),
     "control_character": (BASE.replace("x[1] >= 1", "x[1] >= \x01 1"), [], 1, "yaml-syntax", "8:29"),
     "nul_character": (BASE.replace("x[1] >= 1", "x[1] >= \x00 1"), [], 1, "yaml-syntax", "8:29"),
     "invalid_utf8": (BASE.encode().replace(b"x[1] >= 1", b"x[1] >= \xff 1"), [], 1, "invalid-encoding", "8:29"),
@@ -144,6 +148,31 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
                              "fragment-disjunction", "10:19"),
     "literal_block_extra_indent": (BASE.replace(TASK, "|\n      F[0,10]\n        (x[1] >= 1) or (x[1] <= 3)"), [], 1,
                                    "fragment-disjunction", "10:21"),
+}
+
+
+#: The sweep: and deployment: sections (issue 23): the format's own types and checks, one located
+#: error per mistake. Resolving the sections against the plan is a late stage, after the
+#: report of the analysis, so the error is not always the first line: name -> as CASES.
+CAMPAIGN_CASES: dict[str, tuple[str, list[str], int, str, str | None]] = {
+    "sweep_plant_inf": (ROBOTS.replace("R: {relative: 0.1}", "R: .inf"), [], 1, "non-finite",
+                        line_of(ROBOTS, "R: {relative: 0.1}", 8)),
+    "sweep_plant_true": (ROBOTS.replace("R: {relative: 0.1}", "R: true"), [], 1, "wrong-type",
+                         line_of(ROBOTS, "R: {relative: 0.1}", 8)),
+    "sweep_uniform_reversed": (ROBOTS.replace("R: {relative: 0.1}", "R: {uniform: [2, 1]}"), [], 1, "out-of-range",
+                               line_of(ROBOTS, "R: {relative: 0.1}", 18)),
+    "sweep_disturbance_inf": (ROBOTS.replace("bound: 0.01", "bound: .inf"), [], 1, "non-finite",
+                              line_of(ROBOTS, "bound: 0.01", 34)),
+    "sweep_saturation_dict_reversed": (ROBOTS + "  saturation: {lower: 1, upper: 0}\n", [], 1, "bad-saturation", None),
+    "sweep_samples_N": (ROOMS.replace("    alpha: {relative: 0.2}", "    N: {uniform: [5, 6]}"), [], 1,
+                        "shaping-parameter", line_of(ROOMS, "alpha: {relative: 0.2}", 5)),
+    "deployment_parameter_inf": (ROBOTS + "deployment: {parameters: {R: .inf}}\n", [], 1, "non-finite", None),
+    "deployment_initial_inf": (ROBOTS + "deployment: {initial: [{family: robot, for: 1, p: [.inf, 0]}]}\n", [], 1,
+                               "non-finite", None),
+    "deployment_N": (ROOMS + "deployment: {parameters: {N: 5}}\n", [], 1, "shaping-parameter", None),
+    "deployment_plant_refused": (ROBOTS.replace("R: 0.02 ", "R: 0.02\n  L: 0.2 ").replace("body_radius: 0.2",
+                                 "body_radius: L") + "deployment: {parameters: {L: -1}}\n", [], 1, "out-of-range",
+                                 None),
 }
 
 
@@ -181,6 +210,31 @@ def test_bad_input(name: str, tmp_path: Path) -> None:
     assert seconds < 30, f"{name} took {seconds:.1f} s"
 
 
+@pytest.mark.parametrize("name", sorted(CAMPAIGN_CASES))
+def test_a_campaign_mistake_is_one_located_error(name: str, tmp_path: Path) -> None:
+    content, extra, exit_code, code, where = CAMPAIGN_CASES[name]
+    path = _write(tmp_path, name, content)
+    result, caught, _ = run_cli(["check", str(path), *extra])
+    out = result.output
+    assert "Traceback" not in out and "internal error" not in out and not caught, out
+    assert result.exit_code == exit_code, out
+    errors = [line for line in out.splitlines() if ": error: " in line]
+    assert len(errors) == 1 and errors[0].endswith(f"[{code}]"), out
+    assert re.match(rf"{re.escape(str(path))}:\d+:\d+: error: ", errors[0]), errors[0]
+    if where is not None:
+        assert errors[0].startswith(f"{path}:{where}: error: "), errors[0]
+
+
+def test_a_flat_sum_of_5000_terms_is_not_nesting(tmp_path: Path) -> None:
+    """``x[1] + x[1] + ... + x[1]`` (300 terms; 5000 in tests/test_flat_chains.py) nests nothing: it
+    checks (issue 23). The predicate analysis evaluates the literal thousands of times, so the
+    check costs about 0.05 s per term on the test machine."""
+    path = _write(tmp_path, "flat", task("F[0,10] ((" + " + ".join(["x[1]"] * 300) + ") / 300 >= 1)"))
+    result, caught, seconds = run_cli(["check", str(path)])
+    assert result.exit_code == 0, result.output
+    assert not caught and seconds < 60, seconds
+
+
 def test_long_conjunction_is_linear(tmp_path: Path) -> None:
     """450 conjuncts parse and lower in well under a second each way (linear, not quadratic)."""
     from stlagc_cli.pipeline import check
@@ -214,6 +268,17 @@ def test_resolution_too_fine_is_refused_with_the_estimate(tmp_path: Path) -> Non
     assert result.exit_code == 1 and "[too-large]" in result.output, result.output
     assert re.search(r"need about [\d.e+]+ [kMGT]B", result.output), result.output
     assert not (tmp_path / "out" / "trajectory.zarr").exists()
+    # located at the resolution the file sets (issue 23): line 9, the value's column
+    assert result.output.startswith(f"{path}:9:36: error: "), result.output
+
+
+def test_too_many_samples_of_a_long_horizon_point_at_the_resolution_the_file_sets(tmp_path: Path) -> None:
+    path = _write(tmp_path, "long", BASE + "options: {simulation: {horizon: 1e12, resolution: 0.001}}\n")
+    result, _, _ = run_cli(["simulate", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 1 and "[too-large]" in result.output, result.output
+    assert result.output.startswith(f"{path}:9:51: error: "), result.output
+    result, _, _ = run_cli(["simulate", str(path), "--out", str(tmp_path / "out"), "--horizon", "1e12"])
+    assert result.output.startswith(f"{path}:9:51: error: "), result.output  # the same resolution
 
 
 def test_crawling_run_stops_at_the_step_budget(tmp_path: Path) -> None:
