@@ -226,10 +226,11 @@ def test_a_campaign_mistake_is_one_located_error(name: str, tmp_path: Path) -> N
 
 
 def test_a_flat_sum_of_5000_terms_is_not_nesting(tmp_path: Path) -> None:
-    """``x[1] + x[1] + ... + x[1]`` (300 terms; 5000 in tests/test_flat_chains.py) nests nothing: it
-    checks (issue 23). The predicate analysis evaluates the literal thousands of times, so the
-    check costs about 0.05 s per term on the test machine."""
-    path = _write(tmp_path, "flat", task("F[0,10] ((" + " + ".join(["x[1]"] * 300) + ") / 300 >= 1)"))
+    """``x[1] + x[1] + ... + x[1]`` (120 terms, past the old limit of 100 levels; 5000 in
+    tests/test_flat_chains.py) nests nothing: it checks (issue 23). The predicate analysis runs
+    BFGS on the affine literal until it is seen unbounded, evaluating it thousands of times, so
+    the check costs about 0.05 s per term on the test machine (300 terms: 13 s)."""
+    path = _write(tmp_path, "flat", task("F[0,10] ((" + " + ".join(["x[1]"] * 120) + ") / 120 >= 1)"))
     result, caught, seconds = run_cli(["check", str(path)])
     assert result.exit_code == 0, result.output
     assert not caught and seconds < 60, seconds
