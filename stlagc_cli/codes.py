@@ -483,6 +483,16 @@ _ENTRIES = (
         finite and within the ledger's stated factor of (1 + their largest magnitude at t = 0),
         so the hypothesis's purpose held; or they did not, and no theorem covers the run.
         Conjoin norm(...) <= C to the task, as the paper's remark suggests.""", no_golden=_LEDGER),
+    Code("sampled-control", "warning", "run", "the controller ran sampled, delayed or over a lossy network",
+         ("controller", "theorem"), """
+        Theorem theorem is a statement about the continuous closed loop: every controller
+        evaluated at every instant on the exact states of its cluster. With a control period
+        (zero-order hold), a measurement-to-actuation delay, or a network that delays and drops
+        the neighbours' states (options.control, a family's control:, network:), the plant
+        receives another input: the gain of eq. controller grows like 1/gamma near a funnel's
+        edge, and a held input can carry the state out of the funnel between two instants. No
+        theorem covers the run; the verdict rests on the simulation and the STL monitor.""",
+         no_golden=_LEDGER),
     # ---------------------------------------------------------------- command line and outputs
     Code("not-a-results-dir", "error", "command", "'report DIR' on a folder that holds no results", (), """
         'stlagc report DIR' reads the results directory that 'stlagc simulate SPEC.yaml --out DIR'
@@ -508,6 +518,12 @@ _ENTRIES = (
         family's model (either list may be omitted: unbounded on that side), 'inputs: {norm: b}'
         a bound on each member's Euclidean input norm; not both. The message says what does
         not fit: a list of the wrong length, lower >= upper, or a model without inputs."""),
+    Code("bad-control", "error", "compile", "a control: or network: entry that no controller can run", (), """
+        options.control and a family's control: say when each controller runs: period (the
+        input is computed at phase + k period and held), phase (an expression of i and the
+        parameters, in [0, period)) and delay (measurement to actuation). A phase or a delay
+        needs a period; a network: needs a sampled controller on every agent, since a message
+        is the sender's measurement at one of its control instants."""),
     Code("bad-saturation", "error", "campaign", "input limits [lower, upper] with lower >= upper", (), """
         'saturation: [lo, hi]' clips every input to [lo, hi] (outside the guarantee of Theorem
         theorem); it needs lo < hi."""),

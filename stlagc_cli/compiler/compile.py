@@ -19,6 +19,7 @@ from ..language import ast
 from ..diagnostics import Span, StlagcError
 from ..expr.lowered import Const, Op
 from .input_limits import family_limits
+from .control import compile_control
 from .context import Context, component_nodes, state_component
 from .family_dynamics import compile_model, input_count
 from .layout import Component, FamilyLayout, Layout
@@ -391,6 +392,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
         tasks.extend(_tasks(ctx, k, spec, fam))
     unsteered_reads(layout, fam_plans, tasks, ctx.col)
     comm = _communication(ctx, with_spec)
+    control = compile_control(ctx, layout)
     focus = []
     for n, v in enumerate(scenario.report.focus):
         ids = ctx.agent_id(("report", "focus", n), v, "report.focus")
@@ -409,4 +411,4 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
                       ctx.doc.span_of(("agents",)))
     ctx.col.raise_if_errors()
     return Plan(scenario.scenario.name, doc.file, scenario.scenario.description, dict(ctx.params), scenario.options,
-                layout, tuple(fam_plans), tuple(tasks), x0, comm, focus, tuple(ctx.col.warnings))
+                layout, tuple(fam_plans), tuple(tasks), x0, comm, focus, tuple(ctx.col.warnings), control)

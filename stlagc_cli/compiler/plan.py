@@ -102,6 +102,7 @@ class Plan:
     communication: np.ndarray  # (E, 2) agent indices, undirected, i < j
     focus: tuple[int, ...]  # agent ids the report should plot
     warnings: tuple[Diagnostic, ...] = ()
+    control: object | None = None  # compiler.control.ControlPlan: sampled-data control and the network, or None
 
     def task_of_agent(self) -> tuple[np.ndarray, np.ndarray]:
         """For every agent: (task group index, position in the group); -1 for none."""

@@ -8,9 +8,10 @@ Layout (see ``specs/*.yaml`` for complete examples)::
 
     scenario:    {name, description, departures: [{paper, note}, ...]}
     parameters:  {N: 1000, alpha: 0.05, ...}        # numbers; --set NAME=VALUE overrides
-    options:     {soft_min, smoothing, funnel: {...}, simulation: {...}}
+    options:     {soft_min, smoothing, funnel: {...}, simulation: {...}, control: {...}}
     agents:      [family, ...]                       # indexed families or single agents
     communication: [[1, 2], [2, 3], ...]             # explicit undirected links
+    network:     {delay, jitter, loss, seed}         # what every communication link does
     report:      {focus: [1, 2]}
 """
 
@@ -158,11 +159,39 @@ def simulation_options(base: SimulationOptions, **overrides) -> SimulationOption
                                hint=allowed)) from None
 
 
+class ControlSpec(Strict):
+    """How an agent's controller runs (README "Sampled-data control and networks").
+
+    ``period``: the input is computed at ``phase + k period`` (k = 0, 1, ...) from the
+    measurement taken then and held (zero-order hold); null: evaluated continuously (the
+    paper's loop). ``phase``: an expression of the member index ``i`` and the parameters.
+    ``delay``: from the measurement to the actuation. A family's entry overrides
+    ``options.control`` key by key."""
+
+    period: Finite | None = Field(None, gt=0.0, description="seconds between control instants; null: continuous")
+    phase: Scalar = Field(0.0, description="the first control instant, an expression of i and the parameters, "
+                          "in [0, period)")
+    delay: Finite = Field(0.0, ge=0.0, description="from the measurement to the actuation [time units]")
+
+
+class NetworkSpec(Strict):
+    """Every communication link: a message (the sender's measurement at one of its control
+    instants) arrives after ``delay`` plus a uniform jitter in ``[0, jitter]``, or is lost
+    with probability ``loss``; the draws are seeded per (link, message)."""
+
+    delay: Finite = Field(0.0, ge=0.0, description="transport delay of every message [time units]")
+    jitter: Finite = Field(0.0, ge=0.0, description="added delay, uniform in [0, jitter]")
+    loss: Finite = Field(0.0, ge=0.0, le=1.0, description="probability that a message is lost")
+    seed: Count = Field(0, ge=0, description="the draws of a run are a function of (seed, link, message)")
+
+
 class Options(Strict):
     soft_min: Finite = Field(10.0, gt=0.0, description="eta of the soft-min for conjunctions (Sec. II-A)")
     smoothing: Finite = Field(0.0, ge=0.0, description="delta: |s| -> sqrt(s^2+delta^2) in predicates")
     funnel: FunnelPolicy = FunnelPolicy()
     simulation: SimulationOptions = SimulationOptions()
+    control: ControlSpec | None = Field(None, description="every family's controller clock and latency "
+                                        "(a family's control: overrides it key by key)")
 
 
 class TaskCase(Strict):
@@ -242,6 +271,7 @@ class Family(Strict):
     funnel: list[FunnelOverride] | FunnelOverride | None = None
     position: str | None = Field(None, description="state component holding a planar position")
     heading: str | None = Field(None, description="state component holding a heading angle")
+    control: ControlSpec | None = Field(None, description="this family's controller clock and latency")
 
     @field_validator("state")
     @classmethod
@@ -267,6 +297,8 @@ class Scenario(Strict):
                                 "(stlagc_cli.compiler.requirements)")
     sweep: Sweep | None = Field(None, description="a Monte-Carlo / falsification campaign (stlagc sweep)")
     deployment: Deployment | None = Field(None, description="the plant differs from the controller's model")
+    network: NetworkSpec | None = Field(None, description="delays and losses of every communication link "
+                                        "(needs a sampled controller on every agent)")
 
 
 # ----------------------------------------------------------------------------- loading

@@ -36,6 +36,10 @@ code                          paper                  failed where
 ``ill-posed-unbounded``       assmprho1              the task is ill-posed (check) and the run's
                                                      states left :data:`BOUNDED_FACTOR`
                                                      ``(1 + max|x_phi_i(0)|)`` or were not finite
+``sampled-control``           controller             the agent's controller has a period or a
+                                                     delay, or the run has a network (every
+                                                     agent then): outside the continuous-time
+                                                     theorem from t = 0
 ============================  =====================  ==========================================
 
 What is not a cause, and why:
@@ -105,6 +109,7 @@ CAUSES: dict[str, tuple[str, str]] = {
     "flat-along-run": ("assmprho2", "vanishing own gradient"),
     "continued-past-exit": ("controller", "run continued past an exit"),
     "ill-posed-unbounded": ("assmprho1", "unbounded ill-posed task"),
+    "sampled-control": ("controller", "sampled-data control"),
 }
 
 
@@ -245,6 +250,13 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
              f"a disturbance pushes {len(setup.disturbance_columns)} state column(s)")
     else:
         held.append("disturbance")
+    control = setup.control
+    if control is not None and control.changes_the_loop:
+        who = everyone if control.network is not None else np.flatnonzero(control.sampled)
+        _add(failed, held, "sampled-control", who, np.zeros(len(who)), len(who),
+             control.describe() + ": the theorem is about the continuous loop")
+    else:
+        held.append("sampled-control")
     if setup.on_funnel_exit == "continue" and sim.left_funnel:
         ids = plan.layout.agent_ids()
         who, when = (np.asarray(v) for v in zip(*sim.left_funnel))

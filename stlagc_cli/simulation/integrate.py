@@ -89,12 +89,15 @@ class RunSetup:
     saturation : the global clip ``(lo, hi)`` of ``options.simulation.saturation`` (or a
         deployment's), None without one
     on_funnel_exit : ``"stop"`` or ``"continue"``
+    control : the run's :class:`~stlagc_cli.compiler.control.ControlPlan` (control clocks,
+        delays, the network), None for the continuous loop
     """
 
     plant_parameters: tuple[str, ...] = ()
     disturbance_columns: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
     saturation: tuple[float, float] | None = None
     on_funnel_exit: str = "stop"
+    control: object | None = None
 
 
 def temporal_spec(plan: Plan) -> verify.TemporalSpec:
@@ -192,6 +195,10 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
                 d.kind, d.bound, d.hold, d.period, d.seed, d.sample, len(deployment.disturbance_columns), horizon))
         loop = DeployedLoop(loop, ClosedLoop(plant, funnels, None, float_path=float_path) if plant is not None else None,
                             dist)
+    if plan.control is not None and plan.control.changes_the_loop:  # control: / network: (simulation/sampled.py)
+        from .sampled import simulate_sampled
+        result = simulate_sampled(plan, funnels, loop, x0, options, horizon, resolution, t_eval, stream)
+        return dataclasses.replace(result, setup=run_setup(plan, options, deployment, plant))
     bar = _Progress(horizon, progress)
 
     phases = dict.fromkeys(PHASES, 0.0)  # where the run's time goes, s (stats["phases_s"])
@@ -281,7 +288,8 @@ def run_setup(plan: Plan, options: SimulationOptions, deployment: DeploymentPlan
     if deployment is not None and deployment.disturbance is not None:
         columns = np.asarray(deployment.disturbance_columns, np.int64)
     sat = tuple(float(v) for v in options.saturation) if options.saturation is not None else None
-    return RunSetup(changed, columns, sat, options.on_funnel_exit)
+    control = plan.control if plan.control is not None and plan.control.changes_the_loop else None
+    return RunSetup(changed, columns, sat, options.on_funnel_exit, control)
 
 
 def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
