@@ -281,6 +281,7 @@ EXEMPT_TRIGGERS = {
     "flat-along-run": lambda: _ledger_codes("ledger_flat.yaml"),
     "continued-past-exit": lambda: _ledger_codes("cascade.yaml"),
     "ill-posed-unbounded": lambda: _ledger_codes("ledger_unbounded.yaml"),
+    "sampled-control": lambda: _ledger_codes("ledger_sampled.yaml"),
     "bad-set": _bad_set,
     "bad-option": _bad_option,
     "unknown-code": _unknown_code,

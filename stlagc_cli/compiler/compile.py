@@ -392,7 +392,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
         tasks.extend(_tasks(ctx, k, spec, fam))
     unsteered_reads(layout, fam_plans, tasks, ctx.col)
     comm = _communication(ctx, with_spec)
-    control = compile_control(ctx, layout)
+    control = compile_control(ctx, layout, tasks, comm)
     focus = []
     for n, v in enumerate(scenario.report.focus):
         ids = ctx.agent_id(("report", "focus", n), v, "report.focus")

@@ -80,9 +80,15 @@ class ControlPlan:
                 "network": None if self.network is None else dataclasses.asdict(self.network)}
 
 
-def compile_control(ctx: Context, layout: Layout) -> ControlPlan | None:
+def compile_control(ctx: Context, layout: Layout, tasks=(), communication: np.ndarray | None = None
+                    ) -> ControlPlan | None:
     """The :class:`ControlPlan` of the scenario, None when it declares no ``control:`` and no
-    ``network:`` (the continuous loop, bit for bit today's). Diagnostics go to ``ctx.col``."""
+    ``network:`` (the continuous loop, bit for bit today's). Diagnostics go to ``ctx.col``.
+
+    With a network, every two agents one task reads must be linked: agent i's input of eq.
+    ``controller`` sums ``d rho_j / d x_i J_j eps_j`` over the tasks j that read i, and each
+    of those needs the state of every agent task j reads (``tasks``, the plan's task groups;
+    ``communication`` ``(E, 2)`` agent indices)."""
     sc = ctx.sc
     default = sc.options.control
     if default is None and sc.network is None and all(spec.control is None for spec in sc.agents):
@@ -138,4 +144,35 @@ def compile_control(ctx: Context, layout: Layout) -> ControlPlan | None:
             ctx.col.error("bad-control", f"a network needs a sampled controller on every agent; agent "
                           f"{int(layout.agent_ids()[first])}'s is continuous", ctx.doc.key_span(("network",)),
                           hint="give options.control.period (messages are sent at the sender's control instants)")
+        unlinked = unlinked_task_pair(layout, tasks, communication)
+        if unlinked is not None:
+            a, b, owner = (int(v) for v in layout.agent_ids()[list(unlinked)])
+            ctx.col.error("bad-control", f"over a network, agent {a}'s controller needs agent {b}'s state (both are "
+                          f"read by agent {owner}'s task), but no communication link joins them",
+                          ctx.doc.key_span(("network",)), hint="link every two agents that one task reads "
+                          "(communication: or communicates_with:): the network carries states only over links")
     return ControlPlan(period, phase, delay, network)
+
+
+def unlinked_task_pair(layout: Layout, tasks, communication: np.ndarray | None) -> tuple[int, int, int] | None:
+    """``(a, b, owner)`` agent indices: two different agents the task of ``owner`` reads with no
+    communication link between them (the first found), or None. One pass per task group."""
+    A = layout.n_agents
+    comm = np.zeros((0, 2), np.int64) if communication is None else np.asarray(communication, np.int64)
+    linked = np.unique(np.concatenate([comm[:, 0] * A + comm[:, 1], comm[:, 1] * A + comm[:, 0]]))
+    column_agent = layout.column_agents()
+    for t in tasks:
+        reads = [column_agent[c].reshape(len(t.agents), -1) for c in t.cols]
+        if not reads:
+            continue
+        R = np.concatenate(reads, axis=1)  # (M, s) agents each member's task reads
+        for p in range(R.shape[1]):
+            for q in range(p + 1, R.shape[1]):
+                a, b = R[:, p], R[:, q]
+                key = a * A + b
+                pos = np.minimum(np.searchsorted(linked, key), max(len(linked) - 1, 0))
+                bad = (a != b) & ((linked[pos] != key) if len(linked) else True)
+                if np.any(bad):
+                    k = int(np.flatnonzero(bad)[0])
+                    return int(a[k]), int(b[k]), int(t.agents[k])
+    return None

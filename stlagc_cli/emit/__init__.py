@@ -64,6 +64,11 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         raise unsupported(f"solver '{options.solver}' has no emitted counterpart")
     if options.jacobian not in ("coloured", "sparse-fd", "none"):
         raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
+    if plan.control is not None and plan.control.changes_the_loop:
+        # The sampled-data loop (simulation/sampled.py) is not copied into the program yet: a
+        # program that ran the continuous loop instead would silently differ from simulate.
+        raise unsupported("a sampled-data run (control: or network:) has no emitted counterpart yet: "
+                          + plan.control.describe())
     L = plan.layout
     smoothing = Smoothing.of(plan.options)
     table = ArrayTable()

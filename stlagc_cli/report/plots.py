@@ -121,8 +121,14 @@ def input_plot(m: ReportData, aid: int, uid: str) -> str:
         return ""
     cols, u = got
     t = m.t()
-    ax = Axes(uid=uid, title=f"Input u_{{{aid}}}", xlabel="t", ylabel="u", legend_rows=1)
+    clock = sampled_control(m)
+    title = f"Input u_{{{aid}}}" + (f" (held: {clock})" if clock else "")
+    ax = Axes(uid=uid, title=title, xlabel="t", ylabel="u", legend_rows=1)
     for k in range(u.shape[1]):
+        if clock and len(t) > 1:  # a held input: a step at every sample, as the plant received it
+            ax.line(np.repeat(t, 2)[1:], np.repeat(u[:, k], 2)[:-1], color=palette(k + 3), width=1.5,
+                    label=f"u[{aid}][{k}]" if u.shape[1] > 1 else None)
+            continue
         ax.line(t, u[:, k], color=palette(k + 3), width=1.5,
                 label=f"u[{aid}][{k}]" if u.shape[1] > 1 else None)
     if len(t):  # the peak of |u_i| (verdict's peak_input): where the demand is largest
@@ -133,6 +139,21 @@ def input_plot(m: ReportData, aid: int, uid: str) -> str:
             ax.markers([t[k]], [u[k, comp]], color=palette(comp + 3), shape="circle", size=5.0,
                        label=f"peak |u| = {norms[k]:.4g}")
     return ax.render()
+
+
+def sampled_control(m: ReportData) -> str:
+    """``"period 0.05 s, delay 0.01 s"`` for a sampled-data run (the verdict's
+    ``summary.solver.control``), "" for the continuous loop."""
+    control = ((m.verdict or {}).get("summary") or {}).get("solver", {}).get("control") or {}
+    if not control.get("sampled_agents"):
+        return ""
+    words = "period " + ", ".join(f"{p:g}" for p in control.get("period", [])) + " s"
+    if any(d > 0 for d in control.get("delay", [])):
+        words += ", delay " + ", ".join(f"{d:g}" for d in control.get("delay", [])) + " s"
+    net = control.get("network")
+    if net:
+        words += f", network delay {net['delay']:g} s, loss {net['loss']:g}"
+    return words
 
 
 def _shown(v, digits: int) -> str:
