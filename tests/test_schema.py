@@ -49,7 +49,7 @@ def test_every_shipped_spec_names_the_schema_and_satisfies_it(spec):
 
 
 # golden scenarios whose mistake is structural: the schema must reject them too
-STRUCTURAL = {"unknown_key", "wrong_type", "out_of_range"}
+STRUCTURAL = {"unknown_key", "wrong_type", "out_of_range", "control_bad_values"}
 
 
 @pytest.mark.parametrize("case", GOLDEN, ids=lambda p: p.stem)

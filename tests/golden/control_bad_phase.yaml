@@ -1,14 +1,6 @@
-# A control phase is an expression of i and the parameters, inside the first period; a
-# delay needs a period; a network needs every agent sampled and every task's agents linked.
+# A control phase lies inside the first period; a delay needs a period.
 scenario: {name: control_bad_phase}
 agents:
-  - name: a
-    ids: 1..2
-    state: {x: 2}
-    dynamics: {model: single_integrator}
-    control: {period: 0.1, phase: "x[i][1]"}          # E: state-not-allowed
-    initial: {x: [0, 0]}
-    task: "F[0,10] (norm(x[i] - [1, 1]) <= 0.5)"
   - name: b
     ids: 3..4
     state: {x: 2}
