@@ -170,11 +170,12 @@ def _restart(solver, fun, t_a, x_a, t_b):
     return solver
 
 
-def _piece(fun, margin, t_a, x_a, t_b, t_eval, k, put, solver_class, rtol, atol, final, reuse=None):
+def _piece(fun, margin, t_a, x_a, t_b, t_eval, k, put, solver_class, rtol, atol, final, reuse=None, budget=None):
     """Integrate ``fun`` from ``(t_a, x_a)`` to ``t_b``, ``put`` every sample ``t_a <= t_eval[k] <
     t_b`` (``<= t_b`` when ``final``), stop at the first ``margin <= 0``. Returns ``(x_b, k,
     stop, steps, solver)`` with ``stop = (t_exit, x_exit)`` or None. ``reuse``: the previous
-    piece's solver, restarted (:func:`_restart`) when it is an explicit pair."""
+    piece's solver, restarted (:func:`_restart`) when it is an explicit pair; after ``budget``
+    steps (None: no limit) the solver's status becomes ``"step budget"``."""
     while k < len(t_eval) and t_eval[k] <= t_a:
         put(t_eval[k], x_a); k += 1
     if reuse is not None and hasattr(reuse, "h_abs") and reuse.status == "finished" and reuse.h_abs > 0:
@@ -183,6 +184,9 @@ def _piece(fun, margin, t_a, x_a, t_b, t_eval, k, put, solver_class, rtol, atol,
         solver = solver_class(fun, t_a, x_a, t_b, rtol=rtol, atol=atol)
     steps = 0
     while solver.status == "running":
+        if budget is not None and steps >= budget:
+            solver.status = "step budget"
+            break
         t_old = solver.t
         solver.step()
         steps += 1
@@ -391,11 +395,12 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
         start = time.perf_counter()
         held = u_applied
         x, k, stop, n_steps, solver = _piece(fun, margin, t, x, t_next, t_eval, k, put, solver_class, options.rtol,
-                                             options.atol, final, solver)
+                                             options.atol, final, solver,
+                                             None if options.max_steps is None else max(0, options.max_steps - steps))
         phases["pieces"] += time.perf_counter() - start
         steps += n_steps
-        if solver.status == "failed":
-            status = "failed"
+        if solver.status in ("failed", "step budget"):
+            status = solver.status
             t = solver.t
             break
         if stop is not None:
@@ -403,9 +408,6 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
             break
         t = t_next
         if final:
-            break
-        if options.max_steps is not None and steps >= options.max_steps:
-            status = "step budget"
             break
     flush()
     wall = time.perf_counter() - t0
