@@ -236,3 +236,31 @@ def test_streamed_run_is_the_held_run(tmp_path):
     result = pipeline.check(path)
     sim = simulate(result.plan, result.funnels)
     assert np.array_equal(np.asarray(store["x"]), sim.x) and np.array_equal(np.asarray(store["u"]), sim.u)
+
+
+def test_with_control_is_the_scenario_entry(tmp_path):
+    """What a campaign sample calls (compiler.control.with_control) runs what the YAML says."""
+    from stlagc_cli.compiler.control import with_control
+    base = pipeline.check(ROOT / "specs" / "example1.yaml")
+    plan = with_control(base.plan, period=0.05, delay=0.01, network={"delay": 0.02, "loss": 0.2, "seed": 7})
+    a = simulate(plan, base.funnels)
+    written = pipeline.check(_spec(tmp_path, "example1.yaml", _with({"period": 0.05, "delay": 0.01},
+                                                                   {"delay": 0.02, "loss": 0.2, "seed": 7})))
+    b = simulate(written.plan, written.funnels)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u) and a.stats["messages_lost"] > 0
+
+
+def test_a_deployment_runs_sampled(tmp_path):
+    """A plant that differs from the model (deployment:) under a sampled controller: both causes."""
+    data = yaml.safe_load((ROOT / "tests" / "data" / "ledger_plant.yaml").read_text())
+    data.setdefault("options", {})["control"] = {"period": 0.05}
+    path = tmp_path / "plant.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = pipeline.check(path)
+    plant = pipeline.compile_plant(result.source_text, result.plan.file,
+                                   dict(result.plan.parameters) | result.deployment.parameters)
+    sim = simulate(result.plan, result.funnels, deployment=result.deployment, plant=plant)
+    codes = {f.code for f in hypotheses_ledger(result, sim).failed}
+    assert {"plant-mismatch", "sampled-control"} <= codes
+    nominal = simulate(result.plan, result.funnels)
+    assert not np.array_equal(sim.x[:10], nominal.x[:10])

@@ -176,3 +176,22 @@ def unlinked_task_pair(layout: Layout, tasks, communication: np.ndarray | None) 
                     k = int(np.flatnonzero(bad)[0])
                     return int(a[k]), int(b[k]), int(t.agents[k])
     return None
+
+
+def with_control(plan, *, period: float | None = None, delay: float | None = None,
+                 network: dict | None = None):
+    """``plan`` with its control clocks changed (what a campaign sample sets): ``period`` and
+    ``delay`` for every agent (None: keep the plan's; a plan without ``control:`` starts from
+    the continuous loop, phase 0), ``network`` a mapping of :class:`NetworkPlan` fields over
+    the plan's network (or over a perfect one: delay, jitter, loss 0, seed 0). The plan's
+    ``communication`` must then join every two agents one task reads (as ``check`` demands)."""
+    A = plan.layout.n_agents
+    c = plan.control or ControlPlan(np.full(A, np.nan), np.zeros(A), np.zeros(A))
+    p = c.period if period is None else np.full(A, float(period))
+    d = c.delay if delay is None else np.full(A, float(delay))
+    phase = np.where(np.isfinite(p), np.minimum(c.phase, np.where(np.isfinite(p), p, 0.0) * (1 - 1e-12)), 0.0)
+    net = c.network
+    if network is not None:
+        base = dataclasses.asdict(net) if net is not None else {"delay": 0.0, "jitter": 0.0, "loss": 0.0, "seed": 0}
+        net = NetworkPlan(**(base | dict(network)))
+    return dataclasses.replace(plan, control=ControlPlan(p, phase, d, net))
