@@ -264,3 +264,26 @@ def test_a_deployment_runs_sampled(tmp_path):
     assert {"plant-mismatch", "sampled-control"} <= codes
     nominal = simulate(result.plan, result.funnels)
     assert not np.array_equal(sim.x[:10], nominal.x[:10])
+
+
+@pytest.mark.parametrize("name", ["delayed", "networked"])
+def test_the_emitted_program_reproduces_a_sampled_run_bit_for_bit(tmp_path, name):
+    import subprocess
+    import sys
+
+    from stlagc_cli.emit import emit_program
+    blocker = ("import runpy, sys; sys.modules['stlagc_cli'] = None; prog = sys.argv[1]; sys.argv = sys.argv[1:]; "
+               "runpy.run_path(prog, run_name='__main__')")
+    path = ROOT / "tests" / "data" / "ledger_sampled.yaml" if name == "delayed" else _networked(tmp_path, 3)
+    result = pipeline.check(path)
+    program = tmp_path / "program.py"
+    program.write_text(emit_program(result), encoding="utf-8")
+    proc = subprocess.run([sys.executable, "-c", blocker, str(program), "--out", str(tmp_path / "r.npz")],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode in (0, 1), proc.stderr  # 1: a funnel was left (the networked robots)
+    emitted = dict(np.load(tmp_path / "r.npz"))
+    reference = simulate(result.plan, result.funnels)
+    if name == "networked":
+        assert reference.stats["messages_lost"] > 0
+    for key in ("t", "x", "u"):
+        np.testing.assert_array_equal(emitted[key], getattr(reference, key), err_msg=key)

@@ -44,7 +44,7 @@ from ..analysis.psi_robustness import Smoothing
 from .data import ArrayTable, num
 from .exprgen import check_same, unsupported
 from .models import ModelSources, emit_model
-from .runtime import runtime_source
+from .runtime import runtime_source, sampled_source
 from .tasks import emit_coupling, emit_task
 from .text import clean
 
@@ -64,11 +64,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         raise unsupported(f"solver '{options.solver}' has no emitted counterpart")
     if options.jacobian not in ("coloured", "sparse-fd", "none"):
         raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
-    if plan.control is not None and plan.control.changes_the_loop:
-        # The sampled-data loop (simulation/sampled.py) is not copied into the program yet: a
-        # program that ran the continuous loop instead would silently differ from simulate.
-        raise unsupported("a sampled-data run (control: or network:) has no emitted counterpart yet: "
-                          + plan.control.describe())
+    control = plan.control if plan.control is not None and plan.control.changes_the_loop else None
     L = plan.layout
     smoothing = Smoothing.of(plan.options)
     table = ArrayTable()
@@ -83,7 +79,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
     loop = ClosedLoop(plan, funnels, options.saturation)
     # the families' inputs: limits, one kernel.InputLimits over the whole input vector (as ClosedLoop builds it)
     limits = loop.saturation if isinstance(loop.saturation, InputLimits) else None
-    parts = [_header(result, options, horizon, t_eval, smoothing, limits), _imports(options),
+    parts = [_header(result, options, horizon, t_eval, smoothing, limits), _imports(options, control is not None),
              _settings(result, options, horizon, smoothing, limits)]
     parts.append(_section("Dynamics f_i, g_i of eq. eqn:subsys (instances with their parameters: see Data)"))
     parts.append(classes.source())
@@ -107,6 +103,9 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
             check_same(f"the funnel {p} of task group {gf.index}", getattr(gf, p), funnels.values[p][a])
         check_same(f"the active flags of task group {gf.index}", gf.active, funnels.active[a])
     parts.append(runtime_source().strip("\n") + "\n")
+    if control is not None:  # the sampled-data loop replaces simulate (simulation/sampled.py)
+        parts.append(sampled_source().strip("\n") + "\n")
+        sampled_lines = _sampled_data(plan, control, options, table)
 
     # ---------------------------------------------------------------- data
     table.define("X0", plan.x0, "initial state, laid out family by family, member by member")
@@ -138,6 +137,8 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
     ]
     if limits is not None:
         tables.append(_limits_record(limits, table))
+    if control is not None:
+        tables += sampled_lines
     for k, group in enumerate(plan.tasks):
         table.define(f"TASK{k}_AGENTS", group.agents, f"global agent indices of task group {k}")
     parts.append(_section("Data: initial state, sample grid, funnel parameters, index arrays"))
@@ -150,6 +151,44 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
 
 
 # --------------------------------------------------------------------------- pieces
+def _sampled_data(plan, control, options, table: ArrayTable) -> list[str]:
+    """The control clocks and the network of a sampled-data run, as ``simulate_sampled`` builds
+    them: the arrays go to ``table``; returns the lines of the scalar settings."""
+    from scipy.integrate import LSODA
+
+    from ..simulation.sampled import PIECE_SOLVER, distance2_colours, links_of
+
+    L = plan.layout
+    m = L.n_input
+    input_agent = np.concatenate([np.repeat(np.arange(f.agent_offset, f.agent_offset + f.count), f.n_input)
+                                  for f in L.families]) if m else np.zeros(0, np.int64)
+    sampled = control.sampled
+    table.define("PERIOD", np.where(sampled, control.period, np.inf), "seconds between control instants (inf: continuous)")
+    table.define("PHASE", np.asarray(control.phase, float), "first control instant per agent")
+    table.define("DELAY", np.asarray(control.delay, float), "measurement-to-actuation delay per agent")
+    table.define("INPUT_AGENT", input_agent, "agent of every input column")
+    table.define("STATE_AGENT", L.column_agents(), "agent of every state column")
+    live = np.flatnonzero(~sampled[input_agent])
+    table.define("LIVE_COLS", live, "input columns of continuous agents (their live controller)")
+    net = control.network
+    consts = [f"MAX_STEPS = {'None' if options.max_steps is None else int(options.max_steps)}",
+              f"PIECE_CLASS = {(PIECE_SOLVER if not len(live) else LSODA).__name__}  # between two events"]
+    if net is None:
+        consts.append("NETWORK = None")
+    else:
+        src, dst = links_of(plan)
+        table.define("LINK_SRC", src, "sender of every directed link")
+        table.define("LINK_DST", dst, "receiver of every directed link")
+        table.define("AGENT_START", np.concatenate([f.x_offset + f.n_state * np.arange(f.count) for f in L.families]),
+                     "first state column of every agent")
+        table.define("AGENT_SIZE", np.concatenate([np.full(f.count, f.n_state) for f in L.families]),
+                     "state size of every agent")
+        table.define("COLOUR_D2", distance2_colours(L.n_agents, src, dst), "distance-2 colouring of the links")
+        consts.append(f"NETWORK = ({num(net.delay)}, {num(net.jitter)}, {num(net.loss)}, {int(net.seed)})"
+                      "  # delay, jitter, loss, seed")
+    return consts
+
+
 def _tuple(values) -> str:
     return "(" + ", ".join(repr(bool(v)) for v in values) + ("," if len(values) == 1 else "") + ")"
 
@@ -227,12 +266,14 @@ def _header(result, options, horizon, t_eval, smoothing: Smoothing, limits: Inpu
     return "\n".join(lines)
 
 
-def _imports(options) -> str:
+def _imports(options, sampled: bool = False) -> str:
+    solvers = {"BDF", options.solver} | ({"RK45", "LSODA"} if sampled else set())
     return ("from __future__ import annotations\n\n"
-            "import argparse\nimport base64\nimport dataclasses\nimport functools\nimport sys\nimport time\n"
+            "import argparse\nimport base64\nimport dataclasses\nimport functools\n"
+            + ("import heapq\n" if sampled else "") + "import sys\nimport time\n"
             "import zlib\n\n"
             "import numpy as np\nimport scipy.sparse as sp\n"
-            f"from scipy.integrate import {', '.join(sorted({'BDF', options.solver}))}\n"
+            f"from scipy.integrate import {', '.join(sorted(solvers))}\n"
             "from scipy.linalg import get_lapack_funcs\nfrom scipy.optimize import brentq\n"
             "from scipy.sparse.csgraph import reverse_cuthill_mckee\nfrom scipy.sparse.linalg import splu")
 

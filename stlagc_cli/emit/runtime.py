@@ -111,6 +111,81 @@ def main(argv=None):
 '''
 
 
+SAMPLED = r'''
+# =====================================================================================
+# The sampled-data loop, copied: stlagc_cli.simulation.sampled_loop (control instants,
+# held inputs, delays, the network's seeded draws), and its glue
+# =====================================================================================
+@@SAMPLED@@
+
+
+def plant(t, x, u):
+    """f(x) + g(x) u + h(x) under the held input u (ClosedLoop.open_loop); a continuous
+    agent's input (LIVE_COLS) from its live controller."""
+    EVALUATIONS[0] += 1
+    if len(LIVE_COLS):
+        u = u.copy()
+        u[LIVE_COLS] = inputs(x, t)[LIVE_COLS]
+    xdot, G = drift(FAMILIES, coupling, x)
+    return add_input(FAMILIES, xdot, G, u, x)
+
+
+def view_inputs(x, t):
+    """u of eq. controller at one state, or at each view of a batch (B, N_STATE) in turn."""
+    if x.ndim == 1:
+        return inputs(x, t)
+    return np.array([inputs(v, t) for v in x])
+
+
+def simulate(x0):
+    """The sampled-data run of 'stlagc simulate' (simulation/sampled.py): (t, x, u, events, stats)."""
+    x0 = np.array(x0, dtype=float)
+    start = time.perf_counter()
+    events = initial_events(margin_of_funnels, x0)
+    stop_at = stop_margin(measures, margin_of_funnels, x0, FUNNEL_EXITS_STOP)
+    rows = []
+
+    def put(tk, xk, u):
+        if rows and tk <= rows[-1][0]:  # an exit at the last sample's time adds no sample
+            return
+        u = np.array(u, dtype=float)
+        if len(LIVE_COLS):
+            u[LIVE_COLS] = inputs(np.asarray(xk, float), tk)[LIVE_COLS]
+        rows.append((tk, np.array(xk, dtype=float), u))
+
+    network = None if NETWORK is None else Network(LINK_SRC, LINK_DST, AGENT_START, AGENT_SIZE, x0, COLOUR_D2,
+                                                   *NETWORK)
+    t_end, stop, status, steps, locality, counts = event_loop(
+        view_inputs, plant, stop_at, x0, HORIZON, T_EVAL, PERIOD, PHASE, DELAY, INPUT_AGENT, STATE_AGENT, AGENT_IDS,
+        put, PIECE_CLASS, RTOL, ATOL, MAX_STEPS, network)
+    if locality is not None:
+        events.append(locality)
+    wall = time.perf_counter() - start
+    success, message, _ = run_outcome(_Status(status, t_end), stop, events, FAMILIES, GROUPS, AGENT_IDS, x0, steps)
+    if locality is not None:
+        message = f"stopped at t = {t_end:.6g}: " + locality
+    t = np.array([r[0] for r in rows])
+    X = np.array([r[1] for r in rows]).reshape(len(rows), N_STATE)
+    U = np.array([r[2] for r in rows]).reshape(len(rows), N_INPUT)
+    stats = {"steps": steps, "rhs_evaluations": EVALUATIONS[0], "jacobian_evaluations": 0, "wall_time_s": wall,
+             "success": success, "message": message, "instants": counts["instants"],
+             "messages_sent": 0 if network is None else network.sent,
+             "messages_lost": 0 if network is None else network.lost}
+    return t, X, U, events, stats
+'''
+
+
+def sampled_source() -> str:
+    """``SAMPLED`` with :data:`stlagc_cli.simulation.sampled_loop.COPIED` copied in."""
+    import inspect
+    import textwrap
+
+    from ..simulation import sampled_loop
+
+    return SAMPLED.replace("@@SAMPLED@@", "\n\n\n".join(textwrap.dedent(inspect.getsource(f)).strip("\n")
+                                                          for f in sampled_loop.COPIED))
+
+
 def runtime_source() -> str:
     """``RUNTIME`` with the library's closed loop and integrator copied in (their source)."""
     import inspect
