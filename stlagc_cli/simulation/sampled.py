@@ -30,6 +30,12 @@ beside sampled ones, no network) keeps its live controller, and the pieces then 
 The funnel-exit events, the verdict's samples, the streamed store and
 ``on_funnel_exit`` behave as in :func:`~stlagc_cli.simulation.integrate.simulate`; the
 stored ``u`` is the input the plant receives (constant between actuations).
+
+The event loop itself, the network's buffers and draws are
+:mod:`stlagc_cli.simulation.sampled_loop` (plain data, copied by ``stlagc compile --emit``);
+this module builds their inputs from a plan and a loop, samples and stores the run.
+A campaign sample changes the clocks with :func:`stlagc_cli.compiler.control.with_control`
+and calls ``simulate`` as usual.
 """
 
 from __future__ import annotations
@@ -117,7 +123,10 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
     chunk = stream.time_chunk if stream is not None else 128
     buf_t, buf_x, buf_u = np.empty(chunk), np.empty((chunk, n)), np.empty((chunk, m))
     filled = 0
-    held_parts: list[tuple] = []
+    # a held run's arrays, allocated once (the grid plus an exit sample), as simulate's
+    held = None if stream is not None else [np.empty(len(t_eval) + 1), np.empty((len(t_eval) + 1, n)),
+                                            np.empty((len(t_eval) + 1, m)), np.empty((len(t_eval) + 1, A)),
+                                            np.empty((len(t_eval) + 1, A))]
     times: list[np.ndarray] = []
     total = 0
 
@@ -135,7 +144,8 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
             stream.write(t_rows, x_rows, u_rows, rho_e, rho_s)
             phases["writing"] += time.perf_counter() - start
         else:
-            held_parts.append((t_rows, x_rows, u_rows, rho_e, rho_s))
+            for array, rows in zip(held, (t_rows, x_rows, u_rows, rho_e, rho_s)):
+                array[total - len(t_rows):total] = rows
         filled = 0
 
     last = [-np.inf]
@@ -170,9 +180,7 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
     if locality is not None:
         message = f"stopped at t = {t:.6g}: " + locality
     if stream is None:
-        parts = [np.concatenate(p) for p in zip(*held_parts)] if held_parts else \
-            [np.zeros(0), np.zeros((0, n)), np.zeros((0, m)), np.zeros((0, A)), np.zeros((0, A))]
-        T, X, U, rho_e, rho_s = parts
+        T, X, U, rho_e, rho_s = (array[:total] for array in held)
         upper = np.broadcast_to(funnels.values["rho_max"], (len(T), A))
         lower = funnel_bounds(funnels.values, T)[0][:, :]
     else:
