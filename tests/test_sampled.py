@@ -287,3 +287,18 @@ def test_the_emitted_program_reproduces_a_sampled_run_bit_for_bit(tmp_path, name
         assert reference.stats["messages_lost"] > 0
     for key in ("t", "x", "u"):
         np.testing.assert_array_equal(emitted[key], getattr(reference, key), err_msg=key)
+
+
+def test_a_phase_expression_staggers_the_clocks(tmp_path):
+    """phase: "0.01*(i-1)": robot i's input changes only at 0.01 (i-1) + k 0.05."""
+    result, sim = _run(_spec(tmp_path, "robots.yaml", _with({"period": 0.05, "phase": "0.01*(i-1)"},
+                                                            simulation={"horizon": 1, "resolution": 0.0025})))
+    assert np.allclose(result.plan.control.phase, 0.01 * np.arange(5))
+    assert sim.stats["instants"] > 60  # five clocks, distinct instants
+    for agent in range(5):
+        cols = [3 * agent, 3 * agent + 1, 3 * agent + 2]
+        instants = 0.01 * agent + 0.05 * np.arange(0, 21)
+        change = np.flatnonzero(np.any(sim.u[1:, cols] != sim.u[:-1, cols], axis=1)) + 1  # first sample after
+        for c in change:  # each change of the held input lies at one of the agent's own instants
+            assert np.any((instants > sim.t[c - 1] - 1e-12) & (instants <= sim.t[c] + 1e-12)), (agent, sim.t[c])
+        assert len(change) >= 10
