@@ -41,6 +41,7 @@ def timed(label, plan, funnels, options=None, base=None):
     ratio = f"  ratio {wall / base:.3f}" if base else ""
     print(f"{label:58s} {wall:8.2f} s  to t = {sim.t[-1]:.4g}  steps {sim.stats['steps']:6d}  "
           f"rhs {sim.stats['rhs_evaluations']:7d}{ratio}", flush=True)
+    print("    phases:", {k: round(v, 2) for k, v in sim.stats["phases_s"].items()}, flush=True)
     return wall
 
 

@@ -121,7 +121,8 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
 
     # ---------------------------------------------------------------- the samples
     chunk = stream.time_chunk if stream is not None else 128
-    buf_t, buf_x, buf_u = np.empty(chunk), np.empty((chunk, n)), np.empty((chunk, m))
+    buf_t, buf_x, buf_u = (np.empty(chunk), np.empty((chunk, n)), np.empty((chunk, m))) if stream is not None \
+        else (None, None, None)  # a streamed run's chunk of samples (a held run writes in place)
     filled = 0
     # a held run's arrays, allocated once (the grid plus an exit sample), as simulate's
     held = None if stream is not None else [np.empty(len(t_eval) + 1), np.empty((len(t_eval) + 1, n)),
@@ -134,32 +135,37 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
         nonlocal filled
         if not filled:
             return
+        start = time.perf_counter()
+        if held is not None:  # the rows are in place: their robustness goes next to them
+            rows = slice(total - filled, total)
+            _robustness(plan, controller, held[1][rows], held[3][rows], held[4][rows])
+            phases["samples"] += time.perf_counter() - start
+            filled = 0
+            return
         t_rows, x_rows, u_rows = buf_t[:filled].copy(), buf_x[:filled].copy(), buf_u[:filled].copy()
         times.append(t_rows)
-        start = time.perf_counter()
-        rho_e, rho_s = _robustness(plan, controller, x_rows)
+        rho_e, rho_s = np.empty((filled, A)), np.empty((filled, A))
+        _robustness(plan, controller, x_rows, rho_e, rho_s)
         phases["samples"] += time.perf_counter() - start
-        if stream is not None:
-            start = time.perf_counter()
-            stream.write(t_rows, x_rows, u_rows, rho_e, rho_s)
-            phases["writing"] += time.perf_counter() - start
-        else:
-            for array, rows in zip(held, (t_rows, x_rows, u_rows, rho_e, rho_s)):
-                array[total - len(t_rows):total] = rows
+        start = time.perf_counter()
+        stream.write(t_rows, x_rows, u_rows, rho_e, rho_s)
+        phases["writing"] += time.perf_counter() - start
         filled = 0
 
     last = [-np.inf]
+    row_t, row_x, row_u = (buf_t, buf_x, buf_u) if held is None else held[:3]
 
     def put(tk, xk, u):
         nonlocal filled, total
         if total and tk <= last[0]:  # an exit at the last sample's time adds no sample
             return
         last[0] = tk
-        buf_t[filled], buf_x[filled] = tk, xk
+        r = filled if held is None else total
+        row_t[r], row_x[r] = tk, xk
         if len(live_cols):
             u = u.copy()
             u[live_cols] = controller.inputs(np.asarray(xk, float), tk)[live_cols]
-        buf_u[filled] = u
+        row_u[r] = u
         filled += 1
         total += 1
         if filled == chunk:
@@ -235,12 +241,11 @@ def network_of(plan: Plan, x0: np.ndarray) -> Network | None:
                    net.loss, net.seed)
 
 
-def _robustness(plan: Plan, loop, X: np.ndarray):
-    """``(rho_exact, rho_smooth)`` ``(K, A)`` of the sample rows ``X`` (as ``sample_signals``)."""
-    A = plan.layout.n_agents
-    rho_e = np.full((len(X), A), np.inf)
-    rho_s = np.full((len(X), A), np.inf)
+def _robustness(plan: Plan, loop, X: np.ndarray, rho_e: np.ndarray, rho_s: np.ndarray) -> None:
+    """``rho_exact``, ``rho_smooth`` ``(K, A)`` of the sample rows ``X`` written into ``rho_e``,
+    ``rho_s`` (inf for ``true`` tasks), as ``sample_signals`` computes them."""
+    rho_e[...] = np.inf
+    rho_s[...] = np.inf
     for task in plan.tasks:
         rho_e[:, task.agents] = robustness.exact(task, X)
         rho_s[:, task.agents] = robustness.smooth(task, X, loop.smoothing)
-    return rho_e, rho_s
