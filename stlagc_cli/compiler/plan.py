@@ -109,6 +109,8 @@ class Plan:
     #: where the file sets ``options.simulation.resolution`` and ``.horizon`` (the keys it sets)
     option_spans: dict[str, Span] = dataclasses.field(default_factory=dict)
 
+    control: object | None = None  # compiler.control.ControlPlan: sampled-data control and the network, or None
+
     def samples_span(self, options) -> Span:
         """Where a refusal of the run's sample count points: the file's ``resolution`` when the
         run uses it, else its ``horizon`` when the run uses that, else the whole file (both
