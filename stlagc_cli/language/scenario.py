@@ -112,7 +112,7 @@ class FunnelPolicy(Strict):
 class SimulationOptions(Strict):
     horizon: Finite | None = Field(None, gt=0.0)
     margin: Finite = Field(5.0, ge=0.0, description="added to the longest task horizon")
-    solver: Literal["BDF", "Radau", "LSODA", "RK45", "DOP853"] = "BDF"
+    solver: Literal["BDF", "Radau", "LSODA", "RK45", "DOP853", "CVODE"] = "BDF"
     rtol: Finite = Field(1e-6, ge=1e-13, lt=1.0, description="below 100 machine epsilons scipy would warn and raise it")
     atol: Finite = Field(1e-8, gt=0.0)
     newton_tol: Finite | None = Field(
@@ -153,7 +153,7 @@ def simulation_options(base: SimulationOptions, **overrides) -> SimulationOption
     except ValidationError as exc:
         err = exc.errors()[0]
         name = ".".join(str(p) for p in err["loc"])
-        allowed = {"solver": "BDF, Radau, LSODA, RK45 or DOP853"}.get(name, "see 'stlagc simulate --help'")
+        allowed = {"solver": "BDF, Radau, LSODA, RK45, DOP853 or CVODE (needs scikit-sundae)"}.get(name, "see 'stlagc simulate --help'")
         raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {_describe(err)[1]}",
                                hint=allowed)) from None
 

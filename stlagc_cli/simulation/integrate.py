@@ -39,6 +39,7 @@ from .controller import ClosedLoop
 from .deployment import DeployedLoop, disturbance_signal
 from .background import BACKGROUND_MIN_STATES, BackgroundSink
 from .banded import BANDED_MIN_STATES, BandedLU
+from .cvode import cvode_run
 from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
@@ -228,9 +229,13 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         background, rows = background_sampler(plan, loop, stream, phases)
         sink = background.put
     try:
-        t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
-                                               options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                               rows, phases)
+        if options.solver == "CVODE":  # SUNDIALS (simulation/cvode.py), its own linear solver and Jacobian
+            t, X, stop, steps, solver, jac = cvode_run(rhs, margin, x0, horizon, t_eval, options, coloured,
+                                                       sparsity(plan), sink, rows, phases, Span(plan.file, 0, 0, 0, 0))
+        else:
+            t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
+                                                   options.rtol, options.atol, kwargs, options.max_steps, sink,
+                                                   rows, phases)
         if background is not None:
             background.close()
     except BaseException:
@@ -259,13 +264,15 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
-             "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
+             "lu_decompositions": None if getattr(solver, "nlu", 0) is None else int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
              "phases_s": dict(phases, other=max(0.0, wall - sum(v for k, v in phases.items() if k not in concurrent))),
              "sampling": "background" if background is not None else "inline",
              "status": "ok" if success else "stopped", "message": message,
              "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
              "saturation": list(options.saturation) if options.saturation is not None else None,
              "on_funnel_exit": options.on_funnel_exit}
+    if options.solver == "CVODE":
+        stats["linear_solver"] = solver.linear_solver
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
                             tuple(left), run_setup(plan, options, deployment, plant))
 
