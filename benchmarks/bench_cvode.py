@@ -19,7 +19,7 @@ with the coloured Jacobian), ``CVODE-q2`` (CVODE capped at order 2), ``CVODE-noS
 Usage::
 
     python benchmarks/bench_cvode.py [--cases example1 robots rooms1000 rooms1000_valve rooms10000]
-        [--repeat 2] [--json BENCH.json]
+        [--repeat 3] [--json BENCH.json]
 """
 
 from __future__ import annotations
@@ -39,14 +39,16 @@ from _run import ROOT, in_subprocess  # noqa: E402
 
 VALVE = "    inputs: {lower: [0], upper: [1]}          # the valve nu in [0, 1] (Sec. V-A)\n"
 
-#: case -> (spec, N or None, solvers compared)
+#: case -> (spec, N or None, solvers compared, most paired rounds: a run of minutes, whose
+#: ratio is far from 1, is not repeated)
 CASES = {
-    "example1": ("specs/example1.yaml", None, ("LeanBDF", "CVODE", "CVODE-q2", "Radau")),
-    "robots": ("specs/robots.yaml", None, ("LeanBDF", "CVODE", "CVODE-q2", "CVODE-noSLD", "Radau")),
-    "rooms1000": ("specs/rooms.yaml", 1000, ("LeanBDF", "CVODE", "CVODE-sparse")),
-    "rooms1000_valve": ("valve", 1000, ("LeanBDF", "CVODE", "CVODE-sparse")),
-    "rooms10000": ("specs/rooms.yaml", 10_000, ("LeanBDF", "CVODE", "CVODE-sparse")),
-    "rooms100000": ("specs/rooms.yaml", 100_000, ("LeanBDF", "CVODE")),
+    "example1": ("specs/example1.yaml", None, ("LeanBDF", "CVODE", "CVODE-q2", "Radau"), 3),
+    "robots": ("specs/robots.yaml", None, ("LeanBDF", "CVODE", "CVODE-q2", "CVODE-noSLD", "Radau"), 2),
+    "rooms1000": ("specs/rooms.yaml", 1000, ("LeanBDF", "CVODE", "CVODE-q2", "CVODE-sparse"), 2),
+    "rooms1000_valve": ("valve", 1000, ("LeanBDF", "CVODE", "CVODE-q2", "CVODE-sparse"), 1),
+    "rooms10000": ("specs/rooms.yaml", 10_000, ("LeanBDF", "CVODE", "CVODE-sparse"), 2),
+    "rooms10000_valve": ("valve", 10_000, ("LeanBDF", "CVODE"), 1),
+    "rooms100000": ("specs/rooms.yaml", 100_000, ("LeanBDF", "CVODE"), 1),
 }
 
 #: solver -> (options.simulation.solver, CVODE linear solver, CVODE settings)
@@ -119,12 +121,13 @@ def one(case: str, repeat: int, ref_rtol: float, ref_max_states: int) -> dict:
     from stlagc_cli import pipeline
     from stlagc_cli.simulation import cvode
 
-    spec, n, solvers = CASES[case]
+    spec, n, solvers, rounds = CASES[case]
     res = pipeline.check(_spec(case), {} if n is None else {"N": float(n)})
     assert res.ok, case
     if not cvode.available():
         solvers = tuple(s for s in solvers if not s.startswith("CVODE"))
     best: dict[str, dict] = {}
+    repeat = min(repeat, rounds)
     for _ in range(repeat):  # A, B, A, B: paired rounds
         for name in solvers:
             r = _run(res, name)
@@ -179,8 +182,9 @@ def phases(results: list[dict]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=["example1", "robots", "rooms1000", "rooms1000_valve",
-                                                   "rooms10000"], choices=sorted(CASES))
-    ap.add_argument("--repeat", type=int, default=2, help="paired rounds per case (best wall time kept)")
+                                                   "rooms10000", "rooms100000"], choices=sorted(CASES))
+    ap.add_argument("--repeat", type=int, default=3, help="paired rounds per case, at most the case's own "
+                    "(best wall time kept)")
     ap.add_argument("--ref-rtol", type=float, default=1e-10)
     ap.add_argument("--ref-max-states", type=int, default=1000)
     ap.add_argument("--json", type=Path, default=None, help="write the numbers here")

@@ -14,10 +14,17 @@ with a new ``gamma`` instead of re-evaluating ``J``). The run is the one
 * ``max_steps`` bounds the total number of internal steps (``CVodeSetMaxNumSteps`` with what
   is left of the budget before each output time);
 * the linear solver is chosen from the size and the graphs' pattern
-  (:func:`linear_solver`): dense LAPACK with the coloured Jacobian for a small team, a band
+  (:func:`linear_solver`): SUNDIALS' dense LU with the coloured Jacobian for a small team, a band
   solver in reverse Cuthill-McKee order (the order :class:`~stlagc_cli.simulation.banded.BandedLU`
   uses; CVODE's band difference quotient then needs ``kl + ku + 1`` right-hand sides per
-  Jacobian) when the reordered pattern is narrow, else SuperLU_MT with the coloured Jacobian.
+  Jacobian) when the reordered pattern is narrow, else SuperLU_MT with the coloured Jacobian;
+* BDF stability limit detection is on (``CVodeSetStabLimDet``): the robots' loop has
+  oscillatory modes that orders 3-5 of BDF, not A-stable, do not damp; without it CVODE
+  crawls into the step budget there (BENCHMARKS.md, issue 26).
+
+The numbers differ from LeanBDF's by the two integrators' errors (both converge to the same
+run as the tolerances shrink; tests/test_cvode.py), so CVODE is not the default anywhere:
+it wins no size class clearly (BENCHMARKS.md).
 
 scikit-sundae reports only the right-hand sides and Jacobians; the steps and the
 factorisations (``CVodeGetNumSteps``, ``CVodeGetNumLinSolvSetups``) and the step budget are
@@ -36,9 +43,8 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-from .banded import BANDED_MAX_WIDTH
+from .banded import BANDED_MAX_WIDTH, BandedLU
 from .jacobian import DENSE_LIMIT
 
 #: the linear solvers :func:`integrate_cvode` can use (``"auto"``: :func:`linear_solver`)
@@ -116,17 +122,10 @@ class _Memory:
 
 
 def rcm_band(pattern: sp.spmatrix) -> tuple[np.ndarray, int, int]:
-    """``(perm, kl, ku)``: the reverse Cuthill-McKee order of ``pattern`` (n, n) (diagonal
-    included) and the sub-/super-diagonals of the pattern in that order."""
-    n = pattern.shape[0]
-    coo = sp.coo_matrix(pattern)
-    rows, cols = np.concatenate([coo.row, np.arange(n)]), np.concatenate([coo.col, np.arange(n)])
-    P = sp.csr_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
-    perm = np.asarray(reverse_cuthill_mckee(P, symmetric_mode=False), np.int64)
-    inv = np.empty_like(perm)
-    inv[perm] = np.arange(n)
-    d = inv[rows] - inv[cols]
-    return perm, int(max(d.max(), 0)), int(max(-d.min(), 0))
+    """``(perm, kl, ku)``: the reverse Cuthill-McKee order of ``pattern`` (n, n) and its sub-
+    and super-diagonals in that order, as :class:`BandedLU` (LeanBDF's band LU) computes them."""
+    band = BandedLU(pattern)
+    return band.perm, band.kl, band.ku
 
 
 def linear_solver(n: int, pattern: sp.spmatrix | None) -> str:
@@ -178,7 +177,8 @@ def integrate_cvode(fun, margin, x0, horizon, t_eval, rtol, atol, jac=None, patt
     :func:`stlagc_cli.simulation.integrate._integrate` does with scipy: the samples at
     ``t_eval`` (K,), a stop at the first zero of ``margin(t, x)`` (falling), ``max_steps``,
     ``sink``. Returns ``(t, x, stop, steps, status)`` with ``x`` (K', n) or None (streamed),
-    ``stop = (t_exit, x_exit)`` or None, ``status`` a :class:`CVODEStatus`.
+    ``stop = (t_exit, x_exit)`` or None, ``steps`` CVODE's internal steps (None when its memory
+    could not be read), ``status`` a :class:`CVODEStatus`.
 
     ``jac(t, x)`` is the coloured Jacobian (:class:`~stlagc_cli.simulation.jacobian.ColouredJacobian`):
     dense for the dense solver, sparse on ``pattern`` (n, n) for the sparse one; the band
@@ -260,9 +260,9 @@ def integrate_cvode(fun, margin, x0, horizon, t_eval, rtol, atol, jac=None, patt
         status.nlu = memory.count("CVodeGetNumLinSolvSetups") if memory is not None else None
         status.njev = (memory.count("CVodeGetNumJacEvals") if memory is not None else None) or 0
         if sink is None:
-            return ts[:row], xs[:row], stop, steps or 0, status
+            return ts[:row], xs[:row], stop, steps, status
         sink(ts[base:row], xs[:row - base])
-        return ts[:row], None, stop, steps or 0, status
+        return ts[:row], None, stop, steps, status
 
     put(0.0, x0)
     if margin(0.0, x0) <= 0.0:  # already at the edge: stopped at t = 0, as _integrate does
