@@ -23,8 +23,10 @@ with a new ``gamma`` instead of re-evaluating ``J``). The run is the one
   crawls into the step budget there (BENCHMARKS.md, issue 26).
 
 The numbers differ from LeanBDF's by the two integrators' errors (both converge to the same
-run as the tolerances shrink; tests/test_cvode.py), so CVODE is not the default anywhere:
-it wins no size class clearly (BENCHMARKS.md).
+run as the tolerances shrink; tests/test_cvode.py). CVODE is not the default: it is faster
+from 10^4 states (0.2-0.8x on the rooms) but slower or even on small teams and 10^3 rooms
+(7.5x slower under the valve limit there), and the default must be reproducible by
+``compile --emit``, which does not copy this module (BENCHMARKS.md, issue 26).
 
 scikit-sundae reports only the right-hand sides and Jacobians; the steps and the
 factorisations (``CVodeGetNumSteps``, ``CVodeGetNumLinSolvSetups``) and the step budget are
@@ -60,7 +62,7 @@ def available() -> bool:
     return True
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class CVODEStatus:
     """What :func:`stlagc_cli.simulation.kernel.run_outcome` and the statistics read of a
     finished CVODE run (the attributes scipy's solvers have).
@@ -130,8 +132,8 @@ def rcm_band(pattern: sp.spmatrix) -> tuple[np.ndarray, int, int]:
 
 def linear_solver(n: int, pattern: sp.spmatrix | None) -> str:
     """The linear solver of a run of ``n`` states with Jacobian pattern ``pattern``: dense up
-    to ``DENSE_LIMIT`` states (LAPACK on a few dozen states costs less than sparse
-    bookkeeping), band when the pattern in reverse Cuthill-McKee order has at most
+    to ``DENSE_LIMIT`` states (a dense LU of a few dozen states costs less than sparse
+    bookkeeping, as for LeanBDF), band when the pattern in reverse Cuthill-McKee order has at most
     ``BANDED_MAX_WIDTH`` sub- and super-diagonals, else sparse."""
     if n <= DENSE_LIMIT or pattern is None:
         return "dense"
@@ -166,8 +168,8 @@ def cvode_run(rhs, margin, x0, horizon, t_eval, options, coloured, pattern, sink
     t, X, stop, steps, status = integrate_cvode(rhs, margin, x0, horizon, t_eval, options.rtol, options.atol,
                                                 timed_jac, pattern, options.max_steps, sink, rows, phases, kind,
                                                 settings)
-    if jac is not None:
-        status.njev = jac.evaluations
+    if jac is not None:  # CVODE counts only the Jacobians it asks jacfn for: the same number
+        status = dataclasses.replace(status, njev=jac.evaluations)
     return t, X, stop, steps, status, jac
 
 
@@ -252,21 +254,20 @@ def integrate_cvode(fun, margin, x0, horizon, t_eval, rtol, atol, jac=None, patt
         ts[row], xs[row - base] = tk, xk
         row += 1
 
-    status = CVODEStatus("finished", 0.0, linear_solver=kind)
-    memory = None
+    memory = None  # read once CVODE is set up (_Memory)
 
-    def finish(stop):
-        steps = memory.count("CVodeGetNumSteps") if memory is not None else None
-        status.nlu = memory.count("CVodeGetNumLinSolvSetups") if memory is not None else None
-        status.njev = (memory.count("CVodeGetNumJacEvals") if memory is not None else None) or 0
+    def finish(stop, outcome="finished", t_end=horizon, message=""):
+        counts = (0, 0, 0) if memory is None else tuple(memory.count(name) for name in (
+            "CVodeGetNumSteps", "CVodeGetNumLinSolvSetups", "CVodeGetNumJacEvals"))  # None: unread
+        status = CVODEStatus(outcome, float(t_end), counts[2] or 0, counts[1], kind, message)
         if sink is None:
-            return ts[:row], xs[:row], stop, steps, status
+            return ts[:row], xs[:row], stop, counts[0], status
         sink(ts[base:row], xs[:row - base])
-        return ts[:row], None, stop, steps, status
+        return ts[:row], None, stop, counts[0], status
 
     put(0.0, x0)
     if margin(0.0, x0) <= 0.0:  # already at the edge: stopped at t = 0, as _integrate does
-        return finish((0.0, x0.copy()))
+        return finish((0.0, x0.copy()), t_end=0.0)
     y0 = x0[perm] if perm is not None else x0
     solver.init_step(0.0, y0)
     memory = _Memory(solver)
@@ -275,32 +276,26 @@ def integrate_cvode(fun, margin, x0, horizon, t_eval, rtol, atol, jac=None, patt
     outputs = [float(tk) for tk in t_eval[start:]]
     if not outputs or outputs[-1] < horizon:
         outputs.append(None)  # on to the horizon without a sample, as scipy's run does
+    t_now = 0.0
     for tk in outputs:
         if max_steps is not None:
             done = memory.count("CVodeGetNumSteps")
-            if done is not None:
-                if done >= max_steps:
-                    status.status, status.t = "step budget", solver_time(memory, status.t)
-                    return finish(None)
-                memory.limit_steps(max_steps - done)
-            else:
-                memory.limit_steps(max_steps)  # unread: the budget per output time
+            if done is not None and done >= max_steps:
+                return finish(None, "step budget", solver_time(memory, t_now))
+            memory.limit_steps(max_steps - done if done is not None else max_steps)  # unread: per output time
         result = solver.step(horizon if tk is None else tk, "normal", horizon)
-        status.t = float(result.t)
+        t_now = float(result.t)
         if result.status == 2:  # CV_ROOT_RETURN: the margin reached 0
-            te, xe = float(result.t), state(result.y)
-            if te > ts[row - 1]:
-                put(te, xe)
-            return finish((te, np.array(xe, float)))
+            xe = state(result.y)
+            if t_now > ts[row - 1]:
+                put(t_now, xe)
+            return finish((t_now, np.array(xe, float)), t_end=t_now)
         if result.status == -1:  # CV_TOO_MUCH_WORK: the step budget
-            status.status = "step budget"
-            return finish(None)
+            return finish(None, "step budget", t_now)
         if result.status < 0:
-            status.status, status.flag_message = "failed", str(result.message)
-            return finish(None)
+            return finish(None, "failed", t_now, str(result.message))
         if tk is not None:
             put(tk, state(result.y))
-    status.t = horizon
     return finish(None)
 
 
