@@ -47,6 +47,7 @@ CASES = {
     "rooms1000": ("specs/rooms.yaml", 1000, ("LeanBDF", "CVODE", "CVODE-q2", "CVODE-sparse"), 2),
     "rooms1000_valve": ("valve", 1000, ("LeanBDF", "CVODE", "CVODE-q2", "CVODE-sparse"), 1),
     "rooms10000": ("specs/rooms.yaml", 10_000, ("LeanBDF", "CVODE", "CVODE-sparse"), 2),
+    "rooms3000_valve": ("valve", 3000, ("LeanBDF", "CVODE"), 1),
     "rooms10000_valve": ("valve", 10_000, ("LeanBDF", "CVODE"), 1),
     "rooms100000": ("specs/rooms.yaml", 100_000, ("LeanBDF", "CVODE"), 1),
 }

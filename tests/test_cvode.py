@@ -196,6 +196,26 @@ def test_ten_thousand_states_on_the_band_path():
     assert sim.stats["lu_decompositions"] >= sim.stats["jacobian_evaluations"]
 
 
+@needs_cvode
+@pytest.mark.parametrize("linsolver", ["sparse", "dense"])
+def test_the_coloured_jacobian_drives_cvodes_sparse_and_dense_solvers(monkeypatch, linsolver):
+    """Rooms N = 20 on SuperLU_MT and on the dense LU, both fed the graph-coloured Jacobian
+    (one right-hand side per colour): at rtol 1e-10 the smallest robustness of the reference
+    within 1e-6, each Jacobian counted by the coloured difference."""
+    import functools
+
+    from stlagc_cli.simulation import integrate
+
+    result = pipeline.check(SPECS / "rooms.yaml", {"N": 20.0})
+    ref = simulate(result.plan, result.funnels, options=_options(result, **TIGHT))
+    monkeypatch.setattr(integrate, "cvode_run", functools.partial(integrate.cvode_run, linsolver=linsolver))
+    sim = simulate(result.plan, result.funnels, options=_options(result, solver="CVODE", **TIGHT))
+    assert sim.success and sim.stats["linear_solver"] == linsolver
+    assert sim.stats["colours"] >= 1 and sim.stats["jacobian_evaluations"] > 0
+    assert sim.stats["phases_s"]["jacobian"] > 0
+    assert abs(_min_robustness(result, sim) - _min_robustness(result, ref)) <= 1e-6
+
+
 def _pattern(result):
     from stlagc_cli.simulation.jacobian import sparsity
 
@@ -207,7 +227,7 @@ def test_cvode_without_scikit_sundae_is_a_located_bad_option(monkeypatch):
     result = pipeline.check(SPECS / "example1.yaml", {})
     with pytest.raises(UsageError) as err:
         simulate(result.plan, result.funnels, options=_options(result, solver="CVODE"))
-    assert err.value.codes == ("bad-option",) or "bad-option" in err.value.codes
+    assert err.value.codes == ["bad-option"]
     d = err.value.diagnostics[0]
     assert "scikit-sundae" in d.message and "stlagc[cvode]" in (d.hint or "")
     assert d.span.file == result.plan.file
