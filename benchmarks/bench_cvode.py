@@ -122,7 +122,7 @@ def one(case: str, repeat: int, ref_rtol: float, ref_max_states: int) -> dict:
     from stlagc_cli import pipeline
     from stlagc_cli.simulation import cvode
 
-    spec, n, solvers, rounds = CASES[case]
+    _, n, solvers, rounds = CASES[case]
     res = pipeline.check(_spec(case), {} if n is None else {"N": float(n)})
     assert res.ok, case
     if not cvode.available():
@@ -147,8 +147,8 @@ def _fmt(v, spec=""):
 
 
 def table(results: list[dict]) -> str:
-    lines = ["| case | states | solver | lin. solver | steps | rhs | Jacobians | LUs | wall s | x LeanBDF | "
-             "peak MiB | min robustness | vs reference | within 1e-6 | status |",
+    lines = [("| case | states | solver | lin. solver | steps | rhs | Jacobians | LUs | wall s | x LeanBDF | "
+              "peak MiB | min robustness | vs reference | within 1e-6 | status |"),
              "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
     for c in results:
         base = next((r for r in c["runs"] if r["solver"] == "LeanBDF"), None)

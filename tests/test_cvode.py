@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from stlagc_cli import pipeline
 from stlagc_cli.diagnostics import StlagcError, UsageError
@@ -165,8 +166,7 @@ def test_streamed_samples_are_the_held_ones():
     assert np.array_equal(np.concatenate([t for t, _ in chunks]), held[0])
     assert np.array_equal(np.concatenate([x for _, x in chunks]), held[1])
     assert np.array_equal(held[0], t_eval) and held[4].status == "finished"
-    from scipy.integrate import solve_ivp  # the same problem by scipy's Radau, far tighter
-
+    # the same problem by scipy's Radau, far tighter
     exact = solve_ivp(fun, (0.0, 3.0), [1.0, 0.0], method="Radau", t_eval=t_eval, rtol=1e-12, atol=1e-14).y.T
     assert np.max(np.abs(held[1] - exact)) < 1e-6
 

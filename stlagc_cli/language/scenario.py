@@ -153,7 +153,8 @@ def simulation_options(base: SimulationOptions, **overrides) -> SimulationOption
     except ValidationError as exc:
         err = exc.errors()[0]
         name = ".".join(str(p) for p in err["loc"])
-        allowed = {"solver": "BDF, Radau, LSODA, RK45, DOP853 or CVODE (needs scikit-sundae)"}.get(name, "see 'stlagc simulate --help'")
+        allowed = {"solver": "BDF, Radau, LSODA, RK45, DOP853 or CVODE (needs scikit-sundae)"}.get(
+            name, "see 'stlagc simulate --help'")
         raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {_describe(err)[1]}",
                                hint=allowed)) from None
 

@@ -231,7 +231,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     try:
         if options.solver == "CVODE":  # SUNDIALS (simulation/cvode.py), its own linear solver and Jacobian
             t, X, stop, steps, solver, jac = cvode_run(rhs, margin, x0, horizon, t_eval, options, coloured,
-                                                       sparsity(plan), sink, rows, phases, Span(plan.file, 0, 0, 0, 0))
+                                                       sparsity(plan), sink, rows, phases,
+                                                       Span(plan.file, 0, 0, 0, 0))
         else:
             t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                                    options.rtol, options.atol, kwargs, options.max_steps, sink,
@@ -264,7 +265,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
-             "lu_decompositions": None if getattr(solver, "nlu", 0) is None else int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
+             "lu_decompositions": None if getattr(solver, "nlu", 0) is None else int(getattr(solver, "nlu", 0)),
+             "steps": steps, "wall_time_s": wall,
              "phases_s": dict(phases, other=max(0.0, wall - sum(v for k, v in phases.items() if k not in concurrent))),
              "sampling": "background" if background is not None else "inline",
              "status": "ok" if success else "stopped", "message": message,
