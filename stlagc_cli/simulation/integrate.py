@@ -40,10 +40,12 @@ from .deployment import DeployedLoop, disturbance_signal
 from .background import BACKGROUND_MIN_STATES, BackgroundSink
 from .between import StepInterpolants
 from .banded import BANDED_MIN_STATES, BandedLU
+from .cvode import cvode_run
 from .funnel_bounds import funnel_bounds
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
 from ..compiler.budget import refuse_if_too_large
+from ..diagnostics import Span
 from ..language.scenario import SimulationOptions
 from ..analysis.synthesis import Funnels
 
@@ -240,9 +242,15 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         sink = background.put
     between = StepInterpolants(plan, plan.layout.n_state)
     try:
-        t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
-                                               options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                               rows, phases, between.keeping)
+        if options.solver == "CVODE":  # SUNDIALS (simulation/cvode.py), its own linear solver and Jacobian
+            between = None  # CVODE's interpolant is not kept: the verdict decides on the samples and says so
+            t, X, stop, steps, solver, jac = cvode_run(rhs, margin, x0, horizon, t_eval, options, coloured,
+                                                       sparsity(plan), sink, rows, phases,
+                                                       Span(plan.file, 0, 0, 0, 0))
+        else:
+            t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
+                                                   options.rtol, options.atol, kwargs, options.max_steps, sink,
+                                                   rows, phases, between.keeping)
         if background is not None:
             background.close()
     except BaseException:
@@ -271,13 +279,16 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
              "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
              "colours": int(jac.n_colours) if jac is not None else None,
-             "lu_decompositions": int(getattr(solver, "nlu", 0)), "steps": steps, "wall_time_s": wall,
+             "lu_decompositions": None if getattr(solver, "nlu", 0) is None else int(getattr(solver, "nlu", 0)),
+             "steps": steps, "wall_time_s": wall,
              "phases_s": dict(phases, other=max(0.0, wall - sum(v for k, v in phases.items() if k not in concurrent))),
              "sampling": "background" if background is not None else "inline",
              "status": "ok" if success else "stopped", "message": message,
              "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
              "saturation": list(options.saturation) if options.saturation is not None else None,
              "on_funnel_exit": options.on_funnel_exit}
+    if options.solver == "CVODE":
+        stats["linear_solver"] = solver.linear_solver
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
                             tuple(left), run_setup(plan, options, deployment, plant), between)
 
