@@ -38,7 +38,10 @@ def _options(result, **update):
 
 
 def _min_robustness(result, sim) -> float:
-    return make_verdict(result, sim)["summary"]["min_robustness"]
+    """The smallest robustness on the samples: a CVODE run keeps no step interpolant, so its
+    verdict is the sampled one, and the comparison is made on the same grid for both."""
+    return min(a["robustness_sampled"] for a in make_verdict(result, sim)["agents"]
+               if a["robustness_sampled"] is not None)
 
 
 @pytest.fixture(scope="module")
