@@ -6,7 +6,8 @@
 Needs only Python 3.11+. It
 
 1. creates a virtual environment (``.venv-test`` next to ``pyproject.toml``, or
-   ``$STLAGC_TEST_VENV``) and installs the package with its ``test`` extra into it;
+   ``$STLAGC_TEST_VENV``) and installs the package with its ``test`` extra and the optional
+   solver's (``cvode``: scikit-sundae), so that the suite exercises every solver;
 2. installs Debian's Chromium and ChromeDriver (``apt-get``, as root or through
    password-less ``sudo``) when they are missing, for the report's browser tests;
 3. runs pytest, one process per core (pytest-xdist, at most 4; ``-n 0`` runs in this
@@ -39,7 +40,7 @@ def ensure_venv() -> Path:
     if not python.exists():
         print(f"creating {home}", flush=True)
         venv.EnvBuilder(with_pip=True, clear=True).create(home)
-    run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-e", f"{ROOT}[test]"])
+    run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-e", f"{ROOT}[test,cvode]"])
     return python
 
 
