@@ -17,6 +17,7 @@ import dataclasses
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -101,6 +102,20 @@ class Checking:
     inputs_at_start: np.ndarray | None = None  # (m,) u(x0, 0+), unsaturated
 
 
+_Value = TypeVar("_Value")
+
+
+def _computed(value: _Value | None, field: str) -> _Value:
+    """``value``, a field of :class:`Checking` that an earlier stage of :data:`STAGES` has filled.
+
+    The stages run in the order of :data:`STAGES` and each fills its fields, so a later stage
+    finds them set; None here means a stage was run out of that order (a programming error).
+    """
+    if value is None:
+        raise RuntimeError(f"pipeline stage run before the stage that computes Checking.{field}")
+    return value
+
+
 def _load(s: Checking) -> Checking:
     doc = load_document(s.path, s.text)
     if s.sets:
@@ -109,26 +124,28 @@ def _load(s: Checking) -> Checking:
 
 
 def _compile(s: Checking) -> Checking:
-    plan = compile_scenario(s.doc, s.scenario)
+    doc, scenario = _computed(s.doc, "doc"), _computed(s.scenario, "scenario")  # set by _load
+    plan = compile_scenario(doc, scenario)
     s.diagnostics.extend(plan.warnings)
     if s.x0 is not None:  # another deployment's initial state: the analysis re-tunes the controller for it
         plan = dataclasses.replace(plan, x0=np.asarray(s.x0, float).copy())
-    departure_notes(s.doc, s.scenario, s.diagnostics)  # where the spec departs from the paper's text
+    departure_notes(doc, scenario, s.diagnostics)  # where the spec departs from the paper's text
     return dataclasses.replace(s, plan=plan)
 
 
 def _graphs(s: Checking) -> Checking:
-    return dataclasses.replace(s, graphs=build_graphs(s.plan))
+    return dataclasses.replace(s, graphs=build_graphs(_computed(s.plan, "plan")))  # plan: set by _compile
 
 
 def _conditions(s: Checking) -> Checking:
-    rows, theorem = check_graphs(s.plan, s.graphs, s.diagnostics)
-    rows.append(check_inputs(s.plan, s.diagnostics))
+    plan, graphs = _computed(s.plan, "plan"), _computed(s.graphs, "graphs")  # set by _compile, _graphs
+    rows, theorem = check_graphs(plan, graphs, s.diagnostics)
+    rows.append(check_inputs(plan, s.diagnostics))
     return dataclasses.replace(s, conditions=tuple(rows), theorem=theorem)
 
 
 def _predicates(s: Checking) -> Checking:
-    plan = s.plan
+    plan = _computed(s.plan, "plan")  # set by _compile
     smoothing = robustness.Smoothing.of(plan.options)
     analyses = tuple(analyse_group(t, plan.x0, smoothing) for t in plan.tasks)
     rows = check_predicates(plan, list(analyses), s.diagnostics)
@@ -145,12 +162,14 @@ def _predicates(s: Checking) -> Checking:
 
 
 def _synthesis(s: Checking) -> Checking:
-    plan, col, rho0 = s.plan, s.diagnostics, s.rho0
-    overrides, spans = funnel_overrides(s.doc, s.scenario, plan, col)
-    funnels, u0 = bounded_funnels(plan, rho0, s.rho_opt, overrides, spans, col)  # options.funnel.policy
+    # doc, scenario: set by _load; plan: _compile; theorem: _conditions; rho0, rho_opt: _predicates
+    plan, col = _computed(s.plan, "plan"), s.diagnostics
+    rho0, rho_opt = _computed(s.rho0, "rho0"), _computed(s.rho_opt, "rho_opt")
+    overrides, spans = funnel_overrides(_computed(s.doc, "doc"), _computed(s.scenario, "scenario"), plan, col)
+    funnels, u0 = bounded_funnels(plan, rho0, rho_opt, overrides, spans, col)  # options.funnel.policy
     report_small_headroom(plan, funnels, u0, col)
     report_limits_at_start(plan, u0, col)
-    theorem = s.theorem
+    theorem = _computed(s.theorem, "theorem")
     n_relaxed = int(funnels.relaxed.sum())
     if n_relaxed:
         group, _ = plan.task_of_agent()
@@ -182,22 +201,26 @@ def _synthesis(s: Checking) -> Checking:
 def _assumptions(s: Checking) -> Checking:
     """Assumptions that need the funnels: assmprho2 (ii) at x0 (moot for agents without a
     funnel) and assmp:lipschitz over each funnel's region."""
-    rows = (check_own_gradient(s.plan, s.diagnostics, s.funnels.failed),
-            check_input_region(s.plan, s.funnels, s.diagnostics))
+    plan, funnels = _computed(s.plan, "plan"), _computed(s.funnels, "funnels")  # set by _compile, _synthesis
+    rows = (check_own_gradient(plan, s.diagnostics, funnels.failed),
+            check_input_region(plan, funnels, s.diagnostics))
     return dataclasses.replace(s, conditions=s.conditions + rows)
 
 
 def _contracts(s: Checking) -> Checking:
     """Every agent's contract (its guarantee is its funnel, its assumption its adversarial
     neighbours' guarantees), in terms of the synthesised funnels and the theorem that applies."""
-    return dataclasses.replace(s, contracts=build_contracts(s.plan.layout.agent_ids(), s.graphs, s.funnels, s.theorem))
+    # plan: set by _compile; graphs: _graphs; theorem: _conditions (then _synthesis); funnels: _synthesis
+    plan, graphs = _computed(s.plan, "plan"), _computed(s.graphs, "graphs")
+    funnels, theorem = _computed(s.funnels, "funnels"), _computed(s.theorem, "theorem")
+    return dataclasses.replace(s, contracts=build_contracts(plan.layout.agent_ids(), graphs, funnels, theorem))
 
 
-def _check_plant(s: Checking, parameters: dict[str, float]) -> None:
+def _check_plant(doc: Document, plan: Plan, parameters: dict[str, float]) -> None:
     """Compile the plant of ``deployment.parameters`` as ``simulate`` will; its errors are
     raised at their places, each saying which deployed values led to it."""
     try:
-        compile_plant(s.doc.text, s.plan.file, dict(s.plan.parameters) | parameters)
+        compile_plant(doc.text, plan.file, dict(plan.parameters) | parameters)
     except StlagcError as exc:
         values = ", ".join(f"{k} = {v:g}" for k, v in parameters.items())
         raise StlagcError([dataclasses.replace(d, message=f"with deployment.parameters {values}: {d.message}")
@@ -207,14 +230,17 @@ def _check_plant(s: Checking, parameters: dict[str, float]) -> None:
 def _deployment(s: Checking) -> Checking:
     """The ``deployment:`` and ``sweep:`` sections resolved against the plan (their mistakes are
     located errors like any other; a campaign's design is checked here, not first in ``sweep``)."""
-    deployment = design = None
+    # doc, scenario: set by _load; plan: _compile
+    doc, scenario, plan = _computed(s.doc, "doc"), _computed(s.scenario, "scenario"), _computed(s.plan, "plan")
+    deployment: DeploymentPlan | None = None
+    design: Design | None = None
     try:
-        if s.scenario.deployment is not None:
-            deployment = resolve_deployment(s.doc, s.scenario.deployment, s.plan)
+        if scenario.deployment is not None:
+            deployment = resolve_deployment(doc, scenario.deployment, plan)
             if deployment.parameters:  # the plant simulate will build: its model's refusals, here
-                _check_plant(s, deployment.parameters)
-        if s.scenario.sweep is not None:
-            design = design_of(s.doc, s.scenario.sweep, s.plan)
+                _check_plant(doc, plan, deployment.parameters)
+        if scenario.sweep is not None:
+            design = design_of(doc, scenario.sweep, plan)
     except StlagcError as exc:
         s.diagnostics.extend(exc.diagnostics)
     return dataclasses.replace(s, deployment=deployment, design=design)
@@ -263,9 +289,11 @@ def check(path: str | Path, sets: Mapping[str, float] | None = None, *, text: st
         t0 = time.perf_counter()
         s = stage(s)
         timings[name] = time.perf_counter() - t0
-    return CheckResult(s.plan, s.graphs, s.analyses, s.funnels, s.conditions, s.theorem,
-                       tuple(s.diagnostics.items), s.rho0_exact, timings, s.doc.text, s.deployment, s.design,
-                       s.contracts, s.inputs_at_start)
+    # every stage has run, so every field it computes is set
+    return CheckResult(_computed(s.plan, "plan"), _computed(s.graphs, "graphs"), s.analyses,
+                       _computed(s.funnels, "funnels"), s.conditions, _computed(s.theorem, "theorem"),
+                       tuple(s.diagnostics.items), _computed(s.rho0_exact, "rho0_exact"), timings,
+                       _computed(s.doc, "doc").text, s.deployment, s.design, s.contracts, s.inputs_at_start)
 
 
 #: The front end: what a deployment's plant needs (its model compiled with other parameters).
@@ -289,7 +317,7 @@ def compile_plant(text: str, file: str, sets: Mapping[str, float]) -> Plan:
     s = Checking(file, sets, Collector(), text)
     for _, stage in FRONT_END:
         s = stage(s)
-    return s.plan
+    return _computed(s.plan, "plan")  # the front end ends with _compile
 
 
 def check_text(text: str, file: str, sets: Mapping[str, float] | None = None) -> CheckResult:

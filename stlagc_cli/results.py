@@ -149,7 +149,8 @@ def load_directory(directory: str | Path):
                                      "scenario directly with `stlagc report SPEC.yaml`"))
     check = _read_results_json(d / CHECK)
     verdict = _read_results_json(d / VERDICT) if (d / VERDICT).is_file() else None
-    arrays, attrs = {}, {}
+    arrays: dict[str, object] = {}  # name -> lazy zarr.Array (outputs.store.read_store)
+    attrs: dict = {}
     if (d / STORE).exists():
         try:
             arrays, attrs = read_store(d / STORE)

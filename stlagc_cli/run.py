@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 
     from .language.scenario import SimulationOptions
     from .pipeline import CheckResult
+    from .report.campaign import CampaignReport
     from .simulation.integrate import SimulationResult
 
 __all__ = ["RunOptions", "RunResult", "run", "run_checked", "resolve_simulation_options", "ReportResult",
@@ -111,7 +112,9 @@ class RunResult:
         text = f"{s['satisfied']} of {s['total']} tasks satisfied"
         if s.get("unverified"):
             text += f"; {s['unverified']} not verified (their windows reach past t = {s['end_time']})"
-        return text if self.simulation.success else f"{text}; {self.simulation.message}"
+        sim = self.simulation
+        assert sim is not None  # run_checked makes a verdict only from a simulation
+        return text if sim.success else f"{text}; {sim.message}"
 
     def to_xarray(self):
         """The sampled run as an ``xarray.Dataset`` (dims time, column, input, agent): :func:`stlagc_cli.outputs.results_dir.to_xarray`."""
@@ -256,13 +259,15 @@ class ReportResult:
 
 
 def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float] | None = None, *,
-                simulate: bool = True, progress: bool = False, focus: Sequence[int] = ()) -> ReportResult:
+                simulate: bool = True, progress: bool = False,
+                focus: Sequence[int] = ()) -> ReportResult | CampaignReport:
     """Write the self-contained HTML report of ``source`` to ``output``.
 
     Parameters
     ----------
     source : a scenario YAML file (checked, and simulated when ``simulate``), or a results
-        directory written by :func:`run` / ``stlagc simulate`` (read as it is).
+        directory written by :func:`run` / ``stlagc simulate`` (read as it is), or a campaign
+        directory written by ``stlagc sweep`` (its own page: a ``CampaignReport`` is returned).
     output : the HTML file to create or replace (written all or nothing).
     sets : parameter overrides, for a scenario source.
     simulate : for a scenario source: simulate it, so that the report shows the run.

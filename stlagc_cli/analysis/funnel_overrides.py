@@ -21,7 +21,7 @@ __all__ = ["funnel_overrides"]
 
 
 def funnel_overrides(doc: Document, scenario: Scenario, plan: Plan,
-                     col: Collector) -> tuple[dict[str, np.ndarray], dict[str, Span]]:
+                     col: Collector) -> tuple[dict[str, np.ndarray], dict[str, OverrideSpans]]:
     """The user's funnel parameters, per agent.
 
     Returns
@@ -35,7 +35,7 @@ def funnel_overrides(doc: Document, scenario: Scenario, plan: Plan,
     """
     A = plan.layout.n_agents
     arrays: dict[str, np.ndarray] = {}
-    spans: dict = {}
+    spans: dict[str, tuple[np.ndarray, list[Span]]] = {}  # name -> (entry per agent, each entry's span)
     for k, (spec, fam) in enumerate(zip(scenario.agents, plan.layout.families)):
         if spec.funnel is None:
             continue
@@ -51,9 +51,10 @@ def funnel_overrides(doc: Document, scenario: Scenario, plan: Plan,
                 if origin is None:
                     span = doc.span_of(base + ("for",))
                     origin = TextOrigin(span.file, ((span.line, span.column),), str(value))
-                ids = parse_ids(origin, scope, col)
-                if ids is None:
+                selected = parse_ids(origin, scope, col)
+                if selected is None:
                     continue
+                ids = selected
                 if not members_only(col, ids, fam, "funnel override", doc.span_of(base + ("for",))):
                     continue
             agents = plan.layout.agent_index(ids)

@@ -102,7 +102,9 @@ def find_cycle(n: int, edges: np.ndarray) -> tuple[int, ...] | None:
     start = min(members)
     # Walk successors until a vertex repeats: inside a strongly connected component this
     # always closes a cycle, found in O(size) steps.
-    path, seen, v = [], {}, start
+    path: list[int] = []
+    seen: dict[int, int] = {}  # vertex -> its index in path
+    v = start
     while v not in seen:
         seen[v] = len(path)
         path.append(v)

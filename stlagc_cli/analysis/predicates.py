@@ -176,7 +176,7 @@ def _analyse_group(group: TaskGroup, x0: np.ndarray, smoothing: Smoothing) -> Gr
         system = _atom_system(prob, vec)
         z_start = x0[prob.columns]
         closed = concave and system is not None and all(_leaves_inside_atoms(p) for p in prob.literals)
-        if closed:
+        if closed and system is not None:  # (closed implies a system: the test above)
             E, b = system
             z_star, *_ = np.linalg.lstsq(E, -b, rcond=None)
             closed = np.allclose(E @ z_star + b, 0.0, atol=1e-9 * (1 + np.abs(b).max()))

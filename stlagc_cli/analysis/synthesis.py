@@ -487,13 +487,13 @@ def _report(col: Collector, plan: Plan, code: str, mask: np.ndarray, group_of: n
         in_rule = mask & (group_of == k)
         group: TaskGroup = plan.tasks[k]
         # An override's problem is reported at each override entry that caused it.
-        entries = np.unique(span.entry[in_rule]) if isinstance(span, OverrideSpans) else [None]
-        for e in entries:
-            members = np.flatnonzero(in_rule if e is None else in_rule & (span.entry == e))
+        if isinstance(span, OverrideSpans):
+            places = [(in_rule & (span.entry == e), span.spans[e] if e >= 0 else group.span)
+                      for e in np.unique(span.entry[in_rule])]
+        else:
+            places = [(in_rule, span or group.span)]
+        for in_place, where in places:
+            members = np.flatnonzero(in_place)
             first = int(members[0])
-            if isinstance(span, OverrideSpans):
-                where = span.spans[e] if e >= 0 else group.span
-            else:
-                where = span or group.span
             extra = f" ({len(members)} of {group.size} agents of this task rule)" if len(members) > 1 else ""
             col.error(code, message(first) + extra, where, hint=hint(first) if callable(hint) else hint)

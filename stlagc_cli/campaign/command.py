@@ -42,9 +42,10 @@ def run_sweep_command(spec: str, *, out: Path | None, scheduler: str | None, wor
     if samples == 0 and not falsify:
         raise _usage("--samples 0 runs nothing without --falsify", "pass --falsify, or a positive --samples")
     ctx = prepare(spec, sets)
-    updates = {k: v for k, v in (("samples", samples), ("seed", seed)) if v is not None}
-    if updates:
-        ctx = dataclasses.replace(ctx, design=dataclasses.replace(ctx.design, **updates))
+    if samples is not None or seed is not None:
+        design = ctx.design
+        ctx = dataclasses.replace(ctx, design=dataclasses.replace(
+            design, samples=design.samples if samples is None else samples, seed=design.seed if seed is None else seed))
     if falsify and ctx.design.falsify is None:
         from ..language.sweep import Falsify
 
@@ -53,12 +54,14 @@ def run_sweep_command(spec: str, *, out: Path | None, scheduler: str | None, wor
         from ..atomic import write_atomic
         from .scenario_out import sample_scenario
 
+        assert output is not None  # checked above: --sample K needs -o FILE
         text = sample_scenario(ctx, sample, ctx.design.draw(sample))
         write_atomic(Path(output), lambda f: f.write(text.encode()))
         echo(f"wrote sample {sample} of {spec} to {output}; run it with: stlagc simulate {output} --out DIR")
         return 0
     from .engine import run_campaign
 
+    assert out is not None  # checked above: without --sample, --out DIR is required
     summary = run_campaign(ctx, out, scheduler=scheduler, workers=workers, resume=resume, progress=progress,
                            falsify=falsify)
     echo(summary_text(summary, out))

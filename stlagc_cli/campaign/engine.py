@@ -290,6 +290,10 @@ def _falsify_on(client, shipped, ctx: Context, progress: bool, start=None) -> di
     """The CMA-ES search, every generation's candidates as one Dask task each."""
     from .falsify import falsify as search
 
+    spec = ctx.design.falsify
+    if spec is None:  # run_sweep_command gives --falsify a default Falsify()
+        raise ValueError("the campaign's design has no sweep.falsify to search with")
+
     def evaluate_many(batch):
         futures = [client.submit(run_one, shipped, k, v, key=f"stlagc-falsify-{k}-{ctx.design.seed}", pure=False,
                                  retries=2) for k, v in batch]
@@ -297,7 +301,7 @@ def _falsify_on(client, shipped, ctx: Context, progress: bool, start=None) -> di
 
     def show(k, best):
         if progress:
-            sys.stderr.write(f"\rfalsify: {k}/{ctx.design.falsify.budget} simulations, smallest {best:.4g} ")
+            sys.stderr.write(f"\rfalsify: {k}/{spec.budget} simulations, smallest {best:.4g} ")
             sys.stderr.flush()
 
     try:

@@ -52,6 +52,8 @@ def falsify(ctx: Context, evaluate_many, progress=None, start: np.ndarray | None
     """
     design = ctx.design
     spec = design.falsify
+    if spec is None:  # run_sweep_command gives --falsify a default Falsify()
+        raise ValueError("the campaign's design has no sweep.falsify to search with")
     lo, hi = design.box()
     free = np.array([d.law != FIXED for d in design.dimensions])
     nominal = np.array([d.nominal if math.isfinite(d.nominal) else 0.5 * (a + b)
@@ -74,7 +76,7 @@ def falsify(ctx: Context, evaluate_many, progress=None, start: np.ndarray | None
     k = 0
     while k < spec.budget:
         cand = es.ask(number=min(es.popsize, spec.budget - k))
-        batch = []
+        batch: list[tuple[int, np.ndarray]] = []  # (sample index, its values)
         for z in cand:
             values = nominal.copy()
             values[free] = lo[free] + (hi[free] - lo[free]) * np.asarray(z)[: int(free.sum())]

@@ -51,7 +51,8 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
     design = ctx.design
     values = design.draw(index) if values is None else np.asarray(values, float)
     nominal = ctx.result
-    plant_params = {d.target: float(v) for d, v in zip(design.dimensions, values) if d.kind == "plant"}
+    # a "plant" dimension's target is its parameter's name (compiler.sweep_design.Dimension)
+    plant_params = {str(d.target): float(v) for d, v in zip(design.dimensions, values) if d.kind == "plant"}
     sat = list(design.saturation) if design.saturation is not None else None
     for d, v in zip(design.dimensions, values):
         if d.kind == "saturation":

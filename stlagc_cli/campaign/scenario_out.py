@@ -63,7 +63,7 @@ def sample_scenario(ctx: Context, index: int, values: np.ndarray) -> str:
             fam = families[spec["name"]]
             if fam.name in touched:
                 spec["initial"] = [{"for": int(fam.first_id + m), **_components(fam, x, m)} for m in range(fam.count)]
-        deployment = {}
+        deployment: dict[str, object] = {}  # the scenario's ``deployment:`` section
     else:
         deployment = {}
         rules = [{"family": name, "for": int(families[name].first_id + m), **_components(families[name], x, m)}

@@ -52,7 +52,7 @@ The attaining sample is found by comparing rows with the reduced value
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -402,6 +402,7 @@ def temporal_robustness(
     rows, inverse = _group_rows(spec)
     plans = [_plan(t, *row) for row in rows]
     G = len(rows)
+    members_of: Callable[[int], np.ndarray | None]  # group g's agent indices; None: all agents
     if G == 1:
         members_of = lambda g: None  # noqa: E731  (all agents, as a slice)
     else:
@@ -428,15 +429,16 @@ def temporal_robustness(
         width = max(1, chunk_elems // max(plan.nrows, 1))
         for j0 in range(0, n, width):
             j1 = min(n, j0 + width)
+            cols: slice | np.ndarray
             if members is None:
                 cols = slice(j0, j1)
             else:
                 cols = members[j0:j1]
                 if cols[-1] - cols[0] + 1 == cols.size:  # contiguous: a view, no gather
                     cols = slice(int(cols[0]), int(cols[-1]) + 1)
-            r, k = plan.evaluate(values, cols)
-            rob[cols] = r
-            argk[cols] = k
+            block_rob, block_argk = plan.evaluate(values, cols)
+            rob[cols] = block_rob
+            argk[cols] = block_argk
 
     bad_nan = np.isnan(rob) & ~empty
     if np.any(bad_nan):

@@ -82,18 +82,20 @@ def agent_records(result: CheckResult, agents: Sequence[int] | np.ndarray | None
         k = int(np.searchsorted(starts, a, side="right")) - 1
         fam = families[k]
         pos_comp = fam.component(fam.position) if fam.position else None
+        planar = pos_comp is not None and pos_comp.size == 2
         rec = {"id": int(ids[a]), "family": fam.name, "state": state_names[k],
                "slice": [int(slices[a, 0]), int(slices[a, 1])],
                "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
                "task_instance": instances.get(a),
-               "cluster": int(result.graphs.cluster_of[a]), "planar": pos_comp is not None and pos_comp.size == 2,
+               "cluster": int(result.graphs.cluster_of[a]), "planar": planar,
                # u(x0, 0+) of eq. controller, unsaturated (policy/initial_inputs.py); null without valid funnels
                "input_at_start": None if u0 is None else [_num(v) for v in u0[u_slices[a, 0]:u_slices[a, 1]]]}
-        if rec["planar"]:
+        if planar and pos_comp is not None:  # (planar: a position component)
             c0 = int(slices[a, 0]) + pos_comp.offset
             rec["position"] = [c0, c0 + 1]
-            if fam.heading and fam.component(fam.heading):
-                rec["heading"] = int(slices[a, 0]) + fam.component(fam.heading).offset
+            heading = fam.component(fam.heading) if fam.heading else None
+            if heading:
+                rec["heading"] = int(slices[a, 0]) + heading.offset
         out.append(rec)
     return out
 
@@ -255,7 +257,7 @@ def task_rule_records(result: CheckResult) -> list[dict]:
     for k, (t, an) in enumerate(zip(plan.tasks, result.analyses)):
         members = np.asarray(t.agents, np.int64)
         act = members[np.asarray(f.active, bool)[members]]
-        funnels = {"active": int(len(act)), "relaxed": int(np.asarray(f.relaxed, bool)[act].sum())}
+        funnels: dict[str, object] = {"active": int(len(act)), "relaxed": int(np.asarray(f.relaxed, bool)[act].sum())}
         funnels.update({name: _range(np.asarray(v, float)[act]) for name, v in series.items()})
         funnels["empty"] = {p: int(empty[p][act].sum()) for p in PARAMS}
         funnels["outside"] = {p: int(outside[p][act].sum()) for p in PARAMS}
@@ -285,25 +287,25 @@ def _largest_input_record(result: CheckResult) -> dict | None:
     and its agent, the policy, ``options.funnel.max_initial_input`` and whether every agent's
     input is within it (``policy.initial_inputs.over_bound``: the bounded policy's promise, which
     ``initial-input-bound-missed`` reports broken; under ``fraction``, a fact about the inputs)."""
-    top = _largest_inputs(result, 1)
-    if not top:
+    top, u0 = _largest_inputs(result, 1), result.inputs_at_start
+    if not top or u0 is None:  # (no inputs, no largest)
         return None
     a, norm = top[0]
     policy = result.plan.options.funnel
-    met = not over_bound(input_norms(result.plan.layout, result.inputs_at_start), policy.max_initial_input).any()
+    met = not over_bound(input_norms(result.plan.layout, u0), policy.max_initial_input).any()
     return {"max_norm": _num(norm), "agent": int(result.plan.layout.agent_ids()[a]), "policy": policy.policy,
             "max_initial_input": _num(policy.max_initial_input), "max_initial_input_met": met}
 
 
 def _inputs_text(result: CheckResult) -> list[str]:
-    top = _largest_inputs(result, LARGEST_INPUTS_LISTED)
-    if not top:
+    top, u0 = _largest_inputs(result, LARGEST_INPUTS_LISTED), result.inputs_at_start
+    if not top or u0 is None:  # (no inputs, no largest)
         return []
     ids, L = result.plan.layout.agent_ids(), result.plan.layout
     sl = L.input_slices()
     cells = []
     for a, norm in top:
-        u = result.inputs_at_start[sl[a, 0]:sl[a, 1]]
+        u = u0[sl[a, 0]:sl[a, 1]]
         comps = ", ".join(f"{v + 0.0:.4g}" for v in u)  # + 0.0: no "-0"
         cells.append(f"agent {ids[a]}: |u| = {norm:.4g}" + (f" (u = [{comps}])" if 1 < len(u) <= 4 else ""))
     return ["", f"inputs at t = 0+ (largest; policy {result.plan.options.funnel.policy}): " + "; ".join(cells)]
@@ -394,7 +396,7 @@ def text(result: CheckResult, contracts: bool = False) -> str:
     active = np.flatnonzero(f.active)
     shown = active if len(active) <= MAX_AGENTS_LISTED else np.unique(np.concatenate(
         [t.agents[:1] for t in plan.tasks] + [t.agents[-1:] for t in plan.tasks]))
-    for a in shown:
+    for a in shown.tolist():
         if not f.active[a]:
             continue
         cells = [f"{p}={f.values[p][a]:.4g} in {f.interval_text(p, a)}" + _flag(f, p, a) for p in PARAMS]

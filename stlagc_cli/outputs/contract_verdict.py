@@ -92,7 +92,7 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
         violated = np.flatnonzero(robustness <= 0)
     violations = []
     for a in violated[:MAX_LISTED].tolist():
-        rec = {"agent": int(ids[a]), "robustness": _num(robustness[a])}
+        rec: dict[str, object] = {"agent": int(ids[a]), "robustness": _num(robustness[a])}
         if np.isfinite(blame.broken[a]):
             chain = blame.chain(a)
             rec |= {"guarantee_broken_at": float(blame.broken[a]),

@@ -128,6 +128,7 @@ class _Translator:
             fam = next(f for f in fams if f.ring)
             agent_id = int(fam.wrap(np.array([agent_id]))[0])
         comp = fam.component(component)
+        assert comp is not None  # fam is one of fams, the families that have this component
         base = fam.x_offset + (agent_id - fam.first_id) * fam.n_state + comp.offset
         names = []
         for k in range(comp.size) if only is None else (only,):
@@ -196,7 +197,7 @@ class _Translator:
     def interval(self, iv: ast.Interval) -> str:
         return f"[{self.value(iv.lo)!r},{self.value(iv.hi)!r}]"
 
-    def phi(self, f: ast.Phi) -> str:
+    def phi(self, f: ast.Phi | None) -> str:  # None: a task rule without a temporal formula, untranslatable
         if isinstance(f, ast.Always):
             return f"always{self.interval(f.interval)}({self.psi(f.body)})"
         if isinstance(f, ast.Eventually):
@@ -248,7 +249,8 @@ def ast_json(node) -> object:
                 continue
             out[f.name] = ast_json(getattr(node, f.name))
         span = getattr(node, "span", None)
-        if span is not None and getattr(span, "line", 0):
+        line = getattr(span, "line", 0)  # 0: a span without a place
+        if span is not None and line:
             out["line"], out["column"] = span.line, span.column
         return out
     if isinstance(node, (tuple, list)):

@@ -399,7 +399,7 @@ def agent_table(result: CheckResult, columns: dict[str, np.ndarray]) -> dict[str
 
 def column_names(result: CheckResult) -> list[str]:
     """The name of every state column: ``<family><id>.<component>`` (``robot1.p[0]``)."""
-    out = []
+    out: list[str] = []
     for fam in result.plan.layout.families:
         names = fam.state_names()
         for i in fam.ids:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -116,7 +116,7 @@ def read_store(path: Path, names: tuple[str, ...] | None = None) -> tuple[dict[s
     return {k: group[k] for k in keys}, dict(group.attrs)
 
 
-def write_table(path: Path, columns: dict[str, np.ndarray | list], writer: Callable | None = None) -> None:
+def write_table(path: Path, columns: Mapping[str, object], writer: Callable | None = None) -> None:
     """Write ``columns`` (equal lengths: numpy arrays, lists or pyarrow arrays) as the Parquet
     file ``path``, all or nothing (through ``writer``, default :func:`stlagc_cli.atomic.write_atomic`)."""
     import pyarrow as pa
@@ -168,7 +168,8 @@ def strings_column(v: np.ndarray):
     import pyarrow as pa
 
     obj = v.astype(object) if v.dtype.kind == "U" else v
-    absent = np.equal(obj, None)
+    # None as a 0-d object array: numpy's stubs accept no bare None operand (the ufunc does, alike)
+    absent = np.equal(obj, np.array(None, dtype=object))
     if absent.all():  # no text at all: pyarrow.array makes it a null column
         return None
     distinct, codes = _distinct_texts(obj[~absent])

@@ -38,11 +38,15 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .store import STORE, _DIMS, _chunks, compressors
 from .zarr_v3 import ArrayWriter, fsync_tree, write_array, write_group
+
+if TYPE_CHECKING:  # zarr is imported only by a run that streams (module docstring)
+    import zarr
 
 CHUNK_ELEMS = 1 << 17
 HELD_BYTES = 64 << 20  # a run's samples held in memory before the store is streamed to disk
@@ -74,7 +78,7 @@ class RunStore:
         self.time_chunk = time_chunk_for(max(n, m, A))
         self.widths = {"x": n, "u": m, "rho_psi": A, "rho_smooth": A}
         self.whole = whole
-        self.group = None  # the zarr group, once the held samples pass HELD_BYTES
+        self.group: zarr.Group | None = None  # the zarr group, once the held samples pass HELD_BYTES
         self.arrays: dict = {}
         self.held: dict[str, list[np.ndarray]] | None = {name: [] for name in _STREAMED}
         self.held_bytes = 0
@@ -85,13 +89,20 @@ class RunStore:
         """True once the samples go to disk as they come (the run passed HELD_BYTES)."""
         return self.held is None
 
+    @property
+    def _streamed_group(self) -> zarr.Group:
+        """:attr:`group`, for the code paths of a streamed run (``_spill`` opened it)."""
+        if self.group is None:
+            raise RuntimeError("the run is held in memory: it has no zarr group")
+        return self.group
+
     def _open_group(self) -> None:
         import zarr
 
         codec = compressors() if self.whole else None
         try:
-            self.group = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
-            self.arrays = {name: self.group.create_array(name, shape=(0, w), dtype="float64",
+            group = self.group = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
+            self.arrays = {name: group.create_array(name, shape=(0, w), dtype="float64",
                                                          chunks=self._chunks_of(w), dimension_names=list(_DIMS[name]),
                                                          fill_value=0.0, compressors=codec,
                                                          config={"write_empty_chunks": True})  # as zarr_v3 does
@@ -135,6 +146,7 @@ class RunStore:
     def _spill(self) -> None:
         """The samples would pass HELD_BYTES: open the group, write those held, stream from now on."""
         held, self.held = self.held, None
+        assert held is not None  # write() spills only while it holds the samples
         self._open_group()
         if self.rows:
             self._append(0, {name: np.concatenate(blocks) for name, blocks in held.items()})
@@ -159,7 +171,7 @@ class RunStore:
             src = self.arrays[name]
             if name not in keep:
                 if self.streamed:
-                    del self.group[name]
+                    del self._streamed_group[name]
                 continue
             if keep[name] is None:  # every column: a streamed array stays as it was written
                 if not self.streamed:
@@ -173,10 +185,12 @@ class RunStore:
             else:
                 data = src[:, cols]
             if self.streamed:
-                del self.group[name]
+                del self._streamed_group[name]
             self._put(name, data)
         for name in _BOUNDS:
             if name in keep:
+                if bounds is None:
+                    raise ValueError(f"publish keeps {name}: it needs the funnel bounds (bounds=)")
                 self._put_bound(name, bounds[name], keep[name])
         for name, value in extra.items():
             self._put(name, np.asarray(value))

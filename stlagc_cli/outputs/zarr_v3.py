@@ -22,10 +22,21 @@ import itertools
 import json
 import os
 from pathlib import Path
+from typing import Literal, TypedDict
 
 import numpy as np
 
-BLOSC = {"cname": "lz4", "clevel": 5, "shuffle": "shuffle", "blocksize": 0}
+
+class BloscSettings(TypedDict):
+    """The Blosc codec's configuration in ``zarr.json`` (zarr's ``BloscCodec`` keywords)."""
+
+    cname: Literal["lz4", "lz4hc", "blosclz", "snappy", "zlib", "zstd"]
+    clevel: int
+    shuffle: Literal["noshuffle", "shuffle", "bitshuffle"]
+    blocksize: int  # bytes; 0 lets Blosc choose
+
+
+BLOSC: BloscSettings = {"cname": "lz4", "clevel": 5, "shuffle": "shuffle", "blocksize": 0}
 _SHUFFLES = {"noshuffle": 0, "shuffle": 1, "bitshuffle": 2}
 
 

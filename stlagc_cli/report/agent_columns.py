@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -264,7 +265,7 @@ def from_lists(check: Mapping, verdict: Mapping | None) -> AgentColumns:
     intervals = {}
     ivs = [f.get("intervals") or {} for f in funnels]
     for p in PARAMS:
-        raws = [iv.get(p) for iv in ivs]
+        raws: list[Any] = [iv.get(p) for iv in ivs]  # check.json's cells, of any JSON type until checked below
         ok = np.array([isinstance(v, list | tuple) and len(v) >= 2 for v in raws], bool)
         four = raws if ok.all() and all(len(v) == 4 for v in raws) else \
             [(list(v) + [False, False])[:4] if o else [None, None, False, False] for v, o in zip(raws, ok)]

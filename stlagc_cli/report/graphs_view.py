@@ -15,9 +15,11 @@ to ``FULL_MAX`` clusters.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from html import escape
+from typing import TypedDict
 
 import numpy as np
 
@@ -65,8 +67,8 @@ def agent_view(m: ReportData) -> View:
         for f in focus:  # neighbours of each focus agent, nearest ids first
             nb = np.concatenate([e[e[:, 0] == f, 1], e[e[:, 1] == f, 0]])
             nb = np.unique(nb[~np.isin(nb, fa)])
-            nb = sorted(nb.tolist(), key=lambda j: (abs(j - f), j))
-            for j in nb:
+            nearest_first = sorted(nb.tolist(), key=lambda j: (abs(j - f), j))
+            for j in nearest_first:
                 if len(chosen) >= VIEW_MAX:
                     break
                 if j not in chosen:
@@ -115,7 +117,8 @@ def cluster_view(m: ReportData) -> View:
     e = m.edges["cluster"]
     chosen = sorted(focus)[:VIEW_MAX]
     for f in list(chosen):
-        nb = np.unique(np.concatenate([e[e[:, 0] == f, 1], e[e[:, 1] == f, 0]])) if len(e) else []
+        nb: np.ndarray | list[int] = (np.unique(np.concatenate([e[e[:, 0] == f, 1], e[e[:, 1] == f, 0]]))
+                                      if len(e) else [])
         for j in nb:
             if len(chosen) >= VIEW_MAX:
                 break
@@ -224,7 +227,7 @@ def _edge_path(p, q, r0: float, r1: float, bend: float) -> str:
 
 def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, directed: bool,
          dash: str | None, colour_of, label_of=None, sub_of=None, radius_of=None,
-         hidden: set[int] = frozenset(), focus: set[int] = frozenset(),
+         hidden: AbstractSet[int] = frozenset(), focus: AbstractSet[int] = frozenset(),
          arcs: Sequence[tuple[int, int, str]] = (), edge_colour: str = "#555",
          kind: str = "", layout_edges: np.ndarray | None = None) -> str:
     """One graph panel. ``arcs`` are (first, last, colour) runs of layout positions.
@@ -327,14 +330,24 @@ def _members_text(members: Sequence[int], limit: int = 6) -> str:
     return "{" + ", ".join(str(i) for i in members[:3]) + ", \u2026}"
 
 
+class _AgentPanelStyle(TypedDict):
+    """The :func:`draw` arguments the three agent graphs share (one layout, one colouring)."""
+
+    colour_of: Callable[[int], str]
+    hidden: AbstractSet[int]
+    focus: AbstractSet[int]
+    arcs: Sequence[tuple[int, int, str]]
+    layout_edges: np.ndarray
+
+
 def _agent_panels(m: ReportData, uid) -> tuple[View, list[tuple[str, str, str, str]]]:
     view = agent_view(m)
     colour = lambda i: palette(_cluster_or(m, i, 9))  # noqa: E731
     arcs = _cluster_arcs(m, view.nodes)
     nodes = np.asarray(view.nodes, dtype=np.int64)
     union = np.concatenate([_induced(m.edges[k], nodes) for k in ("task", "communication", "coupling")])
-    common = dict(colour_of=colour, hidden=view.hidden, focus=view.focus if view.partial else set(),
-                  arcs=arcs, layout_edges=union)
+    common: _AgentPanelStyle = {"colour_of": colour, "hidden": view.hidden,
+                                "focus": view.focus if view.partial else set(), "arcs": arcs, "layout_edges": union}
     return view, [
         ("graph-task", "Task dependency G<sup>t</sup>",
          draw(uid(), "Task dependency G^{t}", view.nodes, _induced(m.edges["task"], nodes),

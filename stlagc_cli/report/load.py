@@ -144,8 +144,9 @@ def _agent_table(path: Path, agents: int) -> dict[str, object]:
         raise bad_results_file(path, ValueError(f"it has no column {exc.args[0]!r}")) from None
     except Exception as exc:  # pyarrow raises its own errors for a damaged file  # noqa: BLE001
         raise bad_results_file(path, exc) from None
-    if agents and len(table["id"]) != agents:
-        raise bad_results_file(path, ValueError(f"it has {len(table['id']):,} rows, check.json {agents:,} agents"))
+    n_rows = len(np.asarray(table["id"]))  # "id" is a numeric column: read_agent_table's numpy array
+    if agents and n_rows != agents:
+        raise bad_results_file(path, ValueError(f"it has {n_rows:,} rows, check.json {agents:,} agents"))
     return table
 
 

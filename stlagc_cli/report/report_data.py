@@ -66,7 +66,7 @@ class ReportData:
         if not isinstance(check, Mapping):
             raise TypeError("check must be the dict of `stlagc check --json`")
         listed = check.get("agents") is not None or agent_table is None
-        if not listed:
+        if check.get("agents") is None and agent_table is not None:  # i.e. not listed
             cols = from_table(check, agent_table)
         elif check.get("agents") is None and int((check.get("summary") or {}).get("agents") or 0) > 0:
             raise ValueError("check.json lists no agents: pass agent_table, the columns of agents.parquet")
@@ -181,8 +181,22 @@ class ReportData:
     def has_agent(self, aid: int) -> bool:
         return self.cols.row_of(aid) is not None
 
+    def _row(self, aid: int) -> int:
+        """The agent's row in ``cols``; for an agent of the run (callers ask :meth:`has_agent`)."""
+        r = self.cols.row_of(aid)
+        if r is None:
+            raise KeyError(f"agent {aid} is not an agent of this run")
+        return r
+
+    @property
+    def _trajectory(self) -> Mapping[str, np.ndarray]:
+        """``traj``, for the methods that read it (callers ask :attr:`has_traj` first)."""
+        if self.traj is None:
+            raise ValueError("this run has no trajectory store")
+        return self.traj
+
     def family(self, aid: int) -> str:
-        return self.cols.family[self.cols.row_of(aid)]
+        return self.cols.family[self._row(aid)]
 
     def cluster(self, aid: int) -> int | None:
         """The 0-based cluster index of the agent, or None."""
@@ -203,29 +217,29 @@ class ReportData:
         return self.traj is not None and "t" in self.traj
 
     def t(self) -> np.ndarray:
-        return np.asarray(self.traj["t"], dtype=float)
+        return np.asarray(self._trajectory["t"], dtype=float)
 
     def horizon(self) -> float:
-        if self.has_traj and len(self.traj["t"]):
-            return float(np.asarray(self.traj["t"])[-1])
+        if self.has_traj and len(self._trajectory["t"]):
+            return float(np.asarray(self._trajectory["t"])[-1])
         if self.verdict and (self.verdict.get("summary") or {}).get("horizon"):
             return as_float(self.verdict["summary"]["horizon"])
         c = self.cols
         iv = c.intervals.get("t_star")
-        ts = [c.params["t_star"][c.active]] if "t_star" in c.params else []
+        parts = [c.params["t_star"][c.active]] if "t_star" in c.params else []
         if iv is not None:
-            ts.append(iv.hi[c.active & iv.present])
-        ts = np.concatenate(ts) if ts else np.zeros(0)
+            parts.append(iv.hi[c.active & iv.present])
+        ts = np.concatenate(parts) if parts else np.zeros(0)
         ts = ts[np.isfinite(ts) & (ts > 0)]
         return 1.25 * float(ts.max()) if len(ts) else 10.0
 
     def state_columns(self, aid: int) -> list[tuple[str, int]]:
-        r = self.cols.row_of(aid)
+        r = self._row(aid)
         lo = int(self.cols.slice_start[r])
         return [(name, lo + k) for k, name in enumerate(self.cols.facts(r).state)]
 
     def position_columns(self, aid: int) -> tuple[int, int] | None:
-        r = self.cols.row_of(aid)
+        r = self._row(aid)
         facts = self.cols.facts(r)
         if not facts.planar:
             return None
@@ -255,12 +269,12 @@ class ReportData:
         return None
 
     def x_cols(self, cols: Sequence[int]) -> np.ndarray:
-        x = self.traj["x"]
+        x = self._trajectory["x"]
         return np.asarray(x[:, list(cols)], dtype=float)
 
     def _traj_col(self, aid: int) -> int | None:
         """The agent's column in the trajectory's per-agent arrays, None when not saved."""
-        if not self.has_traj or self.traj_ids is None:
+        if not self.has_traj or self.traj_ids is None or self.traj_order is None:  # build sets both ids and order
             return None
         k = int(lookup_rows(self.traj_ids, self.traj_order, [aid])[0])
         return None if k < 0 else k
@@ -271,22 +285,22 @@ class ReportData:
 
     def u_cols(self, aid: int) -> tuple[list[int], np.ndarray] | None:
         col = self._traj_col(aid)
-        if col is None or "u" not in self.traj:
+        if col is None or "u" not in self._trajectory:  # a column: has_traj
             return None
-        us = self.traj.get("u_slices")
+        us = self._trajectory.get("u_slices")
         if us is None:
             return None
         lo, hi = (int(v) for v in np.asarray(us)[col])
         if hi <= lo:
             return None
         cols = list(range(lo, hi))
-        return cols, np.asarray(self.traj["u"][:, lo:hi], dtype=float)
+        return cols, np.asarray(self._trajectory["u"][:, lo:hi], dtype=float)
 
     def series(self, key: str, aid: int) -> np.ndarray | None:
         col = self._traj_col(aid)
-        if not self.has_traj or key not in self.traj or col is None:
+        if not self.has_traj or key not in self._trajectory or col is None:
             return None
-        return np.asarray(self.traj[key][:, col], dtype=float)
+        return np.asarray(self._trajectory[key][:, col], dtype=float)
 
     # ---- summaries ---------------------------------------------------------------
     def task_text(self, aid: int) -> str:

@@ -345,11 +345,11 @@ class Axes:
         ys = nice_step(yhi - ylo, 5)
         g = [f'<g class="grid" stroke="{GRID}" stroke-width="1">']
         for v in xt:
-            px = num(float(X(v)))
-            g.append(f'<line x1="{px}" y1="{num(top)}" x2="{px}" y2="{num(top + ph)}"/>')
+            grid_x = num(float(X(v)))  # already formatted: the SVG text of the coordinate
+            g.append(f'<line x1="{grid_x}" y1="{num(top)}" x2="{grid_x}" y2="{num(top + ph)}"/>')
         for v in yt:
-            py = num(float(Y(v)))
-            g.append(f'<line x1="{num(left)}" y1="{py}" x2="{num(left + pw)}" y2="{py}"/>')
+            grid_y = num(float(Y(v)))
+            g.append(f'<line x1="{num(left)}" y1="{grid_y}" x2="{num(left + pw)}" y2="{grid_y}"/>')
         g.append("</g>")
         o.extend(g)
         o.append(f'<rect x="{num(left)}" y="{num(top)}" width="{num(pw)}" height="{num(ph)}" '

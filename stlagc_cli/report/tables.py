@@ -242,7 +242,7 @@ def diagnostics_table(m: ReportData) -> str:
     def loc(d):
         return f'{d.get("file")}:{d.get("line", "")}:{d.get("column", "")}' if d.get("file") else ""
 
-    cols = [dict(key="severity", label="Severity", type="str", badge=True),
+    cols: list[dict] = [dict(key="severity", label="Severity", type="str", badge=True),
             dict(key="code", label="Code", type="str", code=True, nowrap=True),
             dict(key="message", label="Message", type="str"),
             dict(key="location", label="Location", type="str", code=True, nowrap=True),
