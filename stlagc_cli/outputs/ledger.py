@@ -73,6 +73,7 @@ import numpy as np
 
 from ..analysis.own_gradient import FLAT, own_columns, own_gradient_norms
 from ..analysis.synthesis import Funnels
+from ..compiler.control import ControlPlan
 from ..compiler.dynamics import ExpressionModel
 from ..compiler.plan import Plan
 from ..monitor.blame import AgentCauses
@@ -251,7 +252,7 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
     else:
         held.append("disturbance")
     control = setup.control
-    if control is not None and control.changes_the_loop:
+    if isinstance(control, ControlPlan) and control.changes_the_loop:
         who = everyone if control.network is not None else np.flatnonzero(control.sampled)
         _add(failed, held, "sampled-control", who, np.zeros(len(who)), len(who),
              control.describe() + ": the theorem is about the continuous loop")
@@ -270,7 +271,7 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
     failed.sort(key=lambda f: order[f.code])
     n_ill = sum(int((~np.asarray(an.well_posed, bool)).sum()) for an, g in zip(result.analyses, plan.tasks)
                 if g.literals)
-    notes = ()
+    notes: tuple[str, ...] = ()
     if n_ill and "ill-posed-unbounded" in held:
         notes = (f"{n_ill:,} task(s) are ill-posed (Assumption assmprho1 (ii)); their states stayed finite and within "
                  f"{BOUNDED_FACTOR:g} (1 + max |x_phi_i(0)|) on the run, so the solution stayed bounded, which is "
@@ -322,8 +323,8 @@ def _scan_samples(plan: Plan, funnels: Funnels, sim: SimulationResult, setup: Ru
     limited_fraction = None
     limits = input_limits(plan, setup.saturation)
     limited, singular, flat = _FirstTimes(A), _FirstTimes(A), _FirstTimes(A)
-    worst_gap = [-1.0, -1, 0.0]  # largest demand - applied, agent, time
-    worst_measure = [np.inf, -1, 0.0]
+    worst_gap: list = [-1.0, -1, 0.0]  # largest demand - applied, agent (index), time
+    worst_measure: list = [np.inf, -1, 0.0]
     x0 = np.asarray(sim.x[0], float) if K else np.asarray(plan.x0, float)
     measures0 = [np.asarray(f.model.input_margin(x0[f.layout.x_offset:f.layout.x_offset + f.layout.count
                                                      * f.layout.n_state].reshape(f.layout.count, -1)), float)
@@ -442,13 +443,14 @@ def _limited_agents(plan: Plan, limits) -> np.ndarray:
                 out[f.agent_offset:f.agent_offset + f.count] = True
         return out
     out = np.zeros(A, bool)
-    for f in plan.families:
-        if f.limits is not None:
-            out[f.layout.agent_offset:f.layout.agent_offset + f.layout.count] = True
+    for fam in plan.families:
+        if fam.limits is not None:
+            out[fam.layout.agent_offset:fam.layout.agent_offset + fam.layout.count] = True
     return out
 
 
-def _soft_gap(y: np.ndarray, lower: np.ndarray, upper: np.ndarray, width: np.ndarray) -> np.ndarray:
+def _soft_gap(y: np.ndarray, lower: np.ndarray | float, upper: np.ndarray | float, width: np.ndarray | float
+              ) -> np.ndarray:
     """``demand - applied`` in absolute value for the soft clip (``kernel.soft_clip``), from the
     applied ``y`` alone: the clip is the identity on ``[lower + w, upper - w]`` and strictly
     increasing up to the bound, so the blend inverts exactly (``z = 2 w (1 - sqrt(1 - q/w))``,
@@ -468,12 +470,14 @@ def _soft_gap(y: np.ndarray, lower: np.ndarray, upper: np.ndarray, width: np.nda
         return np.where(soft, gap, np.where(hard_at, np.inf, 0.0))
 
 
-def _limit_gaps(plan: Plan, limits, U: np.ndarray) -> np.ndarray:
+def _limit_gaps(plan: Plan, limits: InputLimits | tuple[float, float], U: np.ndarray) -> np.ndarray:
     """Per sample and agent, how far beyond :data:`INPUT_TOLERANCE` the demand exceeded what
     was applied (0: not limited), ``(B, A)``, from the applied inputs ``U`` ``(B, m)``."""
     B, A = U.shape[0], plan.layout.n_agents
+    clip: tuple[float, float] | None
     if isinstance(limits, InputLimits):
-        lower, upper, width, norms, clip = limits.lower, limits.upper, limits.width, limits.norms, limits.clip
+        lower, upper, width, norms = limits.lower, limits.upper, limits.width, limits.norms
+        clip = None if limits.clip is None else (float(limits.clip[0]), float(limits.clip[1]))
     else:  # the global clip alone: hard, on every component
         m = plan.layout.n_input
         lower, upper, width, norms, clip = np.full(m, limits[0]), np.full(m, limits[1]), np.zeros(m), (), None

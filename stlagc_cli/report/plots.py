@@ -97,7 +97,7 @@ def funnel_plot(m: ReportData, aid: int, uid: str) -> str:
 
 
 def state_plot(m: ReportData, aid: int, uid: str) -> str:
-    if not m.has_traj or "x" not in m.traj or m.not_saved(aid):
+    if m.traj is None or not m.has_traj or "x" not in m.traj or m.not_saved(aid):
         return ""  # the last: a store that kept other agents only (--save)
     cols = m.state_columns(aid)
     if not cols:
@@ -215,14 +215,23 @@ def plane_agents(m: ReportData) -> list[int]:
     return sorted(chosen)
 
 
+def _position(m: ReportData, aid: int) -> tuple[int, int]:
+    """The position columns of a planar agent (``plane_agents`` lists planar agents only)."""
+    cols = m.position_columns(aid)
+    if cols is None:
+        raise ValueError(f"agent {aid} is not planar")
+    return cols
+
+
 def plane_plot(m: ReportData, uid: str) -> str:
-    if not m.has_traj or "x" not in m.traj:
+    if m.traj is None or not m.has_traj or "x" not in m.traj:
         return ""
     ids = plane_agents(m)
     if not ids:
         return ""
     t = m.t()
-    names = {n for i in ids for n, c in m.state_columns(i) if c in m.position_columns(i)}
+    position = {i: _position(m, i) for i in ids}  # plane_agents chose planar agents only
+    names = {n for i in ids for n, c in m.state_columns(i) if c in position[i]}
     # one position component across the agents: 'q[i][0]', as a task would write it
     xlabel, ylabel = [component_label(n, "i") for n in sorted(names)] if len(names) == 2 else ["x", "y"]
     ax = Axes(uid=uid, width=760, height=520, equal=True, xlabel=xlabel, ylabel=ylabel,
@@ -230,7 +239,7 @@ def plane_plot(m: ReportData, uid: str) -> str:
                                              f" ({len(ids)} agents near the focus)"))
     start, end = {}, {}
     for k, aid in enumerate(ids):
-        cx, cy = m.position_columns(aid)
+        cx, cy = position[aid]
         xy = m.x_cols([cx, cy])
         ok = np.isfinite(xy).all(axis=1)
         if not ok.any():
@@ -238,15 +247,15 @@ def plane_plot(m: ReportData, uid: str) -> str:
         first, last = int(np.argmax(ok)), len(ok) - 1 - int(np.argmax(ok[::-1]))
         start[aid], end[aid] = xy[first], xy[last]
     sset = set(start)
-    for kind, style in (("communication", dict(color="#555", width=1.1, dash=None)),
-                        ("coupling", dict(color="#a23b3b", width=1.3, dash="2 3"))):
+    for kind, color, width, dash in (("communication", "#555", 1.1, None), ("coupling", "#a23b3b", 1.3, "2 3")):
         e = m.edges[kind]
         pairs = sorted({(min(a, b), max(a, b)) for a, b in e.tolist() if a in sset and b in sset and a != b})
         if not pairs:
             continue
         lab = "communication link" if kind == "communication" else "dynamical coupling"
-        ax.segments([(*start[a], *start[b]) for a, b in pairs], opacity=0.35, **style)
-        ax.segments([(*end[a], *end[b]) for a, b in pairs], label=lab + " (start, end)", **style)
+        ax.segments([(*start[a], *start[b]) for a, b in pairs], opacity=0.35, color=color, width=width, dash=dash)
+        ax.segments([(*end[a], *end[b]) for a, b in pairs], label=lab + " (start, end)", color=color, width=width,
+                    dash=dash)
     goals_done = set()
     for k, aid in enumerate(ids):
         for gx, gy, r in planar_goals(m.task_text(aid)):
@@ -258,7 +267,7 @@ def plane_plot(m: ReportData, uid: str) -> str:
         if aid not in start:
             continue
         col = palette(k)
-        cx, cy = m.position_columns(aid)
+        cx, cy = position[aid]
         xy = m.x_cols([cx, cy])
         ax.line(xy[:, 0], xy[:, 1], color=col, width=1.6, label=f"agent {aid}")
         ax.markers([start[aid][0]], [start[aid][1]], color=col, size=4.2, filled=False)
