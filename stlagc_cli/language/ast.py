@@ -34,7 +34,7 @@ from ..diagnostics import UNKNOWN_SPAN, Span
 
 
 def _span_field() -> Span:
-    return dataclasses.field(default=UNKNOWN_SPAN, compare=False, repr=False)  # type: ignore[return-value]
+    return dataclasses.field(default=UNKNOWN_SPAN, compare=False, repr=False)
 
 
 # ---------------------------------------------------------------- expressions

@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Any
+from typing import Any, cast
 
 from lark import Lark, Token, Transformer, Tree, v_args
 from lark.tree import Meta
@@ -148,6 +148,7 @@ def _accepts_at(text: str, start: str, pos: int) -> set[str]:
     ip = _lark().parse_interactive(text, start=start)
     try:
         for tok in ip.iter_parse():  # yields each token just before feeding it
+            assert tok.start_pos is not None  # lark's lexer positions every token it yields
             if tok.start_pos >= pos:
                 break
     except UnexpectedInput:
@@ -157,14 +158,18 @@ def _accepts_at(text: str, start: str, pos: int) -> set[str]:
 
 def _syntax_diagnostic(exc: UnexpectedInput, text: str, origin: TextOrigin, start: str) -> Diagnostic:
     hint = None
+    pos: int
     if isinstance(exc, UnexpectedToken) and exc.token.type != "$END":
         tok = exc.token
+        assert tok.start_pos is not None  # a token from the lexer (not the synthetic $END) is positioned
         kind = {"NAME": "name ", "NUMBER": "number "}.get(tok.type, "")
         pos, what, span = tok.start_pos, f"{kind}'{tok}'", origin.span(tok.start_pos, tok.end_pos)
         if start == "expr" and (tok.type in _COMPARISONS or str(tok) in _CONNECTIVES):
             hint = "this field takes an arithmetic expression, not a formula"
     elif isinstance(exc, UnexpectedCharacters):
-        pos = exc.pos_in_stream
+        # lark declares ``UnexpectedInput.pos_in_stream = None`` unannotated, so mypy reads it as
+        # None; UnexpectedCharacters.__init__ always sets it to the lexer's int offset.
+        pos = cast(int, exc.pos_in_stream)
         what, span = f"character {text[pos]!r}", origin.span(pos, pos + 1)
         if text[pos] == "=":
             hint = "compare with '<=' or '>='; equality is not a robust predicate"
@@ -198,7 +203,8 @@ def _parse(text: str, origin: TextOrigin, start: str) -> Any:
 def _chain_family(node: Any) -> str | None:
     """``"+"`` or ``"*"`` when ``node`` is a binary ``+ -`` or ``* /`` node, else None."""
     if isinstance(node, Tree) and node.data == "binary" and len(node.children) == 3:
-        return _CHAIN_FAMILY.get(getattr(node.children[1], "type", None))
+        op = node.children[1]
+        return _CHAIN_FAMILY.get(op.type) if isinstance(op, Token) else None
     return None
 
 
@@ -226,6 +232,7 @@ def _balance_chains(tree: Any) -> None:
         link = node
         while _chain_family(link) == family:
             left, op, right = link.children
+            assert isinstance(op, Token)  # _chain_family(link) matched children[1] as an operator token
             terms.append(right)
             ops.append(op)
             link = left
@@ -335,6 +342,9 @@ class _Builder(Transformer):
         return UNKNOWN_SPAN if meta.empty else self.origin.span(meta.start_pos, meta.end_pos)
 
     def _tspan(self, tok: Token) -> Span:
+        # every token reaching here came from the lexer (the operator tokens _balanced
+        # synthesises without positions are never spanned: binary() spans its node's meta)
+        assert tok.start_pos is not None
         return self.origin.span(tok.start_pos, tok.end_pos)
 
     # expressions

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from typing import Any, Literal, Union
+from typing import TYPE_CHECKING, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -27,6 +27,10 @@ from ..diagnostics import Collector, StlagcError, UsageError, error
 from .numbers import MAX_INTEGER, Count, Finite, Scalar, plain_number  # noqa: F401 - the format's types
 from .source import Document
 from .sweep import Deployment, Sweep
+
+if TYPE_CHECKING:
+    from pydantic_core import ErrorDetails  # what ValidationError.errors() returns
+
 
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
@@ -301,7 +305,7 @@ _EXPECTED = {
 _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
 
 
-def describe_error(err: dict) -> tuple[str, str]:
+def describe_error(err: ErrorDetails) -> tuple[str, str]:
     """``(code, message)`` for one pydantic error, without pydantic's jargon."""
     kind, ctx = err["type"], err.get("ctx") or {}
     if kind in _BOUNDS:
@@ -375,7 +379,7 @@ def validate(doc: Document) -> Scenario:
         if any(p[:-1] == missing[:-1] and isinstance(p[-1], str) and
                difflib.get_close_matches(p[-1], [str(missing[-1])], n=1, cutoff=0.6) for p in extra if p):
             near_missing.add(missing)
-    by_path: dict[tuple, list[tuple[str, str, Any]]] = {}
+    by_path: dict[tuple, list[tuple[str, str, Any, bool]]] = {}  # (code, message, input, a kind mismatch)
     for err in errors:
         kind = err["type"]
         if kind == "extra_forbidden":
@@ -422,11 +426,11 @@ def validate(doc: Document) -> Scenario:
 
 
 def _allowed_names(parent: tuple) -> list[str]:
-    text = _allowed_keys(parent, None)
+    text = _allowed_keys(parent)
     return [k for k in text.split(", ") if k]
 
 
-def _allowed_keys(parent: tuple, doc: Document) -> str:
+def _allowed_keys(parent: tuple) -> str:
     model: Any = Scenario
     for part in parent:
         if isinstance(part, int):
