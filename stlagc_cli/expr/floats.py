@@ -31,13 +31,13 @@ import dataclasses
 import functools
 import math
 import operator
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
 from .float_codegen import task_functions
 from .lowered import Const, Leaf, Op, _tape
-from .ops import compile_own_source
+from .ops import Rule, compile_own_source
 
 if TYPE_CHECKING:  # a task group of the plan; the IR itself sits below the compiler
     from ..compiler.plan import TaskGroup
@@ -51,6 +51,7 @@ _INF = float("inf")
 
 # One tape entry: (kind, payload, arg positions, rule, size, arg sizes, constant args)
 _LEAF, _CONST, _OP = 0, 1, 2
+_Entry = tuple[int, Any, tuple[int, ...], Rule | None, int, tuple[int, ...], tuple[bool, ...]]
 
 
 def minimum(a: float, b: float) -> float:
@@ -108,8 +109,8 @@ class ScalarLiteral:
 
     template: tuple
     leaf_at: tuple[tuple[int, int], ...]
-    ops: tuple[tuple[int, object], ...]
-    reverse: tuple[tuple[int, object, int, int], ...]
+    ops: tuple[tuple[int, Callable[[list], Any]], ...]  # (tape position, values -> its value)
+    reverse: tuple[tuple[int, Callable[[Any, list], Any], int, int], ...]
     root_slot: int  # the slot when the literal is a bare leaf, else -1
     n_slots: int
     tape: tuple = ()  # the entries, for :mod:`stlagc_cli.expr.float_codegen`
@@ -130,8 +131,8 @@ class ScalarTask:
     getters: tuple  # operator.itemgetter per slot: x -> the slot's value(s)
     #: the task written out (:func:`stlagc_cli.expr.float_codegen.task_functions`), or None:
     #: ``gradient(x, eta) -> (rho, flat)``, ``value(x, eta) -> rho``, the columns of ``flat``
-    gradient: object = None
-    value: object = None
+    gradient: Callable[[list[float], float], tuple[float, tuple[float, ...]]] | None = None
+    value: Callable[[list[float], float], float] | None = None
     flat_cols: tuple[int, ...] = ()
 
     def leaves(self, x: list[float]) -> list:
@@ -148,7 +149,7 @@ def _const_value(node: Const):
 
 def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> ScalarLiteral | None:
     nodes, args_of = _tape(root)
-    tape = []
+    tape: list[_Entry] = []
     for nd, args in zip(nodes, args_of):
         if nd.size >= MAX_COMPONENTS:
             return None
@@ -185,9 +186,10 @@ def prepare(group: TaskGroup, smoothing: float = 0.0) -> ScalarTask | None:
         return None
     if any(c.shape[0] != 1 or c.ndim > 2 for c in group.cols):
         return None
-    literals = tuple(_prepare_literal(p, group.cols, smoothing) for p in group.literals)
-    if any(lit is None for lit in literals):
+    prepared = tuple(_prepare_literal(p, group.cols, smoothing) for p in group.literals)
+    if any(lit is None for lit in prepared):
         return None
+    literals = tuple(lit for lit in prepared if lit is not None)  # all of them (checked above)
     cols = tuple(int(c[0]) if c.ndim == 1 else tuple(int(k) for k in c[0]) for c in group.cols)
     if any(type(c) is tuple and len(c) < 2 for c in cols):
         return None  # itemgetter of one index returns a float, not a tuple
@@ -372,11 +374,11 @@ def smooth_with_gradient(task: ScalarTask, x: list[float], eta: float):
         vals.append(v)
         grads.append(g)
     rho, weights = soft_min(vals, eta)
-    out = []
+    out: list[float | tuple[float, ...]] = []
     for slot, (cols, readers) in enumerate(zip(task.cols, task.readers)):
         vector = type(cols) is tuple
         if not readers:
-            out.append((0.0,) * len(cols) if vector else 0.0)
+            out.append((0.0,) * len(cols) if type(cols) is tuple else 0.0)
         elif weights is None:
             out.append(grads[readers[0]][slot])
         else:
@@ -385,5 +387,6 @@ def smooth_with_gradient(task: ScalarTask, x: list[float], eta: float):
                 g, w = grads[l][slot], weights[l]
                 term = tuple(map(w.__mul__, g)) if vector else w * g
                 acc = term if acc is None else (tuple(map(operator.add, acc, term)) if vector else acc + term)
+            assert acc is not None  # readers is not empty (the first branch)
             out.append(acc)
     return rho, out

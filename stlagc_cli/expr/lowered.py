@@ -21,7 +21,7 @@ controller of eq. ``controller`` needs, as sparse (column, value) pairs.
 from __future__ import annotations
 
 import dataclasses
-from typing import Union
+from typing import Any, ClassVar, Union
 
 import numpy as np
 
@@ -33,6 +33,12 @@ class _Cached:
     """Per-node caches (the tape of :func:`_tape`) live in the node's ``__dict__``, so they
     die with the node: a process that compiles many plans keeps no old plan alive. They are
     left out of pickles (a plan stays a plain value) and rebuilt on demand."""
+
+    # Declarations only (a plain base class: the dataclass decorator of a subclass reads
+    # its own annotations, so neither becomes a field). Every subclass is a dataclass.
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
+    #: reads no leaf: a class attribute of Const and Leaf, set per node by Op.__post_init__
+    constant: bool
 
     def __getstate__(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -64,8 +70,15 @@ class Leaf(_Cached):
     constant = False
 
 
+class _Resolved(_Cached):
+    """Declares what :meth:`Op.__post_init__` derives (outside the dataclass, so not a field)."""
+
+    #: (exact, smoothed) rules of :func:`stlagc_cli.expr.ops.resolve`; None: an unknown operator
+    rules: tuple[Rule, Rule] | None
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
-class Op(_Cached):
+class Op(_Resolved):
     """An operator node; what ``op`` means is its :data:`stlagc_cli.expr.ops.OPS` rule.
 
     ``constant`` (reads no leaf) and ``rules`` (the exact and the smoothed rule, see

@@ -271,9 +271,9 @@ def _binary(name: str, curvature: Curvature, value: str, adjoints: tuple[str, st
 # --------------------------------------------------------------------------- structural: vec, item
 def vector_of(*parts):
     """A vector from scalar parts (op ``vec``); the emitted program's ``_vec`` is this."""
-    parts = [np.asarray(p, dtype=float) for p in parts]
-    shape = np.broadcast_shapes(*(p.shape for p in parts))
-    return np.stack([np.broadcast_to(p, shape) for p in parts], axis=-1)
+    arrays = [np.asarray(p, dtype=float) for p in parts]
+    shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    return np.stack([np.broadcast_to(a, shape) for a in arrays], axis=-1)
 
 
 def _vec_adjoint(node, adj, vals, out):
