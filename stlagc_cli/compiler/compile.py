@@ -26,6 +26,7 @@ from .layout import Component, FamilyLayout, Layout
 from .lowering import LeafTable, Scope, eval_index, lower
 from ..language.parser import parse_task
 from .plan import F_KIND, FG_KIND, G_KIND, TRUE_KIND, CouplingTerm, FamilyPlan, Plan, TaskGroup
+from ..language.numbers import Scalar
 from ..language.printer import format_expr
 from ..language.scenario import Family, Scenario
 from .selectors import members_only, parse_ids, value_origin  # noqa: F401  (members_only: pipeline imports it from here)
@@ -37,7 +38,7 @@ from ..unique import unique_rows
 
 
 # ------------------------------------------------------------------------- layout
-def _layout(ctx: Context) -> Layout | None:
+def _layout(ctx: Context) -> Layout:
     families: list[FamilyLayout] = []
     x_off = u_off = a_off = 0
     owner: list[tuple[int, int, str]] = []
@@ -77,8 +78,7 @@ def _layout(ctx: Context) -> Layout | None:
         x_off += off * (hi - lo + 1)
         u_off += n_input * (hi - lo + 1)
         a_off += hi - lo + 1
-    if ctx.col.errors:
-        return None
+    ctx.col.raise_if_errors()  # no layout from families with errors
     return Layout(tuple(families), x_off, u_off, a_off)
 
 
@@ -216,12 +216,13 @@ def _literals(ctx: Context, psi: ast.Psi, scope: Scope, leaves: LeafTable):
 
 
 def _tasks(ctx: Context, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup]:
-    rules: list[tuple[tuple, str, object]] = []
+    rules: list[tuple[tuple, str, tuple[tuple, Scalar | None]]] = []  # (path, task, (selector path, for:))
     if spec.task is not None and spec.tasks is not None:
         ctx.col.error("conflicting-keys", "write either 'task' or 'tasks', not both", ctx.doc.key_span(("agents", k, "tasks")))
         return []
     if spec.task is not None:
-        rules.append((("agents", k, "task"), spec.task, (None, None)))
+        # no for: the whole family (rule_ids reads the selector's path only for a selector)
+        rules.append((("agents", k, "task"), spec.task, (("agents", k, "task"), None)))
     for t, case in enumerate(spec.tasks or []):
         rules.append((("agents", k, "tasks", t, "task"), case.task, (("agents", k, "tasks", t, "for"), case.for_)))
     if not rules:
@@ -317,9 +318,11 @@ CHAIN_HINT = ("mark the family 'ring: true' to wrap indices around (a ring), or 
 def _communication(ctx: Context, layouts: list[tuple[int, Family, FamilyLayout]]) -> np.ndarray:
     pairs: list[np.ndarray] = []
     for n, (a, b) in enumerate(ctx.sc.communication):
-        ends = [ctx.agent_id(("communication", n, side), v, "a communication link") for side, v in enumerate((a, b))]
-        if ends[0] is None or ends[1] is None:
+        end_a, end_b = [ctx.agent_id(("communication", n, side), v, "a communication link")
+                        for side, v in enumerate((a, b))]
+        if end_a is None or end_b is None:
             continue
+        ends = (end_a, end_b)
         idx = ctx.layout.agent_index(np.array([ends[0][0], ends[1][0]]))
         if ends[0][0] == ends[1][0]:
             ctx.col.error("self-link", f"communication link from agent {int(ends[0][0])} to itself",
@@ -375,7 +378,6 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     check_requirements(doc, scenario.requires, ctx.params, Layout((), 0, 0, 0), ctx.col)
     ctx.col.raise_if_errors()
     layout = _layout(ctx)
-    ctx.col.raise_if_errors()
     ctx.layout = layout
     biggest = int(np.argmax([f.count * f.n_state for f in layout.families]))
     refuse_if_too_large("the scenario", layout.n_agents, layout.n_state, layout.n_input, DEFAULT_SAMPLES,
@@ -393,7 +395,7 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
     unsteered_reads(layout, fam_plans, tasks, ctx.col)
     comm = _communication(ctx, with_spec)
     control = compile_control(ctx, layout, tasks, comm)
-    focus = []
+    focus_ids: list[int] = []
     for n, v in enumerate(scenario.report.focus):
         ids = ctx.agent_id(("report", "focus", n), v, "report.focus")
         if ids is None:
@@ -402,8 +404,8 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
             ctx.col.error("unknown-agent", f"report.focus names agent {ids[0]}, which does not exist",
                           ctx.doc.span_of(("report", "focus", n)))
             continue
-        focus.append(int(ids[0]))
-    focus = tuple(dict.fromkeys(focus))
+        focus_ids.append(int(ids[0]))
+    focus = tuple(dict.fromkeys(focus_ids))  # first mention first, repeats dropped
     if not ctx.col.errors and np.any(~np.isfinite(x0)):
         bad = int(np.flatnonzero(~np.isfinite(x0))[0])
         agent = int(layout.column_agents()[bad])

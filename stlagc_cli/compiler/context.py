@@ -27,7 +27,18 @@ class Context:
         self.sc = scenario
         self.params = dict(scenario.parameters)
         self.col = ShapingCollector()  # also records the parameters that shape the team
-        self.layout: Layout | None = None  # set once the families are laid out
+        self._layout: Layout | None = None  # set once the families are laid out
+
+    @property
+    def layout(self) -> Layout:
+        """The team's layout: asked for only after :func:`compile_scenario` has laid out the
+        families (what comes before it, the ids and the requirements, sees no agents)."""
+        assert self._layout is not None, "the layout is asked for before the families are laid out"
+        return self._layout
+
+    @layout.setter
+    def layout(self, layout: Layout) -> None:
+        self._layout = layout
 
     def expr(self, path: tuple, value) -> ast.Expr | None:
         """The YAML value at ``path`` (a number or an expression's text) parsed; ``None`` after a diagnostic."""

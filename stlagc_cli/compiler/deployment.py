@@ -56,9 +56,10 @@ def state_rules(doc: Document, rules: list[InitialRule], base: tuple, layout: La
                 span = doc.span_of(at + ("for",))
                 origin = TextOrigin(span.file, ((span.line, span.column),), str(value))
             scope = Scope(layout, parameters, None, np.zeros(1, np.int64), {}, False, "a selector")
-            ids = parse_ids(origin, scope, col)
-            if ids is None:
+            selected = parse_ids(origin, scope, col)
+            if selected is None:
                 continue
+            ids = selected
             outside = ids[(ids < fam.first_id) | (ids > fam.last_id)]
             if outside.size:
                 col.error("index-out-of-range", f"the rule selects id {outside[0]}, which is not in '{fam.name}' "

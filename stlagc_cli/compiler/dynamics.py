@@ -127,7 +127,7 @@ class OmniRobot:
         return G
 
     @functools.cached_property
-    def _wheel_rows(self) -> list:
+    def _wheel_rows(self) -> list | tuple:
         """``W`` as nested tuples (per member when ``W`` is): rows are shared, never written."""
         rows = self._wheels.tolist()
         return [tuple(map(tuple, w)) for w in rows] if self._wheels.ndim == 3 else tuple(map(tuple, rows))

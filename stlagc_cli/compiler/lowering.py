@@ -112,8 +112,9 @@ def lower(expr: ast.Expr, scope: Scope, leaves: LeafTable, col: Collector) -> No
             if it.size != 1:
                 col.error("shape-mismatch", "vector literals hold scalars only", e.span)
                 return _nan(expr.span)
-        if all(isinstance(it, Const) for it in items):
-            vals = [np.asarray(it.value, float) for it in items]
+        consts = [it for it in items if isinstance(it, Const)]
+        if len(consts) == len(items):  # every item a constant: fold the vector
+            vals = [np.asarray(it.value, float) for it in consts]
             shape = np.broadcast_shapes(*(v.shape for v in vals))
             return Const(np.stack([np.broadcast_to(v, shape) for v in vals], axis=-1), len(items), expr.span)
         return Op("vec", tuple(items), len(items), expr.span)
@@ -279,6 +280,7 @@ def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves
         if not inside.any():
             continue
         comp = f.component(component)
+        assert comp is not None  # candidates are layout.families_with(component)
         if size is not None and comp.size != size:
             col.error("shape-mismatch", f"component '{component}' has different sizes across families", span)
             return _nan(span)
@@ -291,6 +293,10 @@ def _lower_ref(component: str, index: ast.Expr, span: Span, scope: Scope, leaves
     if wrong.size:
         col.error("unknown-state", f"agent {ids[wrong[0]]} has no state component '{component}'", span)
         return _nan(span)
+    # every member's agent is in a candidate family (``wrong`` is empty) and a scope has at
+    # least one member (a selector or a chain's present neighbours are never empty), so a
+    # family's component set the size
+    assert size is not None
     if item is not None:
         k = _item_index(item, f"{component}[{format_expr(index)}]", size, scope, col)
         if k is None:

@@ -58,7 +58,9 @@ def unsteered_reads(layout: Layout, families: list[FamilyPlan], tasks: list[Task
                 fam = layout.agent_family(int(owner[column]))
                 row = (column - fam.x_offset) % fam.n_state
                 comp = next(c for c in fam.components if c.offset <= row < c.offset + c.size)
-                steered = [c.name for c in fam.components if c.offset in models[fam.name].steered_rows]
+                # the column is unsteered, so its model names the rows it steers (unsteered_mask)
+                rows = getattr(models[fam.name], "steered_rows", ())
+                steered = [c.name for c in fam.components if c.offset in rows]
                 col.error("unsteered-state", f"the task of agent {int(t.ids[hit[0][0]])} reads '{comp.name}' of "
                           f"agent {int(ids[owner[column]])}, a state its inputs do not steer", node.span,
                           hint=f"Assumption assmp:lipschitz (g g^T > 0) must hold on the states tasks read; "

@@ -103,9 +103,11 @@ def _law(value, nominal: float) -> tuple[int, float, float]:
     if isinstance(value, (int, float)):
         return FIXED, float(value), float(value)
     if isinstance(value, Uniform):
-        return UNIFORM, *map(float, value.uniform)
+        lo, hi = value.uniform
+        return UNIFORM, float(lo), float(hi)
     if isinstance(value, Normal):
-        return NORMAL, *map(float, value.normal)
+        mean, std = value.normal
+        return NORMAL, float(mean), float(std)
     if isinstance(value, Offset):
         return UNIFORM, nominal + value.offset[0], nominal + value.offset[1]
     if isinstance(value, OffsetNormal):
