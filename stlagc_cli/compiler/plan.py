@@ -14,6 +14,7 @@ import numpy as np
 from ..language import ast
 from ..diagnostics import Diagnostic, Span
 from ..expr.lowered import Node
+from .input_limits import FamilyLimits
 from .layout import FamilyLayout, Layout
 from .dynamics import Model
 from ..language.scenario import Options
@@ -85,7 +86,7 @@ class FamilyPlan:
     coupling: tuple[CouplingTerm, ...]
     span: Span
     dynamics_span: Span  # the family's `dynamics:` entry, where input diagnostics point
-    limits: object | None = None  # compiler.input_limits.FamilyLimits: the family's `inputs:` entry
+    limits: FamilyLimits | None = None  # the family's `inputs:` entry
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -13,6 +13,8 @@ import dataclasses
 import math
 
 import numpy as np
+from typing import Literal
+
 from pydantic import TypeAdapter, ValidationError
 
 from .deployment import refuse_shaping
@@ -21,7 +23,8 @@ from .plan import Plan
 from ..diagnostics import Collector
 from ..language.source import Document
 from ..language.scenario import data_path, describe_error
-from ..language.sweep import Distribution, Normal, Offset, OffsetNormal, Relative, SampledSaturation, Sweep, Uniform
+from ..language.sweep import (Distribution, Falsify, Normal, Offset, OffsetNormal, Relative, SampledSaturation,
+                              Sweep, Uniform)
 
 FIXED, UNIFORM, NORMAL = 0, 1, 2
 #: A normal distribution's falsification box: mean +- this many standard deviations.
@@ -56,7 +59,7 @@ class DisturbanceDesign:
     state: str  # the state component it acts on, in every family that has it
     columns: np.ndarray  # (c,) state columns w(t) enters
     bound: float
-    kind: str
+    kind: Literal["piecewise_constant", "sinusoid"]
     hold: float
     period: float
 
@@ -72,7 +75,7 @@ class Design:
     resynthesise: bool
     disturbance: DisturbanceDesign | None
     saturation: tuple[float, float] | None  # fixed limits (sampled ones are dimensions)
-    falsify: object | None  # language.sweep.Falsify
+    falsify: Falsify | None
 
     @property
     def plant_parameters(self) -> tuple[Dimension, ...]:
