@@ -3,7 +3,6 @@ hints by task kind, empty funnel intervals flagged in the listing, plurals)."""
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 

@@ -11,7 +11,7 @@ from ..expr.lowered import Const, Node
 from .context import Context, component_nodes, state_component
 from .dynamics import ExpressionModel, Linear, OmniRobot, SingleIntegrator, ThermalRoom, Unicycle
 from .layout import FamilyLayout
-from .lowering import LeafTable, Scope, lower
+from .lowering import LeafTable, Scope
 from ..language.scenario import Family
 
 

@@ -41,7 +41,6 @@ def task_functions(task, smooth: float):
     (slots in order, a vector slot's components in order; zeros for slots ``rho`` does not
     read): ``floats.smooth_with_gradient`` flattened. ``value_fn(x, eta) -> rho`` is
     ``floats.smooth``."""
-    from . import floats  # the interpreter's namespace: the templates call its helpers
 
     consts: dict[str, object] = {}
     forward: list[str] = []

@@ -31,7 +31,8 @@ import dataclasses
 import functools
 import math
 import operator
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
 
 import numpy as np
 
@@ -234,7 +235,7 @@ def _scalar_case(entry) -> bool:
     return rule.float_whole or (size == 1 and all(z == 1 for z in sizes))
 
 
-@functools.lru_cache(maxsize=None)  # keyed by source text: bounded by the table's templates x sizes (< 8)
+@functools.cache  # keyed by source text: bounded by the table's templates x sizes (< 8)
 def _compiled(params: str, body: str, factory: str):
     """``factory`` of ``lambda params: body`` (one of the table's float templates, with the
     tape positions or the components as names)."""

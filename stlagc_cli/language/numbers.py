@@ -9,7 +9,7 @@ stays within :data:`~stlagc_cli.language.parser.MAX_MAGNITUDE`; an integer stays
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Union
+from typing import Annotated, Any
 
 from pydantic import AllowInfNan, BeforeValidator
 from pydantic_core import PydanticCustomError
@@ -48,4 +48,4 @@ Finite = Annotated[float, BeforeValidator(plain_number), AllowInfNan(False)]
 #: A non-negative integer of a plain size or count (no bool, no float).
 Count = Annotated[int, BeforeValidator(plain_number)]
 #: A finite number or an expression string (parsed later by our grammar).
-Scalar = Annotated[Union[float, int, str], BeforeValidator(plain_number)]
+Scalar = Annotated[float | int | str, BeforeValidator(plain_number)]

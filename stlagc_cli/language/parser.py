@@ -276,7 +276,7 @@ def _check_depth(tree: Any, origin: TextOrigin) -> None:
         stack.extend((child, depth) for child in node.children)
 
 
-def _build(builder: "_Builder", tree: Any) -> Any:
+def _build(builder: _Builder, tree: Any) -> Any:
     """``builder.transform(tree)`` without recursion: a post-order walk with an explicit stack
     (lark's Transformer recurses once per level, and a chain of 500 'and' is 500 levels)."""
     results: list[Any] = []

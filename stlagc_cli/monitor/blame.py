@@ -155,7 +155,7 @@ class AgentCauses:
     label: np.ndarray
 
     @classmethod
-    def none(cls, n_agents: int) -> "AgentCauses":
+    def none(cls, n_agents: int) -> AgentCauses:
         """No failed hypothesis for any of ``n_agents`` agents: every root is ``unexplained``."""
         return cls(np.full(n_agents, "", object), np.full(n_agents, np.inf), np.full(n_agents, "", object))
 

@@ -96,7 +96,7 @@ def contracts_section(m: ReportData) -> str:
          '\u03c1<sub>i</sub>(x(t)) &lt; \u03c1<sub>max</sub> (eq. <code>goalineq</code>); its assumption '
          'A<sub>i</sub> is that every agent whose state enters h<sub>i</sub> keeps its own guarantee.</p>']
     th = c.get("theorem")
-    o.append(f'<dl class="kv" id="contracts-argument"><dt>theorem</dt><dd>'
+    o.append('<dl class="kv" id="contracts-argument"><dt>theorem</dt><dd>'
              + (f'<code>{escape(str(th))}</code>: {escape(str(c.get("satisfaction")))} satisfaction' if th
                 else "none applies")
              + f'</dd><dt>compatibility</dt><dd>{escape(str(c.get("compatibility", "")))}</dd>'

@@ -8,7 +8,6 @@ not list the agents (``agents`` is null): their columns are read from ``agents.p
 
 from __future__ import annotations
 
-import json
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path

@@ -318,8 +318,8 @@ def plots_section(m: ReportData, uid) -> str:
              + (" (every agent of the scenario)." if every else f' ({len(m.focus):,} of {m.n_agents:,} agents). '
                                                                 + HOW_TO_PLOT)
              + '</p><p class="note">In the prescribed-region plots the dashed lines are '
-             f'\u03c1<sub>max</sub> and \u03c1<sub>max</sub> \u2212 \u03b3(t), the dotted line is the level r, '
-             f'and the solid line is \u03c1<sup>\u03c8</sup>(x(t)).'
+             '\u03c1<sub>max</sub> and \u03c1<sub>max</sub> \u2212 \u03b3(t), the dotted line is the level r, '
+             'and the solid line is \u03c1<sup>\u03c8</sup>(x(t)).'
              + ("" if m.has_traj else " No trajectory: only the funnel bounds, from the parameters.") + "</p>")
     plane = plane_plot(m, uid())
     if plane:

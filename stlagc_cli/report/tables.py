@@ -14,7 +14,7 @@ from html import escape
 
 import numpy as np
 
-from .report_data import ReportData, as_float
+from .report_data import ReportData
 
 TABLE_INSTANCES_MAX = 20000  # above this, the agents table lists task rules, the plots each agent's task
 STATUS_CLASS = {"ok": "ok", "violated": "bad", "relaxed": "warn", "not-applicable": "na"}
