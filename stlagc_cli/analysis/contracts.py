@@ -261,16 +261,3 @@ def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarra
     return assign_blame(broken, contracts.assumes_ptr, contracts.assumes, causes, contracts.cluster_of, depth,
                         contracts.agent_ids)
 
-
-def blame_records(contracts: Contracts, blame) -> list[dict]:
-    """Per broken guarantee: the agent, when, whether it broke its own contract, and the chain back."""
-    out = []
-    ids = contracts.agent_ids
-    for a in np.flatnonzero(np.isfinite(blame.broken)).tolist():
-        chain = blame.chain(a)
-        out.append({"agent": int(ids[a]), "broken_at": float(blame.broken[a]),
-                    "cause": "own" if blame.broke_own(a) else "assumption",
-                    "neighbour": None if blame.blamed[a] < 0 else int(ids[blame.blamed[a]]),
-                    "chain": [{"agent": int(ids[c]), "broken_at": float(blame.broken[c])} for c in chain],
-                    "first_broken": int(ids[chain[-1]])})
-    return sorted(out, key=lambda r: (r["broken_at"], r["agent"]))

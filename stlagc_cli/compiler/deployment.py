@@ -116,10 +116,6 @@ class DeploymentPlan:
     disturbance_columns: np.ndarray
     saturation: tuple[float, float] | None
 
-    @property
-    def changes_plant(self) -> bool:
-        return bool(self.parameters) or self.disturbance is not None
-
 
 def resolve_deployment(doc: Document, deployment: Deployment, plan: Plan) -> DeploymentPlan:
     """The ``deployment:`` section against ``plan``; every mistake located, all raised at once."""
