@@ -260,4 +260,3 @@ def monitor_contracts(contracts: Contracts, t: np.ndarray, rho_smooth: np.ndarra
     depth = exit_depth(t, rho_smooth, lower, upper, broken)
     return assign_blame(broken, contracts.assumes_ptr, contracts.assumes, causes, contracts.cluster_of, depth,
                         contracts.agent_ids)
-
