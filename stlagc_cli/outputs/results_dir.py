@@ -219,6 +219,12 @@ def verdict_text(verdict: dict) -> str:
                 if s.get("max_peak_input") is not None else ""),
              f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
              f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s"]
+    ref = s.get("robustness_refinement") or {}
+    if ref.get("continuous"):  # which semantics decided (verification.semantics has the whole sentence)
+        lines.append(f"verdict in continuous time: {ref['agents_refined']} task(s) refined between the samples to "
+                     f"{_g(ref['tolerance'])}; largest change from the sampled robustness {_g(ref['largest_difference'])}")
+    elif ref:
+        lines.append("verdict on the samples only (" + str(s["verification"]["semantics"]) + ")")
     if s.get("unverified"):
         lines.append(f"{s['unverified']} task(s) not verified: their time windows reach past the end of "
                      f"the run (t = {_g(s['end_time'])})")
