@@ -48,7 +48,8 @@ def main(argv=None) -> None:
     rows = [in_subprocess(Path(__file__), "--spec", args.spec, "--sizes", str(n)) for n in args.sizes]
     base = rows[0]["wall"] / rows[0]["N"]
     print(f"stlagc check {args.spec}")
-    print(f"{'N':>8} {'ok':>3} {'groups':>6} {'wall s':>8} {'us/agent':>9} {'growth':>7} {'peak RSS MiB':>13}  stages (s)")
+    print(f"{'N':>8} {'ok':>3} {'groups':>6} {'wall s':>8} {'us/agent':>9} {'growth':>7} "
+          f"{'peak RSS MiB':>13}  stages (s)")
     for r in rows:
         per = r["wall"] / r["N"]
         print(f"{r['N']:>8} {'y' if r['ok'] else 'n':>3} {r['task_groups']:>6} {r['wall']:>8.3f} {per * 1e6:>9.2f} "

@@ -52,8 +52,9 @@ def main() -> None:
         on_floats = np.array([loop.weighted_gradient_list(r, t) for r in X.tolist()])
         same = bool(np.array_equal(vectorised, on_floats))
         number = max(5, 200 // B)
-        tv = min(timeit.repeat(lambda: kernel.weighted_gradient(loop.groups, X, t), number=number, repeat=7)) / number
-        tf = min(timeit.repeat(lambda: np.array([loop.weighted_gradient_list(r, t) for r in X.tolist()]),
+        tv = min(timeit.repeat(lambda X=X, t=t: kernel.weighted_gradient(loop.groups, X, t),
+                               number=number, repeat=7)) / number
+        tf = min(timeit.repeat(lambda X=X, t=t: np.array([loop.weighted_gradient_list(r, t) for r in X.tolist()]),
                                number=number, repeat=7)) / number
         rows.append({"states": B, "vectorised_us": round(tv * 1e6, 1), "float_rows_us": round(tf * 1e6, 1),
                      "float_over_vectorised": round(tf / tv, 3), "same": same})

@@ -69,7 +69,8 @@ def main(argv: list[str] | None = None) -> None:
                 if run[0] < best[keep][0]:
                     best[keep] = run
         (plain, plain_verdict, _), (refined, verdict_s, info) = best[False], best[True]
-        print(f"{name:<14} {plain:>10.3f} {refined:>10.3f} {refined / plain:>6.3f} {plain_verdict:>10.3f} {verdict_s:>10.3f} "
+        print(f"{name:<14} {plain:>10.3f} {refined:>10.3f} {refined / plain:>6.3f} {plain_verdict:>10.3f} "
+              f"{verdict_s:>10.3f} "
               f"{info['points_added']:>7} {info['rounds']:>6} {info['largest_difference']:>13.3g}")
 
 

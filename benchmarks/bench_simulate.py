@@ -107,7 +107,8 @@ def main(argv=None) -> None:
              for n in args.sizes]
     rooms = [r for r in rows if r["spec"] == "rooms"]
     base = rooms[0]["simulate"] / rooms[0]["N"] if rooms else None
-    print(f"{'spec':>7} {'N':>7} {'simulate s':>10} {'integr. s':>9} {'verify s':>8} {'steps':>6} {'RHS':>6} {'Jac':>4} "
+    print(f"{'spec':>7} {'N':>7} {'simulate s':>10} {'integr. s':>9} {'verify s':>8} {'steps':>6} {'RHS':>6} "
+          f"{'Jac':>4} "
           f"{'col':>3} {'satisfied':>13} {'min rob':>8} {'ctrl us/agent':>13} {'rhs us/agent':>12} {'growth':>6} "
           f"{'vs prototype':>12} {'peak RSS MiB':>12}")
     for r in rows:

@@ -13,15 +13,15 @@ ideal ``sum(sample time) / workers``. The Dask tables are checked equal to the s
 
 interleaves the configurations instead: the samples are split into ``rounds`` campaigns
 (seeds ``seed``, ``seed + 1``, ...) and each round runs the sequential loop (in a fresh
-process: this one holds the clusters' schedulers), every Dask
-configuration and the shell loop on its samples, one after another (round r starting
-with the r-th configuration), so that every ratio compares runs minutes apart, not half an hour (this host's speed drifts by tens of per cent
-over half an hour). The Dask clusters are started once (their start is counted once in the
-overhead) and every round submits to them by address, as ``--scheduler`` does. With
-``--pair`` each round also runs two plain sequential processes at once, each on half of its
-samples: no engine at all, so their speed-up over the sequential loop is what these two
-vCPUs allow two processes (``plain_pair``), and ``fraction_of_plain_pair`` is the share
-of it a Dask configuration reaches.
+process: this one holds the clusters' schedulers), every Dask configuration and the shell
+loop on its samples, one after another (round r starting with the r-th configuration), so
+that every ratio compares runs minutes apart, not half an hour (this host's speed drifts by
+tens of per cent over half an hour). The Dask clusters are started once (their start is
+counted once in the overhead) and every round submits to them by address, as ``--scheduler``
+does. With ``--pair`` each round also runs two plain sequential processes at once, each on
+half of its samples: no engine at all, so their speed-up over the sequential loop is what
+these two vCPUs allow two processes (``plain_pair``), and ``fraction_of_plain_pair`` is the
+share of it a Dask configuration reaches.
 """
 
 from __future__ import annotations

@@ -59,10 +59,11 @@ def main(argv: list[str] | None = None) -> None:
     t = np.linspace(0.0, 25.0, K)
     rng = np.random.default_rng(0)
     print(f"K = {K} samples, FG tasks, {len(INTERVALS)} distinct interval sets {INTERVALS}")
-    print(f"{'A':>9} {'layout':>10} {'baseline s':>11} {'verify s':>9} {'ratio':>7} {'ns/agent':>9} {'extra MiB':>10} {'peak RSS MiB':>13}")
+    print(f"{'A':>9} {'layout':>10} {'baseline s':>11} {'verify s':>9} {'ratio':>7} {'ns/agent':>9} "
+          f"{'extra MiB':>10} {'peak RSS MiB':>13}")
     for A in args.sizes:
         values = rng.random((K, A))
-        base = _best(lambda: np.min(values, axis=0), args.repeat)
+        base = _best(lambda values=values: np.min(values, axis=0), args.repeat)
         for layout in ("random", "blocks"):
             assign = rng.integers(0, len(INTERVALS), A) if layout == "random" else np.arange(A) * len(INTERVALS) // A
             spec = _spec(assign)
@@ -71,9 +72,10 @@ def main(argv: list[str] | None = None) -> None:
             extra = tracemalloc.get_traced_memory()[1] / 2**20
             tracemalloc.stop()
             assert res.success, res.message
-            sec = _best(lambda: temporal_robustness(t, values, spec), args.repeat)
+            sec = _best(lambda values=values, spec=spec: temporal_robustness(t, values, spec), args.repeat)
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-            print(f"{A:>9} {layout:>10} {base:>11.4f} {sec:>9.3f} {sec / base:>7.1f} {sec / A * 1e9:>9.0f} {extra:>10.0f} {rss:>13.0f}")
+            print(f"{A:>9} {layout:>10} {base:>11.4f} {sec:>9.3f} {sec / base:>7.1f} {sec / A * 1e9:>9.0f} "
+                  f"{extra:>10.0f} {rss:>13.0f}")
         values = None  # free the input before allocating the next one
 
 

@@ -44,7 +44,7 @@ class Span:
 UNKNOWN_SPAN = Span("<unknown>", 0, 0, 0, 0)
 
 
-class Severity(str, enum.Enum):
+class Severity(enum.StrEnum):
     ERROR = "error"
     WARNING = "warning"
     NOTE = "note"

@@ -117,7 +117,8 @@ class RunResult:
         return text if sim.success else f"{text}; {sim.message}"
 
     def to_xarray(self):
-        """The sampled run as an ``xarray.Dataset`` (dims time, column, input, agent): :func:`stlagc_cli.outputs.results_dir.to_xarray`."""
+        """The sampled run as an ``xarray.Dataset`` (dims time, column, input, agent):
+        :func:`stlagc_cli.outputs.results_dir.to_xarray`."""
         from .outputs.results_dir import to_xarray
 
         return to_xarray(self)
@@ -246,7 +247,8 @@ class ReportResult:
     @property
     def success(self) -> bool:
         """The check passed and, when there is a verdict, every task is satisfied."""
-        return bool(self.check["summary"]["ok"]) and (self.verdict is None or bool(self.verdict["summary"]["all_satisfied"]))
+        return bool(self.check["summary"]["ok"]) and (self.verdict is None
+                                                       or bool(self.verdict["summary"]["all_satisfied"]))
 
     @property
     def message(self) -> str:

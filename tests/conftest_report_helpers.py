@@ -78,10 +78,12 @@ def rooms_result(n: int = 1000, k: int = 400, *, fail: tuple[int, ...] = (), dia
     for i in ids.tolist():
         if i == 1:
             d = [n - 1, 3]
-            task_txt.append(f"F[0,5] G[10,20] (abs(T[1] - T[{n - 1}]) <= 2 and abs(T[1] - T[3]) <= 2 and abs(T[1] - 23) <= 0.5)")
+            task_txt.append(f"F[0,5] G[10,20] (abs(T[1] - T[{n - 1}]) <= 2 and abs(T[1] - T[3]) <= 2 "
+                            "and abs(T[1] - 23) <= 0.5)")
         elif i == 2:
             d = [n, 4]
-            task_txt.append(f"F[0,5] G[10,20] (abs(T[2] - T[{n}]) <= 2 and abs(T[2] - T[4]) <= 2 and abs(T[2] - 29) <= 0.5)")
+            task_txt.append(f"F[0,5] G[10,20] (abs(T[2] - T[{n}]) <= 2 and abs(T[2] - T[4]) <= 2 "
+                            "and abs(T[2] - 29) <= 0.5)")
         elif i <= n - 2:
             d = [i + 2]
             task_txt.append(f"F[0,5] G[10,20] (abs(T[{i}] - T[{i + 2}]) <= 2)")
@@ -240,7 +242,8 @@ def robots_result(k: int = 600):
                     "text": "Couplings 2<->4, 3<->4 and 3->5 make the cluster graph cyclic; Theorem thm:main applies."},
         "conditions": _conditions({"cluster-graph-acyclic": ("not-applicable", "cyclic: I0 -> I1 -> I0")}),
         "funnels": funnels,
-        "diagnostics": [{"code": "smoothed-abs", "severity": "note", "message": "|s| smoothed as sqrt(s^2 + 1e-4) for the controller",
+        "diagnostics": [{"code": "smoothed-abs", "severity": "note",
+                         "message": "|s| smoothed as sqrt(s^2 + 1e-4) for the controller",
                          "file": "specs/robots.yaml", "line": 30, "column": 11, "hint": None}],
         "summary": {"agents": 5, "clusters": 2, "ok": True},
     }
@@ -260,7 +263,8 @@ def robots_result(k: int = 600):
         vag.append({"id": i, "task": tasks[i], "state": agents[n_]["state"], "slice": agents[n_]["slice"],
                     "robustness": rob[n_], "funnel_margin": float(min((rho_psi[:, n_] - lower[:, n_]).min(),
                                                                       (upper[:, n_] - rho_psi[:, n_]).min())),
-                    "r": f["r"], "funnel": {kk: f[kk] for kk in ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")},
+                    "r": f["r"],
+                    "funnel": {kk: f[kk] for kk in ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")},
                     "satisfied": True, "left_funnel_at": None})
     verdict = {"summary": {"satisfied": 5, "total": 5, "all_satisfied": True, "min_robustness": 0.027,
                            "min_robustness_agent": 4, "min_funnel_margin": float(min(a["funnel_margin"] for a in vag)),
@@ -281,9 +285,12 @@ def example1_check():
                "task": tasks[i], "cluster": 0 if i < 3 else 1, "planar": True, "position": [2 * (i - 1), 2 * i - 1]}
               for i in (1, 2, 3)]
     funnels = [
-        _funnel(1, t_star=0.0, t_iv=[0.0, 0.0, True, True], rho0=1.0, rho_opt=3.0, rho_max=2.5, r=0.5, g0=1.9, ginf=1.0),
-        _funnel(2, t_star=8.0, t_iv=[5.0, 10.0, True, True], rho0=-40.0, rho_opt=5.0, rho_max=4.5, r=1.0, g0=46.0, ginf=2.0),
-        _funnel(3, t_star=0.0, t_iv=[0.0, 0.0, True, True], rho0=4.0, rho_opt=10.0, rho_max=9.0, r=2.0, g0=6.0, ginf=3.0),
+        _funnel(1, t_star=0.0, t_iv=[0.0, 0.0, True, True], rho0=1.0, rho_opt=3.0, rho_max=2.5, r=0.5,
+                g0=1.9, ginf=1.0),
+        _funnel(2, t_star=8.0, t_iv=[5.0, 10.0, True, True], rho0=-40.0, rho_opt=5.0, rho_max=4.5, r=1.0,
+                g0=46.0, ginf=2.0),
+        _funnel(3, t_star=0.0, t_iv=[0.0, 0.0, True, True], rho0=4.0, rho_opt=10.0, rho_max=9.0, r=2.0,
+                g0=6.0, ginf=3.0),
     ]
     for f in funnels:
         if f["t_star"] == 0.0:
@@ -303,8 +310,10 @@ def example1_check():
         "conditions": _conditions({"cluster-graph-acyclic": ("not-applicable", "cyclic"),
                                    "g-full-rank": ("violated", "agent 3: g(x) = 0 at x = [0, 0]")}),
         "funnels": funnels,
-        "diagnostics": [{"code": "g-singular", "severity": "warning", "message": "agent 3: g g^T is singular at the origin",
-                         "file": "specs/example1.yaml", "line": 18, "column": 5, "hint": "use a full-rank input matrix"}],
+        "diagnostics": [{"code": "g-singular", "severity": "warning",
+                         "message": "agent 3: g g^T is singular at the origin",
+                         "file": "specs/example1.yaml", "line": 18, "column": 5,
+                         "hint": "use a full-rank input matrix"}],
         "summary": {"agents": 3, "clusters": 2, "ok": False},
     }
 

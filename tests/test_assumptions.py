@@ -110,7 +110,8 @@ def test_rooms_start_flat_on_the_kink():
 
 
 def test_rooms_off_the_kink_are_not_flat():
-    text = (SPECS / "rooms.yaml").read_text().replace('{for: "3..N by 2", T: 21}', '{for: "3..N by 2", T: "21 + 0.01*i"}')
+    text = (SPECS / "rooms.yaml").read_text().replace('{for: "3..N by 2", T: 21}',
+                                                     '{for: "3..N by 2", T: "21 + 0.01*i"}')
     assert "0.01*i" in text
     path = ROOT / "tests" / "data" / "_rooms_off_kink.yaml"
     try:

@@ -79,7 +79,8 @@ CASES: dict[str, tuple[str | bytes, list[str], int, str, str | None]] = {
     "set_N_1e12": (ROOMS, ["--set", "N=1e12"], 1, "too-large", line_of(ROOMS, "ids: 1..N", 10)),
     "state_size_1e11": (BASE.replace("state: {x: 1}", "state: {x: 100000000000}"), [], 1, "too-large", None),
     # empty selections
-    "empty_range": (ROOMS.replace('for: "3..N-2"', 'for: "3..2"'), [], 1, "empty-selector", line_of(ROOMS, 'for: "3..N-2"', 15)),
+    "empty_range": (ROOMS.replace('for: "3..N-2"', 'for: "3..2"'), [], 1, "empty-selector",
+                    line_of(ROOMS, 'for: "3..N-2"', 15)),
     "rooms_N4": (ROOMS, ["--set", "N=4"], 1, "unmet-requirement", None),
     "rooms_N3": (ROOMS, ["--set", "N=3"], 1, "unmet-requirement", None),
     "rooms_N2": (ROOMS, ["--set", "N=2"], 1, "unmet-requirement", None),

@@ -64,8 +64,8 @@ def test_a_matrix_outside_the_band_is_left_to_superlu():
 
 
 def test_a_large_run_uses_the_band_and_satisfies_the_same_tasks(monkeypatch):
-    """rooms N = 100 (sparse: above the dense limit of 64 states) with the threshold lowered: every LU is a band factorisation, and the
-    verdict is the SuperLU run's (the trajectories differ by rounding: BENCHMARKS.md,
+    """rooms N = 100 (sparse: above the dense limit of 64 states) with the threshold lowered: every LU is a band
+    factorisation, and the verdict is the SuperLU run's (the trajectories differ by rounding: BENCHMARKS.md,
     "Accuracy of the rooms' trajectory")."""
     result = check(SPECS / "rooms.yaml", {"N": 100})
     superlu = integ.simulate(result.plan, result.funnels)

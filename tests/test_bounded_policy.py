@@ -307,7 +307,8 @@ def test_narrowing_meets_the_bound_or_the_fixed_terms_alone_miss_it(case):
     free = gain > 0  # no override here: the gains the policy may narrow
     zero = dict(v, gamma_0=np.where(free, 2 * (v["rho_max"] - f.rho0), v["gamma_0"]))
     fixed_only = dataclasses.replace(f, values=zero)
-    u_fixed = input_norms(result.plan.layout, ClosedLoop(result.plan, fixed_only, limits=False).inputs(result.plan.x0, 0.0))
+    fixed_loop = ClosedLoop(result.plan, fixed_only, limits=False)
+    u_fixed = input_norms(result.plan.layout, fixed_loop.inputs(result.plan.x0, 0.0))
     assert (u_fixed[over] >= bound * (1 - 1e-6)).all(), (u[over], u_fixed[over])
 
 

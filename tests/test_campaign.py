@@ -72,7 +72,8 @@ def test_wilson_interval_known_values():
 def test_a_local_cluster_of_two_workers_gives_the_sequential_table(ctx, reference, tmp_path):
     summary = run_campaign(ctx, tmp_path, workers=2)
     _same_table(reference, pq.read_table(tmp_path / RUNS))
-    assert summary["samples"] == ctx.design.samples and summary["satisfied"] == sum(r["all_satisfied"] for r in reference)
+    assert summary["samples"] == ctx.design.samples
+    assert summary["satisfied"] == sum(r["all_satisfied"] for r in reference)
     assert (tmp_path / "summary.json").is_file()
 
 

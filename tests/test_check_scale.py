@@ -134,7 +134,8 @@ def test_above_the_limit_lists_are_null_and_rule_summaries_equal_the_table(small
             assert f["empty"][p] == int((act & empty).sum())
             assert f["outside"][p] == int((act & ~empty & (below | above) & ~table["relaxed"]).sum())
         norms = table["input_at_start_norm"][rows]
-        assert rule["input_at_start"] == {"max_norm": float(norms.max()), "agent": int(table["id"][rows][norms.argmax()])}
+        assert rule["input_at_start"] == {"max_norm": float(norms.max()),
+                                          "agent": int(table["id"][rows][norms.argmax()])}
         first, last = table["id"][rows][0], table["id"][rows][-1]
         assert rule["first_agent"]["id"] == first == rule["ids"][0]
         assert rule["last_agent"]["id"] == last == rule["ids"][1]

@@ -261,9 +261,9 @@ def _ledger_codes(name: str, sets: dict | None = None, no_theorem: bool = False)
 
     path = ROOT / "tests" / "data" / name if (ROOT / "tests" / "data" / name).is_file() else ROOT / "specs" / name
     result = pipeline.check(path, sets)
-    sim = simulate(result.plan, result.funnels, deployment=result.deployment, plant=None if result.deployment is None
-                   or not result.deployment.parameters else pipeline.compile_plant(
-                       result.source_text, result.plan.file, dict(result.plan.parameters) | result.deployment.parameters))
+    plant = None if result.deployment is None or not result.deployment.parameters else pipeline.compile_plant(
+        result.source_text, result.plan.file, dict(result.plan.parameters) | result.deployment.parameters)
+    sim = simulate(result.plan, result.funnels, deployment=result.deployment, plant=plant)
     if no_theorem:
         result = dataclasses.replace(result, theorem=Theorem(None, None, "a condition of both theorems fails"))
     return {f.code for f in hypotheses_ledger(result, sim).failed}

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from lark import Lark, logger as lark_logger
 
 from stlagc_cli.language import parser as parser_module
-from stlagc_cli.language.ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Interval, Name,
-                            Not, Num, Predicate, StateRef, TrueF, Unary, Vector, predicates)
+from stlagc_cli.language.ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways,
+                                     Interval, Name, Not, Num, Predicate, StateRef, TrueF, Unary, Vector, predicates)
 from stlagc_cli.diagnostics import StlagcError
 from stlagc_cli.language.parser import MAX_MAGNITUDE, parse_expr, parse_task
 from stlagc_cli.language.printer import format_expr, format_psi, format_task

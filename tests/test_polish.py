@@ -163,8 +163,8 @@ def test_task_instances_substitute_and_wrap_the_index():
     assert by_id[3] == "F[0, 5] G[10, 20] abs(T[3] - T[5]) <= 2"
     assert by_id[6] == "F[0, 5] G[10, 20] abs(T[6] - T[8]) <= 2"     # i + 2 = 8: no wrap needed
     assert by_id[8] == "F[0, 25] abs(T[8] - 29) <= 0.5"
-    for text in by_id.values():  # each instance is a task of the grammar again
-        parse_task(text, TextOrigin("<instance>", ((1, 1),), text))
+    for instance in by_id.values():  # each instance is a task of the grammar again
+        parse_task(instance, TextOrigin("<instance>", ((1, 1),), instance))
 
 
 def test_task_instances_of_an_own_component_and_of_a_ring(tmp_path):

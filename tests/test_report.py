@@ -91,7 +91,8 @@ def test_summary_says_theorem_verdict_solver_and_warnings(rooms_html):
 
 def test_no_reference_to_any_other_host(robots_html, rooms_html):
     for html in (robots_html, rooms_html, build_report(example1_check(), None, None)):
-        assert not re.search(r"""\b(?:src|href|xlink:href|action|poster|data)\s*=\s*["']?\s*(?:[a-z]+:)?//""", html, re.I)
+        assert not re.search(r"""\b(?:src|href|xlink:href|action|poster|data)\s*="""
+                             r"""\s*["']?\s*(?:[a-z]+:)?//""", html, re.I)
         assert not re.search(r"url\(\s*['\"]?\s*(?:[a-z]+:)?//", html, re.I)
         assert "@import" not in html
         assert "http://" not in html and "https://" not in html
@@ -355,7 +356,7 @@ def page_facts(drv) -> dict:
         document.querySelectorAll('div.jstable').forEach(t => f.tables[t.id] = t.querySelectorAll('tbody tr').length);
         f.conditions = document.querySelectorAll('#conditions-table tbody tr').length;
         f.overflowX = document.documentElement.scrollWidth > window.innerWidth + 1;
-        return f;""")
+        return f;""")  # noqa: E501 (browser JavaScript: wrapping its lines would change the script's text)
 
 
 @pytest.mark.browser

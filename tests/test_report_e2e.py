@@ -77,7 +77,7 @@ def _open(drv, path: Path) -> dict:
           plots: Array.from(document.querySelectorAll('figure.plot svg')).filter(s => s.getBoundingClientRect().width > 100).length,
           graphs: Array.from(document.querySelectorAll('figure.graph svg')).filter(s => s.getBoundingClientRect().width > 100).length,
           agents: document.querySelectorAll('#table-agents tbody tr').length,
-          conditions: document.querySelectorAll('#conditions-table tbody tr').length};""")
+          conditions: document.querySelectorAll('#conditions-table tbody tr').length};""")  # noqa: E501 (browser JavaScript: wrapping would change the script's text)
     return {"severe": severe, "requests": requests, **facts}
 
 

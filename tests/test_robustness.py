@@ -252,7 +252,7 @@ def test_task_group_gradients_match_central_differences(which, eta, delta, reque
     plan = request.getfixturevalue(which)
     rng = np.random.default_rng(11)
     h = 1e-6
-    for trial in range(3):
+    for _trial in range(3):
         x = plan.x0 + rng.normal(scale=1.0, size=plan.x0.size)  # generic: no kink within h when delta = 0
         for t in plan.tasks:
             rho, D = dense_gradient(t, x, eta, delta)

@@ -45,7 +45,8 @@ def test_run_is_the_stages_by_hand(example1, tmp_path):
     np.testing.assert_array_equal(result.simulation.x, sim.x)
     np.testing.assert_array_equal(result.simulation.t, sim.t)
     assert result.simulation.stats["steps"] == sim.stats["steps"]
-    strip = lambda v: {**v, "summary": {**v["summary"], "solver": {**v["summary"]["solver"], "wall_time_s": 0, "phases_s": 0}}}  # noqa: E731
+    strip = lambda v: {**v, "summary": {**v["summary"],  # noqa: E731
+                                        "solver": {**v["summary"]["solver"], "wall_time_s": 0, "phases_s": 0}}}
     assert strip(result.verdict) == strip(by_hand)
     assert result.results_dir == tmp_path / "res"
     assert json.loads((tmp_path / "res" / "verdict.json").read_text()) == json.loads(json.dumps(result.verdict))

@@ -151,7 +151,7 @@ def test_loss_one_freezes_every_neighbour_at_its_start(tmp_path):
         rows = np.flatnonzero(clear & (k == kk))
         if not len(at) or not len(rows):
             continue
-        for agent, cols in own.items():
+        for cols in own.values():
             view = x0.copy()
             view[cols] = sim.x[at[0], cols]
             expected = loop.inputs(view, instants[kk])[cols]

@@ -241,7 +241,8 @@ def test_old_npz_directories_still_load(tmp_path):
 # ----------------------------------------------------------------------------- streaming = in memory
 def _strip_wall_time(verdict: dict) -> str:
     s = {k: v for k, v in verdict["summary"].items() if k not in ("agents_listed", "agents_table")}
-    return json.dumps({**verdict, "summary": {**s, "solver": {**s["solver"], "wall_time_s": 0, "phases_s": 0}}}, sort_keys=True)
+    solver = {**s["solver"], "wall_time_s": 0, "phases_s": 0}
+    return json.dumps({**verdict, "summary": {**s, "solver": solver}}, sort_keys=True)
 
 
 @pytest.mark.parametrize("spec,sets", [("example1.yaml", None), ("robots.yaml", None), ("rooms.yaml", {"N": 40}),

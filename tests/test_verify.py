@@ -258,7 +258,8 @@ def test_vectorised_equals_per_agent_loop(uniform, chunk_elems):
     x = np.round(rng.standard_normal((K, A)), 1)
     r = temporal_robustness(t, x, spec, chunk_elems=chunk_elems)
     for i in range(A):
-        s = TemporalSpec(spec.kind[i : i + 1], spec.a[i : i + 1], spec.b[i : i + 1], spec.c[i : i + 1], spec.d[i : i + 1])
+        s = TemporalSpec(spec.kind[i : i + 1], spec.a[i : i + 1], spec.b[i : i + 1], spec.c[i : i + 1],
+                         spec.d[i : i + 1])
         ri = temporal_robustness(t, x[:, i : i + 1], s)
         assert ri.empty_window[0] == r.empty_window[i]
         np.testing.assert_array_equal(ri.robustness, r.robustness[i : i + 1])

@@ -149,7 +149,9 @@ def check_input_region(plan: Plan, funnels: Funnels, col: Collector) -> Conditio
         n_sampled += k.size if n > 1 else 0
         start = plan.x0[cols[k]]  # (K, n)
         ref = np.where(m0[k] != 0, m0[k], 1.0)
-        def rel_at(step: np.ndarray, ray: np.ndarray) -> np.ndarray:  # g's measure relative to x0
+        # called only within this iteration; the defaults bind this iteration's block (B023)
+        def rel_at(step: np.ndarray, ray: np.ndarray, *, start=start, lengths=lengths, k=k, D=D, fam=fam, X0=X0,
+                   pos=pos, ref=ref) -> np.ndarray:  # g's measure relative to x0
             Z = start + (step * lengths[ray, k])[:, None] * D[ray]
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
                 return _margin(fam.model, X0, pos[k], Z) / ref

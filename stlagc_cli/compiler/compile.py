@@ -62,7 +62,8 @@ def _layout(ctx: Context) -> Layout:
         if fam.ring and fam.chain:
             ctx.col.error("conflicting-keys", f"family '{fam.name}' is marked both 'ring: true' and 'chain: true'",
                           ctx.doc.key_span(("agents", k, "chain")),
-                          hint="a ring wraps indices around; an open chain skips the neighbours past its ends: pick one")
+                          hint="a ring wraps indices around; an open chain skips the neighbours past its ends: "
+                               "pick one")
         comps, off = [], 0
         for name, size in fam.state.items():
             comps.append(Component(name, size, off))
@@ -218,7 +219,8 @@ def _literals(ctx: Context, psi: ast.Psi, scope: Scope, leaves: LeafTable):
 def _tasks(ctx: Context, k: int, spec: Family, fam: FamilyLayout) -> list[TaskGroup]:
     rules: list[tuple[tuple, str, tuple[tuple, Scalar | None]]] = []  # (path, task, (selector path, for:))
     if spec.task is not None and spec.tasks is not None:
-        ctx.col.error("conflicting-keys", "write either 'task' or 'tasks', not both", ctx.doc.key_span(("agents", k, "tasks")))
+        ctx.col.error("conflicting-keys", "write either 'task' or 'tasks', not both",
+                      ctx.doc.key_span(("agents", k, "tasks")))
         return []
     if spec.task is not None:
         # no for: the whole family (rule_ids reads the selector's path only for a selector)
@@ -412,7 +414,8 @@ def compile_scenario(doc: Document, scenario: Scenario) -> Plan:
         ctx.col.error("non-finite", f"initial state of agent {int(layout.agent_ids()[agent])} is not a finite number",
                       ctx.doc.span_of(("agents",)))
     ctx.col.raise_if_errors()
+    simulation_spans = {key: doc.span_of(("options", "simulation", key)) for key in ("resolution", "horizon")
+                        if ("options", "simulation", key) in doc.spans}
     return Plan(scenario.scenario.name, doc.file, scenario.scenario.description, dict(ctx.params), scenario.options,
                 layout, tuple(fam_plans), tuple(tasks), x0, comm, focus, tuple(ctx.col.warnings),
-                dict(ctx.col.shaping), {key: doc.span_of(("options", "simulation", key)) for key in ("resolution", "horizon")
-                                        if ("options", "simulation", key) in doc.spans}, control)
+                dict(ctx.col.shaping), simulation_spans, control)

@@ -53,7 +53,8 @@ def family_limits(ctx: Context, k: int, spec, fam: FamilyLayout) -> FamilyLimits
             continue
         if len(values) != fam.n_input:
             ctx.col.error("bad-input-limits", f"family '{fam.name}': inputs.{side} has {len(values)} value(s) but "
-                          f"its model has {fam.n_input} input component(s)", ctx.doc.span_of(("agents", k, "inputs", side)),
+                          f"its model has {fam.n_input} input component(s)",
+                          ctx.doc.span_of(("agents", k, "inputs", side)),
                           hint=f"give one limit per input component ({fam.n_input})")
             return None
         out[side] = np.asarray(values, float)

@@ -118,7 +118,8 @@ def _soft_min(roots: list[str]) -> tuple[list[str], list[str] | None]:
         return [], None
     lines = [f"m = {roots[0]}"]
     lines += [f"m = m if m < {r} or m != m else {r}" for r in roots[1:]]  # floats.minimum
-    lines += [f"e{n} = 1.0 if {r} == m and m - m == 0.0 else float(_exp(-eta * ({r} - m)))" for n, r in enumerate(roots)]
+    lines += [f"e{n} = 1.0 if {r} == m and m - m == 0.0 else float(_exp(-eta * ({r} - m)))"
+              for n, r in enumerate(roots)]
     lines.append("s = " + " + ".join(f"e{n}" for n in range(len(roots))))  # left to right, as _total
     lines.append("rho = m - float(_log(s)) / eta")
     weights = [f"w{n}" for n in range(len(roots))]
@@ -135,7 +136,8 @@ def _literal(lit, n: int, consts: dict):
     v = [f"v{n}_{k}" for k in range(len(tape))]
     fwd: list[str] = []
     if lit.root_slot >= 0:
-        return [f"{v[-1]} = L{lit.root_slot}"], [f"g{n}_{lit.root_slot} = 1.0"], v[-1], {lit.root_slot: f"g{n}_{lit.root_slot}"}
+        return ([f"{v[-1]} = L{lit.root_slot}"], [f"g{n}_{lit.root_slot} = 1.0"], v[-1],
+                {lit.root_slot: f"g{n}_{lit.root_slot}"})
     for k, (kind, payload, args, rule, size, sizes, _) in enumerate(tape):
         if kind == _LEAF:
             fwd.append(f"{v[k]} = L{payload}")
@@ -156,8 +158,8 @@ def _literal(lit, n: int, consts: dict):
         elif _scalar_case(tape[k]):
             expr = rule.float_value.format(a=a, b=b, d="d")
         else:
-            expr = "(" + "".join(rule.float_value.format(a=_part(a, sizes[0], c), b=_part(b, sizes[-1], c), d="d") + ", "
-                                 for c in range(size)) + ")"
+            expr = "(" + "".join(rule.float_value.format(a=_part(a, sizes[0], c), b=_part(b, sizes[-1], c), d="d")
+                                 + ", " for c in range(size)) + ")"
         fwd.append(f"{v[k]} = {expr}")
     rev: list[str] = []
     grad_of: dict[int, str] = {}

@@ -21,7 +21,7 @@ controller of eq. ``controller`` needs, as sparse (column, value) pairs.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, ClassVar, Union
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -95,7 +95,7 @@ class Op(_Resolved):
         object.__setattr__(self, "rules", resolve(self.op, tuple(a.size for a in self.args)))
 
 
-Node = Union[Const, Leaf, Op]
+Node = Const | Leaf | Op
 
 
 def is_constant(node: Node) -> bool:

@@ -28,7 +28,6 @@ STL nodes (the fragment)::
 from __future__ import annotations
 
 import dataclasses
-from typing import Union
 
 from ..diagnostics import UNKNOWN_SPAN, Span
 
@@ -96,7 +95,7 @@ class Binary:
     span: Span = _span_field()
 
 
-Expr = Union[Num, Name, StateRef, ComponentRef, Call, Vector, Unary, Binary]
+Expr = Num | Name | StateRef | ComponentRef | Call | Vector | Unary | Binary
 
 #: Functions an expression may call, with their arity.
 FUNCTIONS: dict[str, int] = {
@@ -151,7 +150,7 @@ class And:
     span: Span = _span_field()
 
 
-Psi = Union[TrueF, Predicate, Not, And]
+Psi = TrueF | Predicate | Not | And
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -178,7 +177,7 @@ class EventuallyAlways:
     span: Span = _span_field()
 
 
-Phi = Union[Always, Eventually, EventuallyAlways]
+Phi = Always | Eventually | EventuallyAlways
 
 
 def predicates(psi: Psi) -> list[Predicate | Not]:

@@ -26,5 +26,5 @@ def parse_sets(items: Iterable[str]) -> dict[str, float]:
             out[name.strip()] = float(value)
         except ValueError:
             raise UsageError(error("bad-set", f"--set expects NAME=NUMBER, got '{item}'",
-                                   hint="for example --set N=100000"))
+                                   hint="for example --set N=100000")) from None
     return out

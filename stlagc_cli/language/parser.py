@@ -33,8 +33,8 @@ from lark import Lark, Token, Transformer, Tree, v_args
 from lark.tree import Meta
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from .ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Expr, Interval, Name,
-                  Not, Num, Phi, Predicate, Psi, StateRef, TrueF, Unary, Vector)
+from .ast import (FUNCTIONS, Always, And, Binary, Call, ComponentRef, Eventually, EventuallyAlways, Expr, Interval,
+                  Name, Not, Num, Phi, Predicate, Psi, StateRef, TrueF, Unary, Vector)
 from ..diagnostics import UNKNOWN_SPAN, Diagnostic, Span, StlagcError, error
 from .grammar import cached_parser
 from .source import TextOrigin
@@ -271,8 +271,8 @@ def _check_depth(tree: Any, origin: TextOrigin) -> None:
             span = UNKNOWN_SPAN if node.meta.empty else origin.span(node.meta.start_pos, node.meta.end_pos)
             raise StlagcError(error("too-deep", f"this expression nests deeper than {MAX_DEPTH} levels "
                                     "(operators, calls and brackets inside one another)", span,
-                                    hint="split it into parameters or several terms; a flat sum or product 'a + b + ...' "
-                                         "and a conjunction 'a and b and ...' may be as long as needed"))
+                                    hint="split it into parameters or several terms; a flat sum or product "
+                                         "'a + b + ...' and a conjunction 'a and b and ...' may be as long as needed"))
         stack.extend((child, depth) for child in node.children)
 
 

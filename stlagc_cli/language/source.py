@@ -382,11 +382,13 @@ def load_document(path: str | Path, text: str | None = None) -> Document:
             raw = Path(path).read_bytes()
         except FileNotFoundError:
             raise StlagcError(error("file-not-found", "no such file or directory", Span(file, 0, 0, 0, 0),
-                                    hint="check the path; it is relative to the current directory"))
+                                    hint="check the path; it is relative to the current directory")) from None
         except IsADirectoryError:
-            raise StlagcError(error("file-unreadable", "is a directory, not a scenario file", Span(file, 0, 0, 0, 0)))
+            raise StlagcError(error("file-unreadable", "is a directory, not a scenario file",
+                                    Span(file, 0, 0, 0, 0))) from None
         except OSError as exc:
-            raise StlagcError(error("file-unreadable", f"cannot read the file: {exc}", Span(file, 0, 0, 0, 0)))
+            raise StlagcError(error("file-unreadable", f"cannot read the file: {exc}",
+                                    Span(file, 0, 0, 0, 0))) from None
         text = _decode(file, raw)
     _check_characters(file, text)
     root = _compose(file, text)

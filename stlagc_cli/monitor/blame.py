@@ -26,8 +26,9 @@ The rules (README.md, "Contracts and blame", says the same):
    the root; every other tied agent blames, among its tied neighbours one step nearer such
    an end, the one of best priority. Two agents that leave at the same instant and assume
    each other: the one of better priority is the root, the other blames it; a ring of
-   agents around which each assumes the next, all leaving at one sample, has one root. Blame runs to a strictly earlier time or,
-   within a time, strictly nearer its end: it has no cycle, every chain ends at a root.
+   agents around which each assumes the next, all leaving at one sample, has one root. Blame
+   runs to a strictly earlier time or, within a time, strictly nearer its end: it has no
+   cycle, every chain ends at a root.
 3. **Root.** An agent that broke its guarantee with nobody to blame by 1-2. Its cause:
    its own ledger entry if ``causes.t_first[i] <= broken[i]`` (the code, its label, the
    time); else a cluster-mate's failed hypothesis: the earliest agent ``m != i`` of

@@ -40,7 +40,8 @@ def contracts_text(contracts: Contracts, max_clusters: int = MAX_CLUSTERS, max_a
     inside_all = contracts.starts_inside()
     for k in range(min(n_clusters, max_clusters)):
         members = order[ptr[k]:ptr[k + 1]]
-        on = ", ".join(f"I_{j + 1}" for j in deps[k][:8]) + (f", ... ({len(deps[k]) - 8} more)" if len(deps[k]) > 8 else "")
+        on = (", ".join(f"I_{j + 1}" for j in deps[k][:8])
+              + (f", ... ({len(deps[k]) - 8} more)" if len(deps[k]) > 8 else ""))
         lines.append(f"  cluster I_{k + 1} ({plural(len(members), 'agent')}; "
                      + (f"assumes guarantees of {on})" if deps[k] else "assumes nothing of other clusters)") + ":")
         for a in members[:max_agents].tolist():

@@ -152,7 +152,8 @@ def arrow_column(values):
     if v.ndim == 1 and v.dtype == np.bool_:
         return pa.Array.from_buffers(pa.bool_(), len(v), [None, pa.py_buffer(np.packbits(v, bitorder="little"))])
     if v.ndim == 1 and v.dtype.kind in "iuf" and v.dtype.isnative:
-        return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), len(v), [None, pa.py_buffer(np.ascontiguousarray(v))])
+        return pa.Array.from_buffers(pa.from_numpy_dtype(v.dtype), len(v),
+                                     [None, pa.py_buffer(np.ascontiguousarray(v))])
     if v.ndim == 1 and v.dtype.kind in "OU":
         texts = strings_column(v)
         if texts is not None:

@@ -137,10 +137,12 @@ def contracts_section(m: ReportData) -> str:
             if vc:
                 cells += f"<td>{_broken_cell(broken.get(aid))}</td>"
             rows.append(f"<tr>{cells}</tr>")
-        o.append(f'<table class="static contracts"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>')
+        o.append(f'<table class="static contracts"><thead><tr>{head}</tr></thead>'
+                 f'<tbody>{"".join(rows)}</tbody></table>')
         if len(members) > AGENTS_SHOWN:
             o.append(f'<p class="note">\u2026 {plural(len(members) - AGENTS_SHOWN, "more agent", grouped=True)} '
-                     "in this cluster (<code>check.json</code>, <code>contracts.agents</code>, lists every contract).</p>")
+                     "in this cluster (<code>check.json</code>, <code>contracts.agents</code>, "
+                     "lists every contract).</p>")
     if len(clusters) > CLUSTERS_SHOWN:
         o.append(f'<p class="note">\u2026 {plural(len(clusters) - CLUSTERS_SHOWN, "more cluster", grouped=True)}.</p>')
     o.append("</section>")

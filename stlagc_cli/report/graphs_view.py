@@ -263,7 +263,7 @@ def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, direc
         if len(nodes) < 2:
             break
         a0 = math.pi if len(nodes) == 2 else -math.pi / 2
-        ang = lambda k: a0 + 2 * math.pi * k / len(nodes)  # noqa: E731
+        ang = lambda k, a0=a0: a0 + 2 * math.pi * k / len(nodes)  # noqa: E731
         pad = min((2 * math.pi / len(nodes)) * 0.32, (r_node + 5) / R)
         t0, t1 = ang(a) - pad, ang(b) + pad
         x0, y0 = c + R * math.cos(t0), c + R * math.sin(t0)

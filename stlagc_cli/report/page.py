@@ -128,7 +128,8 @@ def summary_section(m: ReportData) -> str:
     s = c.get("summary") or {}
     th = c.get("theorem") or {}
     o = ['<section id="summary"><h2>Summary</h2><div class="cards">']
-    o.append(f'<div class="card" id="card-scenario"><h3>Scenario</h3><div class="big">{escape(str(sc.get("name", "?")))}</div>'
+    o.append(f'<div class="card" id="card-scenario"><h3>Scenario</h3>'
+             f'<div class="big">{escape(str(sc.get("name", "?")))}</div>'
              f'<p><code>{escape(str(sc.get("file", "")))}</code></p>'
              f'<p class="muted small">{escape(str(sc.get("description", "")))}</p></div>')
     ok = s.get("ok")
@@ -144,8 +145,10 @@ def summary_section(m: ReportData) -> str:
     if v:
         allok = bool(v.get("all_satisfied"))
         o.append(f'<div class="card" id="card-verdict"><h3>Verdict</h3>'
-                 f'<div class="big {"ok" if allok else "bad"}">{_int(v.get("satisfied"))} / {_int(v.get("total"))}</div>'
-                 f'<p>tasks satisfied{"" if allok else " — <strong>not all</strong>"}</p><dl class="kv"><dt>min robustness</dt><dd>'
+                 f'<div class="big {"ok" if allok else "bad"}">'
+                 f'{_int(v.get("satisfied"))} / {_int(v.get("total"))}</div>'
+                 f'<p>tasks satisfied{"" if allok else " — <strong>not all</strong>"}</p>'
+                 f'<dl class="kv"><dt>min robustness</dt><dd>'
                  f'{_fmt(v.get("min_robustness"))} ({_agent_link(m, v.get("min_robustness_agent"))})</dd>'
                  f'<dt title="{escape(re.sub("<[^>]+>", "", FUNNEL_MARGIN_TEXT))}">min funnel margin</dt>'
                  f'<dd>{_fmt(v.get("min_funnel_margin"))}'
@@ -156,7 +159,8 @@ def summary_section(m: ReportData) -> str:
         sv = v.get("solver") or {}
         st = str(sv.get("status", ""))
         good = st.lower() in ("success", "ok", "0", "done", "finished")
-        o.append(f'<div class="card" id="card-solver"><h3>Solver</h3><div class="big">{escape(str(sv.get("method", "?")))} '
+        o.append(f'<div class="card" id="card-solver"><h3>Solver</h3>'
+                 f'<div class="big">{escape(str(sv.get("method", "?")))} '
                  f'<span class="badge {"ok" if good else "warn"}">{escape(st)}</span></div><dl class="kv">'
                  f'<dt>wall time</dt><dd>{_fmt(sv.get("wall_time_s"), 3)} s</dd>'
                  f'<dt>steps</dt><dd>{_int(sv.get("steps"))}</dd>'
@@ -255,7 +259,8 @@ def tables_sections(m: ReportData) -> str:
     o.append('<section id="funnels"><h2>Funnel parameters</h2><p class="note">Each value with its interval '
              'from eqs. <code>funnelpara1</code>–<code>funnelpara2</code> (Remark <code>remark:funneldesign</code>); '
              'a highlighted cell lies outside its interval (a relaxed funnel). '
-             '\u03b3(t) = (\u03b3<sub>0</sub> \u2212 \u03b3<sub>\u221e</sub>) e<sup>\u2212l t</sup> + \u03b3<sub>\u221e</sub>.</p>')
+             '\u03b3(t) = (\u03b3<sub>0</sub> \u2212 \u03b3<sub>\u221e</sub>) e<sup>\u2212l t</sup> '
+             '+ \u03b3<sub>\u221e</sub>.</p>')
     rows = m.table_rows()
     if m.has_funnels:
         o.append(_rows_note(m, rows, "table-funnels"))

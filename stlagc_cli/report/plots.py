@@ -22,9 +22,11 @@ BAD = "#d62728"
 
 _NUM = r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
 # |X - c| <= d   or   abs(X - c) <= d     (X a state component name, c and d numbers)
-_ABS = re.compile(rf"(?:abs\(|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\(?({_NUM})\)?\s*(?:\)|\|)\s*<=?\s*({_NUM})")
+_ABS = re.compile(rf"(?:abs\(|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*"
+                  rf"\(?({_NUM})\)?\s*(?:\)|\|)\s*<=?\s*({_NUM})")
 # norm(X - [a, b]) <= d   or   ||X - [a; b]|| <= d
-_NORM = re.compile(rf"(?:norm\(|\|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*\[\s*({_NUM})\s*[,;]\s*({_NUM})\s*\]\s*(?:\)|\|\|)\s*<=?\s*({_NUM})")
+_NORM = re.compile(rf"(?:norm\(|\|\|)\s*([A-Za-z_][\w.]*(?:\[\s*\w+\s*\])?)\s*-\s*"
+                   rf"\[\s*({_NUM})\s*[,;]\s*({_NUM})\s*\]\s*(?:\)|\|\|)\s*<=?\s*({_NUM})")
 
 
 _ENTRY = re.compile(r"(.+)\[(\d+)\]")
@@ -238,7 +240,7 @@ def plane_plot(m: ReportData, uid: str) -> str:
               title="Robots on the plane" + ("" if len(ids) == m.planar_count() else
                                              f" ({len(ids)} agents near the focus)"))
     start, end = {}, {}
-    for k, aid in enumerate(ids):
+    for aid in ids:
         cx, cy = position[aid]
         xy = m.x_cols([cx, cy])
         ok = np.isfinite(xy).all(axis=1)
@@ -257,7 +259,7 @@ def plane_plot(m: ReportData, uid: str) -> str:
         ax.segments([(*end[a], *end[b]) for a, b in pairs], label=lab + " (start, end)", color=color, width=width,
                     dash=dash)
     goals_done = set()
-    for k, aid in enumerate(ids):
+    for aid in ids:
         for gx, gy, r in planar_goals(m.task_text(aid)):
             if (gx, gy, r) in goals_done:
                 continue

@@ -492,7 +492,8 @@ def _legend_symbol(spec: dict, x: float, y: float) -> str:
                  filled=spec.get("filled", True), angle=None)
         return _markers([x + 9], [y], d)
     if kind == "ring":
-        return f'<circle cx="{num(x + 9)}" cy="{num(y)}" r="5" fill="{c}" fill-opacity="0.12" stroke="{c}" stroke-dasharray="3 2"/>'
+        return (f'<circle cx="{num(x + 9)}" cy="{num(y)}" r="5" fill="{c}" fill-opacity="0.12" stroke="{c}" '
+                'stroke-dasharray="3 2"/>')
     dash = f' stroke-dasharray="{spec["dash"]}"' if spec.get("dash") else ""
     return (f'<line x1="{num(x)}" y1="{num(y)}" x2="{num(x + 18)}" y2="{num(y)}" stroke="{c}" '
             f'stroke-width="{spec.get("width", 1.5)}"{dash}/>')
