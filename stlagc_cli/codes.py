@@ -382,6 +382,27 @@ _ENTRIES = (
         the same interval of eqs. funnelpara1-funnelpara2, computed from the values fixed
         before it; the message prints the interval. Move the value inside, or remove the
         override and let the policy choose."""),
+    Code("sampled-funnel-untracked", "warning", "synthesis",
+         "a sampled controller cannot follow its funnel's decay",
+         ("eq:epsilon", "eq:J", "funnelpara2"), """
+        With a control period (options.control or the family's control:), the synthesis takes
+        t* at the end of its interval and gamma_inf for the largest tolerated period
+        (analysis/sampled_funnels.py). At a distance m (options.funnel.sampled_margin) from the
+        funnel's edge the controller moves the robustness at (q / gamma) H(-1 + m), with
+        q = |g^T d rho/dx|^2 at x0 and H = eps / (e (1 + e)); the lower bound rises at
+        l (gamma - gamma_inf). Where even the smallest l of eq. funnelpara2 exceeds what the
+        controller follows, no funnel inside the intervals keeps the sampled run off the edge,
+        where the gain grows without bound and no period holds it. The message gives both
+        rates. Give the task more time, start the agent nearer its goal, or give it more
+        input authority."""),
+    Code("sampled-period-too-slow", "warning", "synthesis",
+         "a controller's period exceeds the slowest its funnel tolerates", ("eq:epsilon", "eq:J"), """
+        The held input of a sampled controller moves the normalised error e by the
+        forward-Euler step P (q / gamma^2) H(e) per period; the band at a distance m
+        (options.funnel.sampled_margin) from both funnel edges stays invariant while
+        P <= (1 - 2m) / (q H(-1 + m) / gamma_inf^2 + l) (check --json: funnels' max_period).
+        The declared period plus the delay exceeds it for the agent named: its run may leave
+        the funnel. Run the controller faster, or widen the funnel's final width."""),
     Code("small-headroom", "warning", "synthesis", "rho(x0) starts just below rho_max: the funnel's gain explodes",
          ("eq:epsilon", "eq:J", "para:rhomax"), """
         The headroom rho_max - rho(x0) is below 1 % of the funnel's scale rho_max - r, so the
@@ -551,6 +572,12 @@ _ENTRIES = (
         'deployment.parameters' and 'sweep.plant' may change only parameters of the dynamics
         and couplings; a plant with another team would have other state columns. To run
         another team, check and simulate it with '--set NAME=VALUE'."""),
+    Code("bad-find", "error", "campaign", "a sweep.find entry that names no dimension or an impossible range", (), """
+        sweep.find bisects one dimension for the largest value at which every task holds in
+        its samples: control.period, control.delay, network.delay, network.jitter,
+        network.loss, or a dimension the sweep declares (plant:NAME, x0:..., saturation:...).
+        Its range must lie where that value can (a period > 0, a loss in [0, 1]) and have
+        lo < hi; a network dimension needs a sampled controller on every agent."""),
     Code("empty-search", "error", "campaign", "sweep.falsify with nothing to search", (), """
         The CMA-ES falsifier searches the box that the sweep's distributions declare (initial
         states, plant parameters, input limits). With only fixed values there is nothing to

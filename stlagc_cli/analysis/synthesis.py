@@ -46,6 +46,7 @@ import numpy as np
 from ..diagnostics import Collector, Span
 from ..compiler.plan import FG_KIND, G_KIND, TRUE_KIND, AgentTasks, Plan, TaskGroup
 from ..language.scenario import FunnelPolicy
+from .sampled_funnels import sampled_gamma_inf
 
 PARAMS = ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")
 TOL = 1e-12
@@ -100,6 +101,9 @@ class Funnels:
     rho_opt: np.ndarray
     relaxed: np.ndarray
     failed: np.ndarray
+    #: (A,) the slowest control period each funnel tolerates (``analysis/sampled_funnels.max_period``),
+    #: NaN without a funnel; None when not predicted
+    max_period: np.ndarray | None = None
 
     def gamma(self, t: np.ndarray | float) -> np.ndarray:
         """``gamma(t) = (gamma_0 - gamma_inf) exp(-l t) + gamma_inf``: shape ``t.shape + (A,)``."""
@@ -355,31 +359,42 @@ class _Choices:
 
 
 def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict[str, np.ndarray],
-               override_spans: dict, col: Collector, gain_cap: np.ndarray | None = None) -> Funnels:
+               override_spans: dict, col: Collector, gain_cap: np.ndarray | None = None,
+               authority: np.ndarray | None = None) -> Funnels:
     """Pick every agent's funnel; problems are added to ``col`` (one diagnostic per task rule).
 
     ``gain_cap`` ``(A,)``: the largest ``|eps J|`` at t = 0 per agent (``inf``: none), the
-    bounded policy's second pass (:func:`stlagc_cli.policy.initial_inputs.bounded_funnels`)."""
+    bounded policy's second pass (:func:`stlagc_cli.policy.initial_inputs.bounded_funnels`).
+    ``authority`` ``(A,)``: the bound ``q`` on ``|g^T d rho/dx|^2`` at x0, NaN for an agent whose
+    controller is continuous; given, the sampled agents get the sampled policy's ``t*`` and
+    ``gamma_inf`` (``analysis/sampled_funnels.py``)."""
     # Agents with a `true` task carry inf bounds (inf - inf = nan): masked out below, and
     # not worth a RuntimeWarning on the user's terminal.
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         ch = _Choices(plan, plan.agent_tasks(), overrides, override_spans, col)
         policy: FunnelPolicy = plan.options.funnel
-        t_star = _fix_t_star(ch, policy)
+        sampled = np.zeros(plan.layout.n_agents, bool) if authority is None else ~np.isnan(authority)
+        t_star = _fix_t_star(ch, policy, sampled)
         rho_max, relaxed = _fix_rho_max(ch, policy, rho0, rho_opt)
         due_at_zero = ch.active & (t_star <= 0)
         r = _fix_r(ch, policy, rho0, rho_opt, rho_max, relaxed, due_at_zero)
         gamma_0 = _fix_gamma_0(ch, policy, rho0, rho_max, r, due_at_zero, gain_cap)
         gamma_inf_iv = gamma_inf_interval(gamma_0, rho_max, r)  # the policy: the fraction policy.gamma_inf of its upper end
-        gamma_inf = ch.choose("gamma_inf", gamma_inf_iv, policy.gamma_inf * gamma_inf_iv.hi)
+        gamma_inf_default = policy.gamma_inf * gamma_inf_iv.hi
+        if sampled.any():  # the largest slowest period inside the interval (sampled_funnels.py)
+            gamma_inf_default = np.where(sampled, sampled_gamma_inf(
+                np.where(sampled, authority, 0.0), t_star, rho_max, r, gamma_0, gamma_inf_iv.hi,
+                policy.sampled_margin), gamma_inf_default)
+        gamma_inf = ch.choose("gamma_inf", gamma_inf_iv, gamma_inf_default)
         _fix_l(ch, t_star, rho_max, r, gamma_0, gamma_inf)
         return ch.funnels(rho0, rho_opt, relaxed)
 
 
-def _fix_t_star(ch: _Choices, policy: FunnelPolicy) -> np.ndarray:
-    """The policy's ``t*`` is the fraction ``policy.t_star`` of the way through its interval."""
+def _fix_t_star(ch: _Choices, policy: FunnelPolicy, sampled: np.ndarray) -> np.ndarray:
+    """The policy's ``t*`` is the fraction ``policy.t_star`` of the way through its interval;
+    its end for a ``sampled`` agent (the slowest funnel, the smallest ``l``)."""
     iv = t_star_interval(ch.tasks.kind, ch.tasks.a, ch.tasks.b, ch.tasks.c)
-    return ch.choose("t_star", iv, iv.lo + policy.t_star * (iv.hi - iv.lo))
+    return ch.choose("t_star", iv, np.where(sampled, iv.hi, iv.lo + policy.t_star * (iv.hi - iv.lo)))
 
 
 def _fix_rho_max(ch: _Choices, policy: FunnelPolicy, rho0: np.ndarray, rho_opt: np.ndarray):

@@ -39,9 +39,10 @@ def run_sweep_command(spec: str, *, out: Path | None, scheduler: str | None, wor
         raise _usage("-o FILE writes one sample's scenario: it needs --sample K", "use --out DIR to run the campaign")
     if sample is None and out is None:
         raise _usage("stlagc sweep needs --out DIR (or --sample K -o FILE)", "stlagc sweep SPEC --out campaign/")
-    if samples == 0 and not falsify:
-        raise _usage("--samples 0 runs nothing without --falsify", "pass --falsify, or a positive --samples")
     ctx = prepare(spec, sets)
+    if samples == 0 and not falsify and ctx.design.find is None:
+        raise _usage("--samples 0 runs nothing without --falsify or a sweep.find", "pass --falsify, or a positive "
+                     "--samples")
     updates = {k: v for k, v in (("samples", samples), ("seed", seed)) if v is not None}
     if updates:
         ctx = dataclasses.replace(ctx, design=dataclasses.replace(ctx.design, **updates))
@@ -81,6 +82,10 @@ def summary_text(summary: dict, out: Path) -> str:
             lines.append(f"smallest robustness {summary['min_robustness']:.4g} (sample {w['sample']}, agent {w['agent']})")
     if summary.get("alarm"):
         lines.append("ALARM: " + summary["alarm"])
+    found = summary.get("find")
+    if found:
+        lines.append(f"find {found['dimension']}: holds at {found['holds']}, breaks at {found['breaks']} "
+                     f"({len(found['points'])} points tried)")
     fals = summary.get("falsification")
     if fals:
         best = fals.get("best_objective")

@@ -193,6 +193,9 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
         search of ``design.falsify`` on the same workers; writes ``DIR/falsify.parquet`` and
         the progress curve into ``summary.json``.
 
+    With ``design.find`` (``sweep.find``), the bisection runs after them on the same workers
+    (``campaign/find.py``); ``summary.json``'s ``find`` is its bracket and every point tried.
+
     Whatever ran, ``DIR/worst.yaml`` is the scenario of the row with the smallest
     robustness (Monte-Carlo or falsifier), which ``stlagc simulate`` reproduces.
     """
@@ -232,6 +235,16 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
                 on_batch(b, rows)
         if falsify:
             found = _falsify_on(client, shipped, ctx, progress, _worst_values(ctx, directory, len(batches)))
+        bracket = None
+        if design.find is not None:  # the bisection of sweep.find: each point's K samples, one task each
+            from .find import search as find_search
+
+            def run_many(batch):
+                return client.gather([client.submit(run_one, shipped, s, v, pure=False, retries=2,
+                                                    key=f"stlagc-find-{s}-{float(v[design.find_index])!r}")
+                                      for s, v in batch])
+
+            bracket = find_search(ctx, run_many)
     finally:  # Ctrl-C or a failure: whole batches stay on disk, and nothing claims completeness
 
         bar.close()
@@ -256,7 +269,7 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
                          "best_objective": _finite(found["best_objective"]),
                          "curve": [_finite(v) for v in found["curve"]]}  # a refused candidate scores inf
     _write_worst(directory, ctx, table.to_pylist() + candidates)
-    return write_summary(directory, ctx, table, falsification)
+    return write_summary(directory, ctx, table, falsification, bracket)
 
 
 FALSIFY, WORST = "falsify.parquet", "worst.yaml"

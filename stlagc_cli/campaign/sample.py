@@ -79,8 +79,8 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
         if not controller.ok:
             raise _Refused(controller.message)
         deployment = _deployment(design, index, x0, plant_params if plant is not None else {}, sat)
-        sim = simulate(controller.plan, controller.funnels, x0=x0, options=options, deployment=deployment,
-                       plant=plant)
+        sim = simulate(_with_deployment_clock(controller.plan, design, values), controller.funnels, x0=x0,
+                       options=options, deployment=deployment, plant=plant)
         if not sim.t[-1] > sim.t[0]:  # stopped at t = 0: rho(x0) outside a funnel, the feedback is undefined there
             raise _Refused(f"the simulation could not start: {sim.message}")
         verdict = make_verdict(controller, sim)
@@ -113,6 +113,20 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
 
 class _Refused(Exception):
     pass
+
+
+def _with_deployment_clock(plan, design: Design, values: np.ndarray):
+    """``plan`` with the sample's ``control.*`` and ``network.*`` dimensions (``with_control``;
+    a NaN value, the nominal of a plan without a period or a network, changes nothing)."""
+    control, network = {}, {}
+    for d, v in zip(design.dimensions, values):
+        if d.kind in ("control", "network") and not math.isnan(v):
+            (control if d.kind == "control" else network)[str(d.target)] = float(v)
+    if not control and not network:
+        return plan
+    from ..compiler.control import with_control
+
+    return with_control(plan, period=control.get("period"), delay=control.get("delay"), network=network or None)
 
 
 def _deployment(design: Design, index: int, x0: np.ndarray, parameters: dict, sat) -> DeploymentPlan | None:

@@ -32,6 +32,24 @@ def _components(fam, x: np.ndarray, member: int) -> dict:
     return out
 
 
+def _clock(data: dict, design, values: np.ndarray) -> None:
+    """The sample's ``control.*`` / ``network.*`` values written into the scenario, as
+    ``with_control`` applies them: every agent (options.control and each family's control:),
+    every link (network:, its seed kept). A NaN value (the nominal of a continuous plan) is
+    left out. The funnels do not depend on the period unless ``options.funnel.sampled``."""
+    for d, v in zip(design.dimensions, values):
+        if d.kind not in ("control", "network") or math.isnan(float(v)):
+            continue
+        if d.kind == "network":
+            data["network"] = {**(data.get("network") or {}), str(d.target): float(v)}
+            continue
+        options = data.setdefault("options", {})
+        options["control"] = {**(options.get("control") or {}), str(d.target): float(v)}
+        for spec in data.get("agents", []):
+            if isinstance(spec.get("control"), dict):
+                spec["control"][str(d.target)] = float(v)
+
+
 def sample_scenario(ctx: Context, index: int, values: np.ndarray) -> str:
     """The YAML text of sample ``index`` with ``values`` (one per design dimension)."""
     design = ctx.design
@@ -81,6 +99,7 @@ def sample_scenario(ctx: Context, index: int, values: np.ndarray) -> str:
                                      "sample": int(index)}
     if deployment:
         data["deployment"] = deployment
+    _clock(data, design, values)
     head = [MODELINE,
             f"# Sample {index} of the campaign in {ctx.source[0]} (seed {design.seed}), written by stlagc sweep.",
             "# Reproduce it with: stlagc simulate THIS_FILE --out DIR"]

@@ -88,12 +88,14 @@ def summarise(table, source: str, dimensions: list[str], worst: int = 10) -> dic
     }
 
 
-def write_summary(directory: Path, ctx, table, falsification: dict | None = None) -> dict:
+def write_summary(directory: Path, ctx, table, falsification: dict | None = None, find: dict | None = None) -> dict:
     summary = summarise(table, ctx.source[0], [d.name for d in ctx.design.dimensions])
     summary["scenario"] = ctx.source[0]
     summary["seed"] = ctx.design.seed
     summary["dimensions"] = [d.name for d in ctx.design.dimensions]
     if falsification is not None:
         summary["falsification"] = falsification
+    if find is not None:  # sweep.find: {dimension, holds, breaks, points} (campaign/find.py)
+        summary["find"] = find
     write_atomic(directory / "summary.json", lambda f: f.write(json.dumps(summary, indent=1).encode()))
     return summary

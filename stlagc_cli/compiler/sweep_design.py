@@ -73,6 +73,14 @@ class Design:
     disturbance: DisturbanceDesign | None
     saturation: tuple[float, float] | None  # fixed limits (sampled ones are dimensions)
     falsify: object | None  # language.sweep.Falsify
+    find: object | None = None  # language.sweep.Find, its dimension one of ``dimensions``
+
+    @property
+    def find_index(self) -> int | None:
+        """The index of ``find``'s dimension in ``dimensions`` (None without ``find:``)."""
+        if self.find is None:
+            return None
+        return next(k for k, d in enumerate(self.dimensions) if d.name == self.find.dimension)
 
     @property
     def plant_parameters(self) -> tuple[Dimension, ...]:
@@ -178,6 +186,7 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
         else:
             cols = np.concatenate([f.columns(dspec.state, np.arange(f.count)).ravel() for f in fams])
             dist = DisturbanceDesign(dspec.state, np.sort(cols), dspec.bound, dspec.kind, dspec.hold, dspec.period)
+    dims.extend(_deployment_dimensions(doc, sweep, plan, col, [d.name for d in dims]))
     # a refused entry is not also 'nothing to search': one mistake, one diagnostic
     if sweep.falsify is not None and not col.errors and not any(d.law != FIXED for d in dims):
         col.error("empty-search", "sweep.falsify has nothing to search: no sampled initial state, plant parameter "
@@ -185,7 +194,68 @@ def design_of(doc: Document, sweep: Sweep, plan: Plan) -> Design:
                   hint="declare a distribution under sweep.initial, sweep.plant or sweep.saturation")
     col.raise_if_errors()
     return Design(sweep.samples, sweep.seed, sweep.batch, tuple(dims), sweep.resynthesise, dist, fixed_sat,
-                  sweep.falsify)
+                  sweep.falsify, sweep.find)
+
+
+def _deployment_dimensions(doc: Document, sweep: Sweep, plan: Plan, col: Collector, declared: list[str]
+                           ) -> list[Dimension]:
+    """``sweep.control`` and ``sweep.network`` as dimensions named ``control.period`` ...
+    (kind ``control`` / ``network``, target the field), their nominal the plan's (NaN where
+    the plan has none: a continuous controller, no network); and ``find:``'s dimension, added
+    at its nominal value (fixed) when it is a deployment dimension not sampled otherwise."""
+    dims: list[Dimension] = []
+    control = plan.control
+    nominal = {"control.period": math.nan, "control.delay": math.nan}
+    if control is not None and control.sampled.any():
+        nominal = {"control.period": float(np.max(control.period[control.sampled])),
+                   "control.delay": float(np.max(control.delay[control.sampled]))}
+    net = None if control is None else control.network
+    for key in ("delay", "jitter", "loss"):
+        nominal["network." + key] = math.nan if net is None else float(getattr(net, key))
+    for section, entry in (("control", sweep.control), ("network", sweep.network)):
+        if entry is None:
+            continue
+        for key in entry.model_fields_set:
+            value = getattr(entry, key)
+            if value is None:
+                continue
+            name = f"{section}.{key}"
+            kind, lo, hi = _law(value, 0.0 if math.isnan(nominal[name]) else nominal[name])
+            low = lo if kind != NORMAL else lo - NORMAL_BOX * hi
+            if kind == NORMAL or low < 0 or (key == "period" and low <= 0) or (key == "loss" and max(lo, hi) > 1):
+                col.error("bad-control", f"sweep.{name}: every sample must draw a "
+                          + ("period > 0" if key == "period" else "loss in [0, 1]" if key == "loss" else "value >= 0")
+                          + (", but a normal distribution is unbounded" if kind == NORMAL else f", but the range "
+                             f"reaches {low:g}" if low < 0 or key == "period" else f", but the range reaches {hi:g}"),
+                          doc.span_of(("sweep", section, key)), hint="sample it from a bounded law inside its range: "
+                          "{uniform: [lo, hi]}")
+                continue
+            dims.append(Dimension(name, section, key, nominal[name], kind, lo, hi))
+    find = sweep.find
+    if find is not None:
+        names = declared + [d.name for d in dims]
+        if find.dimension in nominal and find.dimension not in names:
+            dims.append(Dimension(find.dimension, find.dimension.split(".")[0], find.dimension.split(".")[1],
+                                  nominal[find.dimension], FIXED, nominal[find.dimension], nominal[find.dimension]))
+        lo, hi = find.range
+        if find.dimension not in nominal and find.dimension not in names:
+            col.error("bad-find", f"sweep.find.dimension '{find.dimension}' is not a dimension of this campaign",
+                      doc.span_of(("sweep", "find", "dimension")),
+                      hint="one of " + ", ".join(nominal) + ", or a sampled dimension's name (plant:NAME, "
+                           "x0:COMPONENT[id], saturation:lower|upper)")
+        elif (find.dimension == "control.period" and lo <= 0) or lo < 0 or (find.dimension == "network.loss" and hi > 1):
+            col.error("bad-find", f"sweep.find.range [{lo:g}, {hi:g}] leaves the values {find.dimension} can take",
+                      doc.span_of(("sweep", "find", "range")),
+                      hint="a period > 0, a delay or jitter >= 0, a loss in [0, 1]")
+        elif not lo < hi:
+            col.error("bad-find", f"sweep.find.range [{lo:g}, {hi:g}] is a single point: nothing to search",
+                      doc.span_of(("sweep", "find", "range")), hint="give lo < hi")
+        if find.dimension.startswith("network.") and (control is None or not control.sampled.all()):
+            col.error("bad-find", f"sweep.find searches {find.dimension}, but a network needs a sampled "
+                      "controller on every agent", doc.span_of(("sweep", "find", "dimension")),
+                      hint="give options.control.period (messages are sent at the sender's control instants)")
+    return dims
+
 
 
 def _distribution(doc: Document, path: tuple, value, col: Collector):

@@ -74,6 +74,13 @@ class FunnelPolicy(Strict):
     r: Finite = Field(0.3, gt=0.0, lt=1.0)
     gamma_inf: Finite = Field(0.9, gt=0.0, lt=1.0)
     gamma_0_min_width: Finite = Field(1.5, gt=0.0)
+    sampled: bool = Field(
+        False, description="the sampled policy for the agents with a control.period: t* at the end of its "
+        "interval and gamma_inf for the slowest tolerated period (README 'Funnels a sampled loop can hold')")
+    sampled_margin: Finite = Field(
+        0.1, gt=0.0, lt=0.5,
+        description="the distance m of the normalised error from either funnel edge that a held input must "
+        "keep: check predicts each sampled agent's slowest period from it, and the sampled policy maximises it")
     relax_rho_max: Finite | None = Field(
         None,
         gt=0.0,

@@ -14,6 +14,9 @@
       disturbance: {state: p, bound: 0.02, kind: piecewise_constant, hold: 1.0}
       saturation: [0, 1]            # input limits (fixed), or {lower: {uniform: [..]}, upper: ...}
       falsify: {budget: 100, objective: robustness, stop_at_violation: true}
+      control: {period: {uniform: [0.01, 0.05]}, delay: 0.005}   # every agent's controller clock
+      network: {delay: {uniform: [0, 0.05]}, loss: {uniform: [0, 0.2]}, jitter: 0.005}
+      find: {dimension: control.period, range: [0.001, 0.5], samples: 8, tolerance: 0.005}
 
 A distribution is one of ``{uniform: [lo, hi]}``, ``{normal: [mean, std]}`` (absolute
 values), ``{offset: [lo, hi]}`` (uniform around the nominal value), ``{offset_normal: std}``,
@@ -142,6 +145,39 @@ class Falsify(_Strict):
     sigma0: Finite = Field(0.3, gt=0.0, le=1.0, description="initial step, as a fraction of the box")
 
 
+class ControlSweep(_Strict):
+    """The deployment's controller clock, sampled like a plant parameter (every agent)."""
+
+    period: Distribution | None = None
+    delay: Distribution | None = None
+
+
+class NetworkSweep(_Strict):
+    """Every communication link's delay, jitter and loss, sampled (the network's seed is kept)."""
+
+    delay: Distribution | None = None
+    jitter: Distribution | None = None
+    loss: Distribution | None = None
+
+
+#: The deployment dimensions a campaign can sample or ``find:`` can search, by name.
+DEPLOYMENT_DIMENSIONS = ("control.period", "control.delay", "network.delay", "network.jitter", "network.loss")
+
+
+class Find(_Strict):
+    """Bisection for the largest value of one dimension at which every task holds in
+    ``samples`` samples per point (the other dimensions drawn as samples 0..K-1 at every
+    point). It assumes the outcome is monotone in the value: one break below a holding
+    value is missed."""
+
+    dimension: str = Field(description="control.period, control.delay, network.delay, network.jitter, "
+                           "network.loss, or a declared dimension's name (plant:R, x0:p[1][0], ...)")
+    range: tuple[Finite, Finite]
+    samples: Count = Field(8, ge=1, le=10_000)
+    tolerance: Finite = Field(gt=0.0, description="stop when the bracket [holds, breaks] is this narrow")
+    _ordered = _ordered("range")
+
+
 class Sweep(_Strict):
     samples: Count = Field(100, ge=1, le=10_000_000)
     seed: Count = Field(0, ge=0)
@@ -152,6 +188,9 @@ class Sweep(_Strict):
     disturbance: Disturbance | None = None
     saturation: tuple[Finite, Finite] | SampledSaturation | None = None
     falsify: Falsify | None = None
+    control: ControlSweep | None = None
+    network: NetworkSweep | None = None
+    find: Find | None = None
 
 
 class DisturbanceDraw(Disturbance):

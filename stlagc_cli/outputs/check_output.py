@@ -132,6 +132,7 @@ def funnel_records(result: CheckResult, agents: Sequence[int] | np.ndarray | Non
               for p in PARAMS}
     rho0, rho0_exact, rho_opt = column(f.rho0), column(result.rho0_exact), column(f.rho_opt)
     relaxed, agent_ids = column(f.relaxed, bool), column(ids, int)
+    slowest = None if f.max_period is None else column(f.max_period)  # the sampled policy's prediction
     out = []
     for n in range(len(chosen)):
         rec = {"id": agent_ids[n]}
@@ -140,6 +141,8 @@ def funnel_records(result: CheckResult, agents: Sequence[int] | np.ndarray | Non
         rec["rho0"], rec["rho0_exact"], rec["rho_opt"] = rho0[n], rho0_exact[n], rho_opt[n]
         rec["intervals"] = {p: [b[0][n], b[1][n], b[2][n], b[3][n]] for p, b in bounds.items()}
         rec["relaxed"] = relaxed[n]
+        if slowest is not None:
+            rec["max_period"] = slowest[n]
         out.append(rec)
     return out
 
@@ -259,6 +262,8 @@ def task_rule_records(result: CheckResult) -> list[dict]:
         funnels.update({name: _range(np.asarray(v, float)[act]) for name, v in series.items()})
         funnels["empty"] = {p: int(empty[p][act].sum()) for p in PARAMS}
         funnels["outside"] = {p: int(outside[p][act].sum()) for p in PARAMS}
+        if f.max_period is not None:
+            funnels["max_period"] = _range(np.asarray(f.max_period, float)[act])
         largest = None
         if norms is not None and len(members):
             j = members[int(np.argmax(np.where(np.isnan(norms[members]), np.inf, norms[members])))]
@@ -307,6 +312,23 @@ def _inputs_text(result: CheckResult) -> list[str]:
         comps = ", ".join(f"{v + 0.0:.4g}" for v in u)  # + 0.0: no "-0"
         cells.append(f"agent {ids[a]}: |u| = {norm:.4g}" + (f" (u = [{comps}])" if 1 < len(u) <= 4 else ""))
     return ["", f"inputs at t = 0+ (largest; policy {result.plan.options.funnel.policy}): " + "; ".join(cells)]
+
+
+def _sampled_text(result: CheckResult) -> list[str]:
+    """The slowest control period each task rule's funnels tolerate (the sampled policy's
+    prediction, ``analysis/sampled_funnels.max_period``), when predicted."""
+    f, plan = result.funnels, result.plan
+    if f.max_period is None:
+        return []
+    ids, cells = plan.layout.agent_ids(), []
+    for k, t in enumerate(plan.tasks):
+        p = np.where(np.isnan(f.max_period[t.agents]), np.inf, f.max_period[t.agents])
+        if len(p) and np.isfinite(p.min()):
+            a = int(t.agents[int(np.argmin(p))])
+            cells.append(f"rule {k + 1}: {p.min():.4g} s ({1 / p.min():.4g} Hz, agent {int(ids[a])})")
+    margin = plan.options.funnel.sampled_margin
+    return ["", f"slowest control period tolerated (margin {margin:g} from the funnel's edge): "
+                + ("; ".join(cells) if cells else "no bound")]
 
 
 def _cluster_text(result: CheckResult) -> str:
@@ -406,7 +428,7 @@ def text(result: CheckResult, contracts: bool = False) -> str:
                  else "--table FILE.parquet has all")
         lines.append(f"  ... {plural(len(active) - len(shown), 'more agent')} (first and last of every task rule "
                      f"shown; {every})")
-    lines += _inputs_text(result)
+    lines += _inputs_text(result) + _sampled_text(result)
     if contracts and result.contracts is not None:
         from .contracts_text import contracts_text
 

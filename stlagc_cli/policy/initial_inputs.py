@@ -103,9 +103,17 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     cannot meet it, ``initial-input-bound-missed``. Only the last pass's
     diagnostics are kept.
     """
+    from .sampled import loop_authority, predict, sampled_agents  # it builds on the synthesis too
+
     policy = plan.options.funnel
+    sampled = sampled_agents(plan)
+    authority, q = None, None
+    if sampled.any():  # the prediction (and the sampled policy) need q at x0, which no funnel value changes
+        q = loop_authority(plan, synthesise(plan, rho0, rho_opt, {}, spans, Collector()))
+        authority = np.where(sampled, q, np.nan) if policy.sampled else None
     if policy.policy != "bounded":
-        funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col)
+        funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col, authority=authority)
+        funnels = funnels if q is None else predict(plan, funnels, q, col)
         return funnels, inputs_at_start(plan, funnels)
     # u(0+) depends on rho_max and gamma_0 only (gamma(0) = gamma_0 whatever gamma_inf and l),
     # so the first pass leaves out the user's gamma_inf and l: judged against the first pass's
@@ -113,7 +121,8 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     # u(0+) was then not computed and the second pass never ran (hypothesis found it).
     later = {"gamma_inf", "l"} & set(overrides)
     first = Collector()
-    funnels = synthesise(plan, rho0, rho_opt, {k: v for k, v in overrides.items() if k not in later}, spans, first)
+    funnels = synthesise(plan, rho0, rho_opt, {k: v for k, v in overrides.items() if k not in later}, spans, first,
+                         authority=authority)
     # the caps of the agents whose funnels are valid, even where another agent failed (its own
     # error stands; its neighbours' overrides must not be judged against uncapped funnels)
     demand = demand_at_start(plan, funnels)
@@ -124,14 +133,16 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     if np.isfinite(caps).any() or later:  # no cap: the values as given, one more pass with every override
         second = Collector()
         funnels = synthesise(plan, rho0, rho_opt, overrides, spans, second,
-                             gain_cap=caps if np.isfinite(caps).any() else None)
+                             gain_cap=caps if np.isfinite(caps).any() else None, authority=authority)
         items, demand = second.items, demand_at_start(plan, funnels)
         norms = input_norms(plan.layout, demand)
     from .narrowing import narrow_together, report_bound_missed  # it builds on this module
 
     funnels, items, demand, terms = narrow_together(plan, rho0, rho_opt, overrides, spans, funnels, items, demand,
-                                                    norms, caps)
+                                                    norms, caps, authority)
     col.extend(items)
+    if q is not None:
+        funnels = predict(plan, funnels, q, col)
     if terms is not None:
         report_bound_missed(plan, funnels, demand, terms, overrides, col)
     return funnels, _unless_failed(funnels, demand)

@@ -248,7 +248,8 @@ def cluster_caps(split: _Split, terms: InputTerms, over: np.ndarray, bound: floa
 
 
 def narrow_together(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dict, spans: dict,
-                    funnels: Funnels, items: list, demand: np.ndarray, norms: np.ndarray, caps: np.ndarray):
+                    funnels: Funnels, items: list, demand: np.ndarray, norms: np.ndarray, caps: np.ndarray,
+                    authority: np.ndarray | None = None):
     """Where an input at t = 0+ still exceeds ``max_initial_input``, narrow the funnels feeding
     it together (:func:`narrowed_caps`, then :func:`cluster_caps`), re-synthesising, at most
     :data:`NARROWING_PASSES` times, until every input meets the bound or no cap narrows.
@@ -257,7 +258,7 @@ def narrow_together(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
     inputs at t = 0+, ``norms`` ``(A,)`` their norms (``input_norms``), ``caps`` ``(A,)`` its
     caps. Returns ``(funnels, items, demand, terms)`` of the last pass; ``terms``
     (:class:`InputTerms`) None when the bound was met already, at no cost beyond a
-    comparison of ``norms``.
+    comparison of ``norms``. ``authority``: the sampled policy's (``synthesise``), passed on.
     """
     bound = plan.options.funnel.max_initial_input
     if not over_bound(norms, bound).any():
@@ -272,7 +273,7 @@ def narrow_together(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
         if new is None:
             break
         caps, col = new, Collector()
-        funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col, gain_cap=caps)
+        funnels = synthesise(plan, rho0, rho_opt, overrides, spans, col, gain_cap=caps, authority=authority)
         items, demand = col.items, demand_at_start(plan, funnels)
         norms = input_norms(plan.layout, demand)
     return funnels, items, demand, terms

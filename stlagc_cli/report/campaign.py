@@ -200,6 +200,32 @@ def _cards(summary: dict) -> str:
     return f'<div class="cards">{"".join(cards)}</div>'
 
 
+def find_plots(found: dict, uid) -> str:
+    """``sweep.find``'s points: the satisfaction rate and the smallest robustness against the
+    dimension searched, the bracket ``[holds, breaks]`` marked (two inline SVG figures)."""
+    pts = sorted(found.get("points") or [], key=lambda p: p["value"])
+    x = _floats([p["value"] for p in pts])
+    name = str(found.get("dimension", ""))
+    rate = Axes(uid=uid(), width=460, height=250, title=f"Satisfaction rate against {name}", xlabel=name,
+                ylabel="rate")
+    rob = Axes(uid=uid(), width=460, height=250, title=f"Smallest robustness against {name}", xlabel=name,
+               ylabel="min ρ")
+    if len(pts):
+        rate.line(x, _floats([p["satisfaction_rate"] for p in pts]), color=palette(0), width=1.6)
+        rate.markers(x, _floats([p["satisfaction_rate"] for p in pts]), color=NEUTRAL, size=3.0)
+        y = _floats([p["min_robustness"] for p in pts])
+        if np.isfinite(y).any():
+            rob.line(x[np.isfinite(y)], y[np.isfinite(y)], color=palette(1), width=1.6)
+            rob.markers(x[np.isfinite(y)], y[np.isfinite(y)], color=NEUTRAL, size=3.0)
+            rob.hline(0.0, color=BAD, width=0.8, dash="3 3")
+        for ax in (rate, rob):
+            if found.get("holds") is not None:
+                ax.vline(float(found["holds"]), color=OK, text="holds")
+            if found.get("breaks") is not None:
+                ax.vline(float(found["breaks"]), color=BAD, text="breaks")
+    return f'<figure class="plot">{rate.render()}</figure><figure class="plot">{rob.render()}</figure>'
+
+
 def build_campaign_report(directory: str | Path) -> str:
     """The HTML text of the report of campaign ``directory``."""
     directory = Path(directory)
@@ -227,9 +253,19 @@ def build_campaign_report(directory: str | Path) -> str:
                            "<p class=note>The CMA-ES search starts at the worst Monte-Carlo sample; "
                            "<code>worst.yaml</code> is the scenario of the smallest robustness found, "
                            "<code>stlagc simulate worst.yaml --out DIR</code> reproduces it.</p></section>")
+    found = summary.get("find")
+    find_section = ""
+    if found:
+        find_section = (f'<section id="find"><h2>Search: {escape(str(found["dimension"]))}</h2>'
+                        f"<p>holds at {_f(found.get('holds'))}, breaks at {_f(found.get('breaks'))} "
+                        f"({len(found.get('points') or [])} points tried, each with its samples)</p>"
+                        f'<div class="graph-grid wide">{find_plots(found, uid)}</div>'
+                        "<p class=note>Bisection assumes the outcome changes once along the range: "
+                        "every point tried is plotted, so a second crossing shows.</p></section>")
     name = escape(str(summary.get("scenario", "campaign")))
     nav = ('<a href="#rate">Rate</a><a href="#robustness">Robustness</a><a href="#dimensions">Dimensions</a>'
-           '<a href="#worst">Worst samples</a>' + ('<a href="#falsify">Falsification</a>' if fals else ""))
+           '<a href="#worst">Worst samples</a>' + ('<a href="#falsify">Falsification</a>' if fals else "")
+           + ('<a href="#find">Search</a>' if found else ""))
     body = (f'<section id="rate"><h2>Satisfaction</h2>{_cards(summary)}{alarm}</section>'
             f'<section id="robustness"><h2>Smallest robustness</h2><figure class="plot">{histogram(rob, uid())}'
             "</figure></section>"
@@ -237,7 +273,7 @@ def build_campaign_report(directory: str | Path) -> str:
             f'<div class="graph-grid wide">{scatters}</div>'
             + (f"<p class=note>{more} further dimension(s) with a weaker rank correlation are not plotted.</p>"
                if more > 0 else "") + "</section>"
-            f'<section id="worst"><h2>Worst samples</h2>{_worst_table(summary, dims)}</section>{falsify_section}')
+            f'<section id="worst"><h2>Worst samples</h2>{_worst_table(summary, dims)}</section>{falsify_section}{find_section}')
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f'<meta http-equiv="Content-Security-Policy" content="{CSP}">'
             '<meta name="viewport" content="width=device-width, initial-scale=1">'

@@ -1,0 +1,174 @@
+"""Funnels a sampled loop can hold (analysis/sampled_funnels.py, policy/sampled.py): the
+sampled policy's values inside their intervals, the predicted slowest period against runs
+just above and below it, and the shipped specs' findings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given, settings, strategies as st
+
+from stlagc_cli import pipeline
+from stlagc_cli.analysis.sampled_funnels import (decay_lower_end, edge_rate, max_period, sampled_gamma_inf,
+                                                 tracking_decay)
+from stlagc_cli.analysis.synthesis import PARAMS, Interval, l_interval
+from stlagc_cli.compiler.control import with_control
+from stlagc_cli.simulation.integrate import simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# A single integrator x' = u whose robustness 10 - x is linear: the held input moves the
+# normalised error by exactly the forward-Euler step of the module docstring, and the funnel
+# is constant (gamma_0 = gamma_inf, l = 0), so the prediction is exact. It starts on the
+# band's edge, e(0) = (5.4 - 9) / 4 = -0.9 = -1 + m.
+EDGE = """
+scenario: {name: held_integrator}
+options:
+  control: {period: 0.5}
+  simulation: {horizon: 12}
+agents:
+  - name: a
+    ids: 1
+    state: {x: 1}
+    dynamics: {model: linear, A: [[0]], B: [[1]]}
+    initial: {x: 4.6}
+    task: "G[0,10] (x[1] <= 10)"
+    funnel: {rho_max: 9, r: 1, gamma_0: 4, gamma_inf: 4, l: 0}
+"""
+
+
+def _spec(tmp_path: Path, name: str, control: dict | None) -> Path:
+    data = yaml.safe_load((ROOT / "specs" / name).read_text())
+    data.pop("sweep", None)
+    if control is not None:
+        data.setdefault("options", {})["control"] = control
+        data["options"].setdefault("funnel", {})["sampled"] = True
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_the_predicted_slowest_period_is_sharp(tmp_path):
+    """1 % below the prediction the run holds its funnel to the end; 1 % above it leaves."""
+    path = tmp_path / "edge.yaml"
+    path.write_text(EDGE)
+    result = pipeline.check(path)
+    assert result.ok
+    P = float(result.funnels.max_period[0])
+    assert P == pytest.approx(0.8 * 16 / edge_rate(0.1), rel=1e-12)  # (1 - 2m) gamma_inf^2 / (q H(-1 + m)), q = 1
+    below = simulate(with_control(result.plan, period=0.99 * P), result.funnels)
+    assert below.left_funnel == () and below.success
+    above = simulate(with_control(result.plan, period=1.01 * P), result.funnels)
+    assert above.left_funnel and above.left_funnel[0][1] < 3 * P  # within two periods of the first step
+
+
+def test_the_check_warns_when_the_period_exceeds_the_prediction(tmp_path):
+    path = tmp_path / "edge.yaml"
+    path.write_text(EDGE.replace("period: 0.5", "period: 0.6"))
+    codes = [d.code for d in pipeline.check(path).diagnostics]
+    assert "sampled-period-too-slow" in codes
+    path.write_text(EDGE.replace("period: 0.5", "period: 0.5, delay: 0.05"))  # hold 0.55 > 0.524
+    assert "sampled-period-too-slow" in [d.code for d in pipeline.check(path).diagnostics]
+
+
+@pytest.mark.parametrize("name,period", [("robots.yaml", 0.033), ("example1.yaml", 0.05), ("rooms.yaml", 0.1)])
+def test_the_sampled_policy_keeps_every_value_in_its_interval(tmp_path, name, period):
+    result = pipeline.check(_spec(tmp_path, name, {"period": period}))
+    f = result.funnels
+    ok = f.active & ~f.failed
+    assert ok.any() and f.max_period is not None
+    for p in PARAMS:
+        iv = Interval(f.lo[p], f.hi[p], f.lo_closed[p], f.hi_closed[p])
+        assert iv.contains(f.values[p])[ok].all(), p
+    assert np.all(f.values["t_star"][ok] == f.hi["t_star"][ok])  # the end of its interval
+
+
+def test_shipped_specs_without_control_are_unchanged():
+    """No period: no prediction, and the policy's values are today's (the fraction policy)."""
+    result = pipeline.check(ROOT / "specs" / "robots.yaml")
+    f = result.funnels
+    assert f.max_period is None
+    iv = f.hi["gamma_inf"]
+    assert np.allclose(f.values["gamma_inf"], 0.9 * iv, rtol=0, atol=0)
+    assert np.all(f.values["t_star"] == 20.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(1e-4, 1e3), st.floats(0.1, 40), st.floats(0.05, 5), st.floats(0.05, 0.9), st.floats(1.01, 40),
+       st.floats(0.02, 0.45))
+def test_sampled_gamma_inf_lies_in_its_interval(q, t_star, rho_max, r_frac, width, margin):
+    r = r_frac * rho_max
+    gamma_0 = width * (rho_max - r)
+    hi = min(gamma_0, rho_max - r)
+    args = [np.array([v]) for v in (q, t_star, rho_max, r, gamma_0, hi)]
+    g = sampled_gamma_inf(*args, margin)
+    assert 0 < g[0] <= hi
+    l_lo = decay_lower_end(np.array([t_star]), np.array([rho_max]), np.array([r]), np.array([gamma_0]), g)
+    iv = l_interval(np.array([t_star]), np.array([rho_max]), np.array([r]), np.array([gamma_0]), g)
+    assert l_lo[0] == pytest.approx(iv.lo[0], rel=1e-12) or (np.isinf(l_lo[0]) and np.isinf(iv.lo[0]))
+    assert np.isfinite(l_lo[0])  # a candidate below the cap rho_max - r always has a finite l
+    # the prediction falls as the gain grows and as the decay grows
+    assert max_period(np.array([2 * q]), g, l_lo, margin)[0] <= max_period(np.array([q]), g, l_lo, margin)[0]
+    assert tracking_decay(np.array([q]), np.array([gamma_0]), g, margin)[0] >= 0
+
+
+def test_the_robots_cannot_hold_30_hz_inside_the_intervals(tmp_path):
+    """The finding of README 'Funnels a sampled loop can hold': robot 4 must cover 9.6 m, the
+    smallest decay eq. funnelpara2 allows (t* = 40) is 0.2178 /s, and its controller follows
+    at most 1.55e-5 /s at the margin (q = 2.1e-4: wheel radius 0.02 m): check says so, and
+    the run leaves the funnel."""
+    result = pipeline.check(_spec(tmp_path, "robots.yaml", {"period": 0.033}))
+    untracked = [d for d in result.diagnostics if d.code == "sampled-funnel-untracked"]
+    assert any("agent 4:" in d.message for d in untracked)
+    sim = simulate(result.plan, result.funnels)
+    assert sim.left_funnel and sim.left_funnel[0][0] == 4
+
+
+# ----------------------------------------------------------------------------- sweep.find
+def test_bisection_brackets_a_known_break():
+    """A fake sample function that holds up to 0.3137: the bracket contains it, is narrower
+    than the tolerance, and every point tried is listed (the ends first)."""
+    from stlagc_cli.campaign.find import bisect_largest, point_record
+
+    def evaluate(v):
+        return point_record(v, [{"all_satisfied": v <= 0.3137, "min_robustness": 0.3137 - v}] * 3)
+
+    found = bisect_largest(evaluate, 0.001, 0.5, 0.005, "control.period")
+    assert found["holds"] <= 0.3137 < found["breaks"] and found["breaks"] - found["holds"] <= 0.005
+    assert [p["value"] for p in found["points"][:2]] == [0.001, 0.5]
+    assert all(p["holds"] == (p["value"] <= 0.3137) for p in found["points"])
+    assert found["points"][0]["satisfaction_rate"] == 1.0 and found["points"][1]["satisfied"] == 0
+    whole = bisect_largest(evaluate, 0.001, 0.2, 0.005)
+    assert whole["holds"] == 0.2 and whole["breaks"] is None and len(whole["points"]) == 2
+    none = bisect_largest(evaluate, 0.4, 0.5, 0.005)
+    assert none["holds"] is None and none["breaks"] == 0.4 and len(none["points"]) == 1
+
+
+def test_a_real_campaign_finds_the_predicted_period(tmp_path):
+    """The integrator above under `find: control.period` on a Dask LocalCluster: the bracket
+    holds the prediction 0.5243 s, and --samples 0 runs the search alone."""
+    pytest.importorskip("distributed")
+    from stlagc_cli.campaign import prepare
+    from stlagc_cli.campaign.engine import run_campaign
+
+    path = tmp_path / "edge.yaml"
+    path.write_text(EDGE + "sweep:\n  samples: 1\n  find: {dimension: control.period, range: [0.1, 1.0], samples: 2, "
+                    "tolerance: 0.02}\n")
+    ctx = prepare(path)
+    ctx = __import__("dataclasses").replace(ctx, design=__import__("dataclasses").replace(ctx.design, samples=0))
+    summary = run_campaign(ctx, tmp_path / "out", workers=1)
+    found = summary["find"]
+    assert found["dimension"] == "control.period"
+    assert found["holds"] < 0.8 * 16 / edge_rate(0.1) < found["breaks"] <= found["holds"] + 0.02
+    assert summary["samples"] == 0 and len(found["points"]) >= 5
+    assert all(p["samples"] == 2 for p in found["points"])
+    on_disk = __import__("json").loads((tmp_path / "out" / "summary.json").read_text())
+    assert on_disk["find"]["holds"] == found["holds"]
+    from stlagc_cli.report.campaign import build_campaign_report
+
+    page = build_campaign_report(tmp_path / "out")
+    assert 'id="find"' in page and "Satisfaction rate against control.period" in page
+    assert page.count("<svg") >= 3  # the histogram and the two plots of the search
