@@ -43,6 +43,7 @@ SHIPPED = {
     "example1.yaml": (3, ["I_1 = {1, 2}", "I_2 = {3}"], "thm:main_dag"),
     "robots.yaml": (5, ["I_1 = {1, 2, 3}", "I_2 = {4, 5}"], "thm:main"),
     "unicycles.yaml": (4, ["I_1 = {1, 2, 3, 4}"], "thm:main_dag"),
+    "testbed.yaml": (5, ["I_1 = {1, 2, 3}", "I_2 = {4, 5}"], "thm:main_dag"),
     "rooms.yaml": (1000, ["I_1 = {1, 3, ..., 999 (step 2); 500 agents}",
                           "I_2 = {2, 4, ..., 1000 (step 2); 500 agents}"], "thm:main"),
 }

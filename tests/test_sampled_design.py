@@ -117,9 +117,9 @@ def test_sampled_gamma_inf_lies_in_its_interval(q, t_star, rho_max, r_frac, widt
 
 def test_the_robots_cannot_hold_30_hz_inside_the_intervals(tmp_path):
     """The finding of README 'Funnels a sampled loop can hold': robot 4 must cover 9.6 m, the
-    smallest decay eq. funnelpara2 allows (t* = 40) is 0.2178 /s, and its controller follows
-    at most 1.55e-5 /s at the margin (q = 2.1e-4: wheel radius 0.02 m): check says so, and
-    the run leaves the funnel."""
+    smallest decay inside eqs. funnelpara1-funnelpara2 is ln(9.59/0.09)/40 = 0.117 /s (the
+    policy's: 0.2178 /s), and its controller follows at most 1.55e-5 /s at the margin
+    (q = 2.1e-4: wheel radius 0.02 m): check says so, and the run leaves the funnel."""
     result = pipeline.check(_spec(tmp_path, "robots.yaml", {"period": 0.033}))
     untracked = [d for d in result.diagnostics if d.code == "sampled-funnel-untracked"]
     assert any("agent 4:" in d.message for d in untracked)
@@ -172,3 +172,39 @@ def test_a_real_campaign_finds_the_predicted_period(tmp_path):
     page = build_campaign_report(tmp_path / "out")
     assert 'id="find"' in page and "Satisfaction rate against control.period" in page
     assert page.count("<svg") >= 3  # the histogram and the two plots of the search
+
+
+# ----------------------------------------------------------------------------- specs/testbed.yaml
+def test_the_testbed_holds_at_30_hz_end_to_end(tmp_path):
+    """`stlagc simulate specs/testbed.yaml`: every task satisfied at the Robotarium's 33 ms, the
+    inputs inside their limits, and the sampled policy's t* at the end of its interval."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from stlagc_cli.cli import app
+
+    res = CliRunner().invoke(app, ["simulate", str(ROOT / "specs" / "testbed.yaml"), "--out", str(tmp_path / "run")])
+    assert res.exit_code == 0, res.output
+    verdict = json.loads((tmp_path / "run" / "verdict.json").read_text())
+    assert verdict["summary"]["all_satisfied"] is True and verdict["summary"]["total"] == 5
+    assert verdict["summary"]["solver"]["control"]["period"] == [0.033]
+    from stlagc_cli import results
+
+    u = results.open(tmp_path / "run").trajectory()["u"]
+    assert np.all(np.abs(u[:, 0::2]) <= 0.2 + 1e-9) and np.all(np.abs(u[:, 1::2]) <= 3.81 + 1e-9)
+
+
+def test_the_testbed_breaks_with_50_ms_delay_and_without_the_sampled_policy(tmp_path):
+    """README's findings: 50 ms of delay, or the continuous policy's funnels, leave the funnel."""
+    result = pipeline.check(ROOT / "specs" / "testbed.yaml")
+    sim = simulate(with_control(result.plan, delay=0.05), result.funnels)
+    assert sim.left_funnel
+    data = yaml.safe_load((ROOT / "specs" / "testbed.yaml").read_text())
+    data.pop("sweep")
+    data["options"]["funnel"]["sampled"] = False
+    path = tmp_path / "testbed.yaml"
+    path.write_text(yaml.safe_dump(data))
+    plain = pipeline.check(path)
+    assert plain.funnels.values["t_star"][0] < result.funnels.values["t_star"][0]
+    assert simulate(plain.plan, plain.funnels).left_funnel
