@@ -208,3 +208,39 @@ def test_the_testbed_breaks_with_50_ms_delay_and_without_the_sampled_policy(tmp_
     plain = pipeline.check(path)
     assert plain.funnels.values["t_star"][0] < result.funnels.values["t_star"][0]
     assert simulate(plain.plan, plain.funnels).left_funnel
+
+
+def test_sweep_samples_the_deployment_clock(tmp_path):
+    """control.period and network.loss are dimensions: drawn per sample, applied with
+    with_control, written into the sample's scenario; a draw outside the range is refused."""
+    from stlagc_cli.campaign import prepare
+    from stlagc_cli.campaign.sample import run_sample
+    from stlagc_cli.campaign.scenario_out import sample_scenario
+    from stlagc_cli.diagnostics import StlagcError
+
+    data = yaml.safe_load((ROOT / "specs" / "example1.yaml").read_text())
+    data["options"] = {"control": {"period": 0.05}, "simulation": {"horizon": 3}}
+    data["sweep"] = {"samples": 2, "seed": 4, "control": {"period": {"uniform": [0.02, 0.04]}},
+                     "network": {"loss": {"uniform": [0.0, 0.2]}}}
+    path = tmp_path / "clock.yaml"
+    path.write_text(yaml.safe_dump(data))
+    ctx = prepare(path)
+    names = [d.name for d in ctx.design.dimensions]
+    assert names == ["control.period", "network.loss"]
+    values = ctx.design.draw(1)
+    assert 0.02 <= values[0] <= 0.04 and 0 <= values[1] <= 0.2
+    row = run_sample(ctx, 1)
+    assert row["status"] == "ok" and row["control.period"] == values[0] and row["network.loss"] == values[1]
+    written = yaml.safe_load(sample_scenario(ctx, 1, values))
+    assert written["options"]["control"]["period"] == values[0] and written["network"]["loss"] == values[1]
+    data["sweep"]["control"] = {"period": {"uniform": [-0.1, 0.1]}}
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(StlagcError) as err:
+        prepare(path)
+    assert [d.code for d in err.value.diagnostics if d.severity.name == "ERROR"] == ["bad-control"]
+    data["sweep"]["control"] = {"period": 0.03}
+    data["sweep"]["find"] = {"dimension": "network.loss", "range": [0.0, 1.5], "tolerance": 0.1}
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(StlagcError) as err:
+        prepare(path)
+    assert [d.code for d in err.value.diagnostics if d.severity.name == "ERROR"] == ["bad-find"]
