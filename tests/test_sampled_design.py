@@ -151,22 +151,23 @@ def test_a_real_campaign_finds_the_predicted_period(tmp_path):
     """The integrator above under `find: control.period` on a Dask LocalCluster: the bracket
     holds the prediction 0.5243 s, and --samples 0 runs the search alone."""
     pytest.importorskip("distributed")
-    from stlagc_cli.campaign import prepare
-    from stlagc_cli.campaign.engine import run_campaign
-
     path = tmp_path / "edge.yaml"
     path.write_text(EDGE + "sweep:\n  samples: 1\n  find: {dimension: control.period, range: [0.1, 1.0], samples: 2, "
                     "tolerance: 0.02}\n")
-    ctx = prepare(path)
-    ctx = __import__("dataclasses").replace(ctx, design=__import__("dataclasses").replace(ctx.design, samples=0))
-    summary = run_campaign(ctx, tmp_path / "out", workers=1)
+    from typer.testing import CliRunner
+
+    from stlagc_cli.cli import app
+
+    res = CliRunner().invoke(app, ["sweep", str(path), "--out", str(tmp_path / "out"), "--samples", "0",
+                                   "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    assert "find control.period: holds at" in res.output
+    summary = __import__("json").loads((tmp_path / "out" / "summary.json").read_text())
     found = summary["find"]
     assert found["dimension"] == "control.period"
     assert found["holds"] < 0.8 * 16 / edge_rate(0.1) < found["breaks"] <= found["holds"] + 0.02
     assert summary["samples"] == 0 and len(found["points"]) >= 5
     assert all(p["samples"] == 2 for p in found["points"])
-    on_disk = __import__("json").loads((tmp_path / "out" / "summary.json").read_text())
-    assert on_disk["find"]["holds"] == found["holds"]
     from stlagc_cli.report.campaign import build_campaign_report
 
     page = build_campaign_report(tmp_path / "out")

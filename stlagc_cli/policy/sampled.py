@@ -84,7 +84,8 @@ def predict(plan: Plan, funnels: Funnels, q: np.ndarray, col: Collector | None) 
     v, margin = funnels.values, plan.options.funnel.sampled_margin
     ok = funnels.active & ~funnels.failed
     with np.errstate(all="ignore"):
-        p_max = np.where(ok, max_period(q, v["gamma_inf"], v["l"], margin), np.nan)
+        # q = 0 at x0 (a start on a kink, or a task its own input cannot move there): no prediction
+        p_max = np.where(ok & (q > 0), max_period(q, v["gamma_inf"], v["l"], margin), np.nan)
         l_track = tracking_decay(q, v["gamma_0"], v["gamma_inf"], margin)
     out = dataclasses.replace(funnels, max_period=p_max)
     sampled = sampled_agents(plan) & ok
