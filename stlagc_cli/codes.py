@@ -391,10 +391,12 @@ _ENTRIES = (
         funnel's edge the controller moves the robustness at (q / gamma) H(-1 + m), with
         q = |g^T d rho/dx|^2 at x0 and H = eps / (e (1 + e)); the lower bound rises at
         l (gamma - gamma_inf). Where even the smallest l of eq. funnelpara2 exceeds what the
-        controller follows, no funnel inside the intervals keeps the sampled run off the edge,
-        where the gain grows without bound and no period holds it. The message gives both
-        rates. Give the task more time, start the agent nearer its goal, or give it more
-        input authority."""),
+        controller follows, the sampled run rides the edge, where the gain grows without
+        bound and no period holds it. The message gives both rates; the hint says whether any
+        funnel inside the intervals could do better, from bounds over all of them: the
+        decay is at least ln(1 - rho(x0)/rho_opt) / t*_max, the loop follows at most
+        q H(-1 + m) / ((1 - m) rho(x0)^2). Give the task more time, start the agent nearer
+        its goal, or give it more input authority."""),
     Code("sampled-period-too-slow", "warning", "synthesis",
          "a controller's period exceeds the slowest its funnel tolerates", ("eq:epsilon", "eq:J"), """
         The held input of a sampled controller moves the normalised error e by the

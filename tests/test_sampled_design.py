@@ -122,7 +122,8 @@ def test_the_robots_cannot_hold_30_hz_inside_the_intervals(tmp_path):
     (q = 2.1e-4: wheel radius 0.02 m): check says so, and the run leaves the funnel."""
     result = pipeline.check(_spec(tmp_path, "robots.yaml", {"period": 0.033}))
     untracked = [d for d in result.diagnostics if d.code == "sampled-funnel-untracked"]
-    assert any("agent 4:" in d.message for d in untracked)
+    four = next(d for d in untracked if "agent 4:" in d.message)
+    assert four.hint.startswith("no choice inside eqs. funnelpara1-funnelpara2")  # 0.114 /s against 6.3e-5 /s
     sim = simulate(result.plan, result.funnels)
     assert sim.left_funnel and sim.left_funnel[0][0] == 4
 

@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 
 from ..analysis.psi_robustness import Smoothing, smooth_with_gradient
-from ..analysis.sampled_funnels import max_period, tracking_decay
+from ..analysis.sampled_funnels import edge_rate, max_period, tracking_decay
 from ..analysis.synthesis import Funnels
 from ..compiler.plan import Plan
 from ..diagnostics import Collector
@@ -75,6 +75,31 @@ def loop_authority(plan: Plan, funnels: Funnels) -> np.ndarray:
     return q
 
 
+def smallest_decay(funnels: Funnels) -> np.ndarray:
+    """``(A,)`` a lower bound of ``l`` over every funnel inside eqs. ``funnelpara1``-``funnelpara2``
+    for an agent starting outside its set (``rho(x0) < 0``; 0 otherwise): with
+    ``gamma_0 > rho_max - rho(x0)``, ``r, gamma_inf > 0``, ``rho_max < rho_opt`` and ``t*`` at
+    most its interval's end, ``l >= ln(1 - rho(x0) / rho_opt) / t*_max``."""
+    rho0, rho_opt, t_hi = funnels.rho0, funnels.rho_opt, funnels.hi["t_star"]
+    with np.errstate(all="ignore"):
+        return np.where((rho0 < 0) & (t_hi > 0), np.log1p(-rho0 / rho_opt) / t_hi, 0.0)
+
+
+def largest_tracking(q: np.ndarray, funnels: Funnels, margin: float) -> np.ndarray:
+    """``(A,)`` an upper bound of :func:`~stlagc_cli.analysis.sampled_funnels.tracking_decay`
+    over every funnel inside the intervals, for ``rho(x0) < 0`` (``inf`` otherwise):
+    ``gamma_0 > -rho(x0)`` and ``gamma_0 - gamma_inf > r - rho(x0) > -rho(x0)``."""
+    rho0 = funnels.rho0
+    with np.errstate(all="ignore"):
+        return np.where(rho0 < 0, q * edge_rate(margin) / ((1.0 - margin) * rho0 * rho0), np.inf)
+
+
+def no_funnel_tracks(q: np.ndarray, funnels: Funnels, margin: float) -> np.ndarray:
+    """``(A,)`` bool: no funnel inside the intervals has a decay the sampled loop follows at
+    the margin (:func:`smallest_decay` above :func:`largest_tracking`)."""
+    return smallest_decay(funnels) > largest_tracking(q, funnels, margin)
+
+
 def predict(plan: Plan, funnels: Funnels, q: np.ndarray, col: Collector | None) -> Funnels:
     """``funnels`` with ``max_period`` (:func:`~stlagc_cli.analysis.sampled_funnels.max_period`
     at ``options.funnel.sampled_margin``); with ``col``, the warnings for the sampled agents:
@@ -94,6 +119,7 @@ def predict(plan: Plan, funnels: Funnels, q: np.ndarray, col: Collector | None) 
     control, ids = plan.control, plan.layout.agent_ids()
     hold = control.period + control.delay
     untracked = sampled & (v["l"] > l_track)
+    hopeless = untracked & no_funnel_tracks(q, funnels, margin)
     slow = sampled & (hold > p_max)
     for t in plan.tasks:
         for untracked_rule, mask in ((True, untracked), (False, slow)):
@@ -107,9 +133,11 @@ def predict(plan: Plan, funnels: Funnels, q: np.ndarray, col: Collector | None) 
                             f"{margin:g} from the funnel's edge its controller follows at most l = {l_track[a]:.3g} /s "
                             f"(q = |g^T d rho/dx|^2 = {q[a]:.3g} at x0, gamma_0 = {v['gamma_0'][a]:.4g}): the sampled "
                             f"run rides the edge{extra}", t.span,
-                            hint=("no choice inside eqs. funnelpara1-funnelpara2 keeps it off the edge (the sampled "
-                                  "policy took t* and gamma_inf for the smallest l); " if plan.options.funnel.sampled
-                                  else "try options.funnel.sampled: true (t* and gamma_inf for the smallest l); ")
+                            hint=("no choice inside eqs. funnelpara1-funnelpara2 keeps it off the edge: every funnel "
+                                  f"there narrows at l >= {smallest_decay(funnels)[a]:.3g} /s and is followed at most at "
+                                  f"{largest_tracking(q, funnels, margin)[a]:.3g} /s; " if hopeless[a] else
+                                  "another t*, gamma_0 or gamma_inf inside the intervals may hold it (options.funnel."
+                                  "sampled: true takes t* and gamma_inf for the largest tolerated period); ")
                             + "give the task more time, start the agent nearer its goal, or give it more input "
                               "authority")
             else:
