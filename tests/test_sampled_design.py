@@ -246,3 +246,28 @@ def test_sweep_samples_the_deployment_clock(tmp_path):
     with pytest.raises(StlagcError) as err:
         prepare(path)
     assert [d.code for d in err.value.diagnostics if d.severity.name == "ERROR"] == ["bad-find"]
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.floats(-50, -0.01), st.floats(0.01, 5), st.floats(0.01, 0.99), st.floats(0.01, 0.99), st.floats(1.0001, 20),
+       st.floats(0.01, 1.0), st.floats(0.1, 40), st.floats(0.02, 0.45), st.floats(1e-6, 1e3))
+def test_the_bounds_over_every_funnel_hold(rho0, rho_opt, f_max, f_r, width, f_inf, t_star, margin, q):
+    """For any funnel inside eqs. funnelpara1-funnelpara2 (drawn by fractions of each interval),
+    its decay is at least ``smallest_decay`` and the loop follows at most ``largest_tracking``:
+    what lets sampled-funnel-untracked say that no choice does better."""
+    from types import SimpleNamespace
+
+    from stlagc_cli.policy.sampled import largest_tracking, smallest_decay
+
+    rho_max = f_max * rho_opt
+    r = f_r * rho_max
+    gamma_0 = width * (rho_max - rho0)
+    gamma_inf = f_inf * min(gamma_0, rho_max - r)
+    if gamma_inf >= (rho_max - r) * (1 - 1e-9):
+        return  # the cap: an infinite l, no funnel
+    arr = lambda v: np.array([float(v)])  # noqa: E731
+    l = decay_lower_end(arr(t_star), arr(rho_max), arr(r), arr(gamma_0), arr(gamma_inf))[0]
+    funnels = SimpleNamespace(rho0=arr(rho0), rho_opt=arr(rho_opt), hi={"t_star": arr(t_star)})
+    assert l >= smallest_decay(funnels)[0] * (1 - 1e-9)
+    follows = tracking_decay(arr(q), arr(gamma_0), arr(gamma_inf), margin)[0]
+    assert follows <= largest_tracking(arr(q), funnels, margin)[0] * (1 + 1e-9)
