@@ -379,7 +379,8 @@ def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dic
         due_at_zero = ch.active & (t_star <= 0)
         r = _fix_r(ch, policy, rho0, rho_opt, rho_max, relaxed, due_at_zero)
         gamma_0 = _fix_gamma_0(ch, policy, rho0, rho_max, r, due_at_zero, gain_cap)
-        gamma_inf_iv = gamma_inf_interval(gamma_0, rho_max, r)  # the policy: the fraction policy.gamma_inf of its upper end
+        # the policy: the fraction policy.gamma_inf of its upper end
+        gamma_inf_iv = gamma_inf_interval(gamma_0, rho_max, r)
         gamma_inf_default = policy.gamma_inf * gamma_inf_iv.hi
         if sampled.any():  # the largest slowest period inside the interval (sampled_funnels.py)
             gamma_inf_default = np.where(sampled, sampled_gamma_inf(

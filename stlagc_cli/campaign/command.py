@@ -82,7 +82,8 @@ def summary_text(summary: dict, out: Path) -> str:
         lines.append(f"inside the guarantee's domain: {summary['inside_domain']}, outside: {summary['outside_domain']}")
         if summary.get("min_robustness") is not None:
             w = summary["worst"][0]
-            lines.append(f"smallest robustness {summary['min_robustness']:.4g} (sample {w['sample']}, agent {w['agent']})")
+            lines.append(f"smallest robustness {summary['min_robustness']:.4g} (sample {w['sample']}, "
+                         f"agent {w['agent']})")
     if summary.get("alarm"):
         lines.append("ALARM: " + summary["alarm"])
     found = summary.get("find")

@@ -248,7 +248,8 @@ def _deployment_dimensions(doc: Document, sweep: Sweep, plan: Plan, col: Collect
                       doc.span_of(("sweep", "find", "dimension")),
                       hint="one of " + ", ".join(nominal) + ", or a sampled dimension's name (plant:NAME, "
                            "x0:COMPONENT[id], saturation:lower|upper)")
-        elif (find.dimension == "control.period" and lo <= 0) or lo < 0 or (find.dimension == "network.loss" and hi > 1):
+        elif ((find.dimension == "control.period" and lo <= 0) or lo < 0
+              or (find.dimension == "network.loss" and hi > 1)):
             col.error("bad-find", f"sweep.find.range [{lo:g}, {hi:g}] leaves the values {find.dimension} can take",
                       doc.span_of(("sweep", "find", "range")),
                       hint="a period > 0, a delay or jitter >= 0, a loss in [0, 1]")

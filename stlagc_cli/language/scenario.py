@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import difflib
 import math
-from typing import TYPE_CHECKING, Any, Literal, Union
+from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..diagnostics import Collector, StlagcError, UsageError, error
 from .numbers import MAX_INTEGER, Count, Finite, Scalar, plain_number  # noqa: F401 - the format's types

@@ -33,7 +33,7 @@ checked in :mod:`stlagc_cli.compiler.sweep_design` and :mod:`stlagc_cli.compiler
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
@@ -104,9 +104,9 @@ def _kind(value: Any) -> str | None:
 #: A distribution, a union tagged by the key the user wrote: a mistake is reported for the
 #: kind meant (``uniform: [2, 1]`` is a reversed uniform, not also a missing ``offset``).
 Distribution = Annotated[
-    Union[Annotated[Finite, Tag("fixed")], Annotated[Uniform, Tag("uniform")], Annotated[Normal, Tag("normal")],
-          Annotated[Offset, Tag("offset")], Annotated[OffsetNormal, Tag("offset_normal")],
-          Annotated[Relative, Tag("relative")]],
+    Annotated[Finite, Tag("fixed")] | Annotated[Uniform, Tag("uniform")] | Annotated[Normal, Tag("normal")]
+    | Annotated[Offset, Tag("offset")] | Annotated[OffsetNormal, Tag("offset_normal")]
+    | Annotated[Relative, Tag("relative")],
     Discriminator(_kind, custom_error_type="not_a_distribution",
                   custom_error_message="expected a distribution: " + DISTRIBUTIONS)]
 
@@ -116,7 +116,7 @@ class InitialRule(_Strict):
 
     model_config = ConfigDict(extra="allow", frozen=True, populate_by_name=True)
     family: str
-    for_: Union[Scalar, None] = Field(None, alias="for")
+    for_: Scalar | None = Field(None, alias="for")
 
 
 class Disturbance(_Strict):

@@ -360,7 +360,8 @@ def _task_rules_text(result: CheckResult) -> list[str]:
         act = np.asarray(t.agents)[np.asarray(f.active, bool)[t.agents]]
         opt = _range(np.asarray(f.rho_opt, float)[act])
         span = f"{t.ids[0]}" if t.size == 1 else f"{t.ids[0]}..{t.ids[-1]}"
-        where = (f"rho_opt {opt['min']:.4g}" if opt["min"] == opt["max"] else f"rho_opt {opt['min']:.4g}..{opt['max']:.4g}") \
+        where = (f"rho_opt {opt['min']:.4g}" if opt["min"] == opt["max"]
+                 else f"rho_opt {opt['min']:.4g}..{opt['max']:.4g}") \
             if isinstance(opt["min"], float) and isinstance(opt["max"], float) else "no funnel"
         lines.append(f"  line {t.span.line}: {t.family} {span} ({plural(t.size, 'agent')}): {where}")
     more = len(plan.tasks) - MAX_AGENTS_LISTED
@@ -462,7 +463,8 @@ def check_line(path: str | Path, result: CheckResult) -> str:
     head = f"{path}: {'ok' if result.ok else 'FAILED'}: {plural(plan.layout.n_agents, 'agent')}, " \
            f"{plural(result.graphs.n_clusters, 'cluster')}"
     theorem = f"Theorem {result.theorem.label}" if result.theorem.label else "no theorem applies"
-    counts = (f"; {plural(errors, 'error')}" if errors else "") + (f", {plural(warnings, 'warning')}" if warnings else "")
+    counts = ((f"; {plural(errors, 'error')}" if errors else "")
+              + (f", {plural(warnings, 'warning')}" if warnings else ""))
     return f"{head}; {theorem}{counts}"
 
 

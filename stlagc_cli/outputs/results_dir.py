@@ -222,7 +222,8 @@ def verdict_text(verdict: dict) -> str:
     ref = s.get("robustness_refinement") or {}
     if ref.get("continuous"):  # which semantics decided (verification.semantics has the whole sentence)
         lines.append(f"verdict in continuous time: {ref['agents_refined']} task(s) refined between the samples to "
-                     f"{_g(ref['tolerance'])}; largest change from the sampled robustness {_g(ref['largest_difference'])}")
+                     f"{_g(ref['tolerance'])}; largest change from the sampled robustness "
+                     f"{_g(ref['largest_difference'])}")
     elif ref:
         lines.append("verdict on the samples only (" + str(s["verification"]["semantics"]) + ")")
     if s.get("unverified"):

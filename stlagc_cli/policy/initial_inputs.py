@@ -169,7 +169,8 @@ def report_small_headroom(plan: Plan, funnels: Funnels, u0: np.ndarray | None, c
         kick = f"; its input at t = 0+ is {norms[a]:.4g}" if norms is not None else ""
         extra = f" ({len(members)} of {t.size} agents of this task rule)" if len(members) > 1 else ""
         col.warning("small-headroom",
-                    f"agent {int(ids[a])}: rho_max - rho(x0) = {headroom[a]:.3g} is {100 * headroom[a] / width[a]:.2g} % "
+                    f"agent {int(ids[a])}: rho_max - rho(x0) = {headroom[a]:.3g} is "
+                    f"{100 * headroom[a] / width[a]:.2g} % "
                     f"of the funnel's scale rho_max - r = {width[a]:.4g}, so the gain J = {J[a]:.4g} at t = 0 "
                     f"(eq. eq:J){kick}{extra}",
                     t.span,

@@ -129,20 +129,22 @@ def predict(plan: Plan, funnels: Funnels, q: np.ndarray, col: Collector | None) 
             a = int(members[0])
             extra = f" ({len(members)} of {t.size} agents of this task rule)" if len(members) > 1 else ""
             if untracked_rule:
-                col.warning("sampled-funnel-untracked", f"agent {int(ids[a])}: its funnel narrows at l = {v['l'][a]:.4g} /s, but at "
-                            f"{margin:g} from the funnel's edge its controller follows at most l = {l_track[a]:.3g} /s "
+                col.warning("sampled-funnel-untracked",
+                            f"agent {int(ids[a])}: its funnel narrows at l = {v['l'][a]:.4g} /s, but at {margin:g} "
+                            f"from the funnel's edge its controller follows at most l = {l_track[a]:.3g} /s "
                             f"(q = |g^T d rho/dx|^2 = {q[a]:.3g} at x0, gamma_0 = {v['gamma_0'][a]:.4g}): the sampled "
                             f"run rides the edge{extra}", t.span,
                             hint=("no choice inside eqs. funnelpara1-funnelpara2 keeps it off the edge: every funnel "
-                                  f"there narrows at l >= {smallest_decay(funnels)[a]:.3g} /s and is followed at most at "
-                                  f"{largest_tracking(q, funnels, margin)[a]:.3g} /s; " if hopeless[a] else
+                                  f"there narrows at l >= {smallest_decay(funnels)[a]:.3g} /s and is followed at most "
+                                  f"at {largest_tracking(q, funnels, margin)[a]:.3g} /s; " if hopeless[a] else
                                   "another t*, gamma_0 or gamma_inf inside the intervals may hold it (options.funnel."
                                   "sampled: true takes t* and gamma_inf for the largest tolerated period); ")
                             + "give the task more time, start the agent nearer its goal, or give it more input "
                               "authority")
             else:
-                col.warning("sampled-period-too-slow", f"agent {int(ids[a])}: its controller holds each input {hold[a]:.4g} s (period + "
-                            f"delay), above the slowest period its funnel tolerates, {p_max[a]:.4g} s "
+                col.warning("sampled-period-too-slow",
+                            f"agent {int(ids[a])}: its controller holds each input {hold[a]:.4g} s (period + delay), "
+                            f"above the slowest period its funnel tolerates, {p_max[a]:.4g} s "
                             f"({1 / p_max[a]:.4g} Hz, at a margin of {margin:g} from the funnel's edge){extra}",
                             t.span, hint="run the controller faster, or widen gamma_inf (the prediction grows with "
                                          "gamma_inf^2 / q; README 'Funnels a sampled loop can hold')")

@@ -154,7 +154,8 @@ def _worst_table(summary: dict, dims: list[str]) -> str:
     rows = []
     for w in summary.get("worst") or []:
         vals = "".join(f"<td class=numcol>{_f((w.get('values') or {}).get(d))}</td>" for d in shown)
-        mark = '<span class="badge ok">satisfied</span>' if w["satisfied"] else '<span class="badge bad">violated</span>'
+        mark = ('<span class="badge ok">satisfied</span>' if w["satisfied"]
+                else '<span class="badge bad">violated</span>')
         dom = "inside" if w["inside_domain"] else "outside"
         rows.append(f"<tr><td class=numcol>{w['sample']}</td><td class=numcol>{_f(w['min_robustness'])}</td>"
                     f"<td class=numcol>{w['agent']}</td><td>{mark}</td><td>{dom}</td>{vals}"
@@ -273,7 +274,8 @@ def build_campaign_report(directory: str | Path) -> str:
             f'<div class="graph-grid wide">{scatters}</div>'
             + (f"<p class=note>{more} further dimension(s) with a weaker rank correlation are not plotted.</p>"
                if more > 0 else "") + "</section>"
-            f'<section id="worst"><h2>Worst samples</h2>{_worst_table(summary, dims)}</section>{falsify_section}{find_section}')
+            f'<section id="worst"><h2>Worst samples</h2>{_worst_table(summary, dims)}</section>'
+            f'{falsify_section}{find_section}')
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f'<meta http-equiv="Content-Security-Policy" content="{CSP}">'
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
