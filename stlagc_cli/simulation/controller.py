@@ -50,6 +50,9 @@ from ..unique import unique_values
 #: 2026-12-19), so a batch of up to 48 goes row by row.
 FLOAT_ROWS = 48
 
+#: A one-member task group on floats: its prepared task, rho_max, gamma_0, gamma_inf and l.
+FloatGroup = tuple[scalar.ScalarTask, float, float, float, float]
+
 __all__ = ["EDGE", "ClosedLoop", "FamilyBlock", "GroupFunnel", "apply", "transpose_apply"]
 
 
@@ -109,14 +112,15 @@ class ClosedLoop:
         # per-call overhead. Batches, and large families, stay vectorised.
         delta = self.smoothing.delta
         prepared = [scalar.prepare(plan.tasks[gf.index], delta) for gf in self.groups] if float_path else [None]
-        self.float_groups = None if any(p is None for p in prepared) else [
+        ready = [p for p in prepared if p is not None]
+        self.float_groups: list[FloatGroup] | None = None if len(ready) < len(prepared) else [
             (p, float(gf.rho_max[0]), float(gf.gamma_0[0]), float(gf.gamma_inf[0]), float(gf.l[0]))
-            for p, gf in zip(prepared, self.groups)]
+            for p, gf in zip(ready, self.groups)]
         # A large family beside a few one-member tasks (the rooms: 996 rooms in one group, four
         # rooms with a task of their own): one state evaluates the one-member groups on
         # floats and the others vectorised, group by group in order, so the sums are the
         # numpy path's. At 1000 rooms the four small groups were 184 of a 407 us right-hand side.
-        self.mixed_groups = None
+        self.mixed_groups: list[tuple[GroupFunnel, FloatGroup | None]] | None = None
         if self.float_groups is None and any(p is not None for p in prepared):
             self.mixed_groups = [
                 (gf, None if p is None or not all(gf.distinct) else
@@ -158,6 +162,7 @@ class ClosedLoop:
     def _weighted_gradient_mixed(self, x: np.ndarray, t: float) -> np.ndarray:
         """:meth:`weighted_gradient` of one state, one-member groups on floats, the others by
         ``kernel.add_group_gradient``, in the groups' order (bitwise the numpy path)."""
+        assert self.mixed_groups is not None  # weighted_gradient comes here only then
         acc = np.zeros(x.shape)
         xs = None
         for gf, one in self.mixed_groups:
@@ -183,6 +188,8 @@ class ClosedLoop:
         written out as one function when every task is (``float_codegen.weighted_gradient_function``)."""
         if self._written_gradient is not None:
             return self._written_gradient(xs, self.smoothing.eta, self._float_gammas(t))
+        # callers come here only with every group on floats (weighted_gradient, FloatLoop.build)
+        assert self.float_groups is not None
         acc = [0.0] * len(xs)
         for (task, rho_max, *_), gamma in zip(self.float_groups, self._float_gammas(t)):
             coef, cols, grad = self._float_group_terms(task, rho_max, gamma, xs)
@@ -211,6 +218,7 @@ class ClosedLoop:
     def _float_gammas(self, t: float) -> list[float]:
         """``gamma_j(t)`` of every float group (as :meth:`GroupFunnel.gamma` computes it), kept
         for the last ``t``: a step's Newton iterations all evaluate at the same time."""
+        assert self.float_groups is not None  # only the float path (every group on floats) reads it
         memo = self._gamma_memo  # one read: a sampling thread may replace it meanwhile (background.py)
         if memo[0] != t:
             memo = (t, [(g0 - gi) * float(np.exp(-l * t)) + gi for _, _, g0, gi, l in self.float_groups])
@@ -275,6 +283,7 @@ class ClosedLoop:
         return kernel.funnel_margin(self.groups, t, x)
 
     def _funnel_margin_floats(self, t: float, x: np.ndarray) -> float:
+        assert self.float_groups is not None  # funnel_margin comes here only then
         xs = x.tolist()
         worst = np.inf
         eta = self.smoothing.eta
@@ -300,15 +309,14 @@ def input_limits(plan: Plan, saturation: tuple[float, float] | None):
     :class:`~stlagc_cli.simulation.kernel.InputLimits` over the whole input vector, with the
     blend ``options.simulation.input_smoothing`` times each component's range (times
     ``max(1, |bound|)`` for a one-sided limit, times the bound for a norm)."""
-    fams = [f for f in plan.families if f.limits is not None]
-    if not fams:
+    limited = [(f.layout, f.limits) for f in plan.families if f.limits is not None]
+    if not limited:
         return saturation
     m = plan.layout.n_input
     lower, upper, width = np.full(m, -np.inf), np.full(m, np.inf), np.zeros(m)
     frac = plan.options.simulation.input_smoothing
     norms = []
-    for f in fams:
-        L, lim = f.layout, f.limits
+    for L, lim in limited:
         cols = slice(L.u_offset, L.u_offset + L.count * L.n_input)
         lower[cols], upper[cols] = np.tile(lim.lower, L.count), np.tile(lim.upper, L.count)
         both = np.isfinite(lim.lower) & np.isfinite(lim.upper)
@@ -337,21 +345,24 @@ def _shared_vectors(batches: list[CouplingBatch]) -> dict[int, tuple[int, Node, 
     ``v`` for every ``r``), so its batches differ only in ``r``: ``{batch index: (index of
     the first batch of that vector, v, r)}`` for every such batch on the same columns.
     Taking ``v[..., r]`` of one evaluation of ``v`` is exactly what ``item`` computes."""
-    first: dict[int, list[int]] = {}
-    out = {}
+    first: dict[int, list[tuple[int, Const]]] = {}  # id(v) -> (batch index, its constant r) per batch reading v
+    out: dict[int, tuple[int, Node, int]] = {}
     for k, b in enumerate(batches):
         n = b.node
-        if not (isinstance(n, Op) and n.op == "item" and isinstance(n.args[1], Const)):
+        if not isinstance(n, Op) or n.op != "item":
+            continue
+        index = n.args[1]
+        if not isinstance(index, Const):
             continue
         inner = n.args[0]
-        for j in first.setdefault(id(inner), []):
+        for j, index_j in first.setdefault(id(inner), []):
             if len(batches[j].cols) == len(b.cols) and all(
                     np.array_equal(p, q) for p, q in zip(batches[j].cols, b.cols)):
-                out[k] = (j, inner, int(n.args[1].value))
-                out.setdefault(j, (j, inner, int(batches[j].node.args[1].value)))
+                out[k] = (j, inner, int(index.value))
+                out.setdefault(j, (j, inner, int(index_j.value)))
                 break
         else:
-            first[id(inner)].append(k)
+            first[id(inner)].append((k, index))
     return out
 
 

@@ -232,11 +232,7 @@ def integrate_cvode(fun, margin, x0, horizon, t_eval, rtol, atol, jac=None, patt
         def state(y):
             return y[inv]
 
-    def eventsfn(t, y, g):
-        value = margin(t, state(y))
-        g[0] = value if np.isfinite(value) else 1.0  # inf: nothing stops the run
-
-    eventsfn.terminal, eventsfn.direction = [True], [-1]
+    eventsfn = _StopEvent(margin, state)
     with warnings.catch_warnings():  # "the custom sparse Jacobian will be ignored in favour of jacfn": as meant
         warnings.simplefilter("ignore", UserWarning)
         solver = CVODE(rhsfn, eventsfn=eventsfn, num_events=1, **options)
@@ -273,7 +269,7 @@ def integrate_cvode(fun, margin, x0, horizon, t_eval, rtol, atol, jac=None, patt
     memory = _Memory(solver)
     if stability_limit and memory.mem is not None:
         memory.lib.CVodeSetStabLimDet(memory.mem, ctypes.c_int(1))
-    outputs = [float(tk) for tk in t_eval[start:]]
+    outputs: list[float | None] = [float(tk) for tk in t_eval[start:]]
     if not outputs or outputs[-1] < horizon:
         outputs.append(None)  # on to the horizon without a sample, as scipy's run does
     t_now = 0.0
@@ -297,6 +293,21 @@ def integrate_cvode(fun, margin, x0, horizon, t_eval, rtol, atol, jac=None, patt
         if tk is not None:
             put(tk, state(result.y))
     return finish(None)
+
+
+class _StopEvent:
+    """CVODE's root function ``eventsfn(t, y, g)``: the stop margin at the state of ``y``
+    (``state`` undoes the band solver's reordering). An object rather than a function so
+    that what scikit-sundae reads from it, scipy's event attributes, are declared."""
+
+    def __init__(self, margin, state):
+        self.margin, self.state = margin, state
+        self.terminal = [True]  # the root ends the run
+        self.direction = [-1]  # falling: the margin reaching 0 from above
+
+    def __call__(self, t, y, g):
+        value = self.margin(t, self.state(y))
+        g[0] = value if np.isfinite(value) else 1.0  # inf: nothing stops the run
 
 
 def solver_time(memory: _Memory, fallback: float) -> float:

@@ -39,15 +39,15 @@ def disturbance_signal(kind: str, bound: float, hold: float, period: float, seed
         phase = rng.uniform(0.0, 2.0 * math.pi, width)
         omega = 2.0 * math.pi / period
 
-        def w(t: float) -> np.ndarray:
+        def sinusoid(t: float) -> np.ndarray:
             return bound * np.sin(omega * t + phase)
-        return w
+        return sinusoid
     n = min(MAX_LEVELS, int(math.ceil(horizon / hold)) + 1)
     levels = rng.uniform(-bound, bound, (n, width))
 
-    def w(t: float) -> np.ndarray:
+    def held(t: float) -> np.ndarray:
         return levels[min(max(int(t // hold), 0), n - 1)]
-    return w
+    return held
 
 
 class DeployedLoop:
@@ -64,7 +64,8 @@ class DeployedLoop:
         self.plant = plant
         self.disturbance = disturbance
         self.evaluations = 0
-        self._disturbed = None if disturbance is None else [int(c) for c in disturbance[0]]
+        # the columns the disturbance pushes, as ints for the float path ([] without one)
+        self._disturbed: list[int] = [] if disturbance is None else [int(c) for c in disturbance[0]]
 
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         self.evaluations += 1 if x.ndim == 1 else x.shape[0]

@@ -53,11 +53,11 @@ class FloatLoop:
             literal = scalar.prepare_node(node, batch.cols)
             if literal is None or any(c.ndim == 2 and c.shape[1] < 2 for c in batch.cols):
                 return None
-            literal = value_function(literal) or functools.partial(scalar.value, literal)  # written out if it can be
+            value = value_function(literal) or functools.partial(scalar.value, literal)  # written out if it can be
             columns = [tuple(c[m].tolist() if c.ndim == 2 else int(c[m]) for c in batch.cols)
                        for m in range(len(batch.rows))]
             key, r = (None, None) if shared is None else (shared[0], shared[2])
-            couplings.append(([int(v) for v in batch.rows], columns, literal, key, r))
+            couplings.append(([int(v) for v in batch.rows], columns, value, key, r))
         families = []
         for fam in loop.plan.families:
             model = fam.model

@@ -34,6 +34,7 @@ from ..analysis import psi_robustness as robustness
 from ..monitor import temporal_robustness as verify
 from ..monitor.blame import first_exits
 from . import kernel
+from ..compiler.control import ControlPlan
 from ..compiler.deployment import DeploymentPlan
 from .controller import ClosedLoop
 from .deployment import DeployedLoop, disturbance_signal
@@ -103,7 +104,7 @@ class RunSetup:
     disturbance_columns: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
     saturation: tuple[float, float] | None = None
     on_funnel_exit: str = "stop"
-    control: object | None = None
+    control: ControlPlan | None = None
 
 
 def temporal_spec(plan: Plan) -> verify.TemporalSpec:
@@ -191,7 +192,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     if x0 is None:
         x0 = (deployment.x0 if deployment is not None else plan.x0).copy()
     x0 = np.asarray(x0, float)
-    loop = ClosedLoop(plan, funnels, options.saturation, float_path=float_path)
+    controller = ClosedLoop(plan, funnels, options.saturation, float_path=float_path)
+    loop: ClosedLoop | DeployedLoop = controller
     horizon, resolution, t_eval = sample_grid(plan, options, streamed=stream is not None)
     if plant is not None or (deployment is not None and deployment.disturbance is not None):
         dist = None
@@ -199,8 +201,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
             d = deployment.disturbance
             dist = (deployment.disturbance_columns, disturbance_signal(
                 d.kind, d.bound, d.hold, d.period, d.seed, d.sample, len(deployment.disturbance_columns), horizon))
-        loop = DeployedLoop(loop, ClosedLoop(plant, funnels, None, float_path=float_path) if plant is not None else None,
-                            dist)
+        loop = DeployedLoop(controller,
+                            ClosedLoop(plant, funnels, None, float_path=float_path) if plant is not None else None, dist)
     if plan.control is not None and plan.control.changes_the_loop:  # control: / network: (simulation/sampled.py)
         from .sampled import simulate_sampled
         result = simulate_sampled(plan, funnels, loop, x0, options, horizon, resolution, t_eval, stream)
@@ -240,7 +242,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     if stream is not None and plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator
         background, rows = background_sampler(plan, loop, stream, phases)
         sink = background.put
-    between = StepInterpolants(plan, plan.layout.n_state)
+    interpolants = StepInterpolants(plan, plan.layout.n_state)
+    between: StepInterpolants | None = interpolants  # what the result keeps
     try:
         if options.solver == "CVODE":  # SUNDIALS (simulation/cvode.py), its own linear solver and Jacobian
             between = None  # CVODE's interpolant is not kept: the verdict decides on the samples and says so
@@ -250,7 +253,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         else:
             t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
                                                    options.rtol, options.atol, kwargs, options.max_steps, sink,
-                                                   rows, phases, between.keeping)
+                                                   rows, phases, interpolants.keeping)
         if background is not None:
             background.close()
     except BaseException:
@@ -303,7 +306,7 @@ def run_setup(plan: Plan, options: SimulationOptions, deployment: DeploymentPlan
     columns = np.zeros(0, np.int64)
     if deployment is not None and deployment.disturbance is not None:
         columns = np.asarray(deployment.disturbance_columns, np.int64)
-    sat = tuple(float(v) for v in options.saturation) if options.saturation is not None else None
+    sat = (float(options.saturation[0]), float(options.saturation[1])) if options.saturation is not None else None
     control = plan.control if plan.control is not None and plan.control.changes_the_loop else None
     return RunSetup(changed, columns, sat, options.on_funnel_exit, control)
 
@@ -546,6 +549,7 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
         if steps_to is not None and not steps_to(t_old, t_new, dense):
             steps_to = None  # over its budget: no more interpolants for steps that cover no sample
         while k < len(t_eval) and t_eval[k] <= t_new:
+            assert dense is not None  # built above for a step that covers a sample
             put(t_eval[k], dense(t_eval[k])); k += 1
     return finish(None)
 

@@ -16,6 +16,7 @@ states); element by element the arithmetic is the same either way.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -36,10 +37,10 @@ class GroupFunnel:
 
     index: int
     agents: np.ndarray  # (M,) global agent indices
-    cols: tuple  # per leaf slot, (M,) or (M, k) state columns
-    distinct: tuple  # per leaf slot, bool
-    rho: object  # callable x -> rho
-    rho_grad: object  # callable x -> (rho, grads)
+    cols: tuple[np.ndarray, ...]  # per leaf slot, (M,) or (M, k) state columns
+    distinct: tuple[bool, ...]  # per leaf slot
+    rho: Callable[[np.ndarray], np.ndarray]  # x -> rho
+    rho_grad: Callable[[np.ndarray], tuple[np.ndarray, Sequence[np.ndarray]]]  # x -> (rho, grads)
     rho_max: np.ndarray
     gamma_0: np.ndarray
     gamma_inf: np.ndarray
@@ -64,9 +65,9 @@ class FamilyBlock:
     u_offset: int
     n_input: int
     agent_offset: int
-    f: object  # callables X -> array
-    g: object
-    input_margin: object
+    f: Callable[[np.ndarray], np.ndarray]  # X -> array
+    g: Callable[[np.ndarray], np.ndarray]
+    input_margin: Callable[[np.ndarray], np.ndarray]
     batched: bool
     singular_where: str
 
@@ -159,8 +160,8 @@ class InputLimits:
     lower: np.ndarray
     upper: np.ndarray
     width: np.ndarray
-    norms: tuple
-    clip: object = None
+    norms: tuple[tuple[int, int, int, float, float], ...]
+    clip: tuple[float, float] | None = None
 
 
 def soft_clip(u, lower, upper, width):
@@ -303,7 +304,7 @@ def leavers(groups, agent_ids, t, x):
     if not any(m.size for m in margins):
         return []
     worst = max(min(float(m.min()) for m in margins if m.size), 0.0)
-    out = []
+    out: list[int] = []
     for gf, m in zip(groups, margins):
         out.extend(int(agent_ids[gf.agents[k]]) for k in np.flatnonzero(m <= worst + 1e-9))
     return sorted(out)[:10]
@@ -312,7 +313,7 @@ def leavers(groups, agent_ids, t, x):
 def singular(families, agent_ids, x0, x, tol=1e-9):
     """``(agent id, where)`` of the agents whose ``g`` measure has reached ``tol`` of its value
     at ``x0`` (or changed sign) (at most 10)."""
-    out = []
+    out: list[tuple[int, str]] = []
     for fam, m0, m in zip(families, input_measures(families, x0), input_measures(families, x)):
         with np.errstate(invalid="ignore"):
             bad = np.flatnonzero(np.isfinite(m0) & (m * np.sign(m0) <= tol * np.abs(m0)))

@@ -49,7 +49,7 @@ from scipy.integrate import LSODA, RK45
 from ..analysis import psi_robustness as robustness
 from ..compiler.plan import Plan
 from . import kernel
-from .funnel_bounds import funnel_bounds
+from .funnel_bounds import FunnelBound, funnel_bounds
 from .jacobian import colour_columns
 from .sampled_loop import Network, _Status, event_loop, link_draws  # noqa: F401  (link_draws: the tests)
 
@@ -66,6 +66,7 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
     from .integrate import SimulationResult, run_setup, _sampled_exits, sample_rows
 
     control = plan.control
+    assert control is not None  # simulate comes here only for a plan with control: (changes_the_loop)
     layout = plan.layout
     A, n, m = layout.n_agents, layout.n_state, layout.n_input
     state_agent = layout.column_agents()
@@ -82,16 +83,18 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
     phases = {"inputs": 0.0, "pieces": 0.0, "samples": 0.0, "writing": 0.0, "network": 0.0}
 
     floats = plant.float_loop if getattr(plant, "float_loop", None) is not None and not len(live_cols) else None
-    split = {"u": None, "lists": None}
+    split_u: np.ndarray | None = None  # the held input last split, and its lists
+    split_lists: list[list[list[float]]] = []
 
     def per_member(u):
         """``u`` (m,) as the float loop's lists per family, member (cached per held input)."""
-        if split["u"] is not u:
-            split["u"], split["lists"] = u, [
+        nonlocal split_u, split_lists
+        if split_u is not u:
+            split_u, split_lists = u, [
                 [u[off + mb * k_in:off + (mb + 1) * k_in].tolist() for mb in range(cnt)]
                 for (_, off, cnt, _, k_in) in [(None, f.layout.u_offset, f.layout.count, None, f.layout.n_input)
                                                for f in plan.families]]
-        return split["lists"]
+        return split_lists
 
     def plant_rhs(t, x, u):
         if floats is not None and x.ndim == 1:
@@ -142,6 +145,8 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
             phases["samples"] += time.perf_counter() - start
             filled = 0
             return
+        # a streamed run (held is None): its chunk buffers and its store
+        assert buf_t is not None and buf_x is not None and buf_u is not None and stream is not None
         t_rows, x_rows, u_rows = buf_t[:filled].copy(), buf_x[:filled].copy(), buf_u[:filled].copy()
         times.append(t_rows)
         rho_e, rho_s = np.empty((filled, A)), np.empty((filled, A))
@@ -153,7 +158,11 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
         filled = 0
 
     last = [-np.inf]
-    row_t, row_x, row_u = (buf_t, buf_x, buf_u) if held is None else held[:3]
+    if held is None:  # a streamed run writes into its chunk
+        assert buf_t is not None and buf_x is not None and buf_u is not None  # allocated with the stream
+        row_t, row_x, row_u = buf_t, buf_x, buf_u
+    else:
+        row_t, row_x, row_u = held[:3]
 
     def put(tk, xk, u):
         nonlocal filled, total
@@ -185,7 +194,9 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
                                                 x0, steps)
     if locality is not None:
         message = f"stopped at t = {t:.6g}: " + locality
-    if stream is None:
+    lower: np.ndarray | FunnelBound
+    upper: np.ndarray | FunnelBound
+    if held is not None:  # (stream is None)
         T, X, U, rho_e, rho_s = (array[:total] for array in held)
         upper = np.broadcast_to(funnels.values["rho_max"], (len(T), A))
         lower = funnel_bounds(funnels.values, T)[0][:, :]
@@ -209,8 +220,12 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
              "instants": counts["instants"], "input_rows": counts["input_rows"], "actuations": counts["actuations"],
              "messages_sent": network.sent if network is not None else 0,
              "messages_lost": network.lost if network is not None else 0}
-    return SimulationResult(T, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
-                            tuple(left), None)
+    # A streamed run's bounds are FunnelBound (computed when read, indexed like the array),
+    # which SimulationResult's np.ndarray fields do not declare; widening them reaches
+    # outputs/ and run.py (the report of issue 23 item 2 lists the change).
+    return SimulationResult(T, X, U, rho_e, rho_s,
+                            lower, upper,  # type: ignore[arg-type]
+                            horizon, success, message, tuple(events), stats, tuple(left), None)
 
 
 def links_of(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
@@ -230,6 +245,7 @@ def distance2_colours(A: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 
 def network_of(plan: Plan, x0: np.ndarray) -> Network | None:
     """The :class:`~stlagc_cli.simulation.sampled_loop.Network` of ``plan`` from ``x0``, None without ``network:``."""
+    assert plan.control is not None  # a sampled-data run's plan (simulate_sampled)
     net = plan.control.network
     if net is None:
         return None

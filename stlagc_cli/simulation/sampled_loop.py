@@ -206,7 +206,7 @@ def event_loop(inputs, plant_rhs, margin, x0, horizon, t_eval, period, phase, de
         put(tk, xk, state["u"])
 
     count = np.zeros(A, np.int64)  # each agent's next instant: phase + count * period
-    actuations = []  # heap of (time, order, input columns, values)
+    actuations: list[tuple[float, int, np.ndarray, np.ndarray]] = []  # heap of (time, order, input columns, values)
     order = 0
     t, x, k, steps = 0.0, np.array(x0, float), 0, 0
     solver = None
