@@ -273,8 +273,8 @@ def _imports(source: str) -> set[str]:
 @pytest.mark.parametrize("name", ["robots", "rooms20", "mixed", "unicycles"])
 def test_emitted_source_needs_only_numpy_and_scipy(runs, name):
     source = runs[name].source
-    assert _imports(source) <= {"__future__", "argparse", "base64", "dataclasses", "functools", "sys", "time",
-                                "zlib", "numpy", "scipy"}
+    assert _imports(source) <= {"__future__", "argparse", "base64", "collections", "dataclasses", "functools", "sys",
+                                "time", "zlib", "numpy", "scipy"}  # collections.abc: the copied annotations
     assert "stlagc_cli" not in _imports(source)
     assert "eval(" not in source and "exec(" not in source
     header = source.split("\n\n", 1)[0]

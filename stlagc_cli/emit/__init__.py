@@ -271,7 +271,7 @@ def _imports(options, sampled: bool = False) -> str:
     return ("from __future__ import annotations\n\n"
             "import argparse\nimport base64\nimport dataclasses\nimport functools\n"
             + ("import heapq\n" if sampled else "") + "import sys\nimport time\n"
-            "import zlib\n\n"
+            "import zlib\nfrom collections.abc import Callable, Sequence  # the copied records' annotations\n\n"
             "import numpy as np\nimport scipy.sparse as sp\n"
             f"from scipy.integrate import {', '.join(sorted(solvers))}\n"
             "from scipy.linalg import get_lapack_funcs\nfrom scipy.optimize import brentq\n"

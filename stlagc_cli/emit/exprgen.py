@@ -20,11 +20,18 @@ number is printed with ``repr``; nothing from the scenario is ever evaluated her
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 
 from ..diagnostics import StlagcError, error
 from ..expr.lowered import Const, Leaf, Node, Op, _apply, _bcast, _rule
 from .data import ArrayTable, num
+
+#: A traced value: what a node evaluates to on the plan's initial state (a float for a
+#: scalar constant, else an array)
+Value = np.ndarray | float
+_T = TypeVar("_T")
 
 
 class Block:
@@ -78,17 +85,17 @@ class ExprGen:
         self.leaves = leaves
         self.smooth = float(smooth)
         self.smooth_name = smooth_name
-        self.values: dict[int, tuple[str, object]] = {}  # id(node) -> (source, traced value)
+        self.values: dict[int, tuple[str, Value]] = {}  # id(node) -> (source, traced value)
         self.grads: list[tuple[str, np.ndarray] | None] = [None] * len(leaves)
 
     # ------------------------------------------------------------------ helpers
-    def _const(self, node: Const) -> tuple[str, object]:
+    def _const(self, node: Const) -> tuple[str, Value]:
         v = node.value
         if np.ndim(v) == 0:
             return num(v), v
         return self.table.add("K#", np.asarray(v, dtype=float), "constant of a lowered expression"), v
 
-    def _let(self, code: str, value, prefix: str = "v") -> tuple[str, object]:
+    def _let(self, code: str, value: _T, prefix: str = "v") -> tuple[str, _T]:
         name = self.b.fresh(prefix)
         self.b.add(f"{name} = {code}")
         return name, value
@@ -105,11 +112,12 @@ class ExprGen:
         return src, value
 
     # ------------------------------------------------------------------ value
-    def value(self, node: Node) -> tuple[str, object]:
+    def value(self, node: Node) -> tuple[str, Value]:
         """Source text (a name or a literal) of ``node``'s value, emitting what it needs."""
         key = id(node)
         if key in self.values:
             return self.values[key]
+        out: tuple[str, Value]
         if isinstance(node, Const):
             out = self._const(node)
         elif isinstance(node, Leaf):
@@ -121,7 +129,7 @@ class ExprGen:
         self.values[key] = out
         return out
 
-    def _op(self, node: Op) -> tuple[str, object]:
+    def _op(self, node: Op) -> tuple[str, Value]:
         args = [self.value(a) for a in node.args]
         srcs, vals = [s for s, _ in args], [v for _, v in args]
         if node.rules is None:
@@ -138,11 +146,11 @@ class ExprGen:
         return self._let(rule.value.format(**names), value)
 
     # ------------------------------------------------------------------ gradient
-    def gradient(self, node: Node) -> tuple[tuple[str, object], list[tuple[str, np.ndarray] | None]]:
+    def gradient(self, node: Node) -> tuple[tuple[str, np.ndarray], list[tuple[str, np.ndarray] | None]]:
         """Value and, per leaf slot, ``d value / d leaf`` (``exprs.gradient``)."""
         self.grads = [None] * len(self.leaves)
-        src, value = self.value(node)
-        value = np.asarray(value, dtype=float)
+        src, traced = self.value(node)
+        value = np.asarray(traced, dtype=float)
         seed = self._let(f"np.ones_like(np.asarray({src}, dtype=float))", np.ones_like(value), "a")
         self._backward(node, seed)
         return (src, value), list(self.grads)

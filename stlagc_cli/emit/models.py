@@ -35,7 +35,8 @@ _ALLOWED = {"np", "dataclasses", "functools"} | set(dir(builtins))
 def _free_names(source: str) -> set[str]:
     """Names a piece of (our own, library) source reads but never binds."""
     tree = pyast.parse(source)
-    loaded, bound = set(), set()
+    loaded: set[str] = set()
+    bound: set[str] = set()
     for node in pyast.walk(tree):
         if isinstance(node, (pyast.Import, pyast.ImportFrom)):
             loaded.add("import")  # an import inside the class: never standalone-safe, refused below
@@ -125,7 +126,7 @@ def emit_model(k: int, fam: FamilyPlan, table: ArrayTable, x0: np.ndarray,
     head = f"# family {k} ({L.count} member(s), {L.n_state} state(s), {L.n_input} input(s) each): "
     if isinstance(model, ExpressionModel):
         classes.need_helper("g_measure")
-        functions = (head + "expression model\n" + _expression_model(k, fam, table, x0)
+        functions = (head + "expression model\n" + _expression_model(k, fam, model, table, x0)
                      + f"\n\ndef family{k}_margin(X):\n    return g_measure(family{k}_g(X))\n")
         return functions, "", f"family{k}_f, family{k}_g, family{k}_margin"
     cls = type(model)
@@ -138,8 +139,8 @@ def emit_model(k: int, fam: FamilyPlan, table: ArrayTable, x0: np.ndarray,
         f"MODEL{k}.f, MODEL{k}.g, MODEL{k}.input_margin"
 
 
-def _expression_model(k: int, fam: FamilyPlan, table: ArrayTable, x0: np.ndarray) -> str:
-    model: ExpressionModel = fam.model
+def _expression_model(k: int, fam: FamilyPlan, model: ExpressionModel, table: ArrayTable, x0: np.ndarray) -> str:
+    """``family{k}_f`` and ``family{k}_g`` of ``fam``, whose model is ``model`` (an expression model)."""
     L = fam.layout
     X0 = x0[L.x_offset:L.x_offset + L.count * L.n_state].reshape(L.count, L.n_state)
     names = [table.add(f"F{k}_COLS{s}", np.asarray(c), "local leaf columns of the expression model")
@@ -165,10 +166,10 @@ def _expression_model(k: int, fam: FamilyPlan, table: ArrayTable, x0: np.ndarray
             b.add(f"out = np.empty((X.shape[0], {model.n}, {model.n_input}))")
             traced = np.empty((L.count, model.n, model.n_input))
             for r, row in enumerate(model.g_nodes):
-                for c, node in enumerate(row):
+                for j, node in enumerate(row):
                     src, v = gen.value(node)
-                    b.add(f"out[:, {r}, {c}] = {src}")
-                    traced[:, r, c] = v
+                    b.add(f"out[:, {r}, {j}] = {src}")
+                    traced[:, r, j] = v
             check_same(f"g of family '{L.name}'", traced, model.g(X0))
         b.add("return out")
         out.append(f"def family{k}_{what}(X):\n" + b.text() + "\n")

@@ -215,12 +215,14 @@ def _without_classmethods(source: str) -> str:
     if not isinstance(cls, ast.ClassDef):
         return source
     lines = source.splitlines()
-    drop = set()
+    drop: set[int] = set()
     for node in cls.body:
         if isinstance(node, ast.FunctionDef) and any(isinstance(d, ast.Name) and d.id == "classmethod"
                                                       for d in node.decorator_list):
             first = min(d.lineno for d in node.decorator_list)
-            drop.update(range(first - 1, node.end_lineno))
-            if node.end_lineno < len(lines) and not lines[node.end_lineno].strip():
-                drop.add(node.end_lineno)  # the blank line after it
+            end = node.end_lineno
+            assert end is not None  # ast.parse sets every node's end position
+            drop.update(range(first - 1, end))
+            if end < len(lines) and not lines[end].strip():
+                drop.add(end)  # the blank line after it
     return "\n".join(line for k, line in enumerate(lines) if k not in drop)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import psi_robustness as robustness
-from ..expr.lowered import evaluate
+from ..expr.lowered import Node, evaluate
 from ..compiler.plan import KIND_NAMES, Plan, TaskGroup
 from .data import ArrayTable
 from .exprgen import Block, ExprGen, check_same
@@ -94,14 +94,15 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable,
         for slot, cols in enumerate(group.cols):
             terms, acc = [], np.zeros(cols.shape)
             for l, g in enumerate(grads):
-                if g[slot] is None:
+                g_slot = g[slot]  # (source, traced) of d P_l / d leaf, None: P_l does not read the slot
+                if g_slot is None:
                     continue
                 w = W[l] if cols.ndim == 1 else W[l][:, None]
-                acc = acc + w * g[slot][1]
+                acc = acc + w * g_slot[1]
                 if len(vals) == 1:
-                    terms.append(g[slot][0])
+                    terms.append(g_slot[0])
                 else:
-                    terms.append(f"W[{l}] * {g[slot][0]}" if cols.ndim == 1 else f"W[{l}][:, None] * {g[slot][0]}")
+                    terms.append(f"W[{l}] * {g_slot[0]}" if cols.ndim == 1 else f"W[{l}][:, None] * {g_slot[0]}")
             b.add(f"d{slot} = " + (" + ".join(terms) if terms else f"np.zeros({names[slot]}.shape)"))
             outs.append(f"d{slot}")
             traced_g.append(acc)
@@ -116,8 +117,8 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable,
     return head + rho_src + grad_src, names
 
 
-def _ids(ids: np.ndarray) -> str:
-    ids = [int(i) for i in ids]
+def _ids(agent_ids: np.ndarray) -> str:
+    ids = [int(i) for i in agent_ids]
     if len(ids) > 2 and ids == list(range(ids[0], ids[-1] + 1)):
         return f"{ids[0]}..{ids[-1]}"
     if len(ids) > 8:
@@ -125,7 +126,7 @@ def _ids(ids: np.ndarray) -> str:
     return ", ".join(map(str, ids))
 
 
-def coupling_batches(loop) -> list[tuple[np.ndarray, object, tuple, str]]:
+def coupling_batches(loop) -> list[tuple[np.ndarray, Node, tuple, str]]:
     """``(rows, node, cols, label)`` of ``loop.couplings``, the stacked batches in the order
     ``ClosedLoop.coupling`` adds them to ``h``."""
     return [(np.asarray(bt.rows), bt.node, tuple(bt.cols), f"batch {k}") for k, bt in enumerate(loop.couplings)]
