@@ -338,6 +338,95 @@ def sweep_cmd(spec: str = typer.Argument(..., help="scenario YAML file with a sw
     _run(spec, False, body)
 
 
+# ------------------------------------------------------------------ deployment over Zenoh (stlagc_cli/deploy)
+EndpointOption = typer.Option(None, "--listen", metavar="ENDPOINT", help="a Zenoh endpoint to listen on, e.g. "
+                                                                       "tcp/0.0.0.0:7447 (repeatable)")
+ConnectOption = typer.Option(None, "--connect", metavar="ENDPOINT", help="a Zenoh endpoint to connect to, e.g. "
+                                                                         "tcp/192.168.1.10:7447 (repeatable)")
+
+
+@app.command("agent")
+def agent_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+              id_: int = typer.Option(..., "--id", help="the agent whose controller this process runs"),
+              connect: Optional[list[str]] = ConnectOption, listen: Optional[list[str]] = EndpointOption,
+              set_: Optional[list[str]] = SetOption,
+              timeout: float = typer.Option(10.0, help="seconds to wait for the plant before giving up")) -> None:
+    """One agent's controller in its own process, over Zenoh (README "Deployment over Zenoh")."""
+
+    def body():
+        from .deploy.agent import run_agent
+
+        count = run_agent(spec, id_, _sets(set_), connect or [], listen or [], timeout)
+        typer.echo(f"agent {id_}: {count} input(s) published")
+
+    _run(spec, False, body)
+
+
+@app.command("plant")
+def plant_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+              out: Path = typer.Option(..., "--out", "-o", help="results directory"),
+              realtime: bool = typer.Option(False, "--realtime", help="wall-clock instants (default: lockstep)"),
+              lockstep: bool = typer.Option(False, "--lockstep", help="the clock waits for every input (default)"),
+              speed: float = typer.Option(1.0, help="with --realtime: scenario seconds per wall second"),
+              listen: Optional[list[str]] = EndpointOption, connect: Optional[list[str]] = ConnectOption,
+              kill: Optional[list[str]] = typer.Option(None, "--kill", metavar="ID@T",
+                                                       help="raise agent ID's kill request at t = T (launch kills it)"),
+              wait: float = typer.Option(60.0, help="seconds to wait for every agent to start"),
+              set_: Optional[list[str]] = SetOption) -> None:
+    """The physical world of a deployment: every agent's dynamics; records the run to --out."""
+
+    def body():
+        from .deploy.launch import parse_kill
+        from .deploy.plant import run_plant
+        from .outputs.results_dir import verdict_text
+
+        if realtime and lockstep:
+            raise UsageError(_bad_option("--lockstep and --realtime exclude each other"))
+        verdict, _ = run_plant(spec, out, _sets(set_), listen or [], connect or [], not realtime, speed,
+                               dict(parse_kill(k) for k in kill or []), wait)
+        typer.echo(verdict_text(verdict))
+        typer.echo(f"results written to {out}/ (and messages.json)")
+        raise typer.Exit(0 if verdict["summary"]["all_satisfied"] else 1)
+
+    _run(spec, False, body)
+
+
+@app.command("launch")
+def launch_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+               out: Path = typer.Option(..., "--out", "-o", help="results directory"),
+               lockstep: bool = typer.Option(False, "--lockstep", help="the clock waits for every input (default)"),
+               realtime: bool = typer.Option(False, "--realtime", help="wall-clock instants"),
+               speed: float = typer.Option(1.0, help="with --realtime: scenario seconds per wall second"),
+               kill: Optional[list[str]] = typer.Option(None, "--kill", metavar="ID@T",
+                                                        help="kill agent ID's process at t = T (repeatable)"),
+               timeout: float = typer.Option(600.0, help="wall seconds for the whole run"),
+               set_: Optional[list[str]] = SetOption) -> None:
+    """The plant and one process per agent on this machine, over Zenoh on 127.0.0.1."""
+
+    def body():
+        from .deploy.launch import launch, parse_kill
+
+        if realtime and lockstep:
+            raise UsageError(_bad_option("--lockstep and --realtime exclude each other"))
+        code, err = launch(spec, out, set_ or [], not realtime, speed, [parse_kill(k) for k in kill or []], timeout)
+        if err.strip():
+            typer.echo(err.rstrip(), err=True)
+        if code in (0, 1) and (out / "verdict.json").is_file():
+            from .outputs.results_dir import verdict_text
+
+            typer.echo(verdict_text(json.loads((out / "verdict.json").read_text())))
+            typer.echo(f"results written to {out}/ (and messages.json)")
+        raise typer.Exit(code if code in (0, 1, 2, 130) else 1)
+
+    _run(spec, False, body)
+
+
+def _bad_option(message: str):
+    from .diagnostics import error
+
+    return error("bad-option", message)
+
+
 def main() -> None:
     app()
 

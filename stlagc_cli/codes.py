@@ -507,6 +507,14 @@ _ENTRIES = (
         edge, and a held input can carry the state out of the funnel between two instants. No
         theorem covers the run; the verdict rests on the simulation and the STL monitor.""",
          no_golden=_LEDGER),
+    Code("deployed", "warning", "run", "a deployed agent's process stopped answering during the run",
+         ("controller", "theorem"), """
+        In a deployment (stlagc plant, stlagc launch) every agent's controller runs in its own
+        process. When an agent's status key falls silent (its process was killed, crashed or lost
+        its network), the plant holds the last input it received from that agent (zero if none)
+        from that instant on: the agent's input is no longer eq. controller, and its funnel, and
+        those of the agents whose contracts assume it, are no longer guaranteed. The ledger names
+        the agent and the time; the contracts' blame starts there.""", no_golden=_LEDGER),
     # ---------------------------------------------------------------- command line and outputs
     Code("not-a-results-dir", "error", "command", "'report DIR' on a folder that holds no results", (), """
         'stlagc report DIR' reads the results directory that 'stlagc simulate SPEC.yaml --out DIR'
@@ -580,6 +588,14 @@ _ENTRIES = (
         scenario's 'options.simulation', or the horizon is too short for the sample grid of
         the tasks' intervals. A usage error (exit code 2); 'stlagc simulate --help' lists
         the allowed values.""", no_golden=_COMMAND_LINE),
+    Code("deploy-failed", "error", "command", "a deployment that cannot run", (), """
+        stlagc agent, plant and launch run the controllers in their own processes over the Zenoh
+        middleware. They refuse: a missing eclipse-zenoh (pip install 'stlagc[deploy]'); an
+        agent whose controller is continuous (a deployed controller runs at control instants:
+        give control: period); an agent whose input reads a state that no communication link
+        brings it (the link to add is named); an endpoint that is not PROTOCOL/ADDRESS or cannot
+        be opened; a plant, or an agent, that does not answer within the timeout.""",
+         no_golden="concerns processes and endpoints on the command line, tested in tests/test_deploy.py"),
     Code("file-unwritable", "error", "command", "an output file cannot be written", (), """
         The file named by --emit cannot be written: a missing parent directory, no
         permission, a full disk. A usage error (exit code 2).""",

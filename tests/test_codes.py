@@ -29,6 +29,7 @@ import pytest
 from typer.testing import CliRunner
 
 from stlagc_cli import pipeline
+from stlagc_cli.diagnostics import StlagcError
 from stlagc_cli.cli import app
 from stlagc_cli.codes import CODES, STAGES, UnregisteredCodeError, explain, listing, \
     markdown_table, near_matches
@@ -269,6 +270,29 @@ def _ledger_codes(name: str, sets: dict | None = None, no_theorem: bool = False)
     return {f.code for f in hypotheses_ledger(result, sim).failed}
 
 
+def _deploy_codes(which: str) -> set[str]:
+    """``deploy-failed``: a continuous agent refused for deployment; ``deployed``: the ledger
+    of a run whose plant recorded agent 1's process gone at t = 0.5 (deploy/plant.py's stats)."""
+    import dataclasses
+
+    from stlagc_cli.deploy.common import checked
+    from stlagc_cli.deploy.slice import agent_slice
+    from stlagc_cli.outputs.ledger import hypotheses_ledger
+    from stlagc_cli.simulation.integrate import simulate
+
+    if which == "deploy-failed":
+        try:
+            agent_slice(checked(ROOT / "specs" / "robots.yaml", None), 1)
+        except StlagcError as exc:
+            return {d.code for d in exc.diagnostics}
+        return set()
+    result = pipeline.check(ROOT / "tests" / "data" / "ledger_sampled.yaml")
+    sim = simulate(result.plan, result.funnels)
+    sim = dataclasses.replace(sim, stats=dict(sim.stats, deployed={"mode": "lockstep", "gone": [(1, 0.5)]}))
+    ledger = hypotheses_ledger(result, sim)
+    return {f.code for f in ledger.failed if f.code != "deployed" or list(f.agents) == [0] and f.t_first[0] == 0.5}
+
+
 EXEMPT_TRIGGERS = {
     "no-theorem": lambda: _ledger_codes("example1.yaml", no_theorem=True),
     "relaxed-funnel": lambda: _ledger_codes("rooms.yaml", {"N": 6}),
@@ -297,6 +321,8 @@ EXEMPT_TRIGGERS = {
     "campaign-mismatch": lambda: _campaign_codes("campaign-mismatch"),
     "export-unsupported": _export_unsupported,
     "disk-full": _disk_full,
+    "deploy-failed": lambda: _deploy_codes("deploy-failed"),
+    "deployed": lambda: _deploy_codes("deployed"),
 }
 
 

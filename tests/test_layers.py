@@ -32,6 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("results",),
     ("report", "campaign", "emit"),
     ("run",),
+    ("deploy",),  # the processes of a deployment over Zenoh, above the run they record
     ("api", "cli"),
     ("__init__", "__main__"),
 )

@@ -40,6 +40,9 @@ code                          paper                  failed where
                                                      delay, or the run has a network (every
                                                      agent then): outside the continuous-time
                                                      theorem from t = 0
+``deployed``                  controller             a deployed agent's process stopped answering
+                                                     (its status key timed out, e.g. ``launch
+                                                     --kill``): its last input held from then on
 ============================  =====================  ==========================================
 
 What is not a cause, and why:
@@ -110,6 +113,7 @@ CAUSES: dict[str, tuple[str, str]] = {
     "continued-past-exit": ("controller", "run continued past an exit"),
     "ill-posed-unbounded": ("assmprho1", "unbounded ill-posed task"),
     "sampled-control": ("controller", "sampled-data control"),
+    "deployed": ("controller", "deployed process gone"),
 }
 
 
@@ -257,6 +261,15 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
              control.describe() + ": the theorem is about the continuous loop")
     else:
         held.append("sampled-control")
+    gone = (sim.stats or {}).get("deployed", {}).get("gone", [])
+    if gone:  # stlagc plant: agents whose process stopped answering (deploy/plant.py)
+        ids = plan.layout.agent_ids()
+        who = np.array([int(np.flatnonzero(ids == g[0])[0]) for g in gone], np.int64)
+        _add(failed, held, "deployed", who, np.array([g[1] for g in gone], float), len(who),
+             "; ".join(f"agent {g[0]}'s process stopped answering at t = {g[1]:.6g} (its last input held)"
+                       for g in gone[:5]))
+    else:
+        held.append("deployed")
     if setup.on_funnel_exit == "continue" and sim.left_funnel:
         ids = plan.layout.agent_ids()
         who, when = (np.asarray(v) for v in zip(*sim.left_funnel))
