@@ -266,7 +266,11 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
 
 @app.command("compile")
 def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
-                emit: Path = typer.Option(..., "--emit", help="write a standalone simulation program here"),
+                emit: Optional[Path] = typer.Option(None, "--emit", help="write a standalone simulation program here"),
+                emit_agent: Optional[int] = typer.Option(None, "--emit-agent", metavar="ID",
+                                                         help="write agent ID's standalone controller (numpy only) "
+                                                              "to -o instead"),
+                output: Optional[Path] = typer.Option(None, "-o", "--output", help="with --emit-agent: the file"),
                 set_: Optional[list[str]] = SetOption,
                 horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
                 solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
@@ -279,6 +283,12 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     def body():
         from .run import compile_program
 
+        if emit_agent is not None:
+            _emit_agent(spec, emit_agent, output, _sets(set_), {"horizon": horizon, "solver": solver, "rtol": rtol,
+                                                                "atol": atol})
+            return
+        if emit is None:
+            raise UsageError(_bad_option("give --emit FILE (a simulation program) or --emit-agent ID -o FILE"))
         program = compile_program(spec, emit, _sets(set_),
                                   {"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol})
         if program.path is None:
@@ -419,6 +429,26 @@ def launch_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
         raise typer.Exit(code if code in (0, 1, 2, 130) else 1)
 
     _run(spec, False, body)
+
+
+def _emit_agent(spec: str, agent_id: int, output: Optional[Path], sets, simulation) -> None:
+    from .atomic import write_text_atomic
+    from .deploy.common import checked
+    from .deploy.emit_agent import emit_agent_program
+    from .run import resolve_simulation_options
+
+    if output is None:
+        raise UsageError(_bad_option("--emit-agent ID needs -o FILE, the program to write"))
+    result = checked(spec, sets)
+    source = emit_agent_program(result, agent_id, resolve_simulation_options(result, simulation))
+    try:
+        write_text_atomic(output, source)
+    except OSError as exc:
+        from .diagnostics import error
+
+        raise UsageError(error("file-unwritable", f"cannot write {output}: {exc.strerror or exc}")) from exc
+    typer.echo(f"wrote {output}: agent {agent_id}'s controller (numpy only): Controller().step(t, own_state, "
+               "neighbour_states)")
 
 
 def _bad_option(message: str):

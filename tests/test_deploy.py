@@ -173,3 +173,40 @@ def test_an_unreachable_plant_is_a_clear_error_not_a_hang(tmp_path: Path) -> Non
     bad = subprocess.run(PYTHON + ["agent", str(spec), "--id", "1", "--connect", "nonsense"], capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 1 and "'nonsense' is not a Zenoh endpoint" in bad.stderr
+
+
+def test_emitted_agent_controller_is_the_library_s_on_a_recorded_run(tmp_path: Path) -> None:
+    import importlib.util
+
+    from stlagc_cli.deploy.common import checked
+    from stlagc_cli.deploy.slice import agent_slice
+
+    spec = _robots(tmp_path)
+    _simulate(spec, tmp_path / "sim")
+    run = _arrays(tmp_path / "sim")
+    result = checked(spec, None)
+    for agent in (1, 3):
+        target = tmp_path / f"agent{agent}.py"
+        cli = subprocess.run(PYTHON + ["compile", str(spec), "--emit-agent", str(agent), "-o", str(target)],
+                             capture_output=True, text=True, timeout=120)
+        assert cli.returncode == 0, cli.stderr
+        text = target.read_text()
+        assert "import stlagc" not in text and "from stlagc" not in text
+        # numpy only: the program loads with scipy blocked
+        probe = ("import sys, importlib.util\nsys.modules['scipy'] = None\n"
+                 f"s = importlib.util.spec_from_file_location('a', {str(target)!r}); m = importlib.util.module_from_spec(s)\n"
+                 "sys.modules['a'] = m; s.loader.exec_module(m); print(m.NEIGHBOURS, m.PERIOD)")
+        out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+        sl = agent_slice(result, agent)
+        assert out.returncode == 0 and out.stdout.split() == [*str(sl.neighbours).split(), repr(sl.period)], out.stderr
+        s = importlib.util.spec_from_file_location(f"agent{agent}", target)
+        module = importlib.util.module_from_spec(s)
+        sys.modules[s.name] = module
+        s.loader.exec_module(module)
+        controller, worst, moving = module.Controller(), 0.0, 0
+        for t, x in zip(run["time"], run["x"]):
+            mine = controller.step(t, x[sl.state_cols], {j: x[c] for j, c in sl.neighbour_cols.items()})
+            library = sl.input(t, x[sl.state_cols], {j: x[c] for j, c in sl.neighbour_cols.items()})
+            worst = max(worst, float(np.max(np.abs(mine - library))))
+            moving += bool(np.any(library != 0))
+        assert worst <= 1e-12 and moving > len(run["time"]) // 2
