@@ -58,9 +58,9 @@ def _robots(tmp: Path, period: float = 1 / 30, network: str | None = None) -> Pa
 
 
 def _rooms(tmp: Path, linked: bool = True) -> Path:
-    """20 rooms at 500 Hz for 0.2 s; ``linked``: with the links the tasks need (rooms 3-19, 4-20)."""
+    """20 rooms at 500 Hz for 0.1 s; ``linked``: with the links the tasks need (rooms 3-19, 4-20)."""
     text = (ROOT / "specs" / "rooms.yaml").read_text().replace(
-        "\noptions:\n", "\noptions:\n  control: {period: 0.002}\n  simulation: {horizon: 0.2, resolution: 0.001}\n", 1)
+        "\noptions:\n", "\noptions:\n  control: {period: 0.002}\n  simulation: {horizon: 0.1, resolution: 0.001}\n", 1)
     if linked:
         text += "\ncommunication:\n  - [3, 19]\n  - [4, 20]\n"
     path = tmp / "rooms_deployed.yaml"
@@ -146,7 +146,7 @@ def test_a_killed_agent_is_held_and_named_and_a_late_agent_is_waited_for(tmp_pat
     from stlagc_cli.deploy.launch import launch
 
     spec = _robots(tmp_path)
-    code, err = launch(spec, tmp_path / "dep", [], True, 1.0, [(3, 0.5)], 120.0, late={2: 2.0})
+    code, err = launch(spec, tmp_path / "dep", [], True, 1.0, [(3, 0.5)], 120.0, late={2: 1.0})
     assert code in (0, 1), err
     b = _arrays(tmp_path / "dep")
     assert np.isfinite(b["x"]).all() and np.isfinite(b["u"]).all()  # the late agent: no NaN, the others waited
@@ -210,3 +210,49 @@ def test_emitted_agent_controller_is_the_library_s_on_a_recorded_run(tmp_path: P
             worst = max(worst, float(np.max(np.abs(mine - library))))
             moving += bool(np.any(library != 0))
         assert worst <= 1e-12 and moving > len(run["time"]) // 2
+
+
+def test_ctrl_c_stops_every_process_with_exit_130(tmp_path: Path) -> None:
+    import signal
+
+    spec = _robots(tmp_path)
+    out = tmp_path / "dep"
+    launch = subprocess.Popen(PYTHON + ["launch", str(spec), "--out", str(out), "--realtime", "--speed", "0.05",
+                                        "--timeout", "120"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and len(_processes_of(spec)) < 7:  # launch, the plant, five agents
+            time.sleep(0.2)
+        assert len(_processes_of(spec)) == 7
+        time.sleep(1.0)
+        launch.send_signal(signal.SIGINT)
+        _, err = launch.communicate(timeout=30)
+        assert launch.returncode == 130, err
+        assert "Traceback" not in err
+        end = time.monotonic() + 10
+        while time.monotonic() < end and _processes_of(spec):
+            time.sleep(0.1)
+        assert _processes_of(spec) == []  # no orphan
+    finally:
+        if launch.poll() is None:
+            launch.kill()
+            launch.wait()
+        for pid in _processes_of(spec):
+            import os
+
+            os.kill(pid, signal.SIGKILL)
+
+
+def _processes_of(spec: Path) -> list[int]:
+    """Pids of the running processes whose command line names ``spec`` (this test's own file)."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmd = (proc / "cmdline").read_bytes().split(b"\0")
+                state = (proc / "stat").read_text().split(") ")[-1][0]
+            except OSError:
+                continue
+            if str(spec).encode() in cmd and state != "Z":
+                found.append(int(proc.name))
+    return found

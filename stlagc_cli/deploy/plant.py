@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..simulation.sampled import distance2_colours, links_of, network_of
+from ..simulation.sampled_loop import link_draws
 from . import wire
 from .bus import deploy_error, inbox, open_session
 from .common import STATUS_TIMEOUT, Heartbeat, checked
@@ -36,7 +37,10 @@ RESEND = 1.0
 
 
 class _Remote:
-    """The controller of the plant's run: every instant's inputs over Zenoh."""
+    """The controller of the plant's run: every instant's inputs over Zenoh.
+
+    One process per agent: a deployment has tens of agents, not 10^6, so the per-instant
+    loops over the due agents (publishing, collecting) are Python loops by design."""
 
     def __init__(self, plan, session, lockstep: bool, speed: float, kills: dict, status: list, x0: np.ndarray):
         L = plan.layout
@@ -200,8 +204,6 @@ class _Remote:
         net, mirror = self.network, self.mirror
         senders = np.flatnonzero(due[self.src])
         if len(senders):
-            from ..simulation.sampled_loop import link_draws
-
             u_loss, _ = link_draws(net.seed, senders, seq[self.src[senders]])
             self.link_sent[senders] += 1
             self.link_lost[senders] += u_loss < net.loss
@@ -233,12 +235,19 @@ class _Remote:
                 "publish_lag_s": pct(self.lag) if mode == "realtime" else None}
 
 
+class _RemoteController:
+    """What ``simulate_sampled`` reads of a controller: ``inputs`` (remote) and ``smoothing``."""
+
+    def __init__(self, remote: _Remote, smoothing):
+        self.inputs, self.smoothing = remote.inputs, smoothing
+
+
 class _Loop:
     """The run's loop for ``simulate_sampled``: the model's plant, the remote controller."""
 
     def __init__(self, base, remote: _Remote):
         self.plant, self.disturbance = base, None
-        self.controller = type("Controller", (), {"inputs": staticmethod(remote.inputs), "smoothing": base.smoothing})()
+        self.controller = _RemoteController(remote, base.smoothing)
         self.input_measures, self.funnel_margin = base.input_measures, base.funnel_margin
         self.families, self.groups, self.agent_ids = base.families, base.groups, base.agent_ids
 
