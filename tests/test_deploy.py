@@ -173,6 +173,13 @@ def test_an_unreachable_plant_is_a_clear_error_not_a_hang(tmp_path: Path) -> Non
     bad = subprocess.run(PYTHON + ["agent", str(spec), "--id", "1", "--connect", "nonsense"], capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 1 and "'nonsense' is not a Zenoh endpoint" in bad.stderr
+    none = subprocess.run(PYTHON + ["agent", str(spec), "--id", "1"], capture_output=True, text=True, timeout=60)
+    assert none.returncode == 1 and "no --listen and no --connect" in none.stderr
+    # without the optional extra: the install hint, not a traceback
+    blocked = ("import sys; sys.modules['zenoh'] = None; sys.argv = ['stlagc', 'agent', %r, '--id', '1', "
+               "'--connect', 'tcp/127.0.0.1:9']; from stlagc_cli.cli import main; main()" % str(spec))
+    missing = subprocess.run([sys.executable, "-c", blocked], capture_output=True, text=True, timeout=60)
+    assert missing.returncode == 1 and "pip install 'stlagc[deploy]'" in missing.stderr, missing.stderr
 
 
 def test_emitted_agent_controller_is_the_library_s_on_a_recorded_run(tmp_path: Path) -> None:

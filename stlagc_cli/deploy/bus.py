@@ -43,6 +43,9 @@ def open_session(listen=(), connect=()):
     """A Zenoh peer session listening on ``listen`` and connecting to ``connect`` (lists of
     endpoints such as ``tcp/127.0.0.1:7447``), multicast scouting off."""
     zenoh = zenoh_module()
+    if not listen and not connect:
+        raise deploy_error("a deployment's process needs an endpoint: no --listen and no --connect given",
+                           "the plant: --listen tcp/0.0.0.0:7447; an agent: --connect tcp/PLANT-HOST:7447")
     for endpoint in (*listen, *connect):
         if "/" not in endpoint:
             raise deploy_error(f"'{endpoint}' is not a Zenoh endpoint", "write PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
