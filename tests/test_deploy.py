@@ -143,16 +143,22 @@ def test_lockstep_twenty_rooms_equal_simulate(tmp_path: Path) -> None:
 
 
 def test_a_killed_agent_is_held_and_named_and_a_late_agent_is_waited_for(tmp_path: Path) -> None:
+    """In real time (``--realtime --speed 2``): the kill, the late agent and the message log."""
     from stlagc_cli.deploy.launch import launch
 
     spec = _robots(tmp_path)
-    code, err = launch(spec, tmp_path / "dep", [], True, 1.0, [(3, 0.5)], 120.0, late={2: 1.0})
+    code, err = launch(spec, tmp_path / "dep", [], False, 2.0, [(3, 0.5)], 120.0, late={2: 1.0})
     assert code in (0, 1), err
     b = _arrays(tmp_path / "dep")
     assert np.isfinite(b["x"]).all() and np.isfinite(b["u"]).all()  # the late agent: no NaN, the others waited
     failed = {f["code"]: f for f in b["verdict"]["guarantee"]["failed"]}
     assert failed["deployed"]["agents"] == [3] and 0.5 <= failed["deployed"]["t_first"] < 0.5 + 1 / 30 + 1e-9
     messages = json.loads((tmp_path / "dep" / "messages.json").read_text())
+    # real time is not reproducible (a late input is a miss, the previous input held): the run's length varies
+    n = messages["instants"]
+    assert messages["mode"] == "realtime" and n > 20 and messages["publish_lag_s"]["p50"] >= 0
+    for agent in messages["agents"]:  # every agent's instants: met or counted as missed
+        assert 0 <= agent["deadline_misses"] <= n and agent["input_latency_s"]["p50"] > 0
     three = next(a for a in messages["agents"] if a["id"] == 3)
     assert three["status_timed_out"] and three["gone_at"] == failed["deployed"]["t_first"]
     # agent 3's input is held from its death on (robot inputs: 3 columns per robot)
