@@ -266,7 +266,11 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
 
 @app.command("compile")
 def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
-                emit: Path = typer.Option(..., "--emit", help="write a standalone simulation program here"),
+                emit: Optional[Path] = typer.Option(None, "--emit", help="write a standalone simulation program here"),
+                emit_agent: Optional[int] = typer.Option(None, "--emit-agent", metavar="ID",
+                                                         help="write agent ID's standalone controller (numpy only) "
+                                                              "to -o instead"),
+                output: Optional[Path] = typer.Option(None, "-o", "--output", help="with --emit-agent: the file"),
                 set_: Optional[list[str]] = SetOption,
                 horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
                 solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
@@ -279,6 +283,12 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     def body():
         from .run import compile_program
 
+        if emit_agent is not None:
+            _emit_agent(spec, emit_agent, output, _sets(set_), {"horizon": horizon, "solver": solver, "rtol": rtol,
+                                                                "atol": atol})
+            return
+        if emit is None:
+            raise UsageError(_bad_option("give --emit FILE (a simulation program) or --emit-agent ID -o FILE"))
         program = compile_program(spec, emit, _sets(set_),
                                   {"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol})
         if program.path is None:
@@ -336,6 +346,115 @@ def sweep_cmd(spec: str = typer.Argument(..., help="scenario YAML file with a sw
         raise typer.Exit(code)
 
     _run(spec, False, body)
+
+
+# ------------------------------------------------------------------ deployment over Zenoh (stlagc_cli/deploy)
+EndpointOption = typer.Option(None, "--listen", metavar="ENDPOINT", help="a Zenoh endpoint to listen on, e.g. "
+                                                                       "tcp/0.0.0.0:7447 (repeatable)")
+ConnectOption = typer.Option(None, "--connect", metavar="ENDPOINT", help="a Zenoh endpoint to connect to, e.g. "
+                                                                         "tcp/192.168.1.10:7447 (repeatable)")
+
+
+@app.command("agent")
+def agent_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+              id_: int = typer.Option(..., "--id", help="the agent whose controller this process runs"),
+              connect: Optional[list[str]] = ConnectOption, listen: Optional[list[str]] = EndpointOption,
+              set_: Optional[list[str]] = SetOption,
+              timeout: float = typer.Option(10.0, help="seconds to wait for the plant before giving up")) -> None:
+    """One agent's controller in its own process, over Zenoh (README "Deployment over Zenoh")."""
+
+    def body():
+        from .deploy.agent import run_agent
+
+        count = run_agent(spec, id_, _sets(set_), connect or [], listen or [], timeout)
+        typer.echo(f"agent {id_}: {count} input(s) published")
+
+    _run(spec, False, body)
+
+
+@app.command("plant")
+def plant_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+              out: Path = typer.Option(..., "--out", "-o", help="results directory"),
+              realtime: bool = typer.Option(False, "--realtime", help="wall-clock instants (default: lockstep)"),
+              lockstep: bool = typer.Option(False, "--lockstep", help="the clock waits for every input (default)"),
+              speed: float = typer.Option(1.0, help="with --realtime: scenario seconds per wall second"),
+              listen: Optional[list[str]] = EndpointOption, connect: Optional[list[str]] = ConnectOption,
+              kill: Optional[list[str]] = typer.Option(None, "--kill", metavar="ID@T",
+                                                       help="raise agent ID's kill request at t = T (launch kills it)"),
+              wait: float = typer.Option(60.0, help="seconds to wait for every agent to start"),
+              set_: Optional[list[str]] = SetOption) -> None:
+    """The physical world of a deployment: every agent's dynamics; records the run to --out."""
+
+    def body():
+        from .deploy.launch import parse_kill
+        from .deploy.plant import run_plant
+        from .outputs.results_dir import verdict_text
+
+        if realtime and lockstep:
+            raise UsageError(_bad_option("--lockstep and --realtime exclude each other"))
+        verdict, _ = run_plant(spec, out, _sets(set_), listen or [], connect or [], not realtime, speed,
+                               dict(parse_kill(k) for k in kill or []), wait)
+        typer.echo(verdict_text(verdict))
+        typer.echo(f"results written to {out}/ (and messages.json)")
+        raise typer.Exit(0 if verdict["summary"]["all_satisfied"] else 1)
+
+    _run(spec, False, body)
+
+
+@app.command("launch")
+def launch_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
+               out: Path = typer.Option(..., "--out", "-o", help="results directory"),
+               lockstep: bool = typer.Option(False, "--lockstep", help="the clock waits for every input (default)"),
+               realtime: bool = typer.Option(False, "--realtime", help="wall-clock instants"),
+               speed: float = typer.Option(1.0, help="with --realtime: scenario seconds per wall second"),
+               kill: Optional[list[str]] = typer.Option(None, "--kill", metavar="ID@T",
+                                                        help="kill agent ID's process at t = T (repeatable)"),
+               timeout: float = typer.Option(600.0, help="wall seconds for the whole run"),
+               set_: Optional[list[str]] = SetOption) -> None:
+    """The plant and one process per agent on this machine, over Zenoh on 127.0.0.1."""
+
+    def body():
+        from .deploy.launch import launch, parse_kill
+
+        if realtime and lockstep:
+            raise UsageError(_bad_option("--lockstep and --realtime exclude each other"))
+        code, err = launch(spec, out, set_ or [], not realtime, speed, [parse_kill(k) for k in kill or []], timeout)
+        if err.strip():
+            typer.echo(err.rstrip(), err=True)
+        if code in (0, 1) and (out / "verdict.json").is_file():
+            from .outputs.results_dir import verdict_text
+
+            typer.echo(verdict_text(json.loads((out / "verdict.json").read_text())))
+            typer.echo(f"results written to {out}/ (and messages.json)")
+        raise typer.Exit(code if code in (0, 1, 2, 130) else 1)
+
+    _run(spec, False, body)
+
+
+def _emit_agent(spec: str, agent_id: int, output: Optional[Path], sets, simulation) -> None:
+    from .atomic import write_text_atomic
+    from .deploy.common import checked
+    from .deploy.emit_agent import emit_agent_program
+    from .run import resolve_simulation_options
+
+    if output is None:
+        raise UsageError(_bad_option("--emit-agent ID needs -o FILE, the program to write"))
+    result = checked(spec, sets)
+    source = emit_agent_program(result, agent_id, resolve_simulation_options(result, simulation))
+    try:
+        write_text_atomic(output, source)
+    except OSError as exc:
+        from .diagnostics import error
+
+        raise UsageError(error("file-unwritable", f"cannot write {output}: {exc.strerror or exc}")) from exc
+    typer.echo(f"wrote {output}: agent {agent_id}'s controller (numpy only): Controller().step(t, own_state, "
+               "neighbour_states)")
+
+
+def _bad_option(message: str):
+    from .diagnostics import error
+
+    return error("bad-option", message)
 
 
 def main() -> None:
