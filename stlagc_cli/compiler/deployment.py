@@ -16,7 +16,7 @@ import numpy as np
 from ..diagnostics import Collector
 from ..language.numbers import plain_number
 from ..language.source import Document, TextOrigin
-from ..language.sweep import Deployment, InitialRule
+from ..language.sweep import Deployment, DisturbanceDraw, InitialRule
 from .layout import Component, FamilyLayout, Layout
 from .lowering import Scope
 from .plan import Plan
@@ -112,7 +112,7 @@ class DeploymentPlan:
 
     x0: np.ndarray
     parameters: dict[str, float]
-    disturbance: object | None
+    disturbance: DisturbanceDraw | None
     disturbance_columns: np.ndarray
     saturation: tuple[float, float] | None
 

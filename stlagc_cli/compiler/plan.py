@@ -14,6 +14,7 @@ import numpy as np
 from ..language import ast
 from ..diagnostics import Diagnostic, Span
 from ..expr.lowered import Node
+from .control import ControlPlan
 from .input_limits import FamilyLimits
 from .layout import FamilyLayout, Layout
 from .dynamics import Model
@@ -110,7 +111,7 @@ class Plan:
     #: where the file sets ``options.simulation.resolution`` and ``.horizon`` (the keys it sets)
     option_spans: dict[str, Span] = dataclasses.field(default_factory=dict)
 
-    control: object | None = None  # compiler.control.ControlPlan: sampled-data control and the network, or None
+    control: ControlPlan | None = None  # sampled-data control and the network, or None
 
     def samples_span(self, options) -> Span:
         """Where a refusal of the run's sample count points: the file's ``resolution`` when the
