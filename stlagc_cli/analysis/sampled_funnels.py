@@ -116,7 +116,7 @@ def sampled_gamma_inf(q: np.ndarray, t_star: np.ndarray, rho_max: np.ndarray, r:
     l = decay_lower_end(t_star, rho_max, r, gamma_0, cand)
     p = max_period(q, cand, l, margin)
     p = np.where(np.isfinite(l), p, -np.inf)  # an infinite l is no funnel
-    tracked = l <= tracking_decay(q, gamma_0, cand, margin)
-    score = np.where(tracked.any(axis=0)[None, :] & ~tracked, -np.inf, p)
+    tracked = np.asarray(l <= tracking_decay(q, gamma_0, cand, margin), bool)  # (K, A)
+    score = np.where(np.asarray(tracked.any(axis=0))[None, :] & ~tracked, -np.inf, p)
     best = np.argmax(score, axis=0)
     return cand[best, np.arange(cand.shape[1])]

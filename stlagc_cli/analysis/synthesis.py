@@ -383,6 +383,7 @@ def synthesise(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides: dic
         gamma_inf_iv = gamma_inf_interval(gamma_0, rho_max, r)
         gamma_inf_default = policy.gamma_inf * gamma_inf_iv.hi
         if sampled.any():  # the largest slowest period inside the interval (sampled_funnels.py)
+            assert authority is not None  # sampled agents are those with a finite authority
             gamma_inf_default = np.where(sampled, sampled_gamma_inf(
                 np.where(sampled, authority, 0.0), t_star, rho_max, r, gamma_0, gamma_inf_iv.hi,
                 policy.sampled_margin), gamma_inf_default)

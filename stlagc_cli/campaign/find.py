@@ -57,7 +57,7 @@ def bisect_largest(evaluate: Callable[[float], dict], lo: float, hi: float, tole
         points.append(rec)
         return bool(rec["holds"])
 
-    out = {"dimension": dimension, "holds": None, "breaks": None, "points": points}
+    out: dict[str, object] = {"dimension": dimension, "holds": None, "breaks": None, "points": points}
     if not tried(lo):
         out["breaks"] = float(lo)
         return out
@@ -79,6 +79,8 @@ def search(ctx: Context, run_many: Callable[[list[tuple[int, np.ndarray]]], list
     """``ctx.design.find`` with ``run_many`` running ``[(sample, values), ...]`` (on Dask, or
     :func:`local_runner`)."""
     design, find = ctx.design, ctx.design.find
+    if find is None or design.find_index is None:
+        raise ValueError("the campaign's sweep has no find: entry")
     k = design.find_index
     base = [design.draw(s) for s in range(find.samples)]
 

@@ -119,7 +119,8 @@ class _Refused(Exception):
 def _with_deployment_clock(plan, design: Design, values: np.ndarray):
     """``plan`` with the sample's ``control.*`` and ``network.*`` dimensions (``with_control``;
     a NaN value, the nominal of a plan without a period or a network, changes nothing)."""
-    control, network = {}, {}
+    control: dict[str, float] = {}
+    network: dict[str, float] = {}
     for d, v in zip(design.dimensions, values):
         if d.kind in ("control", "network") and not math.isnan(v):
             (control if d.kind == "control" else network)[str(d.target)] = float(v)

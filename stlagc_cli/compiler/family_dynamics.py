@@ -69,8 +69,8 @@ def _matrix(ctx: Context, path: tuple, rows, fam: FamilyLayout) -> np.ndarray:
     for r, row in enumerate(rows):
         for c, v in enumerate(row):
             node = ctx.lowered(path + (r, c), v, scope, LeafTable())
-            is_number = isinstance(node, Const) and np.ndim(node.value) == 0
-            out[r, c] = float(np.asarray(node.value)) if is_number else np.nan
+            out[r, c] = float(np.asarray(node.value)) if isinstance(node, Const) and np.ndim(node.value) == 0 \
+                else np.nan
     return out
 
 

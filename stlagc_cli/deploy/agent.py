@@ -38,7 +38,7 @@ class _Link:
         self.period, self.phase = sl.clocks[j]
         self.held_time, self.held = -np.inf, sl.neighbour_x0[j]
         self.flight: list[tuple[float, float, np.ndarray]] = []  # (usable from, measured at, state)
-        self.received = set()  # sequence numbers seen
+        self.received: set[int] = set()  # sequence numbers seen
         self.at: dict[float, np.ndarray] = {}  # without a network: state by time
         self.expected = 0  # messages of instants <= the agent's current instant
 

@@ -62,10 +62,16 @@ def open_session(listen=(), connect=()):
                            "that the port is free") from None
 
 
-def inbox(session, keys) -> queue.Queue:
+class Inbox(queue.Queue):
+    """A queue that keeps its Zenoh subscribers alive as long as it lives."""
+
+    subscribers: list
+
+
+def inbox(session, keys) -> Inbox:
     """A queue receiving ``(key, payload bytes)`` of every sample on each key expression of
     ``keys`` (the subscribers are kept on the queue so they live as long as it)."""
-    q: queue.Queue = queue.Queue()
+    q = Inbox()
     q.subscribers = [session.declare_subscriber(k, lambda s: q.put((str(s.key_expr), s.payload.to_bytes())))
                      for k in keys]
     return q

@@ -70,14 +70,14 @@ class _Remote:
         self.pub_state = [session.declare_publisher(wire.key(sc, int(i), "state")) for i in self.ids]
         self.box = inbox(session, [f"stlagc/{sc}/*/input", f"stlagc/{sc}/*/status"])
         self.index = {int(i): a for a, i in enumerate(self.ids)}
-        self.inputs_in: dict[tuple[int, float], np.ndarray] = {}
+        self.inputs_in: dict[tuple[int, float], tuple[np.ndarray, float]] = {}  # (values, wall time received)
         self.heard = np.full(self.A, -np.inf)  # wall time of each agent's last status
         self.dead_at = np.full(self.A, np.nan)  # scenario time each agent was taken as gone
         self.timed_out = np.zeros(self.A, bool)
         self.misses = np.zeros(self.A, np.int64)
         self.latency: list[list[float]] = [[] for _ in range(self.A)]
         self.lag: list[float] = []  # real time: how late each instant was published [s, wall]
-        self.t0_wall = None
+        self.t0_wall: float | None = None
         self.instants = 0
 
     # ------------------------------------------------------------------ messages
@@ -126,20 +126,22 @@ class _Remote:
         seq = self.count.copy()
         self.count[due] += 1
         self.instants += 1
-        agents = np.flatnonzero(due)
+        agents = [int(a) for a in np.flatnonzero(due)]
         if self.network is None:
             x = np.asarray(V, float)
             published = np.unique(np.concatenate([agents, *[self.neighbours[a] for a in agents]]))
             self.link_sent[due[self.dst]] += 1  # a perfect network: every state of the instant arrives, age 0
         else:
-            colours = np.unique(self.colour[due])
+            colour = self.colour
+            assert colour is not None  # built with the network
+            colours = np.unique(colour[due])
             row = np.full(self.A, -1, np.int64)
-            row[due] = np.searchsorted(colours, self.colour[due])
+            row[due] = np.searchsorted(colours, colour[due])
             rows = np.atleast_2d(V)
             x = np.full(self.plan.layout.n_state, np.nan)
             for a in agents:
                 x[self.state_cols[a]] = rows[row[a], self.state_cols[a]]
-            published = agents
+            published = np.asarray(agents, np.int64)
             self._log_links(t, due, seq, x)
         for a, when in list(self.kills.items()):
             if t >= when and due[a]:
@@ -202,6 +204,7 @@ class _Remote:
 
     def _log_links(self, t, due, seq, x) -> None:
         net, mirror = self.network, self.mirror
+        assert net is not None and mirror is not None  # called for a declared network only
         senders = np.flatnonzero(due[self.src])
         if len(senders):
             u_loss, _ = link_draws(net.seed, senders, seq[self.src[senders]])

@@ -16,6 +16,7 @@ import dataclasses
 import numpy as np
 
 from ..diagnostics import StlagcError, error
+from ..compiler.control import NetworkPlan
 from ..simulation.controller import ClosedLoop
 from ..simulation.sampled import links_of
 
@@ -52,7 +53,7 @@ class AgentSlice:
     in_link: dict
     clocks: dict
     delay: float
-    network: object
+    network: NetworkPlan | None
     loop: ClosedLoop
 
     @property

@@ -117,6 +117,7 @@ def predict(plan: Plan, funnels: Funnels, q: np.ndarray, col: Collector | None) 
     if col is None or not sampled.any():
         return out
     control, ids = plan.control, plan.layout.agent_ids()
+    assert control is not None  # sampled_agents found agents with a period: the plan has a control plan
     hold = control.period + control.delay
     untracked = sampled & (v["l"] > l_track)
     hopeless = untracked & no_funnel_tracks(q, funnels, margin)
