@@ -48,7 +48,8 @@ def open_session(listen=(), connect=()):
                            "the plant: --listen tcp/0.0.0.0:7447; an agent: --connect tcp/PLANT-HOST:7447")
     for endpoint in (*listen, *connect):
         if "/" not in endpoint:
-            raise deploy_error(f"'{endpoint}' is not a Zenoh endpoint", "write PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
+            raise deploy_error(f"'{endpoint}' is not a Zenoh endpoint",
+                               "write PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447")
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps("peer"))
     config.insert_json5("scouting/multicast/enabled", "false")

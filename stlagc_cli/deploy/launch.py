@@ -16,7 +16,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 from . import wire
 from .bus import deploy_error, free_port, inbox, open_session
@@ -44,11 +43,12 @@ def _stop(procs) -> None:
             p.wait()
 
 
-def launch(spec, out, sets: list[str] | None = None, lockstep: bool = True, speed: float = 1.0, kills=(), timeout: float = 600.0,
-           late: dict | None = None, log=None):
+def launch(spec, out, sets: list[str] | None = None, lockstep: bool = True, speed: float = 1.0, kills=(),
+           timeout: float = 600.0, late: dict | None = None, log=None):
     """Run the deployment of ``spec`` on this machine; returns ``(plant exit code, plant's
-    stderr text)``. ``sets``: ``NAME=VALUE`` strings (``--set``), passed on to every process; ``kills``: ``(id, t)`` pairs; ``late``: agent id -> seconds its process
-    starts after the others (the tests' late agent); ``timeout``: wall seconds for the whole run."""
+    stderr text)``. ``sets``: ``NAME=VALUE`` strings (``--set``), passed on to every process;
+    ``kills``: ``(id, t)`` pairs; ``late``: agent id -> seconds its process starts after the others
+    (the tests' late agent); ``timeout``: wall seconds for the whole run."""
     from ..language.overrides import parse_sets
     from .common import checked
 

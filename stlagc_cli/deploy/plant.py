@@ -22,7 +22,6 @@ import dataclasses
 import json
 import queue
 import time
-from pathlib import Path
 
 import numpy as np
 
