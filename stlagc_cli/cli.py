@@ -13,7 +13,6 @@ import os
 import sys
 import traceback
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -63,13 +62,13 @@ def _run(path: str | None, as_json: bool, body) -> None:
         raise
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
-        raise typer.Exit(130)
+        raise typer.Exit(130) from None
     except Exception as exc:  # an internal error, not a user mistake
         if os.environ.get("STLAGC_DEBUG"):
             traceback.print_exc()
         typer.echo(f"internal error: {type(exc).__name__}: {exc}\n"
                    "  this is a bug in stlagc; rerun with STLAGC_DEBUG=1 for the traceback", err=True)
-        raise typer.Exit(3)
+        raise typer.Exit(3) from None
 
 
 def _sets(items: list[str] | None) -> dict[str, float]:
@@ -90,10 +89,10 @@ def _print_check_failure(result, as_json: bool) -> None:
 
 @app.command("check")
 def check_cmd(specs: list[str] = typer.Argument(..., help="scenario YAML file(s)"),
-              set_: Optional[list[str]] = SetOption, json_: bool = JsonOption,
+              set_: list[str] | None = SetOption, json_: bool = JsonOption,
               contracts: bool = typer.Option(False, "--contracts",
                                              help="also print every cluster's assume-guarantee contracts"),
-              table: Optional[Path] = typer.Option(
+              table: Path | None = typer.Option(
                   None, "--table", metavar="FILE.parquet",
                   help="write every agent's values (task rule, cluster, funnel parameters with their intervals, "
                        "rho(x0), inputs at t = 0+) as a Parquet table; --json lists agents only up to 10000")) -> None:
@@ -168,8 +167,8 @@ def _check_many(specs: list[str], set_: list[str] | None, as_json: bool) -> None
 def export_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                to: str = typer.Option("rtamt", "--to", help="rtamt (one rtamt specification per agent) or json "
                                                             "(the typed AST of every task rule)"),
-               output: Optional[Path] = typer.Option(None, "-o", "--output", help="file to write (default: stdout)"),
-               set_: Optional[list[str]] = SetOption) -> None:
+               output: Path | None = typer.Option(None, "-o", "--output", help="file to write (default: stdout)"),
+               set_: list[str] | None = SetOption) -> None:
     """Write every agent's task for other STL tools: rtamt's syntax, or the typed AST as JSON."""
 
     def body():
@@ -187,7 +186,7 @@ def export_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
 
 
 @app.command("schema")
-def schema_cmd(output: Optional[Path] = typer.Option(None, "-o", "--output",
+def schema_cmd(output: Path | None = typer.Option(None, "-o", "--output",
                                                      help="file to write (default: stdout)")) -> None:
     """Print the JSON Schema of the scenario format (the wheel ships it; specs name it in a modeline)."""
 
@@ -207,16 +206,16 @@ def schema_cmd(output: Optional[Path] = typer.Option(None, "-o", "--output",
 @app.command("simulate")
 def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                  out: Path = typer.Option(..., "--out", "-o", help="results directory"),
-                 set_: Optional[list[str]] = SetOption, json_: bool = JsonOption,
-                 horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
-                 solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
-                 rtol: Optional[float] = typer.Option(None), atol: Optional[float] = typer.Option(None),
+                 set_: list[str] | None = SetOption, json_: bool = JsonOption,
+                 horizon: float | None = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
+                 solver: str | None = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
+                 rtol: float | None = typer.Option(None), atol: float | None = typer.Option(None),
                  csv: bool = typer.Option(False, "--csv", help="also write trajectory.csv"),
                  continue_past_exits: bool = typer.Option(
                      False, "--continue-past-exits",
                      help="do not stop at a funnel exit (on_funnel_exit: continue; outside the theorem): run on to "
                           "see the cascade of broken contracts and who is to blame"),
-                 save: Optional[str] = typer.Option(None, "--save", metavar="ARRAYS[@AGENTS]",
+                 save: str | None = typer.Option(None, "--save", metavar="ARRAYS[@AGENTS]",
                                                     help="arrays (all, none, x,u,rho,funnel) and agents (all, focus, "
                                                          "worst:K, I..J, joined with +) kept in trajectory.zarr; "
                                                          "default all@auto: every agent up to 10000")) -> None:
@@ -246,11 +245,12 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
 @app.command("report")
 def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a results directory of 'simulate'"),
                output: Path = typer.Option(Path("report.html"), "-o", "--output", help="HTML file to write"),
-               set_: Optional[list[str]] = SetOption,
-               focus_: Optional[list[int]] = typer.Option(None, "--focus", metavar="ID",
+               set_: list[str] | None = SetOption,
+               focus_: list[int] | None = typer.Option(None, "--focus", metavar="ID",
                                                           help="also plot this agent (repeatable)"),
-               simulate_first: bool = typer.Option(True, "--simulate/--no-simulate",
-                                                   help="for a YAML source: run the simulation for the report")) -> None:
+               simulate_first: bool = typer.Option(
+                   True, "--simulate/--no-simulate",
+                   help="for a YAML source: run the simulation for the report")) -> None:
     """Write one self-contained HTML report (opens offline)."""
 
     def body():
@@ -266,15 +266,15 @@ def report_cmd(source: str = typer.Argument(..., help="scenario YAML file, or a 
 
 @app.command("compile")
 def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
-                emit: Optional[Path] = typer.Option(None, "--emit", help="write a standalone simulation program here"),
-                emit_agent: Optional[int] = typer.Option(None, "--emit-agent", metavar="ID",
+                emit: Path | None = typer.Option(None, "--emit", help="write a standalone simulation program here"),
+                emit_agent: int | None = typer.Option(None, "--emit-agent", metavar="ID",
                                                          help="write agent ID's standalone controller (numpy only) "
                                                               "to -o instead"),
-                output: Optional[Path] = typer.Option(None, "-o", "--output", help="with --emit-agent: the file"),
-                set_: Optional[list[str]] = SetOption,
-                horizon: Optional[float] = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
-                solver: Optional[str] = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
-                rtol: Optional[float] = typer.Option(None), atol: Optional[float] = typer.Option(None)) -> None:
+                output: Path | None = typer.Option(None, "-o", "--output", help="with --emit-agent: the file"),
+                set_: list[str] | None = SetOption,
+                horizon: float | None = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
+                solver: str | None = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
+                rtol: float | None = typer.Option(None), atol: float | None = typer.Option(None)) -> None:
     """Emit a standalone Python program (numpy + scipy only) with the synthesised controller baked in.
 
     The program reproduces the trajectory of 'stlagc simulate' with the same options.
@@ -300,7 +300,7 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
 
 
 @app.command("explain")
-def explain_cmd(code: Optional[str] = typer.Argument(None, help="a diagnostic code, e.g. task-cycle")) -> None:
+def explain_cmd(code: str | None = typer.Argument(None, help="a diagnostic code, e.g. task-cycle")) -> None:
     """Explain a diagnostic code: what it means, the paper's condition, how to fix it (no CODE: list all)."""
 
     def body():
@@ -315,21 +315,21 @@ def explain_cmd(code: Optional[str] = typer.Argument(None, help="a diagnostic co
 
 @app.command("sweep")
 def sweep_cmd(spec: str = typer.Argument(..., help="scenario YAML file with a sweep: section"),
-              out: Optional[Path] = typer.Option(None, "--out", help="campaign directory (runs.parquet, summary.json)"),
-              scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDR",
+              out: Path | None = typer.Option(None, "--out", help="campaign directory (runs.parquet, summary.json)"),
+              scheduler: str | None = typer.Option(None, "--scheduler", metavar="ADDR",
                                                       help="a running Dask scheduler, e.g. tcp://host:8786 "
                                                            "(default: a local cluster)"),
-              workers: Optional[int] = typer.Option(None, "--workers", min=1,
+              workers: int | None = typer.Option(None, "--workers", min=1,
                                                     help="local worker processes (default: one per core)"),
               resume: bool = typer.Option(False, "--resume", help="continue an interrupted campaign in --out"),
               falsify_: bool = typer.Option(False, "--falsify", help="then run the CMA-ES search of sweep.falsify"),
-              samples: Optional[int] = typer.Option(None, "--samples", min=0,
+              samples: int | None = typer.Option(None, "--samples", min=0,
                                                     help="override sweep.samples (0 with --falsify: search only)"),
-              seed: Optional[int] = typer.Option(None, "--seed", min=0, help="override sweep.seed"),
-              sample: Optional[int] = typer.Option(None, "--sample", metavar="K", min=0,
+              seed: int | None = typer.Option(None, "--seed", min=0, help="override sweep.seed"),
+              sample: int | None = typer.Option(None, "--sample", metavar="K", min=0,
                                                    help="write sample K as a scenario (with -o) instead of running"),
-              output: Optional[Path] = typer.Option(None, "-o", "--output", help="with --sample: the YAML file"),
-              set_: Optional[list[str]] = SetOption) -> None:
+              output: Path | None = typer.Option(None, "-o", "--output", help="with --sample: the YAML file"),
+              set_: list[str] | None = SetOption) -> None:
     """Run the scenario's campaign: Monte-Carlo samples (and a falsification search) on Dask.
 
     Writes DIR/runs.parquet (one row per sample), DIR/summary.json (satisfaction rate with its
@@ -358,8 +358,8 @@ ConnectOption = typer.Option(None, "--connect", metavar="ENDPOINT", help="a Zeno
 @app.command("agent")
 def agent_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
               id_: int = typer.Option(..., "--id", help="the agent whose controller this process runs"),
-              connect: Optional[list[str]] = ConnectOption, listen: Optional[list[str]] = EndpointOption,
-              set_: Optional[list[str]] = SetOption,
+              connect: list[str] | None = ConnectOption, listen: list[str] | None = EndpointOption,
+              set_: list[str] | None = SetOption,
               timeout: float = typer.Option(10.0, help="seconds to wait for the plant before giving up")) -> None:
     """One agent's controller in its own process, over Zenoh (README "Deployment over Zenoh")."""
 
@@ -378,11 +378,11 @@ def plant_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
               realtime: bool = typer.Option(False, "--realtime", help="wall-clock instants (default: lockstep)"),
               lockstep: bool = typer.Option(False, "--lockstep", help="the clock waits for every input (default)"),
               speed: float = typer.Option(1.0, help="with --realtime: scenario seconds per wall second"),
-              listen: Optional[list[str]] = EndpointOption, connect: Optional[list[str]] = ConnectOption,
-              kill: Optional[list[str]] = typer.Option(None, "--kill", metavar="ID@T",
+              listen: list[str] | None = EndpointOption, connect: list[str] | None = ConnectOption,
+              kill: list[str] | None = typer.Option(None, "--kill", metavar="ID@T",
                                                        help="raise agent ID's kill request at t = T (launch kills it)"),
               wait: float = typer.Option(60.0, help="seconds to wait for every agent to start"),
-              set_: Optional[list[str]] = SetOption) -> None:
+              set_: list[str] | None = SetOption) -> None:
     """The physical world of a deployment: every agent's dynamics; records the run to --out."""
 
     def body():
@@ -407,10 +407,10 @@ def launch_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                lockstep: bool = typer.Option(False, "--lockstep", help="the clock waits for every input (default)"),
                realtime: bool = typer.Option(False, "--realtime", help="wall-clock instants"),
                speed: float = typer.Option(1.0, help="with --realtime: scenario seconds per wall second"),
-               kill: Optional[list[str]] = typer.Option(None, "--kill", metavar="ID@T",
+               kill: list[str] | None = typer.Option(None, "--kill", metavar="ID@T",
                                                         help="kill agent ID's process at t = T (repeatable)"),
                timeout: float = typer.Option(600.0, help="wall seconds for the whole run"),
-               set_: Optional[list[str]] = SetOption) -> None:
+               set_: list[str] | None = SetOption) -> None:
     """The plant and one process per agent on this machine, over Zenoh on 127.0.0.1."""
 
     def body():
@@ -431,7 +431,7 @@ def launch_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     _run(spec, False, body)
 
 
-def _emit_agent(spec: str, agent_id: int, output: Optional[Path], sets, simulation) -> None:
+def _emit_agent(spec: str, agent_id: int, output: Path | None, sets, simulation) -> None:
     from .atomic import write_text_atomic
     from .deploy.common import checked
     from .deploy.emit_agent import emit_agent_program

@@ -26,7 +26,8 @@ import difflib
 import textwrap
 from typing import Literal
 
-__all__ = ["Code", "CODES", "STAGES", "UnregisteredCodeError", "check_code", "explain", "listing", "markdown_table", "near_matches"]
+__all__ = ["Code", "CODES", "STAGES", "UnregisteredCodeError", "check_code", "explain", "listing", "markdown_table",
+           "near_matches"]
 
 
 class UnregisteredCodeError(LookupError):
@@ -429,7 +430,8 @@ _ENTRIES = (
         rho(x0) below the funnel's middle. When those alone exceed the bound, no narrowing
         meets it; the message names the agent, its input, the largest term and whose task it
         is. Raise max_initial_input, remove the override, or give the task time (t* > 0)."""),
-    Code("input-limit-at-start", "warning", "synthesis", "the controller demands an input beyond its family's limits at t = 0+",
+    Code("input-limit-at-start", "warning", "synthesis",
+         "the controller demands an input beyond its family's limits at t = 0+",
          ("controller", "theorem"), """
         A family's 'inputs:' entry bounds its members' inputs, and the input eq. controller
         demands at the initial state (check's input_at_start) already lies outside them.
@@ -574,7 +576,8 @@ _ENTRIES = (
         theorem); it needs lo < hi. Sampled limits ('{lower: ..., upper: ...}') need it for
         every draw: the lower limit's largest value below the upper limit's smallest, from
         bounded laws (a normal is unbounded)."""),
-    Code("shaping-parameter", "error", "campaign", "a deployment or a campaign changes a parameter that shapes the team",
+    Code("shaping-parameter", "error", "campaign",
+         "a deployment or a campaign changes a parameter that shapes the team",
          (), """
         A parameter read as an agent id or a range of ids ('ids: 1..N'), in a 'for:' selector,
         a neighbour, a link or the agent index of a state reference ('T[i+k]') decides which

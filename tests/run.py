@@ -41,7 +41,8 @@ def ensure_venv() -> Path:
     if not python.exists():
         print(f"creating {home}", flush=True)
         venv.EnvBuilder(with_pip=True, clear=True).create(home)
-    run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-e", f"{ROOT}[test,cvode,deploy]"])
+    run([str(python), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
+         "-e", f"{ROOT}[test,cvode,deploy]"])
     return python
 
 

@@ -33,7 +33,7 @@ from stlagc_cli.diagnostics import StlagcError
 from stlagc_cli.cli import app
 from stlagc_cli.codes import CODES, STAGES, UnregisteredCodeError, explain, listing, \
     markdown_table, near_matches
-from stlagc_cli.diagnostics import Diagnostic, Severity, StlagcError, UsageError, error, explain_or_list, render_all, \
+from stlagc_cli.diagnostics import Diagnostic, Severity, UsageError, error, explain_or_list, render_all, \
     warning
 
 ROOT = Path(__file__).resolve().parent.parent

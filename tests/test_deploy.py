@@ -182,8 +182,8 @@ def test_an_unreachable_plant_is_a_clear_error_not_a_hang(tmp_path: Path) -> Non
     none = subprocess.run(PYTHON + ["agent", str(spec), "--id", "1"], capture_output=True, text=True, timeout=60)
     assert none.returncode == 1 and "no --listen and no --connect" in none.stderr
     # without the optional extra: the install hint, not a traceback
-    blocked = ("import sys; sys.modules['zenoh'] = None; sys.argv = ['stlagc', 'agent', %r, '--id', '1', "
-               "'--connect', 'tcp/127.0.0.1:9']; from stlagc_cli.cli import main; main()" % str(spec))
+    blocked = (f"import sys; sys.modules['zenoh'] = None; sys.argv = ['stlagc', 'agent', {str(spec)!r}, '--id', '1', "
+               "'--connect', 'tcp/127.0.0.1:9']; from stlagc_cli.cli import main; main()")
     missing = subprocess.run([sys.executable, "-c", blocked], capture_output=True, text=True, timeout=60)
     assert missing.returncode == 1 and "pip install 'stlagc[deploy]'" in missing.stderr, missing.stderr
 
@@ -207,7 +207,8 @@ def test_emitted_agent_controller_is_the_library_s_on_a_recorded_run(tmp_path: P
         assert "import stlagc" not in text and "from stlagc" not in text
         # numpy only: the program loads with scipy blocked
         probe = ("import sys, importlib.util\nsys.modules['scipy'] = None\n"
-                 f"s = importlib.util.spec_from_file_location('a', {str(target)!r}); m = importlib.util.module_from_spec(s)\n"
+                 f"s = importlib.util.spec_from_file_location('a', {str(target)!r}); "
+                 "m = importlib.util.module_from_spec(s)\n"
                  "sys.modules['a'] = m; s.loader.exec_module(m); print(m.NEIGHBOURS, m.PERIOD)")
         out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
         sl = agent_slice(result, agent)

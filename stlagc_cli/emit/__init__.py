@@ -72,7 +72,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
         horizon, resolution, t_eval = sample_grid(plan, options)
     except ValueError as exc:  # e.g. a horizon shorter than a task's interval
         raise UsageError(error("bad-option", f"cannot build the sample grid: {exc}",
-                               hint="choose a horizon that covers every task interval"))
+                               hint="choose a horizon that covers every task interval")) from None
 
     classes = ModelSources()
     emitted = [emit_model(k, fam, table, plan.x0, classes) for k, fam in enumerate(plan.families)]  # refuses first
@@ -163,7 +163,8 @@ def _sampled_data(plan, control, options, table: ArrayTable) -> list[str]:
     input_agent = np.concatenate([np.repeat(np.arange(f.agent_offset, f.agent_offset + f.count), f.n_input)
                                   for f in L.families]) if m else np.zeros(0, np.int64)
     sampled = control.sampled
-    table.define("PERIOD", np.where(sampled, control.period, np.inf), "seconds between control instants (inf: continuous)")
+    table.define("PERIOD", np.where(sampled, control.period, np.inf),
+                 "seconds between control instants (inf: continuous)")
     table.define("PHASE", np.asarray(control.phase, float), "first control instant per agent")
     table.define("DELAY", np.asarray(control.delay, float), "measurement-to-actuation delay per agent")
     table.define("INPUT_AGENT", input_agent, "agent of every input column")

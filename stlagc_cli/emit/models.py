@@ -67,7 +67,7 @@ class ModelSources:
         try:
             src = textwrap.dedent(inspect.getsource(cls))
         except (OSError, TypeError):
-            raise unsupported(f"the source of the dynamics model {cls.__name__} is not available to embed")
+            raise unsupported(f"the source of the dynamics model {cls.__name__} is not available to embed") from None
         helpers = _helpers()
         missing = []
         for name in sorted(_free_names(src)):

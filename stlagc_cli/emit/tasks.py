@@ -53,7 +53,7 @@ def emit_task(k: int, group: TaskGroup, plan: Plan, table: ArrayTable,
     leaves = _leaves(b, names, group, x0, True)
     traced = []
     srcs = []
-    for l, p in enumerate(group.literals):
+    for p in group.literals:
         gen = ExprGen(b, table, leaves, delta)
         src, v = gen.value(p)
         srcs.append(src)

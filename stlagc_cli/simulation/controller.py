@@ -320,7 +320,8 @@ def input_limits(plan: Plan, saturation: tuple[float, float] | None):
         cols = slice(L.u_offset, L.u_offset + L.count * L.n_input)
         lower[cols], upper[cols] = np.tile(lim.lower, L.count), np.tile(lim.upper, L.count)
         both = np.isfinite(lim.lower) & np.isfinite(lim.upper)
-        one = np.where(np.isfinite(lim.lower), np.abs(lim.lower), np.where(np.isfinite(lim.upper), np.abs(lim.upper), 0.0))
+        one = np.where(np.isfinite(lim.lower), np.abs(lim.lower),
+                       np.where(np.isfinite(lim.upper), np.abs(lim.upper), 0.0))
         w = np.where(both, frac * (lim.upper - lim.lower), frac * np.maximum(1.0, one))
         width[cols] = np.tile(np.where(both, np.minimum(w, 0.5 * (lim.upper - lim.lower)), w), L.count)
         if np.isfinite(lim.norm):

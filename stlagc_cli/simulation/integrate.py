@@ -202,7 +202,8 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
             dist = (deployment.disturbance_columns, disturbance_signal(
                 d.kind, d.bound, d.hold, d.period, d.seed, d.sample, len(deployment.disturbance_columns), horizon))
         loop = DeployedLoop(controller,
-                            ClosedLoop(plant, funnels, None, float_path=float_path) if plant is not None else None, dist)
+                            ClosedLoop(plant, funnels, None, float_path=float_path) if plant is not None else None,
+                            dist)
     if plan.control is not None and plan.control.changes_the_loop:  # control: / network: (simulation/sampled.py)
         from .sampled import simulate_sampled
         result = simulate_sampled(plan, funnels, loop, x0, options, horizon, resolution, t_eval, stream)
@@ -537,9 +538,10 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
             dense = solver.dense_output()
             if steps_to is not None:
                 steps_to(t_old, t_new, dense)
-            te = _root(lambda s: margin(s, dense(s)), t_old, t_new)
+            te = _root(lambda s, dense=dense: margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
-                put(t_eval[k], dense(t_eval[k])); k += 1
+                put(t_eval[k], dense(t_eval[k]))
+                k += 1
             if te > ts[row - 1]:  # (an exit at the last sample's time, e.g. t = 0, adds no sample)
                 put(te, dense(te))
             return finish((te, xs[row - 1 - base].copy()))
@@ -550,7 +552,8 @@ def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwarg
             steps_to = None  # over its budget: no more interpolants for steps that cover no sample
         while k < len(t_eval) and t_eval[k] <= t_new:
             assert dense is not None  # built above for a step that covers a sample
-            put(t_eval[k], dense(t_eval[k])); k += 1
+            put(t_eval[k], dense(t_eval[k]))
+            k += 1
     return finish(None)
 
 

@@ -379,5 +379,6 @@ def input_samples(inputs, t, X, n_input, rows=1):
 #: What ``stlagc compile --emit`` copies into the standalone program, in this order
 #: (``EDGE`` is written as its value).
 COPIED = (GroupFunnel, FamilyBlock, InputLimits, soft_clip, limit_inputs, scatter_add, transpose_apply, apply,
-          modulated_errors, add_group_gradient, weighted_gradient, family_inputs, drift, add_input, vector_field, input_measures,
-          funnel_margin, sampled_margin, stop_margin, leavers, singular, initial_events, run_outcome, input_samples)
+          modulated_errors, add_group_gradient, weighted_gradient, family_inputs, drift, add_input, vector_field,
+          input_measures, funnel_margin, sampled_margin, stop_margin, leavers, singular, initial_events, run_outcome,
+          input_samples)

@@ -63,7 +63,7 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
     """The sampled-data run of ``loop`` (a ``ClosedLoop`` or ``DeployedLoop``) from ``x0``: a
     :class:`~stlagc_cli.simulation.integrate.SimulationResult` like ``simulate``'s, sampled on
     ``t_eval``. ``plan.control`` holds the clocks and the network (module docstring)."""
-    from .integrate import SimulationResult, run_setup, _sampled_exits, sample_rows
+    from .integrate import SimulationResult, _sampled_exits
 
     control = plan.control
     assert control is not None  # simulate comes here only for a plan with control: (changes_the_loop)

@@ -134,7 +134,8 @@ def _piece(fun, margin, t_a, x_a, t_b, t_eval, k, put, solver_class, rtol, atol,
     piece's solver, restarted (:func:`_restart`) when it is an explicit pair; after ``budget``
     steps (None: no limit) the solver's status becomes ``"step budget"``."""
     while k < len(t_eval) and t_eval[k] <= t_a:
-        put(t_eval[k], x_a); k += 1
+        put(t_eval[k], x_a)
+        k += 1
     if reuse is not None and hasattr(reuse, "h_abs") and reuse.status == "finished" and reuse.h_abs > 0:
         solver = _restart(reuse, fun, t_a, x_a, t_b)
     else:
@@ -152,9 +153,10 @@ def _piece(fun, margin, t_a, x_a, t_b, t_eval, k, put, solver_class, rtol, atol,
         t_new = solver.t
         if margin(t_new, solver.y) <= 0.0:
             dense = solver.dense_output()
-            te = _root(lambda s: margin(s, dense(s)), t_old, t_new)
+            te = _root(lambda s, dense=dense: margin(s, dense(s)), t_old, t_new)
             while k < len(t_eval) and t_eval[k] < te:
-                put(t_eval[k], dense(t_eval[k])); k += 1
+                put(t_eval[k], dense(t_eval[k]))
+                k += 1
             xe = dense(te)
             put(te, xe)
             return xe, k, (te, xe.copy()), steps, solver
@@ -162,7 +164,8 @@ def _piece(fun, margin, t_a, x_a, t_b, t_eval, k, put, solver_class, rtol, atol,
         while k < len(t_eval) and (t_eval[k] < t_new or (final and t_eval[k] <= t_new)):
             if dense is None:
                 dense = solver.dense_output()
-            put(t_eval[k], dense(t_eval[k]) if t_eval[k] != t_new else solver.y); k += 1
+            put(t_eval[k], dense(t_eval[k]) if t_eval[k] != t_new else solver.y)
+            k += 1
     return solver.y, k, None, steps, solver
 
 
