@@ -271,3 +271,25 @@ def test_the_bounds_over_every_funnel_hold(rho0, rho_opt, f_max, f_r, width, f_i
     assert l >= smallest_decay(funnels)[0] * (1 - 1e-9)
     follows = tracking_decay(arr(q), arr(gamma_0), arr(gamma_inf), margin)[0]
     assert follows <= largest_tracking(arr(q), funnels, margin)[0] * (1 + 1e-9)
+
+
+def test_the_predicted_period_reaches_the_report_and_the_agent_table(tmp_path):
+    """check --json's max_period, agents.parquet's column and the report's funnel table agree;
+    a scenario without a control period has none of them."""
+    from stlagc_cli.outputs.agent_columns import check_columns
+    from stlagc_cli.run import make_report
+
+    spec = Path(__file__).resolve().parent.parent / "specs" / "testbed.yaml"
+    result = pipeline.check(spec)
+    cols = check_columns(result)
+    want = np.where(result.funnels.active, result.funnels.max_period, np.nan)
+    np.testing.assert_array_equal(cols["max_period"], want)
+    html = tmp_path / "testbed.html"
+    assert make_report(spec, html, simulate=False).success
+    page = html.read_text(encoding="utf-8")
+    assert '"key":"max_period"' in page and "slowest period (s)" in page
+    assert f"{want[np.isfinite(want)][0]:.6g}" in page
+    robots = tmp_path / "robots.html"
+    make_report(spec.parent / "robots.yaml", robots, simulate=False)
+    assert "max_period" not in robots.read_text(encoding="utf-8")
+    assert "max_period" not in check_columns(pipeline.check(spec.parent / "robots.yaml"))

@@ -24,6 +24,8 @@ column                          type          what
                                               ``gamma_0``, ``gamma_inf``, ``l``)
 ``<p>_lo``, ``<p>_hi``          float64       its interval's ends (eqs. ``funnelpara1``-``funnelpara2``)
 ``<p>_lo_closed``, ``<p>_hi_closed``  bool    whether each end belongs to the interval
+``max_period``                  float64       with a control period: the slowest period the funnel
+                                              tolerates (``analysis/sampled_funnels``); absent without
 ==============================  ============  ===========================================================
 
 The funnel values and ``rho0``, ``rho0_exact``, ``rho_opt`` are NaN for an agent without a
@@ -93,6 +95,8 @@ def check_columns(result: CheckResult, limit: int | None = None) -> dict[str, ob
         cols["input_at_start_norm"] = np.asarray(input_norms(plan.layout, u0), float)
         cols["input_at_start"] = _input_lists(np.asarray(u0, float), L.input_slices())
     cols["relaxed"], cols["active"] = np.asarray(f.relaxed, bool), active
+    if f.max_period is not None:  # a scenario with a control period: the sampled loop's prediction
+        cols["max_period"] = np.where(active, np.asarray(f.max_period, float), np.nan)
     for p in PARAMS:
         cols[p] = np.where(active, np.asarray(f.values[p], float), np.nan)
         cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)

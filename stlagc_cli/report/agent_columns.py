@@ -132,6 +132,7 @@ class AgentColumns:
     rho_opt: np.ndarray
     relaxed: np.ndarray               # (A,) bool
     has_verdict: bool                 # a verdict with at least one agent
+    max_period: np.ndarray | None = None  # (A,) the slowest control period tolerated (a sampled scenario)
 
     # ---- lookup ---------------------------------------------------------------
     @property
@@ -289,7 +290,9 @@ def from_lists(check: Mapping, verdict: Mapping | None) -> AgentColumns:
         active=_scatter(n, frows, np.ones(len(funnels), bool), False), params=params, intervals=intervals,
         rho0=_scatter(n, frows, _floats(funnels, "rho0"), math.nan),
         rho_opt=_scatter(n, frows, _floats(funnels, "rho_opt"), math.nan),
-        relaxed=_scatter(n, frows, np.array([bool(f.get("relaxed")) for f in funnels], bool), False))
+        relaxed=_scatter(n, frows, np.array([bool(f.get("relaxed")) for f in funnels], bool), False),
+        max_period=(_scatter(n, frows, _floats(funnels, "max_period"), math.nan)
+                    if any("max_period" in f for f in funnels) else None))
 
 
 # ---------------------------------------------------------------- from agents.parquet
@@ -336,4 +339,5 @@ def from_table(check: Mapping, table: Mapping[str, object]) -> AgentColumns:
         intervals={p: Interval(f64(p + "_lo"), f64(p + "_hi"), np.asarray(table[p + "_lo_closed"], bool),
                                np.asarray(table[p + "_hi_closed"], bool), np.asarray(table["active"], bool))
                    for p in PARAMS},
-        rho0=f64("rho0"), rho_opt=f64("rho_opt"), relaxed=np.asarray(table["relaxed"], bool), has_verdict=has_verdict)
+        rho0=f64("rho0"), rho_opt=f64("rho_opt"), relaxed=np.asarray(table["relaxed"], bool), has_verdict=has_verdict,
+        max_period=f64("max_period") if "max_period" in table else None)

@@ -44,7 +44,7 @@ def read_agent_table(path: str | Path) -> dict[str, object]:
     if missing:
         raise KeyError(missing[0])
     wanted = [k for k in schema.names if k in TABLE_REQUIRED or k in
-              ("robustness", "funnel_margin", "satisfied", "left_funnel_at", "peak_input")]
+              ("robustness", "funnel_margin", "satisfied", "left_funnel_at", "peak_input", "max_period")]
     table = pq.read_table(path, columns=wanted, read_dictionary=[k for k in STRING_COLUMNS if k in wanted])
     out: dict[str, object] = {}
     for name in wanted:

@@ -198,6 +198,9 @@ def funnels_table_json(m: ReportData, rows: np.ndarray) -> str:
     data["rho0"] = _json_floats(c.rho0[rows])
     data["rho_opt"] = _json_floats(c.rho_opt[rows])
     data["relaxed"] = _json_bool_codes(c.relaxed[rows].astype(np.int8))
+    if c.max_period is not None:  # a scenario with a control period: the slowest period each funnel tolerates
+        cols.append(dict(key="max_period", label="slowest period (s)", type="num"))
+        data["max_period"] = _json_floats(c.max_period[rows])
     extra = dict(rows=len(ids), sort=dict(key="id", dir=1), intervals=ivs,
                  toggles=[dict(key="relaxed", value=1, label="only relaxed funnels")],
                  cards=sorted(m.focus), page=10, example="relaxed=1  rho_max>1")
