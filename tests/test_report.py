@@ -479,3 +479,62 @@ def test_many_clusters_and_planar_agents_stay_readable():
     assert len(html) < 3e6
     for s in SVG.findall(html):
         ET.fromstring(s)
+
+
+# ----------------------------------------------------------------------------- plane time slider
+def _plane_slider(html: str) -> tuple[str, dict]:
+    fig = re.search(r'data-plot="plane">(.*?)</figure>', html, re.S).group(1)
+    src = re.search(r'<script type="application/json" class="plane-time-data" id="(plane-time-data-[^"]+)">'
+                    r'(.*?)</script>', fig, re.S)
+    return fig, json.loads(src.group(2))
+
+
+def test_plane_time_slider_embeds_each_agents_pixels_and_headings(robots_html, robots):
+    from stlagc_cli.report.plots import SLIDER_TIMES_MAX
+
+    fig, data = _plane_slider(robots_html)
+    uid = data["svg"]
+    slider = re.search(rf'<input type="range" id="plane-time-{uid}"[^>]*max="(\d+)"', fig)
+    assert slider and int(slider.group(1)) == len(data["t"]) - 1
+    assert f'id="plane-time-readout-{uid}"' in fig and "t = " in fig
+    t = np.asarray(robots[2]["t"], float)
+    assert 2 <= len(data["t"]) <= min(len(t), SLIDER_TIMES_MAX)
+    assert data["t"][0] == pytest.approx(t[0]) and data["t"][-1] == pytest.approx(t[-1], rel=1e-5)
+    assert len(data["agents"]) == 5
+    for a in data["agents"]:
+        assert len(a["x"]) == len(a["y"]) == len(data["t"])
+        marker = re.search(rf'id="plane-marker-{uid}-{a["id"]}"[^>]*cx="([^"]+)" cy="([^"]+)"', fig)
+        assert (float(marker.group(1)), float(marker.group(2))) == (a["x"][0], a["y"][0])
+        # the unicycles of robots.yaml have a heading state: a heading line per agent
+        assert len(a["theta"]) == len(data["t"]) and f'id="plane-heading-{uid}-{a["id"]}"' in fig
+        # the pixels are the plot's own transform: the last sample sits on the filled end marker
+        # that Axes drew for this agent
+        end = f'<circle cx="{a["x"][-1]:g}" cy="{a["y"][-1]:g}"'
+        assert any(abs(float(cx) - a["x"][-1]) <= 0.06 and abs(float(cy) - a["y"][-1]) <= 0.06
+                   for cx, cy in re.findall(r'<circle cx="([^"]+)" cy="([^"]+)" r="4.6"', fig)), end
+    # moving agents: the slider's positions are not all the same
+    assert any(len(set(a["x"])) > 1 for a in data["agents"])
+
+
+@pytest.mark.browser
+def test_browser_plane_time_slider_moves_the_markers(browser, robots_html, tmp_path):
+    path = tmp_path / "robots.html"
+    path.write_text(robots_html, encoding="utf-8")
+    severe, requests = open_report(browser, path)
+    assert severe == [] and requests == []
+    _, data = _plane_slider(robots_html)
+    uid, k = data["svg"], len(data["t"]) * 2 // 3
+    a = data["agents"][0]
+    assert (a["x"][k], a["y"][k]) != (a["x"][0], a["y"][0])
+    got = browser.execute_script(f"""
+        var s = document.getElementById('plane-time-{uid}');
+        s.value = '{k}'; s.dispatchEvent(new Event('input'));
+        var c = document.getElementById('plane-marker-{uid}-{a["id"]}');
+        var h = document.getElementById('plane-heading-{uid}-{a["id"]}');
+        return [+c.getAttribute('cx'), +c.getAttribute('cy'), +h.getAttribute('x2'), +h.getAttribute('y2'),
+                document.getElementById('plane-time-readout-{uid}').textContent];""")
+    assert got[:2] == [pytest.approx(a["x"][k]), pytest.approx(a["y"][k])]
+    th = a["theta"][k]
+    assert got[2:4] == [pytest.approx(a["x"][k] + data["heading_px"] * math.cos(th)),
+                        pytest.approx(a["y"][k] - data["heading_px"] * math.sin(th))]
+    assert got[4].startswith("t = ") and float(got[4][4:]) == pytest.approx(data["t"][k], rel=1e-3)

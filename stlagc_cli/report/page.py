@@ -330,7 +330,8 @@ def plots_section(m: ReportData, uid) -> str:
     if plane:
         o.append(f'<figure class="plot plane" data-plot="plane">{plane}<figcaption>Trajectories on the position plane '
                  '(hollow circle: start, filled: end; triangles: orientation). Solid lines: communication links, '
-                 'dotted: dynamical couplings, drawn between the start (faint) and the end positions.'
+                 'dotted: dynamical couplings, drawn between the start (faint) and the end positions. '
+                 'The slider moves each agent\'s marker (and heading line) to its position at the time shown.'
                  '</figcaption></figure>')
     cards = "".join(agent_card(m, aid, uid) for aid in m.focus)
     o.append(cards if m.has_traj else f'<div class="card-grid">{cards}</div>')

@@ -4,6 +4,7 @@ and robots on the plane (Fig. robot_position)."""
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from html import escape
@@ -287,4 +288,66 @@ def plane_plot(m: ReportData, uid: str) -> str:
     ax.markers([], [], color=INK, label="end")
     if any(m.heading_column(i) is not None for i in ids):
         ax.markers([], [], color=INK, shape="triangle", label="orientation")
-    return ax.render()
+    now = [aid for aid in ids if aid in start]
+    overlay, payload = _time_slider_overlay(m, ax, uid, now, {aid: palette(k) for k, aid in enumerate(ids)}, position)
+    return ax.render(overlay=overlay) + _time_slider_controls(uid, t[payload["index"]], payload)
+
+
+SLIDER_TIMES_MAX = 400  # time points embedded for the plane's time slider: keeps the page small
+HEADING_PX = 14.0       # length of the heading line drawn at the slider's time (pixels)
+
+
+def _time_slider_overlay(m: ReportData, ax: Axes, uid: str, ids: list[int], colors: dict[int, str],
+                         position: dict[int, tuple[int, int]]) -> tuple[str, dict]:
+    """SVG of each agent's marker (and heading line) at the first slider time, and the slider's payload.
+
+    The payload holds, per agent, the pixel coordinates ``x``, ``y`` (shape (n_times,), None where
+    not finite) and, for agents with a heading state, the heading ``theta`` (radians) at the
+    decimated sample indices ``index`` (at most :data:`SLIDER_TIMES_MAX`). Pixel coordinates: the
+    page's script moves the markers without knowing the plot's data-to-pixel transform.
+    """
+    n = len(m.t())
+    index = np.unique(np.linspace(0, n - 1, min(n, SLIDER_TIMES_MAX)).astype(int))
+
+    def listed(a: np.ndarray, digits: int) -> list[float | None]:
+        return [round(float(v), digits) if math.isfinite(v) else None for v in a.tolist()]
+
+    agents, svg = [], ['<g class="plane-now">']
+    for aid in ids:
+        xy = m.x_cols(list(position[aid]))[index]
+        px, py = ax.to_pixels(xy[:, 0], xy[:, 1])
+        entry: dict = {"id": int(aid), "x": listed(px, 1), "y": listed(py, 1)}
+        hc = m.heading_column(aid)
+        if hc is not None:
+            entry["theta"] = listed(m.x_cols([hc])[index, 0], 3)
+        agents.append(entry)
+        x0, y0 = entry["x"][0], entry["y"][0]
+        hidden = ' visibility="hidden"' if x0 is None or y0 is None else ""
+        x0, y0 = x0 or 0.0, y0 or 0.0
+        col = colors[aid]
+        if "theta" in entry:
+            th = entry["theta"][0] or 0.0
+            svg.append(f'<line class="plane-now-heading" id="plane-heading-{uid}-{aid}" data-agent="{aid}" '
+                       f'x1="{x0}" y1="{y0}" x2="{round(x0 + HEADING_PX * math.cos(th), 1)}" '
+                       f'y2="{round(y0 - HEADING_PX * math.sin(th), 1)}" stroke="{col}" stroke-width="2.2" '
+                       f'stroke-linecap="round"{hidden}/>')
+        svg.append(f'<circle class="plane-now-marker" id="plane-marker-{uid}-{aid}" data-agent="{aid}" '
+                   f'cx="{x0}" cy="{y0}" r="6" fill="{col}" fill-opacity="0.85" stroke="#fff" '
+                   f'stroke-width="1.5"{hidden}/>')
+    svg.append("</g>")
+    return "".join(svg), {"index": index, "agents": agents, "heading_px": HEADING_PX}
+
+
+def _time_slider_controls(uid: str, times: np.ndarray, payload: dict) -> str:
+    """The range input, the "t = ..." readout and the embedded JSON the page's script reads.
+
+    The JSON script has class ``plane-time-data``: the page's other JSON scripts are table payloads.
+    """
+    data = {"svg": uid, "t": [round(float(v), 6) for v in times.tolist()], "agents": payload["agents"],
+            "heading_px": payload["heading_px"]}
+    text = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    return (f'<div class="plane-time"><label for="plane-time-{uid}">time</label> '
+            f'<input type="range" id="plane-time-{uid}" class="plane-time-range" min="0" '
+            f'max="{len(times) - 1}" step="1" value="0" data-source="plane-time-data-{uid}">'
+            f' <output id="plane-time-readout-{uid}" for="plane-time-{uid}">t = {float(times[0]):.4g}</output>'
+            f'<script type="application/json" class="plane-time-data" id="plane-time-data-{uid}">{text}</script></div>')

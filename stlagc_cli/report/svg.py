@@ -302,13 +302,12 @@ class Axes:
             used += w
         return [r for r in rows if r]
 
-    def render(self, css_class: str = "plot-svg") -> str:
+    def _frame(self) -> tuple[float, float, float, float, float, float, float, float]:
+        """The plot frame: (left, top, pw, ph, xlo, xhi, ylo, yhi) in pixels and data units."""
         W, H = self.width, self.height
         left, right, bottom = 52.0, 12.0, 38.0
         top = 8.0 + (18.0 if self.title else 0.0)
-        legend = self._legend_rows(W - left - right)
-        legend_top = top
-        rows = max(len(legend), self.legend_rows)
+        rows = max(len(self._legend_rows(W - left - right)), self.legend_rows)
         top += 16.0 * rows + (4.0 if rows else 0.0)
         pw, ph = W - left - right, H - top - bottom
         xlo, xhi = self._limits(self._xs, self.xlim, 0.0 if not self.equal else 0.06)
@@ -321,6 +320,24 @@ class Axes:
             else:
                 c, half = (xlo + xhi) / 2, sy * pw / 2
                 xlo, xhi = c - half, c + half
+        return left, top, pw, ph, xlo, xhi, ylo, yhi
+
+    def to_pixels(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """Data coordinates (any shape) to the SVG pixel coordinates :meth:`render` draws them at.
+
+        Valid once every drawing operation is added (the limits and the legend depend on them).
+        """
+        left, top, pw, ph, xlo, xhi, ylo, yhi = self._frame()
+        px = left + (np.asarray(x, float) - xlo) / (xhi - xlo) * pw
+        py = top + (1.0 - (np.asarray(y, float) - ylo) / (yhi - ylo)) * ph
+        return px, py
+
+    def render(self, css_class: str = "plot-svg", overlay: str = "") -> str:
+        """The SVG text; ``overlay`` is SVG drawn last inside the clipped data area (pixel coordinates)."""
+        W, H = self.width, self.height
+        left, top, pw, ph, xlo, xhi, ylo, yhi = self._frame()
+        legend_top = 8.0 + (18.0 if self.title else 0.0)
+        legend = self._legend_rows(W - left - 12.0)
 
         def X(v):
             return left + (np.asarray(v, float) - xlo) / (xhi - xlo) * pw
@@ -379,6 +396,7 @@ class Axes:
         o.append(f'<g clip-path="url(#{clip})">')
         for op in self.ops:
             o.append(self._render_op(op, X, Y, top, ph, left, pw))
+        o.append(overlay)
         o.append("</g>")
         # vline labels outside the clip, above the frame
         for op in self.ops:

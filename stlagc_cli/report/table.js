@@ -242,7 +242,35 @@
     });
   };
 
+  /* Plane time slider: input.plane-time-range moves each agent's marker (and heading line) of its
+     plot to the sample chosen; the JSON names the svg and holds pixel coordinates per agent. */
+  function planeSlider(input) {
+    var d = JSON.parse(document.getElementById(input.getAttribute("data-source")).textContent);
+    var out = document.getElementById("plane-time-readout-" + d.svg);
+    function show() {
+      var k = +input.value;
+      out.textContent = "t = " + +d.t[k].toPrecision(4);
+      d.agents.forEach(function (a) {
+        var c = document.getElementById("plane-marker-" + d.svg + "-" + a.id);
+        var h = document.getElementById("plane-heading-" + d.svg + "-" + a.id);
+        var x = a.x[k], y = a.y[k], ok = x !== null && y !== null;
+        c.setAttribute("visibility", ok ? "visible" : "hidden");
+        if (h) h.setAttribute("visibility", ok && a.theta[k] !== null ? "visible" : "hidden");
+        if (!ok) return;
+        c.setAttribute("cx", x); c.setAttribute("cy", y);
+        if (h && a.theta[k] !== null) {
+          h.setAttribute("x1", x); h.setAttribute("y1", y);
+          h.setAttribute("x2", x + d.heading_px * Math.cos(a.theta[k]));
+          h.setAttribute("y2", y - d.heading_px * Math.sin(a.theta[k]));
+        }
+      });
+    }
+    input.addEventListener("input", show);
+    report.planeSliders = report.planeSliders || {};
+    report.planeSliders[input.id] = { show: show, data: d };
+  }
   function init() {
+    document.querySelectorAll("input.plane-time-range[data-source]").forEach(planeSlider);
     document.querySelectorAll("div.jstable[data-source]").forEach(function (root) {
       var src = document.getElementById(root.getAttribute("data-source"));
       try {
