@@ -218,7 +218,9 @@ def verdict_text(verdict: dict) -> str:
              + (f"; largest input {_g(s['max_peak_input'])} (agent {s['max_peak_input_agent']})"
                 if s.get("max_peak_input") is not None else ""),
              f"solver {st['method']}: {st['steps']} steps, {st['rhs_evaluations']} RHS evaluations, "
-             f"{st['jacobian_evaluations']} Jacobians ({st['colours']} colours), {st['wall_time_s']:.2f} s"]
+             f"{st['jacobian_evaluations']} Jacobians"
+             + (f" ({st['colours']} colours)" if st.get("colours") is not None else "")
+             + f", {st['wall_time_s']:.2f} s"]
     ref = s.get("robustness_refinement") or {}
     if ref.get("continuous"):  # which semantics decided (verification.semantics has the whole sentence)
         lines.append(f"verdict in continuous time: {ref['agents_refined']} task(s) refined between the samples to "
