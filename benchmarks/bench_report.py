@@ -6,7 +6,7 @@
     python benchmarks/bench_report.py --results out/rooms   # also the report of a real run
     python benchmarks/bench_report.py --table 100000 1000000 --skip-large   # table-form directories
 
-Synthetic rooms-like results (``tests/conftest_report_helpers.py``): N=1000 with K=400
+Synthetic rooms-like results (``tests/helpers/report.py``): N=1000 with K=400
 samples (A=1000 agents, n=1000 states) and N=100,000 with K=200. Render time is what a
 person waits for: ``performance.now()`` in the page when the tables have first rendered
 (navigation start to first table render, so it includes parsing, layout of the SVGs and
@@ -34,10 +34,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+sys.path.insert(0, str(ROOT))  # the checkout: its package and its tests' helpers
 
-from conftest_report_helpers import (browser_missing_reason, rooms_result, start_browser,  # noqa: E402
-                                     stop_browser)
+from tests.helpers.report import browser_missing_reason, rooms_result, start_browser, stop_browser  # noqa: E402
 from stlagc_cli.report import build_report, load_results, write_report  # noqa: E402
 
 TARGET_MB, TARGET_RENDER_S = 5.0, 2.0

@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 import os
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # tests/ helpers importable by name
-
-from conftest_report_helpers import browser_missing_reason, start_browser, stop_browser  # noqa: E402
+from tests.helpers.report import browser_missing_reason, start_browser, stop_browser
 
 
 @pytest.fixture(scope="session")

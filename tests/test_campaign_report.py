@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from conftest_report_helpers import ARTIFACTS, full_screenshot, open_report  # noqa: E402
+from tests.helpers.report import ARTIFACTS, full_screenshot, open_report  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
 
 from stlagc_cli.cli import app  # noqa: E402

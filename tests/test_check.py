@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from funnel_reference import PARAMS, intervals, l_paper, needs_no_decay, softmin, t_star_interval
+from tests.helpers.funnel_reference import PARAMS, intervals, l_paper, needs_no_decay, softmin, t_star_interval
 from stlagc_cli.analysis import predicates
 from stlagc_cli.diagnostics import Severity, StlagcError
 from stlagc_cli.pipeline import check

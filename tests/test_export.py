@@ -19,7 +19,7 @@ rtamt = pytest.importorskip("rtamt")
 
 def _evaluate_block(block: str, t: np.ndarray, x: np.ndarray) -> float:
     """Run one exported rtamt specification as a user would: declarations come from the text."""
-    from rtamt_oracle import rescale_bounds, uniform_step
+    from tests.helpers.rtamt_oracle import rescale_bounds, uniform_step
 
     h = uniform_step(t)
     signals = {}

@@ -357,7 +357,7 @@ def test_report_labels_never_read_as_agent_references():
     """Component 0 of p is labelled p[1][0] on agent 1's plots (p[0] in a task is agent 0)."""
     import re
 
-    from conftest_report_helpers import robots_result
+    from tests.helpers.report import robots_result
     from stlagc_cli.report import build_report
 
     html = build_report(*robots_result(200), focus=[1])

@@ -14,7 +14,7 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from conftest_report_helpers import (ARTIFACTS, example1_check, full_screenshot, open_report, robots_result,
+from tests.helpers.report import (ARTIFACTS, example1_check, full_screenshot, open_report, robots_result,
                                      rooms_result)
 from stlagc_cli.diagnostics import StlagcError
 from stlagc_cli.report import build_report, load_results, write_report
@@ -464,7 +464,7 @@ def test_many_clusters_and_planar_agents_stay_readable():
     from stlagc_cli.report.graphs_view import FULL_MAX
     from stlagc_cli.report.plots import PLANE_MAX
 
-    from conftest_report_helpers import swarm_result
+    from tests.helpers.report import swarm_result
 
     check, verdict, traj = swarm_result(2000, 100)
     html = build_report(check, verdict, traj, focus=[1234])

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from conftest_report_helpers import ARTIFACTS, full_screenshot, open_report
+from tests.helpers.report import ARTIFACTS, full_screenshot, open_report
 from stlagc_cli.cli import app
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"

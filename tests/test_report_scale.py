@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest_report_helpers import open_report
+from tests.helpers.report import open_report
 from stlagc_cli.outputs.store import write_table
 from stlagc_cli.report import build_report, load_results, write_report
 from stlagc_cli.report import report_data

@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from funnel_reference import softmin as softmin_ref
+from tests.helpers.funnel_reference import softmin as softmin_ref
 from stlagc_cli.analysis import psi_robustness as robustness
 from stlagc_cli.analysis.psi_robustness import Smoothing
 from stlagc_cli.expr.lowered import AFFINE, CONCAVE, CONST, Const, Leaf, Op, curvature, evaluate, gradient

@@ -5,7 +5,7 @@ built to fail (``tests/data``): ``stlagc_cli.simulation.integrate``, ``stlagc_cl
 The expensive runs (robots: the bulk of the time) happen once, in module-scoped fixtures.
 The robots and the rooms runs used for the rtamt comparison are sampled on a *uniform*
 grid (``resolution`` dividing every task bound), because rtamt's discrete-time monitor
-works on sample indices (see ``tests/rtamt_oracle.py``); the default grid is a uniform
+works on sample indices (see ``tests/helpers/rtamt_oracle.py``); the default grid is a uniform
 grid of ``horizon / 400`` *merged with the task end points* (``verify.sample_times``),
 which is not uniform in general.
 """
@@ -454,7 +454,7 @@ def rtamt_mod():
 
 @pytest.mark.parametrize("name", ["robots", "rooms20_uniform", "unicycles"])
 def test_robustness_agrees_with_rtamt_on_the_closed_loop_trajectory(rtamt_mod, request, name):
-    from rtamt_oracle import plan_robustness, task_formula, uniform_step
+    from tests.helpers.rtamt_oracle import plan_robustness, task_formula, uniform_step
 
     run: Run = request.getfixturevalue(name)
     plan, sim = run.result.plan, run.sim

@@ -28,7 +28,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from funnel_reference import (PARAMS, gamma, intervals, l_paper, needs_no_decay, smooth_abs, softmin,
+from tests.helpers.funnel_reference import (PARAMS, gamma, intervals, l_paper, needs_no_decay, smooth_abs, softmin,
                               stl_of_signal, t_star_interval)
 from stlagc_cli.policy.initial_inputs import demand_at_start
 from stlagc_cli.diagnostics import Severity

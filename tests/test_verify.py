@@ -437,7 +437,7 @@ def uniform_case(draw):
 
 
 def _check_against_rtamt(t, tasks, name, X, semantics):
-    from rtamt_oracle import rtamt_robustness
+    from tests.helpers.rtamt_oracle import rtamt_robustness
 
     psi_formula, _, psi = PSI[name]
     cols = {f"x{j + 1}": X[j] for j in range(X.shape[0])}
@@ -477,7 +477,7 @@ def dense_case(draw):
         steps = draw(st.lists(st.sampled_from([0.125, 0.25, 0.5, 1.0, 1.5]), min_size=K - 1, max_size=K - 1))
         t = np.concatenate([[0.0], np.cumsum(steps)])
     # dense rtamt (piecewise-constant signals) matches the sample semantics for G/F with
-    # bounds on samples on any grid; for F G only on uniform grids (see tests/rtamt_oracle.py)
+    # bounds on samples on any grid; for F G only on uniform grids (see tests/helpers/rtamt_oracle.py)
     kinds = (KIND_G, KIND_F, KIND_FG) if uniform else (KIND_G, KIND_F)
     tasks = []
     for kind in kinds:
@@ -514,7 +514,7 @@ def test_agrees_with_rtamt_on_long_random_windows(rtamt_mod):
 
 
 def test_rtamt_oracle_known_values(rtamt_mod):
-    from rtamt_oracle import rtamt_robustness
+    from tests.helpers.rtamt_oracle import rtamt_robustness
 
     t = np.arange(6) * 0.1
     x = X6[:, 0]
@@ -533,7 +533,7 @@ def test_rtamt_oracle_known_values(rtamt_mod):
 
 def test_rtamt_truncates_where_we_report_an_error(rtamt_mod):
     """Documents rtamt's finite-trace convention that our monitor deliberately rejects."""
-    from rtamt_oracle import rtamt_robustness
+    from tests.helpers.rtamt_oracle import rtamt_robustness
 
     t = np.arange(4.0)
     x = np.array([3.0, 2.0, 1.0, 5.0])

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-ARTIFACTS = Path(__file__).resolve().parent / "artifacts"  # screenshots: CI test artefacts
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "tests" / "artifacts"  # screenshots: CI test artefacts
 
 CONDITIONS = [
     ("task-acyclic", "assmp:task", "Task dependency graph G^t is acyclic"),

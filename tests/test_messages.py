@@ -1,5 +1,6 @@
-"""Issue 10 item 2: diagnostics and CLI polish (report DIR errors, override locations,
-hints by task kind, empty funnel intervals flagged in the listing, plurals)."""
+"""What a user reads: the errors of ``report DIR``, override locations, hints by task kind,
+empty funnel intervals flagged in the check listing, task instances, plurals, the funnel
+margin's units and a plot label's place."""
 
 from __future__ import annotations
 
