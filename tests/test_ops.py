@@ -141,7 +141,7 @@ def test_atan2_of_a_vector_is_a_shape_mismatch(tmp_path):
 def test_every_rule_is_complete_and_covered_by_the_float_path_property_test():
     """A new operator needs all its parts, and the random-tree test of test_float_path must
     draw it (or say why not), so the bitwise claim covers every entry of the table."""
-    from test_float_path import BINARY, UNARY
+    from tests.test_float_path import BINARY, UNARY
 
     for name, rule in OPS.items():
         if rule.structural is not None:
