@@ -272,10 +272,8 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
     else:
         held.append("deployed")
     if setup.on_funnel_exit == "continue" and sim.left_funnel:
-        ids = plan.layout.agent_ids()
         who, when = (np.asarray(v) for v in zip(*sim.left_funnel))
-        idx = np.searchsorted(ids, who.astype(ids.dtype), sorter=np.argsort(ids, kind="stable"))
-        idx = np.argsort(ids, kind="stable")[idx]
+        idx = plan.layout.agent_index(who)
         _add(failed, held, "continued-past-exit", idx, when.astype(float), len(idx),
              f"the run went on past {len(idx):,} funnel exit(s) with the normalised error held at the edge")
     else:
