@@ -22,7 +22,8 @@ from typing import TypeVar
 import numpy as np
 
 from .analysis import psi_robustness as robustness
-from .analysis.conditions import Condition, Theorem, check_graphs, check_inputs, check_own_gradient, check_predicates
+from .analysis.conditions import (Condition, ConditionStatus, Theorem, check_graphs, check_inputs, check_own_gradient,
+                                  check_predicates)
 from .analysis.contracts import Contracts, build_contracts
 from .analysis.departures import departure_notes
 from .analysis.funnel_overrides import funnel_overrides
@@ -184,11 +185,12 @@ def _synthesis(s: Checking) -> Checking:
                         "hypotheses of Theorem theorem", t.span,
                         hint="satisfaction of these tasks is then established by the simulation and the STL monitor, "
                              "not by the theorem")
-        row = Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)", "relaxed",
+        row = Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)",
+                        ConditionStatus.RELAXED,
                         f"{n_relaxed} agents use the documented relaxation rho_max > rho_opt")
     else:
         row = Condition("funnel-relaxed", "para:rhomax", "rho_max in (max(0, rho(x0)), rho_opt)",
-                        "violated" if funnels.failed.any() else "ok",
+                        ConditionStatus.VIOLATED if funnels.failed.any() else ConditionStatus.OK,
                         "every funnel parameter lies in its interval" if not funnels.failed.any()
                         else f"{plural(int(funnels.failed.sum()), 'agent')} without a valid funnel")
     if n_relaxed and theorem.label:

@@ -59,14 +59,10 @@ class Results:
     def agents(self) -> dict[str, np.ndarray]:
         """The columns of ``agents.parquet`` (one row per agent of the run), or ``{}``.
 
-        The check's columns first (:mod:`stlagc_cli.outputs.agent_columns`: ``id``,
-        ``family``, ``task_rule``, ``task``, ``task_instance`` up to 10,000 agents,
-        ``cluster``, ``slice_start``/``slice_stop``, ``rho0``, ``rho0_exact``, ``rho_opt``,
-        ``input_at_start_norm``, ``input_at_start`` (an object array of arrays),
-        ``relaxed``, ``active``, every funnel parameter ``p`` with ``p_lo``, ``p_hi``,
-        ``p_lo_closed``, ``p_hi_closed``), then the verdict's (``robustness``,
-        ``robustness_at``, ``funnel_margin``, ``satisfied``, ``left_funnel_at``,
-        ``peak_input``, ``saturated_fraction`` with input limits). When ``check.json``
+        The check's columns first, then the verdict's: their names, types and meaning are
+        :data:`stlagc_cli.outputs.columns.CHECK_COLUMNS` and
+        :data:`~stlagc_cli.outputs.columns.RUN_COLUMNS` (README, "Columns");
+        ``input_at_start`` is an object array of arrays. When ``check.json``
         does not list its agents (``check["agents"] is None``, more than 10,000), this
         table is where every agent's values are.
         """

@@ -297,7 +297,7 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
         check_json = to_json(run_result.check)
         verdict, traj = run_result.verdict, run_result.trajectory()
         if check_json["agents"] is None:
-            from .outputs.agent_columns import check_columns
+            from .outputs.check_columns import check_columns
             from .outputs.results_dir import agent_table, verdict_and_columns
 
             table = (check_columns(run_result.check) if run_result.simulation is None else
@@ -364,7 +364,7 @@ def compile_program(spec: str | Path, target: str | Path, sets: Mapping[str, flo
 def write_check_table(result: CheckResult, path: str | Path) -> Path:
     """Write every agent's check values (``stlagc check --table``) to the Parquet file ``path``.
 
-    The columns are :func:`stlagc_cli.outputs.agent_columns.check_columns`' (README,
+    The columns are :func:`stlagc_cli.outputs.check_columns.check_columns`' (README,
     "agents.parquet"), written all or nothing (``stlagc_cli.atomic``).
 
     Raises
@@ -373,7 +373,7 @@ def write_check_table(result: CheckResult, path: str | Path) -> Path:
         ``file-unwritable`` (a usage error) for a path that cannot be written, ``disk-full``
         when the disk fills up (the command's exit 4); the file is then left as it was.
     """
-    from .outputs.agent_columns import check_columns
+    from .outputs.check_columns import check_columns
     from .outputs.store import write_table
 
     path = Path(path)

@@ -29,7 +29,7 @@ from stlagc_cli.analysis.synthesis import PARAMS
 from stlagc_cli.cli import app
 from stlagc_cli.outputs import check_output
 from stlagc_cli.outputs import store as store_mod
-from stlagc_cli.outputs.agent_columns import check_columns
+from stlagc_cli.outputs.check_columns import check_columns
 from stlagc_cli.outputs.check_output import (_flag, agent_records, empty_intervals, interval_is_empty,
                                              outside_intervals, text, to_json)
 from stlagc_cli.pipeline import check
@@ -160,7 +160,7 @@ def test_above_the_limit_without_a_table_says_how_to_get_one(small_limit):
 def test_above_the_limit_no_per_agent_instance_text_is_built(small_limit, monkeypatch):
     """The per-agent task instances are a Python loop over the agents: not above the limit;
     the rule examples instantiate only their own agent, with the same text."""
-    import stlagc_cli.outputs.agent_columns as columns_mod
+    import stlagc_cli.outputs.check_columns as columns_mod
 
     result = check(SPECS / "rooms.yaml", {"N": 12})
     every = {a["id"]: a["task_instance"] for a in agent_records(result)}

@@ -24,7 +24,7 @@ from tests.helpers.report import open_report
 from stlagc_cli.outputs.store import write_table
 from stlagc_cli.report import build_report, load_results, write_report
 from stlagc_cli.report import report_data
-from stlagc_cli.report.agent_columns import PARAMS, as_float
+from stlagc_cli.report.agents import PARAMS, as_float
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "specs"
@@ -326,7 +326,7 @@ def test_the_report_reads_the_synthesis_parameters():
 def test_strings_encode_lists_arrow_and_nulls():
     import pyarrow as pa
 
-    from stlagc_cli.report.agent_columns import Strings
+    from stlagc_cli.report.agents import Strings
 
     s = Strings.encode(["b", None, "a", "b"])
     assert [s[k] for k in range(4)] == ["b", "", "a", "b"] and s.take(np.array([3, 2])) == ["b", "a"]

@@ -276,7 +276,7 @@ def test_the_bounds_over_every_funnel_hold(rho0, rho_opt, f_max, f_r, width, f_i
 def test_the_predicted_period_reaches_the_report_and_the_agent_table(tmp_path):
     """check --json's max_period, agents.parquet's column and the report's funnel table agree;
     a scenario without a control period has none of them."""
-    from stlagc_cli.outputs.agent_columns import check_columns
+    from stlagc_cli.outputs.check_columns import check_columns
     from stlagc_cli.run import make_report
 
     spec = Path(__file__).resolve().parent.parent / "specs" / "testbed.yaml"

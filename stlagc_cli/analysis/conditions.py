@@ -20,6 +20,7 @@ flat-at-start          Assumption assmprho2 (ii)   d rho_i/d x_i != 0 at x0 (a w
 from __future__ import annotations
 
 import dataclasses
+import enum
 
 import numpy as np
 
@@ -36,12 +37,22 @@ from .predicates import GroupAnalysis
 MAX_LISTED = 10
 
 
+class ConditionStatus(enum.StrEnum):
+    """What a condition of the paper came to (a ``str``: ``check.json`` writes the value)."""
+
+    OK = "ok"                          # it holds
+    VIOLATED = "violated"              # it fails: an error of the check
+    RELAXED = "relaxed"                # it fails by the scenario's documented relaxation (relax_rho_max)
+    WARNING = "warning"                # it may fail: the check says where
+    NOT_APPLICABLE = "not-applicable"  # nothing to check
+
+
 @dataclasses.dataclass(frozen=True)
 class Condition:
     code: str
     label: str
     title: str
-    status: str  # ok | violated | relaxed | not-applicable | warning
+    status: ConditionStatus
     details: str
 
     def to_json(self) -> dict:
@@ -67,7 +78,7 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
     rows: list[Condition] = []
     # Assumption assmp:task -------------------------------------------------------------
     if g.task_cycle is None:
-        rows.append(Condition("task-cycle", "assmp:task", "Task dependency graph is acyclic", "ok",
+        rows.append(Condition("task-cycle", "assmp:task", "Task dependency graph is acyclic", ConditionStatus.OK,
                               f"{plural(len(g.task), 'dependency edge')}, no directed cycle"))
     else:
         cyc = " -> ".join(str(ids[a]) for a in g.task_cycle)
@@ -77,7 +88,7 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
         col.error("task-cycle", f"the task dependency graph has a cycle: {cyc}", span,
                   hint="Assumption assmp:task needs a DAG: agent i's task may read agent j only if j's task does "
                        "not (transitively) read i; rewrite one task of the cycle")
-        rows.append(Condition("task-cycle", "assmp:task", "Task dependency graph is acyclic", "violated",
+        rows.append(Condition("task-cycle", "assmp:task", "Task dependency graph is acyclic", ConditionStatus.VIOLATED,
                               f"cycle {cyc}"))
     # Assumption assump:communication ----------------------------------------------------
     A = plan.layout.n_agents
@@ -86,7 +97,7 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
     missing = g.task[~is_in(key(g.task), key(comm))] if len(g.task) else g.task
     if len(missing) == 0:
         rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
-                              "ok", f"{all_counted(len(g.task), 'dependency', 'has', 'have')} a link "
+                              ConditionStatus.OK, f"{all_counted(len(g.task), 'dependency', 'has', 'have')} a link "
                                     f"({plural(len(comm), 'link')})"))
     else:
         group, _ = plan.task_of_agent()
@@ -98,11 +109,13 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
                                    "'communication' (Assumption assump:communication)")
         more = len(missing) - MAX_LISTED
         rows.append(Condition("missing-link", "assump:communication", "Communication covers task dependencies",
-                              "violated", f"{counted(len(missing), 'dependency', 'has', 'have')} no link" +
+                              ConditionStatus.VIOLATED,
+                              f"{counted(len(missing), 'dependency', 'has', 'have')} no link" +
                               (f" (first {MAX_LISTED} listed)" if more > 0 else "")))
     # Sec. III-A: no coupling inside a cluster --------------------------------------------
     if len(g.intra_cluster_coupling) == 0:
-        rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster", "ok",
+        rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster",
+                              ConditionStatus.OK,
                               f"{plural(g.n_clusters, 'cluster')}; "
                               f"{all_counted(len(g.coupling), 'coupling', 'runs', 'run')} between clusters"))
     else:
@@ -113,13 +126,14 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
                       hint="the paper assumes N_i^a and N_i^c disjoint (Sec. III-A); couple agents of different "
                            "clusters only, or change the tasks so the clusters split")
         rows.append(Condition("coupling-in-cluster", "subsec:task", "No dynamical coupling inside a cluster",
-                              "violated", f"{plural(len(g.intra_cluster_coupling), 'coupling')} inside clusters"))
+                              ConditionStatus.VIOLATED,
+                              f"{plural(len(g.intra_cluster_coupling), 'coupling')} inside clusters"))
     # Cluster interconnection graph: which theorem ------------------------------------------
     if g.cluster_cycle is None:
         th = Theorem("thm:main_dag", "weak",
                      "the cluster interconnection graph is acyclic: Theorem thm:main_dag applies and weak "
                      "satisfaction of the local contracts suffices")
-        rows.append(Condition("cluster-graph", "thm:main_dag", "Cluster interconnection graph", "ok",
+        rows.append(Condition("cluster-graph", "thm:main_dag", "Cluster interconnection graph", ConditionStatus.OK,
                               f"acyclic ({plural(len(g.cluster_edges), 'edge')} between "
                               f"{plural(g.n_clusters, 'cluster')})"))
     else:
@@ -127,9 +141,9 @@ def check_graphs(plan: Plan, g: Graphs, col: Collector) -> tuple[list[Condition]
         th = Theorem("thm:main", "uniform strong",
                      f"the cluster interconnection graph is cyclic ({cyc}): Theorem thm:main applies and needs "
                      "uniform strong satisfaction, which the controller of Theorem theorem provides")
-        rows.append(Condition("cluster-graph", "thm:main", "Cluster interconnection graph", "ok",
+        rows.append(Condition("cluster-graph", "thm:main", "Cluster interconnection graph", ConditionStatus.OK,
                               f"cyclic: {cyc}; uniform strong satisfaction required"))
-    if any(r.status == "violated" for r in rows):
+    if any(r.status == ConditionStatus.VIOLATED for r in rows):
         th = Theorem(None, None, "the scenario violates a graph condition; no theorem of the paper applies")
     return rows, th
 
@@ -191,7 +205,7 @@ def check_inputs(plan: Plan, col: Collector) -> Condition:
                       hint=f"Assumption assmp:lipschitz needs g(x) g(x)^T > 0 (full row rank, m >= n); for this "
                            f"model it fails {fam.model.singular_where()}" + short)
         worst.append(float(lam.min()) if lam.size else np.inf)
-    status = "violated" if any(w <= 1e-10 for w in worst) else "ok"
+    status = ConditionStatus.VIOLATED if any(w <= 1e-10 for w in worst) else ConditionStatus.OK
     return Condition("singular-input", "assmp:lipschitz", "g g^T positive definite", status,
                      f"smallest eigenvalue of g g^T at x0: {min(worst) if worst else float('nan'):.4g}")
 
@@ -235,12 +249,14 @@ def check_predicates(plan: Plan, analyses: list[GroupAnalysis], col: Collector) 
                              "both states shift together; boundedness then relies on the cluster's other tasks, "
                              "or conjoin norm(...) <= C as the paper's remark suggests")
     rows.append(Condition("non-concave", "assmprho1", "Predicates are concave (i)",
-                          "violated" if n_bad else "ok", f"{plural(n_bad, 'non-concave predicate')}"))
+                          ConditionStatus.VIOLATED if n_bad else ConditionStatus.OK,
+                          f"{plural(n_bad, 'non-concave predicate')}"))
     rows.append(Condition("ill-posed", "assmprho1", "Predicates are well posed (ii)",
-                          "warning" if n_ill else "ok",
+                          ConditionStatus.WARNING if n_ill else ConditionStatus.OK,
                           f"{plural(n_ill, 'task')} with unbounded super-level sets" if n_ill
                           else "all super-level sets bounded"))
-    rows.append(Condition("unsatisfiable", "assmprho2", "rho_opt > 0", "violated" if n_unsat else "ok",
+    rows.append(Condition("unsatisfiable", "assmprho2", "rho_opt > 0",
+                          ConditionStatus.VIOLATED if n_unsat else ConditionStatus.OK,
                           f"{plural(n_unsat, 'unsatisfiable task')}" if n_unsat else "every task is satisfiable"))
     return rows
 
@@ -291,10 +307,10 @@ def check_own_gradient(plan: Plan, col: Collector, failed: np.ndarray | None = N
                              "the agents off the kink")
     title = "Each task's robustness moves with its own state (ii)"
     if n_unused:
-        return Condition("own-state-unused", "assmprho2", title, "violated",
+        return Condition("own-state-unused", "assmprho2", title, ConditionStatus.VIOLATED,
                          f"{n_unused} tasks do not read their agent's state")
     if n_flat:
-        return Condition("flat-at-start", "assmprho2", title, "warning",
+        return Condition("flat-at-start", "assmprho2", title, ConditionStatus.WARNING,
                          f"d rho_i/d x_i = 0 at x0 for {n_flat} agents ({n_kink} on a kink)")
-    return Condition("own-state-unused", "assmprho2", title, "ok",
+    return Condition("own-state-unused", "assmprho2", title, ConditionStatus.OK,
                      "every task reads its agent's state, with a nonzero gradient at x0")

@@ -29,7 +29,7 @@ from ..compiler.dynamics import ExpressionModel
 from ..compiler.plan import Plan
 from ..diagnostics import Collector
 from ..expr.lowered import Leaf
-from .conditions import Condition
+from .conditions import Condition, ConditionStatus
 from .own_gradient import own_columns
 from .psi_robustness import literal_values
 from .synthesis import Funnels
@@ -207,14 +207,15 @@ def check_input_region(plan: Plan, funnels: Funnels, col: Collector) -> Conditio
                          "funnel override) narrows the region, or the task or the model must change")
     title = "g g^T positive definite on the funnels' region"
     if constant:
-        return Condition("singular-input-region", "assmp:lipschitz", title, "ok",
+        return Condition("singular-input-region", "assmp:lipschitz", title, ConditionStatus.OK,
                          "g g^T does not depend on the state: the check at x0 covers the whole region")
     why = [f"{n} agents {text}" for n, text in ((n_relative, "whose tasks bound only differences with other "
                                                  "agents' states"), (n_far, "whose regions are unbounded")) if n]
     sampled = f" ({n_sampled} with several state components, sampled on rays from x0)" if n_sampled else ""
     unknown = f"; not computable for {'; '.join(why)}" if why else ""
     if n_bad:
-        return Condition("singular-input-region", "assmp:lipschitz", title, "warning",
+        return Condition("singular-input-region", "assmp:lipschitz", title, ConditionStatus.WARNING,
                          f"{n_bad} of {n_checked} bounded funnel regions{sampled} reach a singular g{unknown}")
-    return Condition("singular-input-region", "assmp:lipschitz", title, "ok" if n_checked else "not-applicable",
+    return Condition("singular-input-region", "assmp:lipschitz", title,
+                     ConditionStatus.OK if n_checked else ConditionStatus.NOT_APPLICABLE,
                      f"no singular g in the {n_checked} bounded funnel regions{sampled}{unknown}")

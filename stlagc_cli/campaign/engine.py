@@ -29,6 +29,8 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from ..atomic import write_atomic
+from ..json_numbers import NonFinite, json_number
+from ..outputs.columns import SAMPLE_COLUMNS, names
 from .sample import Context, run_sample
 
 BATCHES = "batches"
@@ -86,12 +88,26 @@ def done_batches(directory: Path) -> set[int]:
 
 
 def write_rows(path: Path, rows: list[dict]) -> None:
-    """Rows as one Parquet file, atomically."""
+    """Sample rows as one Parquet file, atomically, with the columns of :func:`sample_schema`."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pylist(rows)
+    table = pa.Table.from_pylist(rows, schema=sample_schema(rows[0]))
     write_atomic(path, lambda f: pq.write_table(table, f))
+
+
+def sample_schema(row: dict):
+    """The ``pyarrow.Schema`` of a table of sample rows like ``row``: the columns
+    :data:`~stlagc_cli.outputs.columns.SAMPLE_COLUMNS`, then one ``double`` per sampled
+    dimension (the row's other keys, in its order)."""
+    import pyarrow as pa
+
+    fixed = names(SAMPLE_COLUMNS)
+    missing = [k for k in fixed if k not in row]
+    if missing:
+        raise KeyError(f"a sample row without the columns {missing} (outputs/columns.py SAMPLE_COLUMNS)")
+    return pa.schema([pa.field(c.name, c.arrow_type()) for c in SAMPLE_COLUMNS]
+                     + [pa.field(k, pa.float64()) for k in row if k not in fixed])
 
 
 def read_rows(paths: Iterable[Path]):
@@ -266,8 +282,9 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
             write_rows(directory / FALSIFY, candidates)
         best = found.pop("best")
         falsification = {**found, "best_sample": None if best is None else int(best["sample"]),
-                         "best_objective": _finite(found["best_objective"]),
-                         "curve": [_finite(v) for v in found["curve"]]}  # a refused candidate scores inf
+                         "best_objective": json_number(found["best_objective"], NonFinite.NULL),
+                         # a refused candidate scores inf: null
+                         "curve": [json_number(v, NonFinite.NULL) for v in found["curve"]]}
     _write_worst(directory, ctx, table.to_pylist() + candidates)
     return write_summary(directory, ctx, table, falsification, bracket)
 
@@ -275,15 +292,8 @@ def run_campaign(ctx: Context, directory: str | Path, *, scheduler: str | None =
 FALSIFY, WORST = "falsify.parquet", "worst.yaml"
 
 
-def _finite(v) -> float | None:
-    return float(v) if v is not None and math.isfinite(v) else None
-
-
 def _empty_table(ctx: Context):
-    import pyarrow as pa
-
-    schema = pa.Table.from_pylist([run_sample(ctx, 0)]).schema
-    return schema.empty_table()
+    return sample_schema(run_sample(ctx, 0)).empty_table()
 
 
 def _worst_values(ctx: Context, directory: Path, n_batches: int):

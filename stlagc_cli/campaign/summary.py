@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_atomic
+from ..json_numbers import NonFinite, json_number
 
 Z95 = 1.959963984540054  # the 97.5 % quantile of the standard normal
 
@@ -34,11 +35,6 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
     return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def _num(v):
-    v = float(v)
-    return v if math.isfinite(v) else None
 
 
 def reproduce(source: str, sample: int) -> str:
@@ -67,10 +63,10 @@ def summarise(table, source: str, dimensions: list[str], worst: int = 10) -> dic
     order = np.argsort(np.where(np.isnan(rob), -np.inf, rob), kind="stable")[:worst]
     worst_rows = []
     for k in order.tolist():
-        worst_rows.append({"sample": int(cols["sample"][k]), "min_robustness": _num(rob[k]),
+        worst_rows.append({"sample": int(cols["sample"][k]), "min_robustness": json_number(rob[k], NonFinite.NULL),
                            "agent": int(cols["min_robustness_agent"][k]), "satisfied": bool(ok[k]),
                            "inside_domain": bool(inside[k]), "message": cols["message"][k],
-                           "values": {d: _num(cols[d][k]) for d in dimensions},
+                           "values": {d: json_number(cols[d][k], NonFinite.NULL) for d in dimensions},
                            "reproduce": reproduce(source, int(cols["sample"][k]))})
     vi = int((inside & ~ok).sum())
     in_lo, in_hi = wilson_interval(int((ok & inside).sum()), int(inside.sum()))
@@ -82,7 +78,7 @@ def summarise(table, source: str, dimensions: list[str], worst: int = 10) -> dic
         "confidence_95_inside_domain": [in_lo, in_hi],
         "violations_inside_domain": vi,
         "alarm": _alarm(cols, inside & ~ok, source) if vi else None,
-        "min_robustness": _num(np.nanmin(rob)) if np.isfinite(rob).any() else None,
+        "min_robustness": json_number(np.nanmin(rob), NonFinite.NULL) if np.isfinite(rob).any() else None,
         "worst": worst_rows,
         "wall_time_s": float(np.sum(cols["wall_time_s"])),
     }

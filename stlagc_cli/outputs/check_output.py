@@ -9,7 +9,7 @@ input at t = 0+) and the full record of its first and last agent. The per-agent 
 (``agents``, ``funnels``, the graphs' edges, ``clusters``, ``contracts.agents``) are there
 up to :data:`CHECK_AGENTS_LISTED` agents, unchanged from format 1; beyond it they are null
 and every agent's values are in the Parquet table of ``check --table`` or a results
-directory's ``agents.parquet`` (``stlagc_cli.outputs.agent_columns``).
+directory's ``agents.parquet`` (``stlagc_cli.outputs.check_columns``).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..diagnostics import Diagnostic, Severity, render_all
+from ..json_numbers import json_number, json_numbers
 from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
 from ..compiler.task_instances import group_instances, task_instances
@@ -39,26 +40,6 @@ CHECK_FORMAT = "stlagc check 2"
 TABLE_HINT = ("agents not listed (more than the check document lists): every agent's values are in the table of "
               "'stlagc check SPEC --table FILE.parquet', or agents.parquet of a results directory")
 LARGEST_INPUTS_LISTED = 3  # the text summary's "inputs at t = 0+" lines
-
-
-def _num(v) -> float | str | None:
-    """A JSON value for a float: NaN is ``null``; JSON has no infinity, so an unbounded
-    value (an interval's open end, the robustness of ``true``) is the string "inf"/"-inf"."""
-    v = float(v)
-    if math.isnan(v):
-        return None
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return v
-
-
-def _nums(values) -> list:
-    """:func:`_num` of every element of a 1-D array, the finite ones in one ``tolist``."""
-    a = np.asarray(values, dtype=float)
-    out = a.tolist()
-    for k in np.flatnonzero(~np.isfinite(a)).tolist():
-        out[k] = _num(out[k])
-    return out
 
 
 def agent_records(result: CheckResult, agents: Sequence[int] | np.ndarray | None = None) -> list[dict]:
@@ -89,7 +70,7 @@ def agent_records(result: CheckResult, agents: Sequence[int] | np.ndarray | None
                "task_instance": instances.get(a),
                "cluster": int(result.graphs.cluster_of[a]), "planar": planar,
                # u(x0, 0+) of eq. controller, unsaturated (policy/initial_inputs.py); null without valid funnels
-               "input_at_start": None if u0 is None else [_num(v) for v in u0[u_slices[a, 0]:u_slices[a, 1]]]}
+               "input_at_start": None if u0 is None else [json_number(v) for v in u0[u_slices[a, 0]:u_slices[a, 1]]]}
         if planar and pos_comp is not None:  # (planar: a position component)
             c0 = int(slices[a, 0]) + pos_comp.offset
             rec["position"] = [c0, c0 + 1]
@@ -127,7 +108,7 @@ def funnel_records(result: CheckResult, agents: Sequence[int] | np.ndarray | Non
         # one gather and one tolist per column: indexing numpy element by element costs
         # ~30 scalar reads per agent (a 1000-room check.json spent 0.06 s here)
         picked = np.asarray(values)[chosen]
-        return _nums(picked) if convert is None else [convert(v) for v in picked.tolist()]
+        return json_numbers(picked) if convert is None else [convert(v) for v in picked.tolist()]
 
     values = {p: column(f.values[p]) for p in PARAMS}
     bounds = {p: (column(f.lo[p]), column(f.hi[p]), column(f.lo_closed[p], bool), column(f.hi_closed[p], bool))
@@ -187,7 +168,7 @@ def to_json(result: CheckResult, *, table: str | None = None, limit: int | None 
     return {
         "format": CHECK_FORMAT,
         "scenario": {"name": plan.name, "file": plan.file, "description": plan.description},
-        "parameters": {k: _num(v) for k, v in plan.parameters.items()},
+        "parameters": {k: json_number(v) for k, v in plan.parameters.items()},
         "options": plan.options.model_dump(),
         "agents": agent_records(result) if listed else None,
         "graphs": {"task": as_ids(g.task), "communication": as_ids(g.communication), "coupling": as_ids(g.coupling)},
@@ -243,7 +224,7 @@ def outside_intervals(f: Funnels, name: str) -> np.ndarray:
 def _range(values: np.ndarray) -> dict:
     """``{"min", "max"}`` of ``values`` ignoring NaN; nulls when none is a number."""
     v = values[~np.isnan(values)]
-    return {"min": _num(v.min()), "max": _num(v.max())} if len(v) else {"min": None, "max": None}
+    return {"min": json_number(v.min()), "max": json_number(v.max())} if len(v) else {"min": None, "max": None}
 
 
 def task_rule_records(result: CheckResult) -> list[dict]:
@@ -269,7 +250,7 @@ def task_rule_records(result: CheckResult) -> list[dict]:
         largest = None
         if norms is not None and len(members):
             j = members[int(np.argmax(np.where(np.isnan(norms[members]), np.inf, norms[members])))]
-            largest = {"max_norm": _num(norms[j]), "agent": int(ids[j])}
+            largest = {"max_norm": json_number(norms[j]), "agent": int(ids[j])}
         out.append({"index": k, "family": t.family, "text": t.text, "ids": [int(t.ids[0]), int(t.ids[-1])],
                     "count": t.size, "kind": KIND_NAMES[t.kind], "line": t.span.line,
                     "rho_opt_method": an.rho_opt_method, "funnels": funnels, "input_at_start": largest,
@@ -298,8 +279,8 @@ def _largest_input_record(result: CheckResult) -> dict | None:
     a, norm = top[0]
     policy = result.plan.options.funnel
     met = not over_bound(input_norms(result.plan.layout, u0), policy.max_initial_input).any()
-    return {"max_norm": _num(norm), "agent": int(result.plan.layout.agent_ids()[a]), "policy": policy.policy,
-            "max_initial_input": _num(policy.max_initial_input), "max_initial_input_met": met}
+    return {"max_norm": json_number(norm), "agent": int(result.plan.layout.agent_ids()[a]), "policy": policy.policy,
+            "max_initial_input": json_number(policy.max_initial_input), "max_initial_input_met": met}
 
 
 def _inputs_text(result: CheckResult) -> list[str]:

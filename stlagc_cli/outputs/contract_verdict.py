@@ -20,7 +20,7 @@ import numpy as np
 
 from ..analysis.contracts import Contracts, monitor_contracts
 from ..monitor.blame import UNEXPLAINED, AgentCauses, Blame
-from .check_output import _num
+from ..json_numbers import NonFinite, json_number
 
 MAX_LISTED = 1000  # violations and broken guarantees written out; the counts cover all
 LINES_SHOWN = 3  # violations shown in the text summary
@@ -38,17 +38,13 @@ def exit_times(agent_ids: np.ndarray, left_funnel) -> np.ndarray:
     return out
 
 
-def _num_or_none(v: float) -> float | None:
-    return float(v) if np.isfinite(v) else None
-
-
 def _root(contracts: Contracts, blame: Blame, r: int) -> dict:
     """The root ``r`` of a chain and its cause (ledger code, ``cluster-mate`` or ``unexplained``)."""
     why = blame.causes
     mate = int(why.mate[r])
     return {"agent": int(contracts.agent_ids[r]), "broken_at": float(blame.broken[r]), "cause": str(why.code[r]),
             "label": str(why.label[r]), "mate": None if mate < 0 else int(contracts.agent_ids[mate]),
-            "cause_at": _num_or_none(why.at[r])}
+            "cause_at": json_number(why.at[r], NonFinite.NULL)}
 
 
 def _link(contracts: Contracts, blame: Blame, a: int) -> dict:
@@ -92,7 +88,7 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
         violated = np.flatnonzero(robustness <= 0)
     violations = []
     for a in violated[:MAX_LISTED].tolist():
-        rec: dict[str, object] = {"agent": int(ids[a]), "robustness": _num(robustness[a])}
+        rec: dict[str, object] = {"agent": int(ids[a]), "robustness": json_number(robustness[a])}
         if np.isfinite(blame.broken[a]):
             chain = blame.chain(a)
             rec |= {"guarantee_broken_at": float(blame.broken[a]),

@@ -17,7 +17,7 @@ last, so an interrupted run never leaves a directory that looks complete.
 
 The trajectory goes to ``trajectory.zarr`` (``stlagc_cli.outputs.store``; which arrays and
 agents, ``--save``: ``stlagc_cli.outputs.save``), every agent's check columns
-(``stlagc_cli.outputs.agent_columns``) and verdict row to ``agents.parquet``;
+(``stlagc_cli.outputs.check_columns``) and verdict row to ``agents.parquet``;
 ``verdict.json`` lists the agents up to :data:`VERDICT_AGENTS` of them, beyond that the
 worst :data:`VERDICT_AGENTS` (the table has them all), and ``check.json`` lists them up
 to the same limit (``check_output.CHECK_AGENTS_LISTED``), beyond it none.
@@ -35,9 +35,11 @@ from ..monitor.refine import Refinement, refine_robustness
 from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..atomic import write_atomic
+from ..json_numbers import json_number
 from ..compiler.layout import input_norms
+from .columns import RUN_COLUMNS
 from .ledger import hypotheses_ledger
-from .check_output import CHECK_AGENTS_LISTED, _num, to_json
+from .check_output import CHECK_AGENTS_LISTED, to_json
 from .contract_verdict import add_contracts, blame_lines
 
 from .save import SaveSpec, saved_columns, select_agents
@@ -103,12 +105,12 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
                  "STL monitor" for f in ledger.failed if f.code != "no-theorem"]
     summary = {
         "satisfied": int(satisfied.sum()), "total": int(L.n_agents), "all_satisfied": bool(satisfied.all()),
-        "min_robustness": _num(finite[worst]) if worst is not None else None,
+        "min_robustness": json_number(finite[worst]) if worst is not None else None,
         "min_robustness_agent": int(ids[worst]) if worst is not None else None,
         "unverified": int(unverified.sum()),
-        "min_funnel_margin": _num(np.nanmin(margin)) if np.isfinite(margin).any() else None,
+        "min_funnel_margin": json_number(np.nanmin(margin)) if np.isfinite(margin).any() else None,
         "solver": sim.stats, "horizon": sim.horizon, "samples": int(len(sim.t)),
-        "end_time": _num(sim.t[-1]) if len(sim.t) else None,
+        "end_time": json_number(sim.t[-1]) if len(sim.t) else None,
         "verification": {"semantics": refined.semantics,
                          "resolution": sim.stats.get("resolution"), "message": rob.message},
         "robustness_refinement": refinement_summary(refined, ids),
@@ -133,7 +135,7 @@ def refinement_summary(refined: Refinement, ids: np.ndarray) -> dict:
     rounds (``stlagc_cli.monitor.refine``)."""
     diff = refined.difference
     top = int(np.argmax(diff)) if diff.size else None
-    return {"tolerance": refined.tolerance, "largest_difference": _num(diff[top]) if top is not None else 0.0,
+    return {"tolerance": refined.tolerance, "largest_difference": json_number(diff[top]) if top is not None else 0.0,
             "agent": int(ids[top]) if top is not None and diff[top] > 0 else None,
             "agents_refined": int(refined.refined.sum()), "points_added": int(refined.points_added),
             "rounds": int(refined.rounds), "converged": bool(refined.converged),
@@ -151,27 +153,26 @@ def listed_agents(robustness: np.ndarray, limit: int | None) -> np.ndarray:
 
 
 def agent_records(result: CheckResult, columns: dict[str, np.ndarray], listed: np.ndarray) -> list[dict]:
-    """The verdict's entry of each agent ``listed`` (indices, in order)."""
+    """The verdict's entry of each agent ``listed`` (indices, in order): who it is, then every
+    :data:`~stlagc_cli.outputs.columns.RUN_COLUMNS` the run has, each by its column's JSON
+    rule, with the agent's level ``r``, funnel and relaxation after ``funnel_margin`` (the
+    layout of the format)."""
     plan, f = result.plan, result.funnels
     L = plan.layout
     ids, slices = L.agent_ids(), L.agent_slices()
     group, _ = plan.task_of_agent()
     family_of = np.repeat(np.arange(len(L.families)), [fam.count for fam in L.families])
     names = [fam.state_names() for fam in L.families]
-    extra = [k for k in ("peak_input", "saturated_fraction") if k in columns]
+    present = [c for c in RUN_COLUMNS if c.name in columns]
     out = []
     for a in listed.tolist():
-        left = columns["left_funnel_at"][a]
         rec = {"id": int(ids[a]), "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
-               "state": names[family_of[a]], "slice": [int(slices[a, 0]), int(slices[a, 1])],
-               "robustness": _num(columns["robustness"][a]),
-               "robustness_sampled": _num(columns["robustness_sampled"][a]),
-               "robustness_at": _num(columns["robustness_at"][a]),
-               "funnel_margin": _num(columns["funnel_margin"][a]), "r": _num(f.values["r"][a]),
-               "funnel": f.record(a) if f.active[a] else None, "relaxed": bool(f.relaxed[a]),
-               "satisfied": bool(columns["satisfied"][a]), "left_funnel_at": None if np.isnan(left) else float(left)}
-        for k in extra:
-            rec[k] = _num(columns[k][a])
+               "state": names[family_of[a]], "slice": [int(slices[a, 0]), int(slices[a, 1])]}
+        for c in present:
+            rec[c.name] = c.to_json(columns[c.name][a])
+            if c.name == "funnel_margin":
+                rec |= {"r": json_number(f.values["r"][a]), "funnel": f.record(a) if f.active[a] else None,
+                        "relaxed": bool(f.relaxed[a])}
         out.append(rec)
     return out
 
@@ -195,7 +196,7 @@ def _input_summary(verdict: dict, plan, peak: np.ndarray, frac: np.ndarray | Non
     say the rest)."""
     finite = np.isfinite(peak)
     top = int(np.argmax(np.where(finite, peak, -np.inf))) if finite.any() else None
-    verdict["summary"]["max_peak_input"] = _num(peak[top]) if top is not None else None
+    verdict["summary"]["max_peak_input"] = json_number(peak[top]) if top is not None else None
     verdict["summary"]["max_peak_input_agent"] = int(plan.layout.agent_ids()[top]) if top is not None else None
     if frac is None:
         return
@@ -388,21 +389,13 @@ def store_arrays(result: CheckResult, sim: SimulationResult, save: SaveSpec, kep
 
 def agent_table(result: CheckResult, columns: dict[str, np.ndarray]) -> dict[str, object]:
     """The columns of ``agents.parquet``: one row per agent, the check's columns
-    (:func:`~stlagc_cli.outputs.agent_columns.check_columns`: ids, task rule, cluster,
-    funnel parameters with their intervals, inputs at t = 0+) then the verdict's
-    ``columns`` (:func:`verdict_and_columns`): ``robustness`` (refined), ``robustness_sampled``, ``robustness_at``,
-    ``funnel_margin``, ``satisfied``, ``left_funnel_at``, ``peak_input`` and, with input
-    limits, ``saturated_fraction`` (NaN: null)."""
-    from .agent_columns import check_columns
+    (:func:`~stlagc_cli.outputs.check_columns.check_columns`,
+    :data:`~stlagc_cli.outputs.columns.CHECK_COLUMNS`) then the verdict's ``columns``
+    (:func:`verdict_and_columns`, :data:`~stlagc_cli.outputs.columns.RUN_COLUMNS`; NaN: null)."""
+    from .check_columns import check_columns, in_schema_order
 
     cols = check_columns(result)
-    cols.update({"robustness": columns["robustness"], "robustness_sampled": columns["robustness_sampled"],
-                 "robustness_at": columns["robustness_at"],
-                 "funnel_margin": columns["funnel_margin"], "satisfied": np.asarray(columns["satisfied"], bool),
-                 "left_funnel_at": columns["left_funnel_at"]})
-    for key in ("peak_input", "saturated_fraction"):
-        if key in columns:
-            cols[key] = columns[key]
+    cols.update(in_schema_order(columns, RUN_COLUMNS))
     return cols
 
 

@@ -20,7 +20,6 @@ from ..results import bad_results_file, load_directory  # the results reader own
 
 CHECK, VERDICT, TRAJECTORY, STORE = "check.json", "verdict.json", "trajectory.npz", "trajectory.zarr"
 TABLE = "agents.parquet"
-STRING_COLUMNS = ("family", "task")  # read dictionary-encoded: 10^6 rows, a few distinct texts
 
 
 class CheckDocument(dict):
@@ -32,24 +31,27 @@ class CheckDocument(dict):
 
 def read_agent_table(path: str | Path) -> dict[str, object]:
     """The columns of ``agents.parquet`` the report reads: numpy arrays, and the string
-    columns as :class:`~stlagc_cli.report.agent_columns.Strings` (dictionary-encoded, no
+    columns as :class:`~stlagc_cli.report.agents.Strings` (dictionary-encoded, no
     Python string per row). Raises ``KeyError`` for a missing column, pyarrow's errors for
     a file that is not Parquet."""
     import pyarrow.parquet as pq
 
-    from .agent_columns import TABLE_REQUIRED, Strings
+    from ..outputs.columns import CHECK_COLUMNS, RUN_COLUMNS, column
+    from .agents import TABLE_OPTIONAL, TABLE_REQUIRED, VERDICT_COLUMNS, VERDICT_OPTIONAL, Strings
 
     schema = pq.read_schema(path)
     missing = [k for k in TABLE_REQUIRED if k not in schema.names]
     if missing:
         raise KeyError(missing[0])
-    wanted = [k for k in schema.names if k in TABLE_REQUIRED or k in
-              ("robustness", "funnel_margin", "satisfied", "left_funnel_at", "peak_input", "max_period")]
-    table = pq.read_table(path, columns=wanted, read_dictionary=[k for k in STRING_COLUMNS if k in wanted])
+    read = set(TABLE_REQUIRED + TABLE_OPTIONAL + VERDICT_COLUMNS + VERDICT_OPTIONAL)
+    wanted = [k for k in schema.names if k in read]
+    # the text columns read dictionary-encoded: 10^6 rows, a few distinct texts
+    texts = [k for k in wanted if column(CHECK_COLUMNS + RUN_COLUMNS, k).dtype == "string"]
+    table = pq.read_table(path, columns=wanted, read_dictionary=texts)
     out: dict[str, object] = {}
     for name in wanted:
         col = table.column(name)
-        out[name] = Strings.from_arrow(col) if name in STRING_COLUMNS else col.to_numpy()
+        out[name] = Strings.from_arrow(col) if name in texts else col.to_numpy()
     return out
 
 

@@ -1,5 +1,5 @@
 """The report's view of its inputs: ``check`` (+ optional ``verdict`` and trajectory),
-its agents as columns (:mod:`.agent_columns`: from the lists of a listed ``check.json``, or
+its agents as columns (:mod:`.agents`: from the lists of a listed ``check.json``, or
 from ``agents.parquet`` above ``CHECK_AGENTS_LISTED`` agents), with the focus agents and the
 rows of the tables chosen.
 
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..diagnostics import UsageError, error
-from .agent_columns import AgentColumns, FamilyFacts, as_float, from_lists, from_table, lookup_rows
+from .agents import AgentColumns, FamilyFacts, as_float, from_lists, from_table, lookup_rows
 
 DEFAULT_WORST = 4     # plotted by default: this many worst by robustness, and as many by funnel margin
 ALL_PLOTTED_MAX = 12  # up to this many agents, every agent is plotted

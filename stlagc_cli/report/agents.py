@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-PARAMS = ("t_star", "rho_max", "r", "gamma_0", "gamma_inf", "l")  # analysis.synthesis.PARAMS, in its order
+from ..outputs.columns import CHECK_COLUMNS, FUNNEL_PARAMETERS as PARAMS, RUN_COLUMNS, names, pick
+
 UNSET = -1  # satisfied: unknown (an agent the verdict does not list); cluster: none
 
 
@@ -296,9 +297,13 @@ def from_lists(check: Mapping, verdict: Mapping | None) -> AgentColumns:
 
 
 # ---------------------------------------------------------------- from agents.parquet
-TABLE_REQUIRED = ("id", "family", "task", "cluster", "slice_start", "active", "relaxed", "rho0", "rho_opt",
-                  *(p + s for p in PARAMS for s in ("", "_lo", "_hi", "_lo_closed", "_hi_closed")))
-VERDICT_COLUMNS = ("robustness", "funnel_margin", "satisfied", "left_funnel_at")
+# The columns of agents.parquet (outputs/columns.py) the report reads; ``pick`` refuses a name nobody writes.
+TABLE_REQUIRED = names(pick(CHECK_COLUMNS, "id", "family", "task", "cluster", "slice_start", "active", "relaxed",
+                            "rho0", "rho_opt",
+                            *(p + s for p in PARAMS for s in ("", "_lo", "_hi", "_lo_closed", "_hi_closed"))))
+TABLE_OPTIONAL = names(pick(CHECK_COLUMNS, "max_period"))  # read when the table has it
+VERDICT_COLUMNS = names(pick(RUN_COLUMNS, "robustness", "funnel_margin", "satisfied", "left_funnel_at"))
+VERDICT_OPTIONAL = names(pick(RUN_COLUMNS, "peak_input"))  # verdicts before issue 9 have none
 
 
 def _strings(col) -> Strings:

@@ -1,32 +1,9 @@
 """Every agent's check values as columns: the table ``stlagc check --table FILE.parquet``
 writes and the first columns of a results directory's ``agents.parquet``.
 
-One row per agent, in layout order (that of ``check.json``'s ``agents`` when it lists them):
-
-==============================  ============  ===========================================================
-column                          type          what
-==============================  ============  ===========================================================
-``id``                          int64         the agent's id
-``family``                      string        its family
-``task_rule``                   int32         index into ``check.json``'s ``tasks`` (-1: no task)
-``task``                        string        the rule as written (null: no task)
-``task_instance``               string        the rule instantiated for the agent (``|T[3] - T[5]| <= 2``);
-                                              only up to ``CHECK_AGENTS_LISTED`` agents (absent beyond)
-``cluster``                     int32         0-based index of its dependency cluster
-``slice_start``, ``slice_stop`` int64         its state columns ``[start, stop)``
-``rho0``                        float64       rho(x0) of the smooth psi the controller tracks
-``rho0_exact``                  float64       rho(x0) with the exact (min/max) semantics
-``rho_opt``                     float64       the largest robustness psi can reach
-``input_at_start_norm``         float64       ``|u_i(x0, 0+)|`` of eq. ``controller`` (NaN: not computed)
-``input_at_start``              list<double>  the input components ``u_i(x0, 0+)`` (null: not computed)
-``relaxed``, ``active``         bool          relaxation of eq. ``para:rhomax`` used; has a funnel
-``<p>``                         float64       each funnel parameter (``t_star``, ``rho_max``, ``r``,
-                                              ``gamma_0``, ``gamma_inf``, ``l``)
-``<p>_lo``, ``<p>_hi``          float64       its interval's ends (eqs. ``funnelpara1``-``funnelpara2``)
-``<p>_lo_closed``, ``<p>_hi_closed``  bool    whether each end belongs to the interval
-``max_period``                  float64       with a control period: the slowest period the funnel
-                                              tolerates (``analysis/sampled_funnels``); absent without
-==============================  ============  ===========================================================
+One row per agent, in layout order (that of ``check.json``'s ``agents`` when it lists them).
+The columns, their types, units and meaning are :data:`stlagc_cli.outputs.columns.CHECK_COLUMNS`
+(README, "Columns"); this module computes them, in that order.
 
 The funnel values and ``rho0``, ``rho0_exact``, ``rho_opt`` are NaN for an agent without a
 funnel (``active`` false), as ``check.json`` lists no ``funnels`` entry for it; an infinite
@@ -45,12 +22,13 @@ from ..analysis.synthesis import PARAMS
 from ..compiler.task_instances import task_instances
 from ..pipeline import CheckResult
 from . import check_output
+from .columns import CHECK_COLUMNS, names
 
-__all__ = ["check_columns"]
+__all__ = ["check_columns", "in_schema_order"]
 
 
 def check_columns(result: CheckResult, limit: int | None = None) -> dict[str, object]:
-    """The check's per-agent columns (module docstring), one row per agent.
+    """The check's per-agent columns (:data:`~stlagc_cli.outputs.columns.CHECK_COLUMNS`), one row per agent.
 
     Parameters
     ----------
@@ -102,7 +80,16 @@ def check_columns(result: CheckResult, limit: int | None = None) -> dict[str, ob
         cols[p + "_lo"], cols[p + "_hi"] = np.asarray(f.lo[p], float), np.asarray(f.hi[p], float)
         cols[p + "_lo_closed"] = np.asarray(f.lo_closed[p], bool)
         cols[p + "_hi_closed"] = np.asarray(f.hi_closed[p], bool)
-    return cols
+    return in_schema_order(cols, CHECK_COLUMNS)
+
+
+def in_schema_order(cols: dict[str, object], schema) -> dict[str, object]:
+    """``cols`` in the order of the columns ``schema``; a column the schema does not define is
+    an error (its entry in :mod:`stlagc_cli.outputs.columns` is missing)."""
+    unknown = set(cols) - set(names(schema))
+    if unknown:
+        raise KeyError(f"columns not in the schema (outputs/columns.py): {sorted(unknown)}")
+    return {c.name: cols[c.name] for c in schema if c.name in cols}
 
 
 def _input_lists(u: np.ndarray, slices: np.ndarray):
