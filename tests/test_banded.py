@@ -80,7 +80,7 @@ def test_a_large_run_uses_the_band_and_satisfies_the_same_tasks(monkeypatch):
     monkeypatch.setattr(integ, "BANDED_MIN_STATES", 10)
     monkeypatch.setattr(integ.BandedLU, "factor", spy)
     banded = integ.simulate(result.plan, result.funnels)
-    assert factored and all(factored) and len(factored) == banded.stats["lu_decompositions"]
+    assert factored and all(factored) and len(factored) == banded.stats.lu_decompositions
     assert banded.success and superlu.success
     from stlagc_cli.outputs.results_dir import make_verdict
 

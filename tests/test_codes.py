@@ -288,7 +288,8 @@ def _deploy_codes(which: str) -> set[str]:
         return set()
     result = pipeline.check(ROOT / "tests" / "data" / "ledger_sampled.yaml")
     sim = simulate(result.plan, result.funnels)
-    sim = dataclasses.replace(sim, stats=dict(sim.stats, deployed={"mode": "lockstep", "gone": [(1, 0.5)]}))
+    sim = dataclasses.replace(sim, stats=dataclasses.replace(sim.stats,
+                                                             deployed={"mode": "lockstep", "gone": [(1, 0.5)]}))
     ledger = hypotheses_ledger(result, sim)
     return {f.code for f in ledger.failed if f.code != "deployed" or list(f.agents) == [0] and f.t_first[0] == 0.5}
 

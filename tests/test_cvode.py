@@ -80,16 +80,16 @@ def test_cvode_at_default_tolerance_errs_like_leanbdf(shipped, name):
     result, ref = shipped[name]
     sim = simulate(result.plan, result.funnels, options=_options(result, solver="CVODE"))
     assert sim.success, sim.message
-    assert sim.stats["method"] == "CVODE"
-    assert sim.stats["linear_solver"] == ("dense" if result.plan.layout.n_state <= 64 else "band")
+    assert sim.stats.method == "CVODE"
+    assert sim.stats.linear_solver == ("dense" if result.plan.layout.n_state <= 64 else "band")
     assert abs(_min_robustness(result, sim) - _min_robustness(result, ref)) <= 1e-3
     got, want = make_verdict(result, sim), make_verdict(result, ref)
     assert [a["satisfied"] for a in got["agents"]] == [a["satisfied"] for a in want["agents"]]
     stats = sim.stats
-    assert stats["steps"] > 0 and stats["rhs_evaluations"] > stats["steps"] // 2
-    assert stats["lu_decompositions"] > 0 and stats["jacobian_evaluations"] > 0
+    assert stats.steps > 0 and stats.rhs_evaluations > stats.steps // 2
+    assert stats.lu_decompositions > 0 and stats.jacobian_evaluations > 0
     if result.plan.layout.n_state <= 64:  # the coloured Jacobian is CVODE's (dense solver)
-        assert stats["colours"] >= 1 and stats["phases_s"]["jacobian"] > 0
+        assert stats.colours >= 1 and stats.phases_s["jacobian"] > 0
 
 
 @needs_cvode
@@ -149,7 +149,7 @@ def test_the_step_budget_stops_a_cvode_run():
     result = pipeline.check(SPECS / "example1.yaml", {})
     sim = simulate(result.plan, result.funnels, options=_options(result, solver="CVODE", max_steps=40))
     assert not sim.success
-    assert sim.stats["steps"] == 40
+    assert sim.stats.steps == 40
     assert "after 40 solver steps (simulation.max_steps)" in sim.message
     assert 0 < sim.t[-1] < sim.horizon
 
@@ -190,13 +190,13 @@ def test_ten_thousand_states_on_the_band_path():
     assert max(kl, ku) <= 8
     sim = simulate(result.plan, result.funnels, options=_options(result, solver="CVODE", horizon=1.0))
     bdf = simulate(result.plan, result.funnels, options=_options(result, horizon=1.0))
-    assert sim.success and sim.stats["linear_solver"] == "band"
+    assert sim.success and sim.stats.linear_solver == "band"
     assert np.array_equal(sim.t, bdf.t)
     active = result.funnels.active
     rho, lower, upper = sim.rho_smooth[:, active], sim.lower[:, active], sim.upper[:, active]
     assert np.all(rho > lower) and np.all(rho < upper)
-    assert sim.stats["colours"] is None and sim.stats["jacobian_evaluations"] > 0
-    assert sim.stats["lu_decompositions"] >= sim.stats["jacobian_evaluations"]
+    assert sim.stats.colours is None and sim.stats.jacobian_evaluations > 0
+    assert sim.stats.lu_decompositions >= sim.stats.jacobian_evaluations
 
 
 @needs_cvode
@@ -213,9 +213,9 @@ def test_the_coloured_jacobian_drives_cvodes_sparse_and_dense_solvers(monkeypatc
     ref = simulate(result.plan, result.funnels, options=_options(result, **TIGHT))
     monkeypatch.setattr(integrate, "cvode_run", functools.partial(integrate.cvode_run, linsolver=linsolver))
     sim = simulate(result.plan, result.funnels, options=_options(result, solver="CVODE", **TIGHT))
-    assert sim.success and sim.stats["linear_solver"] == linsolver
-    assert sim.stats["colours"] >= 1 and sim.stats["jacobian_evaluations"] > 0
-    assert sim.stats["phases_s"]["jacobian"] > 0
+    assert sim.success and sim.stats.linear_solver == linsolver
+    assert sim.stats.colours >= 1 and sim.stats.jacobian_evaluations > 0
+    assert sim.stats.phases_s["jacobian"] > 0
     assert abs(_min_robustness(result, sim) - _min_robustness(result, ref)) <= 1e-6
 
 

@@ -378,7 +378,7 @@ def test_whole_runs_are_identical_on_either_path(spec, horizon, sets):
     np.testing.assert_array_equal(fast.t, slow.t)
     np.testing.assert_array_equal(fast.x, slow.x)
     np.testing.assert_array_equal(fast.u, slow.u)
-    assert fast.stats["steps"] == slow.stats["steps"] and fast.stats["rhs_evaluations"] == slow.stats["rhs_evaluations"]
+    assert fast.stats.steps == slow.stats.steps and fast.stats.rhs_evaluations == slow.stats.rhs_evaluations
 
 
 def test_a_deployment_runs_identically_on_either_path():
@@ -399,7 +399,7 @@ def test_a_deployment_runs_identically_on_either_path():
     np.testing.assert_array_equal(runs[0].t, runs[1].t)
     np.testing.assert_array_equal(runs[0].x, runs[1].x)
     np.testing.assert_array_equal(runs[0].u, runs[1].u)
-    assert runs[0].stats["steps"] == runs[1].stats["steps"] > 50
+    assert runs[0].stats.steps == runs[1].stats.steps > 50
 
 
 def test_lean_bdf_is_scipys_bdf(monkeypatch):
@@ -411,8 +411,7 @@ def test_lean_bdf_is_scipys_bdf(monkeypatch):
     monkeypatch.setitem(simulate._SOLVERS, "BDF", BDF)
     plain = simulate.simulate(res.plan, res.funnels, options=opts)
     np.testing.assert_array_equal(lean.x, plain.x)
-    assert lean.stats["steps"] == plain.stats["steps"] and lean.stats["lu_decompositions"] == plain.stats[
-        "lu_decompositions"]
+    assert lean.stats.steps == plain.stats.steps and lean.stats.lu_decompositions == plain.stats.lu_decompositions
 
 
 def test_float_task_groups_need_one_member():

@@ -28,7 +28,7 @@ def _check_and_simulate() -> None:
     assert res.ok
     options = res.plan.options.simulation.model_copy(update={"horizon": 1.0})
     run = integrate.simulate(res.plan, res.funnels, options=options)
-    assert run.stats["steps"] > 0
+    assert run.stats.steps > 0
 
 
 def _ours(o) -> bool:

@@ -44,7 +44,7 @@ def test_run_is_the_stages_by_hand(example1, tmp_path):
     assert result.success and result.message == "3 of 3 tasks satisfied"
     np.testing.assert_array_equal(result.simulation.x, sim.x)
     np.testing.assert_array_equal(result.simulation.t, sim.t)
-    assert result.simulation.stats["steps"] == sim.stats["steps"]
+    assert result.simulation.stats.steps == sim.stats.steps
     strip = lambda v: {**v, "summary": {**v["summary"],  # noqa: E731
                                         "solver": {**v["summary"]["solver"], "wall_time_s": 0, "phases_s": 0}}}
     assert strip(result.verdict) == strip(by_hand)

@@ -72,7 +72,7 @@ def test_no_control_no_change():
         result = pipeline.check(ROOT / "specs" / name)
         assert result.plan.control is None
     sim = simulate(result.plan, result.funnels)
-    assert sim.setup.control is None and "control" not in sim.stats
+    assert sim.setup.control is None and sim.stats.sampled is None
     assert "sampled-control" in hypotheses_ledger(result, sim).held
 
 
@@ -139,7 +139,7 @@ def test_loss_one_freezes_every_neighbour_at_its_start(tmp_path):
     P = 0.05
     result, sim = _run(_spec(tmp_path, "example1.yaml", _with(
         {"period": P}, {"delay": 0.0, "loss": 1.0, "seed": 4}, {"resolution": 0.025, "horizon": 2})))
-    assert sim.stats["messages_sent"] > 0 and sim.stats["messages_lost"] == sim.stats["messages_sent"]
+    assert sim.stats.sampled.messages_sent > 0 and sim.stats.sampled.messages_lost == sim.stats.sampled.messages_sent
     loop = ClosedLoop(result.plan, result.funnels)
     x0 = result.plan.x0
     instants = np.arange(0, 41) * P
@@ -170,7 +170,7 @@ def test_same_seed_same_run_on_both_paths_and_another_seed_another_run(tmp_path)
     result = pipeline.check(_networked(tmp_path, 3))
     a = simulate(result.plan, result.funnels)
     b = simulate(result.plan, result.funnels, float_path=False)
-    assert a.stats["messages_lost"] > 0
+    assert a.stats.sampled.messages_lost > 0
     assert np.array_equal(a.t, b.t) and np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u)
     other = pipeline.check(_networked(tmp_path, 4))
     c = simulate(other.plan, other.funnels)
@@ -184,7 +184,7 @@ def test_a_perfect_network_is_no_network(tmp_path):
     r2 = pipeline.check(_spec(tmp_path / "n", "robots.yaml", _with({"period": 0.05}, {"delay": 0.0},
                                                                   {"horizon": 2})))
     b = simulate(r2.plan, r2.funnels)
-    assert b.stats["messages_sent"] > 0
+    assert b.stats.sampled.messages_sent > 0
     assert np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u)
 
 
@@ -205,7 +205,7 @@ def test_the_ledger_says_a_sampled_run_is_outside_the_theorem():
     failure = next(f for f in ledger.failed if f.code == "sampled-control")
     assert list(failure.agents) == [0, 1, 2] and np.all(failure.t_first == 0)
     assert not ledger.covered
-    assert sim.setup.control is not None and sim.stats["control"]["period"] == [0.05]
+    assert sim.setup.control is not None and sim.stats.sampled.control["period"] == [0.05]
 
 
 @pytest.mark.parametrize("snippet, code, line", [
@@ -247,7 +247,7 @@ def test_with_control_is_the_scenario_entry(tmp_path):
     written = pipeline.check(_spec(tmp_path, "example1.yaml", _with({"period": 0.05, "delay": 0.01},
                                                                    {"delay": 0.02, "loss": 0.2, "seed": 7})))
     b = simulate(written.plan, written.funnels)
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u) and a.stats["messages_lost"] > 0
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.u, b.u) and a.stats.sampled.messages_lost > 0
 
 
 def test_a_deployment_runs_sampled(tmp_path):
@@ -284,7 +284,7 @@ def test_the_emitted_program_reproduces_a_sampled_run_bit_for_bit(tmp_path, name
     emitted = dict(np.load(tmp_path / "r.npz"))
     reference = simulate(result.plan, result.funnels)
     if name == "networked":
-        assert reference.stats["messages_lost"] > 0
+        assert reference.stats.sampled.messages_lost > 0
     for key in ("t", "x", "u"):
         np.testing.assert_array_equal(emitted[key], getattr(reference, key), err_msg=key)
 
@@ -294,7 +294,7 @@ def test_a_phase_expression_staggers_the_clocks(tmp_path):
     result, sim = _run(_spec(tmp_path, "robots.yaml", _with({"period": 0.05, "phase": "0.01*(i-1)"},
                                                             simulation={"horizon": 1, "resolution": 0.0025})))
     assert np.allclose(result.plan.control.phase, 0.01 * np.arange(5))
-    assert sim.stats["instants"] > 60  # five clocks, distinct instants
+    assert sim.stats.sampled.instants > 60  # five clocks, distinct instants
     for agent in range(5):
         cols = [3 * agent, 3 * agent + 1, 3 * agent + 2]
         instants = 0.01 * agent + 0.05 * np.arange(0, 21)

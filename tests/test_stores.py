@@ -303,7 +303,7 @@ def test_integrate_sink_streams_the_same_samples():
     sim = simulate(result.plan, result.funnels)
     rows = []
     sim2 = simulate(result.plan, result.funnels, stream=_ListStream(rows, 3))
-    assert sim2.stats["steps"] == sim.stats["steps"]
+    assert sim2.stats.steps == sim.stats.steps
     np.testing.assert_array_equal(np.concatenate([r[0] for r in rows]), sim.t)
     np.testing.assert_array_equal(np.concatenate([r[1] for r in rows]), sim.x)
     np.testing.assert_array_equal(np.concatenate([r[3] for r in rows]), sim.rho_exact)
@@ -384,7 +384,7 @@ def test_a_subset_run_streams_raw_and_publishes_compressed(tmp_path):
 
 
 def test_the_solver_statistics_split_the_run_time_into_phases(tmp_path):
-    """stats["phases_s"]: the RHS, Jacobian, LU, solves, sampling and writing of a streamed
+    """stats.phases_s: the RHS, Jacobian, LU, solves, sampling and writing of a streamed
     run, each measured, none negative, summing to the integration's wall time."""
     from stlagc_cli.run import RunOptions, run
     from stlagc_cli.simulation.integrate import PHASES
@@ -398,7 +398,7 @@ def test_the_solver_statistics_split_the_run_time_into_phases(tmp_path):
     for name in ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing"):  # a sparse BDF run does each
         assert phases[name] > 0, name
     in_memory = simulate(*(lambda r: (r.plan, r.funnels))(check(SPECS / "rooms.yaml", {"N": 30})))
-    assert in_memory.stats["phases_s"]["writing"] == 0.0 and in_memory.stats["phases_s"]["rhs"] > 0
+    assert in_memory.stats.phases_s["writing"] == 0.0 and in_memory.stats.phases_s["rhs"] > 0
 
 
 # ----------------------------------------------------------------------------- sampling in the background

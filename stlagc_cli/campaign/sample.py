@@ -94,7 +94,7 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
             "first_exit_time": exits[0][1] if exits else math.nan,
             "first_exit_agent": int(exits[0][0]) if exits else -1,
             "peak_input": _f(s.get("max_peak_input")),  # the verdict's largest |u_i| over the samples
-            "steps": int(sim.stats["steps"]), "rhs_evaluations": int(sim.stats["rhs_evaluations"]),
+            "steps": int(sim.stats.steps), "rhs_evaluations": int(sim.stats.rhs_evaluations),
             "status": "ok" if sim.success else "stopped", "message": sim.message,
             # inside the guarantee's domain: the hypotheses ledger's verdict on this sample's run
             # (outputs/ledger.py), the one stlagc simulate writes as guarantee.covered

@@ -299,8 +299,8 @@ def run_plant(spec, out, sets=None, listen=(), connect=(), lockstep: bool = True
         gone = [(int(ids[a]), float(remote.dead_at[a])) for a in range(len(ids)) if not remote._alive(a)]
         mode = "lockstep" if lockstep else "realtime"
         sim = dataclasses.replace(sim, setup=run_setup(plan, options, None, None),
-                                  stats=dict(sim.stats, deployed={"mode": mode, "speed": speed, "gone": gone,
-                                                                  "wall_time_s": wall}))
+                                  stats=dataclasses.replace(sim.stats, deployed={"mode": mode, "speed": speed,
+                                                                                 "gone": gone, "wall_time_s": wall}))
         messages = remote.messages(mode)
         write_text_atomic(out / "messages.json", json.dumps(messages, indent=1) + "\n")
         verdict = write_results(out, result, sim)

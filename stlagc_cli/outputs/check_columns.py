@@ -15,6 +15,8 @@ Everything is numpy work over all agents; only ``task_instance`` is a loop (comp
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from ..compiler.layout import input_norms
@@ -83,7 +85,7 @@ def check_columns(result: CheckResult, limit: int | None = None) -> dict[str, ob
     return in_schema_order(cols, CHECK_COLUMNS)
 
 
-def in_schema_order(cols: dict[str, object], schema) -> dict[str, object]:
+def in_schema_order(cols: Mapping[str, object], schema) -> dict[str, object]:
     """``cols`` in the order of the columns ``schema``; a column the schema does not define is
     an error (its entry in :mod:`stlagc_cli.outputs.columns` is missing)."""
     unknown = set(cols) - set(names(schema))

@@ -189,9 +189,11 @@ def pick(columns: tuple[Column, ...], *wanted: str) -> tuple[Column, ...]:
 
 
 def markdown_table(columns: tuple[Column, ...]) -> str:
-    """README's table of ``columns``: name, type, unit, meaning (and when it is present)."""
-    rows = ["| column | type | unit | what |", "| --- | --- | --- | --- |"]
+    """README's table of ``columns``: name, type, unit, how JSON writes a non-finite value,
+    meaning (and when it is present)."""
+    rule = {NonFinite.STRING: '`"inf"`, NaN `null`', NonFinite.NULL: "`null`", None: ""}
+    rows = ["| column | type | unit | JSON inf | what |", "| --- | --- | --- | --- | --- |"]
     for c in columns:
         what = c.description + (f"; {c.when}" if c.when else "")
-        rows.append(f"| `{c.name}` | {c.dtype} | {c.unit} | {what.replace('|', chr(92) + '|')} |")
+        rows.append(f"| `{c.name}` | {c.dtype} | {c.unit} | {rule[c.json]} | {what.replace('|', chr(92) + '|')} |")
     return "\n".join(rows) + "\n"

@@ -210,7 +210,7 @@ def add_contracts(verdict: dict, result, sim, robustness: np.ndarray, causes: Ag
         from ..analysis.contracts import build_contracts
 
         contracts = build_contracts(result.plan.layout.agent_ids(), result.graphs, result.funnels, result.theorem)
-    section = contract_verdict(contracts, sim, robustness, sim.stats.get("on_funnel_exit", "stop"), causes, covered)
+    section = contract_verdict(contracts, sim, robustness, sim.stats.on_funnel_exit, causes, covered)
     theorem = getattr(result.theorem, "label", None)
     if theorem:
         section["theorem"] = theorem

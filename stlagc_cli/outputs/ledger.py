@@ -262,7 +262,7 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
              control.describe() + ": the theorem is about the continuous loop")
     else:
         held.append("sampled-control")
-    gone = (sim.stats or {}).get("deployed", {}).get("gone", [])
+    gone = ((sim.stats.deployed if sim.stats is not None else None) or {}).get("gone", [])
     if gone:  # stlagc plant: agents whose process stopped answering (deploy/plant.py)
         ids = plan.layout.agent_ids()
         who = np.array([int(np.flatnonzero(ids == g[0])[0]) for g in gone], np.int64)

@@ -109,10 +109,10 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
         "min_robustness_agent": int(ids[worst]) if worst is not None else None,
         "unverified": int(unverified.sum()),
         "min_funnel_margin": json_number(np.nanmin(margin)) if np.isfinite(margin).any() else None,
-        "solver": sim.stats, "horizon": sim.horizon, "samples": int(len(sim.t)),
+        "solver": sim.stats.to_json(), "horizon": sim.horizon, "samples": int(len(sim.t)),
         "end_time": json_number(sim.t[-1]) if len(sim.t) else None,
         "verification": {"semantics": refined.semantics,
-                         "resolution": sim.stats.get("resolution"), "message": rob.message},
+                         "resolution": sim.stats.resolution, "message": rob.message},
         "robustness_refinement": refinement_summary(refined, ids),
         "simulation_complete": bool(sim.success),
         "guarantee_covered": ledger.covered,
@@ -433,4 +433,4 @@ def to_xarray(run):
          "funnel_lower": (("time", "agent"), np.asarray(sim.lower)),
          "funnel_upper": (("time", "agent"), np.asarray(sim.upper))},
         coords={"time": sim.t, "column": column_names(run.check), "input": np.arange(L.n_input), "agent": ids},
-        attrs={"scenario": plan.name, "steps": int(sim.stats["steps"]), "success": int(sim.success)})
+        attrs={"scenario": plan.name, "steps": int(sim.stats.steps), "success": int(sim.success)})

@@ -43,6 +43,7 @@ from .between import StepInterpolants
 from .banded import BANDED_MIN_STATES, BandedLU
 from .cvode import cvode_run
 from .funnel_bounds import funnel_bounds
+from .stats import SolverStats
 from .jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..compiler.plan import TRUE_KIND, Plan
 from ..compiler.budget import refuse_if_too_large
@@ -78,7 +79,7 @@ class SimulationResult:
     success: bool
     message: str
     events: tuple[str, ...]
-    stats: dict
+    stats: SolverStats
     left_funnel: tuple[tuple[int, float], ...] = ()  # (agent id, time) of funnel exits
     setup: RunSetup | None = None  # where the run's plant and loop differ from the model's
     #: the run between its samples for the verdict (``between.StepInterpolants``; None: not kept)
@@ -280,19 +281,19 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
         left = _sampled_exits(t, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
         if left and success:
             message += f"; {len(left)} agent(s) left their funnels (on_funnel_exit: continue, outside Theorem theorem)"
-    stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
-             "jacobian_evaluations": int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
-             "colours": int(jac.n_colours) if jac is not None else None,
-             "lu_decompositions": None if getattr(solver, "nlu", 0) is None else int(getattr(solver, "nlu", 0)),
-             "steps": steps, "wall_time_s": wall,
-             "phases_s": dict(phases, other=max(0.0, wall - sum(v for k, v in phases.items() if k not in concurrent))),
-             "sampling": "background" if background is not None else "inline",
-             "status": "ok" if success else "stopped", "message": message,
-             "rtol": options.rtol, "atol": options.atol, "samples": int(len(t)), "resolution": resolution,
-             "saturation": list(options.saturation) if options.saturation is not None else None,
-             "on_funnel_exit": options.on_funnel_exit}
-    if options.solver == "CVODE":
-        stats["linear_solver"] = solver.linear_solver
+    stats = SolverStats(
+        method=options.solver, rhs_evaluations=int(loop.evaluations),
+        jacobian_evaluations=int(getattr(solver, "njev", 0) if jac is None else jac.evaluations),
+        colours=int(jac.n_colours) if jac is not None else None,
+        lu_decompositions=None if getattr(solver, "nlu", 0) is None else int(getattr(solver, "nlu", 0)),
+        steps=steps, wall_time_s=wall,
+        phases_s=dict(phases, other=max(0.0, wall - sum(v for k, v in phases.items() if k not in concurrent))),
+        sampling="background" if background is not None else "inline",
+        status="ok" if success else "stopped", message=message,
+        rtol=options.rtol, atol=options.atol, samples=int(len(t)), resolution=resolution,
+        saturation=list(options.saturation) if options.saturation is not None else None,
+        on_funnel_exit=options.on_funnel_exit,
+        linear_solver=solver.linear_solver if options.solver == "CVODE" else None)
     return SimulationResult(t, X, U, rho_e, rho_s, lower, upper, horizon, success, message, tuple(events), stats,
                             tuple(left), run_setup(plan, options, deployment, plant), between)
 

@@ -51,6 +51,7 @@ from ..compiler.plan import Plan
 from . import kernel
 from .funnel_bounds import FunnelBound, funnel_bounds
 from .jacobian import colour_columns
+from .stats import SampledCounts, SolverStats
 from .sampled_loop import Network, _Status, event_loop, link_draws  # noqa: F401  (link_draws: the tests)
 
 #: The solver of a piece between two events when every controller is sampled (measured on
@@ -209,17 +210,19 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
         left = _sampled_exits(T, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
         if left and success:
             message += f"; {len(left)} agent(s) left their funnels (on_funnel_exit: continue, outside Theorem theorem)"
-    stats = {"method": f"sampled-data ({solver_class.__name__} between events)", "rhs_evaluations": counts["rhs"],
-             "jacobian_evaluations": 0, "colours": int(network.colour.max() + 1) if network is not None else None,
-             "lu_decompositions": 0, "steps": steps, "wall_time_s": wall,
-             "phases_s": dict(phases, other=max(0.0, wall - sum(phases.values()))), "sampling": "inline",
-             "status": "ok" if success else "stopped", "message": message, "rtol": options.rtol,
-             "atol": options.atol, "samples": int(len(T)), "resolution": resolution,
-             "saturation": list(options.saturation) if options.saturation is not None else None,
-             "on_funnel_exit": options.on_funnel_exit, "control": control.to_json(),
-             "instants": counts["instants"], "input_rows": counts["input_rows"], "actuations": counts["actuations"],
-             "messages_sent": network.sent if network is not None else 0,
-             "messages_lost": network.lost if network is not None else 0}
+    stats = SolverStats(
+        method=f"sampled-data ({solver_class.__name__} between events)", rhs_evaluations=counts["rhs"],
+        jacobian_evaluations=0, colours=int(network.colour.max() + 1) if network is not None else None,
+        lu_decompositions=0, steps=steps, wall_time_s=wall,
+        phases_s=dict(phases, other=max(0.0, wall - sum(phases.values()))), sampling="inline",
+        status="ok" if success else "stopped", message=message, rtol=options.rtol,
+        atol=options.atol, samples=int(len(T)), resolution=resolution,
+        saturation=list(options.saturation) if options.saturation is not None else None,
+        on_funnel_exit=options.on_funnel_exit,
+        sampled=SampledCounts(control=control.to_json(), instants=counts["instants"], input_rows=counts["input_rows"],
+                              actuations=counts["actuations"],
+                              messages_sent=network.sent if network is not None else 0,
+                              messages_lost=network.lost if network is not None else 0))
     # A streamed run's bounds are FunnelBound (computed when read, indexed like the array),
     # which SimulationResult's np.ndarray fields do not declare; widening them reaches
     # outputs/ and run.py (the report of issue 23 item 2 lists the change).
