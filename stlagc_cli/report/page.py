@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import re
 from collections import defaultdict
 from html import escape
@@ -14,7 +13,8 @@ from .. import __version__
 from ..wording import plural
 from .contracts_view import contracts_section
 from .graphs_view import graphs_section
-from .report_data import ReportData, as_float
+from .numbers import fmt
+from .report_data import ReportData
 from .plots import agent_card, plane_plot
 from .tables import (agents_table_json, conditions_table, diagnostics_table, funnels_table_json,
                      js_table, label_kind)
@@ -28,15 +28,6 @@ GROUP_LIST_MAX = 2000
 
 def asset(name: str) -> str:
     return resources.files(__package__).joinpath(name).read_text(encoding="utf-8")
-
-
-def _fmt(v, digits: int = 4) -> str:
-    x = as_float(v)
-    if math.isnan(x):
-        return "\u2014"
-    if math.isinf(x):
-        return "\u221e" if x > 0 else "\u2212\u221e"
-    return f"{x:.{digits}g}".replace("-", "\u2212")
 
 
 def _int(v) -> str:
@@ -80,8 +71,8 @@ def _semantics_text(summary: dict) -> str:
         return ('<p class="muted small" id="verdict-semantics">Robustness on the samples only'
                 f'{" (" + escape(why) + ")" if why else ""}.</p>')
     return ('<p class="muted small" id="verdict-semantics">Robustness in continuous time: refined between the samples '
-            f'on the integrator\'s interpolant to {_fmt(ref.get("tolerance"))} (largest change '
-            f'{_fmt(ref.get("largest_difference"))}).</p>')
+            f'on the integrator\'s interpolant to {fmt(ref.get("tolerance"))} (largest change '
+            f'{fmt(ref.get("largest_difference"))}).</p>')
 
 
 def _satisfaction_text(sat) -> str:
@@ -113,7 +104,7 @@ def theorem_card(th: dict, guarantee: dict | None) -> str:
                 f'<p id="guarantee-statement"><strong>{escape(str(guarantee.get("statement", "")))}</strong></p></div>')
     failed = guarantee.get("failed") or []
     items = "".join(f'<li><code>{escape(str(f.get("code")))}</code> ({escape(str(f.get("paper")))}): '
-                    f'{_int(f.get("agents_total"))} agent(s) from t = {_fmt(f.get("t_first"))}</li>'
+                    f'{_int(f.get("agents_total"))} agent(s) from t = {fmt(f.get("t_first"))}</li>'
                     for f in failed[:3])
     more = f'<li class="muted">and {len(failed) - 3} more</li>' if len(failed) > 3 else ""
     return (f'<div class="card" id="card-theorem"><h3>Theorem</h3><div class="big bad">no theorem covers this run'
@@ -149,12 +140,12 @@ def summary_section(m: ReportData) -> str:
                  f'{_int(v.get("satisfied"))} / {_int(v.get("total"))}</div>'
                  f'<p>tasks satisfied{"" if allok else " — <strong>not all</strong>"}</p>'
                  f'<dl class="kv"><dt>min robustness</dt><dd>'
-                 f'{_fmt(v.get("min_robustness"))} ({_agent_link(m, v.get("min_robustness_agent"))})</dd>'
+                 f'{fmt(v.get("min_robustness"))} ({_agent_link(m, v.get("min_robustness_agent"))})</dd>'
                  f'<dt title="{escape(re.sub("<[^>]+>", "", FUNNEL_MARGIN_TEXT))}">min funnel margin</dt>'
-                 f'<dd>{_fmt(v.get("min_funnel_margin"))}'
+                 f'<dd>{fmt(v.get("min_funnel_margin"))}'
                  + (f' ({_agent_link(m, m.min_margin_agent())})' if m.min_margin_agent() is not None else "")
                  + '</dd>'
-                 f'<dt>horizon · samples</dt><dd>{_fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl>'
+                 f'<dt>horizon · samples</dt><dd>{fmt(v.get("horizon"))} · {_int(v.get("samples"))}</dd></dl>'
                  f'{_semantics_text(v)}</div>')
         sv = v.get("solver") or {}
         st = str(sv.get("status", ""))
@@ -162,7 +153,7 @@ def summary_section(m: ReportData) -> str:
         o.append(f'<div class="card" id="card-solver"><h3>Solver</h3>'
                  f'<div class="big">{escape(str(sv.get("method", "?")))} '
                  f'<span class="badge {"ok" if good else "warn"}">{escape(st)}</span></div><dl class="kv">'
-                 f'<dt>wall time</dt><dd>{_fmt(sv.get("wall_time_s"), 3)} s</dd>'
+                 f'<dt>wall time</dt><dd>{fmt(sv.get("wall_time_s"), 3)} s</dd>'
                  f'<dt>steps</dt><dd>{_int(sv.get("steps"))}</dd>'
                  f'<dt>rhs evaluations</dt><dd>{_int(sv.get("rhs_evaluations"))}</dd>'
                  f'<dt>Jacobian evaluations</dt><dd>{_int(sv.get("jacobian_evaluations"))}</dd></dl>'

@@ -11,6 +11,7 @@ from html import escape
 
 import numpy as np
 
+from .numbers import fmt
 from .report_data import ReportData, as_float, gamma
 from .svg import INK, Axes, palette
 
@@ -159,12 +160,6 @@ def sampled_control(m: ReportData) -> str:
     return words
 
 
-def _shown(v, digits: int) -> str:
-    """A verdict number for people: a dash when it is missing (an unverified task)."""
-    x = as_float(v)
-    return f"{x:.{digits}g}" if math.isfinite(x) else "\u2014"
-
-
 def agent_card(m: ReportData, aid: int, uid) -> str:
     v = m.verdict_of(aid)
     f = m.funnel_of(aid) or {}
@@ -178,8 +173,8 @@ def agent_card(m: ReportData, aid: int, uid) -> str:
         badge = (f'<span class="badge {"ok" if ok else "warn" if unverified else "bad"}">'
                  f'{"satisfied" if ok else "not verified" if unverified else "violated"}</span>')
         bits.append("\u03c1<sup>\u03c6</sup> not verified (the run ended before the task's window)" if unverified
-                    else f'\u03c1<sup>\u03c6</sup> = {_shown(v.get("robustness"), 4)}')
-        bits.append(f'funnel margin {_shown(v.get("funnel_margin"), 3)}')
+                    else f'\u03c1<sup>\u03c6</sup> = {fmt(v.get("robustness"), 4, plain=True)}')
+        bits.append(f'funnel margin {fmt(v.get("funnel_margin"), 3, plain=True)}')
     if f.get("relaxed"):
         bits.append('<span class="badge warn">relaxed funnel</span>')
     why = f'<span class="tag">{escape(m.why[aid])}</span>' if aid in m.why else ""
