@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 from stlagc_cli.analysis.contracts import Contracts
 from stlagc_cli.monitor.blame import CLUSTER_MATE, UNEXPLAINED, AgentCauses, assign_blame, exit_depth
-from stlagc_cli.outputs.contract_verdict import add_contracts, blame_lines, contract_verdict
+from stlagc_cli.outputs.contract_verdict import blame_lines, contract_verdict
+from tests.helpers.contracts import with_contracts
 from stlagc_cli.report.contracts_view import _blame_block, _broken_cell
 from stlagc_cli.simulation.funnel_bounds import funnel_bounds
 
@@ -34,7 +35,7 @@ def _contracts(clusters, assumes: dict[int, list[int]], theorem="thm:main") -> C
 def _sim(rho: np.ndarray, t=T, left=()):
     K, A = rho.shape
     return SimpleNamespace(t=t, rho_smooth=rho, lower=np.full((K, A), -1.0), upper=np.zeros((K, A)),
-                           left_funnel=tuple(left), stats={"on_funnel_exit": "continue"})
+                           left_funnel=tuple(left), stats=SimpleNamespace(on_funnel_exit="continue"))
 
 
 def _causes(A: int, entries: dict[int, tuple[str, float, str]]) -> AgentCauses:
@@ -142,13 +143,14 @@ def _verdict():
     return {"summary": {}, "warnings": []}
 
 
+
 def test_an_unexplained_root_in_a_covered_run_is_said_loudly():
     c = _contracts([0, 1, 2], {})
     rho = np.full((4, 3), INSIDE)
     rho[3:, 2] = 0.2  # agent 3 leaves at t = 0.75 with no failed hypothesis
     result = SimpleNamespace(contracts=c, theorem=SimpleNamespace(label="thm:main"))
     sim = _sim(rho)
-    v = add_contracts(_verdict(), result, sim, np.array([1.0, 1.0, -1.0]), covered=True)
+    v = with_contracts(_verdict(), result, sim, np.array([1.0, 1.0, -1.0]), covered=True)
     loud = [w for w in v["warnings"] if w.startswith("UNEXPLAINED")]
     assert loud == ["UNEXPLAINED funnel exit of agent 3 at t = 0.75 in a run Theorem thm:main covers: this is a "
                     "counterexample to the theorem or a bug in stlagc; please report it with the scenario"]
@@ -157,13 +159,13 @@ def test_an_unexplained_root_in_a_covered_run_is_said_loudly():
     assert loud[0] in text and "UNEXPLAINED: blame: agent 3" in text
     assert "contracts-unexplained" in _blame_block(v["contracts"])
     # not covered (the default call): said, but not as a counterexample
-    v = add_contracts(_verdict(), result, sim, np.array([1.0, 1.0, -1.0]))
+    v = with_contracts(_verdict(), result, sim, np.array([1.0, 1.0, -1.0]))
     assert not any("UNEXPLAINED" in w for w in v["warnings"]) and v["summary"]["unexplained_roots"] == 1
     assert "UNEXPLAINED" not in "\n".join(blame_lines(v["contracts"]))
     assert "blame: agent 3 (unexplained" in "\n".join(blame_lines(v["contracts"]))
     # covered, explained: no warning
     causes = _causes(3, {2: ("plant-mismatch", 0.1, "plant mismatch")})
-    v = add_contracts(_verdict(), result, sim, np.array([1.0, 1.0, -1.0]), causes, covered=True)
+    v = with_contracts(_verdict(), result, sim, np.array([1.0, 1.0, -1.0]), causes, covered=True)
     assert not any("UNEXPLAINED" in w for w in v["warnings"]) and v["summary"]["unexplained_roots"] == 0
 
 

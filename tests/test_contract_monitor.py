@@ -167,13 +167,14 @@ def test_first_exits_is_the_first_sample_outside_the_open_funnel(rho, watched):
 def test_the_cascade_ends_at_the_saturated_agents_ledger_cause():
     # the ledger's interface, built by hand: agent 1's input limit from t = 0.05 (before its exit)
     from stlagc_cli.monitor.blame import AgentCauses
-    from stlagc_cli.outputs.contract_verdict import add_contracts, blame_lines
+    from stlagc_cli.outputs.contract_verdict import blame_lines
+    from tests.helpers.contracts import with_contracts
 
     res = _cascade("continue")
     robustness = np.array([a["robustness"] for a in res.verdict["agents"]], float)
     causes = AgentCauses.none(3)
     causes.code[0], causes.t_first[0], causes.label[0] = "input-limited", 0.05, "input limit"
-    v = add_contracts({"summary": {}, "warnings": []}, res.check, res.simulation, robustness, causes, covered=True)
+    v = with_contracts({"summary": {}, "warnings": []}, res.check, res.simulation, robustness, causes, covered=True)
     c = v["contracts"]
     assert [s["agent"] for s in _violation(c, 3)["chain"]] == [3, 2, 1]
     assert all(s["root"] == 1 and s["root_cause"] == "input-limited" for s in _violation(c, 3)["chain"])
@@ -188,7 +189,7 @@ def test_the_cascade_ends_at_the_saturated_agents_ledger_cause():
     assert res.verdict["summary"]["unexplained_roots"] == 0
     assert not any("UNEXPLAINED" in w for w in res.verdict["warnings"])
     # without the ledger (the default call) the root is unexplained; not covered: no loud warning
-    bare = add_contracts({"summary": {}, "warnings": []}, res.check, res.simulation, robustness)
+    bare = with_contracts({"summary": {}, "warnings": []}, res.check, res.simulation, robustness)
     assert bare["contracts"]["first_root"]["cause"] == "unexplained" and bare["summary"]["unexplained_roots"] == 1
     assert not any("UNEXPLAINED" in w for w in bare["warnings"])
 

@@ -190,7 +190,8 @@ communication: [[1, 2], [2, 3], [3, 4], [4, 1]]
 
 # ------------------------------------------------------------------ funnel margin: one definition
 def test_funnel_margin_is_in_robustness_units_gamma_times_the_normalised_one():
-    from stlagc_cli.outputs.results_dir import make_verdict, sampled_funnel_margin
+    from stlagc_cli.outputs.results_dir import make_verdict
+    from stlagc_cli.outputs.verdict import sampled_funnel_margin
     from stlagc_cli.simulation.integrate import simulate
 
     r = check(SPECS / "example1.yaml")

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..language.scenario import SimulationOptions
-from ..outputs.results_dir import make_verdict
+from ..outputs.verdict import build_verdict
 from ..diagnostics import StlagcError
 from ..pipeline import CheckResult, check_text, compile_plant, reanalyse
 from ..compiler.deployment import DeploymentPlan
@@ -84,22 +84,22 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
                        options=options, deployment=deployment, plant=plant)
         if not sim.t[-1] > sim.t[0]:  # stopped at t = 0: rho(x0) outside a funnel, the feedback is undefined there
             raise _Refused(f"the simulation could not start: {sim.message}")
-        verdict = make_verdict(controller, sim)
-        s = verdict["summary"]
+        verdict = build_verdict(controller, sim)[0]
+        s = verdict.summary
         exits = sorted(sim.left_funnel, key=lambda e: e[1])
         row.update({
-            "satisfied": s["satisfied"], "total": s["total"], "all_satisfied": s["all_satisfied"],
-            "min_robustness": _f(s["min_robustness"]), "min_robustness_agent": _i(s["min_robustness_agent"]),
-            "min_funnel_margin": _f(s["min_funnel_margin"]),
+            "satisfied": s.satisfied, "total": s.total, "all_satisfied": s.all_satisfied,
+            "min_robustness": _f(s.min_robustness), "min_robustness_agent": _i(s.min_robustness_agent),
+            "min_funnel_margin": _f(s.min_funnel_margin),
             "first_exit_time": exits[0][1] if exits else math.nan,
             "first_exit_agent": int(exits[0][0]) if exits else -1,
-            "peak_input": _f(s.get("max_peak_input")),  # the verdict's largest |u_i| over the samples
+            "peak_input": _f(s.max_peak_input),  # the verdict's largest |u_i| over the samples
             "steps": int(sim.stats.steps), "rhs_evaluations": int(sim.stats.rhs_evaluations),
             "status": "ok" if sim.success else "stopped", "message": sim.message,
             # inside the guarantee's domain: the hypotheses ledger's verdict on this sample's run
             # (outputs/ledger.py), the one stlagc simulate writes as guarantee.covered
-            "inside_domain": bool(verdict["guarantee"]["covered"]),
-            "failed_hypotheses": ",".join(f["code"] for f in verdict["guarantee"]["failed"]),
+            "inside_domain": bool(verdict.ledger.covered),
+            "failed_hypotheses": ",".join(f.code for f in verdict.ledger.failed),
         })
     except _Refused as exc:
         text = str(exc)
@@ -154,7 +154,8 @@ def _failed_row(result: CheckResult, message: str) -> dict:
 
 
 def _f(v) -> float:
-    return math.nan if v is None or isinstance(v, str) else float(v)
+    """A number of the sample's row: NaN where the verdict has none or only an infinite one."""
+    return math.nan if v is None or not math.isfinite(v) else float(v)
 
 
 def _i(v) -> int:

@@ -16,6 +16,8 @@ exact.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..analysis.contracts import Contracts, monitor_contracts
@@ -117,12 +119,6 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
                 for a in broken[:MAX_LISTED].tolist()]}
 
 
-def blame_summary(section: dict) -> dict:
-    """The few fields of the contracts section that go into the verdict's ``summary``."""
-    return {"contracts_broken": section["broken"], "first_broken_contract": section["first_broken"],
-            "unexplained_roots": section.get("unexplained_roots", 0)}
-
-
 def _g(v) -> str:
     return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
 
@@ -197,13 +193,35 @@ def blame_lines(section: dict | None) -> list[str]:
     return lines
 
 
-def add_contracts(verdict: dict, result, sim, robustness: np.ndarray, causes: AgentCauses | None = None,
-                  covered: bool = False) -> dict:
-    """``verdict`` with its ``contracts`` section and the summary's blame fields (returned).
+@dataclasses.dataclass(frozen=True)
+class ContractsPart:
+    """What the contracts add to a verdict: the ``contracts`` section, the warnings it raises
+    (a run past funnel exits, an unexplained root of a covered run) and the summary's blame
+    fields (``contracts_broken``, ``first_broken_contract``, ``unexplained_roots``)."""
+
+    section: dict
+    warnings: tuple[str, ...]
+
+    @property
+    def broken(self) -> int:
+        return int(self.section["broken"])
+
+    @property
+    def first_broken(self) -> dict | None:
+        return self.section["first_broken"]
+
+    @property
+    def unexplained_roots(self) -> int:
+        return int(self.section.get("unexplained_roots", 0))
+
+
+def contracts_part(result, sim, robustness: np.ndarray, causes: AgentCauses | None = None,
+                   covered: bool = False) -> ContractsPart:
+    """The contracts of the run ``sim`` of the check ``result``, monitored, with blame.
 
     ``causes`` (the ledger's failed hypotheses per agent; None: none) and ``covered`` (Theorem
     ``result.theorem`` covers the run) as in :func:`contract_verdict`; an unexplained root of a
-    covered run adds the loud warning of :func:`unexplained_warning` to ``verdict["warnings"]``.
+    covered run raises the loud warning of :func:`unexplained_warning`.
     """
     contracts = result.contracts
     if contracts is None:
@@ -214,12 +232,11 @@ def add_contracts(verdict: dict, result, sim, robustness: np.ndarray, causes: Ag
     theorem = getattr(result.theorem, "label", None)
     if theorem:
         section["theorem"] = theorem
-    verdict["contracts"] = section
+    warnings = []
     if section["on_funnel_exit"] == "continue":
-        verdict["warnings"].append("on_funnel_exit: continue: the run went on past funnel exits with the normalised "
-                                   "error held just inside the edge, outside Theorem theorem")
+        warnings.append("on_funnel_exit: continue: the run went on past funnel exits with the normalised "
+                        "error held just inside the edge, outside Theorem theorem")
     loud = unexplained_warning(section)
     if loud:
-        verdict["warnings"].append(loud)
-    verdict["summary"].update(blame_summary(section))
-    return verdict
+        warnings.append(loud)
+    return ContractsPart(section, tuple(warnings))

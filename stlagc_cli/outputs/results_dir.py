@@ -1,15 +1,7 @@
-"""The verdict of a run and the files of a results directory.
+"""The files of a results directory, and the verdict as ``stlagc simulate`` prints it.
 
-The verdict is independent of the funnels: each task's STL robustness is computed from
-the sampled trajectory with the exact semantics of Sec. II-A (``stlagc_cli.monitor.temporal_robustness``);
-satisfied means robustness > 0. The funnel margin is reported beside it, with the one
-definition every output uses (README, "Funnel margin"): in robustness units,
-
-    margin_a = min_k min(rho_a(t_k) - (rho_max,a - gamma_a(t_k)),  rho_max,a - rho_a(t_k))
-
-over the samples ``t_k``, ``rho`` the smooth robustness the controller tracks; equal to
-``gamma_a(t_k) * min(e + 1, -e)`` with the normalised error ``e = (rho - rho_max)/gamma``
-of eq. ``eq:epsilon``, whose unscaled minimum only serves the integrator as a stop event.
+The verdict is built by :mod:`stlagc_cli.outputs.verdict` (monitor, ledger, contracts, in
+that order); this module writes it and the other files.
 
 Every file is written all or nothing (``stlagc_cli.atomic``; the Zarr store under a
 temporary name renamed into place), and ``verdict.json`` is removed first and written
@@ -30,17 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..monitor import temporal_robustness as verify
-from ..monitor.refine import Refinement, refine_robustness
 from ..pipeline import CheckResult
-from ..simulation.integrate import SimulationResult, temporal_spec
+from ..simulation.integrate import SimulationResult
 from ..atomic import write_atomic
-from ..json_numbers import json_number
-from ..compiler.layout import input_norms
 from .columns import RUN_COLUMNS
-from .ledger import hypotheses_ledger
 from .check_output import CHECK_AGENTS_LISTED, to_json
-from .contract_verdict import add_contracts, blame_lines
+from .contract_verdict import blame_lines
+from .verdict import build_verdict
 
 from .save import SaveSpec, saved_columns, select_agents
 from .store import STORE, TABLE, write_store, write_table
@@ -53,155 +41,16 @@ VERDICT_AGENTS = CHECK_AGENTS_LISTED
 
 
 def make_verdict(result: CheckResult, sim: SimulationResult) -> dict:
-    """The verdict of a run with every agent listed (a small run, the API, a campaign sample)."""
-    return verdict_and_columns(result, sim)[0]
+    """The verdict document of a run with every agent listed (a small run, the API)."""
+    return build_verdict(result, sim)[0].to_json()
 
 
 def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int | None = None
                         ) -> tuple[dict, dict[str, np.ndarray]]:
-    """``(verdict, columns)``: the verdict document and every agent's verdict as (A,) columns.
-
-    The verdict lists every agent up to ``limit`` (None: no limit), else the ``limit`` of
-    smallest robustness (unverified first) in id order, and then ``summary.agents_listed``
-    says how many and ``summary.agents_table`` where all are. Everything is computed on
-    the columns; a per-agent record is built only for a listed agent, so a run of 10^6
-    agents builds 10,000 of them. ``columns``: ``robustness`` (refined between the samples,
-    ``stlagc_cli.monitor.refine``), ``robustness_sampled``, ``robustness_at``,
-    ``funnel_margin``, ``satisfied``, ``left_funnel_at``, ``peak_input`` and, with input
-    limits, ``saturated_fraction`` (NaN where a value does not exist).
-    """
-    plan, f = result.plan, result.funnels
-    L = plan.layout
-    ids = L.agent_ids()
-    spec = temporal_spec(plan)
-    rob = verify.temporal_robustness(sim.t, sim.rho_exact, spec)
-    between = getattr(sim, "between", None)
-    refined = refine_robustness(sim.t, sim.rho_exact, spec, rob, between.signal if between is not None else None,
-                                skipped=between.skipped if between is not None else "the run kept no interpolant",
-                                source="the integrator's step interpolants")
-    robustness = np.where(rob.empty_window, np.nan, refined.robustness)
-    margin = np.where(f.active, funnel_margin(sim), np.nan)
-    satisfied = np.where(np.isnan(robustness), False, robustness > 0)
-    left = np.full(L.n_agents, np.nan)
-    if sim.left_funnel:
-        who, when = zip(*sim.left_funnel)
-        order = np.argsort(ids, kind="stable")
-        left[order[np.searchsorted(ids[order], np.asarray(who, ids.dtype))]] = when
-    peak = peak_inputs(plan, sim.u)
-    columns = {"robustness": robustness, "robustness_sampled": np.where(rob.empty_window, np.nan, rob.robustness),
-               "robustness_at": np.where(rob.empty_window, np.nan, refined.argtime),
-               "funnel_margin": margin, "satisfied": satisfied, "left_funnel_at": left, "peak_input": peak}
-    ledger = hypotheses_ledger(result, sim)
-    frac = ledger.limited_fraction  # exactly the samples the ledger counts as input-limited
-    if frac is not None:
-        columns["saturated_fraction"] = frac
-    # NaN: the task's window reaches past the end of the run, so it cannot be verified.
-    unverified = np.isnan(robustness)
-    finite = np.where(unverified, np.inf, robustness)
-    worst = int(np.argmin(finite)) if len(finite) and not unverified.all() else None
-    warnings = [d.message for d in result.diagnostics if d.severity.value == "warning"]
-    # every failed hypothesis, from the one ledger (outputs/ledger.py)
-    warnings += [f"{f.code}: {f.detail}: outside Theorem {ledger.theorem or 'theorem'}; the verdict rests on the "
-                 "STL monitor" for f in ledger.failed if f.code != "no-theorem"]
-    summary = {
-        "satisfied": int(satisfied.sum()), "total": int(L.n_agents), "all_satisfied": bool(satisfied.all()),
-        "min_robustness": json_number(finite[worst]) if worst is not None else None,
-        "min_robustness_agent": int(ids[worst]) if worst is not None else None,
-        "unverified": int(unverified.sum()),
-        "min_funnel_margin": json_number(np.nanmin(margin)) if np.isfinite(margin).any() else None,
-        "solver": sim.stats.to_json(), "horizon": sim.horizon, "samples": int(len(sim.t)),
-        "end_time": json_number(sim.t[-1]) if len(sim.t) else None,
-        "verification": {"semantics": refined.semantics,
-                         "resolution": sim.stats.resolution, "message": rob.message},
-        "robustness_refinement": refinement_summary(refined, ids),
-        "simulation_complete": bool(sim.success),
-        "guarantee_covered": ledger.covered,
-    }
-    listed = listed_agents(robustness, limit)
-    verdict = add_contracts({"scenario": {"name": plan.name, "file": plan.file}, "theorem": result.theorem.to_json(),
-                             "guarantee": ledger.to_json(ids),
-                             "summary": summary, "agents": agent_records(result, columns, listed),
-                             "warnings": warnings, "events": list(sim.events)},
-                            result, sim, robustness, ledger.agent_causes(), ledger.covered)
-    _input_summary(verdict, plan, peak, frac)
-    if len(listed) < L.n_agents:
-        verdict["summary"] = dict(verdict["summary"], agents_listed=len(listed), agents_table=TABLE)
-    return verdict, columns
-
-
-def refinement_summary(refined: Refinement, ids: np.ndarray) -> dict:
-    """``summary.robustness_refinement``: the tolerance, the largest ``|robustness -
-    robustness_sampled|`` and its agent (id), the agents refined, the points added and the
-    rounds (``stlagc_cli.monitor.refine``)."""
-    diff = refined.difference
-    top = int(np.argmax(diff)) if diff.size else None
-    return {"tolerance": refined.tolerance, "largest_difference": json_number(diff[top]) if top is not None else 0.0,
-            "agent": int(ids[top]) if top is not None and diff[top] > 0 else None,
-            "agents_refined": int(refined.refined.sum()), "points_added": int(refined.points_added),
-            "rounds": int(refined.rounds), "converged": bool(refined.converged),
-            "continuous": bool(refined.refined.any())}
-
-
-def listed_agents(robustness: np.ndarray, limit: int | None) -> np.ndarray:
-    """The indices of the agents a verdict lists: all up to ``limit`` (None: all), else the
-    ``limit`` of smallest robustness (NaN, unverified, first), in index order."""
-    A = len(robustness)
-    if limit is None or A <= limit:
-        return np.arange(A)
-    order = np.argsort(np.where(np.isnan(robustness), -np.inf, robustness), kind="stable")[:limit]
-    return np.sort(order)
-
-
-def agent_records(result: CheckResult, columns: dict[str, np.ndarray], listed: np.ndarray) -> list[dict]:
-    """The verdict's entry of each agent ``listed`` (indices, in order): who it is, then every
-    :data:`~stlagc_cli.outputs.columns.RUN_COLUMNS` the run has, each by its column's JSON
-    rule, with the agent's level ``r``, funnel and relaxation after ``funnel_margin`` (the
-    layout of the format)."""
-    plan, f = result.plan, result.funnels
-    L = plan.layout
-    ids, slices = L.agent_ids(), L.agent_slices()
-    group, _ = plan.task_of_agent()
-    family_of = np.repeat(np.arange(len(L.families)), [fam.count for fam in L.families])
-    names = [fam.state_names() for fam in L.families]
-    present = [c for c in RUN_COLUMNS if c.name in columns]
-    out = []
-    for a in listed.tolist():
-        rec = {"id": int(ids[a]), "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
-               "state": names[family_of[a]], "slice": [int(slices[a, 0]), int(slices[a, 1])]}
-        for c in present:
-            rec[c.name] = c.to_json(columns[c.name][a])
-            if c.name == "funnel_margin":
-                rec |= {"r": json_number(f.values["r"][a]), "funnel": f.record(a) if f.active[a] else None,
-                        "relaxed": bool(f.relaxed[a])}
-        out.append(rec)
-    return out
-
-
-def peak_inputs(plan, u: np.ndarray) -> np.ndarray:
-    """Per agent ``peak_input``, the largest Euclidean norm of ``u_i`` over the samples ``u``
-    ``(K, m)``, ``(A,)`` (NaN without samples; 0 for an agent without input). ``u`` may be
-    a streamed store: it is read a block of samples at a time (~4 M values)."""
-    peak = np.full(plan.layout.n_agents, np.nan)
-    step = max(1, (1 << 22) // max(1, plan.layout.n_input))
-    with np.errstate(invalid="ignore"):
-        for lo in range(0, u.shape[0], step):
-            block = np.max(input_norms(plan.layout, np.asarray(u[lo:lo + step], float)), axis=0)
-            peak = block if lo == 0 else np.fmax(peak, block)
-    return peak
-
-
-def _input_summary(verdict: dict, plan, peak: np.ndarray, frac: np.ndarray | None) -> None:
-    """The largest peak input of all (``max_peak_input``, ``max_peak_input_agent``) in the
-    summary; with input limits, ``saturated_agents`` (the ledger's ``input-limited`` agents
-    say the rest)."""
-    finite = np.isfinite(peak)
-    top = int(np.argmax(np.where(finite, peak, -np.inf))) if finite.any() else None
-    verdict["summary"]["max_peak_input"] = json_number(peak[top]) if top is not None else None
-    verdict["summary"]["max_peak_input_agent"] = int(plan.layout.agent_ids()[top]) if top is not None else None
-    if frac is None:
-        return
-    hit = np.nan_to_num(frac) > 0
-    verdict["summary"]["saturated_agents"] = int(hit.sum())
+    """``(verdict, columns)``: the verdict document (:func:`~stlagc_cli.outputs.verdict.build_verdict`,
+    listing up to ``limit`` agents, the rest in :data:`TABLE`) and every agent's run columns."""
+    verdict, columns = build_verdict(result, sim, limit, TABLE)
+    return verdict.to_json(), columns
 
 
 def verdict_text(verdict: dict) -> str:
@@ -241,36 +90,6 @@ def verdict_text(verdict: dict) -> str:
 def _g(v) -> str:
     """A JSON number (or "inf"/None) for people."""
     return f"{v:.4g}" if isinstance(v, (int, float)) else str(v)
-
-
-def funnel_margin(sim: SimulationResult, chunk: int = 4096) -> np.ndarray:
-    """Per agent, the funnel margin of the run (module docstring), ``(A,)``."""
-    return sampled_funnel_margin(sim.rho_smooth, sim.lower, sim.upper, chunk)
-
-
-def sampled_funnel_margin(rho: np.ndarray, lower: np.ndarray, upper: np.ndarray, chunk: int = 4096) -> np.ndarray:
-    """The funnel margin of each agent, in robustness units: ``min_k min(rho - lower, upper - rho)``.
-
-    Parameters
-    ----------
-    rho : (K, A) smooth robustness of each agent's psi at the samples
-    lower, upper : (K, A) the funnel bounds ``rho_max - gamma(t)`` and ``rho_max``
-    chunk : agents per block (memory stays flat for 10^6 agents)
-
-    Returns
-    -------
-    (A,) the smallest distance to either bound over the samples; NaN when ``K == 0``.
-    Self-contained (numpy only), so that an emitted program can copy it.
-    """
-    K, A = rho.shape
-    if not K:
-        return np.full(A, np.nan)
-    out = np.empty(A)
-    for lo in range(0, A, chunk):
-        s = slice(lo, lo + chunk)
-        r = rho[:, s]
-        out[s] = np.minimum(r - lower[:, s], upper[:, s] - r).min(axis=0)
-    return out
 
 
 def write_json(path: Path, data: dict) -> None:
