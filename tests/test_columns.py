@@ -75,6 +75,23 @@ def test_the_parameters_are_the_synthesis_ones():
         len(SAMPLE_COLUMNS)
 
 
+def test_the_schema_is_what_the_commit_before_it_wrote():
+    """tests/data/columns_golden.json holds the Parquet schemas of files written before the schema
+    existed (check --table, agents.parquet, runs.parquet, falsify.parquet of real runs and
+    campaigns); the schema reproduces each, names, order and types. With the tests above (the
+    files written now are the schema) a column renamed or retyped by mistake fails here."""
+    golden = json.loads((ROOT / "tests" / "data" / "columns_golden.json").read_text())
+    for what, cols in golden.items():
+        table = (CHECK_COLUMNS if what.startswith("check") else CHECK_COLUMNS + RUN_COLUMNS
+                 if what.startswith("agents") else SAMPLE_COLUMNS)
+        present = {name for name, _ in cols}
+        schema = [[c.name, c.dtype] for c in table if c.name in present]
+        assert cols[:len(schema)] == schema, what
+        assert all(c.name in present for c in table if not c.when), what
+        dims = cols[len(schema):]  # a campaign's sampled dimensions
+        assert all(t == "double" for _, t in dims) and (table is SAMPLE_COLUMNS or not dims), what
+
+
 def test_agents_parquet_is_the_schema(runs):
     optional = {}
     for name, d in runs.items():

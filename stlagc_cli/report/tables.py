@@ -14,6 +14,7 @@ from html import escape
 
 import numpy as np
 
+from ..json_numbers import NonFinite, json_number
 from .report_data import ReportData
 
 TABLE_INSTANCES_MAX = 20000  # above this, the agents table lists task rules, the plots each agent's task
@@ -145,12 +146,8 @@ def _iv_json(key: tuple):
     if not key:
         return None
 
-    def b(v):
-        if math.isnan(v):
-            return None
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return float(f"{v:.6g}")
+    def b(v):  # 6 significant digits; a non-finite end by the JSON rule of check.json (NonFinite.STRING)
+        return float(f"{v:.6g}") if math.isfinite(v) else json_number(v, NonFinite.STRING)
 
     return [b(key[0]), b(key[1]), int(key[2]), int(key[3])]
 
