@@ -11,7 +11,11 @@ through :func:`json_number`, by one of two rules, named by :class:`NonFinite`:
 ``NonFinite.NULL``
     NaN and +-infinity are both ``null``: the value does not exist (a cause without a time,
     a refused falsification candidate's score, a campaign's robustness of a refused sample):
-    ``verdict.json``'s blame roots (``cause_at``), ``summary.json`` of a campaign.
+    ``verdict.json``'s blame roots (``cause_at``), ``summary.json`` of a campaign, the page's
+    pixel coordinates.
+``NonFinite.TEXT``
+    Every non-finite value as its text, ``"inf"``, ``"-inf"``, ``"nan"``: a number constant of
+    a task's AST in ``stlagc export --to json`` (the literal, whatever it is).
 
 Which rule a column uses is stated once, in its :class:`~stlagc_cli.outputs.columns.Column`
 (``json``); a document's other numbers name the rule where they are encoded. The page's
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import enum
 import math
+from typing import Literal, overload
 
 import numpy as np
 
@@ -33,6 +38,15 @@ class NonFinite(enum.Enum):
 
     STRING = "string"  # NaN -> null, inf -> "inf", -inf -> "-inf"
     NULL = "null"      # NaN, inf, -inf -> null
+    TEXT = "text"      # NaN -> "nan", inf -> "inf", -inf -> "-inf"
+
+
+@overload
+def json_number(v, rule: Literal[NonFinite.NULL]) -> float | None: ...
+
+
+@overload
+def json_number(v, rule: NonFinite = ...) -> float | str | None: ...
 
 
 def json_number(v, rule: NonFinite = NonFinite.STRING) -> float | str | None:
@@ -49,7 +63,9 @@ def json_number(v, rule: NonFinite = NonFinite.STRING) -> float | str | None:
     v = float(v)
     if math.isfinite(v):
         return v
-    if rule is NonFinite.NULL or math.isnan(v):
+    if math.isnan(v):
+        return "nan" if rule is NonFinite.TEXT else None
+    if rule is NonFinite.NULL:
         return None
     return "inf" if v > 0 else "-inf"
 

@@ -179,6 +179,7 @@ def test_one_json_number_encoder_two_rules():
     assert type(json_number(np.float64(2.0))) is float
     assert json_numbers(np.array([0.0, math.inf, math.nan])) == [0.0, "inf", None]
     assert json_numbers(np.array([0.0, math.inf]), NonFinite.NULL) == [0.0, None]
+    assert [json_number(v, NonFinite.TEXT) for v in values] == [1.5, "inf", "-inf", "nan", 2.0, None]
     assert column(RUN_COLUMNS, "left_funnel_at").to_json(math.nan) is None
     assert column(RUN_COLUMNS, "robustness").to_json(math.inf) == "inf"
     assert column(RUN_COLUMNS, "satisfied").to_json(np.bool_(True)) is True

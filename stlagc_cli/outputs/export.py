@@ -38,6 +38,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from ..json_numbers import NonFinite, json_number
 from ..compiler.plan import Plan, TaskGroup
 from ..diagnostics import StlagcError, error
 from ..language import ast
@@ -256,7 +257,7 @@ def ast_json(node) -> object:
     if isinstance(node, (tuple, list)):
         return [ast_json(x) for x in node]
     if isinstance(node, float) and not math.isfinite(node):
-        return "inf" if node > 0 else "-inf" if node < 0 else "nan"
+        return json_number(node, NonFinite.TEXT)
     return node
 
 

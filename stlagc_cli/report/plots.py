@@ -11,6 +11,7 @@ from html import escape
 
 import numpy as np
 
+from ..json_numbers import NonFinite, json_number
 from .numbers import fmt
 from .report_data import ReportData, as_float, gamma
 from .svg import INK, Axes, palette
@@ -305,7 +306,7 @@ def _time_slider_overlay(m: ReportData, ax: Axes, uid: str, ids: list[int], colo
     index = np.unique(np.linspace(0, n - 1, min(n, SLIDER_TIMES_MAX)).astype(int))
 
     def listed(a: np.ndarray, digits: int) -> list[float | None]:
-        return [round(float(v), digits) if math.isfinite(v) else None for v in a.tolist()]
+        return [json_number(round(float(v), digits), NonFinite.NULL) for v in a.tolist()]
 
     agents, svg = [], ['<g class="plane-now">']
     for aid in ids:
