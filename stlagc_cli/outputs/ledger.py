@@ -262,7 +262,7 @@ def hypotheses_ledger(result, sim: SimulationResult) -> Ledger:
              control.describe() + ": the theorem is about the continuous loop")
     else:
         held.append("sampled-control")
-    gone = ((sim.stats.deployed if sim.stats is not None else None) or {}).get("gone", [])
+    gone = (getattr(sim.stats, "deployed", None) or {}).get("gone", [])  # a deployed plant's (deploy/plant.py)
     if gone:  # stlagc plant: agents whose process stopped answering (deploy/plant.py)
         ids = plan.layout.agent_ids()
         who = np.array([int(np.flatnonzero(ids == g[0])[0]) for g in gone], np.int64)
