@@ -24,6 +24,8 @@ written have exactly these columns with these types, and README's column tables 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
+from typing import Any
 
 from ..json_numbers import NonFinite, json_number
 
@@ -74,13 +76,18 @@ class Column:
     def to_json(self, value) -> object:
         """One cell as a JSON value: a ``bool``, an ``int``, a number by :attr:`json`'s rule, or
         the value itself (a text)."""
+        return self.encoder()(value)
+
+    def encoder(self) -> Callable[[Any], object]:
+        """The function :meth:`to_json` applies, chosen once (a verdict encodes 10^4 records)."""
         if self.dtype == "bool":
-            return bool(value)
+            return bool
         if self.dtype.startswith("int"):
-            return int(value)
-        if self.json is not None:
-            return json_number(value, self.json)
-        return value
+            return int
+        rule = self.json
+        if rule is not None:
+            return lambda v: json_number(v, rule)
+        return lambda v: v
 
 
 _F, _S = "double", NonFinite.STRING

@@ -256,14 +256,14 @@ def agent_records(result: CheckResult, columns: Mapping[str, np.ndarray], listed
     group, _ = plan.task_of_agent()
     family_of = np.repeat(np.arange(len(L.families)), [fam.count for fam in L.families])
     names = [fam.state_names() for fam in L.families]
-    present = [c for c in RUN_COLUMNS if c.name in columns]
+    present = [(c.name, c.encoder(), columns[c.name]) for c in RUN_COLUMNS if c.name in columns]
     out = []
     for a in listed.tolist():
         rec = {"id": int(ids[a]), "task": plan.tasks[group[a]].text if group[a] >= 0 else None,
                "state": names[family_of[a]], "slice": [int(slices[a, 0]), int(slices[a, 1])]}
-        for c in present:
-            rec[c.name] = c.to_json(columns[c.name][a])
-            if c.name == "funnel_margin":
+        for name, encode, values in present:
+            rec[name] = encode(values[a])
+            if name == "funnel_margin":
                 rec |= {"r": json_number(f.values["r"][a]), "funnel": f.record(a) if f.active[a] else None,
                         "relaxed": bool(f.relaxed[a])}
         out.append(rec)
