@@ -228,9 +228,8 @@ def test_a_campaign_mistake_is_one_located_error(name: str, tmp_path: Path) -> N
 
 def test_a_flat_sum_of_5000_terms_is_not_nesting(tmp_path: Path) -> None:
     """``x[1] + x[1] + ... + x[1]`` (120 terms, past the old limit of 100 levels; 5000 in
-    tests/test_flat_chains.py) nests nothing: it checks (issue 23). The predicate analysis runs
-    BFGS on the affine literal until it is seen unbounded, evaluating it thousands of times, so
-    the check costs about 0.05 s per term on the test machine (300 terms: 13 s)."""
+    tests/test_flat_chains.py) nests nothing: it checks (issue 23), and its unbounded affine
+    literal is seen unbounded by one linear programme, not by BFGS walking to 1e8."""
     path = _write(tmp_path, "flat", task("F[0,10] ((" + " + ".join(["x[1]"] * 120) + ") / 120 >= 1)"))
     result, caught, seconds = run_cli(["check", str(path)])
     assert result.exit_code == 0, result.output

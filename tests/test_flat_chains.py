@@ -51,8 +51,9 @@ agents:
 @pytest.mark.parametrize("n", [500, 5000])
 def test_a_flat_sum_checks_and_every_backend_has_its_gradient(n: int, tmp_path: Path) -> None:
     """The front end (load, compile: what a deployment's plant runs through) in well under a
-    second per thousand terms; the whole ``check`` works too, but its predicate analysis
-    evaluates the literal thousands of times (about 85 s at 500 terms on the test machine)."""
+    second per thousand terms, and the whole ``check`` too: the predicate analysis evaluates
+    the affine literal by its form ``a @ z + c``, not its thousand-node tree
+    (``MemberProblem.use_affine_forms``; before, 29 s at 500 terms, now about 1 s)."""
     text, want = _scenario(n)
     t0 = time.perf_counter()
     plan = compile_plant(text, str(tmp_path / "flat.yaml"), {})
@@ -119,3 +120,24 @@ def test_real_nesting_is_still_limited() -> None:
     assert exc.value.diagnostics[0].code == "too-deep"
     flat = " * ".join(["x"] * 5000)
     parse_expr(flat, _origin(flat))  # a flat product is not nesting either
+
+
+def test_a_flat_sums_check_has_the_known_rho_opt(tmp_path: Path) -> None:
+    """``check`` of the 500-term scenario: ``rho_opt`` is the known answer 10 (the norm literal
+    ``10 - |p|`` is largest at p = 0, where the average's literal is 1000), found through the
+    affine literal's form; and a lone flat average is unbounded, said by the linear programme."""
+    from stlagc_cli.pipeline import check
+
+    text, _ = _scenario(500)
+    path = tmp_path / "flat.yaml"
+    path.write_text(text)
+    result = check(path)
+    assert result.ok, result.message
+    analysis = result.analyses[0]
+    assert analysis.rho_opt_method == "concave maximisation"
+    np.testing.assert_allclose(analysis.rho_opt_exact, [10.0], rtol=0, atol=1e-6)
+    alone = text.replace(" and (norm(p[1]) <= 10)", "")
+    path.write_text(alone)
+    result = check(path)
+    assert result.analyses[0].rho_opt_method == "unbounded"
+    assert not result.analyses[0].well_posed.any()

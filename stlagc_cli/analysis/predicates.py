@@ -99,18 +99,47 @@ class MemberProblem:
             self.local.append(inverse[k:k + len(c)])
             k += len(c)
         self.literals = [_member_node(p, m, M) for p in group.literals]
+        self.affine: list[tuple[np.ndarray, float] | None] = [None] * len(self.literals)
+
+    def use_affine_forms(self, vec: list[bool]) -> bool:
+        """Evaluate each affine literal as ``a @ z + c`` from now on; True when all are affine.
+
+        An affine literal's gradient is constant, so one reverse sweep at ``z = 0`` gives its
+        whole form. The optimisers evaluate the literals thousands of times, and a written-out
+        average (``(x[1] + ... + x[500]) / 500``) is a tree of a thousand nodes: its form costs
+        one dot product. The closed-form path never calls this and evaluates the trees.
+        """
+        q = len(self.columns)
+        leaves = self._leaves(np.zeros(q), vec)
+        for l, p in enumerate(self.literals):
+            if curvature(p)[0] not in (AFFINE, CONST):
+                continue
+            v, gs = gradient(p, leaves, 0.0)
+            a = np.zeros(q)
+            for idx, g in zip(self.local, gs):
+                if g is not None:
+                    np.add.at(a, idx, np.asarray(g).reshape(-1))
+            self.affine[l] = (a, float(np.asarray(v).reshape(-1)[0]))
+        return all(f is not None for f in self.affine)
 
     def _leaves(self, z: np.ndarray, slot_vector: list[bool]) -> list[np.ndarray]:
         return [z[idx][None, :] if vec else z[idx] for idx, vec in zip(self.local, slot_vector)]
 
     def values(self, z: np.ndarray, smoothing: float, vec: list[bool]) -> np.ndarray:
         leaves = self._leaves(z, vec)
-        return np.array([float(np.asarray(evaluate(p, leaves, smoothing)).reshape(-1)[0]) for p in self.literals])
+        return np.array([float(form[0] @ z + form[1]) if form is not None
+                         else float(np.asarray(evaluate(p, leaves, smoothing)).reshape(-1)[0])
+                         for p, form in zip(self.literals, self.affine)])
 
     def grads(self, z: np.ndarray, smoothing: float, vec: list[bool]) -> tuple[np.ndarray, np.ndarray]:
         leaves = self._leaves(z, vec)
         vals, G = [], np.zeros((len(self.literals), len(z)))
         for l, p in enumerate(self.literals):
+            form = self.affine[l]
+            if form is not None:
+                vals.append(float(form[0] @ z + form[1]))
+                G[l] = form[0]
+                continue
             v, gs = gradient(p, leaves, smoothing)
             vals.append(float(np.asarray(v).reshape(-1)[0]))
             for idx, g in zip(self.local, gs):
@@ -247,8 +276,29 @@ def _ascend(prob: MemberProblem, z0: np.ndarray, stages, vec) -> tuple[np.ndarra
     return z, v
 
 
+def _affine_unbounded(prob: MemberProblem) -> bool:
+    """Whether ``sup_z min_l a_l @ z + c_l`` is infinite: the linear programme ``max t`` subject
+    to ``a_l @ z + c_l >= t`` (HiGHS) is unbounded."""
+    from scipy import optimize  # here: closed-form tasks never pay its import (see _ascend)
+
+    A = np.array([form[0] for form in prob.affine if form is not None])
+    c = np.array([form[1] for form in prob.affine if form is not None])
+    q = A.shape[1]
+    objective = np.zeros(q + 1)
+    objective[q] = -1.0
+    lp = optimize.linprog(objective, A_ub=np.hstack([-A, np.ones((len(c), 1))]), b_ub=c,
+                          bounds=[(None, None)] * (q + 1), method="highs")
+    return lp.status == 3
+
+
 def _maximise(prob: MemberProblem, z0: np.ndarray, smoothing: Smoothing, vec) -> tuple[float, float, bool]:
-    """Concave maximisation: BFGS on the smooth robustness, SLSQP epigraph for the exact one."""
+    """Concave maximisation: BFGS on the smooth robustness, SLSQP epigraph for the exact one.
+
+    When every literal is affine, the supremum of their minimum is a linear programme; an
+    unbounded one is said at once (BFGS would walk to 1e8 first, thousands of evaluations).
+    """
+    if prob.use_affine_forms(vec) and _affine_unbounded(prob):
+        return np.inf, np.inf, False
     warm = [Smoothing(smoothing.eta, d) for d in (1.0, 1e-2, 1e-4, 1e-6) if d > smoothing.delta]
     z_s, smooth_opt = _ascend(prob, z0, warm + [smoothing], vec)
     if not np.isfinite(smooth_opt):
