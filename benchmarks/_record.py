@@ -27,7 +27,8 @@ to 4 significant digits) and ``cell_formats`` (row index -> column -> spec, for 
 column's spec does not fit). A script passes ``formats`` equal to those it prints with.
 
 A record transcribed from the hand-written history (``benchmarks/transcribe_history.py``)
-has ``"source": "transcribed from BENCHMARKS.md at <commit>"``; its ``date`` is the day the
+has ``"source": "transcribed from BENCHMARKS.md at <commit>"`` (or ``from benchmarks/<file>.json``
+for the output a script wrote before records existed); its ``date`` is the day the
 text states (``2026-12-15``) or, where it states none, the range of days its machine was in
 use (``2026-12-13..2026-12-15``); ``commit`` is the one the text names (several, comma
 separated, when its rows name several) or null when it names none; ``machine`` is
@@ -157,7 +158,7 @@ def record_problems(record: Any) -> list[str]:
         return problems
     if record["format"] != FORMAT:
         problems.append(f"format {record['format']!r}, not {FORMAT!r}")
-    transcribed = str(record.get("source", "")).startswith("transcribed from BENCHMARKS.md at ")
+    transcribed = str(record.get("source", "")).startswith("transcribed from ")
     commit = record["commit"]
     if not (commit is None and transcribed) and not (isinstance(commit, str) and COMMIT.fullmatch(commit)):
         problems.append(f"commit {commit!r} is not a git commit" + ("" if transcribed else " (a run needs one)"))

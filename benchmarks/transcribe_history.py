@@ -17,6 +17,11 @@ into records and section texts, mechanically, so that no figure is retyped.
   a ``{{table <record>#table}}`` line and, at its end, a ``{{runs <benchmark>}}`` line for the
   runs the section's scripts record from now on.
 
+It also converts the issue-26 runs' own output (``bench_cvode.py --json``:
+``benchmarks/bench_cvode*.json``, ``CVODE_JSON``) into ``bench_cvode`` records, every
+solver run a row with its phases, unrounded, so that the figures the CVODE section's prose
+quotes (where the time went) are in a record too.
+
 The date, machine, command and commit of each table are not figures: ``META`` below states
 them as the section's text does (where the text names no commit, ``commit`` is null). The
 script is kept as the provenance of the transcribed records; running it again rewrites the
@@ -192,6 +197,51 @@ def _prints(value: int | float, spec: str, text: str) -> bool:
         return False
 
 
+CVODE_JSON = {  # file -> the command the CVODE section says wrote it
+    "bench_cvode.json": "python benchmarks/bench_cvode.py --json benchmarks/bench_cvode.json",
+    "bench_cvode_valve10k.json": "python benchmarks/bench_cvode.py --cases rooms10000_valve "
+                                 "--json benchmarks/bench_cvode_valve10k.json",
+    "bench_cvode_valve3k.json": "python benchmarks/bench_cvode.py --cases rooms3000_valve "
+                                "--json benchmarks/bench_cvode_valve3k.json",
+    "bench_cvode_valve10k_reference.json": "the rooms10000_valve case by CVODE at rtol 1e-10 / atol 1e-12 "
+                                           "(benchmarks/bench_cvode_valve10k_reference.json)",
+}
+CVODE_FORMATS = {"wall_s": ".3f", "peak_mib": ".0f", "min_robustness": ".7f",
+                 **{f"{p}_s": ".2f" for p in ("rhs", "jacobian", "lu", "linear_solves", "samples", "writing",
+                                              "waiting", "other")}}
+
+
+def _cvode_row(case: str, states: int | None, run: dict) -> dict:
+    row = {"case": case, "states": states}
+    for key, value in run.items():
+        if key == "phases_s":
+            row.update({f"{p}_s": v for p, v in value.items()})
+        else:
+            row[key] = value
+    return row
+
+
+def convert_cvode(commit: str) -> None:
+    for file, command in CVODE_JSON.items():
+        data = json.loads(subprocess.run(["git", "show", f"{SOURCE_COMMIT}:benchmarks/{file}"], cwd=ROOT,
+                                         capture_output=True, text=True, check=True).stdout)
+        if "results" in data:
+            runs = [_cvode_row(r["case"], r["states"], run) for r in data["results"] for run in r["runs"]]
+            refs = [_cvode_row(r["case"], r["states"], dict(r["reference"], ref_rtol=r["ref_rtol"]))
+                    for r in data["results"] if r.get("reference")]
+            date = data["date"].replace(" UTC", ":00Z").replace(" ", "T")
+        else:
+            runs, refs, date = [_cvode_row(data.pop("case"), None, dict(data, solver="CVODE"))], [], "2026-12-22"
+        tables = {"runs": runs, **({"references": refs} if refs else {})}
+        record = {"format": FORMAT, "benchmark": "bench_cvode", "commit": None, "dirty": None, "date": date,
+                  "machine": EPYC25, "command": command, "tables": tables,
+                  "layout": {name: {"formats": CVODE_FORMATS} for name in tables},
+                  "notes": "each solver's best run; its phases in s", "source": f"transcribed from benchmarks/{file} "
+                                                                               f"at {commit} (the script's --json)"}
+        name = f"bench_cvode/{date[:10].replace('-', '')}-history-{file.removesuffix('.json')}.json"
+        (RECORDS / name).write_text(json.dumps(record, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+
+
 def main() -> None:
     text = subprocess.run(["git", "show", f"{SOURCE_COMMIT}:BENCHMARKS.md"], cwd=ROOT, capture_output=True,
                           text=True, check=True).stdout
@@ -241,6 +291,7 @@ def main() -> None:
             runs = "".join(f"{{{{runs {b}}}}}\n" for b in benchmarks)
             body = body.rstrip("\n") + "\n" + runs + ("" if last else "\n")
         (SECTIONS / f"{s:02d}-{slug}.md").write_text(body, encoding="utf-8")
+    convert_cvode(commit)
     missing = set(META) - used
     if missing:
         raise SystemExit(f"META names tables that are not there: {sorted(missing)}")
