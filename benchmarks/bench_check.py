@@ -22,6 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _record import write_record  # noqa: E402
 from _run import ROOT, in_subprocess, peak_rss_mib  # noqa: E402
 
 
@@ -50,10 +51,15 @@ def main(argv=None) -> None:
     print(f"stlagc check {args.spec}")
     print(f"{'N':>8} {'ok':>3} {'groups':>6} {'wall s':>8} {'us/agent':>9} {'growth':>7} "
           f"{'peak RSS MiB':>13}  stages (s)")
+    table = []
     for r in rows:
         per = r["wall"] / r["N"]
         print(f"{r['N']:>8} {'y' if r['ok'] else 'n':>3} {r['task_groups']:>6} {r['wall']:>8.3f} {per * 1e6:>9.2f} "
               f"{per / base:>7.2f} {r['rss']:>13.0f}  {r['stages']}")
+        table.append({"N": r["N"], "ok": "y" if r["ok"] else "n", "groups": r["task_groups"], "wall s": r["wall"],
+                      "us/agent": per * 1e6, "growth": per / base, "peak RSS MiB": r["rss"], "stages (s)": r["stages"]})
+    write_record("bench_check", {"sizes": table}, notes=f"stlagc check {args.spec}",
+                 formats={"sizes": {"wall s": ".3f", "us/agent": ".2f", "growth": ".2f", "peak RSS MiB": ".0f"}})
 
 
 if __name__ == "__main__":

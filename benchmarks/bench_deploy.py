@@ -24,6 +24,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _record import write_record  # noqa: E402
 
 
 def robots(tmp: Path) -> Path:
@@ -64,6 +67,7 @@ def main() -> None:
                  (f"rooms (N = {args.rooms}, 500 Hz, 0.1 s)", rooms(tmp, args.rooms), ["--set", f"N={args.rooms}"])]
         print("| scenario | simulate [s] | launch --lockstep [s] | ratio | instants | max abs state difference |")
         print("| --- | --- | --- | --- | --- | --- |")
+        table, realtime = [], []
         for k, (label, spec, sets) in enumerate(cases):
             sim, dep = tmp / f"sim{k}", tmp / f"dep{k}"
             t_sim = timed(["simulate", str(spec), "--out", str(sim), *sets])
@@ -71,6 +75,8 @@ def main() -> None:
             diff = float(np.max(np.abs(states(sim) - states(dep))))
             instants = json.loads((dep / "messages.json").read_text())["instants"]
             print(f"| {label} | {t_sim:.1f} | {t_dep:.1f} | {t_dep / t_sim:.1f} | {instants} | {diff:.1e} |")
+            table.append({"scenario": label, "simulate [s]": t_sim, "launch --lockstep [s]": t_dep,
+                          "ratio": t_dep / t_sim, "instants": instants, "max abs state difference": diff})
         if not args.skip_realtime:
             out = tmp / "rt"
             t_rt = timed(["launch", str(cases[0][1]), "--out", str(out), "--realtime", "--speed", "1"])
@@ -83,6 +89,16 @@ def main() -> None:
                   f"p50 {1e3 * lat[:, 0].max():.1f} ms, p90 {1e3 * lat[:, 1].max():.1f} ms, "
                   f"p99 {1e3 * lat[:, 2].max():.1f} ms (worst agent); publish lag p99 "
                   f"{1e3 * m['publish_lag_s']['p99']:.2f} ms")
+            realtime.append({"run": "robots in real time at --speed 1", "wall s": t_rt, "instants": instants,
+                             "instants met %": 100 * met, "latency p50 ms": 1e3 * lat[:, 0].max(),
+                             "latency p90 ms": 1e3 * lat[:, 1].max(), "latency p99 ms": 1e3 * lat[:, 2].max(),
+                             "publish lag p99 ms": 1e3 * m["publish_lag_s"]["p99"]})
+    write_record("bench_deploy", {"lockstep": table, **({"real time": realtime} if realtime else {})},
+                 formats={"lockstep": {"simulate [s]": ".1f", "launch --lockstep [s]": ".1f", "ratio": ".1f",
+                                       "max abs state difference": ".1e"},
+                          "real time": {"wall s": ".1f", "instants met %": ".1f", "latency p50 ms": ".1f",
+                                        "latency p90 ms": ".1f", "latency p99 ms": ".1f",
+                                        "publish lag p99 ms": ".2f"}})
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _record import write_record  # noqa: E402
 from _run import ROOT  # noqa: E402
 
 
@@ -60,6 +61,8 @@ def main() -> None:
                      "float_over_vectorised": round(tf / tv, 3), "same": same})
     print(json.dumps({"spec": args.spec, "groups": len(loop.groups), "float_rows_limit": FLOAT_ROWS,
                       "rows": rows}, indent=1))
+    write_record("bench_float_rows", {"batches": rows}, notes=f"{args.spec}: {len(loop.groups)} task groups, "
+                 f"FLOAT_ROWS = {FLOAT_ROWS}; times in us, best of 7")
 
 
 if __name__ == "__main__":

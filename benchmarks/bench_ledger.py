@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _record import write_record  # noqa: E402
 from stlagc_cli.outputs.ledger import hypotheses_ledger  # noqa: E402
 from stlagc_cli.pipeline import check  # noqa: E402
 from stlagc_cli.simulation.integrate import simulate  # noqa: E402
@@ -53,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     clock = time.process_time if args.cpu else time.perf_counter
     print(f"{'scenario':<32} {'simulate s':>11} {'ledger s':>9} {'ratio':>7}  covered  failed")
+    table = []
     for name, spec, sets in SCENARIOS + (LARGE if args.large else []):
         result = check(_valve() if spec == "valve" else ROOT / spec, {k: float(v) for k, v in sets.items()} or None)
         t0 = clock()
@@ -65,6 +67,10 @@ def main(argv: list[str] | None = None) -> int:
             best = min(best, clock() - t0)
         failed = ",".join(f.code for f in ledger.failed) or "-"
         print(f"{name:<32} {t_sim:>11.3f} {best:>9.4f} {best / t_sim:>7.3f}  {str(ledger.covered):<7}  {failed}")
+        table.append({"scenario": name, "simulate s": t_sim, "ledger s": best, "ratio": best / t_sim,
+                      "covered": str(ledger.covered), "failed": failed})
+    write_record("bench_ledger", {"scenarios": table}, notes=("CPU" if args.cpu else "wall") + " time, ledger best of "
+                 f"{args.repeat}", formats={"scenarios": {"simulate s": ".3f", "ledger s": ".4f", "ratio": ".3f"}})
     return 0
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _record import write_record  # noqa: E402
 from _run import ROOT  # noqa: E402
 
 
@@ -64,6 +65,13 @@ def main(argv=None) -> None:
           f"{1e3 * wall / args.loops:.0f} ms per run")
     print(f"RSS after warm-up {rss0:.1f} MiB, after the loop {rss1:.1f} MiB ({rss1 - rss0:+.1f} MiB)")
     print(f"live lowered nodes after warm-up {nodes0}, after the loop {nodes1}")
+    write_record("bench_memory_loop", {"loop": [{"loops": args.loops, "horizon": args.horizon, "wall s": wall,
+                                                 "ms per run": 1e3 * wall / args.loops, "RSS after warm-up MiB": rss0,
+                                                 "RSS after the loop MiB": rss1, "RSS change MiB": rss1 - rss0,
+                                                 "nodes after warm-up": nodes0, "nodes after the loop": nodes1}]},
+                 notes="check + simulate of specs/example1.yaml in one process",
+                 formats={"loop": {"wall s": ".1f", "ms per run": ".0f", "RSS after warm-up MiB": ".1f",
+                                   "RSS after the loop MiB": ".1f", "RSS change MiB": "+.1f"}})
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _record import write_record  # noqa: E402
 from stlagc_cli.outputs.results_dir import verdict_and_columns  # noqa: E402
 from stlagc_cli.pipeline import check  # noqa: E402
 from stlagc_cli.simulation import between  # noqa: E402
@@ -60,6 +61,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'CPU' if args.cpu else 'wall'} time, best of {args.repeat}")
     print(f"{'scenario':<14} {'sampled s':>10} {'refined s':>10} {'ratio':>6} {'verdict s':>10} {'(refined)':>10} "
           f"{'points':>7} {'rounds':>6} {'largest diff':>13}")
+    table = []
     for name, path, sets in SCENARIOS:
         result = check(str(ROOT / path), sets)
         best = {True: (float("inf"), 0.0, {}), False: (float("inf"), 0.0, {})}
@@ -72,6 +74,13 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{name:<14} {plain:>10.3f} {refined:>10.3f} {refined / plain:>6.3f} {plain_verdict:>10.3f} "
               f"{verdict_s:>10.3f} "
               f"{info['points_added']:>7} {info['rounds']:>6} {info['largest_difference']:>13.3g}")
+        table.append({"scenario": name, "sampled s": plain, "refined s": refined, "ratio": refined / plain,
+                      "verdict s": plain_verdict, "(refined)": verdict_s, "points": info["points_added"],
+                      "rounds": info["rounds"], "largest diff": info["largest_difference"]})
+    write_record("bench_refine", {"scenarios": table}, notes=f"{'CPU' if args.cpu else 'wall'} time, best of "
+                 f"{args.repeat}", formats={"scenarios": {"sampled s": ".3f", "refined s": ".3f", "ratio": ".3f",
+                                                          "verdict s": ".3f", "(refined)": ".3f",
+                                                          "largest diff": ".3g"}})
 
 
 if __name__ == "__main__":

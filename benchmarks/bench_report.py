@@ -39,6 +39,9 @@ sys.path.insert(0, str(ROOT))  # the checkout: its package and its tests' helper
 from tests.helpers.report import browser_missing_reason, rooms_result, start_browser, stop_browser  # noqa: E402
 from stlagc_cli.report import build_report, load_results, write_report  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _record import write_record  # noqa: E402
+
 TARGET_MB, TARGET_RENDER_S = 5.0, 2.0
 TABLE_TARGET_S, TABLE_TARGET_MB = 60.0, 10.0
 VERDICT_LISTED, SAVED_AGENTS, TABLE_SAMPLES, VIOLATED = 10_000, 1_000, 200, 30
@@ -312,6 +315,9 @@ def main(argv=None) -> int:
                 ok &= met
                 print(f"N=10^6 target (stlagc report <= {TABLE_TARGET_S:.0f} s, page <= {TABLE_TARGET_MB:.0f} MB): "
                       f"{'met' if met else 'MISSED'}")
+    table = [{k: r.get(k) for k in keys} for r in rows]
+    write_record("bench_report", {"cases": table}, notes="render times " + (f"not measured: {reason}" if reason else
+                 "in headless Chromium"), formats={"cases": {k: ".3f" for k in keys[3:]}})
     return 1 if a.check and not ok else 0
 
 

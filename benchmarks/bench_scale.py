@@ -25,6 +25,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _record import write_record  # noqa: E402
 
 
 def one(n: int, out: Path, extra: list[str]) -> dict:
@@ -72,6 +75,15 @@ def main() -> None:
         if not args.keep:
             shutil.rmtree(out, ignore_errors=True)
     print(json.dumps(rows))
+    table = [{"N": r["N"], "wall s": r["wall_s"], "solver s": r["solver_s"], "steps": r["steps"],
+              "peak RSS MiB": r["peak_rss_mib"], "disk MB": r["disk_mb"], "us/agent": 1e6 * r["wall_s"] / r["N"],
+              "KiB/agent": 1024 * r["peak_rss_mib"] / r["N"], "satisfied": r["satisfied"],
+              "outside the solver s": r["wall_s"] - r["solver_s"], "phases (s)": r["phases_s"]} for r in rows]
+    write_record("bench_scale", {"sizes": table}, notes="whole `stlagc simulate specs/rooms.yaml --set N=... --out "
+                 "DIR --json` process under GNU time, one per N",
+                 formats={"sizes": {"N": ",d", "wall s": ".1f", "solver s": ".1f", "peak RSS MiB": ".0f",
+                                    "disk MB": ".1f", "us/agent": ".0f", "KiB/agent": ".2f",
+                                    "outside the solver s": ".1f"}})
 
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _record import write_record  # noqa: E402
 from _run import ROOT, in_subprocess, peak_rss_mib  # noqa: E402
 
 PROTOTYPE = {1000: 2.3, 10_000: 57.0}
@@ -111,10 +112,17 @@ def main(argv=None) -> None:
           f"{'Jac':>4} "
           f"{'col':>3} {'satisfied':>13} {'min rob':>8} {'ctrl us/agent':>13} {'rhs us/agent':>12} {'growth':>6} "
           f"{'vs prototype':>12} {'peak RSS MiB':>12}")
+    table, paths = [], []
     for r in rows:
         growth = f"{r['simulate'] / r['N'] / base:.2f}" if base and r["spec"] == "rooms" else "-"
         proto = PROTOTYPE.get(r["N"]) if r["spec"] == "rooms" else None
         vs = f"{proto / r['simulate']:.1f}x faster" if proto else "-"
+        table.append({"spec": r["spec"], "N": r["N"], "simulate s": r["simulate"], "integr. s": r["integrate"],
+                      "verify s": r["verify"], "steps": r["steps"], "RHS": r["rhs"], "Jac": r["jac"],
+                      "col": r["colours"], "satisfied": f"{r['satisfied']}/{r['total']}", "min rob": r["min_rob"],
+                      "ctrl us/agent": r["ctrl_us"], "rhs us/agent": r["rhs_us"],
+                      "growth": r["simulate"] / r["N"] / base if base and r["spec"] == "rooms" else None,
+                      "vs prototype": proto / r["simulate"] if proto else None, "peak RSS MiB": r["rss"]})
         print(f"{r['spec']:>7} {r['N']:>7} {r['simulate']:>10.2f} {r['integrate']:>9.2f} {r['verify']:>8.2f} "
               f"{r['steps']:>6} {r['rhs']:>6} {r['jac']:>4} {r['colours']:>3} {r['satisfied']:>6}/{r['total']:<6} "
               f"{r['min_rob']:>8.4f} {r['ctrl_us']:>13.3f} {r['rhs_us']:>12.3f} {growth:>6} {vs:>12} {r['rss']:>12.0f}")
@@ -124,6 +132,15 @@ def main(argv=None) -> None:
                   f"run of the process {r['first']:.2f} s); the same "
                   f"run on the numpy path only, in the same process: {r['numpy_path']:.2f} s "
                   f"({r['numpy_path'] / r['simulate']:.1f}x), identical trajectory")
+            paths.append({"spec": r["spec"], "runs": r["runs"], "best s": r["simulate"], "median s": r["median"],
+                          "first run s": r["first"], "numpy path s": r["numpy_path"],
+                          "numpy / float path": r["numpy_path"] / r["simulate"], "same trajectory": "yes"})
+    two = {"simulate s": ".2f", "integr. s": ".2f", "verify s": ".2f"}
+    write_record("bench_simulate", {"runs": table, **({"float and numpy paths": paths} if paths else {})},
+                 formats={"runs": {**two, "min rob": ".4f", "ctrl us/agent": ".3f", "rhs us/agent": ".3f",
+                                   "growth": ".2f", "vs prototype": ".1f", "peak RSS MiB": ".0f"},
+                          "float and numpy paths": {"best s": ".2f", "median s": ".2f", "first run s": ".2f",
+                                                    "numpy path s": ".2f", "numpy / float path": ".1f"}})
 
 
 if __name__ == "__main__":

@@ -27,6 +27,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _record import write_record  # noqa: E402
+
 ARGS = ["-m", "stlagc_cli", "check", "specs/example1.yaml"]
 
 
@@ -63,9 +67,15 @@ def main(argv=None) -> None:
     ref = statistics.median(r[0] for r in runs["baseline" if a.baseline else "no cache"])
     print(f"| configuration | cpu s | wall s | peak RSS MiB | cpu vs {'baseline' if a.baseline else 'no cache'} |")
     print("| --- | ---: | ---: | ---: | ---: |")
+    vs = f"cpu vs {'baseline' if a.baseline else 'no cache'}"
+    table = []
     for name, rs in runs.items():
         cpu, wall, rss = (statistics.median(r[k] for r in rs) for k in range(3))
         print(f"| {name} | {cpu:.3f} | {wall:.3f} | {rss:.0f} | {cpu / ref:.2f} |")
+        table.append({"configuration": name, "cpu s": cpu, "wall s": wall, "peak RSS MiB": rss, vs: cpu / ref})
+    write_record("bench_startup", {"medians": table}, notes=f"medians of {a.runs} runs, alternating"
+                 + (f"; baseline {a.baseline}" if a.baseline else ""),
+                 formats={"medians": {"cpu s": ".3f", "wall s": ".3f", "peak RSS MiB": ".0f", vs: ".2f"}})
 
 
 if __name__ == "__main__":

@@ -39,6 +39,32 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _record import write_record  # noqa: E402
+
+
+def _flat(row: dict, prefix: str = "") -> dict:
+    """A nested JSON row as one level of columns (``dask_2w.wall_s``)."""
+    out: dict = {}
+    for k, v in row.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        elif not isinstance(v, list):
+            out[prefix + k] = v
+    return out
+
+
+def record(doc: dict) -> None:
+    """The printed document as a record: one row per configuration (the campaign's own figures
+    first), and with ``--rounds`` one row per round."""
+    campaign = {k: v for k, v in doc.items() if not isinstance(v, (dict, list))}
+    configurations = [{"configuration": "campaign", **campaign}]
+    configurations += [{"configuration": k, **_flat(v)} for k, v in doc.items() if isinstance(v, dict)]
+    tables = {"configurations": configurations}
+    if doc.get("per_round"):
+        tables["rounds"] = [dict(_flat(r), order=" ".join(r["order"])) for r in doc["per_round"]]
+    write_record("bench_sweep", tables)
 
 
 def _same(a: list[dict], b: list[dict]) -> bool:
@@ -58,7 +84,9 @@ def main() -> None:
                     "once, each on half of a round's samples (the host's ceiling for 2 workers)")
     args = ap.parse_args()
     if args.rounds > 1:
-        print(json.dumps(interleaved(args), indent=1))
+        doc = interleaved(args)
+        print(json.dumps(doc, indent=1))
+        record(doc)
         return
 
     import pyarrow.parquet as pq
@@ -105,6 +133,7 @@ def main() -> None:
     for w in [int(x) for x in args.workers.split(",")]:
         out[f"dask_{w}w"]["speedup_vs_shell"] = out["shell_loop"]["extrapolated_s"] / out[f"dask_{w}w"]["wall_s"]
     print(json.dumps(out, indent=1))
+    record(out)
 
 
 def _shell_loop(ctx, indices, d: Path) -> float:

@@ -29,6 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from _record import write_record  # noqa: E402
 from stlagc_cli.monitor.temporal_robustness import KIND_FG, TemporalSpec, temporal_robustness  # noqa: E402
 
 INTERVALS = [(0.0, 5.0, 10.0, 20.0), (2.0, 6.0, 5.0, 15.0), (0.0, 10.0, 0.0, 10.0)]
@@ -61,6 +62,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"K = {K} samples, FG tasks, {len(INTERVALS)} distinct interval sets {INTERVALS}")
     print(f"{'A':>9} {'layout':>10} {'baseline s':>11} {'verify s':>9} {'ratio':>7} {'ns/agent':>9} "
           f"{'extra MiB':>10} {'peak RSS MiB':>13}")
+    table = []
     for A in args.sizes:
         values = rng.random((K, A))
         base = _best(lambda values=values: np.min(values, axis=0), args.repeat)
@@ -76,7 +78,12 @@ def main(argv: list[str] | None = None) -> None:
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             print(f"{A:>9} {layout:>10} {base:>11.4f} {sec:>9.3f} {sec / base:>7.1f} {sec / A * 1e9:>9.0f} "
                   f"{extra:>10.0f} {rss:>13.0f}")
+            table.append({"A": A, "layout": layout, "baseline s": base, "verify s": sec, "ratio": sec / base,
+                          "ns/agent": sec / A * 1e9, "extra MiB": extra, "peak RSS MiB": rss})
         values = None  # free the input before allocating the next one
+    write_record("bench_verify", {"sizes": table}, notes=f"K = {K} samples, FG tasks, interval sets {INTERVALS}",
+                 formats={"sizes": {"baseline s": ".4f", "verify s": ".3f", "ratio": ".1f", "ns/agent": ".0f",
+                                    "extra MiB": ".0f", "peak RSS MiB": ".0f"}})
 
 
 if __name__ == "__main__":

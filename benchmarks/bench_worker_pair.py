@@ -24,6 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _record import write_record  # noqa: E402
 
 
 def timed_samples(ctx, indices: list[int]) -> list[tuple[float, float]]:
@@ -110,6 +113,13 @@ def main() -> None:
     out["workers_over_plain_sample_wall"] = total["dask_sample_wall_s"] / total["plain_sample_wall_s"]
     out["workers_over_plain_sample_cpu"] = total["dask_sample_cpu_s"] / total["plain_sample_cpu_s"]
     print(json.dumps(out, indent=1))
+    ratios = {"workers / plain, sample wall": out["workers_over_plain_sample_wall"],
+              "workers / plain, sample CPU": out["workers_over_plain_sample_cpu"]}
+    write_record("bench_worker_pair", {"repeats": [dict(r, repeat=k) for k, r in enumerate(out["repeats"])],
+                                       "total": [dict(total, **ratios)]},
+                 notes=f"{args.spec}: {args.per_side} samples a side, {args.repeats} repeats",
+                 formats={"repeats": {k: ".2f" for k in total}, "total": {k: ".2f" for k in total}
+                          | {k: ".3f" for k in ratios}})
 
 
 if __name__ == "__main__":

@@ -71,6 +71,8 @@ def format_value(value: Any, spec: str | None) -> str:
         return ""
     if isinstance(value, bool) or isinstance(value, str):
         return str(value).lower() if isinstance(value, bool) else value
+    if not isinstance(value, (int, float)):
+        return str(value)  # a nested value (a script's phases): as Python prints it
     if spec:
         return format(value, spec)
     return str(value) if isinstance(value, int) else format(value, ".4g")

@@ -181,3 +181,10 @@ def test_the_figure_check_can_fail():
     assert not _holds("0.08", "s", [0.069]) and not _holds("1.5", "GiB", [918.0])
     assert FIGURE.search("in 0.07 s[^bench-check]").group("low", "unit", "ref") == ("0.07", "s", "bench-check")
     assert FIGURE.search("at 1.67-1.72x[^bench-sweep]").group("low", "high") == ("1.67", "1.72")
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in BENCH.glob("bench_*.py") if p.name != "bench_cvode.py"))
+def test_every_benchmark_script_writes_a_record(script):
+    """Each script ends by recording what it prints (bench_cvode.py: issue 26's, rewritten there)."""
+    text = (BENCH / script).read_text(encoding="utf-8")
+    assert re.search(rf'write_record\("{script.removesuffix(".py")}"', text), f"{script} writes no record"
