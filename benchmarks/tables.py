@@ -104,7 +104,8 @@ def _machine_text(machine: dict) -> str:
     bits = [machine.get("cpu") or "unknown CPU", f"{machine.get('cores')} cores"]
     if machine.get("memory_gib"):
         bits.append(f"{machine['memory_gib']} GiB")
-    bits.append(f"Python {machine.get('python')}, numpy {machine.get('numpy')}, scipy {machine.get('scipy')}")
+    bits += [f"{name} {machine[key]}" for name, key in (("Python", "python"), ("numpy", "numpy"), ("scipy", "scipy"))
+             if machine.get(key)]
     if machine.get("load_average"):
         bits.append("load average " + " ".join(str(v) for v in machine["load_average"]))
     return ", ".join(bits)

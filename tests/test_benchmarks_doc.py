@@ -188,3 +188,25 @@ def test_every_benchmark_script_writes_a_record(script):
     """Each script ends by recording what it prints (bench_cvode.py: issue 26's, rewritten there)."""
     text = (BENCH / script).read_text(encoding="utf-8")
     assert re.search(rf'write_record\("{script.removesuffix(".py")}"', text), f"{script} writes no record"
+
+
+def test_a_new_run_lands_under_its_section_and_a_new_benchmark_at_the_end(monkeypatch):
+    """A measured record of bench_check is printed at the end of the `stlagc check` section;
+    one of a benchmark no section names gets a closing section of its own."""
+    records = record.load_records()
+    run = {"format": record.FORMAT, "commit": "0123456789abcdef0123456789abcdef01234567", "dirty": False,
+           "date": "2026-12-25T06:01:02Z", "machine": {"cpu": "Test CPU", "cores": 2}, "notes": "",
+           "tables": {"sizes": [{"N": 1000, "wall s": 0.0612}]}, "layout": {"sizes": {"formats": {"wall s": ".3f"}}}}
+    extra = [("bench_check/20261225T060102Z-0123456.json", dict(run, benchmark="bench_check",
+                                                                 command="python benchmarks/bench_check.py")),
+             ("bench_new/20261225T060102Z-0123456.json", dict(run, benchmark="bench_new",
+                                                               command="python benchmarks/bench_new.py"))]
+    monkeypatch.setattr(tables, "load_records", lambda: records + extra)
+    text = tables.generate()
+    check = text[text.index("## `stlagc check`"):text.index("## Start-up")]
+    assert "**Run of 2026-12-25T06:01:02Z** (commit `0123456`; Test CPU, 2 cores" in check
+    assert check.rstrip().endswith("| 1000 | 0.061 |")
+    assert text.rstrip().endswith("| 1000 | 0.061 |")
+    tail = text[text.index("## Recorded runs of `bench_new` (no section text yet)"):]
+    assert "`python benchmarks/bench_new.py`" in tail
+    assert text.count("**Run of 2026-12-25T06:01:02Z**") == 2
