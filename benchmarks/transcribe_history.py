@@ -249,8 +249,9 @@ def main() -> None:
                             check=True).stdout.strip()
     sections = re.split(r"(?m)^(?=## )", text)
     SECTIONS.mkdir(exist_ok=True)
-    for path in SECTIONS.glob("*.md"):
-        path.unlink()
+    for path in SECTIONS.glob("*.md"):  # its own texts only: a section added since (16-...) stays
+        if int(path.name[:2]) < len(sections):
+            path.unlink()
     used = set()
     for s, section in enumerate(sections):
         heading = section.splitlines()[0]
