@@ -32,7 +32,7 @@ from .analysis.predicates import GroupAnalysis, analyse_group
 from .policy.initial_inputs import bounded_funnels, report_limits_at_start, report_small_headroom
 from .analysis.synthesis import Funnels
 from .compiler.compile import compile_scenario
-from .compiler.deployment import DeploymentPlan, resolve_deployment
+from .compiler.deployment_plan import DeploymentPlan, resolve_deployment
 from .compiler.plan import Plan
 from .compiler.sweep_design import Design, design_of
 from .diagnostics import Collector, Diagnostic, Severity, StlagcError

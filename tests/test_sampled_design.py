@@ -14,7 +14,7 @@ from hypothesis import given, settings, strategies as st
 from stlagc_cli import pipeline
 from stlagc_cli.analysis.sampled_funnels import (decay_lower_end, edge_rate, max_period, sampled_gamma_inf,
                                                  tracking_decay)
-from stlagc_cli.analysis.synthesis import PARAMS, Interval, l_interval
+from stlagc_cli.analysis.synthesis import PARAMS, ParameterInterval, l_interval
 from stlagc_cli.compiler.control import with_control
 from stlagc_cli.simulation.integrate import simulate
 
@@ -81,7 +81,7 @@ def test_the_sampled_policy_keeps_every_value_in_its_interval(tmp_path, name, pe
     ok = f.active & ~f.failed
     assert ok.any() and f.max_period is not None
     for p in PARAMS:
-        iv = Interval(f.lo[p], f.hi[p], f.lo_closed[p], f.hi_closed[p])
+        iv = ParameterInterval(f.lo[p], f.hi[p], f.lo_closed[p], f.hi_closed[p])
         assert iv.contains(f.values[p])[ok].all(), p
     assert np.all(f.values["t_star"][ok] == f.hi["t_star"][ok])  # the end of its interval
 

@@ -629,9 +629,9 @@ def test_each_interval_function_by_hand():
 
 
 def test_interval_contains_honours_open_and_closed_ends():
-    from stlagc_cli.analysis.synthesis import Interval
+    from stlagc_cli.analysis.synthesis import ParameterInterval
 
-    iv = Interval.of(np.array([0.0, 0.0]), 1.0, np.array([True, False]), np.array([False, True]))
+    iv = ParameterInterval.of(np.array([0.0, 0.0]), 1.0, np.array([True, False]), np.array([False, True]))
     assert iv.contains(np.array([0.0, 0.0])).tolist() == [True, False]  # [0, 1) vs (0, 1]
     assert iv.contains(np.array([1.0, 1.0])).tolist() == [False, True]
     assert iv.contains(np.array([np.nan, np.inf])).tolist() == [False, False]

@@ -60,7 +60,7 @@ def format_interval(lo: float, hi: float, lo_closed: bool, hi_closed: bool) -> s
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Interval:
+class ParameterInterval:
     """One parameter's interval for every agent: bounds and closedness, arrays of shape ``(A,)``."""
 
     lo: np.ndarray
@@ -69,7 +69,7 @@ class Interval:
     hi_closed: np.ndarray
 
     @classmethod
-    def of(cls, lo, hi, lo_closed, hi_closed) -> Interval:
+    def of(cls, lo, hi, lo_closed, hi_closed) -> ParameterInterval:
         """Scalars broadcast to the agents' shape (that of the array bound)."""
         shape = np.broadcast_shapes(np.shape(lo), np.shape(hi))
         return cls(*(np.broadcast_to(v, shape) for v in (lo, hi, lo_closed, hi_closed)))
@@ -128,7 +128,7 @@ class OverrideSpans:
 
 
 # ------------------------------------------------------------------------- the paper's intervals
-def t_star_interval(kind: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> Interval:
+def t_star_interval(kind: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> ParameterInterval:
     """The time ``t*`` by which the funnel's lower bound reaches ``r``, eq. ``funnelpara1``.
 
     Parameters
@@ -141,15 +141,15 @@ def t_star_interval(kind: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarra
 
     Returns
     -------
-    Interval
+    ParameterInterval
         ``{a}`` for ``G[a,b]``, ``[a, b]`` for ``F[a,b]``, ``[a+c, b+c]`` for ``F[a,b] G[c,d]``.
     """
     lo = np.where(kind == G_KIND, a, np.where(kind == FG_KIND, a + c, a))
     hi = np.where(kind == G_KIND, a, np.where(kind == FG_KIND, b + c, b))
-    return Interval.of(lo, hi, True, True)
+    return ParameterInterval.of(lo, hi, True, True)
 
 
-def rho_max_interval(rho0: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) -> Interval:
+def rho_max_interval(rho0: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) -> ParameterInterval:
     """The funnel's upper bound ``rho_max``, eq. ``para:rhomax``.
 
     Parameters
@@ -161,11 +161,11 @@ def rho_max_interval(rho0: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray)
 
     Returns
     -------
-    Interval
+    ParameterInterval
         ``(max(0, rho(x0)), rho_opt)``; ``(rho_opt, inf)`` for relaxed agents.
     """
     floor = np.maximum(0.0, rho0)
-    return Interval.of(np.where(relaxed, rho_opt, floor), np.where(relaxed, np.inf, rho_opt), False, False)
+    return ParameterInterval.of(np.where(relaxed, rho_opt, floor), np.where(relaxed, np.inf, rho_opt), False, False)
 
 
 def rho_max_is_empty(rho0: np.ndarray, rho_opt: np.ndarray) -> np.ndarray:
@@ -174,7 +174,7 @@ def rho_max_is_empty(rho0: np.ndarray, rho_opt: np.ndarray) -> np.ndarray:
     return np.maximum(0.0, rho0) >= rho_opt - TOL * np.maximum(1, np.abs(rho_opt))
 
 
-def r_interval(rho_max: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) -> Interval:
+def r_interval(rho_max: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) -> ParameterInterval:
     """The robustness ``r`` the funnel guarantees at ``t*``, eqs. ``funnelpara1``-``funnelpara2``
     (third line).
 
@@ -186,13 +186,14 @@ def r_interval(rho_max: np.ndarray, rho_opt: np.ndarray, relaxed: np.ndarray) ->
 
     Returns
     -------
-    Interval
+    ParameterInterval
         ``(0, rho_max)``; ``(0, min(rho_max, rho_opt))`` for relaxed agents.
     """
-    return Interval.of(0.0, np.where(relaxed, np.minimum(rho_max, rho_opt), rho_max), False, False)
+    return ParameterInterval.of(0.0, np.where(relaxed, np.minimum(rho_max, rho_opt), rho_max), False, False)
 
 
-def gamma_0_interval(rho0: np.ndarray, rho_max: np.ndarray, r: np.ndarray, due_at_zero: np.ndarray) -> Interval:
+def gamma_0_interval(rho0: np.ndarray, rho_max: np.ndarray, r: np.ndarray,
+                     due_at_zero: np.ndarray) -> ParameterInterval:
     """The funnel's initial width ``gamma_0``, eqs. ``funnelpara1``-``funnelpara2`` (fourth line).
 
     Parameters
@@ -203,13 +204,13 @@ def gamma_0_interval(rho0: np.ndarray, rho_max: np.ndarray, r: np.ndarray, due_a
 
     Returns
     -------
-    Interval
+    ParameterInterval
         ``(rho_max - rho(x0), inf)`` if ``t* > 0``, ``(rho_max - rho(x0), rho_max - r]`` if ``t* = 0``.
     """
-    return Interval.of(rho_max - rho0, np.where(due_at_zero, rho_max - r, np.inf), False, due_at_zero)
+    return ParameterInterval.of(rho_max - rho0, np.where(due_at_zero, rho_max - r, np.inf), False, due_at_zero)
 
 
-def gamma_inf_interval(gamma_0: np.ndarray, rho_max: np.ndarray, r: np.ndarray) -> Interval:
+def gamma_inf_interval(gamma_0: np.ndarray, rho_max: np.ndarray, r: np.ndarray) -> ParameterInterval:
     """The funnel's final width ``gamma_inf``, eqs. ``funnelpara1``-``funnelpara2`` (fifth line).
 
     Parameters
@@ -218,10 +219,10 @@ def gamma_inf_interval(gamma_0: np.ndarray, rho_max: np.ndarray, r: np.ndarray) 
 
     Returns
     -------
-    Interval
+    ParameterInterval
         ``(0, min(gamma_0, rho_max - r)]``.
     """
-    return Interval.of(0.0, np.minimum(gamma_0, rho_max - r), False, True)
+    return ParameterInterval.of(0.0, np.minimum(gamma_0, rho_max - r), False, True)
 
 
 def needs_decay(rho_max: np.ndarray, gamma_0: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -231,7 +232,7 @@ def needs_decay(rho_max: np.ndarray, gamma_0: np.ndarray, r: np.ndarray) -> np.n
 
 
 def l_interval(t_star: np.ndarray, rho_max: np.ndarray, r: np.ndarray, gamma_0: np.ndarray,
-               gamma_inf: np.ndarray) -> Interval:
+               gamma_inf: np.ndarray) -> ParameterInterval:
     """The funnel's decay rate ``l`` (1 / time unit), eq. ``funnelpara2``.
 
     The paper gives the single value at which ``rho_max - gamma(t)`` reaches ``r`` exactly
@@ -243,7 +244,7 @@ def l_interval(t_star: np.ndarray, rho_max: np.ndarray, r: np.ndarray, gamma_0: 
 
     Returns
     -------
-    Interval
+    ParameterInterval
         ``[0, inf)`` if ``rho_max - gamma_0 >= r``, else
         ``[-ln((r + gamma_inf - rho_max) / (gamma_inf - gamma_0)) / t*, inf)``; the lower end is
         ``inf`` (an empty interval) where that value is not finite: ``t* = 0``, or
@@ -257,7 +258,7 @@ def l_interval(t_star: np.ndarray, rho_max: np.ndarray, r: np.ndarray, gamma_0: 
     # r + gamma_inf - rho_max then rounds to +-1e-17 instead of 0 and gave a spurious finite l.
     at_cap = gamma_inf >= (rho_max - r) - TOL * np.maximum(1.0, np.abs(rho_max - r))
     l_min = np.where(needs & at_cap, np.inf, l_min)
-    return Interval.of(np.where(np.isfinite(l_min), l_min, np.inf), np.inf, True, False)
+    return ParameterInterval.of(np.where(np.isfinite(l_min), l_min, np.inf), np.inf, True, False)
 
 
 # ------------------------------------------------------------------------- the gain at t = 0+
@@ -328,7 +329,7 @@ class _Choices:
         self.hi_closed = {p: np.zeros(A, bool) for p in PARAMS}
         self.failed = np.zeros(A, bool)
 
-    def choose(self, name: str, interval: Interval, default: np.ndarray) -> np.ndarray:
+    def choose(self, name: str, interval: ParameterInterval, default: np.ndarray) -> np.ndarray:
         """Fix parameter ``name``: the policy's ``default``, or the user's value, checked against ``interval``."""
         self.lo[name][:], self.hi[name][:] = interval.lo, interval.hi
         self.lo_closed[name][:], self.hi_closed[name][:] = interval.lo_closed, interval.hi_closed

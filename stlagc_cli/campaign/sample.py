@@ -18,7 +18,7 @@ from ..language.scenario import SimulationOptions
 from ..outputs.results_dir import make_verdict
 from ..diagnostics import StlagcError
 from ..pipeline import CheckResult, check_text, compile_plant, reanalyse
-from ..compiler.deployment import DeploymentPlan
+from ..compiler.deployment_plan import DeploymentPlan
 from ..language.sweep import DisturbanceDraw
 from ..compiler.sweep_design import Design
 

@@ -17,8 +17,8 @@ from typing import Literal
 
 from pydantic import TypeAdapter, ValidationError
 
-from .deployment import refuse_shaping
-from .deployment import state_rules
+from .deployment_plan import refuse_shaping
+from .deployment_plan import state_rules
 from .plan import Plan
 from ..diagnostics import Collector
 from ..language.source import Document

@@ -118,6 +118,8 @@ FUNCTIONS: dict[str, int] = {
 # ---------------------------------------------------------------- STL fragment
 @dataclasses.dataclass(frozen=True, slots=True)
 class Interval:
+    """A temporal operator's time interval ``[lo, hi]`` (the name is the export format's ``"node"``)."""
+
     lo: Expr
     hi: Expr
     span: Span = _span_field()

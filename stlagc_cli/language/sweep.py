@@ -28,7 +28,7 @@ The numbers are the format's own (``Finite``, ``Count`` of :mod:`.numbers`: no i
 ``true``), and a distribution is a union tagged by the key written, so a mistake is reported
 once, for the kind meant (``{uniform: [2, 1]}`` is a reversed uniform). What needs the plan
 (the families, which parameters shape the team, sampled input limits that could cross) is
-checked in :mod:`stlagc_cli.compiler.sweep_design` and :mod:`stlagc_cli.compiler.deployment`.
+checked in :mod:`stlagc_cli.compiler.sweep_design` and :mod:`stlagc_cli.compiler.deployment_plan`.
 """
 
 from __future__ import annotations

@@ -35,9 +35,9 @@ from ..monitor import temporal_robustness as verify
 from ..monitor.blame import first_exits
 from . import kernel
 from ..compiler.control import ControlPlan
-from ..compiler.deployment import DeploymentPlan
+from ..compiler.deployment_plan import DeploymentPlan
 from .controller import ClosedLoop
-from .deployment import DeployedLoop, disturbance_signal
+from .deployed_loop import DeployedLoop, disturbance_signal
 from .background import BACKGROUND_MIN_STATES, BackgroundSink
 from .between import StepInterpolants
 from .banded import BANDED_MIN_STATES, BandedLU
@@ -173,7 +173,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     ``float_path=False`` evaluates every state on the vectorised numpy path (the same
     trajectory bit for bit; the benchmarks and tests compare the two).
 
-    With ``deployment`` the plant differs from the controller's model (``stlagc_cli.simulation.deployment``):
+    With ``deployment`` the plant differs from the controller's model (``stlagc_cli.simulation.deployed_loop``):
     it starts from ``deployment.x0`` (unless ``x0`` is given), has the dynamics of ``plant``
     (the scenario compiled with ``deployment.parameters``), is pushed by the disturbance and
     limited by ``deployment.saturation``; the controller is the one of ``plan`` and ``funnels``.
