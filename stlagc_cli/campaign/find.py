@@ -19,7 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .sample import Context, run_sample
+from .sample import Context
 
 
 def point_record(value: float, rows: list[dict]) -> dict:
@@ -76,8 +76,7 @@ def bisect_largest(evaluate: Callable[[float], dict], lo: float, hi: float, tole
 
 
 def search(ctx: Context, run_many: Callable[[list[tuple[int, np.ndarray]]], list[dict]]) -> dict:
-    """``ctx.design.find`` with ``run_many`` running ``[(sample, values), ...]`` (on Dask, or
-    :func:`local_runner`)."""
+    """``ctx.design.find`` with ``run_many`` running ``[(sample, values), ...]`` (on Dask)."""
     design, find = ctx.design, ctx.design.find
     if find is None or design.find_index is None:
         raise ValueError("the campaign's sweep has no find: entry")
@@ -94,7 +93,3 @@ def search(ctx: Context, run_many: Callable[[list[tuple[int, np.ndarray]]], list
 
     return bisect_largest(evaluate, float(find.range[0]), float(find.range[1]), float(find.tolerance), find.dimension)
 
-
-def local_runner(ctx: Context):
-    """Run the samples in this process (tests, a one-core machine)."""
-    return lambda batch: [run_sample(ctx, s, v) for s, v in batch]

@@ -85,10 +85,6 @@ class Design:
             return None
         return next(k for k, d in enumerate(self.dimensions) if d.name == self.find.dimension)
 
-    @property
-    def plant_parameters(self) -> tuple[Dimension, ...]:
-        return tuple(d for d in self.dimensions if d.kind == "plant")
-
     def draw(self, index: int) -> np.ndarray:
         """The values of sample ``index``, shape ``(D,)``, reproducible from (seed, index)."""
         rng = sample_rng(self.seed, index)
