@@ -19,7 +19,6 @@ from collections.abc import Callable, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from html import escape
-from typing import TypedDict
 
 import numpy as np
 
@@ -225,15 +224,42 @@ def _edge_path(p, q, r0: float, r1: float, bend: float) -> str:
     return f"M{num(sx)},{num(sy)}Q{num(cx)},{num(cy)} {num(ex)},{num(ey)}"
 
 
-def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, *, directed: bool,
-         dash: str | None, colour_of, label_of=None, sub_of=None, radius_of=None,
-         hidden: AbstractSet[int] = frozenset(), focus: AbstractSet[int] = frozenset(),
-         arcs: Sequence[tuple[int, int, str]] = (), edge_colour: str = "#555",
-         kind: str = "", layout_edges: np.ndarray | None = None) -> str:
-    """One graph panel. ``arcs`` are (first, last, colour) runs of layout positions.
-    ``layout_edges`` (default ``edges``) decide the layout, so that the three agent graphs
-    of one scenario put every agent at the same place."""
-    label_of = label_of or (lambda i: str(i))
+@dataclass(frozen=True)
+class EdgeStyle:
+    """How one graph's edges are drawn: arrowheads (``directed``), a dash pattern (None:
+    solid), their colour, and the graph's name in ``data-graph`` (``kind``)."""
+
+    directed: bool
+    dash: str | None = None
+    colour: str = "#555"
+    kind: str = ""
+
+
+@dataclass(frozen=True)
+class NodeStyle:
+    """How a panel's nodes are drawn and placed: fill colour, label (default: the node),
+    a line below (None: none), radius (None: one size fitting the longest label); the nodes
+    ringed as hidden neighbours or as the focus; ``arcs``, (first, last, colour) runs of
+    layout positions banded on a circle; ``layout_edges`` (default: the panel's edges) decide
+    the layout, so that the three agent graphs of one scenario put every agent at the same place."""
+
+    colour_of: Callable[[int], str]
+    label_of: Callable[[int], str] | None = None
+    sub_of: Callable[[int], str] | None = None
+    radius_of: Callable[[int], float] | None = None
+    hidden: AbstractSet[int] = frozenset()
+    focus: AbstractSet[int] = frozenset()
+    arcs: Sequence[tuple[int, int, str]] = ()
+    layout_edges: np.ndarray | None = None
+
+
+def draw(uid: str, title: str, nodes: Sequence[int], edges: np.ndarray, edge_style: EdgeStyle,
+         node_style: NodeStyle) -> str:
+    """One graph panel (an ``<svg>``) of ``nodes`` and ``edges`` (``(E, 2)``) in the given styles."""
+    directed, dash, edge_colour, kind = edge_style.directed, edge_style.dash, edge_style.colour, edge_style.kind
+    colour_of, sub_of, radius_of = node_style.colour_of, node_style.sub_of, node_style.radius_of
+    hidden, focus, arcs, layout_edges = node_style.hidden, node_style.focus, node_style.arcs, node_style.layout_edges
+    label_of = node_style.label_of or (lambda i: str(i))
     longest = max((len(label_of(i)) for i in nodes), default=1)
     r_node = max(NODE_R, 3.3 * longest + 4)
     if radius_of is not None and nodes:
@@ -330,36 +356,27 @@ def _members_text(members: Sequence[int], limit: int = 6) -> str:
     return "{" + ", ".join(str(i) for i in members[:3]) + ", \u2026}"
 
 
-class _AgentPanelStyle(TypedDict):
-    """The :func:`draw` arguments the three agent graphs share (one layout, one colouring)."""
-
-    colour_of: Callable[[int], str]
-    hidden: AbstractSet[int]
-    focus: AbstractSet[int]
-    arcs: Sequence[tuple[int, int, str]]
-    layout_edges: np.ndarray
-
-
 def _agent_panels(m: ReportData, uid) -> tuple[View, list[tuple[str, str, str, str]]]:
     view = agent_view(m)
     colour = lambda i: palette(_cluster_or(m, i, 9))  # noqa: E731
     arcs = _cluster_arcs(m, view.nodes)
     nodes = np.asarray(view.nodes, dtype=np.int64)
     union = np.concatenate([_induced(m.edges[k], nodes) for k in ("task", "communication", "coupling")])
-    common: _AgentPanelStyle = {"colour_of": colour, "hidden": view.hidden,
-                                "focus": view.focus if view.partial else set(), "arcs": arcs, "layout_edges": union}
+    # the three agent graphs share one layout and one colouring
+    common = NodeStyle(colour, hidden=view.hidden, focus=view.focus if view.partial else set(), arcs=arcs,
+                       layout_edges=union)
     return view, [
         ("graph-task", "Task dependency G<sup>t</sup>",
          draw(uid(), "Task dependency G^{t}", view.nodes, _induced(m.edges["task"], nodes),
-              directed=True, dash=None, kind="task", **common),
+              EdgeStyle(directed=True, kind="task"), common),
          "Arrow i \u2192 j: the task \u03c6<sub>i</sub> reads agent j's state. Colours: clusters."),
         ("graph-communication", "Communication G<sup>c</sup>",
          draw(uid(), "Communication G^{c}", view.nodes, _induced(m.edges["communication"], nodes),
-              directed=False, dash=None, kind="communication", edge_colour="#4d4d4d", **common),
+              EdgeStyle(directed=False, colour="#4d4d4d", kind="communication"), common),
          "Solid lines: communication links (undirected)."),
         ("graph-coupling", "Dynamical coupling G<sup>a</sup>",
          draw(uid(), "Dynamical coupling G^{a}", view.nodes, _induced(m.edges["coupling"], nodes),
-              directed=True, dash="2.5 3", kind="coupling", edge_colour="#a23b3b", **common),
+              EdgeStyle(directed=True, dash="2.5 3", colour="#a23b3b", kind="coupling"), common),
          "Dotted arrow j \u2192 i: agent j's state enters agent i's dynamics."),
     ]
 
@@ -372,11 +389,11 @@ def _cluster_panel(m: ReportData, uid, cv: View, clusters: list) -> tuple[str, s
     ctitle = "Cluster interconnection" + ("" if cyc is None else (" (cyclic)" if cyc else " (acyclic, a DAG)"))
     cl_svg = draw(
         uid(), ctitle, cv.nodes, _induced(m.edges["cluster"], np.asarray(cv.nodes, dtype=np.int64)),
-        directed=True, dash="2.5 3", kind="cluster", edge_colour="#a23b3b",
-        colour_of=palette, label_of=lambda k: str(k + 1),  # I_1, I_2, ... as the CLI numbers them
-        sub_of=lambda k: (_members_text(clusters[k]) if sizes[k] <= 6 else f"{sizes[k]:,} agents"),
-        radius_of=lambda k: 13 + 13 * math.sqrt(sizes[k] / biggest) if biggest else 14,
-        hidden=cv.hidden, focus=cv.focus if cv.partial else set())
+        EdgeStyle(directed=True, dash="2.5 3", colour="#a23b3b", kind="cluster"),
+        NodeStyle(palette, label_of=lambda k: str(k + 1),  # I_1, I_2, ... as the CLI numbers them
+                  sub_of=lambda k: (_members_text(clusters[k]) if sizes[k] <= 6 else f"{sizes[k]:,} agents"),
+                  radius_of=lambda k: 13 + 13 * math.sqrt(sizes[k] / biggest) if biggest else 14,
+                  hidden=cv.hidden, focus=cv.focus if cv.partial else set()))
     return ("graph-cluster", escape(ctitle), cl_svg,
             "Node k: cluster I<sub>k</sub> (a weakly connected component of G<sup>t</sup>); "
             "dotted arrow k \u2192 l: some agent of I<sub>k</sub> enters the dynamics of I<sub>l</sub>.")
