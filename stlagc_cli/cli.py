@@ -17,6 +17,7 @@ from pathlib import Path
 import typer
 
 from .diagnostics import StlagcError, UsageError
+from .language.solvers import solvers_text
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Compile multi-agent STL scenarios into distributed funnel controllers "
@@ -208,7 +209,7 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                  out: Path = typer.Option(..., "--out", "-o", help="results directory"),
                  set_: list[str] | None = SetOption, json_: bool = JsonOption,
                  horizon: float | None = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
-                 solver: str | None = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
+                 solver: str | None = typer.Option(None, help=solvers_text(mark_default=True)),
                  rtol: float | None = typer.Option(None), atol: float | None = typer.Option(None),
                  csv: bool = typer.Option(False, "--csv", help="also write trajectory.csv"),
                  continue_past_exits: bool = typer.Option(
@@ -273,7 +274,7 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
                 output: Path | None = typer.Option(None, "-o", "--output", help="with --emit-agent: the file"),
                 set_: list[str] | None = SetOption,
                 horizon: float | None = typer.Option(None, help="simulation horizon (default: longest task + margin)"),
-                solver: str | None = typer.Option(None, help="BDF (default), Radau, LSODA, RK45, DOP853"),
+                solver: str | None = typer.Option(None, help=solvers_text(mark_default=True)),
                 rtol: float | None = typer.Option(None), atol: float | None = typer.Option(None)) -> None:
     """Emit a standalone Python program (numpy + scipy only) with the synthesised controller baked in.
 

@@ -210,7 +210,7 @@ def test_written_out_task_is_the_interpreter_bit_for_bit(literals, x, smooth, et
     # an item at a non-constant index is the only tape the writer declines
     assert task.gradient is not None or any(
         isinstance(n, Op) and n.op == "item" and not isinstance(n.args[1], Const)
-        for lit in literals for n in exprs._tape(lit)[0]), [_show(n) for n in literals]
+        for lit in literals for n in exprs.tape_of(lit)[0]), [_show(n) for n in literals]
     assume(task.gradient is not None)
     xs = [x[0], x[1], x[2], x[3]]
     assert task.flat_cols == (0, 1, 2, 3)
@@ -277,7 +277,7 @@ def test_repeated_subtrees_are_one_tape_entry():
     """``p - q`` written twice (as in the robots' coupling term) is computed once."""
     p, q = Leaf(0, 2), Leaf(1, 2)
     term = Op("div", (Op("sub", (p, q), 2), Op("norm", (Op("sub", (p, q), 2),), 1)), 2)
-    nodes, _ = exprs._tape(term)
+    nodes, _ = exprs.tape_of(term)
     assert [getattr(n, "op", None) for n in nodes].count("sub") == 1
     leaves = [np.array([[3.0, 4.0]]), np.array([[0.0, 0.0]])]
     np.testing.assert_array_equal(exprs.evaluate_taped(term, leaves), [[0.6, 0.8]])
@@ -408,7 +408,7 @@ def test_lean_bdf_is_scipys_bdf(monkeypatch):
     res = check(ROOT / "specs" / "robots.yaml", {})
     opts = res.plan.options.simulation.model_copy(update={"horizon": 4.0, "newton_tol": None})
     lean = simulate.simulate(res.plan, res.funnels, options=opts)
-    monkeypatch.setitem(simulate._SOLVERS, "BDF", BDF)
+    monkeypatch.setitem(simulate.SCIPY_SOLVERS, "BDF", BDF)
     plain = simulate.simulate(res.plan, res.funnels, options=opts)
     np.testing.assert_array_equal(lean.x, plain.x)
     assert lean.stats["steps"] == plain.stats["steps"] and lean.stats["lu_decompositions"] == plain.stats[

@@ -1,7 +1,7 @@
 """Memory stays flat across runs in one process (issue 8 item 5).
 
 A sweep calls check + simulate thousands of times in one process. No cache may then keep
-an old plan alive: the lowered expression nodes (the tape of ``expr.lowered._tape`` and
+an old plan alive: the lowered expression nodes (the tape of ``expr.lowered.tape_of`` and
 the constness of every node live on the nodes themselves) must die with their plan. The
 1000-run loop with RSS figures is ``benchmarks/bench_memory_loop.py``.
 """

@@ -172,7 +172,7 @@ def test_cli_json_summary_and_silent_progress(tmp_path, monkeypatch):
 
 
 def test_progress_bar_writes_only_when_enabled(capsys):
-    on, off = simulate_mod._Progress(10.0, True), simulate_mod._Progress(10.0, False)
+    on, off = simulate_mod.ProgressBar(10.0, True), simulate_mod.ProgressBar(10.0, False)
     for bar in (on, off):
         bar.start -= 5.0  # as if the run had taken 5 s already
     off.update(4.0)

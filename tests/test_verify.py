@@ -335,13 +335,13 @@ def test_range_min_kernels_equal_brute_force(seed):
 
 
 def test_range_min_scheme_choice():
-    from stlagc_cli.monitor.temporal_robustness import _plan
+    from stlagc_cli.monitor.temporal_robustness import plan_windows
 
     t = np.linspace(0, 30, 201)
-    assert _plan(t, KIND_FG, 0.0, 20.0, 0.0, 0.0).method == "sparse"  # 1-sample windows
-    assert _plan(t, KIND_FG, 0.0, 20.0, 0.0, 10.0).method == "split"
+    assert plan_windows(t, KIND_FG, 0.0, 20.0, 0.0, 0.0).method == "sparse"  # 1-sample windows
+    assert plan_windows(t, KIND_FG, 0.0, 20.0, 0.0, 10.0).method == "split"
     t = np.concatenate([np.linspace(0, 1, 150), np.linspace(1.5, 30, 20)])  # dense, then sparse
-    assert _plan(t, KIND_FG, 0.0, 20.0, 0.0, 10.0).method == "split"
+    assert plan_windows(t, KIND_FG, 0.0, 20.0, 0.0, 10.0).method == "split"
 
 
 @settings(max_examples=80, deadline=None)

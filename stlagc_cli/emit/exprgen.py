@@ -7,7 +7,7 @@ reproduce the library's trajectory to 1e-6, and BDF amplifies round-off through 
 size control, so the goal is the *same floating-point operations in the same order*, not
 merely the same mathematics: every statement is the numpy source template of the
 operator's rule in :data:`stlagc_cli.expr.ops.OPS`, the very text the library's numpy path
-runs, and the traced values are the library's own (``lowered._apply``/``_adjoints``).
+runs, and the traced values are the library's own (``lowered.apply_op``/``_adjoints``).
 
 Every statement is also carried out here on the plan's initial state (a concrete trace):
 its value fixes the array shapes the emitted code is specialised to (``x`` of shape
@@ -25,7 +25,7 @@ from typing import TypeVar
 import numpy as np
 
 from ..diagnostics import StlagcError, error
-from ..expr.lowered import Const, Leaf, Node, Op, _apply, _bcast, _rule
+from ..expr.lowered import Const, Leaf, Node, Op, apply_op, broadcast_operand, rule_of
 from .data import ArrayTable, num
 
 #: A traced value: what a node evaluates to on the plan's initial state (a float for a
@@ -104,11 +104,11 @@ class ExprGen:
 
     @staticmethod
     def _bcast_src(src: str, value, a_size: int, out_size: int) -> tuple[str, object]:
-        """``exprs._bcast``: a trailing axis on scalar-valued operands of a vector op."""
+        """``exprs.broadcast_operand``: a trailing axis on scalar-valued operands of a vector op."""
         if a_size == 1 and out_size > 1:
             if np.ndim(value) == 0:  # a 0-d constant broadcasts by itself, to the same values
                 return src, value
-            return f"{src}[..., None]", _bcast(value, a_size, out_size)
+            return f"{src}[..., None]", broadcast_operand(value, a_size, out_size)
         return src, value
 
     # ------------------------------------------------------------------ value
@@ -134,9 +134,9 @@ class ExprGen:
         srcs, vals = [s for s, _ in args], [v for _, v in args]
         if node.rules is None:
             raise unsupported(f"the expression operation '{node.op}' has no emitter")
-        rule = _rule(node, self.smooth)
+        rule = rule_of(node, self.smooth)
         with np.errstate(all="ignore"):
-            value = _apply(node, vals, self.smooth)
+            value = apply_op(node, vals, self.smooth)
         if rule.structural is not None:
             return self._let(rule.structural["emit_value"](srcs, vals), value)
         names = {"d": self.smooth_name, "a": srcs[0]}
@@ -192,7 +192,7 @@ class ExprGen:
 
     def _backward_op(self, node, op, args, vals, osrc, out, asrc, av) -> None:
         """The rule's adjoint templates, each operand's subtree finished before the next."""
-        rule = _rule(node, self.smooth)
+        rule = rule_of(node, self.smooth)
         if rule.structural is not None:
             for k, adj in rule.structural["emit_adjoints"](self, node, asrc, av, vals, osrc, out):
                 self._backward(args[k], adj)
@@ -206,8 +206,8 @@ class ExprGen:
         if rule.arity == 2:
             names["a"] = self._bcast_src(vals[0][0], vals[0][1], args[0].size, node.size)[0]
             names["b"] = self._bcast_src(vals[1][0], vals[1][1], args[1].size, node.size)[0]
-            traced = rule.np_adjoint(av, _bcast(vals[0][1], args[0].size, node.size),
-                                     _bcast(vals[1][1], args[1].size, node.size), out, self.smooth, need)
+            traced = rule.np_adjoint(av, broadcast_operand(vals[0][1], args[0].size, node.size),
+                                     broadcast_operand(vals[1][1], args[1].size, node.size), out, self.smooth, need)
         else:
             traced = (rule.np_adjoint(av, vals[0][1], out, self.smooth),)
         for let_name, template in rule.lets:

@@ -1,4 +1,4 @@
-"""``stlagc compile SPEC.yaml --emit sim.py``: a standalone simulation program (numpy + scipy only).
+"""The standalone simulation program of ``stlagc compile --emit`` (numpy + scipy only), assembled.
 
 :func:`emit_program` turns a checked scenario (:class:`~stlagc_cli.pipeline.CheckResult`)
 into the source of one Python program that needs nothing but numpy and scipy and
@@ -39,7 +39,7 @@ from ..simulation.controller import ClosedLoop
 from ..simulation.kernel import InputLimits
 from ..simulation.jacobian import ColouredJacobian, dense_jacobian, sparsity
 from ..language.scenario import SimulationOptions
-from ..simulation.integrate import _SOLVERS, sample_grid
+from ..simulation.integrate import SCIPY_SOLVERS, sample_grid
 from ..analysis.psi_robustness import Smoothing
 from .data import ArrayTable, num
 from .exprgen import check_same, unsupported
@@ -47,10 +47,6 @@ from .models import ModelSources, emit_model
 from .runtime import runtime_source, sampled_source
 from .tasks import emit_coupling, emit_task
 from .text import clean
-
-__all__ = ["emit_program"]
-
-_IMPLICIT = ("BDF", "Radau", "LSODA")
 
 
 def emit_program(result, options: SimulationOptions | None = None) -> str:
@@ -60,7 +56,7 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
                                 hint="run 'stlagc check' and fix the errors first"))
     plan, funnels = result.plan, result.funnels
     options = options or plan.options.simulation
-    if options.solver not in _SOLVERS:
+    if options.solver not in SCIPY_SOLVERS:
         raise unsupported(f"solver '{options.solver}' has no emitted counterpart")
     if options.jacobian not in ("coloured", "sparse-fd", "none"):
         raise unsupported(f"jacobian strategy '{options.jacobian}' has no emitted counterpart")
@@ -133,7 +129,8 @@ def emit_program(result, options: SimulationOptions | None = None) -> str:
           f"GAMMA_INF[TASK{k}_AGENTS], L[TASK{k}_AGENTS], ACTIVE[TASK{k}_AGENTS]),"
           for gf, (k, cols) in zip(loop.groups, used)),
         "]",
-        f"SOLVER_CLASS = {_SOLVERS[options.solver].__name__}  # the class 'stlagc simulate' steps for {options.solver}",
+        f"SOLVER_CLASS = {SCIPY_SOLVERS[options.solver].__name__}"
+        f"  # the class 'stlagc simulate' steps for {options.solver}",
     ]
     if limits is not None:
         tables.append(_limits_record(limits, table))

@@ -6,7 +6,7 @@ the source of the library's own functions and classes (:func:`runtime_source`):
 everything in ``stlagc_cli.simulation.kernel.COPIED`` (the numpy path of ``ClosedLoop``
 and ``simulate``'s stopping rule and events), ``psi_robustness.soft_min``,
 ``jacobian.ColouredJacobian`` and ``coloured_difference``, ``integrate.solver_arguments``,
-``LeanBDF``, ``_integrate`` and ``_root``. What is below exists nowhere else: the records
+and ``integrate.COPIED`` (``LeanBDF``, ``_root``, ``timed``, ``_integrate``).
 the program's data builds are handed to those functions (``closed_loop``, ``inputs``,
 ``simulate``), and ``main`` parses the arguments and prints. ``tests/test_emit.py``
 compares the emitted program's trajectory with ``simulate`` to 1e-6.
@@ -194,12 +194,12 @@ def runtime_source() -> str:
     from ..analysis.psi_robustness import soft_min
     from ..simulation import kernel
     from ..simulation.banded import BANDED_MAX_WIDTH, BandedLU
-    from ..simulation.integrate import BANDED_MIN_STATES, LeanBDF, _integrate, _root, solver_arguments, timed
+    from ..simulation import integrate
     from ..simulation.jacobian import ColouredJacobian, coloured_difference
 
-    copied = (*kernel.COPIED, soft_min, ColouredJacobian, coloured_difference, solver_arguments, BandedLU, LeanBDF,
-              _root, timed, _integrate)
-    library = (f"EDGE = {kernel.EDGE!r}\nBANDED_MIN_STATES, BANDED_MAX_WIDTH = {BANDED_MIN_STATES!r}, "
+    copied = (*kernel.COPIED, soft_min, ColouredJacobian, coloured_difference, integrate.solver_arguments, BandedLU,
+              *integrate.COPIED)
+    library = (f"EDGE = {kernel.EDGE!r}\nBANDED_MIN_STATES, BANDED_MAX_WIDTH = {integrate.BANDED_MIN_STATES!r}, "
                f"{BANDED_MAX_WIDTH!r}\n\n\n") + "\n\n\n".join(
         _without_classmethods(textwrap.dedent(inspect.getsource(f)).strip("\n")) for f in copied)
     return RUNTIME.replace("@@LIBRARY@@", library)

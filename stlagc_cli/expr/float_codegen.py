@@ -108,7 +108,7 @@ def _function(name: str, lines: list[str], result: str) -> str:
 def _compiled(source: str):
     from . import floats
 
-    return compile_own_source(source, "<stlagc float task>", dict(floats._NAMESPACE) | _CALLS, "make")
+    return compile_own_source(source, "<stlagc float task>", dict(floats.FLOAT_NAMESPACE) | _CALLS, "make")
 
 
 def _soft_min(roots: list[str]) -> tuple[list[str], list[str] | None]:
@@ -130,7 +130,7 @@ def _soft_min(roots: list[str]) -> tuple[list[str], list[str] | None]:
 def _literal(lit, n: int, consts: dict):
     """One literal's forward and reverse statements: ``(forward, reverse, root name,
     {slot: gradient name})``; None when an entry has no written form."""
-    from .floats import _CONST, _LEAF, _operands_with_adjoints, _part, _scalar_case
+    from .floats import ENTRY_CONST, ENTRY_LEAF, operands_with_adjoints, part_src, scalar_case
 
     tape = lit.tape
     v = [f"v{n}_{k}" for k in range(len(tape))]
@@ -139,26 +139,26 @@ def _literal(lit, n: int, consts: dict):
         return ([f"{v[-1]} = L{lit.root_slot}"], [f"g{n}_{lit.root_slot} = 1.0"], v[-1],
                 {lit.root_slot: f"g{n}_{lit.root_slot}"})
     for k, (kind, payload, args, rule, size, sizes, _) in enumerate(tape):
-        if kind == _LEAF:
+        if kind == ENTRY_LEAF:
             fwd.append(f"{v[k]} = L{payload}")
             continue
-        if kind == _CONST:
+        if kind == ENTRY_CONST:
             consts[v[k]] = payload
             continue
         a, b = v[args[0]], v[args[-1]]
         if rule.structural is not None:
             if rule.name == "vec":
                 expr = "(" + "".join(f"{v[i]}, " for i in args) + ")"
-            elif tape[args[1]][0] == _CONST:  # item at a constant index
+            elif tape[args[1]][0] == ENTRY_CONST:  # item at a constant index
                 expr = f"{a}[{int(tape[args[1]][1])}]"
             else:
                 return None
         elif rule.float_unrolled is not None and sizes[0] > 1:  # a whole-vector rule, component by component
-            expr = rule.float_unrolled[0]([_part(a, sizes[0], c) for c in range(sizes[0])], "d")
-        elif _scalar_case(tape[k]):
+            expr = rule.float_unrolled[0]([part_src(a, sizes[0], c) for c in range(sizes[0])], "d")
+        elif scalar_case(tape[k]):
             expr = rule.float_value.format(a=a, b=b, d="d")
         else:
-            expr = "(" + "".join(rule.float_value.format(a=_part(a, sizes[0], c), b=_part(b, sizes[-1], c), d="d")
+            expr = "(" + "".join(rule.float_value.format(a=part_src(a, sizes[0], c), b=part_src(b, sizes[-1], c), d="d")
                                  + ", " for c in range(size)) + ")"
         fwd.append(f"{v[k]} = {expr}")
     rev: list[str] = []
@@ -167,7 +167,7 @@ def _literal(lit, n: int, consts: dict):
 
     def visit(k: int, me: int) -> bool:
         entry = tape[k]
-        for j in _operands_with_adjoints(entry, tape):
+        for j in operands_with_adjoints(entry, tape):
             child = entry[2][j]
             text = _adjoint(tape, v, k, j, adjoints[me])
             if text is None:
@@ -176,7 +176,7 @@ def _literal(lit, n: int, consts: dict):
             adjoints.append(name)
             rev.append(f"{name} = {text}")
             ce = tape[child]
-            if ce[0] == _LEAF:
+            if ce[0] == ENTRY_LEAF:
                 slot, size = ce[1], ce[4]
                 if size > 1:  # a scalar adjoint reaching a vector leaf is broadcast (floats.gradient)
                     rev.append(f"{name} = {name} if type({name}) is tuple else ({name},) * {size}")
@@ -192,7 +192,7 @@ def _literal(lit, n: int, consts: dict):
                 return False
         return True
 
-    if tape[-1][0] != _CONST and not visit(len(tape) - 1, 0):  # a constant literal has no reverse pass
+    if tape[-1][0] != ENTRY_CONST and not visit(len(tape) - 1, 0):  # a constant literal has no reverse pass
         return None
     return fwd, rev, v[-1], grad_of
 
@@ -200,13 +200,13 @@ def _literal(lit, n: int, consts: dict):
 def _adjoint(tape, v: list[str], k: int, j: int, g: str) -> str | None:
     """The adjoint of operand ``j`` of entry ``k`` given the entry's adjoint ``g``, as
     ``floats._child_fn`` computes it."""
-    from .floats import _CONST, _part, _scalar_case
+    from .floats import ENTRY_CONST, part_src, scalar_case
 
     _, _, args, rule, size, sizes, _ = tape[k]
     if rule.structural is not None:
         if rule.name == "vec":
             return f"{g}[{j}]"
-        if tape[args[1]][0] != _CONST:
+        if tape[args[1]][0] != ENTRY_CONST:
             return None
         n = sizes[0]
         r = int(tape[args[1]][1]) % n
@@ -214,13 +214,13 @@ def _adjoint(tape, v: list[str], k: int, j: int, g: str) -> str | None:
     template = rule.float_adjoints[j]
     a, b, out = v[args[0]], v[args[-1]], v[k]
     if rule.float_unrolled is not None and sizes[0] > 1:
-        return rule.float_unrolled[1](g, [_part(a, sizes[0], c) for c in range(sizes[0])], out)
-    if _scalar_case(tape[k]):
+        return rule.float_unrolled[1](g, [part_src(a, sizes[0], c) for c in range(sizes[0])], out)
+    if scalar_case(tape[k]):
         return template.format(g=g, a=a, b=b, out=out, d="d")
     if template == "{g}" and sizes[j] == size:  # the adjoint passes through
         return g
-    comps = [template.format(g=f"{g}[{c}]", a=_part(a, sizes[0], c), b=_part(b, sizes[-1], c), out=f"{out}[{c}]", d="d")
-             for c in range(size)]
+    comps = [template.format(g=f"{g}[{c}]", a=part_src(a, sizes[0], c), b=part_src(b, sizes[-1], c),
+                             out=f"{out}[{c}]", d="d") for c in range(size)]
     return " + ".join(f"({e})" for e in comps) if sizes[j] == 1 else "(" + "".join(f"{e}, " for e in comps) + ")"
 
 

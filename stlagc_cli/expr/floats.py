@@ -4,7 +4,7 @@ Why this exists: for a team of a few agents (the five robots of Sec. V-B) every 
 has one member, and every numpy call of :func:`stlagc_cli.expr.lowered.gradient` works on arrays
 of one element. numpy's overhead per call (about 1 us) is then the whole cost: a robot's
 robustness gradient took ~80 us for well under 1 us of arithmetic, and the closed loop is
-evaluated ~5,000 times per run. Here the same tape (:func:`stlagc_cli.expr.lowered._tape`) is
+evaluated ~5,000 times per run. Here the same tape (:func:`stlagc_cli.expr.lowered.tape_of`) is
 walked on floats (vectors as tuples of floats) in the same order, with the same
 operations: ``+ - * /`` and ``sqrt`` are IEEE-exact in both, sums of fewer than 8
 components are left to right in both, and ``exp``/``log``/``sin``/... are numpy's own
@@ -37,7 +37,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .float_codegen import task_functions
-from .lowered import Const, Leaf, Op, _tape
+from .lowered import Const, Leaf, Op, tape_of
 from .ops import Rule, compile_own_source
 
 if TYPE_CHECKING:  # a task group of the plan; the IR itself sits below the compiler
@@ -51,7 +51,7 @@ _NAN = float("nan")
 _INF = float("inf")
 
 # One tape entry: (kind, payload, arg positions, rule, size, arg sizes, constant args)
-_LEAF, _CONST, _OP = 0, 1, 2
+ENTRY_LEAF, ENTRY_CONST, ENTRY_OP = 0, 1, 2
 _Entry = tuple[int, Any, tuple[int, ...], Rule | None, int, tuple[int, ...], tuple[bool, ...]]
 
 
@@ -93,7 +93,7 @@ def _square(s: float) -> float:
 
 
 #: what the float templates of :data:`stlagc_cli.expr.ops.OPS` may call
-_NAMESPACE = {"np": np, "_minimum": minimum, "_maximum": maximum, "_total": _total, "_sqrt": _sqrt,
+FLOAT_NAMESPACE = {"np": np, "_minimum": minimum, "_maximum": maximum, "_total": _total, "_sqrt": _sqrt,
               "_sign": _sign, "_square": _square, "_mul": operator.mul, "_DEG": _DEG, "_RAD": _RAD, "_INF": _INF}
 
 
@@ -149,7 +149,7 @@ def _const_value(node: Const):
 
 
 def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> ScalarLiteral | None:
-    nodes, args_of = _tape(root)
+    nodes, args_of = tape_of(root)
     tape: list[_Entry] = []
     for nd, args in zip(nodes, args_of):
         if nd.size >= MAX_COMPONENTS:
@@ -157,25 +157,25 @@ def _prepare_literal(root, cols: tuple[np.ndarray, ...], smooth: float) -> Scala
         if isinstance(nd, Leaf):
             if (cols[nd.slot].ndim == 1) != (nd.size == 1):
                 return None
-            tape.append((_LEAF, nd.slot, (), None, nd.size, (), ()))
+            tape.append((ENTRY_LEAF, nd.slot, (), None, nd.size, (), ()))
         elif isinstance(nd, Const):
             value = _const_value(nd)
             if value is None:
                 return None
-            tape.append((_CONST, value, (), None, nd.size, (), ()))
+            tape.append((ENTRY_CONST, value, (), None, nd.size, (), ()))
         elif isinstance(nd, Op) and nd.rules is not None:
             rule = nd.rules[1] if smooth > 0 else nd.rules[0]
             # pow has no float form: np.power's result for a broadcast and a contiguous
             # operand differs by one ulp (SIMD or not), so no float evaluation matches both.
             if not rule.on_float_path or (nd.op == "vec" and any(a.size != 1 for a in nd.args)):
                 return None
-            tape.append((_OP, None, args, rule, nd.size, tuple(a.size for a in nd.args),
+            tape.append((ENTRY_OP, None, args, rule, nd.size, tuple(a.size for a in nd.args),
                          tuple(a.constant for a in nd.args)))
         else:
             return None
-    fixed = tuple(e[1] if e[0] == _CONST else None for e in tape)
-    leaf_at = tuple((k, e[1]) for k, e in enumerate(tape) if e[0] == _LEAF)
-    ops = tuple((k, _forward_fn(e, k, smooth, fixed)) for k, e in enumerate(tape) if e[0] == _OP)
+    fixed = tuple(e[1] if e[0] == ENTRY_CONST else None for e in tape)
+    leaf_at = tuple((k, e[1]) for k, e in enumerate(tape) if e[0] == ENTRY_LEAF)
+    ops = tuple((k, _forward_fn(e, k, smooth, fixed)) for k, e in enumerate(tape) if e[0] == ENTRY_OP)
     reverse, root_slot = _unroll_reverse(tape, smooth)
     return ScalarLiteral(fixed, leaf_at, ops, reverse, root_slot, len(cols), tuple(tape))
 
@@ -228,7 +228,7 @@ def _forward(lit: ScalarLiteral, leaves: list) -> list:
     return vals
 
 
-def _scalar_case(entry) -> bool:
+def scalar_case(entry) -> bool:
     """Every value involved is a float (or the rule takes whole tuples): the template is
     compiled with the tape positions in place, no per-component loop."""
     _, _, args, rule, size, sizes, _ = entry
@@ -240,7 +240,7 @@ def _compiled(params: str, body: str, factory: str):
     """``factory`` of ``lambda params: body`` (one of the table's float templates, with the
     tape positions or the components as names)."""
     source = f"def make({factory}):\n    return lambda {params}: {body}\n"
-    return compile_own_source(source, "<stlagc float op>", _NAMESPACE, "make")
+    return compile_own_source(source, "<stlagc float op>", FLOAT_NAMESPACE, "make")
 
 
 def _forward_fn(entry, k: int, smooth: float, fixed: tuple):
@@ -249,18 +249,18 @@ def _forward_fn(entry, k: int, smooth: float, fixed: tuple):
     _, _, args, rule, size, sizes, _ = entry
     if rule.structural is not None:
         return rule.structural["float_forward"](args, fixed)
-    if _scalar_case(entry):
+    if scalar_case(entry):
         names = {"a": "v[i]", "b": "v[j]", "d": "d"}
         make = _compiled("v", rule.float_value.format(**names), "i, j, d")
         return make(args[0], args[-1], smooth)
     # vectors: the template once per component, unrolled, a scalar operand broadcast
-    # (numpy's _bcast); components are computed in order, as numpy does
-    comps = ", ".join(rule.float_value.format(a=_part("v[i]", sizes[0], c), b=_part("v[j]", sizes[-1], c), d="d")
+    # (numpy's broadcast_operand); components are computed in order, as numpy does
+    comps = ", ".join(rule.float_value.format(a=part_src("v[i]", sizes[0], c), b=part_src("v[j]", sizes[-1], c), d="d")
                       for c in range(size))
     return _compiled("v", f"({comps},)", "i, j, d")(args[0], args[-1], smooth)
 
 
-def _part(name: str, size: int, c: int) -> str:
+def part_src(name: str, size: int, c: int) -> str:
     """Component ``c`` of a value of ``size`` components (a scalar is every component)."""
     return f"{name}[{c}]" if size > 1 else name
 
@@ -278,7 +278,7 @@ def _child_fn(entry, k: int, j: int, smooth: float):
         return rule.structural["float_adjoint"](j, args)
     template = rule.float_adjoints[j]
     i0, i1 = args[0], args[-1]
-    if _scalar_case(entry):
+    if scalar_case(entry):
         names = {"g": "g", "a": "v[i]", "b": "v[j]", "out": "v[k]", "d": "d"}
         return _compiled("g, v", template.format(**names), "i, j, k, d")(i0, i1, k, smooth)
     if template == "{g}" and sizes[j] == size:  # the adjoint passes through
@@ -286,39 +286,39 @@ def _child_fn(entry, k: int, j: int, smooth: float):
     # vectors: unrolled per component as the forward pass; the adjoint reaching a vector
     # node is a tuple (the root is a scalar literal), summed left to right for a scalar
     # operand (numpy's _reduce_to)
-    comps = [template.format(g=f"g[{c}]", a=_part("v[i]", sizes[0], c), b=_part("v[j]", sizes[-1], c),
+    comps = [template.format(g=f"g[{c}]", a=part_src("v[i]", sizes[0], c), b=part_src("v[j]", sizes[-1], c),
                              out=f"v[k][{c}]", d="d") for c in range(size)]
     body = " + ".join(f"({e})" for e in comps) if sizes[j] == 1 else f"({', '.join(comps)},)"
     return _compiled("g, v", body, "i, j, k, d")(i0, i1, k, smooth)
 
 
-def _operands_with_adjoints(entry, tape) -> list[int]:
+def operands_with_adjoints(entry, tape) -> list[int]:
     """The operands that receive an adjoint (static: constness only), minus constant
     operands, which the reverse pass skips."""
     _, _, args, rule, size, sizes, const = entry
     grad = rule.structural.get("grad_operands") if rule.structural is not None else None
     out = [j for j in (range(len(args)) if grad is None else grad) if not const[j]]
-    return [j for j in out if tape[args[j]][0] != _CONST]
+    return [j for j in out if tape[args[j]][0] != ENTRY_CONST]
 
 
 def _unroll_reverse(tape, smooth: float) -> tuple[tuple, int]:
     """The visits of the reverse pass in the order ``exprs.gradient``'s stack makes them."""
     root = len(tape) - 1
-    if tape[root][0] == _LEAF:
+    if tape[root][0] == ENTRY_LEAF:
         return (), tape[root][1]
     visits: list = []
 
     def visit(k: int, me: int) -> None:
         entry = tape[k]
-        for j in _operands_with_adjoints(entry, tape):
+        for j in operands_with_adjoints(entry, tape):
             child = entry[2][j]
             ce = tape[child]
-            slot = ce[1] if ce[0] == _LEAF else -1
+            slot = ce[1] if ce[0] == ENTRY_LEAF else -1
             visits.append((me, _child_fn(entry, k, j, smooth), slot, ce[4]))
-            if ce[0] == _OP:
+            if ce[0] == ENTRY_OP:
                 visit(child, len(visits))
 
-    if tape[root][0] == _OP:
+    if tape[root][0] == ENTRY_OP:
         visit(root, 0)
     return tuple(visits), -1
 

@@ -30,7 +30,7 @@ from .ops import AFFINE, CONCAVE, CONST, CONVEX, UNKNOWN, OPS, Rule, resolve  # 
 
 
 class _Cached:
-    """Per-node caches (the tape of :func:`_tape`) live in the node's ``__dict__``, so they
+    """Per-node caches (the tape of :func:`tape_of`) live in the node's ``__dict__``, so they
     die with the node: a process that compiles many plans keeps no old plan alive. They are
     left out of pickles (a plan stays a plain value) and rebuilt on demand."""
 
@@ -104,7 +104,7 @@ def is_constant(node: Node) -> bool:
 
 
 # --------------------------------------------------------------------------- evaluation
-def _bcast(a: np.ndarray, a_size: int, out_size: int) -> np.ndarray:
+def broadcast_operand(a: np.ndarray, a_size: int, out_size: int) -> np.ndarray:
     """Give a scalar-valued array a trailing axis so it broadcasts against vectors."""
     if a_size == 1 and out_size > 1:
         return np.asarray(a)[..., None]
@@ -121,24 +121,25 @@ def evaluate(node: Node, leaves: list[np.ndarray], smooth: float = 0.0):
         return node.value
     if isinstance(node, Leaf):
         return leaves[node.slot]
-    return _apply(node, [evaluate(a, leaves, smooth) for a in node.args], smooth)
+    return apply_op(node, [evaluate(a, leaves, smooth) for a in node.args], smooth)
 
 
-def _rule(node: Op, smooth: float) -> Rule:
+def rule_of(node: Op, smooth: float) -> Rule:
     rules = node.rules
     if rules is None:  # pragma: no cover - lowering only builds operators of the table
         raise ValueError(f"unknown expression operator {node.op!r}")
     return rules[1] if smooth > 0 else rules[0]
 
 
-def _apply(node: Op, vals: list, smooth: float):
+def apply_op(node: Op, vals: list, smooth: float):
     """The value of one operator node from its operands' values (the table's numpy rule)."""
-    rule = _rule(node, smooth)
+    rule = rule_of(node, smooth)
     if rule.structural is not None:
         return rule.np_value(vals)
     if rule.arity == 2:
         s = node.size
-        return rule.np_value(_bcast(vals[0], node.args[0].size, s), _bcast(vals[1], node.args[1].size, s), smooth)
+        return rule.np_value(broadcast_operand(vals[0], node.args[0].size, s),
+                             broadcast_operand(vals[1], node.args[1].size, s), smooth)
     return rule.np_value(vals[0], smooth)
 
 
@@ -149,12 +150,12 @@ def gradient(node: Node, leaves: list[np.ndarray], smooth: float = 0.0) -> tuple
     Returns ``(value, grads)`` where ``grads[slot]`` has the shape of ``leaves[slot]``
     (or is ``None`` when the node does not depend on that slot).
 
-    The tree is flattened once into a tape (:func:`_tape`); the forward pass fills one value
+    The tree is flattened once into a tape (:func:`tape_of`); the forward pass fills one value
     per tape entry and the reverse pass walks the tree depth first, left to right, with an
     explicit stack. The controller calls this for every task group at every evaluation, so
     the bookkeeping per node matters as much as numpy's work on small teams.
     """
-    nodes, args_of = _tape(node)
+    nodes, args_of = tape_of(node)
     vals = _tape_values(nodes, args_of, leaves, smooth)
     value = vals[-1]
     grads: list[np.ndarray | None] = [None] * len(leaves)
@@ -184,14 +185,14 @@ def evaluate_taped(node: Node, leaves: list[np.ndarray], smooth: float = 0.0):
     """:func:`evaluate` over the node's memoised tape: no recursion, each shared node once,
     the same values. For the hot paths (coupling, robustness, models) whose nodes live as
     long as the plan; a node evaluated once is cheaper with :func:`evaluate` (no tape built)."""
-    return _tape_values(*_tape(node), leaves, smooth)[-1]
+    return _tape_values(*tape_of(node), leaves, smooth)[-1]
 
 
 def _tape_values(nodes, args_of, leaves, smooth: float) -> list:
     vals: list = [None] * len(nodes)
     for k, nd in enumerate(nodes):
         if isinstance(nd, Op):
-            vals[k] = _apply(nd, [vals[i] for i in args_of[k]], smooth)
+            vals[k] = apply_op(nd, [vals[i] for i in args_of[k]], smooth)
         elif isinstance(nd, Leaf):
             vals[k] = leaves[nd.slot]
         else:
@@ -199,7 +200,7 @@ def _tape_values(nodes, args_of, leaves, smooth: float) -> list:
     return vals
 
 
-def _tape(root: Node) -> tuple[tuple[Node, ...], tuple[tuple[int, ...], ...]]:
+def tape_of(root: Node) -> tuple[tuple[Node, ...], tuple[tuple[int, ...], ...]]:
     """Post-order list of the distinct nodes under ``root`` (root last) and, per entry, the
     tape positions of its operands (empty for leaves and constants).
 
@@ -263,13 +264,13 @@ def _reduce_to(adj: np.ndarray, size_from: int, size_to: int, like) -> np.ndarra
 
 def _adjoints(node: Op, adj: np.ndarray, vals: list, out, smooth: float) -> list[tuple[int, np.ndarray]]:
     """The adjoints ``node`` passes to its non-constant operands, ``[(operand index, adj)]``."""
-    rule = _rule(node, smooth)
+    rule = rule_of(node, smooth)
     if rule.structural is not None:
         return rule.np_adjoint(node, adj, vals, out)
     args = node.args
     if rule.arity == 2:
-        a = _bcast(vals[0], args[0].size, node.size)
-        b = _bcast(vals[1], args[1].size, node.size)
+        a = broadcast_operand(vals[0], args[0].size, node.size)
+        b = broadcast_operand(vals[1], args[1].size, node.size)
         need = (not args[0].constant, not args[1].constant)
         da, db = rule.np_adjoint(adj, a, b, out, smooth, need)
         res = []

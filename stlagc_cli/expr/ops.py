@@ -14,7 +14,7 @@ perform the *same floating-point operations in the same order*. An elementwise r
 value and adjoints are therefore written as numpy source templates, and the numpy path
 runs exactly that text: it is compiled here once, at import, into the functions the numpy
 path calls, and the code generator pastes it into the emitted program. Placeholders:
-``{a}``, ``{b}`` the operands (broadcast as numpy's ``_bcast`` does), ``{out}`` the node's
+``{a}``, ``{b}`` the operands (broadcast as numpy's ``broadcast_operand`` does), ``{out}`` the node's
 value, ``{g}`` the adjoint reaching the node, ``{d}`` the ``abs``/``norm`` smoothing delta,
 and ``{name}`` a temporary of ``lets`` (computed once per node, before the adjoints). The
 templates are this module's constants: no scenario text ever reaches them.

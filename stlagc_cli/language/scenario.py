@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..diagnostics import Collector, StlagcError, UsageError, error
 from .numbers import MAX_INTEGER, Count, Finite, Scalar, plain_number  # noqa: F401 - the format's types
+from .solvers import DEFAULT_SOLVER, SolverName, solvers_text
 from .source import Document
 from .sweep import Deployment, Sweep
 
@@ -96,7 +97,7 @@ class FunnelPolicy(Strict):
 class SimulationOptions(Strict):
     horizon: Finite | None = Field(None, gt=0.0)
     margin: Finite = Field(5.0, ge=0.0, description="added to the longest task horizon")
-    solver: Literal["BDF", "Radau", "LSODA", "RK45", "DOP853", "CVODE"] = "BDF"
+    solver: SolverName = DEFAULT_SOLVER
     rtol: Finite = Field(1e-6, ge=1e-13, lt=1.0, description="below 100 machine epsilons scipy would warn and raise it")
     atol: Finite = Field(1e-8, gt=0.0)
     newton_tol: Finite | None = Field(
@@ -137,7 +138,7 @@ def simulation_options(base: SimulationOptions, **overrides) -> SimulationOption
     except ValidationError as exc:
         err = exc.errors()[0]
         name = ".".join(str(p) for p in err["loc"])
-        allowed = {"solver": "BDF, Radau, LSODA, RK45, DOP853 or CVODE (needs scikit-sundae)"}.get(
+        allowed = {"solver": solvers_text()}.get(
             name, "see 'stlagc simulate --help'")
         raise UsageError(error("bad-option", f"--{name} {update.get(name)!r}: {describe_error(err)[1]}",
                                hint=allowed)) from None

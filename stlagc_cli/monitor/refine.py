@@ -54,8 +54,8 @@ from collections.abc import Callable
 import numpy as np
 
 from .range_minima import first_equal, range_min_sparse, range_min_split
-from .temporal_robustness import KIND_F, KIND_FG, RobustnessResult, TemporalSpec, _group_rows
-from .window_plan import _plan, _tol, _window
+from .temporal_robustness import KIND_F, KIND_FG, RobustnessResult, TemporalSpec, group_rows
+from .window_plan import plan_windows, window_tolerance, window_indices
 
 __all__ = ["REFINE_TOLERANCE", "Refinement", "refine_robustness"]
 
@@ -203,7 +203,7 @@ def _refine_block(t, V, spec, cols, rob, arg, signal, tolerance, max_rounds, fir
     fg = np.flatnonzero(kind == KIND_FG)
     if fg.size:
         sub = TemporalSpec(kind[fg], *(getattr(spec, f)[cols[fg]] for f in ("a", "b", "c", "d")))
-        rows, inverse = _group_rows(sub)
+        rows, inverse = group_rows(sub)
         for g, row in enumerate(rows):
             members = fg[inverse == g]
             r, at, done = _refine_fg(t, V[:, members], row, refine, members, tolerance)
@@ -220,13 +220,13 @@ def _refine_fg(t, V, row, refine, members, tolerance, max_outer: int = 8, pairs:
     is the max over the refined ``t1`` (an unrefined one is within ``tolerance`` of it):
     ``(robustness, argtime, converged)`` of the ``members`` (columns of ``V``)."""
     _, a, b, c, d = row
-    plan = _plan(t, *row)
+    plan = plan_windows(t, *row)
     block = V[plan.r0:plan.r0 + plan.nrows]
     if plan.method == "split":
         profile = range_min_split(block, plan.q_lo, plan.q_hi, plan.splits)  # (Q, m) sampled inner minima
     else:
         profile = range_min_sparse(block, plan.q_lo, plan.q_hi, plan.q_level)
-    i0, i1 = (int(x) for x in _window(t, a, b))
+    i0, i1 = (int(x) for x in window_indices(t, a, b))
     t1 = t[i0:i1]
     done = np.zeros(profile.shape, bool)
     when = np.full(profile.shape, np.nan)
@@ -255,11 +255,11 @@ def _refine_windows(t, V, agents, lo, hi, sign, best, signal, tolerance, max_rou
     the columns' agent indices for ``signal``. Returns ``(value, time, rounds, points,
     converged)``; time is nan for a column with no extremum (a nan in its window)."""
     min_width = 1e-9 * max(1.0, abs(float(t[-1])))
-    r0 = int(np.searchsorted(t, np.min(lo - _tol(lo)), side="left"))  # only the rows some window reads
-    r1 = int(np.searchsorted(t, np.max(hi + _tol(hi)), side="right"))
+    r0 = int(np.searchsorted(t, np.min(lo - window_tolerance(lo)), side="left"))  # only the rows some window reads
+    r1 = int(np.searchsorted(t, np.max(hi + window_tolerance(hi)), side="right"))
     t, V = t[r0:r1], V[r0:r1]
     K, S = V.shape
-    inside = (t[:, None] >= lo - _tol(lo)) & (t[:, None] <= hi + _tol(hi))
+    inside = (t[:, None] >= lo - window_tolerance(lo)) & (t[:, None] <= hi + window_tolerance(hi))
     U = V * sign  # minimise U, inside the windows
     pair = inside[1:] & inside[:-1]
     rise = U[1:] - U[:-1]

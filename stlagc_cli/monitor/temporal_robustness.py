@@ -32,7 +32,7 @@ which these errors cannot happen.
 Vectorisation
 -------------
 Agents are grouped by their row ``(kind, a, b, c, d)`` (in practice a handful of distinct
-rows even for 10^6 agents; see :func:`_group_rows`), and each group is evaluated for all its
+rows even for 10^6 agents; see :func:`group_rows`), and each group is evaluated for all its
 agents at once, in column blocks of at most ``chunk_elems`` array elements so that memory
 stays bounded whatever the number of agents. Within a group every agent reads the same
 sample index ranges, found once with ``np.searchsorted``:
@@ -56,7 +56,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .window_plan import KIND_F, KIND_FG, KIND_G, KIND_NAMES, WINDOW_RTOL, _plan, _tol
+from .window_plan import KIND_F, KIND_FG, KIND_G, KIND_NAMES, WINDOW_RTOL, plan_windows, window_tolerance
 
 __all__ = [
     "KIND_F",
@@ -304,7 +304,7 @@ def sample_times(horizon: float, resolution: float, extra: Sequence[float] = ())
     if ex.size:
         if not np.all(np.isfinite(ex)):
             raise ValueError("extra sample times must be finite")
-        bad = (ex < -_tol(0.0)) | (ex > horizon + _tol(horizon))
+        bad = (ex < -window_tolerance(0.0)) | (ex > horizon + window_tolerance(horizon))
         if np.any(bad):
             raise ValueError(
                 f"extra sample time {ex[bad][0]} lies outside [0, horizon={horizon}]"
@@ -318,7 +318,7 @@ def sample_times(horizon: float, resolution: float, extra: Sequence[float] = ())
     keep: list[float] = []
     keep_prio: list[int] = []
     for x, p in zip(allp.tolist(), prio.tolist()):
-        if keep and x - keep[-1] <= _tol(x):
+        if keep and x - keep[-1] <= window_tolerance(x):
             if p < keep_prio[-1]:  # an extra point replaces a grid point
                 keep[-1], keep_prio[-1] = x, p
             continue
@@ -399,8 +399,8 @@ def temporal_robustness(
     empty = np.zeros(A, dtype=bool)
     problems: list[str] = []
 
-    rows, inverse = _group_rows(spec)
-    plans = [_plan(t, *row) for row in rows]
+    rows, inverse = group_rows(spec)
+    plans = [plan_windows(t, *row) for row in rows]
     G = len(rows)
     members_of: Callable[[int], np.ndarray | None]  # group g's agent indices; None: all agents
     if G == 1:
@@ -469,7 +469,7 @@ def _describe(kind, a, b, c, d) -> str:
     return f"{KIND_NAMES.get(kind, '?')}[{f(a)},{f(b)}]"
 
 
-def _group_rows(spec: TemporalSpec) -> tuple[list[tuple], np.ndarray]:
+def group_rows(spec: TemporalSpec) -> tuple[list[tuple], np.ndarray]:
     """Distinct task rows and each agent's row number.
 
     Returns

@@ -2,7 +2,7 @@
 times, the error that makes a window unusable, and the row's evaluation on a block of agents.
 
 :mod:`stlagc_cli.monitor.temporal_robustness` groups the agents by row and calls
-:func:`_plan` once per row; the window rules (closed windows with the tolerance
+:func:`plan_windows` once per row; the window rules (closed windows with the tolerance
 ``WINDOW_RTOL``, and when a window is an error) are stated in that module's docstring.
 Depends on numpy and :mod:`.range_minima` only.
 """
@@ -22,19 +22,19 @@ KIND_NAMES = {KIND_G: "G", KIND_F: "F", KIND_FG: "FG"}
 WINDOW_RTOL = 1e-9
 
 
-def _tol(x: np.ndarray | float) -> np.ndarray | float:
+def window_tolerance(x: np.ndarray | float) -> np.ndarray | float:
     return WINDOW_RTOL * np.maximum(1.0, np.abs(x))
 
 
-def _window(t: np.ndarray, lo, hi):
+def window_indices(t: np.ndarray, lo, hi):
     """Sample index ranges ``[i0, i1)`` of closed windows ``[lo, hi]`` (with tolerance)."""
-    i0 = np.searchsorted(t, lo - _tol(lo), side="left")
-    i1 = np.searchsorted(t, hi + _tol(hi), side="right")
+    i0 = np.searchsorted(t, lo - window_tolerance(lo), side="left")
+    i1 = np.searchsorted(t, hi + window_tolerance(hi), side="right")
     return i0, i1
 
 
 def _window_error(t: np.ndarray, lo: float, hi: float, i0: int, i1: int, what: str) -> str | None:
-    if lo < t[0] - _tol(lo) or hi > t[-1] + _tol(hi):
+    if lo < t[0] - window_tolerance(lo) or hi > t[-1] + window_tolerance(hi):
         return (
             f"{what} [{lo:g}, {hi:g}] is not covered by the samples, which span "
             f"[{t[0]:g}, {t[-1]:g}] (horizon too short?)"
@@ -95,9 +95,9 @@ class _Plan:
         return best, argk
 
 
-def _plan(t: np.ndarray, kind: int, a: float, b: float, c: float, d: float) -> _Plan:
+def plan_windows(t: np.ndarray, kind: int, a: float, b: float, c: float, d: float) -> _Plan:
     p = _Plan(kind)
-    i0, i1 = (int(x) for x in _window(t, a, b))
+    i0, i1 = (int(x) for x in window_indices(t, a, b))
     p.error = _window_error(t, a, b, i0, i1, "window")
     if p.error is not None:
         return p
@@ -105,7 +105,7 @@ def _plan(t: np.ndarray, kind: int, a: float, b: float, c: float, d: float) -> _
         p.r0, p.nrows = i0, i1 - i0
         return p
     t1 = t[i0:i1]
-    lo, hi = _window(t, t1 + c, t1 + d)
+    lo, hi = window_indices(t, t1 + c, t1 + d)
     for q in range(t1.size):
         err = _window_error(t, t1[q] + c, t1[q] + d, int(lo[q]), int(hi[q]), f"inner window for t1={t1[q]:g},")
         if err is not None:

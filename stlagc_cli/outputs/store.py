@@ -40,7 +40,7 @@ from .zarr_v3 import BLOSC, fsync_tree, write_array, write_group
 STORE, TABLE = "trajectory.zarr", "agents.parquet"
 ARRAY_GROUPS = {"x": ("x",), "u": ("u",), "rho": ("rho_psi", "rho_smooth"),
                 "funnel": ("funnel_lower", "funnel_upper")}
-_DIMS = {"time": ("time",), "x": ("time", "state"), "u": ("time", "input"), "rho_psi": ("time", "agent"),
+ARRAY_DIMS = {"time": ("time",), "x": ("time", "state"), "u": ("time", "input"), "rho_psi": ("time", "agent"),
          "rho_smooth": ("time", "agent"), "funnel_lower": ("time", "agent"), "funnel_upper": ("time", "agent"),
          "agent": ("agent",), "state": ("state",), "input": ("input",), "x_slices": ("agent", "bound"),
          "u_slices": ("agent", "bound")}
@@ -59,8 +59,8 @@ def compressors():
     return (BloscCodec(**BLOSC),)
 
 
-def _chunks(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
-    dims = _DIMS[name]
+def chunk_shape(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
+    dims = ARRAY_DIMS[name]
     return tuple(max(1, min(n, TIME_CHUNK if d == "time" else COLUMN_CHUNK if d != "bound" else 2))
                  for d, n in zip(dims, shape))
 
@@ -79,7 +79,7 @@ def write_store(path: Path, arrays: dict[str, np.ndarray], attrs: dict) -> None:
         write_group(tmp, attrs)
         for name, value in arrays.items():
             value = np.asarray(value)
-            write_array(tmp / name, value, _chunks(name, value.shape), _DIMS[name])
+            write_array(tmp / name, value, chunk_shape(name, value.shape), ARRAY_DIMS[name])
 
     replace_directory(path, write)
 

@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .store import STORE, _DIMS, _chunks, compressors
+from .store import STORE, ARRAY_DIMS, chunk_shape, compressors
 from .zarr_v3 import ArrayWriter, fsync_tree, write_array, write_group
 
 if TYPE_CHECKING:  # zarr is imported only by a run that streams (module docstring)
@@ -103,7 +103,8 @@ class RunStore:
         try:
             group = self.group = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
             self.arrays = {name: group.create_array(name, shape=(0, w), dtype="float64",
-                                                         chunks=self._chunks_of(w), dimension_names=list(_DIMS[name]),
+                                                         chunks=self._chunks_of(w),
+                                                         dimension_names=list(ARRAY_DIMS[name]),
                                                          fill_value=0.0, compressors=codec,
                                                          config={"write_empty_chunks": True})  # as zarr_v3 does
                            for name, w in self.widths.items()}
@@ -175,7 +176,7 @@ class RunStore:
                 continue
             if keep[name] is None:  # every column: a streamed array stays as it was written
                 if not self.streamed:
-                    write_array(self.path / name, src, self._chunks_of(src.shape[1]), _DIMS[name])
+                    write_array(self.path / name, src, self._chunks_of(src.shape[1]), ARRAY_DIMS[name])
                 continue
             cols = np.asarray(keep[name], np.int64)
             if not len(cols):
@@ -205,14 +206,14 @@ class RunStore:
             os.replace(self.path, target)
 
     def _put(self, name: str, value: np.ndarray) -> None:
-        write_array(self.path / name, value, _chunks(name, value.shape), _DIMS[name])
+        write_array(self.path / name, value, chunk_shape(name, value.shape), ARRAY_DIMS[name])
 
     def _put_bound(self, name: str, bound, cols: np.ndarray | None) -> None:
         """A funnel bound for the agents ``cols`` (None: all), computed a block of agents at a time."""
         cols = np.arange(bound.shape[1]) if cols is None else np.asarray(cols, np.int64)
         shape = (bound.shape[0], len(cols))
-        chunks = _chunks(name, shape)
-        arr = ArrayWriter(self.path / name, shape, chunks, np.float64, _DIMS[name])
+        chunks = chunk_shape(name, shape)
+        arr = ArrayWriter(self.path / name, shape, chunks, np.float64, ARRAY_DIMS[name])
         step = max(1, (1 << 22) // max(1, shape[0]) // chunks[1]) * chunks[1]  # ~32 MiB, whole chunks
         for lo in range(0, len(cols), step):
             arr.write((0, lo), bound[:, cols[lo:lo + step]])

@@ -138,7 +138,7 @@ def sample_grid(plan: Plan, options: SimulationOptions, streamed: bool = False) 
     return horizon, resolution, verify.sample_times(horizon, resolution, ends)
 
 
-class _Progress:
+class ProgressBar:
     """A one-line progress bar on stderr, shown only after the run has taken a second."""
 
     def __init__(self, horizon: float, enabled: bool):
@@ -186,29 +186,14 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     closed-form in ``t``, are :class:`~stlagc_cli.simulation.funnel_bounds.FunnelBound`
     (computed when read, never stored). The numbers are the same as without it.
     """
-    options = options or plan.options.simulation
-    if deployment is not None and deployment.saturation is not None:
-        options = options.model_copy(update={"saturation": deployment.saturation})
-    if x0 is None:
-        x0 = (deployment.x0 if deployment is not None else plan.x0).copy()
-    x0 = np.asarray(x0, float)
-    controller = ClosedLoop(plan, funnels, options.saturation, float_path=float_path)
-    loop: ClosedLoop | DeployedLoop = controller
+    options, x0 = run_start(plan, options, x0, deployment)
     horizon, resolution, t_eval = sample_grid(plan, options, streamed=stream is not None)
-    if plant is not None or (deployment is not None and deployment.disturbance is not None):
-        dist = None
-        if deployment is not None and deployment.disturbance is not None:
-            d = deployment.disturbance
-            dist = (deployment.disturbance_columns, disturbance_signal(
-                d.kind, d.bound, d.hold, d.period, d.seed, d.sample, len(deployment.disturbance_columns), horizon))
-        loop = DeployedLoop(controller,
-                            ClosedLoop(plant, funnels, None, float_path=float_path) if plant is not None else None,
-                            dist)
+    loop = integrated_loop(plan, funnels, options, horizon, float_path, deployment, plant)
     if plan.control is not None and plan.control.changes_the_loop:  # control: / network: (simulation/sampled.py)
         from .sampled import simulate_sampled
         result = simulate_sampled(plan, funnels, loop, x0, options, horizon, resolution, t_eval, stream)
         return dataclasses.replace(result, setup=run_setup(plan, options, deployment, plant))
-    bar = _Progress(horizon, progress)
+    bar = ProgressBar(horizon, progress)
 
     phases = dict.fromkeys(PHASES, 0.0)  # where the run's time goes, s (stats["phases_s"])
 
@@ -231,18 +216,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     events = kernel.initial_events(loop.funnel_margin, x0)
     continuing = options.on_funnel_exit == "continue"
     margin = kernel.stop_margin(loop.input_measures, loop.funnel_margin, x0, not continuing)
-    sink = background = None
-    if stream is not None:
-        def sink(t_rows, x_rows):
-            start = time.perf_counter()
-            signals = sample_signals(plan, loop, t_rows, x_rows)
-            phases["samples"] += time.perf_counter() - start
-            timed(stream.write, phases, "writing")(t_rows, x_rows, *signals)
-
-    rows = stream.time_chunk if stream is not None else 128
-    if stream is not None and plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator
-        background, rows = background_sampler(plan, loop, stream, phases)
-        sink = background.put
+    sink, background, rows = sample_sink(plan, loop, stream, phases)
     interpolants = StepInterpolants(plan, plan.layout.n_state)
     between: StepInterpolants | None = interpolants  # what the result keeps
     try:
@@ -252,7 +226,7 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
                                                        sparsity(plan), sink, rows, phases,
                                                        Span(plan.file, 0, 0, 0, 0))
         else:
-            t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, _SOLVERS[options.solver],
+            t, X, stop, steps, solver = _integrate(rhs, margin, x0, horizon, t_eval, SCIPY_SOLVERS[options.solver],
                                                    options.rtol, options.atol, kwargs, options.max_steps, sink,
                                                    rows, phases, interpolants.keeping)
         if background is not None:
@@ -270,14 +244,9 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     bar.close()
     success, message, left = kernel.run_outcome(solver, stop, events, loop.families, loop.groups, loop.agent_ids, x0,
                                                 steps)
-    if stream is None:
-        U, rho_e, rho_s, lower, upper = sample_arrays(plan, funnels, loop, t, X)
-    else:
-        arrays = stream.finish(len(t))
-        X, U, rho_e, rho_s = (arrays[k] for k in ("x", "u", "rho_psi", "rho_smooth"))
-        lower, upper = funnel_bounds(funnels.values, t)
+    X, U, rho_e, rho_s, lower, upper = run_samples(plan, funnels, loop, t, X, stream)
     if continuing:
-        left = _sampled_exits(t, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
+        left = sampled_exits(t, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
         if left and success:
             message += f"; {len(left)} agent(s) left their funnels (on_funnel_exit: continue, outside Theorem theorem)"
     stats = {"method": options.solver, "rhs_evaluations": int(loop.evaluations),
@@ -297,6 +266,68 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
                             tuple(left), run_setup(plan, options, deployment, plant), between)
 
 
+def run_start(plan: Plan, options: SimulationOptions | None, x0: np.ndarray | None,
+              deployment: DeploymentPlan | None) -> tuple[SimulationOptions, np.ndarray]:
+    """``(options, x0)`` of a run: the scenario's unless given, the deployment's input limits
+    and initial state in place of the model's."""
+    options = options or plan.options.simulation
+    if deployment is not None and deployment.saturation is not None:
+        options = options.model_copy(update={"saturation": deployment.saturation})
+    if x0 is None:
+        x0 = (deployment.x0 if deployment is not None else plan.x0).copy()
+    return options, np.asarray(x0, float)
+
+
+def integrated_loop(plan: Plan, funnels: Funnels, options: SimulationOptions, horizon: float, float_path: bool,
+                    deployment: DeploymentPlan | None, plant: Plan | None) -> ClosedLoop | DeployedLoop:
+    """The loop a run integrates: ``plan``'s controller (eq. ``controller``) on the model, or,
+    with a ``plant`` or a disturbance, on the deployed plant (:class:`DeployedLoop`)."""
+    controller = ClosedLoop(plan, funnels, options.saturation, float_path=float_path)
+    if plant is None and (deployment is None or deployment.disturbance is None):
+        return controller
+    dist = None
+    if deployment is not None and deployment.disturbance is not None:
+        d = deployment.disturbance
+        dist = (deployment.disturbance_columns, disturbance_signal(
+            d.kind, d.bound, d.hold, d.period, d.seed, d.sample, len(deployment.disturbance_columns), horizon))
+    return DeployedLoop(controller,
+                        ClosedLoop(plant, funnels, None, float_path=float_path) if plant is not None else None,
+                        dist)
+
+
+def sample_sink(plan: Plan, loop, stream, phases: dict):
+    """``(sink, background, rows)``: where the integrator hands its samples, ``rows`` at a time.
+
+    Without ``stream`` none (``sink`` None: the samples are kept); with it, each block's
+    signals computed and written to ``stream`` inline, or from ``BACKGROUND_MIN_STATES``
+    states on a second thread (``background``, a :class:`BackgroundSink`, else None)."""
+    if stream is None:
+        return None, None, 128
+
+    def sink(t_rows, x_rows):
+        start = time.perf_counter()
+        signals = sample_signals(plan, loop, t_rows, x_rows)
+        phases["samples"] += time.perf_counter() - start
+        timed(stream.write, phases, "writing")(t_rows, x_rows, *signals)
+
+    if plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator
+        background, rows = background_sampler(plan, loop, stream, phases)
+        return background.put, background, rows
+    return sink, None, stream.time_chunk
+
+
+def run_samples(plan: Plan, funnels: Funnels, loop, t: np.ndarray, X, stream):
+    """``(X, U, rho_exact, rho_smooth, lower, upper)`` of a run on the samples ``t``: computed
+    from the kept states ``X``, or what ``stream`` wrote (``stream.finish``) and the funnel
+    bounds computed when read."""
+    if stream is None:
+        return (X, *sample_arrays(plan, funnels, loop, t, X))
+    arrays = stream.finish(len(t))
+    X, U, rho_e, rho_s = (arrays[k] for k in ("x", "u", "rho_psi", "rho_smooth"))
+    lower, upper = funnel_bounds(funnels.values, t)
+    return X, U, rho_e, rho_s, lower, upper
+
+
 def run_setup(plan: Plan, options: SimulationOptions, deployment: DeploymentPlan | None, plant: Plan | None
               ) -> RunSetup:
     """The :class:`RunSetup` of a run of ``plan``'s controller on ``plant`` (None: the model)."""
@@ -312,7 +343,7 @@ def run_setup(plan: Plan, options: SimulationOptions, deployment: DeploymentPlan
     return RunSetup(changed, columns, sat, options.on_funnel_exit, control)
 
 
-def _sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
+def sampled_exits(t, rho, lower, upper, active, agent_ids, events, listed=10):
     """``(agent id, time)`` of every agent's first sample outside its funnel, in time order; the
     first ``listed`` are also added to ``events`` (a run that continued past its exits)."""
     exits = first_exits(t, rho, lower, upper, active)
@@ -477,7 +508,7 @@ def timed(fun, phases: dict, name: str):
     return call
 
 
-_SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
+SCIPY_SOLVERS = {"BDF": LeanBDF, "Radau": Radau, "LSODA": LSODA, "RK45": RK45, "DOP853": DOP853}
 
 
 def _integrate(fun, margin, x0, horizon, t_eval, solver_class, rtol, atol, kwargs, max_steps=None, sink=None,
@@ -568,3 +599,8 @@ def _root(fun, a: float, b: float) -> float:
         return float(brentq(fun, a, b, xtol=xtol))
     except ValueError:
         return b
+
+
+#: What ``stlagc compile --emit`` copies of this module, in the program's order, under the
+#: same names (``emit/runtime.py``; :func:`solver_arguments` is copied too, before them).
+COPIED = (LeanBDF, _root, timed, _integrate)

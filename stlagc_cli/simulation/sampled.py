@@ -63,7 +63,7 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
     """The sampled-data run of ``loop`` (a ``ClosedLoop`` or ``DeployedLoop``) from ``x0``: a
     :class:`~stlagc_cli.simulation.integrate.SimulationResult` like ``simulate``'s, sampled on
     ``t_eval``. ``plan.control`` holds the clocks and the network (module docstring)."""
-    from .integrate import SimulationResult, _sampled_exits
+    from .integrate import SimulationResult, sampled_exits
 
     control = plan.control
     assert control is not None  # simulate comes here only for a plan with control: (changes_the_loop)
@@ -206,7 +206,7 @@ def simulate_sampled(plan: Plan, funnels, loop, x0: np.ndarray, options, horizon
         T = np.concatenate(times) if times else np.zeros(0)
         lower, upper = funnel_bounds(funnels.values, T)
     if continuing:
-        left = _sampled_exits(T, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
+        left = sampled_exits(T, rho_s, lower, upper, funnels.active, loop.agent_ids, events)
         if left and success:
             message += f"; {len(left)} agent(s) left their funnels (on_funnel_exit: continue, outside Theorem theorem)"
     stats = {"method": f"sampled-data ({solver_class.__name__} between events)", "rhs_evaluations": counts["rhs"],
