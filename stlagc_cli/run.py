@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .diagnostics import StlagcError, UsageError, error
+from .limits import LIMITS, Limits
 
 # The stages are imported by the function that first needs them, not here: ``stlagc report
 # DIR`` reads a results directory and must not pay for importing the checker and the
@@ -63,6 +64,8 @@ class RunOptions:
     save : which arrays and agents ``trajectory.zarr`` keeps (``--save``, e.g.
         ``"x,rho@worst:100"``; see :mod:`stlagc_cli.outputs.save`); None: the default.
     progress : draw a progress bar on stderr during a long simulation.
+    limits : the sizes at which the run changes how it works (held in memory or streamed,
+        sampled inline or on a second thread, interpolants kept); the numbers never change.
     """
 
     simulate: bool = True
@@ -72,6 +75,7 @@ class RunOptions:
     csv: bool = False
     save: str | None = None
     progress: bool = False
+    limits: Limits = LIMITS
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -178,7 +182,7 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     plant = deployed_plant(result)
     if options.out is None:
         sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
-                       deployment=result.deployment, plant=plant)
+                       deployment=result.deployment, plant=plant, limits=options.limits)
         return RunResult(result, sim, make_verdict(result, sim))
     out = Path(options.out)
     stream = None
@@ -187,9 +191,9 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
         # 10^6 agents never holds its (K, n) or (K, A) arrays.
         L = result.plan.layout
         stream = RunStore(prepare_directory(out), L.n_state, L.n_input, L.n_agents,
-                          whole=keeps_every_agent(save, L.n_agents))
+                          whole=keeps_every_agent(save, L.n_agents), held_bytes=options.limits.held_bytes)
         sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
-                       deployment=result.deployment, plant=plant, stream=stream)
+                       deployment=result.deployment, plant=plant, stream=stream, limits=options.limits)
         verdict = write_results(out, result, sim, csv=options.csv, save=save, stream=stream)
         sim = reopened(out, sim, stream)
     except BaseException as exc:

@@ -19,7 +19,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "stlagc_cli"
 
 #: Bottom to top; a unit may import units of lower layers only (ARCHITECTURE.md, "Layers").
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("codes", "wording", "unique", "atomic", "monitor"),  # monitor/ imports nothing of the package
+    ("codes", "wording", "unique", "atomic", "limits", "monitor"),  # monitor/ imports nothing of the package
     ("diagnostics",),
     ("language",),
     ("expr",),

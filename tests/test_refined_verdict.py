@@ -19,18 +19,18 @@ from stlagc_cli.monitor.temporal_robustness import (KIND_F, KIND_FG, KIND_G, Tem
                                                      temporal_robustness)
 from stlagc_cli.outputs.results_dir import write_results
 from stlagc_cli.pipeline import check
-from stlagc_cli.simulation import between
+from stlagc_cli.limits import LIMITS, Limits
 from stlagc_cli.run import RunOptions, run_checked
 
 ROOT = Path(__file__).resolve().parents[1]
 PUSH = ROOT / "tests" / "data" / "aliased_push.yaml"
 
 
-def _verdict(path, sets=None, **options):
+def _verdict(path, sets=None, limits=LIMITS, **options):
     """``(check, simulation, verdict)`` of a run as ``stlagc simulate`` does it (with its deployment)."""
     result = check(path, sets)
     assert result.ok, result.message
-    run = run_checked(result, RunOptions(simulation=options))
+    run = run_checked(result, RunOptions(simulation=options, limits=limits))
     return result, run.simulation, run.verdict
 
 
@@ -97,9 +97,8 @@ def test_a_smooth_run_refines_to_its_sampled_robustness():
     assert verdict["summary"]["robustness_refinement"]["largest_difference"] < 1e-4
 
 
-def test_without_interpolants_the_samples_decide_and_the_verdict_says_so(monkeypatch):
-    monkeypatch.setattr(between, "INTERPOLANT_BYTES", 7 * 8 * 6 * 10)  # ten steps of 6 states
-    _, sim, verdict = _verdict(PUSH)
+def test_without_interpolants_the_samples_decide_and_the_verdict_says_so():
+    _, sim, verdict = _verdict(PUSH, limits=Limits(interpolant_bytes=7 * 8 * 6 * 10))  # ten steps of 6 states
     assert sim.between.signal is None and "exceed" in sim.between.skipped
     s = verdict["summary"]
     assert not s["robustness_refinement"]["continuous"] and s["robustness_refinement"]["points_added"] == 0

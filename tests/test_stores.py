@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 from stlagc_cli import results
 from stlagc_cli.cli import app
+from stlagc_cli.limits import Limits
 from stlagc_cli.outputs import results_dir as results_mod
 from stlagc_cli.outputs import store as store_mod
 from stlagc_cli.outputs import streaming as streaming_mod
@@ -253,8 +254,7 @@ def test_streamed_run_equals_the_in_memory_run(tmp_path, monkeypatch, spec, sets
     from stlagc_cli.run import RunOptions, run
 
     monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 8)
-    monkeypatch.setattr(streaming_mod, "HELD_BYTES", 0)
-    streamed = run(SPECS / spec, sets, RunOptions(out=tmp_path / "s"))
+    streamed = run(SPECS / spec, sets, RunOptions(out=tmp_path / "s", limits=Limits(held_bytes=0)))
     result = check(SPECS / spec, sets)
     sim = simulate(result.plan, result.funnels)
     assert _strip_wall_time(streamed.verdict) == _strip_wall_time(results_mod.make_verdict(result, sim))
@@ -371,8 +371,8 @@ def test_a_subset_run_streams_raw_and_publishes_compressed(tmp_path):
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(streaming_mod.RunStore, "_open_group", spy)
-        mp.setattr(streaming_mod, "HELD_BYTES", 0)  # streamed from the first chunk, as a big run is
-        run(SPECS / "rooms.yaml", {"N": 20}, RunOptions(out=tmp_path / "s", save="all@3..7"))
+        run(SPECS / "rooms.yaml", {"N": 20},  # streamed from the first chunk, as a big run is
+            RunOptions(out=tmp_path / "s", save="all@3..7", limits=Limits(held_bytes=0)))
     assert seen["codecs"] == [()] * 4  # x, u, rho_psi, rho_smooth: scratch, raw
     result = check(SPECS / "rooms.yaml", {"N": 20})
     sim = simulate(result.plan, result.funnels)
@@ -408,7 +408,6 @@ def test_background_sampling_writes_the_inline_runs_arrays(tmp_path, monkeypatch
     written 24 at a time, a streamed run writes the very arrays and verdict of the inline
     run (24 samples a chunk), and says how it was sampled."""
     from stlagc_cli.run import RunOptions, run
-    from stlagc_cli.simulation import integrate as integ
 
     monkeypatch.setattr(streaming_mod, "time_chunk_for", lambda width: 24)
     writes = []
@@ -416,8 +415,7 @@ def test_background_sampling_writes_the_inline_runs_arrays(tmp_path, monkeypatch
     monkeypatch.setattr(streaming_mod.RunStore, "write", lambda self, t, *rows: (writes.append(len(t)),
                                                                                  real_write(self, t, *rows)))
     inline = run(SPECS / spec, sets, RunOptions(out=tmp_path / "inline"))
-    monkeypatch.setattr(integ, "BACKGROUND_MIN_STATES", 0)
-    threaded = run(SPECS / spec, sets, RunOptions(out=tmp_path / "threaded"))
+    threaded = run(SPECS / spec, sets, RunOptions(out=tmp_path / "threaded", limits=Limits(background_min_states=0)))
     assert inline.verdict["summary"]["solver"]["sampling"] == "inline"
     st = threaded.verdict["summary"]["solver"]
     assert st["sampling"] == "background" and st["phases_s"]["samples"] > 0 and st["phases_s"]["writing"] > 0
@@ -433,16 +431,17 @@ def test_background_sampling_writes_the_inline_runs_arrays(tmp_path, monkeypatch
         np.testing.assert_array_equal(b.array(name), a.array(name), err_msg=name)
 
 
-def test_a_full_disk_while_sampling_in_the_background_is_exit_4(tmp_path, monkeypatch):
-    """The worker thread's OSError (disk full) reaches the command: exit 4, no verdict, no traceback."""
-    from stlagc_cli.simulation import integrate as integ
+def test_a_full_disk_while_sampling_in_the_background_is_disk_full(tmp_path, monkeypatch):
+    """The worker thread's OSError (disk full) reaches the run as the located ``disk-full``
+    (the command's exit 4, test_a_full_disk_is_exit_4_and_leaves_no_verdict), no verdict."""
+    from stlagc_cli.diagnostics import StlagcError
+    from stlagc_cli.run import RunOptions, run
 
-    monkeypatch.setattr(integ, "BACKGROUND_MIN_STATES", 0)
     _disk_full_after_the_first_chunk(monkeypatch)
     out = tmp_path / "full"
-    res = runner.invoke(app, ["simulate", str(SPECS / "example1.yaml"), "--out", str(out)])
-    assert res.exit_code == 4, res.output
-    assert "[disk-full]" in res.output and "Traceback" not in res.output
+    with pytest.raises(StlagcError) as caught:
+        run(SPECS / "example1.yaml", None, RunOptions(out=out, limits=Limits(background_min_states=0)))
+    assert caught.value.codes == ["disk-full"]
     assert not (out / "verdict.json").exists() and not list(out.glob(".trajectory.zarr.*"))
 
 

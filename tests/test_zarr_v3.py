@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 zarr = pytest.importorskip("zarr")
 
-from stlagc_cli.outputs import streaming as streaming_mod  # noqa: E402
 from stlagc_cli.outputs.store import compressors  # noqa: E402
 from stlagc_cli.outputs.zarr_v3 import ArrayWriter, write_array, write_group  # noqa: E402
 
@@ -85,14 +84,14 @@ def test_a_group_is_read_by_zarr_and_xarray(tmp_path):
 
 @pytest.mark.parametrize("spec,sets,save", [("robots.yaml", None, "all"), ("rooms.yaml", {"N": 40}, "all"),
                                             ("rooms.yaml", {"N": 40}, "x,rho@3..7")])
-def test_a_held_run_publishes_the_store_of_a_streamed_run(tmp_path, monkeypatch, spec, sets, save):
+def test_a_held_run_publishes_the_store_of_a_streamed_run(tmp_path, spec, sets, save):
     """Under HELD_BYTES a run never opens zarr; forced to stream from its first chunk, it
     writes the same published store, file for file, and the same verdict."""
+    from stlagc_cli.limits import Limits
     from stlagc_cli.run import RunOptions, run
 
     held = run(SPECS / spec, sets, RunOptions(out=tmp_path / "held", save=save))
-    monkeypatch.setattr(streaming_mod, "HELD_BYTES", 0)
-    streamed = run(SPECS / spec, sets, RunOptions(out=tmp_path / "streamed", save=save))
+    streamed = run(SPECS / spec, sets, RunOptions(out=tmp_path / "streamed", save=save, limits=Limits(held_bytes=0)))
     _assert_same_store(tmp_path / "held" / "trajectory.zarr", tmp_path / "streamed" / "trajectory.zarr")
     strip = lambda v: {**v, "summary": {**v["summary"], "solver": {  # noqa: E731
         k: x for k, x in v["summary"]["solver"].items() if k not in ("wall_time_s", "phases_s")}}}

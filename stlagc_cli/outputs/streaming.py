@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..limits import LIMITS
 from .store import STORE, ARRAY_DIMS, chunk_shape, compressors
 from .zarr_v3 import ArrayWriter, fsync_tree, write_array, write_group
 
@@ -49,7 +50,7 @@ if TYPE_CHECKING:  # zarr is imported only by a run that streams (module docstri
     import zarr
 
 CHUNK_ELEMS = 1 << 17
-HELD_BYTES = 64 << 20  # a run's samples held in memory before the store is streamed to disk
+HELD_BYTES = LIMITS.held_bytes  # a run's samples held in memory before the store is streamed (the default)
 ROW_BUDGET = 1 << 23  # elements of one array's chunk of samples held in memory
 _STREAMED = ("x", "u", "rho_psi", "rho_smooth")
 _BOUNDS = ("funnel_lower", "funnel_upper")
@@ -69,9 +70,12 @@ class RunStore:
     n, m, A : states, inputs and agents of the run.
     whole : every agent will be kept (``--save``), so this group becomes ``trajectory.zarr``
         as it is: compress it as the published store is compressed.
+    held_bytes : the samples are held in memory up to this many bytes, then streamed
+        (``Limits.held_bytes``; 0: to disk from the first chunk).
     """
 
-    def __init__(self, directory: Path, n: int, m: int, A: int, *, whole: bool = True):
+    def __init__(self, directory: Path, n: int, m: int, A: int, *, whole: bool = True,
+                 held_bytes: int = HELD_BYTES):
         self.directory = Path(directory)
         _remove_stale(self.directory)
         self.path = Path(tempfile.mkdtemp(prefix=f".{STORE}.", suffix=".tmp", dir=self.directory))
@@ -82,6 +86,7 @@ class RunStore:
         self.arrays: dict = {}
         self.held: dict[str, list[np.ndarray]] | None = {name: [] for name in _STREAMED}
         self.held_bytes = 0
+        self.held_limit = held_bytes
         self.rows = 0
 
     @property
@@ -125,7 +130,7 @@ class RunStore:
         blocks = dict(zip(_STREAMED, (x, u, rho_exact, rho_smooth)))
         if self.held is not None:
             incoming = sum(np.asarray(b).nbytes for b in blocks.values())
-            if self.held_bytes + incoming > HELD_BYTES:
+            if self.held_bytes + incoming > self.held_limit:
                 self._spill()
         if self.held is not None:  # copies: the caller reuses its buffers
             for name, block in blocks.items():

@@ -17,9 +17,11 @@ import time
 
 import numpy as np
 
+from ..limits import LIMITS
+
 #: Streamed runs of at least this many states sample in the background. Below, arrays are
 #: small, numpy holds the GIL for most of the work and a second thread would only contend.
-BACKGROUND_MIN_STATES = 10_000
+BACKGROUND_MIN_STATES = LIMITS.background_min_states
 
 
 class BackgroundSink:

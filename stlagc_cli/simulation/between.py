@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..limits import LIMITS
 from ..analysis import psi_robustness as robustness
 
 #: Largest memory of kept step interpolants (bytes); beyond it none are kept.
-INTERPOLANT_BYTES = 64 << 20
+INTERPOLANT_BYTES = LIMITS.interpolant_bytes
 
 #: Bytes counted per state and step: up to BDF's order 5, so 6 rows of differences, and the
 #: interpolant's own copies (7 in all, an upper bound for the explicit methods as well).

@@ -36,6 +36,7 @@ from ..monitor.blame import first_exits
 from . import kernel
 from ..compiler.control import ControlPlan
 from ..compiler.deployment_plan import DeploymentPlan
+from ..limits import Limits
 from .controller import ClosedLoop
 from .deployed_loop import DeployedLoop, disturbance_signal
 from .background import BACKGROUND_MIN_STATES, BackgroundSink
@@ -167,7 +168,7 @@ class ProgressBar:
 
 def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options: SimulationOptions | None = None,
              *, progress: bool = False, float_path: bool = True, deployment: DeploymentPlan | None = None,
-             plant: Plan | None = None, stream=None) -> SimulationResult:
+             plant: Plan | None = None, stream=None, limits: Limits | None = None) -> SimulationResult:
     """Run the closed loop of eq. ``controller`` from ``x0`` (default: the scenario's) and sample it.
 
     ``float_path=False`` evaluates every state on the vectorised numpy path (the same
@@ -185,6 +186,10 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     memory, lazy zarr arrays on disk for one it streamed); the funnel bounds,
     closed-form in ``t``, are :class:`~stlagc_cli.simulation.funnel_bounds.FunnelBound`
     (computed when read, never stored). The numbers are the same as without it.
+
+    ``limits`` (:class:`~stlagc_cli.limits.Limits`): the bytes of step interpolants kept for
+    the verdict, the size from which a streamed run samples on a second thread (None: the
+    defaults, ``between.INTERPOLANT_BYTES`` and ``BACKGROUND_MIN_STATES`` read now).
     """
     options, x0 = run_start(plan, options, x0, deployment)
     horizon, resolution, t_eval = sample_grid(plan, options, streamed=stream is not None)
@@ -216,8 +221,9 @@ def simulate(plan: Plan, funnels: Funnels, x0: np.ndarray | None = None, options
     events = kernel.initial_events(loop.funnel_margin, x0)
     continuing = options.on_funnel_exit == "continue"
     margin = kernel.stop_margin(loop.input_measures, loop.funnel_margin, x0, not continuing)
-    sink, background, rows = sample_sink(plan, loop, stream, phases)
-    interpolants = StepInterpolants(plan, plan.layout.n_state)
+    sink, background, rows = sample_sink(plan, loop, stream, phases,
+                                         BACKGROUND_MIN_STATES if limits is None else limits.background_min_states)
+    interpolants = StepInterpolants(plan, plan.layout.n_state, None if limits is None else limits.interpolant_bytes)
     between: StepInterpolants | None = interpolants  # what the result keeps
     try:
         if options.solver == "CVODE":  # SUNDIALS (simulation/cvode.py), its own linear solver and Jacobian
@@ -295,11 +301,11 @@ def integrated_loop(plan: Plan, funnels: Funnels, options: SimulationOptions, ho
                         dist)
 
 
-def sample_sink(plan: Plan, loop, stream, phases: dict):
+def sample_sink(plan: Plan, loop, stream, phases: dict, background_min_states: int = BACKGROUND_MIN_STATES):
     """``(sink, background, rows)``: where the integrator hands its samples, ``rows`` at a time.
 
     Without ``stream`` none (``sink`` None: the samples are kept); with it, each block's
-    signals computed and written to ``stream`` inline, or from ``BACKGROUND_MIN_STATES``
+    signals computed and written to ``stream`` inline, or from ``background_min_states``
     states on a second thread (``background``, a :class:`BackgroundSink`, else None)."""
     if stream is None:
         return None, None, 128
@@ -310,7 +316,7 @@ def sample_sink(plan: Plan, loop, stream, phases: dict):
         phases["samples"] += time.perf_counter() - start
         timed(stream.write, phases, "writing")(t_rows, x_rows, *signals)
 
-    if plan.layout.n_state >= BACKGROUND_MIN_STATES:  # beside the integrator
+    if plan.layout.n_state >= background_min_states:  # beside the integrator
         background, rows = background_sampler(plan, loop, stream, phases)
         return background.put, background, rows
     return sink, None, stream.time_chunk
