@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from tests.helpers.report import open_report
+from stlagc_cli.limits import Limits
 from stlagc_cli.outputs.store import write_table
 from stlagc_cli.report import build_report, load_results, write_report
 from stlagc_cli.report import report_data
@@ -206,17 +207,16 @@ def _violate(cols: dict, ids: list[int]) -> None:
     cols["satisfied"][rows] = False
 
 
-def test_capped_tables_list_violated_and_focus_first(rooms40, monkeypatch):
+def test_capped_tables_list_violated_and_focus_first(rooms40):
     check, verdict, traj = load_results(rooms40)
     tcheck, tverdict, cols = to_table_form(check, verdict, verdict_listed=10)
     _violate(cols, [7, 21, 33])
-    monkeypatch.setattr(report_data, "TABLE_ROWS_MAX", 12)
-    html = build_report(tcheck, tverdict, traj, focus=[40], agent_table=cols)
+    html = build_report(tcheck, tverdict, traj, focus=[40], agent_table=cols, limits=Limits(table_rows_max=12))
     t = tables(html)
     listed = t["table-agents-data"]["data"]["id"]
     assert len(listed) == 12 == t["table-agents-data"]["rows"]
     assert {7, 21, 33, 40} <= set(listed)
-    m = report_data.ReportData.build(tcheck, tverdict, traj, [40], cols)
+    m = report_data.ReportData.build(tcheck, tverdict, traj, [40], cols, Limits(table_rows_max=12))
     assert set(m.focus) <= set(listed)  # every plotted agent is in the tables
     first = set(m.focus) | {7, 21, 33}
     left = 12 - len(first)
@@ -231,14 +231,13 @@ def test_capped_tables_list_violated_and_focus_first(rooms40, monkeypatch):
     assert "3 tasks not satisfied" in html  # counted over all agents, not over the 10 verdict.json lists
 
 
-def test_violated_beyond_the_cap_are_all_listed_and_counted(rooms40, monkeypatch):
+def test_violated_beyond_the_cap_are_all_listed_and_counted(rooms40):
     check, verdict, traj = load_results(rooms40)
     tcheck, tverdict, cols = to_table_form(check, verdict, verdict_listed=5)
     bad = list(range(1, 31))
     _violate(cols, bad)
     tverdict = dict(tverdict, summary=dict(tverdict["summary"], satisfied=10, all_satisfied=False))
-    monkeypatch.setattr(report_data, "TABLE_ROWS_MAX", 30)
-    html = build_report(tcheck, tverdict, traj, agent_table=cols)
+    html = build_report(tcheck, tverdict, traj, agent_table=cols, limits=Limits(table_rows_max=30))
     listed = tables(html)["table-agents-data"]["data"]["id"]
     assert set(bad) <= set(listed)
     card = re.search(r'<div class="card" id="card-verdict">.*?</div>', html, re.S).group(0)
@@ -299,13 +298,12 @@ def test_contracts_without_agent_records_get_a_note(rooms12, tmp_path):
 
 # ----------------------------------------------------------------------------- browser
 @pytest.mark.browser
-def test_browser_table_form_page_loads_and_renders(browser, rooms40, tmp_path, monkeypatch):
+def test_browser_table_form_page_loads_and_renders(browser, rooms40, tmp_path):
     check, verdict, traj = load_results(rooms40)
     tcheck, tverdict, cols = to_table_form(check, verdict, verdict_listed=10)
     _violate(cols, [5])
-    monkeypatch.setattr(report_data, "TABLE_ROWS_MAX", 15)
     path = tmp_path / "table.html"
-    write_report(path, build_report(tcheck, tverdict, traj, agent_table=cols))
+    write_report(path, build_report(tcheck, tverdict, traj, agent_table=cols, limits=Limits(table_rows_max=15)))
     severe, requests = open_report(browser, path)
     assert severe == [] and requests == []
     assert browser.execute_script("return window.stlagcReport.tables['table-agents'].n") == 15

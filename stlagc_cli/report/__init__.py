@@ -19,6 +19,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..limits import LIMITS, Limits
 from .report_data import ReportData
 from .page import assemble
 from .load import CheckDocument, load_results, load_trajectory, read_agent_table, write_report
@@ -27,7 +28,8 @@ __all__ = ["build_report", "write_report", "load_results", "load_trajectory", "r
 
 
 def build_report(check: dict, verdict: dict | None, trajectory: Mapping[str, np.ndarray] | None,
-                 *, focus: Sequence[int] = (), agent_table: Mapping[str, object] | None = None) -> str:
+                 *, focus: Sequence[int] = (), agent_table: Mapping[str, object] | None = None,
+                 limits: Limits = LIMITS) -> str:
     """The report's HTML text.
 
     ``check`` is the ``stlagc check --json`` document; ``verdict`` (``verdict.json``) and
@@ -37,8 +39,9 @@ def build_report(check: dict, verdict: dict | None, trajectory: Mapping[str, np.
     ``agent_table`` (name -> column, as ``agents.parquet`` holds them) is read when
     ``check["agents"]`` is null; by default the one :func:`load_results` attached to ``check``.
     Raises :class:`~stlagc_cli.report.report_data.FocusError` (a UsageError and a
-    ValueError) for a focus id that is not an agent of the scenario.
+    ValueError) for a focus id that is not an agent of the scenario. ``limits.table_rows_max``:
+    the tables list every agent up to this many (:class:`~stlagc_cli.limits.Limits`).
     """
     if agent_table is None:
         agent_table = getattr(check, "agent_table", None)
-    return assemble(ReportData.build(check, verdict, trajectory, focus, agent_table))
+    return assemble(ReportData.build(check, verdict, trajectory, focus, agent_table, limits))

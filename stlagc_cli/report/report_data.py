@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..diagnostics import UsageError, error
+from ..limits import LIMITS, Limits
 from .agent_columns import AgentColumns, FamilyFacts, as_float, from_lists, from_table, lookup_rows
 
 DEFAULT_WORST = 4     # plotted by default: this many worst by robustness, and as many by funnel margin
@@ -24,7 +25,7 @@ ALL_PLOTTED_MAX = 12  # up to this many agents, every agent is plotted
 # Above this many agents the agents and funnel tables list a selection (:meth:`ReportData.table_rows`):
 # 20,000 rows of the two tables are ~2.5 MB of a rooms page (benchmarks/bench_report.py --table: 2.6 MB
 # at 10^6 agents), so the page of any N stays well under the 10 MB of issue 11 and renders in < 1 s.
-TABLE_ROWS_MAX = 20_000
+TABLE_ROWS_MAX = LIMITS.table_rows_max
 
 
 class FocusError(UsageError, ValueError):
@@ -56,13 +57,16 @@ class ReportData:
     why: dict[int, str] = field(default_factory=dict)  # agent id -> why it is plotted
     traj_ids: np.ndarray | None = field(default=None, repr=False)    # the store's agents, by column
     traj_order: np.ndarray | None = field(default=None, repr=False)  # argsort of traj_ids
+    table_rows_max: int = TABLE_ROWS_MAX  # the tables list every agent up to this many (Limits)
 
     # ---- construction ----------------------------------------------------
     @classmethod
     def build(cls, check: dict, verdict: dict | None, traj: Mapping[str, np.ndarray] | None,
-              focus: Sequence[int] = (), agent_table: Mapping[str, object] | None = None) -> ReportData:
+              focus: Sequence[int] = (), agent_table: Mapping[str, object] | None = None,
+              limits: Limits = LIMITS) -> ReportData:
         """The view of a run. ``agent_table`` (the columns of ``agents.parquet``) is needed, and
-        used, only when ``check["agents"]`` is null (a check document above its listing limit)."""
+        used, only when ``check["agents"]`` is null (a check document above its listing limit);
+        ``limits.table_rows_max`` caps the tables' rows."""
         if not isinstance(check, Mapping):
             raise TypeError("check must be the dict of `stlagc check --json`")
         listed = check.get("agents") is not None or agent_table is None
@@ -73,7 +77,7 @@ class ReportData:
         else:
             cols = from_lists(check, verdict)
         graphs = check.get("graphs") or {}
-        m = cls(dict(check), verdict, traj, cols, listed)
+        m = cls(dict(check), verdict, traj, cols, listed, table_rows_max=limits.table_rows_max)
         m.graphs_listed = all(graphs.get(k) is not None for k in ("task", "communication", "coupling")) or listed
         m.edges = {k: edge_array(graphs.get(k)) for k in ("task", "communication", "coupling")}
         m.edges["cluster"] = edge_array((check.get("cluster_graph") or {}).get("edges"))
@@ -139,10 +143,10 @@ class ReportData:
 
     def table_rows(self) -> np.ndarray:
         """The rows the agents and funnel tables list, in row order: every agent up to
-        :data:`TABLE_ROWS_MAX`; above, the violated (and unverified) tasks, the plotted agents,
+        ``table_rows_max`` (:data:`TABLE_ROWS_MAX`); above, the violated (and unverified) tasks, the plotted agents,
         then the agents of smallest robustness and, for the last quarter, of smallest funnel
         margin (without a verdict: the plotted agents and the first agents)."""
-        n, cap = self.n_agents, TABLE_ROWS_MAX
+        n, cap = self.n_agents, self.table_rows_max
         if n <= cap:
             return np.arange(n)
         c = self.cols
