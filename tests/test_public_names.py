@@ -6,6 +6,11 @@ fails on ``from .x import _name`` (relative or absolute, deferred inside a funct
 on ``import`` of a private module, and on ``x._name`` where ``x`` is a module of the package
 bound by an import. A private attribute of an *object* (``self._cache``, a third-party
 class's internals) is not a module's name and is not checked here.
+
+``tests/`` is not walked: a white-box test may import the helper it pins down (a ledger's
+gap formula, one cell of the report's contracts table, the campaign engine's manifest), as
+a test of that module's insides rather than a caller; widening a module's interface for a
+test alone would be the wrong way round.
 """
 
 from __future__ import annotations
