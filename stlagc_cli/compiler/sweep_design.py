@@ -17,8 +17,8 @@ from typing import Literal
 
 from pydantic import TypeAdapter, ValidationError
 
-from .deployment import refuse_shaping
-from .deployment import state_rules
+from .deployment_plan import refuse_shaping
+from .deployment_plan import state_rules
 from .plan import Plan
 from ..diagnostics import Collector
 from ..language.source import Document
@@ -84,10 +84,6 @@ class Design:
         if self.find is None:
             return None
         return next(k for k, d in enumerate(self.dimensions) if d.name == self.find.dimension)
-
-    @property
-    def plant_parameters(self) -> tuple[Dimension, ...]:
-        return tuple(d for d in self.dimensions if d.kind == "plant")
 
     def draw(self, index: int) -> np.ndarray:
         """The values of sample ``index``, shape ``(D,)``, reproducible from (seed, index)."""

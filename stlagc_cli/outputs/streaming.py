@@ -42,14 +42,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .store import STORE, _DIMS, _chunks, compressors
+from ..limits import LIMITS
+from .store import STORE, ARRAY_DIMS, chunk_shape, compressors
 from .zarr_v3 import ArrayWriter, fsync_tree, write_array, write_group
 
 if TYPE_CHECKING:  # zarr is imported only by a run that streams (module docstring)
     import zarr
 
 CHUNK_ELEMS = 1 << 17
-HELD_BYTES = 64 << 20  # a run's samples held in memory before the store is streamed to disk
+HELD_BYTES = LIMITS.held_bytes  # a run's samples held in memory before the store is streamed (the default)
 ROW_BUDGET = 1 << 23  # elements of one array's chunk of samples held in memory
 _STREAMED = ("x", "u", "rho_psi", "rho_smooth")
 _BOUNDS = ("funnel_lower", "funnel_upper")
@@ -69,9 +70,12 @@ class RunStore:
     n, m, A : states, inputs and agents of the run.
     whole : every agent will be kept (``--save``), so this group becomes ``trajectory.zarr``
         as it is: compress it as the published store is compressed.
+    held_bytes : the samples are held in memory up to this many bytes, then streamed
+        (``Limits.held_bytes``; 0: to disk from the first chunk).
     """
 
-    def __init__(self, directory: Path, n: int, m: int, A: int, *, whole: bool = True):
+    def __init__(self, directory: Path, n: int, m: int, A: int, *, whole: bool = True,
+                 held_bytes: int = HELD_BYTES):
         self.directory = Path(directory)
         _remove_stale(self.directory)
         self.path = Path(tempfile.mkdtemp(prefix=f".{STORE}.", suffix=".tmp", dir=self.directory))
@@ -82,6 +86,7 @@ class RunStore:
         self.arrays: dict = {}
         self.held: dict[str, list[np.ndarray]] | None = {name: [] for name in _STREAMED}
         self.held_bytes = 0
+        self.held_limit = held_bytes
         self.rows = 0
 
     @property
@@ -103,7 +108,8 @@ class RunStore:
         try:
             group = self.group = zarr.open_group(store=str(self.path), mode="w", zarr_format=3)
             self.arrays = {name: group.create_array(name, shape=(0, w), dtype="float64",
-                                                         chunks=self._chunks_of(w), dimension_names=list(_DIMS[name]),
+                                                         chunks=self._chunks_of(w),
+                                                         dimension_names=list(ARRAY_DIMS[name]),
                                                          fill_value=0.0, compressors=codec,
                                                          config={"write_empty_chunks": True})  # as zarr_v3 does
                            for name, w in self.widths.items()}
@@ -124,7 +130,7 @@ class RunStore:
         blocks = dict(zip(_STREAMED, (x, u, rho_exact, rho_smooth)))
         if self.held is not None:
             incoming = sum(np.asarray(b).nbytes for b in blocks.values())
-            if self.held_bytes + incoming > HELD_BYTES:
+            if self.held_bytes + incoming > self.held_limit:
                 self._spill()
         if self.held is not None:  # copies: the caller reuses its buffers
             for name, block in blocks.items():
@@ -175,7 +181,7 @@ class RunStore:
                 continue
             if keep[name] is None:  # every column: a streamed array stays as it was written
                 if not self.streamed:
-                    write_array(self.path / name, src, self._chunks_of(src.shape[1]), _DIMS[name])
+                    write_array(self.path / name, src, self._chunks_of(src.shape[1]), ARRAY_DIMS[name])
                 continue
             cols = np.asarray(keep[name], np.int64)
             if not len(cols):
@@ -205,14 +211,14 @@ class RunStore:
             os.replace(self.path, target)
 
     def _put(self, name: str, value: np.ndarray) -> None:
-        write_array(self.path / name, value, _chunks(name, value.shape), _DIMS[name])
+        write_array(self.path / name, value, chunk_shape(name, value.shape), ARRAY_DIMS[name])
 
     def _put_bound(self, name: str, bound, cols: np.ndarray | None) -> None:
         """A funnel bound for the agents ``cols`` (None: all), computed a block of agents at a time."""
         cols = np.arange(bound.shape[1]) if cols is None else np.asarray(cols, np.int64)
         shape = (bound.shape[0], len(cols))
-        chunks = _chunks(name, shape)
-        arr = ArrayWriter(self.path / name, shape, chunks, np.float64, _DIMS[name])
+        chunks = chunk_shape(name, shape)
+        arr = ArrayWriter(self.path / name, shape, chunks, np.float64, ARRAY_DIMS[name])
         step = max(1, (1 << 22) // max(1, shape[0]) // chunks[1]) * chunks[1]  # ~32 MiB, whole chunks
         for lo in range(0, len(cols), step):
             arr.write((0, lo), bound[:, cols[lo:lo + step]])
