@@ -215,3 +215,19 @@ def test_readme_column_tables_are_the_schema(name):
         table = want
     assert table == want, f"README.md's {name} column table differs from the schema; " \
                           "rerun with STLAGC_UPDATE_README=1 to regenerate it"
+
+
+def test_solver_stats_are_typed_and_read_as_the_document():
+    import dataclasses
+
+    from stlagc_cli.run import run
+    from stlagc_cli.simulation.stats import SolverStats
+
+    res = run(ROOT / "specs" / "example1.yaml")
+    st = res.simulation.stats
+    assert isinstance(st, SolverStats) and st.steps > 0 and st.sampled is None and st.linear_solver is None
+    assert res.verdict["summary"]["solver"] == st.to_json() == dict(st)
+    assert st["steps"] == st.steps and st.get("linear_solver") is None and "control" not in st
+    assert list(st)[:3] == ["method", "rhs_evaluations", "jacobian_evaluations"] and list(st)[-1] == "on_funnel_exit"
+    deployed = dataclasses.replace(st, deployed={"mode": "lockstep", "gone": []})
+    assert list(deployed)[-1] == "deployed" and deployed["deployed"] == {"mode": "lockstep", "gone": []}

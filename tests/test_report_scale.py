@@ -315,7 +315,8 @@ def test_browser_table_form_page_loads_and_renders(browser, rooms40, tmp_path):
 
 # ----------------------------------------------------------------------------- the columns
 def test_the_report_reads_the_synthesis_parameters():
-    """agent_columns keeps its own copy of the parameter names (the report imports no analysis)."""
+    """outputs/columns keeps its own copy of the parameter names, which report/agents reads (the report
+    imports no analysis)."""
     from stlagc_cli.analysis.synthesis import PARAMS as SYNTHESIS_PARAMS
 
     assert PARAMS == tuple(SYNTHESIS_PARAMS)

@@ -1,13 +1,14 @@
 """Every per-agent and per-sample column, defined once: name, type, unit, meaning, JSON rule.
 
-Three tables iterate these tuples, and nothing else spells their columns:
+Three tables, one tuple each; the writers put their columns in the tuple's order and refuse one
+it does not define, the readers take the names they read from it (:func:`pick`):
 
 - :data:`CHECK_COLUMNS`: the check's values of every agent, the table ``stlagc check --table
   FILE.parquet`` writes and the first columns of a results directory's ``agents.parquet``
   (:mod:`stlagc_cli.outputs.check_columns` computes them);
 - :data:`RUN_COLUMNS`: the verdict of every agent on a run, the last columns of
   ``agents.parquet`` and the numbers of each agent's entry in ``verdict.json``
-  (:func:`stlagc_cli.outputs.results_dir.verdict_and_columns` computes them);
+  (:func:`stlagc_cli.outputs.verdict.build_verdict` computes them);
 - :data:`SAMPLE_COLUMNS`: one campaign sample, a row of ``runs.parquet`` and of
   ``falsify.parquet`` (:func:`stlagc_cli.campaign.sample.run_sample` computes them), followed
   by one ``double`` column per sampled dimension, named by the dimension.
@@ -49,7 +50,7 @@ class Column:
         ``string``, ``list<element: double>``).
     unit : str
         ``""`` for none; ``s`` (time), ``robustness`` (robustness units of the agent's
-        task), ``input`` (the units of the agent's input), ``1`` (a fraction).
+        task), ``input`` (the units of the agent's input), ``1/s`` (a rate), ``1`` (a fraction).
     description : str
     json : NonFinite or None
         How a JSON document writes its number (None: not a JSON number).

@@ -5,12 +5,17 @@ lean BDF, or CVODE) and the sampled-data loop (``simulation/sampled``, with its
 :class:`SampledCounts`); a deployed plant adds :attr:`SolverStats.deployed`.
 :meth:`SolverStats.to_json` is the ``summary.solver`` object of ``verdict.json``, key for key
 in the order of format 1 (an optional part only where the run has it).
+
+A :class:`SolverStats` is also a read-only mapping of that document (``stats["steps"]``,
+``stats.get("linear_solver")``, ``dict(stats)``), so code written against the plain dict of
+earlier versions (the API's ``RunResult.simulation.stats``, the benchmark scripts) reads it
+unchanged; the package itself reads the attributes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 __all__ = ["SolverStats", "SampledCounts"]
@@ -38,7 +43,7 @@ class SampledCounts:
 
 
 @dataclasses.dataclass(frozen=True)
-class SolverStats:
+class SolverStats(Mapping[str, Any]):
     """The statistics of one run (README, "Results of simulate": ``summary.solver``).
 
     Attributes
@@ -93,3 +98,13 @@ class SolverStats:
         if self.deployed is not None:
             out["deployed"] = dict(self.deployed)
         return out
+
+    # the read-only mapping of :meth:`to_json` (module docstring)
+    def __getitem__(self, key: str) -> Any:
+        return self.to_json()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.to_json())
+
+    def __len__(self) -> int:
+        return len(self.to_json())
