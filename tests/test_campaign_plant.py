@@ -39,3 +39,14 @@ def test_a_sampled_wheel_radius_the_model_refuses_is_a_refused_row():
     assert row["status"] == "refused" and not row["all_satisfied"] and not row["inside_domain"]
     assert row["message"] == "the perturbed scenario fails check: omni_robot: wheel_radius must be > 0, got -0.02"
     assert row[names[radius]] == -0.02  # the row still records what was sampled
+
+
+def test_a_sample_of_a_campaign_with_set_compiles_its_plant_with_the_set_values():
+    """``stlagc sweep specs/rooms.yaml --set N=20``: the sampled plant (its heat-transfer
+    parameters drawn) has the 20 rooms the controller has; it was compiled from the file's
+    N = 1000 and the run ended in an IndexError (exit 3)."""
+    ctx = prepare(ROOT / "specs" / "rooms.yaml", {"N": 20})
+    assert any(d.kind == "plant" for d in ctx.design.dimensions)
+    assert ctx.result.plan.layout.n_agents == 20
+    row = run_sample(ctx, 0)
+    assert row["status"] in ("ok", "stopped") and row["total"] == 20, row

@@ -63,11 +63,14 @@ def run_sample(ctx: Context, index: int, values: np.ndarray | None = None) -> di
     row: dict = {"sample": int(index)}
     try:
         if plant_params:
+            # on top of the parameters the nominal check resolved (``--set`` included: the plant
+            # of ``sweep --set N=20`` has 20 rooms, as its controller does)
+            params = {**{k: float(v) for k, v in nominal.plan.parameters.items()}, **plant_params}
             try:
                 if design.resynthesise:  # re-tuned for this deployment: controller and plant agree
-                    controller = check_text(ctx.source[1], ctx.source[0], plant_params)
+                    controller = check_text(ctx.source[1], ctx.source[0], params)
                 else:  # the controller keeps the nominal funnels and gains; the plant is only compiled
-                    plant = compile_plant(ctx.source[1], ctx.source[0], plant_params)
+                    plant = compile_plant(ctx.source[1], ctx.source[0], params)
             except StlagcError as exc:  # a sampled value the model refuses: this sample's row says so
                 raise _Refused(str(exc)) from None
         x0 = controller.plan.x0.copy()
