@@ -31,7 +31,7 @@ import numpy as np
 
 from .pipeline import CheckResult
 from .outputs.results_dir import to_xarray
-from .run import RunOptions, RunResult
+from .run import RunOptions, RunResult, SimulationOverrides
 
 __all__ = ["Scenario", "load", "to_xarray"]
 
@@ -89,13 +89,15 @@ class Scenario:
         Returns
         -------
         RunResult
-            ``success``, ``message``, ``verdict`` (the verdict.json document), ``simulation``
+            ``success``, ``message``, ``verdict`` (the typed verdict; ``verdict.to_json()`` is
+            the verdict.json document), ``simulation``
             (``t`` (K,), ``x`` (K, n), ``u`` (K, m), robustness and funnel bounds (K, A)).
         """
         from .run import run_checked
 
         result = checked if checked is not None else self.check()
-        options = RunOptions(simulation={"horizon": horizon, **simulation}, out=out, x0=x0)
+        overrides = SimulationOverrides.from_mapping({"horizon": horizon, **simulation})
+        options = RunOptions(simulation=overrides, out=out, x0=x0)
         return run_checked(result, options)
 
     def report(self, output: str | Path, run: RunResult | None = None):

@@ -13,11 +13,15 @@ import os
 import sys
 import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from .diagnostics import StlagcError, UsageError
 from .language.solvers import solvers_text
+
+if TYPE_CHECKING:
+    from .run import SimulationOverrides
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Compile multi-agent STL scenarios into distributed funnel controllers "
@@ -224,17 +228,17 @@ def simulate_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
 
     def body():
         from .outputs.results_dir import verdict_text
-        from .run import RunOptions, run
+        from .run import RunOptions, SimulationOverrides, run
 
-        options = RunOptions(simulation={"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol,
-                                         "on_funnel_exit": "continue" if continue_past_exits else None},
+        options = RunOptions(simulation=SimulationOverrides(horizon=horizon, solver=solver, rtol=rtol, atol=atol,
+                                                            on_funnel_exit="continue" if continue_past_exits else None),
                              out=out, csv=csv, save=save, progress=not json_ and sys.stderr.isatty())
         result = run(spec, _sets(set_), options)
         if result.verdict is None:
             _print_check_failure(result.check, json_)
             raise typer.Exit(1)
         if json_:
-            print(json.dumps(result.verdict["summary"], indent=1))
+            print(json.dumps(result.verdict.summary.to_json(), indent=1))
         else:
             typer.echo(verdict_text(result.verdict))
             typer.echo(f"results written to {out}/")
@@ -282,16 +286,15 @@ def compile_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     """
 
     def body():
-        from .run import compile_program
+        from .run import SimulationOverrides, compile_program
 
+        overrides = SimulationOverrides(horizon=horizon, solver=solver, rtol=rtol, atol=atol)
         if emit_agent is not None:
-            _emit_agent(spec, emit_agent, output, _sets(set_), {"horizon": horizon, "solver": solver, "rtol": rtol,
-                                                                "atol": atol})
+            _emit_agent(spec, emit_agent, output, _sets(set_), overrides)
             return
         if emit is None:
             raise UsageError(_bad_option("give --emit FILE (a simulation program) or --emit-agent ID -o FILE"))
-        program = compile_program(spec, emit, _sets(set_),
-                                  {"horizon": horizon, "solver": solver, "rtol": rtol, "atol": atol})
+        program = compile_program(spec, emit, _sets(set_), overrides)
         if program.path is None:
             _print_check_failure(program.check, False)
             raise typer.Exit(1)
@@ -432,7 +435,7 @@ def launch_cmd(spec: str = typer.Argument(..., help="scenario YAML file"),
     _run(spec, False, body)
 
 
-def _emit_agent(spec: str, agent_id: int, output: Path | None, sets, simulation) -> None:
+def _emit_agent(spec: str, agent_id: int, output: Path | None, sets, simulation: SimulationOverrides) -> None:
     from .atomic import write_text_atomic
     from .deploy.common import checked
     from .deploy.emit_agent import emit_agent_program

@@ -5,11 +5,12 @@ This is the library the command line is a thin layer over (``stlagc simulate`` c
 :func:`run`, ``stlagc report`` :func:`make_report`, ``stlagc compile`` :func:`compile_program`),
 and the entry point for Python callers::
 
-    from stlagc_cli.run import RunOptions, run
+    from stlagc_cli.run import RunOptions, SimulationOverrides, run
 
-    result = run("specs/example1.yaml", {"k": 0.002}, RunOptions(simulation={"rtol": 1e-8}))
+    result = run("specs/example1.yaml", {"k": 0.002}, RunOptions(simulation=SimulationOverrides(rtol=1e-8)))
     print(result.success, result.message)  # True 3 of 3 tasks satisfied
-    result.verdict["summary"]["min_robustness"], result.simulation.x  # (K, n) states
+    result.verdict.summary.min_robustness, result.simulation.x  # (K, n) states
+    result.verdict.to_json()               # the document verdict.json holds
 
 A user mistake raises :class:`~stlagc_cli.diagnostics.StlagcError` carrying located
 diagnostics (a :class:`~stlagc_cli.diagnostics.UsageError` for a bad option, an unknown
@@ -25,7 +26,7 @@ import dataclasses
 import errno
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from .diagnostics import StlagcError, UsageError, error
 from .limits import LIMITS, Limits
@@ -37,12 +38,49 @@ if TYPE_CHECKING:
     import numpy as np
 
     from .language.scenario import SimulationOptions
+    from .outputs.verdict import Verdict
     from .pipeline import CheckResult
     from .report.campaign import CampaignReport
     from .simulation.integrate import SimulationResult
 
-__all__ = ["RunOptions", "RunResult", "run", "run_checked", "resolve_simulation_options", "ReportResult",
-           "make_report", "ProgramResult", "compile_program", "write_check_table", "check_document"]
+__all__ = ["SimulationOverrides", "RunOptions", "RunResult", "run", "run_checked", "resolve_simulation_options",
+           "ReportResult", "make_report", "ProgramResult", "compile_program", "write_check_table", "check_document"]
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationOverrides:
+    """Overrides of the scenario's ``options.simulation``, one per field of
+    :class:`~stlagc_cli.language.scenario.SimulationOptions` (README, "options"); None keeps
+    the scenario's value. Validated like the scenario's own when the run resolves them
+    (:func:`resolve_simulation_options`): a bad value is a usage error (``bad-option``).
+    """
+
+    horizon: float | None = None
+    margin: float | None = None
+    solver: str | None = None
+    rtol: float | None = None
+    atol: float | None = None
+    newton_tol: float | None = None
+    resolution: float | None = None
+    saturation: tuple[float, float] | None = None
+    input_smoothing: float | None = None
+    jacobian: Literal["coloured", "sparse-fd", "none"] | None = None
+    max_steps: int | None = None
+    on_funnel_exit: Literal["stop", "continue"] | None = None
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> SimulationOverrides:
+        """The overrides named in ``values`` (``{"rtol": 1e-8}``); an unknown name is a usage error."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = [k for k in values if k not in names]
+        if unknown:
+            raise UsageError(error("bad-option", f"{unknown[0]!r}: not a simulation option",
+                                   hint="one of " + ", ".join(names)))
+        return cls(**values)
+
+    def changes(self) -> dict[str, Any]:
+        """The fields given (not None), by name."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -52,9 +90,9 @@ class RunOptions:
     Attributes
     ----------
     simulate : run the closed loop and verify every task (False: check only).
-    simulation : overrides of the scenario's ``options.simulation`` by field name
-        (``horizon``, ``solver``, ``rtol``, ``atol``, ...; a None value keeps the
-        scenario's), validated like the scenario's own: a bad value is a usage error.
+    simulation : overrides of the scenario's ``options.simulation`` (:class:`SimulationOverrides`:
+        ``horizon``, ``solver``, ``rtol``, ``atol``, ...; None keeps the scenario's),
+        validated like the scenario's own: a bad value is a usage error.
     x0 : ``(n,)`` initial state laid out as ``plan.layout``; None: the scenario's. The
         funnels stay those synthesised for the scenario's initial state (a sampled start
         may lie outside the guarantee's domain; the verdict says whether the tasks hold).
@@ -69,7 +107,7 @@ class RunOptions:
     """
 
     simulate: bool = True
-    simulation: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    simulation: SimulationOverrides = SimulationOverrides()
     x0: np.ndarray | None = None
     out: str | Path | None = None
     csv: bool = False
@@ -87,35 +125,36 @@ class RunResult:
     check : what the check found (graphs, conditions, funnels, diagnostics).
     simulation : the sampled closed loop; None when the check failed or no simulation
         was asked for.
-    verdict : the document of ``verdict.json`` (per-agent exact STL robustness, funnel
-        margins, solver statistics); None when not simulated.
+    verdict : the typed verdict (:class:`~stlagc_cli.outputs.verdict.Verdict`: per-agent exact
+        STL robustness, funnel margins, solver statistics, the hypotheses ledger); its
+        ``to_json()`` is the document of ``verdict.json``; None when not simulated.
     results_dir : where the results were written, or None.
     """
 
     check: CheckResult
     simulation: SimulationResult | None = None
-    verdict: dict | None = None
+    verdict: Verdict | None = None
     results_dir: Path | None = None
 
     @property
     def covered(self) -> bool | None:
-        """Whether a theorem covers the run (every hypothesis held: ``verdict["guarantee"]``,
-        the hypotheses ledger); None when not simulated."""
-        return None if self.verdict is None else bool(self.verdict["guarantee"]["covered"])
+        """Whether a theorem covers the run (every hypothesis held: ``verdict.ledger``, the
+        hypotheses ledger, ``verdict.json``'s ``guarantee``); None when not simulated."""
+        return None if self.verdict is None else self.verdict.ledger.covered
 
     @property
     def success(self) -> bool:
         """The check passed and, when simulated, every task is satisfied."""
-        return self.check.ok and (self.verdict is None or bool(self.verdict["summary"]["all_satisfied"]))
+        return self.check.ok and (self.verdict is None or self.verdict.summary.all_satisfied)
 
     @property
     def message(self) -> str:
         if not self.check.ok or self.verdict is None:
             return self.check.message
-        s = self.verdict["summary"]
-        text = f"{s['satisfied']} of {s['total']} tasks satisfied"
-        if s.get("unverified"):
-            text += f"; {s['unverified']} not verified (their windows reach past t = {s['end_time']})"
+        s = self.verdict.summary
+        text = f"{s.satisfied} of {s.total} tasks satisfied"
+        if s.unverified:
+            text += f"; {s.unverified} not verified (their windows reach past t = {s.end_time})"
         sim = self.simulation
         assert sim is not None  # run_checked makes a verdict only from a simulation
         return text if sim.success else f"{text}; {sim.message}"
@@ -165,9 +204,10 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     Nothing is simulated when ``result.ok`` is false or ``options.simulate`` is false. The
     check result is not modified, so one result serves any number of runs.
     """
-    from .outputs.results_dir import make_verdict, prepare_directory, write_results
+    from .outputs.results_dir import prepare_directory, write_results
     from .outputs.save import keeps_every_agent, parse_save
     from .outputs.streaming import RunStore, reopened
+    from .outputs.verdict import build_verdict
     from .simulation.integrate import simulate
 
     options = options or RunOptions()
@@ -183,7 +223,7 @@ def run_checked(result: CheckResult, options: RunOptions | None = None) -> RunRe
     if options.out is None:
         sim = simulate(result.plan, result.funnels, options.x0, sim_options, progress=options.progress,
                        deployment=result.deployment, plant=plant, limits=options.limits)
-        return RunResult(result, sim, make_verdict(result, sim))
+        return RunResult(result, sim, build_verdict(result, sim)[0])
     out = Path(options.out)
     stream = None
     try:
@@ -222,11 +262,12 @@ def deployed_plant(result: CheckResult):
     return compile_plant(result.source_text, result.plan.file, dict(result.plan.parameters) | dep.parameters)
 
 
-def resolve_simulation_options(result: CheckResult, overrides: Mapping[str, Any] | None = None) -> SimulationOptions:
+def resolve_simulation_options(result: CheckResult, overrides: SimulationOverrides | None = None
+                               ) -> SimulationOptions:
     """The scenario's simulation options with ``overrides`` (None values keep the scenario's)."""
     from .language.scenario import simulation_options
 
-    return simulation_options(result.plan.options.simulation, **dict(overrides or {}))
+    return simulation_options(result.plan.options.simulation, **(overrides or SimulationOverrides()).changes())
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -299,7 +340,8 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
         # The page a results directory of this run gives: beyond the listing limit the
         # per-agent values come as columns (those of agents.parquet), not as JSON lists.
         check_json = to_json(run_result.check)
-        verdict, traj = run_result.verdict, run_result.trajectory()
+        verdict = None if run_result.verdict is None else run_result.verdict.to_json()
+        traj = run_result.trajectory()
         if check_json["agents"] is None:
             from .outputs.check_columns import check_columns
             from .outputs.results_dir import agent_table, verdict_and_columns
@@ -341,7 +383,7 @@ class ProgramResult:
 
 
 def compile_program(spec: str | Path, target: str | Path, sets: Mapping[str, float] | None = None,
-                    simulation: Mapping[str, Any] | None = None) -> ProgramResult:
+                    simulation: SimulationOverrides | None = None) -> ProgramResult:
     """Check ``spec`` and write the standalone program that reproduces its simulation to ``target``.
 
     ``simulation`` overrides the scenario's simulation options as in :class:`RunOptions`;

@@ -26,7 +26,7 @@ from stlagc_cli.outputs.contract_verdict import exit_times
 from stlagc_cli.outputs.contracts_text import contracts_text
 from stlagc_cli.pipeline import check
 from stlagc_cli.report import build_report
-from stlagc_cli.run import RunOptions, run_checked
+from stlagc_cli.run import RunOptions, SimulationOverrides, run_checked
 
 ROOT = Path(__file__).resolve().parent.parent
 CASCADE = ROOT / "tests" / "data" / "cascade.yaml"
@@ -34,7 +34,7 @@ runner = CliRunner()
 
 
 def _cascade(on_funnel_exit: str):
-    return run_checked(check(CASCADE), RunOptions(simulation={"on_funnel_exit": on_funnel_exit}))
+    return run_checked(check(CASCADE), RunOptions(simulation=SimulationOverrides(on_funnel_exit=on_funnel_exit)))
 
 
 def test_continuing_past_exits_blames_the_cascade_on_the_saturated_agent():

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from stlagc_cli.cli import app
 from stlagc_cli.pipeline import check
-from stlagc_cli.run import RunOptions, run_checked
+from stlagc_cli.run import RunOptions, SimulationOverrides, run_checked
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE1 = (ROOT / "specs" / "example1.yaml").read_text(encoding="utf-8")
@@ -29,14 +29,15 @@ def test_a_plant_with_another_wheel_radius_keeps_the_nominal_controller(tmp_path
     assert result.ok and result.deployment.parameters == {"R": 0.021}
     for name, v in nominal.funnels.values.items():  # the controller is synthesised on the scenario as written
         np.testing.assert_array_equal(result.funnels.values[name], v)
-    short = {"horizon": 10.0}
+    short = SimulationOverrides(horizon=10.0)
     got = run_checked(result, RunOptions(simulation=short))
     want = run_checked(nominal, RunOptions(simulation=short))
     assert not np.array_equal(got.simulation.x, want.simulation.x)  # the plant differs ...
     np.testing.assert_array_equal(got.simulation.x[0], want.simulation.x[0])  # ... from the same start
-    failed = {f["code"]: f for f in got.verdict["guarantee"]["failed"]}
-    assert "plant-mismatch" in failed and "R" in failed["plant-mismatch"]["detail"]
-    assert not got.verdict["guarantee"]["covered"] and not want.verdict["guarantee"]["failed"]
+    failed = {f.code: f for f in got.verdict.ledger.failed}
+    assert "plant-mismatch" in failed and "R" in failed["plant-mismatch"].detail
+    assert not got.covered and not want.verdict.ledger.failed
+    assert got.verdict["guarantee"] == got.verdict.to_json()["guarantee"]  # the document view
 
 
 def test_a_start_outside_the_funnels_is_a_violation_not_an_internal_error(tmp_path):

@@ -20,7 +20,7 @@ from stlagc_cli.monitor.temporal_robustness import (KIND_F, KIND_FG, KIND_G, Tem
 from stlagc_cli.outputs.results_dir import write_results
 from stlagc_cli.pipeline import check
 from stlagc_cli.limits import LIMITS, Limits
-from stlagc_cli.run import RunOptions, run_checked
+from stlagc_cli.run import RunOptions, SimulationOverrides, run_checked
 
 ROOT = Path(__file__).resolve().parents[1]
 PUSH = ROOT / "tests" / "data" / "aliased_push.yaml"
@@ -30,7 +30,7 @@ def _verdict(path, sets=None, limits=LIMITS, **options):
     """``(check, simulation, verdict)`` of a run as ``stlagc simulate`` does it (with its deployment)."""
     result = check(path, sets)
     assert result.ok, result.message
-    run = run_checked(result, RunOptions(simulation=options, limits=limits))
+    run = run_checked(result, RunOptions(simulation=SimulationOverrides(**options), limits=limits))
     return result, run.simulation, run.verdict
 
 

@@ -14,8 +14,9 @@ from typer.testing import CliRunner
 from stlagc_cli.cli import app
 from stlagc_cli.diagnostics import StlagcError, UsageError
 from stlagc_cli.outputs.results_dir import make_verdict
+from stlagc_cli.outputs.verdict import Verdict
 from stlagc_cli.pipeline import STAGES, check
-from stlagc_cli.run import RunOptions, compile_program, make_report, run, run_checked
+from stlagc_cli.run import RunOptions, SimulationOverrides, compile_program, make_report, run, run_checked
 from stlagc_cli.simulation.integrate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,16 +50,21 @@ def test_run_is_the_stages_by_hand(example1, tmp_path):
                                         "solver": {**v["summary"]["solver"], "wall_time_s": 0, "phases_s": 0}}}
     assert strip(result.verdict) == strip(by_hand)
     assert result.results_dir == tmp_path / "res"
-    assert json.loads((tmp_path / "res" / "verdict.json").read_text()) == json.loads(json.dumps(result.verdict))
+    written = json.loads((tmp_path / "res" / "verdict.json").read_text())
+    assert written == json.loads(json.dumps(result.verdict.to_json()))
+    # typed: the summary's fields are the document's values
+    assert isinstance(result.verdict, Verdict) and result.covered is result.verdict.ledger.covered
+    assert result.verdict.summary.min_robustness == result.verdict["summary"]["min_robustness"] == \
+        by_hand["summary"]["min_robustness"]
     traj = result.trajectory()
     assert traj["x"].shape == (len(sim.t), example1.plan.layout.n_state)
 
 
 def test_run_checked_reuses_one_check(example1):
     """One check serves many runs (a sweep), and a run's options never leak into the next."""
-    a = run_checked(example1, RunOptions(simulation={"horizon": 12.0}))
+    a = run_checked(example1, RunOptions(simulation=SimulationOverrides(horizon=12.0)))
     b = run_checked(example1)
-    c = run_checked(example1, RunOptions(simulation={"horizon": 12.0}))
+    c = run_checked(example1, RunOptions(simulation=SimulationOverrides(horizon=12.0)))
     assert a.simulation.horizon == 12.0 == c.simulation.horizon and b.simulation.horizon == 15.0
     np.testing.assert_array_equal(a.simulation.x, c.simulation.x)
     assert example1.plan.options.simulation.horizon is None
@@ -74,7 +80,7 @@ def test_check_only_and_failed_check(example1):
 
 
 def test_unsatisfied_run_is_a_result_not_an_exception():
-    res = run(EXAMPLE1, options=RunOptions(simulation={"horizon": 8.0}))  # windows reach past t = 8
+    res = run(EXAMPLE1, options=RunOptions(simulation=SimulationOverrides(horizon=8.0)))  # windows reach past t = 8
     assert not res.success and res.verdict["summary"]["all_satisfied"] is False
     assert res.message == "0 of 3 tasks satisfied; 3 not verified (their windows reach past t = 8.0)"
 
@@ -83,7 +89,7 @@ def test_unsatisfied_run_is_a_result_not_an_exception():
                                              ({"horizon": -1.0}, "horizon")])
 def test_bad_simulation_option_is_a_usage_error(example1, overrides, name):
     with pytest.raises(UsageError) as err:
-        run_checked(example1, RunOptions(simulation=overrides))
+        run_checked(example1, RunOptions(simulation=SimulationOverrides(**overrides)))
     assert err.value.codes == ["bad-option"] and name in err.value.diagnostics[0].message
 
 
@@ -118,7 +124,7 @@ def test_report_of_a_directory_without_check_json(tmp_path):
 
 
 def test_compile_program(tmp_path):
-    ok = compile_program(EXAMPLE1, tmp_path / "sim.py", simulation={"rtol": 1e-7})
+    ok = compile_program(EXAMPLE1, tmp_path / "sim.py", simulation=SimulationOverrides(rtol=1e-7))
     assert ok.success and ok.size == (tmp_path / "sim.py").stat().st_size
     assert "RTOL, ATOL = 1e-07, 1e-08" in (tmp_path / "sim.py").read_text()
     bad = compile_program(GOLDEN / "missing_link.yaml", tmp_path / "bad.py")

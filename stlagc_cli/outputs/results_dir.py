@@ -18,7 +18,9 @@ to the same limit (``check_output.CHECK_AGENTS_LISTED``), beyond it none.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +30,7 @@ from ..atomic import write_atomic
 from .columns import RUN_COLUMNS
 from .check_output import CHECK_AGENTS_LISTED, to_json
 from .contract_verdict import blame_lines
-from .verdict import build_verdict
+from .verdict import Verdict, build_verdict
 
 from .save import SaveSpec, saved_columns, select_agents
 from .store import STORE, TABLE, write_store, write_table
@@ -53,8 +55,9 @@ def verdict_and_columns(result: CheckResult, sim: SimulationResult, limit: int |
     return verdict.to_json(), columns
 
 
-def verdict_text(verdict: dict) -> str:
-    """What ``stlagc simulate`` prints about a verdict: satisfied tasks, solver, events, warnings."""
+def verdict_text(verdict: Mapping[str, Any]) -> str:
+    """What ``stlagc simulate`` prints about a verdict (a typed :class:`~stlagc_cli.outputs.verdict.Verdict`
+    or ``verdict.json``'s document, read alike): satisfied tasks, solver, events, warnings."""
     s = verdict["summary"]
     st = s["solver"]
     margin = s["min_funnel_margin"]
@@ -122,10 +125,10 @@ def trajectory_arrays(result: CheckResult, sim: SimulationResult) -> dict[str, n
 
 
 def write_results(directory: str | Path, result: CheckResult, sim: SimulationResult, *, csv: bool = False,
-                  save: SaveSpec | None = None, stream=None) -> dict:
+                  save: SaveSpec | None = None, stream=None) -> Verdict:
     """Write check.json, trajectory.zarr, agents.parquet (and trajectory.csv), then verdict.json.
 
-    Returns the verdict as ``verdict.json`` holds it: every agent up to
+    Returns the typed verdict whose ``to_json()`` ``verdict.json`` holds: every agent up to
     :data:`VERDICT_AGENTS`, beyond that the worst :data:`VERDICT_AGENTS` (``agents.parquet``
     has every agent). ``save`` says which arrays and agents the store keeps (default:
     ``SaveSpec()``, module ``save``). ``stream``: the
@@ -133,7 +136,7 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
     arrays are read from it in blocks; it becomes ``trajectory.zarr``).
     """
     out = prepare_directory(directory)
-    verdict, columns = verdict_and_columns(result, sim, VERDICT_AGENTS)
+    verdict, columns = build_verdict(result, sim, VERDICT_AGENTS, TABLE)
     save = save or SaveSpec()
     kept = select_agents(save, result.plan.layout.agent_ids(), columns["robustness"], list(result.plan.focus))
     if stream is None:
@@ -149,7 +152,7 @@ def write_results(directory: str | Path, result: CheckResult, sim: SimulationRes
         write_atomic(out / CSV, lambda fh: np.savetxt(fh, table, delimiter=",", header=",".join(header),
                                                       comments="", fmt="%.10g"))
     write_json(out / CHECK, to_json(result, table=TABLE))
-    write_json(out / VERDICT, verdict)
+    write_json(out / VERDICT, verdict.to_json())
     return verdict
 
 

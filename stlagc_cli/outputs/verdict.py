@@ -26,7 +26,9 @@ Everything is computed on (A,) columns; a per-agent record is built only for a l
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+import functools
+from collections.abc import Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -122,11 +124,15 @@ class VerdictSummary:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Verdict:
+class Verdict(Mapping[str, Any]):
     """The verdict of a run: :meth:`to_json` is the document ``verdict.json`` holds.
 
     ``agents`` are the listed agents' records (JSON already: :func:`agent_records`),
-    ``contracts`` the contracts section (``outputs/contract_verdict``).
+    ``contracts`` the contracts section (``outputs/contract_verdict``). Read the typed
+    fields (``verdict.summary.min_robustness``, ``verdict.ledger.covered``); the verdict is
+    also a read-only mapping of its document (``verdict["summary"]["min_robustness"]``, as
+    :class:`~stlagc_cli.simulation.stats.SolverStats` is of its own), built once when first
+    read, so a reader of ``verdict.json``'s dict reads a run's verdict unchanged.
     """
 
     scenario: Mapping[str, object]
@@ -144,6 +150,19 @@ class Verdict:
                 "guarantee": self.ledger.to_json(self.agent_ids), "summary": self.summary.to_json(),
                 "agents": list(self.agents), "warnings": list(self.warnings), "events": list(self.events),
                 "contracts": dict(self.contracts)}
+
+    @functools.cached_property
+    def _document(self) -> dict:
+        return self.to_json()
+
+    def __getitem__(self, key: str) -> Any:
+        return self._document[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._document)
+
+    def __len__(self) -> int:
+        return len(self._document)
 
 
 def build_verdict(result: CheckResult, sim: SimulationResult, limit: int | None = None, table: str | None = None
