@@ -38,6 +38,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from .language.scenario import SimulationOptions
+    from .outputs.check_output import CheckSummary
     from .outputs.verdict import Verdict
     from .pipeline import CheckResult
     from .report.campaign import CampaignReport
@@ -278,22 +279,24 @@ class ReportResult:
     ----------
     path : the file written.
     size : its size in bytes.
-    check : the ``check.json`` document it shows.
-    verdict : the ``verdict.json`` document it shows, or None (not simulated).
+    check : the summary of the ``check.json`` it shows (typed:
+        :class:`~stlagc_cli.outputs.check_output.CheckSummary`; ``check.ok``, ``check.errors``, ...).
+    verdict : the verdict it shows: the run's typed :class:`~stlagc_cli.outputs.verdict.Verdict`
+        (a scenario source), or ``verdict.json``'s document (a results directory), read alike
+        (``verdict["summary"]["satisfied"]``); None when not simulated.
     run : the run made for it (a scenario source), or None (a results directory).
     """
 
     path: Path
     size: int
-    check: dict
-    verdict: dict | None
+    check: CheckSummary
+    verdict: Mapping[str, Any] | None
     run: RunResult | None
 
     @property
     def success(self) -> bool:
         """The check passed and, when there is a verdict, every task is satisfied."""
-        return bool(self.check["summary"]["ok"]) and (self.verdict is None
-                                                       or bool(self.verdict["summary"]["all_satisfied"]))
+        return self.check.ok and (self.verdict is None or bool(self.verdict["summary"]["all_satisfied"]))
 
     @property
     def message(self) -> str:
@@ -330,9 +333,13 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
             return write_campaign_report(source, output)
         except OSError as exc:
             raise _unwritable(Path(output), exc) from exc
+    from .outputs.check_output import CheckSummary
+
     run_result, table = None, None
+    shown: Mapping[str, Any] | None
     if Path(source).is_dir():
         check_json, verdict, traj = load_results(source, sets=[f"{k}={v:g}" for k, v in (sets or {}).items()])
+        shown = verdict
     else:
         from .outputs.check_output import to_json
 
@@ -340,6 +347,7 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
         # The page a results directory of this run gives: beyond the listing limit the
         # per-agent values come as columns (those of agents.parquet), not as JSON lists.
         check_json = to_json(run_result.check)
+        shown = run_result.verdict
         verdict = None if run_result.verdict is None else run_result.verdict.to_json()
         traj = run_result.trajectory()
         if check_json["agents"] is None:
@@ -355,7 +363,7 @@ def make_report(source: str | Path, output: str | Path, sets: Mapping[str, float
         write_report(path, html)
     except OSError as exc:
         raise _unwritable(path, exc) from exc
-    return ReportResult(path, len(html.encode()), check_json, verdict, run_result)
+    return ReportResult(path, len(html.encode()), CheckSummary.from_json(check_json["summary"]), shown, run_result)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

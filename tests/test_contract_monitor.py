@@ -58,7 +58,7 @@ def test_continuing_past_exits_blames_the_cascade_on_the_saturated_agent():
     assert sum("left its funnel" in e for e in res.verdict["events"]) == 3
     assert res.verdict["summary"]["first_broken_contract"]["agent"] == 1
     assert any("on_funnel_exit: continue" in w for w in res.verdict["warnings"])
-    json.dumps(res.verdict, allow_nan=False)
+    json.dumps(res.verdict.to_json(), allow_nan=False)
 
 
 def test_stopping_at_the_first_exit_sees_only_the_agent_that_broke_its_own_contract():

@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 
 from stlagc_cli.cli import app
 from stlagc_cli.diagnostics import StlagcError, UsageError
+from stlagc_cli.outputs.check_output import CheckSummary, to_json
 from stlagc_cli.outputs.results_dir import make_verdict
 from stlagc_cli.outputs.verdict import Verdict
 from stlagc_cli.pipeline import STAGES, check
@@ -107,8 +108,11 @@ def test_make_report_from_a_scenario_and_from_its_results(tmp_path):
     assert from_dir.success and from_dir.run is None and from_dir.message == "3 of 3 tasks satisfied"
     assert from_dir.size == (tmp_path / "a.html").stat().st_size > 0
     assert from_dir.verdict["summary"]["satisfied"] == res.verdict["summary"]["satisfied"]
+    assert from_dir.check == CheckSummary.from_json(to_json(res.check, table="agents.parquet")["summary"])
+    assert from_dir.check.ok and from_dir.check.agents == 3 and from_dir.check.agents_table == "agents.parquet"
     checked = make_report(EXAMPLE1, tmp_path / "b.html", simulate=False)
     assert checked.success and checked.verdict is None and checked.run.simulation is None
+    assert checked.check == CheckSummary.from_json(to_json(checked.run.check)["summary"])
     failing = make_report(GOLDEN / "missing_link.yaml", tmp_path / "c.html")
     assert not failing.success and (tmp_path / "c.html").is_file()
 

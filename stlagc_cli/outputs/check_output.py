@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -186,14 +187,47 @@ def to_json(result: CheckResult, *, table: str | None = None, limit: int | None 
         "report_focus": list(plan.focus),
         "input_at_start": _largest_input_record(result),
         "timings": result.timings,
-        "summary": {"agents": n, "clusters": g.n_clusters, "ok": result.ok,
-                    "errors": sum(d.severity is Severity.ERROR for d in result.diagnostics),
-                    "warnings": sum(d.severity is Severity.WARNING for d in result.diagnostics),
-                    "notes": sum(d.severity is Severity.NOTE for d in result.diagnostics),
-                    "agents_without_task": int((group < 0).sum()),
-                    "agents_listed": n if listed else 0, "agents_table": table,
-                    "agents_table_hint": None if listed or table is not None else TABLE_HINT},
+        "summary": CheckSummary(
+            agents=n, clusters=g.n_clusters, ok=result.ok,
+            errors=sum(d.severity is Severity.ERROR for d in result.diagnostics),
+            warnings=sum(d.severity is Severity.WARNING for d in result.diagnostics),
+            notes=sum(d.severity is Severity.NOTE for d in result.diagnostics),
+            agents_without_task=int((group < 0).sum()), agents_listed=n if listed else 0, agents_table=table,
+            agents_table_hint=None if listed or table is not None else TABLE_HINT).to_json(),
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckSummary:
+    """``check.json``'s ``summary`` (README, "check.json"): the agents and clusters, whether
+    the check passed, the diagnostics by severity, the agents without a task, how many
+    agents the document lists (0: none, ``agents_table`` names the table that has them, or
+    ``agents_table_hint`` says how to get one). :meth:`to_json` is the section, in this order."""
+
+    agents: int
+    clusters: int
+    ok: bool
+    errors: int
+    warnings: int
+    notes: int
+    agents_without_task: int
+    agents_listed: int
+    agents_table: str | None
+    agents_table_hint: str | None
+
+    def to_json(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_json(cls, section: Mapping[str, Any]) -> CheckSummary:
+        """The summary of a ``check.json`` read back (a key it lacks: 0, or None for the table's)."""
+        def count(key: str) -> int:
+            return int(section.get(key) or 0)
+
+        return cls(agents=count("agents"), clusters=count("clusters"), ok=bool(section.get("ok")),
+                   errors=count("errors"), warnings=count("warnings"), notes=count("notes"),
+                   agents_without_task=count("agents_without_task"), agents_listed=count("agents_listed"),
+                   agents_table=section.get("agents_table"), agents_table_hint=section.get("agents_table_hint"))
 
 
 def _cluster_sizes(g) -> dict:
