@@ -45,6 +45,11 @@ def _causes(A: int, entries: dict[int, tuple[str, float, str]]) -> AgentCauses:
     return c
 
 
+def _section(*args) -> dict:
+    """The contracts section of ``contract_verdict(*args)`` as ``verdict.json`` holds it."""
+    return contract_verdict(*args).to_json()
+
+
 def _by_agent(section: dict) -> dict[int, dict]:
     return {v["agent"]: v for v in section["violations"]}
 
@@ -53,7 +58,7 @@ def test_two_agents_leaving_at_the_same_sample_and_blaming_each_other_have_one_r
     c = _contracts([0, 1], {0: [1], 1: [0]})
     rho = np.full((4, 2), INSIDE)
     rho[2:, 0], rho[2:, 1] = 0.2, 0.5  # both out at t = 0.5; agent 2 farther (normalised margin -0.5 < -0.2)
-    s = contract_verdict(c, _sim(rho), np.array([-1.0, -1.0]), "continue")
+    s = _section(c, _sim(rho), np.array([-1.0, -1.0]), "continue")
     v = _by_agent(s)
     assert [x["agent"] for x in v[1]["chain"]] == [1, 2] and [x["agent"] for x in v[2]["chain"]] == [2]
     assert v[1]["root"]["agent"] == v[2]["root"]["agent"] == 2 and v[1]["cause"] == "assumption"
@@ -61,12 +66,12 @@ def test_two_agents_leaving_at_the_same_sample_and_blaming_each_other_have_one_r
     assert s["broke_own"] == 1 and s["first_broken"]["agent"] == 2  # the first listed is the root
     # equally far out: the smallest id is the root
     rho[2:, :] = 0.2
-    v = _by_agent(contract_verdict(c, _sim(rho), np.array([-1.0, -1.0]), "continue"))
+    v = _by_agent(_section(c, _sim(rho), np.array([-1.0, -1.0]), "continue"))
     assert v[2]["root"]["agent"] == v[1]["root"]["agent"] == 1
     # a ledger cause at or before the exit outranks depth: agent 2 (less far out) is the root
     rho[2:, 0], rho[2:, 1] = 0.5, 0.2
     causes = _causes(2, {1: ("disturbance", 0.4, "disturbance")})
-    s = contract_verdict(c, _sim(rho), np.array([-1.0, -1.0]), "continue", causes)
+    s = _section(c, _sim(rho), np.array([-1.0, -1.0]), "continue", causes)
     v = _by_agent(s)
     assert [x["agent"] for x in v[1]["chain"]] == [1, 2]
     assert v[1]["root"] == {"agent": 2, "broken_at": 0.5, "cause": "disturbance", "label": "disturbance",
@@ -81,7 +86,7 @@ def test_two_exits_at_one_event_between_samples_have_one_root():
     rho = np.full((3, 2), INSIDE)
     rho[2] = [-1e-9, 0.0]  # at the edge; agent 2 on it (normalised margin 0 < 1e-9)
     c = _contracts([0, 1], {0: [1], 1: [0]})
-    s = contract_verdict(c, _sim(rho, t, [(1, 0.37), (2, 0.37)]), np.array([-1.0, -1.0]), "stop")
+    s = _section(c, _sim(rho, t, [(1, 0.37), (2, 0.37)]), np.array([-1.0, -1.0]), "stop")
     v = _by_agent(s)
     assert v[1]["guarantee_broken_at"] == v[2]["guarantee_broken_at"] == 0.37
     assert [x["agent"] for x in v[1]["chain"]] == [1, 2] and v[2]["root"]["agent"] == 2
@@ -102,7 +107,7 @@ def test_a_cluster_mates_input_limit_before_the_exit_is_named_not_own():
     rho[2:, 0] = 0.2  # agent 1 leaves at t = 0.5, its neighbour 3 never does
     limit = ("input-limited", 0.31, "input limit")
     causes = _causes(4, {1: limit, 3: ("input-limited", 0.6, "input limit")})  # agent 4's only after the exit
-    s = contract_verdict(c, _sim(rho), np.array([-1.0, 0.5, 0.5, 0.5]), "continue", causes)
+    s = _section(c, _sim(rho), np.array([-1.0, 0.5, 0.5, 0.5]), "continue", causes)
     root = _by_agent(s)[1]["root"]
     assert root == {"agent": 1, "broken_at": 0.5, "cause": CLUSTER_MATE, "label": "input limit", "mate": 2,
                     "cause_at": 0.31}
@@ -110,11 +115,11 @@ def test_a_cluster_mates_input_limit_before_the_exit_is_named_not_own():
     assert "blame: agent 1 <- cluster-mate 2's input limit at t = 0.31" in "\n".join(blame_lines(s))
     # two mates before the exit: the earliest is named
     causes = _causes(4, {1: limit, 3: ("disturbance", 0.2, "disturbance")})
-    root = _by_agent(contract_verdict(c, _sim(rho), np.array([-1.0, 0.5, 0.5, 0.5]), "continue", causes))[1]["root"]
+    root = _by_agent(_section(c, _sim(rho), np.array([-1.0, 0.5, 0.5, 0.5]), "continue", causes))[1]["root"]
     assert root["mate"] == 4 and root["cause"] == CLUSTER_MATE and root["label"] == "disturbance"
     # agent 3 is in another cluster: its cause does not explain agent 1
     causes = _causes(4, {2: limit})
-    root = _by_agent(contract_verdict(c, _sim(rho), np.array([-1.0, 0.5, 0.5, 0.5]), "continue", causes))[1]["root"]
+    root = _by_agent(_section(c, _sim(rho), np.array([-1.0, 0.5, 0.5, 0.5]), "continue", causes))[1]["root"]
     assert root["cause"] == UNEXPLAINED and root["mate"] is None
     html = _blame_block(s)
     assert "cluster-mate 2&#39;s input limit at t = 0.31" in html
@@ -125,7 +130,7 @@ def test_an_own_ledger_cause_at_or_before_the_exit_is_the_roots_cause():
     rho = np.full((4, 3), INSIDE)
     rho[1:, 0], rho[2:, 1], rho[3:, 2] = 0.2, 0.2, 0.2
     causes = _causes(3, {0: ("input-limited", 0.25, "input limit")})  # exactly at its exit (t = 0.25)
-    s = contract_verdict(c, _sim(rho), np.array([-1.0, -1.0, -1.0]), "continue", causes)
+    s = _section(c, _sim(rho), np.array([-1.0, -1.0, -1.0]), "continue", causes)
     v = _by_agent(s)
     assert [x["agent"] for x in v[3]["chain"]] == [3, 2, 1]
     assert v[3]["root"]["cause"] == "input-limited" and v[3]["root"]["cause_at"] == 0.25
@@ -135,7 +140,7 @@ def test_an_own_ledger_cause_at_or_before_the_exit_is_the_roots_cause():
     assert "broke its own contract (input-limited)" in _broken_cell(s["guarantees_broken"][0])
     # the same cause after the exit does not explain it
     causes = _causes(3, {0: ("input-limited", 0.3, "input limit")})
-    s = contract_verdict(c, _sim(rho), np.array([-1.0, -1.0, -1.0]), "continue", causes)
+    s = _section(c, _sim(rho), np.array([-1.0, -1.0, -1.0]), "continue", causes)
     assert _by_agent(s)[3]["root"]["cause"] == UNEXPLAINED and s["unexplained_roots"] == 1
 
 

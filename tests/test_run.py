@@ -162,3 +162,17 @@ def test_the_module_docstring_example(monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     exec(compile(code, "stlagc_cli.run docstring", "exec"), {})  # the package's own example, not a scenario
     assert capsys.readouterr().out == "True 3 of 3 tasks satisfied\n"
+
+
+def test_simulation_overrides_name_every_simulation_option():
+    """One override per field of the scenario's ``options.simulation``, in its order; an
+    unknown name given as data is a usage error, not a TypeError."""
+    import dataclasses
+
+    from stlagc_cli.language.scenario import SimulationOptions
+
+    assert [f.name for f in dataclasses.fields(SimulationOverrides)] == list(SimulationOptions.model_fields)
+    assert SimulationOverrides.from_mapping({"rtol": 1e-7, "horizon": None}).changes() == {"rtol": 1e-7}
+    with pytest.raises(UsageError) as err:
+        SimulationOverrides.from_mapping({"rtoll": 1e-7})
+    assert err.value.codes == ["bad-option"] and "rtoll" in err.value.diagnostics[0].message

@@ -17,6 +17,8 @@ exact.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -57,8 +59,8 @@ def _link(contracts: Contracts, blame: Blame, a: int) -> dict:
 
 
 def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funnel_exit: str,
-                     causes: AgentCauses | None = None, covered: bool = False) -> dict:
-    """The ``contracts`` section of ``verdict.json``.
+                     causes: AgentCauses | None = None, covered: bool = False) -> ContractsSection:
+    """The ``contracts`` section of ``verdict.json`` (its :meth:`~ContractsSection.to_json`).
 
     Parameters
     ----------
@@ -105,18 +107,55 @@ def contract_verdict(contracts: Contracts, sim, robustness: np.ndarray, on_funne
         violations.append(rec)
     first = _link(contracts, blame, int(broken[0])) if len(broken) else None
     codes, counts = np.unique(blame.causes.code[roots].astype(str), return_counts=True)
-    return {"monitored": "G_i: rho_max_i - gamma_i(t) < rho_i(x(t)) < rho_max_i on the samples (smooth robustness)",
-            "on_funnel_exit": on_funnel_exit,
-            "broken": int(len(broken)), "broke_own": int(len(roots)),
-            "first_broken": first, "first_root": _root(contracts, blame, int(broken[0])) if len(broken) else None,
-            "roots_by_cause": dict(zip(codes.tolist(), counts.tolist())),
-            "theorem": contracts.theorem, "covered": bool(covered),
-            "unexplained_roots": int(len(unexplained)),
-            "unexplained": [_root(contracts, blame, r) for r in unexplained[:MAX_LISTED].tolist()],
-            "violations": violations, "violations_total": int(len(violated)),
-            "guarantees_broken": [_link(contracts, blame, a) | {
-                "neighbour": None if blame.blamed[a] < 0 else int(ids[blame.blamed[a]])}
-                for a in broken[:MAX_LISTED].tolist()]}
+    return ContractsSection(
+        monitored="G_i: rho_max_i - gamma_i(t) < rho_i(x(t)) < rho_max_i on the samples (smooth robustness)",
+        on_funnel_exit=on_funnel_exit, broken=int(len(broken)), broke_own=int(len(roots)),
+        first_broken=first, first_root=_root(contracts, blame, int(broken[0])) if len(broken) else None,
+        roots_by_cause=dict(zip(codes.tolist(), counts.tolist())),
+        theorem=contracts.theorem, covered=bool(covered), unexplained_roots=int(len(unexplained)),
+        unexplained=tuple(_root(contracts, blame, r) for r in unexplained[:MAX_LISTED].tolist()),
+        violations=tuple(violations), violations_total=int(len(violated)),
+        guarantees_broken=tuple(_link(contracts, blame, a) | {
+            "neighbour": None if blame.blamed[a] < 0 else int(ids[blame.blamed[a]])}
+            for a in broken[:MAX_LISTED].tolist()))
+
+
+@dataclasses.dataclass(frozen=True)
+class ContractsSection:
+    """``verdict.json``'s ``contracts`` (README, "Contracts and blame"); :meth:`to_json` is the
+    section, in this order.
+
+    ``on_funnel_exit`` the run's option; ``broken`` the agents whose guarantee broke,
+    ``broke_own`` the roots among them (broken with every assumption held), ``first_broken`` /
+    ``first_root`` the earliest of each (a link record, None: none), ``roots_by_cause`` the
+    roots counted by the ledger's cause; ``theorem`` and ``covered`` as the check and the
+    ledger say; ``unexplained_roots`` the roots no failed hypothesis explains (the first
+    :data:`MAX_LISTED` in ``unexplained``); ``violations`` the violated tasks with their
+    blame chain (the first :data:`MAX_LISTED` of ``violations_total``);
+    ``guarantees_broken`` the first broken guarantees. The records are JSON already.
+    """
+
+    monitored: str
+    on_funnel_exit: str
+    broken: int
+    broke_own: int
+    first_broken: dict | None
+    first_root: dict | None
+    roots_by_cause: dict[str, int]
+    theorem: str | None
+    covered: bool
+    unexplained_roots: int
+    unexplained: tuple[dict, ...]
+    violations: tuple[dict, ...]
+    violations_total: int
+    guarantees_broken: tuple[dict, ...]
+
+    def to_json(self) -> dict:
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        for key in ("unexplained", "violations", "guarantees_broken"):
+            out[key] = list(out[key])
+        out["roots_by_cause"] = dict(self.roots_by_cause)
+        return out
 
 
 def _g(v) -> str:
@@ -145,8 +184,9 @@ def _blame(root: dict) -> str:
     return f"blame: agent {root['agent']} ({root_phrase(root)})"
 
 
-def unexplained_warning(section: dict) -> str | None:
-    """The loud warning of a run the theorem covers with an unexplained root (None otherwise)."""
+def unexplained_warning(section: Mapping[str, Any]) -> str | None:
+    """The loud warning of a run the theorem covers with an unexplained root (None otherwise);
+    ``section`` as ``verdict.json`` holds it (:meth:`ContractsSection.to_json`)."""
     if not section.get("covered") or not section.get("unexplained_roots"):
         return None
     u = section["unexplained"][0]
@@ -157,7 +197,7 @@ def unexplained_warning(section: dict) -> str | None:
             "stlagc; please report it with the scenario")
 
 
-def blame_lines(section: dict | None) -> list[str]:
+def blame_lines(section: Mapping[str, Any] | None) -> list[str]:
     """What ``stlagc simulate`` prints about the contracts: how many broke, the first root and its
     cause, the chain of the first violated tasks ending at the root's cause, and, in a run the
     theorem covers, an unexplained root as loudly as it deserves."""
@@ -199,20 +239,20 @@ class ContractsPart:
     (a run past funnel exits, an unexplained root of a covered run) and the summary's blame
     fields (``contracts_broken``, ``first_broken_contract``, ``unexplained_roots``)."""
 
-    section: dict
+    section: ContractsSection
     warnings: tuple[str, ...]
 
     @property
     def broken(self) -> int:
-        return int(self.section["broken"])
+        return self.section.broken
 
     @property
     def first_broken(self) -> dict | None:
-        return self.section["first_broken"]
+        return self.section.first_broken
 
     @property
     def unexplained_roots(self) -> int:
-        return int(self.section.get("unexplained_roots", 0))
+        return self.section.unexplained_roots
 
 
 def contracts_part(result, sim, robustness: np.ndarray, causes: AgentCauses | None = None,
@@ -231,12 +271,12 @@ def contracts_part(result, sim, robustness: np.ndarray, causes: AgentCauses | No
     section = contract_verdict(contracts, sim, robustness, sim.stats.on_funnel_exit, causes, covered)
     theorem = getattr(result.theorem, "label", None)
     if theorem:
-        section["theorem"] = theorem
+        section = dataclasses.replace(section, theorem=theorem)
     warnings = []
-    if section["on_funnel_exit"] == "continue":
+    if section.on_funnel_exit == "continue":
         warnings.append("on_funnel_exit: continue: the run went on past funnel exits with the normalised "
                         "error held just inside the edge, outside Theorem theorem")
-    loud = unexplained_warning(section)
+    loud = unexplained_warning(section.to_json())
     if loud:
         warnings.append(loud)
     return ContractsPart(section, tuple(warnings))

@@ -41,11 +41,12 @@ from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..simulation.stats import SolverStats
 from .columns import RUN_COLUMNS
-from .contract_verdict import ContractsPart, contracts_part
+from .contract_verdict import ContractsPart, ContractsSection, contracts_part
 from .ledger import Ledger, hypotheses_ledger
 
-__all__ = ["Monitored", "VerdictSummary", "Verdict", "build_verdict", "monitor_run", "funnel_margin",
-           "sampled_funnel_margin", "peak_inputs", "listed_agents", "agent_records", "refinement_summary"]
+__all__ = ["Monitored", "Verification", "RefinementSummary", "VerdictSummary", "Verdict", "build_verdict",
+           "monitor_run", "funnel_margin", "sampled_funnel_margin", "peak_inputs", "listed_agents", "agent_records",
+           "refinement_summary"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -79,6 +80,41 @@ def monitor_run(result: CheckResult, sim: SimulationResult) -> Monitored:
 
 
 @dataclasses.dataclass(frozen=True)
+class Verification:
+    """``summary.verification``: the semantics that decided (the whole sentence), the sampling
+    step, the monitor's note (None: none)."""
+
+    semantics: str
+    resolution: float | None
+    message: str | None
+
+    def to_json(self) -> dict:
+        return {"semantics": self.semantics, "resolution": self.resolution, "message": self.message}
+
+
+@dataclasses.dataclass(frozen=True)
+class RefinementSummary:
+    """``summary.robustness_refinement`` (``stlagc_cli.monitor.refine``): the tolerance, the
+    largest ``|robustness - robustness_sampled|`` and its agent (id; None when nothing
+    changed), the agents refined, the points added and the rounds, whether it converged, and
+    whether the verdict is in continuous time (some task was refined)."""
+
+    tolerance: float
+    largest_difference: float
+    agent: int | None
+    agents_refined: int
+    points_added: int
+    rounds: int
+    converged: bool
+    continuous: bool
+
+    def to_json(self) -> dict:
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["largest_difference"] = json_number(self.largest_difference)
+        return out
+
+
+@dataclasses.dataclass(frozen=True)
 class VerdictSummary:
     """``verdict.json``'s ``summary`` (README, "Results of simulate"); numbers as computed,
     written by :func:`~stlagc_cli.json_numbers.json_number` in :meth:`to_json`.
@@ -98,8 +134,8 @@ class VerdictSummary:
     horizon: float
     samples: int
     end_time: float | None
-    verification: Mapping[str, object]
-    robustness_refinement: Mapping[str, object]
+    verification: Verification
+    robustness_refinement: RefinementSummary
     simulation_complete: bool
     guarantee_covered: bool
     contracts_broken: int
@@ -116,7 +152,8 @@ class VerdictSummary:
         for key in ("min_robustness", "min_funnel_margin", "end_time", "max_peak_input"):
             out[key] = json_number(out[key])
         out["solver"] = self.solver.to_json()
-        out["verification"], out["robustness_refinement"] = dict(self.verification), dict(self.robustness_refinement)
+        out["verification"] = self.verification.to_json()
+        out["robustness_refinement"] = self.robustness_refinement.to_json()
         for key in ("saturated_agents", "agents_listed", "agents_table"):
             if out[key] is None:
                 del out[key]
@@ -128,7 +165,7 @@ class Verdict(Mapping[str, Any]):
     """The verdict of a run: :meth:`to_json` is the document ``verdict.json`` holds.
 
     ``agents`` are the listed agents' records (JSON already: :func:`agent_records`),
-    ``contracts`` the contracts section (``outputs/contract_verdict``). Read the typed
+    ``contracts`` the contracts section (``outputs/contract_verdict.ContractsSection``). Read the typed
     fields (``verdict.summary.min_robustness``, ``verdict.ledger.covered``); the verdict is
     also a read-only mapping of its document (``verdict["summary"]["min_robustness"]``, as
     :class:`~stlagc_cli.simulation.stats.SolverStats` is of its own), built once when first
@@ -143,13 +180,13 @@ class Verdict(Mapping[str, Any]):
     agents: tuple[dict, ...]
     warnings: tuple[str, ...]
     events: tuple[str, ...]
-    contracts: Mapping[str, object]
+    contracts: ContractsSection
 
     def to_json(self) -> dict:
         return {"scenario": dict(self.scenario), "theorem": self.theorem.to_json(),
                 "guarantee": self.ledger.to_json(self.agent_ids), "summary": self.summary.to_json(),
                 "agents": list(self.agents), "warnings": list(self.warnings), "events": list(self.events),
-                "contracts": dict(self.contracts)}
+                "contracts": self.contracts.to_json()}
 
     @functools.cached_property
     def _document(self) -> dict:
@@ -229,8 +266,7 @@ def _summary(result: CheckResult, sim: SimulationResult, seen: Monitored, ledger
         min_funnel_margin=float(np.nanmin(margin)) if np.isfinite(margin).any() else None,
         solver=sim.stats, horizon=sim.horizon, samples=int(len(sim.t)),
         end_time=float(sim.t[-1]) if len(sim.t) else None,
-        verification={"semantics": seen.refinement.semantics, "resolution": sim.stats.resolution,
-                      "message": seen.message},
+        verification=Verification(seen.refinement.semantics, sim.stats.resolution, seen.message),
         robustness_refinement=refinement_summary(seen.refinement, ids),
         simulation_complete=bool(sim.success), guarantee_covered=ledger.covered,
         contracts_broken=contracts.broken, first_broken_contract=contracts.first_broken,
@@ -241,17 +277,17 @@ def _summary(result: CheckResult, sim: SimulationResult, seen: Monitored, ledger
         agents_listed=listed, agents_table=table if listed is not None else None)
 
 
-def refinement_summary(refined: Refinement, ids: np.ndarray) -> dict:
+def refinement_summary(refined: Refinement, ids: np.ndarray) -> RefinementSummary:
     """``summary.robustness_refinement``: the tolerance, the largest ``|robustness -
     robustness_sampled|`` and its agent (id), the agents refined, the points added and the
     rounds (``stlagc_cli.monitor.refine``)."""
     diff = refined.difference
     top = int(np.argmax(diff)) if diff.size else None
-    return {"tolerance": refined.tolerance, "largest_difference": json_number(diff[top]) if top is not None else 0.0,
-            "agent": int(ids[top]) if top is not None and diff[top] > 0 else None,
-            "agents_refined": int(refined.refined.sum()), "points_added": int(refined.points_added),
-            "rounds": int(refined.rounds), "converged": bool(refined.converged),
-            "continuous": bool(refined.refined.any())}
+    return RefinementSummary(
+        tolerance=refined.tolerance, largest_difference=float(diff[top]) if top is not None else 0.0,
+        agent=int(ids[top]) if top is not None and diff[top] > 0 else None,
+        agents_refined=int(refined.refined.sum()), points_added=int(refined.points_added),
+        rounds=int(refined.rounds), converged=bool(refined.converged), continuous=bool(refined.refined.any()))
 
 
 def listed_agents(robustness: np.ndarray, limit: int | None) -> np.ndarray:

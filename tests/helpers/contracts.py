@@ -10,6 +10,6 @@ def with_contracts(verdict: dict, result, sim, robustness, causes=None, covered:
     """``verdict`` (a ``summary`` and ``warnings``) with the contracts section, the warnings they
     raise and the summary's blame fields."""
     part = contracts_part(result, sim, robustness, causes, covered)
-    return {"contracts": part.section, "warnings": verdict["warnings"] + list(part.warnings),
+    return {"contracts": part.section.to_json(), "warnings": verdict["warnings"] + list(part.warnings),
             "summary": dict(verdict["summary"], contracts_broken=part.broken,
                             first_broken_contract=part.first_broken, unexplained_roots=part.unexplained_roots)}
