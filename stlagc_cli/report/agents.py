@@ -27,6 +27,12 @@ from ..outputs.columns import CHECK_COLUMNS, FUNNEL_PARAMETERS as PARAMS, RUN_CO
 
 UNSET = -1  # satisfied: unknown (an agent the verdict does not list); cluster: none
 
+# The keys of a verdict entry (``verdict.json``'s ``agents``) the report reads: run columns and
+# the check's ``id`` and funnel ``r`` (outputs/columns.py); ``pick`` refuses a name nobody writes.
+ROBUSTNESS, FUNNEL_MARGIN, SATISFIED, LEFT_FUNNEL_AT, PEAK_INPUT = names(
+    pick(RUN_COLUMNS, "robustness", "funnel_margin", "satisfied", "left_funnel_at", "peak_input"))
+ID, R = names(pick(CHECK_COLUMNS, "id", "r"))
+
 
 def as_float(v) -> float:
     """A float from JSON: numbers, ``None`` (NaN) and the strings 'inf'/'-inf'/'nan'."""
@@ -166,9 +172,9 @@ class AgentColumns:
             return None
         opt = lambda a: None if math.isnan(a[row]) else float(a[row])  # noqa: E731
         sat = int(self.satisfied[row])
-        return {"robustness": opt(self.robustness), "funnel_margin": opt(self.funnel_margin),
-                "satisfied": None if sat == UNSET else bool(sat), "left_funnel_at": opt(self.left_funnel_at),
-                "peak_input": opt(self.peak_input)}
+        return {ROBUSTNESS: opt(self.robustness), FUNNEL_MARGIN: opt(self.funnel_margin),
+                SATISFIED: None if sat == UNSET else bool(sat), LEFT_FUNNEL_AT: opt(self.left_funnel_at),
+                PEAK_INPUT: opt(self.peak_input)}
 
     def funnel_record(self, row: int) -> dict | None:
         """The funnel of one agent (None: it has none)."""
@@ -234,20 +240,20 @@ def _family_facts(records: Sequence[Mapping]) -> dict[str, FamilyFacts]:
 
 
 def _verdict_columns(n: int, rows: np.ndarray, entries: Sequence[Mapping], funnel_r: np.ndarray) -> dict:
-    sat = np.array([UNSET if e.get("satisfied") is None else int(bool(e.get("satisfied"))) for e in entries],
+    sat = np.array([UNSET if e.get(SATISFIED) is None else int(bool(e.get(SATISFIED))) for e in entries],
                    dtype=np.int8)
-    r = np.array([as_float(e["r"]) if "r" in e else math.nan for e in entries], dtype=float)
-    has_r = np.array(["r" in e for e in entries], dtype=bool)
+    r = np.array([as_float(e[R]) if R in e else math.nan for e in entries], dtype=float)
+    has_r = np.array([R in e for e in entries], dtype=bool)
     in_v = _scatter(n, rows, np.ones(len(entries), bool), False)
     vr = _scatter(n, rows, r, math.nan)
     # an entry without the key r uses the funnel's r (an entry with r: null shows a dash)
     no_r = in_v & ~_scatter(n, rows, has_r, False)
     vr[no_r] = funnel_r[no_r]
     return dict(in_verdict=in_v, satisfied=_scatter(n, rows, sat, np.int8(UNSET)),
-                robustness=_scatter(n, rows, _floats(entries, "robustness"), math.nan),
-                funnel_margin=_scatter(n, rows, _floats(entries, "funnel_margin"), math.nan),
-                verdict_r=vr, peak_input=_scatter(n, rows, _floats(entries, "peak_input"), math.nan),
-                left_funnel_at=_scatter(n, rows, _floats(entries, "left_funnel_at"), math.nan),
+                robustness=_scatter(n, rows, _floats(entries, ROBUSTNESS), math.nan),
+                funnel_margin=_scatter(n, rows, _floats(entries, FUNNEL_MARGIN), math.nan),
+                verdict_r=vr, peak_input=_scatter(n, rows, _floats(entries, PEAK_INPUT), math.nan),
+                left_funnel_at=_scatter(n, rows, _floats(entries, LEFT_FUNNEL_AT), math.nan),
                 has_verdict=bool(len(entries)))
 
 
@@ -255,14 +261,14 @@ def from_lists(check: Mapping, verdict: Mapping | None) -> AgentColumns:
     """The columns of a ``check.json`` that lists its agents (and of ``verdict.json``)."""
     agents = list(check.get("agents") or [])
     n = len(agents)
-    ids = np.array([int(a["id"]) for a in agents], dtype=np.int64)
+    ids = np.array([int(a[ID]) for a in agents], dtype=np.int64)
     cluster = np.array([int(a["cluster"]) if a.get("cluster") is not None else UNSET for a in agents], np.int64)
     order = np.argsort(ids, kind="stable")
     for k, members in enumerate(check.get("clusters") or []):  # the clusters' lists win over the records
         rows = lookup_rows(ids, order, members)
         cluster[rows[rows >= 0]] = k
     funnels = list(check.get("funnels") or [])
-    frows = lookup_rows(ids, order, [int(f["id"]) for f in funnels])
+    frows = lookup_rows(ids, order, [int(f[ID]) for f in funnels])
     params = {p: _scatter(n, frows, _floats(funnels, p), math.nan) for p in PARAMS}
     intervals = {}
     ivs = [f.get("intervals") or {} for f in funnels]
@@ -280,7 +286,7 @@ def from_lists(check: Mapping, verdict: Mapping | None) -> AgentColumns:
             _scatter(n, frows, cells[:, 3].astype(bool), False),
             _scatter(n, frows, ok, False))
     ventries = list((verdict or {}).get("agents") or [])
-    vrows = lookup_rows(ids, order, [int(e["id"]) for e in ventries])
+    vrows = lookup_rows(ids, order, [int(e[ID]) for e in ventries])
     return AgentColumns(
         ids=ids, family=Strings.encode([a.get("family", "") for a in agents]),
         task=Strings.encode([a.get("task") or "" for a in agents]),
@@ -302,8 +308,8 @@ TABLE_REQUIRED = names(pick(CHECK_COLUMNS, "id", "family", "task", "cluster", "s
                             "rho0", "rho_opt",
                             *(p + s for p in PARAMS for s in ("", "_lo", "_hi", "_lo_closed", "_hi_closed"))))
 TABLE_OPTIONAL = names(pick(CHECK_COLUMNS, "max_period"))  # read when the table has it
-VERDICT_COLUMNS = names(pick(RUN_COLUMNS, "robustness", "funnel_margin", "satisfied", "left_funnel_at"))
-VERDICT_OPTIONAL = names(pick(RUN_COLUMNS, "peak_input"))  # verdicts before issue 9 have none
+VERDICT_COLUMNS = (ROBUSTNESS, FUNNEL_MARGIN, SATISFIED, LEFT_FUNNEL_AT)
+VERDICT_OPTIONAL = (PEAK_INPUT,)  # verdicts before issue 9 have none
 
 
 def _strings(col) -> Strings:
@@ -320,7 +326,7 @@ def from_table(check: Mapping, table: Mapping[str, object]) -> AgentColumns:
         if key not in table:
             raise KeyError(key)
     f64 = lambda k: np.asarray(table[k], dtype=float)  # noqa: E731
-    ids = np.asarray(table["id"], dtype=np.int64)
+    ids = np.asarray(table[ID], dtype=np.int64)
     n = len(ids)
     has_verdict = all(k in table for k in VERDICT_COLUMNS) and n > 0
     nan = np.full(n, math.nan)
@@ -334,12 +340,12 @@ def from_table(check: Mapping, table: Mapping[str, object]) -> AgentColumns:
         ids=ids, family=_strings(table["family"]), task=_strings(table["task"]), task_instance=None,
         cluster=np.asarray(table["cluster"], dtype=np.int64), slice_start=np.asarray(table["slice_start"], np.int64),
         families=families, in_verdict=np.full(n, has_verdict),
-        satisfied=(np.asarray(table["satisfied"], bool).astype(np.int8) if has_verdict
+        satisfied=(np.asarray(table[SATISFIED], bool).astype(np.int8) if has_verdict
                    else np.full(n, UNSET, np.int8)),
-        robustness=f64("robustness") if has_verdict else nan,
-        funnel_margin=f64("funnel_margin") if has_verdict else nan,
-        verdict_r=params["r"], peak_input=f64("peak_input") if "peak_input" in table else nan,
-        left_funnel_at=f64("left_funnel_at") if has_verdict else nan,
+        robustness=f64(ROBUSTNESS) if has_verdict else nan,
+        funnel_margin=f64(FUNNEL_MARGIN) if has_verdict else nan,
+        verdict_r=params[R], peak_input=f64(PEAK_INPUT) if PEAK_INPUT in table else nan,
+        left_funnel_at=f64(LEFT_FUNNEL_AT) if has_verdict else nan,
         active=np.asarray(table["active"], bool), params=params,
         intervals={p: Interval(f64(p + "_lo"), f64(p + "_hi"), np.asarray(table[p + "_lo_closed"], bool),
                                np.asarray(table[p + "_hi_closed"], bool), np.asarray(table["active"], bool))

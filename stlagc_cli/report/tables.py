@@ -15,12 +15,19 @@ from html import escape
 import numpy as np
 
 from ..json_numbers import NonFinite, json_number
+from ..outputs.columns import CHECK_COLUMNS, FUNNEL_PARAMETERS, names, pick
+from .agents import FUNNEL_MARGIN, ID, PEAK_INPUT, R, ROBUSTNESS, SATISFIED
 from .report_data import ReportData
+
+# The tables' keys that are columns of agents.parquet take their names from outputs/columns.py
+# (``pick`` refuses a name nobody writes); ``left`` is the page's own short key.
+CLUSTER, FAMILY, TASK, RHO0, RHO_OPT, RELAXED, MAX_PERIOD = names(
+    pick(CHECK_COLUMNS, "cluster", "family", "task", "rho0", "rho_opt", "relaxed", "max_period"))
 
 TABLE_INSTANCES_MAX = 20000  # above this, the agents table lists task rules, the plots each agent's task
 STATUS_CLASS = {"ok": "ok", "violated": "bad", "relaxed": "warn", "not-applicable": "na"}
-FUNNEL_KEYS = (("t_star", "t*"), ("rho_max", "ρ_max"), ("r", "r"), ("gamma_0", "γ_0"),
-               ("gamma_inf", "γ_∞"), ("l", "l"))
+# The funnel parameters' columns (outputs/columns.FUNNEL_PARAMETERS, in order) and their labels.
+FUNNEL_KEYS = tuple(zip(FUNNEL_PARAMETERS, ("t*", "ρ_max", "r", "γ_0", "γ_∞", "l"), strict=True))
 
 
 def label_kind(label: str | None) -> str:
@@ -101,41 +108,41 @@ def agents_table_json(m: ReportData, rows: np.ndarray) -> str:
     """The agents table of the agents at ``rows`` (:meth:`ReportData.table_rows`)."""
     c = m.cols
     ids = c.ids[rows]
-    cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
-    data: dict[str, str] = {"id": _json_ints(ids.tolist())}
-    cols.append(dict(key="cluster", label="Cluster", type="int"))
+    cols: list[dict] = [dict(key=ID, label="Agent", type="int", link=True)]
+    data: dict[str, str] = {ID: _json_ints(ids.tolist())}
+    cols.append(dict(key=CLUSTER, label="Cluster", type="int"))
     # Clusters are numbered from 1, as the CLI prints I_1, I_2, ... (the column holds an index).
-    data["cluster"] = "[" + ",".join(str(k + 1) if k >= 0 else "null" for k in c.cluster[rows].tolist()) + "]"
+    data[CLUSTER] = "[" + ",".join(str(k + 1) if k >= 0 else "null" for k in c.cluster[rows].tolist()) + "]"
     fams = c.family.take(rows)
     if len(set(fams)) > 1 or (fams and fams[0]):
-        cols.append(dict(key="family", label="Family", type="str"))
-        data["family"] = _json_strs(fams)
-    sort = dict(key="id", dir=1)
+        cols.append(dict(key=FAMILY, label="Family", type="str"))
+        data[FAMILY] = _json_strs(fams)
+    sort = dict(key=ID, dir=1)
     toggles = []
     if m.has_verdict:
-        cols += [dict(key="satisfied", label="Satisfied", type="bool"),
-                 dict(key="robustness", label="ρ^φ (robustness)", type="num"),
-                 dict(key="funnel_margin", label="Funnel margin", type="num"),
-                 dict(key="r", label="r", type="num")]
-        data["satisfied"] = _json_bool_codes(c.satisfied[rows])
-        data["robustness"] = _json_floats(c.robustness[rows])
-        data["funnel_margin"] = _json_floats(c.funnel_margin[rows])
-        data["r"] = _json_floats(np.where(c.in_verdict[rows], c.verdict_r[rows], np.nan))
+        cols += [dict(key=SATISFIED, label="Satisfied", type="bool"),
+                 dict(key=ROBUSTNESS, label="ρ^φ (robustness)", type="num"),
+                 dict(key=FUNNEL_MARGIN, label="Funnel margin", type="num"),
+                 dict(key=R, label="r", type="num")]
+        data[SATISFIED] = _json_bool_codes(c.satisfied[rows])
+        data[ROBUSTNESS] = _json_floats(c.robustness[rows])
+        data[FUNNEL_MARGIN] = _json_floats(c.funnel_margin[rows])
+        data[R] = _json_floats(np.where(c.in_verdict[rows], c.verdict_r[rows], np.nan))
         peaks = c.peak_input[rows]  # verdicts before issue 9 have none
         if np.isfinite(peaks).any():
-            cols.append(dict(key="peak_input", label="Peak |u|", type="num"))
-            data["peak_input"] = _json_floats(peaks)
+            cols.append(dict(key=PEAK_INPUT, label="Peak |u|", type="num"))
+            data[PEAK_INPUT] = _json_floats(peaks)
         left = c.left_funnel_at[rows]
         if np.isfinite(left).any():
             cols.append(dict(key="left", label="Left funnel at", type="num"))
             data["left"] = _json_floats(left)
-        sort = dict(key="robustness", dir=1)
-        toggles.append(dict(key="satisfied", value=0, label="only violated tasks"))
-    cols.append(dict(key="task", label="Task φ_i", type="str", code=True))
+        sort = dict(key=ROBUSTNESS, dir=1)
+        toggles.append(dict(key=SATISFIED, value=0, label="only violated tasks"))
+    cols.append(dict(key=TASK, label="Task φ_i", type="str", code=True))
     if m.n_agents <= TABLE_INSTANCES_MAX and c.task_instance is not None:  # each agent's own task
-        data["task"] = _json_strs(c.task_instance.take(rows))
+        data[TASK] = _json_strs(c.task_instance.take(rows))
     else:  # the rule as written, dictionary-encoded: the table of 10^5 agents stays a few MB
-        data["task"] = _json_strs(c.task.take(rows))
+        data[TASK] = _json_strs(c.task.take(rows))
     cards = sorted(m.focus)
     example = "robustness<0.2  cluster=1" if m.has_verdict else "cluster=1  family:room"
     return script_json(_columns_json(cols, data, dict(rows=len(ids), sort=sort, toggles=toggles,
@@ -184,22 +191,22 @@ def funnels_table_json(m: ReportData, rows: np.ndarray) -> str:
     rows = rows[c.active[rows]]
     ids = c.ids[rows]
     numbers, ivs = _interval_numbers(m, rows)
-    cols: list[dict] = [dict(key="id", label="Agent", type="int", link=True)]
-    data: dict[str, str] = {"id": _json_ints(ids.tolist())}
+    cols: list[dict] = [dict(key=ID, label="Agent", type="int", link=True)]
+    data: dict[str, str] = {ID: _json_ints(ids.tolist())}
     for key, label in FUNNEL_KEYS:
         cols.append(dict(key=key, label=label, type="interval"))
         data[key] = _json_floats(c.params[key][rows])
         data[key + "@"] = _pack_tokens([str(j) for j in numbers[key].tolist()])
-    cols += [dict(key="rho0", label="ρ^ψ(x(0))", type="num"), dict(key="rho_opt", label="ρ_opt", type="num"),
-             dict(key="relaxed", label="Relaxed", type="bool")]
-    data["rho0"] = _json_floats(c.rho0[rows])
-    data["rho_opt"] = _json_floats(c.rho_opt[rows])
-    data["relaxed"] = _json_bool_codes(c.relaxed[rows].astype(np.int8))
+    cols += [dict(key=RHO0, label="ρ^ψ(x(0))", type="num"), dict(key=RHO_OPT, label="ρ_opt", type="num"),
+             dict(key=RELAXED, label="Relaxed", type="bool")]
+    data[RHO0] = _json_floats(c.rho0[rows])
+    data[RHO_OPT] = _json_floats(c.rho_opt[rows])
+    data[RELAXED] = _json_bool_codes(c.relaxed[rows].astype(np.int8))
     if c.max_period is not None:  # a scenario with a control period: the slowest period each funnel tolerates
-        cols.append(dict(key="max_period", label="slowest period (s)", type="num"))
-        data["max_period"] = _json_floats(c.max_period[rows])
-    extra = dict(rows=len(ids), sort=dict(key="id", dir=1), intervals=ivs,
-                 toggles=[dict(key="relaxed", value=1, label="only relaxed funnels")],
+        cols.append(dict(key=MAX_PERIOD, label="slowest period (s)", type="num"))
+        data[MAX_PERIOD] = _json_floats(c.max_period[rows])
+    extra = dict(rows=len(ids), sort=dict(key=ID, dir=1), intervals=ivs,
+                 toggles=[dict(key=RELAXED, value=1, label="only relaxed funnels")],
                  cards=sorted(m.focus), page=10, example="relaxed=1  rho_max>1")
     return script_json(_columns_json(cols, data, extra))
 
