@@ -13,9 +13,11 @@ from typer.testing import CliRunner
 
 from stlagc_cli.cli import app
 from stlagc_cli.diagnostics import StlagcError, UsageError
+from stlagc_cli.outputs.check_output import CheckSummary, to_json
 from stlagc_cli.outputs.results_dir import make_verdict
+from stlagc_cli.outputs.verdict import Verdict
 from stlagc_cli.pipeline import STAGES, check
-from stlagc_cli.run import RunOptions, compile_program, make_report, run, run_checked
+from stlagc_cli.run import RunOptions, SimulationOverrides, compile_program, make_report, run, run_checked
 from stlagc_cli.simulation.integrate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,16 +51,21 @@ def test_run_is_the_stages_by_hand(example1, tmp_path):
                                         "solver": {**v["summary"]["solver"], "wall_time_s": 0, "phases_s": 0}}}
     assert strip(result.verdict) == strip(by_hand)
     assert result.results_dir == tmp_path / "res"
-    assert json.loads((tmp_path / "res" / "verdict.json").read_text()) == json.loads(json.dumps(result.verdict))
+    written = json.loads((tmp_path / "res" / "verdict.json").read_text())
+    assert written == json.loads(json.dumps(result.verdict.to_json()))
+    # typed: the summary's fields are the document's values
+    assert isinstance(result.verdict, Verdict) and result.covered is result.verdict.ledger.covered
+    assert result.verdict.summary.min_robustness == result.verdict["summary"]["min_robustness"] == \
+        by_hand["summary"]["min_robustness"]
     traj = result.trajectory()
     assert traj["x"].shape == (len(sim.t), example1.plan.layout.n_state)
 
 
 def test_run_checked_reuses_one_check(example1):
     """One check serves many runs (a sweep), and a run's options never leak into the next."""
-    a = run_checked(example1, RunOptions(simulation={"horizon": 12.0}))
+    a = run_checked(example1, RunOptions(simulation=SimulationOverrides(horizon=12.0)))
     b = run_checked(example1)
-    c = run_checked(example1, RunOptions(simulation={"horizon": 12.0}))
+    c = run_checked(example1, RunOptions(simulation=SimulationOverrides(horizon=12.0)))
     assert a.simulation.horizon == 12.0 == c.simulation.horizon and b.simulation.horizon == 15.0
     np.testing.assert_array_equal(a.simulation.x, c.simulation.x)
     assert example1.plan.options.simulation.horizon is None
@@ -74,7 +81,7 @@ def test_check_only_and_failed_check(example1):
 
 
 def test_unsatisfied_run_is_a_result_not_an_exception():
-    res = run(EXAMPLE1, options=RunOptions(simulation={"horizon": 8.0}))  # windows reach past t = 8
+    res = run(EXAMPLE1, options=RunOptions(simulation=SimulationOverrides(horizon=8.0)))  # windows reach past t = 8
     assert not res.success and res.verdict["summary"]["all_satisfied"] is False
     assert res.message == "0 of 3 tasks satisfied; 3 not verified (their windows reach past t = 8.0)"
 
@@ -83,7 +90,7 @@ def test_unsatisfied_run_is_a_result_not_an_exception():
                                              ({"horizon": -1.0}, "horizon")])
 def test_bad_simulation_option_is_a_usage_error(example1, overrides, name):
     with pytest.raises(UsageError) as err:
-        run_checked(example1, RunOptions(simulation=overrides))
+        run_checked(example1, RunOptions(simulation=SimulationOverrides(**overrides)))
     assert err.value.codes == ["bad-option"] and name in err.value.diagnostics[0].message
 
 
@@ -101,8 +108,11 @@ def test_make_report_from_a_scenario_and_from_its_results(tmp_path):
     assert from_dir.success and from_dir.run is None and from_dir.message == "3 of 3 tasks satisfied"
     assert from_dir.size == (tmp_path / "a.html").stat().st_size > 0
     assert from_dir.verdict["summary"]["satisfied"] == res.verdict["summary"]["satisfied"]
+    assert from_dir.check == CheckSummary.from_json(to_json(res.check, table="agents.parquet")["summary"])
+    assert from_dir.check.ok and from_dir.check.agents == 3 and from_dir.check.agents_table == "agents.parquet"
     checked = make_report(EXAMPLE1, tmp_path / "b.html", simulate=False)
     assert checked.success and checked.verdict is None and checked.run.simulation is None
+    assert checked.check == CheckSummary.from_json(to_json(checked.run.check)["summary"])
     failing = make_report(GOLDEN / "missing_link.yaml", tmp_path / "c.html")
     assert not failing.success and (tmp_path / "c.html").is_file()
 
@@ -118,7 +128,7 @@ def test_report_of_a_directory_without_check_json(tmp_path):
 
 
 def test_compile_program(tmp_path):
-    ok = compile_program(EXAMPLE1, tmp_path / "sim.py", simulation={"rtol": 1e-7})
+    ok = compile_program(EXAMPLE1, tmp_path / "sim.py", simulation=SimulationOverrides(rtol=1e-7))
     assert ok.success and ok.size == (tmp_path / "sim.py").stat().st_size
     assert "RTOL, ATOL = 1e-07, 1e-08" in (tmp_path / "sim.py").read_text()
     bad = compile_program(GOLDEN / "missing_link.yaml", tmp_path / "bad.py")
@@ -152,3 +162,17 @@ def test_the_module_docstring_example(monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     exec(compile(code, "stlagc_cli.run docstring", "exec"), {})  # the package's own example, not a scenario
     assert capsys.readouterr().out == "True 3 of 3 tasks satisfied\n"
+
+
+def test_simulation_overrides_name_every_simulation_option():
+    """One override per field of the scenario's ``options.simulation``, in its order; an
+    unknown name given as data is a usage error, not a TypeError."""
+    import dataclasses
+
+    from stlagc_cli.language.scenario import SimulationOptions
+
+    assert [f.name for f in dataclasses.fields(SimulationOverrides)] == list(SimulationOptions.model_fields)
+    assert SimulationOverrides.from_mapping({"rtol": 1e-7, "horizon": None}).changes() == {"rtol": 1e-7}
+    with pytest.raises(UsageError) as err:
+        SimulationOverrides.from_mapping({"rtoll": 1e-7})
+    assert err.value.codes == ["bad-option"] and "rtoll" in err.value.diagnostics[0].message
