@@ -231,3 +231,17 @@ def test_solver_stats_are_typed_and_read_as_the_document():
     assert list(st)[:3] == ["method", "rhs_evaluations", "jacobian_evaluations"] and list(st)[-1] == "on_funnel_exit"
     deployed = dataclasses.replace(st, deployed={"mode": "lockstep", "gone": []})
     assert list(deployed)[-1] == "deployed" and deployed["deployed"] == {"mode": "lockstep", "gone": []}
+
+
+def test_the_page_scripts_column_names_are_the_schemas():
+    """``report/table.js`` is embedded verbatim in every page (editing it changes the page's
+    bytes), so the few column names it spells itself are checked here against the schema:
+    a renamed column fails this test rather than silently unstyling the table."""
+    import re
+
+    script = (ROOT / "stlagc_cli" / "report" / "table.js").read_text()
+    spelled = set(re.findall(r"this\.data\.([a-z_]+)", script))
+    spelled |= set(re.findall(r'c\.key === "([a-z_]+)"', script))
+    assert spelled >= {"id", "satisfied", "robustness", "funnel_margin"}, spelled
+    known = set(names(CHECK_COLUMNS)) | set(names(RUN_COLUMNS))
+    assert spelled <= known, spelled - known
