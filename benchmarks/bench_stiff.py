@@ -14,7 +14,8 @@ Cases: ``example1``, ``robots``, ``robots_sample`` (the robots campaign's costli
 a campaign of ``--campaign-samples`` samples of ``specs/robots.yaml``'s ``sweep:`` design,
 seed 1, is run first and the sample with the most solver steps written as a scenario by
 ``stlagc sweep --sample K``), ``rooms1000`` and ``rooms1000_valve`` (the paper's valve
-limit nu in [0, 1]), ``rooms10000``, ``rooms100000``, ``rooms1000000``.
+limit nu in [0, 1]), ``rooms3000``, ``rooms10000`` and ``rooms10000_valve`` (where the
+size classes meet), ``rooms100000``, ``rooms1000000``.
 
 Solvers: ``LeanBDF`` (``solver: BDF``, the code before issue 26), ``CVODE`` (``solver:
 CVODE`` as shipped), ``CVODE-q2`` (CVODE capped at order 2) and ``Radau`` (scipy's, on the
@@ -58,7 +59,9 @@ CASES = {
     "robots_sample": ("sample", None, ("LeanBDF", "CVODE", "CVODE-q2"), 3),
     "rooms1000": ("specs/rooms.yaml", 1000, ("LeanBDF", "CVODE"), 2),
     "rooms1000_valve": ("valve", 1000, ("LeanBDF", "CVODE"), 1),
+    "rooms3000": ("specs/rooms.yaml", 3000, ("LeanBDF", "CVODE"), 2),
     "rooms10000": ("specs/rooms.yaml", 10_000, ("LeanBDF", "CVODE"), 2),
+    "rooms10000_valve": ("valve", 10_000, ("LeanBDF", "CVODE"), 1),
     "rooms100000": ("specs/rooms.yaml", 100_000, ("LeanBDF", "CVODE"), 1),
     "rooms1000000": ("specs/rooms.yaml", 1_000_000, ("LeanBDF", "CVODE"), 1),
 }
