@@ -224,10 +224,12 @@ def rows_of(results: list[dict]) -> tuple[list[dict], list[dict]]:
                                r["whole_phases_s"].items()}, **{f"simulate.{k}": v for k, v in
                                r["solver_phases_s"].items()}})
         if ref is not None:
-            table.append({"case": c["case"], "states": c["states"], "solver": f"reference (LeanBDF rtol {c['ref_rtol']:g})",
+            table.append({"case": c["case"], "states": c["states"],
+                          "solver": f"reference (LeanBDF rtol {c['ref_rtol']:g})",
                           "linear_solver": None, "steps": ref.get("steps"), "rhs": ref.get("rhs"),
                           "jacobians": ref.get("jac"), "factorisations": ref.get("lu"),
-                          "simulate_s": ref.get("simulate_s"), "simulate_x_leanbdf": None, "whole_s": ref.get("whole_s"),
+                          "simulate_s": ref.get("simulate_s"), "simulate_x_leanbdf": None,
+                          "whole_s": ref.get("whole_s"),
                           "whole_x_leanbdf": None, "peak_rss_mib": ref.get("peak_rss_mib"),
                           "min_robustness": ref.get("min_robustness"), "semantics": ref.get("semantics"),
                           "compared_with": None, "difference": None, "within_1e-6": None, "status": ref["status"]})
@@ -237,13 +239,14 @@ def rows_of(results: list[dict]) -> tuple[list[dict], list[dict]]:
 def markdown(table: list[dict], phases: list[dict]) -> str:
     lines = ["| case | states | solver | lin. | steps | rhs | Jac | LU | simulate s | x | whole s | x | peak MiB | "
              "min robustness | diff | within 1e-6 | status |",
-             "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- "
-             "| --- |"]
+             "| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+             "| --- | --- |"]
     for r in table:
         lines.append(
             f"| {r['case']} | {_fmt(r['states'], ',')} | {r['solver']} | {r['linear_solver'] or '-'} | "
             f"{_fmt(r['steps'], ',')} | {_fmt(r['rhs'], ',')} | {_fmt(r['jacobians'], ',')} | "
-            f"{_fmt(r['factorisations'], ',')} | {_fmt(r['simulate_s'], '.2f')} | {_fmt(r['simulate_x_leanbdf'], '.2f')} | "
+            f"{_fmt(r['factorisations'], ',')} | {_fmt(r['simulate_s'], '.2f')} | "
+            f"{_fmt(r['simulate_x_leanbdf'], '.2f')} | "
             f"{_fmt(r['whole_s'], '.2f')} | {_fmt(r['whole_x_leanbdf'], '.2f')} | {_fmt(r['peak_rss_mib'], '.0f')} | "
             f"{_fmt(r['min_robustness'], '.7f')} | {_fmt(r['difference'], '.1e')} | "
             f"{'-' if r['within_1e-6'] is None else ('yes' if r['within_1e-6'] else 'no')} | {r['status']} |")

@@ -246,3 +246,17 @@ def test_compile_emit_refuses_cvode():
     with pytest.raises(StlagcError) as err:
         emit_program(dataclasses.replace(result, plan=plan))
     assert "emit-unsupported" in err.value.codes
+
+
+@needs_cvode
+def test_the_hypotheses_ledger_checks_the_same_along_a_cvode_run(shipped):
+    """The ledger reads the samples (inputs, robustness, states), whatever stepped them: on the
+    robots CVODE's run holds and fails the same hypotheses as LeanBDF's; only the verdict's
+    semantics differ (CVODE keeps no step interpolant: the samples decide, and it says so)."""
+    result, _ = shipped["robots"]
+    got = make_verdict(result, simulate(result.plan, result.funnels, options=_options(result, solver="CVODE")))
+    want = make_verdict(result, simulate(result.plan, result.funnels, options=_options(result, solver="BDF")))
+    for key in ("covered", "theorem", "held"):
+        assert got["guarantee"][key] == want["guarantee"][key]
+    assert [f["code"] for f in got["guarantee"]["failed"]] == [f["code"] for f in want["guarantee"]["failed"]]
+    assert got["summary"]["verification"]["semantics"] != want["summary"]["verification"]["semantics"]

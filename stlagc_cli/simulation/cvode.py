@@ -23,10 +23,13 @@ with a new ``gamma`` instead of re-evaluating ``J``). The run is the one
   crawls into the step budget there (BENCHMARKS.md, issue 26).
 
 The numbers differ from LeanBDF's by the two integrators' errors (both converge to the same
-run as the tolerances shrink; tests/test_cvode.py). CVODE is not the default: it is faster
-from 10^4 states (0.2-0.8x on the rooms) but slower or even on small teams and 10^3 rooms
-(7.5x slower under the valve limit there), and the default must be reproducible by
-``compile --emit``, which does not copy this module (BENCHMARKS.md, issue 26).
+run as the tolerances shrink; tests/test_cvode.py). CVODE is not the default
+(``benchmarks/bench_stiff.py``, BENCHMARKS.md, issue 26): whole process it is 0.65x LeanBDF
+on 10^5 rooms and finishes 10^6 where LeanBDF does not within 15 minutes, but it ties or
+loses on example1 and up to 10^4 rooms (1.6x on 3000), is 3.8e-4 off the robots' reference
+robustness where LeanBDF is within 1e-7, and on 10^4 rooms under the valve limit its run
+leaves a funnel at t = 0.89 that LeanBDF's does not leave: a verdict that changes with the
+integrator. ``compile --emit`` does not copy this module and refuses a CVODE run.
 
 scikit-sundae reports only the right-hand sides and Jacobians; the steps and the
 factorisations (``CVodeGetNumSteps``, ``CVodeGetNumLinSolvSetups``) and the step budget are
