@@ -24,9 +24,9 @@ with a new ``gamma`` instead of re-evaluating ``J``). The run is the one
 
 The numbers differ from LeanBDF's by the two integrators' errors (both converge to the same
 run as the tolerances shrink; tests/test_cvode.py). CVODE is not the default
-(``benchmarks/bench_stiff.py``, BENCHMARKS.md, issue 26): whole process it is 0.65x LeanBDF
-on 10^5 rooms and finishes 10^6 where LeanBDF does not within 15 minutes, but it ties or
-loses on example1 and up to 10^4 rooms (1.6x on 3000), is 3.8e-4 off the robots' reference
+(``benchmarks/bench_stiff.py``, BENCHMARKS.md, issue 26): whole process it is 0.65-0.84x
+LeanBDF on 10^5 rooms but 1.13x on 10^6 (its band difference quotients), it ties or loses
+on example1 and up to 10^4 rooms (1.6x on 3000), is 3.8e-4 off the robots' reference
 robustness where LeanBDF is within 1e-7, and on 10^4 rooms under the valve limit its run
 leaves a funnel at t = 0.89 that LeanBDF's does not leave: a verdict that changes with the
 integrator. ``compile --emit`` does not copy this module and refuses a CVODE run.
