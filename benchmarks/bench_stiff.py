@@ -120,7 +120,7 @@ def one(spec: str, n: int | None, name: str, rtol: float | None, atol: float | N
     """In the fresh process: ``stlagc simulate`` of ``spec`` with solver ``name``, timed by phase."""
     t_import = time.perf_counter()
     from stlagc_cli import pipeline
-    from stlagc_cli.run import RunOptions, run_checked
+    from stlagc_cli.run import RunOptions, SimulationOverrides, run_checked
     from stlagc_cli.simulation import cvode, integrate
 
     t_check = time.perf_counter()
@@ -133,7 +133,7 @@ def one(spec: str, n: int | None, name: str, rtol: float | None, atol: float | N
     simulation: dict = {"solver": solver}
     if rtol is not None:
         simulation.update(rtol=rtol, atol=atol)
-    result = run_checked(res, RunOptions(simulation=simulation, out=out))
+    result = run_checked(res, RunOptions(simulation=SimulationOverrides.from_mapping(simulation), out=out))
     t_end = time.perf_counter()
     assert result.verdict is not None and result.simulation is not None
     s = result.verdict["summary"]
