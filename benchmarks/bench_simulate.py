@@ -17,6 +17,11 @@ Usage::
 
     python benchmarks/bench_simulate.py [--sizes 1000 10000 100000] [--no-robots] [--repeat 5]
 
+With ``--baseline DIR`` (another checkout, e.g. the commit before a refactor) every
+configuration also runs ``--rounds`` times in turn with DIR's own copy of this script (this
+checkout, DIR, this checkout, ...: a fresh process each), and a table ``paired`` gives each
+configuration's median ``simulate`` and verdict times and the ratio this/DIR.
+
 The robots run ``--repeat`` times (best and median printed), then once more with the
 float path switched off (``simulate(..., float_path=False)``): the vectorised numpy path,
 the baseline, in the same process, and the script asserts the two trajectories are equal.
@@ -97,6 +102,8 @@ def main(argv=None) -> None:
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--spec", default="specs/rooms.yaml", help=argparse.SUPPRESS)
     ap.add_argument("--repeat", type=int, default=5, help="runs of the robots (best and median reported)")
+    ap.add_argument("--baseline", type=Path, help="another stlagc checkout to pair every configuration against")
+    ap.add_argument("--rounds", type=int, default=5, help="with --baseline: runs of each side, alternating")
     args = ap.parse_args(argv)
     if args.one:
         n = None if args.sizes[0] == 0 else args.sizes[0]
@@ -135,12 +142,42 @@ def main(argv=None) -> None:
             paths.append({"spec": r["spec"], "runs": r["runs"], "best s": r["simulate"], "median s": r["median"],
                           "first run s": r["first"], "numpy path s": r["numpy_path"],
                           "numpy / float path": r["numpy_path"] / r["simulate"], "same trajectory": "yes"})
+    paired = _paired(args) if args.baseline else []
     two = {"simulate s": ".2f", "integr. s": ".2f", "verify s": ".2f"}
-    write_record("bench_simulate", {"runs": table, **({"float and numpy paths": paths} if paths else {})},
+    write_record("bench_simulate", {"runs": table, **({"float and numpy paths": paths} if paths else {}),
+                                    **({"paired": paired} if paired else {})},
                  formats={"runs": {**two, "min rob": ".4f", "ctrl us/agent": ".3f", "rhs us/agent": ".3f",
                                    "growth": ".2f", "vs prototype": ".1f", "peak RSS MiB": ".0f"},
                           "float and numpy paths": {"best s": ".2f", "median s": ".2f", "first run s": ".2f",
-                                                    "numpy path s": ".2f", "numpy / float path": ".1f"}})
+                                                    "numpy path s": ".2f", "numpy / float path": ".1f"},
+                          "paired": {"simulate s": ".3f", "baseline simulate s": ".3f", "simulate ratio": ".3f",
+                                     "verify s": ".3f", "baseline verify s": ".3f", "verify ratio": ".3f"}})
+
+
+def _paired(args) -> list[dict]:
+    """Every configuration against the baseline checkout's own script, alternating."""
+    theirs = args.baseline.resolve() / "benchmarks" / "bench_simulate.py"
+    configs = ([] if args.no_robots else [("specs/robots.yaml", 0)]) + [("specs/rooms.yaml", n) for n in args.sizes]
+    rows = []
+    print(f"\npaired against {args.baseline} ({args.rounds} rounds, alternating; medians)")
+    for spec, n in configs:
+        ours, base = [], []
+        for _ in range(args.rounds):
+            for script, into in ((Path(__file__), ours), (theirs, base)):
+                into.append(in_subprocess(script, "--spec", spec, "--sizes", str(n), "--repeat", "1"))
+        med = {k: float(np.median([r[k] for r in side])) for k in ("simulate", "verify") for side in (ours,)}
+        bmed = {k: float(np.median([r[k] for r in base])) for k in ("simulate", "verify")}
+        same = all(r["steps"] == base[0]["steps"] and r["min_rob"] == base[0]["min_rob"] for r in ours + base)
+        row = {"spec": Path(spec).stem, "N": ours[0]["N"], "rounds": args.rounds,
+               "simulate s": med["simulate"], "baseline simulate s": bmed["simulate"],
+               "simulate ratio": med["simulate"] / bmed["simulate"], "verify s": med["verify"],
+               "baseline verify s": bmed["verify"], "verify ratio": med["verify"] / bmed["verify"],
+               "same steps and robustness": "yes" if same else "no"}
+        rows.append(row)
+        print(f"{row['spec']:>7} {row['N']:>7}  simulate {row['simulate s']:.3f} s vs {row['baseline simulate s']:.3f} s "
+              f"({row['simulate ratio']:.3f}x)  verdict {row['verify s']:.3f} s vs {row['baseline verify s']:.3f} s "
+              f"({row['verify ratio']:.3f}x)  same steps and robustness: {row['same steps and robustness']}")
+    return rows
 
 
 if __name__ == "__main__":
