@@ -165,7 +165,7 @@ def _paired(args) -> list[dict]:
         for _ in range(args.rounds):
             for script, into in ((Path(__file__), ours), (theirs, base)):
                 into.append(in_subprocess(script, "--spec", spec, "--sizes", str(n), "--repeat", "1"))
-        med = {k: float(np.median([r[k] for r in side])) for k in ("simulate", "verify") for side in (ours,)}
+        med = {k: float(np.median([r[k] for r in ours])) for k in ("simulate", "verify")}
         bmed = {k: float(np.median([r[k] for r in base])) for k in ("simulate", "verify")}
         same = all(r["steps"] == base[0]["steps"] and r["min_rob"] == base[0]["min_rob"] for r in ours + base)
         row = {"spec": Path(spec).stem, "N": ours[0]["N"], "rounds": args.rounds,
@@ -174,8 +174,8 @@ def _paired(args) -> list[dict]:
                "baseline verify s": bmed["verify"], "verify ratio": med["verify"] / bmed["verify"],
                "same steps and robustness": "yes" if same else "no"}
         rows.append(row)
-        print(f"{row['spec']:>7} {row['N']:>7}  simulate {row['simulate s']:.3f} s vs {row['baseline simulate s']:.3f} s "
-              f"({row['simulate ratio']:.3f}x)  verdict {row['verify s']:.3f} s vs {row['baseline verify s']:.3f} s "
+        print(f"{row['spec']:>7} {row['N']:>7}  simulate {row['simulate s']:.3f} s "
+              f"vs {row['baseline simulate s']:.3f} s ({row['simulate ratio']:.3f}x)  verdict {row['verify s']:.3f} s vs {row['baseline verify s']:.3f} s "
               f"({row['verify ratio']:.3f}x)  same steps and robustness: {row['same steps and robustness']}")
     return rows
 
