@@ -175,7 +175,8 @@ def _paired(args) -> list[dict]:
                "same steps and robustness": "yes" if same else "no"}
         rows.append(row)
         print(f"{row['spec']:>7} {row['N']:>7}  simulate {row['simulate s']:.3f} s "
-              f"vs {row['baseline simulate s']:.3f} s ({row['simulate ratio']:.3f}x)  verdict {row['verify s']:.3f} s vs {row['baseline verify s']:.3f} s "
+              f"vs {row['baseline simulate s']:.3f} s ({row['simulate ratio']:.3f}x)  "
+              f"verdict {row['verify s']:.3f} s vs {row['baseline verify s']:.3f} s "
               f"({row['verify ratio']:.3f}x)  same steps and robustness: {row['same steps and robustness']}")
     return rows
 
