@@ -28,7 +28,7 @@ from ..pipeline import CheckResult
 from ..compiler.plan import KIND_NAMES
 from ..compiler.task_instances import group_instances, task_instances
 from ..compiler.layout import input_norms
-from ..policy.initial_inputs import over_bound
+from ..policy.demand import over_bound
 from ..analysis.synthesis import PARAMS, Funnels
 from ..wording import plural
 

@@ -39,15 +39,15 @@ import numpy as np
 from ..compiler.layout import input_norms
 from ..compiler.plan import Plan
 from ..diagnostics import Collector
-from ..simulation.controller import ClosedLoop
 from ..analysis.synthesis import Funnels, initial_gain, synthesise
+from .demand import BOUND_RTOL, demand_at_start, over_bound
+from .narrowing import narrow_together, report_bound_missed
+
+__all__ = ["BOUND_RTOL", "SMALL_HEADROOM", "bounded_funnels", "demand_at_start", "gain_caps", "inputs_at_start",
+           "over_bound", "report_limits_at_start", "report_small_headroom"]
 
 #: ``rho_max - rho(x0)`` below this fraction of ``rho_max - r`` is a small headroom.
 SMALL_HEADROOM = 0.01
-#: ``|u_i(0+)|`` up to this relative excess over ``max_initial_input`` meets the bound: a cap
-#: is met to rounding (``bounded_gamma_0`` rounds towards zero effort, the controller's sums
-#: round as they fall), and the capped agent of the second pass sits exactly at the bound.
-BOUND_RTOL = 1e-9
 
 
 def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
@@ -61,21 +61,6 @@ def inputs_at_start(plan: Plan, funnels: Funnels) -> np.ndarray | None:
 def _unless_failed(funnels: Funnels, demand: np.ndarray) -> np.ndarray | None:
     """:func:`inputs_at_start` from a demand already computed."""
     return None if (funnels.failed & funnels.active).any() else demand
-
-
-def over_bound(norms: np.ndarray, bound: float) -> np.ndarray:
-    """``(A,)`` bool: ``|u_i(0+)|`` (``norms``, :func:`input_norms`) above ``bound`` by more
-    than :data:`BOUND_RTOL`; NaN (not computed) is not above."""
-    with np.errstate(invalid="ignore"):
-        return np.isfinite(norms) & (norms > bound * (1.0 + BOUND_RTOL))
-
-
-def demand_at_start(plan: Plan, funnels: Funnels) -> np.ndarray:
-    """``u(x0, 0+)`` whatever failed: NaN (or garbage, never used) where a failed agent's
-    funnel enters, finite elsewhere."""
-
-    with np.errstate(all="ignore"):
-        return np.asarray(ClosedLoop(plan, funnels, limits=False).inputs(np.asarray(plan.x0, float), 0.0), float)
 
 
 def gain_caps(funnels: Funnels, norms: np.ndarray, max_input: float) -> np.ndarray:
@@ -136,7 +121,6 @@ def bounded_funnels(plan: Plan, rho0: np.ndarray, rho_opt: np.ndarray, overrides
                              gain_cap=caps if np.isfinite(caps).any() else None, authority=authority)
         items, demand = second.items, demand_at_start(plan, funnels)
         norms = input_norms(plan.layout, demand)
-    from .narrowing import narrow_together, report_bound_missed  # it builds on this module
 
     funnels, items, demand, terms = narrow_together(plan, rho0, rho_opt, overrides, spans, funnels, items, demand,
                                                     norms, caps, authority)

@@ -37,7 +37,7 @@ from scipy.sparse import csgraph
 from ..compiler.plan import Plan
 from ..diagnostics import Collector
 from ..compiler.layout import input_norms
-from .initial_inputs import demand_at_start, over_bound
+from .demand import demand_at_start, over_bound
 from ..analysis.synthesis import Funnels, synthesise
 
 #: At most this many narrowing passes after the policy's second pass: one by
