@@ -83,6 +83,7 @@ from ..monitor.blame import AgentCauses
 from ..simulation.controller import input_limits
 from ..simulation.kernel import InputLimits
 from ..simulation.integrate import RunSetup, SimulationResult
+from .row_blocks import RowBlocks
 
 #: An input counts as limited where the controller's demand and the applied input differ by
 #: more than this, relative to ``max(1, |bound|)`` (a soft clip's blend starts at 0 and grows
@@ -345,9 +346,11 @@ def _scan_samples(plan: Plan, funnels: Funnels, sim: SimulationResult, setup: Ru
     ill_posed = _ill_posed_members(plan, analyses, x0)
     unbounded = _FirstTimes(A)
     step = max(1, (1 << 22) // max(1, n + plan.layout.n_input + 4 * A))
+    # each store chunk decompressed once, however many blocks of `step` rows it holds
+    x_rows, u_rows, rho_rows = RowBlocks(sim.x), RowBlocks(sim.u), RowBlocks(sim.rho_smooth)
     for lo in range(0, K, step):
         tb = t[lo:lo + step]
-        X = np.asarray(sim.x[lo:lo + step], float)
+        X = x_rows(lo, lo + step)
         for agents, cols, bound in ill_posed:
             with np.errstate(invalid="ignore"):
                 size = np.where(np.isfinite(X[:, cols]), np.abs(X[:, cols]), np.inf).max(axis=2)  # (B, M)
@@ -355,7 +358,7 @@ def _scan_samples(plan: Plan, funnels: Funnels, sim: SimulationResult, setup: Ru
             mask[:, agents] = ~(size <= bound)
             unbounded.add(tb, mask)
         if limits is not None:
-            gap = _limit_gaps(plan, limits, np.asarray(sim.u[lo:lo + step], float))  # (B, A)
+            gap = _limit_gaps(plan, limits, u_rows(lo, lo + step))  # (B, A)
             mask = gap > 0
             limited.add(tb, mask)
             if mask.any():
@@ -383,7 +386,7 @@ def _scan_samples(plan: Plan, funnels: Funnels, sim: SimulationResult, setup: Ru
                     worst_measure[:] = [float(rel[k, a]), int(L.agent_offset + a), float(tb[k])]
         for g, own in groups:
             norm, total = own_gradient_norms(plan, g, X, own)
-            rho = np.asarray(sim.rho_smooth[lo:lo + step], float)[:, g.agents]
+            rho = rho_rows(lo, lo + step)[:, g.agents]
             opt = rho_opt[g.agents]
             with np.errstate(invalid="ignore"):
                 below = rho < np.where(np.isfinite(opt), opt - RHO_OPT_TOLERANCE * (1.0 + np.abs(opt)), opt)

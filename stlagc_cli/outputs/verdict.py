@@ -43,6 +43,7 @@ from ..simulation.stats import SolverStats
 from .columns import RUN_COLUMNS
 from .contract_verdict import ContractsPart, ContractsSection, contracts_part
 from .ledger import Ledger, hypotheses_ledger
+from .row_blocks import RowBlocks
 
 __all__ = ["Monitored", "Verification", "RefinementSummary", "VerdictSummary", "Verdict", "build_verdict",
            "monitor_run", "funnel_margin", "sampled_funnel_margin", "peak_inputs", "listed_agents", "agent_records",
@@ -331,9 +332,10 @@ def peak_inputs(plan, u: np.ndarray) -> np.ndarray:
     a streamed store: it is read a block of samples at a time (~4 M values)."""
     peak = np.full(plan.layout.n_agents, np.nan)
     step = max(1, (1 << 22) // max(1, plan.layout.n_input))
+    rows = RowBlocks(u)  # each store chunk decompressed once
     with np.errstate(invalid="ignore"):
         for lo in range(0, u.shape[0], step):
-            block = np.max(input_norms(plan.layout, np.asarray(u[lo:lo + step], float)), axis=0)
+            block = np.max(input_norms(plan.layout, rows(lo, lo + step)), axis=0)
             peak = block if lo == 0 else np.fmax(peak, block)
     return peak
 
