@@ -13,6 +13,7 @@ a few times a run), so the parts add up to the phase and say which one is large.
 
     python benchmarks/bench_verdict.py                       # rooms 10^5, LeanBDF and CVODE
     python benchmarks/bench_verdict.py --n 10000 --solvers LeanBDF
+    python benchmarks/bench_verdict.py --baseline /path/to/other/checkout   # before/after, alternating
 
 Every timed call is cumulative (a call nested in another is counted in both: ``refine``
 inside ``monitor``, ``monitor`` inside ``build_verdict``). ``after integrator`` is the
@@ -100,7 +101,9 @@ def one(spec: str, n: int, name: str, out: str) -> dict:
     assert result.verdict is not None and result.simulation is not None
     st = result.verdict["summary"]["solver"]
     wall = float(st["wall_time_s"])
-    return {"solver": name, "n": n, "steps": st["steps"], "samples": st["samples"], "simulate_s": wall,
+    import stlagc_cli
+
+    return {"package": str(Path(stlagc_cli.__file__).resolve().parents[1]), "solver": name, "n": n, "steps": st["steps"], "samples": st["samples"], "simulate_s": wall,
             "verdict_write_s": (t_end - t_run) - wall,
             "after_integrator_s": (t_end - t_run) - wall - _before_integrator(times, wall),
             "phases_s": dict(st["phases_s"]), "calls_s": times, "peak_rss_mib": peak_rss_mib(),
@@ -121,6 +124,8 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=100_000)
     ap.add_argument("--solvers", nargs="+", default=list(SOLVERS), choices=list(SOLVERS))
     ap.add_argument("--label", default="", help="a word for the rows (e.g. before / after a change)")
+    ap.add_argument("--baseline", type=Path, help="another checkout: each solver runs its package first "
+                    "(label 'before'), then this one's ('after'), alternating, in the same session")
     ap.add_argument("--no-record", action="store_true", help="print only")
     ap.add_argument("--one", nargs=4, metavar=("SPEC", "N", "SOLVER", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -131,32 +136,42 @@ def main() -> None:
     import os
 
     rows, calls = [], []
-    for name in args.solvers:
+    sides = [(args.label, None)] if args.baseline is None else [("before", args.baseline.resolve()), ("after", ROOT)]
+    configurations = [(name, label, path) for name in args.solvers for label, path in sides]
+    for name, label, path in configurations:
         out = Path(tempfile.mkdtemp(prefix="bench-verdict-"))
         load = os.getloadavg()[0]
+        saved = os.environ.get("PYTHONPATH")
+        if path is not None:  # the package of that checkout wins over the installed one
+            os.environ["PYTHONPATH"] = str(path)
         try:
             r = in_subprocess(Path(__file__), args.spec, str(args.n), name, str(out / "results"), timeout=3600)
         finally:
             shutil.rmtree(out, ignore_errors=True)
-        rows.append({"label": args.label, "solver": name, "n": r["n"], "steps": r["steps"],
+            if saved is None:
+                os.environ.pop("PYTHONPATH", None)
+            else:
+                os.environ["PYTHONPATH"] = saved
+        rows.append({"label": label, "package": r["package"], "solver": name, "n": r["n"], "steps": r["steps"],
                      "simulate_s": r["simulate_s"], "verdict_write_s": r["verdict_write_s"],
                      "after_integrator_s": r["after_integrator_s"], "refined": "yes" if r["refined"] else "no",
                      "peak_mib": r["peak_rss_mib"], "load_before": load})
         for label, v in r["calls_s"].items():
-            calls.append({"label": args.label, "solver": name, "call": label.strip(), "depth": len(label) - len(
+            calls.append({"label": label, "solver": name, "call": label.strip(), "depth": len(label) - len(
                 label.lstrip()), "s": v})
         print(json.dumps(rows[-1]), flush=True)
     width = max(len(c["call"]) + c["depth"] for c in calls)
-    for name in args.solvers:
-        print(f"\n{name}:")
+    for name, label, _ in configurations:
+        print(f"\n{name} {label}:")
         for c in calls:
-            if c["solver"] == name:
+            if c["solver"] == name and c["label"] == label:
                 print(f"  {' ' * c['depth'] + c['call']:<{width}} {c['s']:9.3f} s")
     if not args.no_record:
         from _record import write_record
 
         write_record("bench_verdict", {"runs": rows, "calls": calls},
-                     notes=f"{args.spec} N={args.n}; each solver a fresh process, one run each")
+                     notes=f"{args.spec} N={args.n}; each configuration a fresh process, one run each"
+                     + (f"; before = {args.baseline}" if args.baseline else ""))
 
 
 if __name__ == "__main__":
