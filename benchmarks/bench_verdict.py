@@ -103,7 +103,8 @@ def one(spec: str, n: int, name: str, out: str) -> dict:
     wall = float(st["wall_time_s"])
     import stlagc_cli
 
-    return {"package": str(Path(stlagc_cli.__file__).resolve().parents[1]), "solver": name, "n": n, "steps": st["steps"], "samples": st["samples"], "simulate_s": wall,
+    return {"package": str(Path(stlagc_cli.__file__).resolve().parents[1]), "solver": name, "n": n,
+            "steps": st["steps"], "samples": st["samples"], "simulate_s": wall,
             "verdict_write_s": (t_end - t_run) - wall,
             "after_integrator_s": (t_end - t_run) - wall - _before_integrator(times, wall),
             "phases_s": dict(st["phases_s"]), "calls_s": times, "peak_rss_mib": peak_rss_mib(),
@@ -156,9 +157,9 @@ def main() -> None:
                      "simulate_s": r["simulate_s"], "verdict_write_s": r["verdict_write_s"],
                      "after_integrator_s": r["after_integrator_s"], "refined": "yes" if r["refined"] else "no",
                      "peak_mib": r["peak_rss_mib"], "load_before": load})
-        for label, v in r["calls_s"].items():
-            calls.append({"label": label, "solver": name, "call": label.strip(), "depth": len(label) - len(
-                label.lstrip()), "s": v})
+        for call, v in r["calls_s"].items():
+            calls.append({"label": label, "solver": name, "call": call.strip(),
+                          "depth": len(call) - len(call.lstrip()), "s": v})
         print(json.dumps(rows[-1]), flush=True)
     width = max(len(c["call"]) + c["depth"] for c in calls)
     for name, label, _ in configurations:
