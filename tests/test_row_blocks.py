@@ -52,3 +52,16 @@ def test_a_numpy_array_is_sliced_without_a_copy():
     block = RowBlocks(data)(1, 3)
     assert np.shares_memory(block, data)
     np.testing.assert_array_equal(block, data[1:3])
+
+
+def test_a_zarr_store_read_in_blocks_equals_its_direct_reads(tmp_path):
+    import zarr
+
+    data = np.random.default_rng(3).normal(size=(101, 37))
+    group = zarr.open_group(store=str(tmp_path / "g"), mode="w", zarr_format=3)
+    arr = group.create_array("x", shape=data.shape, dtype="float64", chunks=(16, 10))
+    arr[:, :] = data
+    rows = RowBlocks(group["x"])
+    assert rows.chunk_rows == 16
+    for lo in range(0, 101, 5):
+        np.testing.assert_array_equal(rows(lo, lo + 5), np.asarray(group["x"][lo:lo + 5]))
