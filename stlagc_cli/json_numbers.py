@@ -1,7 +1,7 @@
 """The one JSON number encoder: a float as a JSON value, under a stated rule for inf and NaN.
 
 JSON has no infinity and no NaN. Every document the package writes encodes its numbers
-through :func:`json_number`, by one of two rules, named by :class:`NonFinite`:
+through :func:`json_number`, by one of three rules, named by :class:`NonFinite`:
 
 ``NonFinite.STRING``
     NaN is ``null``; +-infinity is the string ``"inf"`` / ``"-inf"``. For values where an

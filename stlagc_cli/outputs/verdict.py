@@ -41,7 +41,7 @@ from ..pipeline import CheckResult
 from ..simulation.integrate import SimulationResult, temporal_spec
 from ..simulation.stats import SolverStats
 from .columns import RUN_COLUMNS
-from .contract_verdict import ContractsPart, ContractsSection, contracts_part
+from .contract_verdict import ContractsPart, ContractsSection, contracts_part, exit_times
 from .ledger import Ledger, hypotheses_ledger
 from .row_blocks import RowBlocks
 
@@ -221,11 +221,8 @@ def build_verdict(result: CheckResult, sim: SimulationResult, limit: int | None 
     robustness = seen.robustness
     margin = np.where(f.active, funnel_margin(sim), np.nan)
     satisfied = np.where(np.isnan(robustness), False, robustness > 0)
-    left = np.full(L.n_agents, np.nan)
-    if sim.left_funnel:
-        who, when = zip(*sim.left_funnel)
-        order = np.argsort(ids, kind="stable")
-        left[order[np.searchsorted(ids[order], np.asarray(who, ids.dtype))]] = when
+    left = exit_times(ids, sim.left_funnel)  # inf: never left (one exit per agent: its first)
+    left[np.isinf(left)] = np.nan
     peak = peak_inputs(plan, sim.u)
     columns = {"robustness": robustness, "robustness_sampled": seen.robustness_sampled,
                "robustness_at": seen.robustness_at, "funnel_margin": margin, "satisfied": satisfied,
@@ -240,7 +237,7 @@ def build_verdict(result: CheckResult, sim: SimulationResult, limit: int | None 
                  "STL monitor" for x in ledger.failed if x.code != "no-theorem"]
     warnings += contracts.warnings
     listed = listed_agents(robustness, limit)
-    summary = _summary(result, sim, seen, ledger, contracts, margin, peak, frac,
+    summary = _summary(result, sim, seen, ledger, contracts, margin, peak, satisfied, frac,
                        len(listed) if len(listed) < L.n_agents else None, table)
     verdict = Verdict({"name": plan.name, "file": plan.file}, result.theorem, ledger, ids, summary,
                       tuple(agent_records(result, columns, listed)), tuple(warnings), tuple(sim.events),
@@ -249,11 +246,10 @@ def build_verdict(result: CheckResult, sim: SimulationResult, limit: int | None 
 
 
 def _summary(result: CheckResult, sim: SimulationResult, seen: Monitored, ledger: Ledger, contracts: ContractsPart,
-             margin: np.ndarray, peak: np.ndarray, frac: np.ndarray | None, listed: int | None,
-             table: str | None) -> VerdictSummary:
+             margin: np.ndarray, peak: np.ndarray, satisfied: np.ndarray, frac: np.ndarray | None,
+             listed: int | None, table: str | None) -> VerdictSummary:
     ids = result.plan.layout.agent_ids()
     robustness = seen.robustness
-    satisfied = np.where(np.isnan(robustness), False, robustness > 0)
     unverified = np.isnan(robustness)  # the task's window reaches past the end of the run
     finite = np.where(unverified, np.inf, robustness)
     worst = int(np.argmin(finite)) if len(finite) and not unverified.all() else None

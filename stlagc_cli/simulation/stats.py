@@ -15,6 +15,7 @@ unchanged; the package itself reads the attributes.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Iterator, Mapping
 from typing import Any
 
@@ -99,12 +100,16 @@ class SolverStats(Mapping[str, Any]):
             out["deployed"] = dict(self.deployed)
         return out
 
-    # the read-only mapping of :meth:`to_json` (module docstring)
+    # the read-only mapping of :meth:`to_json` (module docstring), the document built once
+    @functools.cached_property
+    def _document(self) -> dict:
+        return self.to_json()
+
     def __getitem__(self, key: str) -> Any:
-        return self.to_json()[key]
+        return self._document[key]
 
     def __iter__(self) -> Iterator[str]:
-        return iter(self.to_json())
+        return iter(self._document)
 
     def __len__(self) -> int:
-        return len(self.to_json())
+        return len(self._document)
